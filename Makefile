@@ -1,0 +1,27 @@
+# Every target creates .venv/ at the repo root and installs the project (editable, with test extras) first.
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: run test test-long bench clean
+
+$(STAMP): pyproject.toml
+	python3 -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+run: $(STAMP)
+	$(VENV)/bin/cranebrake plan --length 0.5 --speed 0.27 --accel 0.9 --shaper steps --inputs 4 --plot build/plan.png
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+test-long: $(STAMP)
+	$(PY) -m pytest -q -m long
+
+bench: $(STAMP)
+	$(PY) benchmarks/plan_latency.py
+
+clean:
+	rm -rf build $(VENV)

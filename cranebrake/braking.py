@@ -1,0 +1,104 @@
+"""The braking stage (paper eqs. 8–11, method.md §2): full deceleration until the payload's farthest point.
+
+From cruise (payload at rest relative to the trolley) the payload velocity
+x_p'(t) = v_c - a t + (a/w) sin(w t) first returns to zero at t_d = α/w with
+
+    α - sin α = w v_c / a                                  (eq. 11)
+
+and the safety limit is X = x_p(t_d) = v_c t_d - a t_d²/2 + (a/w²)(1 - cos α).
+
+From a general state (v0, θ0, θ0') the same full deceleration is applied. Under u'' = -a every
+position x_p(t) and u(t) is the smallest any admissible input can reach (the kernel t - sin(wt)/w of
+x_p is non-negative), so the farthest point that *must* be reached is the maximum over t ≥ 0 of
+max(u, x_p) under full deceleration; t_d is the time of that maximum and X its value. When the payload
+moves forward this is the first zero of the payload velocity (eq. 11 from cruise). When the payload is
+already moving backwards (x_p'(0) ≤ 0) while the trolley still moves forward, braking continues to the
+later of: the trolley's stop (u' = 0), or the payload's next forward maximum if it comes farther.
+Everything here is in the travel frame (x forward in the direction of travel).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+from .response import PlantState
+from .rig import EStopState, Rig
+
+
+@dataclass(frozen=True)
+class BrakingStage:
+    """Result of the braking stage in the travel frame.
+
+    alpha = w t_d (rad), duration t_d (s), safety_limit X (m, from the trolley at the e-stop),
+    start: plant state at the e-stop, end: plant state at t_d (u, u', z = θ' + i w θ).
+    """
+
+    alpha: float
+    duration: float
+    safety_limit: float
+    start: PlantState
+    end: PlantState
+
+
+def alpha_minus_sin(alpha: float) -> float:
+    """α - sin α without cancellation for small α (series below 0.1)."""
+    if abs(alpha) < 0.1:
+        a2 = alpha * alpha
+        return alpha * a2 / 6.0 * (1.0 - a2 / 20.0 * (1.0 - a2 / 42.0 * (1.0 - a2 / 72.0)))
+    return alpha - math.sin(alpha)
+
+
+def solve_alpha(ratio: float) -> float:
+    """The root α ≥ 0 of α - sin α = ratio (eq. 11), to machine precision (Brent on a bracket)."""
+    if ratio <= 0.0:
+        return 0.0
+    upper = ratio + 1.0  # α - sin α ≥ α - 1
+    lower = min((6.0 * ratio) ** (1.0 / 3.0), upper) * 0.5
+    return brentq(lambda x: alpha_minus_sin(x) - ratio, lower if alpha_minus_sin(lower) < ratio else 0.0,
+                  upper, xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=500)
+
+
+def decelerated(rig: Rig, start: PlantState, t: np.ndarray):
+    """u, x_p, x_p' and z under u'' = -a from `start` at t = 0 (closed form of eq. 1)."""
+    a, w, L = rig.a_max, rig.omega, rig.length
+    t = np.asarray(t, dtype=float)
+    rot = np.exp(1j * w * t)
+    z = rot * start.z + 1j * a / (w * L) * (rot - 1.0)
+    u = start.u + start.v * t - 0.5 * a * t * t
+    x_p = u - L * z.imag / w
+    v_p = start.v - a * t - L * z.real
+    return u, x_p, v_p, z
+
+
+def braking_stage(rig: Rig, state: EStopState) -> BrakingStage:
+    """Full deceleration from `state` (already in the travel frame) to the farthest point (eq. 11)."""
+    a, w, L = rig.a_max, rig.omega, rig.length
+    start = PlantState(0.0, state.speed, complex(state.rate, w * state.angle))
+    if state.angle == 0.0 and state.rate == 0.0:
+        if state.speed <= 0.0:
+            return BrakingStage(0.0, 0.0, 0.0, start, start)
+        alpha = solve_alpha(w * state.speed / a)
+        return _stage_at(rig, start, alpha / w)
+    # General state: candidates are t = 0, the trolley's stop and every downward zero of x_p'.
+    horizon = (abs(start.v) + L * abs(start.z) + 2.0 * a / w) / a + rig.period
+    grid = np.linspace(0.0, horizon, int(math.ceil(horizon / rig.period * 64)) + 2)
+    _, _, v_p, _ = decelerated(rig, start, grid)
+    candidates = [0.0, max(start.v, 0.0) / a]
+    for i in np.nonzero((v_p[:-1] > 0.0) & (v_p[1:] <= 0.0))[0]:
+        f = lambda t: float(decelerated(rig, start, t)[2])
+        candidates.append(grid[i + 1] if v_p[i + 1] == 0.0 else
+                          brentq(f, grid[i], grid[i + 1], xtol=1e-300, rtol=4 * np.finfo(float).eps))
+    times = np.array(candidates)
+    u, x_p, _, _ = decelerated(rig, start, times)
+    best = int(np.argmax(np.maximum(u, x_p)))
+    return _stage_at(rig, start, float(times[best]))
+
+
+def _stage_at(rig: Rig, start: PlantState, t_d: float) -> BrakingStage:
+    u, x_p, _, z = decelerated(rig, start, t_d)
+    limit = max(float(u), float(x_p))
+    end = PlantState(float(u), start.v - rig.a_max * t_d, complex(z))
+    return BrakingStage(rig.omega * t_d, t_d, limit, start, end)

@@ -1,0 +1,194 @@
+"""The `cranebrake` command line: plan, compare, singular-times (and, with the FMU extras, cosim, sweep).
+
+With --json, stdout holds only the JSON object; warnings and progress go to stderr. Exit status:
+0 feasible / done, 1 the limits cannot be met, 2 invalid arguments.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+from .baselines import all_baselines
+from .families import FAMILIES
+from .plan import plan_stop
+from .rig import EStopState, Rig, STANDARD_GRAVITY
+from .singular import singular_times
+
+
+class UsageError(Exception):
+    pass
+
+
+class Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise UsageError(f"{self.prog}: {message}")
+
+
+def _rig_args(p, with_vmax=True):
+    p.add_argument("--length", type=float, required=True, help="cable length L [m]")
+    p.add_argument("--speed", type=float, required=True, help="trolley speed at the e-stop v_c [m/s]")
+    p.add_argument("--accel", type=float, required=True, help="acceleration limit a_max [m/s²]")
+    p.add_argument("--gravity", type=float, default=STANDARD_GRAVITY, help="g [m/s²] (default 9.81)")
+    if with_vmax:
+        p.add_argument("--vmax", type=float, default=None, help="trolley speed limit [m/s] (default: none)")
+
+
+def build_parser() -> Parser:
+    parser = Parser(prog="cranebrake", description="Shaped-input emergency braking for overhead cranes "
+                    "(Al-Fadhli, Alghanim, Khorshid 2025). SI units; x forward in the direction of travel.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
+
+    p = sub.add_parser("plan", help="plan an emergency stop and verify its limits",
+                       description="Braking stage (eq. 11) then the shortest feasible shaping stage.")
+    _rig_args(p)
+    p.add_argument("--shaper", choices=sorted(FAMILIES), default="steps", help="shaping family (default steps)")
+    p.add_argument("--inputs", type=int, default=4, help="number of inputs N ≥ 3 (default 4)")
+    p.add_argument("--shaping-time", type=float, default=None, help="fixed shaping duration T [s] (default: shortest)")
+    p.add_argument("--max-shaping-time", type=float, default=None,
+                   help="longest T searched [s] (default 20 swing periods)")
+    p.add_argument("--cycle-time", type=float, default=None, help="controller cycle h [s]: plan on its grid")
+    p.add_argument("--initial-angle", type=float, default=0.0, help="swing angle θ0 at the e-stop [rad]")
+    p.add_argument("--initial-rate", type=float, default=0.0, help="swing rate θ0' at the e-stop [rad/s]")
+    p.add_argument("--plot", metavar="FILE.png", help="write acceleration, velocity, swing and position plots")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.set_defaults(run=cmd_plan)
+
+    c = sub.add_parser("compare", help="compare the proposed stops with TORB, ZV, ZVD, EI, time-optimal ZV",
+                       description="One row per method: stop time, payload excursion, residual swing, peak |u''|.")
+    _rig_args(c)
+    c.add_argument("--plot", metavar="FILE.png", help="write the Fig. 7 comparison")
+    c.add_argument("--json", action="store_true", help='print {"rows": [...]} on stdout')
+    c.set_defaults(run=cmd_compare)
+
+    s = sub.add_parser("singular-times", help="shaping durations where the N = 3 conditions are singular",
+                       description="Roots of eq. 17 (steps) or eq. 25 (poly), T being the shaping duration.")
+    s.add_argument("--length", type=float, required=True, help="cable length L [m]")
+    s.add_argument("--gravity", type=float, default=STANDARD_GRAVITY, help="g [m/s²] (default 9.81)")
+    s.add_argument("--shaper", choices=sorted(FAMILIES), default="steps", help="shaping family")
+    s.add_argument("--inputs", type=int, default=3, help="must be 3")
+    s.add_argument("--max-time", type=float, required=True, help="largest shaping duration [s]")
+    s.add_argument("--json", action="store_true", help='print {"singular_times": [...]}')
+    s.set_defaults(run=cmd_singular)
+    try:
+        from cranebrake_fmi.cli import add_commands
+    except ImportError:
+        pass
+    else:
+        add_commands(sub, _rig_args)
+    return parser
+
+
+def _rig(args) -> Rig:
+    return Rig(args.length, args.accel, args.gravity, getattr(args, "vmax", None))
+
+
+def _clean(value):
+    """JSON-safe: non-finite floats become null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_clean(v) for v in value]
+    return value
+
+
+def emit(obj, as_json: bool, text: str) -> None:
+    print(json.dumps(_clean(obj), indent=None if as_json else 2) if as_json else text)
+
+
+def cmd_plan(args) -> int:
+    rig = _rig(args)
+    state = EStopState(args.speed, args.initial_angle, args.initial_rate)
+    plan = plan_stop(rig, state, args.shaper, args.inputs, shaping_time=args.shaping_time,
+                     max_shaping_time=args.max_shaping_time, cycle_time=args.cycle_time)
+    out = plan.summary()
+    if args.plot:
+        from .plots import plot_plan
+        plot_plan(plan, args.plot)
+    if args.json:
+        emit(out, True, "")
+    else:
+        print(_plan_text(out, args.plot))
+    return 0 if plan.feasible else 1
+
+
+def _plan_text(o: dict, plot: str | None) -> str:
+    lines = [f"{o['name']}: {'feasible' if o['feasible'] else 'INFEASIBLE'}",
+             f"  braking stage   α = {o['alpha']:.6f} rad, t_d = {o['braking_time']:.6f} s",
+             f"  safety limit    X = {o['safety_limit']:.6f} m (payload's farthest point)"]
+    if o["feasible"]:
+        lines += [f"  shaping time    T = {o['shaping_time']:.6f} s, total {o['total_time']:.6f} s",
+                  f"  payload max     {o['payload_max_excursion']:.6f} m   trolley max {o['trolley_max_position']:.6f} m"
+                  f"   trolley final {o['trolley_final_position']:.6f} m",
+                  f"  residual swing  {o['residual_swing_amplitude']:.3e} rad   peak |u''| {o['peak_acceleration']:.6f} m/s²",
+                  "  inputs          " + ", ".join(f"{x:.6g}" for x in o["inputs"])]
+    else:
+        lines.append(f"  reason: {o['reason']}")
+    if plot:
+        lines.append(f"  plot written to {plot}")
+    return "\n".join(lines)
+
+
+def compare_plans(rig: Rig, state: EStopState):
+    """The proposed plans of the comparison and the baselines, in the contract's order."""
+    proposed = [plan_stop(rig, state, fam, n) for fam, n in
+                [("steps", 3), ("steps", 4), ("steps", 5), ("poly", 4), ("poly", 5)]]
+    return proposed + all_baselines(rig, state)
+
+
+def compare_row(plan) -> dict:
+    ok = plan.feasible
+    val = (lambda v: float(v)) if ok else (lambda v: None)
+    return {"name": plan.name, "feasible": ok, "reason": plan.reason or None,
+            "stop_time": val(plan.duration), "payload_max_excursion": val(plan.payload_max_excursion),
+            "residual_swing_amplitude": val(plan.residual_swing_amplitude),
+            "peak_acceleration": val(plan.peak_acceleration), "safety_limit": plan.safety_limit}
+
+
+def cmd_compare(args) -> int:
+    rig = _rig(args)
+    plans = compare_plans(rig, EStopState(args.speed))
+    rows = [compare_row(p) for p in plans]
+    if args.plot:
+        from .plots import plot_compare
+        plot_compare([p for p in plans if p.feasible], args.plot)
+    if args.json:
+        emit({"rows": rows}, True, "")
+    else:
+        print(f"{'method':18s} {'stop [s]':>9s} {'excursion [m]':>14s} {'residual [rad]':>15s} {'peak [m/s²]':>12s}")
+        for r in rows:
+            if r["feasible"]:
+                print(f"{r['name']:18s} {r['stop_time']:9.4f} {r['payload_max_excursion']:14.6f} "
+                      f"{r['residual_swing_amplitude']:15.3e} {r['peak_acceleration']:12.4f}")
+            else:
+                print(f"{r['name']:18s} infeasible: {r['reason']}")
+    return 0
+
+
+def cmd_singular(args) -> int:
+    times = singular_times(Rig(args.length, 1.0, args.gravity), args.shaper, args.max_time, args.inputs)
+    if args.json:
+        emit({"singular_times": times}, True, "")
+    else:
+        print("singular shaping times [s]: " + ", ".join(f"{t:.4f}" for t in times))
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        return args.run(args)
+    except UsageError as exc:
+        print(exc, file=sys.stderr)
+        return 2
+    except ValueError as exc:
+        print(f"cranebrake: invalid argument: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,40 @@
+"""End conditions of the shaping stage (method.md §3, replacing the right-hand sides of eqs. 12 and 22).
+
+With the state at the start of the shaping stage (trolley speed v_d, swing state z_d = θ' + i w θ),
+the system is at rest at the end of the stage exactly when
+
+    ∫_0^T u''(t_d + s) e^{-i w s} ds = -L z_d      (no residual swing: two real rows)
+    ∫_0^T u''(t_d + s) ds            = -v_d        (trolley stopped: one real row)
+
+From cruise z_d and v_d follow from eq. 11, and the first line is a(e^{iα} - 1)/(i w) e^{...}: the
+corrected eqs. 12a/b and 22a/b. The rows are linear in the family's inputs p.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .families import Basis
+from .response import PiecewiseInput, PlantState
+from .rig import Rig
+
+
+def condition_matrix(basis: Basis, rig: Rig) -> np.ndarray:
+    """3 × N matrix: Re and Im of ∫ b_j e^{-iws} ds, and ∫ b_j ds, for every basis function b_j."""
+    rows = np.empty((3, basis.size))
+    for j in range(basis.size):
+        response = PiecewiseInput(basis.breaks, basis.columns[j], rig.omega, rig.length)
+        moment = response.input_moment()
+        rows[:, j] = moment.real, moment.imag, response.end.v
+    return rows
+
+
+def condition_rhs(start: PlantState, rig: Rig) -> np.ndarray:
+    """Right-hand side [Re(-L z_d), Im(-L z_d), -v_d] for the state at the start of shaping."""
+    target = -rig.length * start.z
+    return np.array([target.real, target.imag, -start.v])
+
+
+def singular_measure(basis: Basis, rig: Rig) -> float:
+    """det of the (square, N = 3) condition matrix, scaled by T³ so it stays O(1) (eqs. 17, 25)."""
+    T = basis.breaks[-1]
+    return float(np.linalg.det(condition_matrix(basis, rig)) / T ** 3)

@@ -1,0 +1,107 @@
+"""The table of shaping families (paper eqs. 3 and 18; method.md §4).
+
+Each family maps (shaping time T, number of inputs N, optional cycle time h) to a `Basis`: N basis
+functions on [0, T], each piecewise polynomial on common breaks. The shaping-stage command is
+u''(t_d + s) = Σ_j p_j b_j(s); every condition and limit is linear in p. Adding a family is adding one
+short function and one row in `FAMILIES` (the model is Klipper's shaper_defs.py).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Basis:
+    """Breaks 0 = s_0 < ... < s_M = T and columns[j, m, k]: coefficient of (s - s_m)^k in b_j on segment m."""
+
+    breaks: np.ndarray
+    columns: np.ndarray
+
+    @property
+    def size(self) -> int:
+        return self.columns.shape[0]
+
+    @property
+    def piecewise_constant(self) -> bool:
+        return self.columns.shape[2] == 1
+
+    def values(self, s: np.ndarray) -> np.ndarray:
+        """b_j(s) for every j: shape (len(s), N); s = T takes the last segment's end value."""
+        s = np.asarray(s, float)
+        m = np.clip(np.searchsorted(self.breaks, s, side="right") - 1, 0, len(self.breaks) - 2)
+        tau = s - self.breaks[m]
+        powers = tau[:, None] ** np.arange(self.columns.shape[2])
+        return np.einsum("jik,ik->ij", self.columns[:, m, :], powers)
+
+    def command(self, p: np.ndarray) -> np.ndarray:
+        """Segment coefficients (M, K) of Σ_j p_j b_j."""
+        return np.tensordot(np.asarray(p, float), self.columns, axes=1)
+
+
+def equal_steps(T: float, n: int, cycle: float | None = None) -> Basis:
+    """Eq. 3: N steps of equal length T/N; b_j = 1 on the j-th step. On a cycle grid T/N is a whole
+    number of cycles already, so the sampled family is the same."""
+    breaks = np.linspace(0.0, T, n + 1)
+    return Basis(breaks, np.eye(n)[:, :, None])
+
+
+def polynomial(T: float, n: int, cycle: float | None = None) -> Basis:
+    """Eq. 18: u'' = Σ_k c_k s^{k-1}, s = t - t_d, degree N-1. Internally b_j = (s/T)^j so that every
+    p_j is an acceleration (m/s²); `inputs_from` turns p into the c_k of eq. 18. With a cycle time h
+    the command is held at its value at each cycle start: one constant segment per cycle."""
+    if cycle is None:
+        columns = np.zeros((n, 1, n))
+        for j in range(n):
+            columns[j, 0, j] = T ** -j
+        return Basis(np.array([0.0, T]), columns)
+    cycles = int(round(T / cycle))
+    breaks = np.arange(cycles + 1) * cycle
+    sigma = breaks[:-1] / T
+    return Basis(breaks, (sigma[None, :] ** np.arange(n)[:, None])[:, :, None])
+
+
+@dataclass(frozen=True)
+class Family:
+    """A shaping family: its basis, the grid its shaping time lives on, and how inputs are reported."""
+
+    name: str
+    summary: str
+    basis: Callable[[float, int, float | None], Basis]
+    time_unit: Callable[[int, float], float]
+    inputs_from: Callable[[np.ndarray, float], list[float]]
+
+
+FAMILIES: dict[str, Family] = {
+    "steps": Family("steps", "N equal acceleration steps (eqs. 3-17)", equal_steps,
+                    time_unit=lambda n, h: n * h,
+                    inputs_from=lambda p, T: [float(x) for x in p]),
+    "poly": Family("poly", "polynomial of degree N-1 in s = t - t_d (eqs. 18-25)", polynomial,
+                   time_unit=lambda n, h: h,
+                   inputs_from=lambda p, T: [float(x) * T ** -j for j, x in enumerate(p)]),
+}
+
+
+def get_family(name: str) -> Family:
+    """The family called `name`, or ValueError naming it."""
+    try:
+        return FAMILIES[name]
+    except KeyError:
+        raise ValueError(f"unknown shaping family {name!r}; known: {', '.join(FAMILIES)}") from None
+
+
+def snap_to_grid(T: float, unit: float) -> float:
+    """The multiple of `unit` nearest to T (at least one unit)."""
+    return max(1, int(round(T / unit))) * unit
+
+
+def check_inputs(n: int) -> int:
+    """N as int, or ValueError naming it unless it is an integer ≥ 3 (three end conditions)."""
+    if isinstance(n, bool) or not float(n).is_integer() or not math.isfinite(float(n)):
+        raise ValueError(f"inputs must be an integer ≥ 3, got {n!r}")
+    if int(n) < 3:
+        raise ValueError(f"inputs must be ≥ 3 (three end conditions), got {n!r}")
+    return int(n)

@@ -1,0 +1,225 @@
+"""Limits and feasibility of the shaping stage (method.md §5).
+
+For a fixed shaping time T every limit is linear in the family's inputs p:
+  |u''| ≤ a_max,  u ≤ X,  x_p ≤ X,  |u'| ≤ v_max (when given), plus the three end conditions.
+N = 3 is solved directly from the 3×3 conditions (eqs. 16, 24); N > 3 is a linear program (HiGHS)
+that minimises the peak |u''| (the free inputs of eqs. 14-15, 23). Limits are imposed on a grid and the
+solution is checked against the exact extrema; points that violate are added and the LP re-solved.
+The shortest feasible T is found by scanning upward and bisecting inside the first bracket, since the
+feasible set of T is not an interval (the singular times of eqs. 17, 25 cut it).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq, linprog
+
+from . import extrema
+from .conditions import condition_matrix, condition_rhs
+from .families import Basis, Family, snap_to_grid
+from .response import PiecewiseInput, PlantState
+from .rig import Rig
+
+POSITION_TOL = 1e-10      # m: allowed overshoot of X by rounding
+ACCEL_MARGIN = 1e-9       # relative: feasibility asks peak ≤ a_max (1 - margin)
+SCAN_PER_PERIOD = 32      # shaping times tried per swing period in the scan
+HIGHS = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
+
+
+@dataclass(frozen=True)
+class Check:
+    """Exact extrema of one candidate: peak |u''|, overshoot of X (m), overshoot of v_max (m/s), and times."""
+
+    peak: float
+    t_peak: float
+    overshoot: float
+    t_overshoot: float
+    speed_over: float
+    t_speed: float
+    t_accel_extrema: np.ndarray
+
+
+@dataclass(frozen=True)
+class Shaping:
+    """Inputs p for one shaping time T, with the peak |u''| and whether every limit holds."""
+
+    T: float
+    basis: Basis | None
+    p: np.ndarray | None
+    peak: float
+    feasible: bool
+    reason: str = ""
+
+
+class ShapingProblem:
+    """The limits of one e-stop: rig, state at the start of shaping, safety limit X, family and N."""
+
+    def __init__(self, rig: Rig, start: PlantState, limit: float, family: Family, n: int,
+                 cycle: float | None = None):
+        self.rig, self.start, self.limit = rig, start, limit
+        self.family, self.n, self.cycle = family, n, cycle
+        self._hints = (np.zeros(0), np.zeros(0))  # shaping-time fractions worth constraining (warm start)
+
+    # -- one shaping time ---------------------------------------------------------------------------
+    def solve(self, T: float, relaxed: bool = False) -> Shaping:
+        """The inputs with the smallest peak |u''| that meet the end conditions and position limits at T.
+
+        `relaxed` imposes the limits on the initial grid only: one LP, a necessary condition (used to skip
+        shaping times quickly in the scan)."""
+        basis = self.family.basis(T, self.n, self.cycle)
+        A = condition_matrix(basis, self.rig)
+        b = condition_rhs(self.start, self.rig)
+        if self.n == 3:
+            return self._direct(T, basis, A, b)
+        return self._linear_program(T, basis, A, b, rounds=1 if relaxed else 12)
+
+    def _direct(self, T, basis, A, b) -> Shaping:
+        if abs(np.linalg.det(A)) < 1e-13 * np.prod(np.linalg.norm(A, axis=0)):
+            return Shaping(T, basis, None, math.inf, False, f"the 3×3 end conditions are singular at T = {T:.6g} s")
+        p = np.linalg.solve(A, b)
+        return self._judge(T, basis, p, self._check(basis, p))
+
+    def _linear_program(self, T, basis, A, b, rounds: int) -> Shaping:
+        pos_t = np.union1d(extrema.dense_times(basis.breaks, self.rig.period, 48)[1:], self._hints[0] * T)
+        acc_t = basis.breaks[:-1] if basis.piecewise_constant else np.linspace(0.0, T, 129)
+        acc_t = np.union1d(acc_t, self._hints[1] * T)
+        spacing = T / 128
+        for _ in range(rounds):
+            p, lp_peak, failure = self._lp(basis, A, b, pos_t, acc_t)
+            if p is None:
+                return Shaping(T, basis, None, math.inf, False, failure)
+            if rounds == 1:
+                ok = lp_peak <= self.rig.a_max * (1.0 - ACCEL_MARGIN)
+                return Shaping(T, basis, p, lp_peak, ok, "" if ok else f"peak acceleration {lp_peak:.4g} m/s² "
+                               f"exceeds a_max = {self.rig.a_max:g} m/s² on the grid")
+            check = self._check(basis, p)
+            accel_ok = basis.piecewise_constant or check.peak <= lp_peak * (1 + 1e-10) + 1e-13
+            if accel_ok and check.overshoot <= POSITION_TOL and check.speed_over <= 1e-12:
+                break
+            pos_t = np.union1d(pos_t, [check.t_overshoot, check.t_speed])
+            # exchange step: every local extremum of u'', with a local grid that shrinks 4x per round
+            spacing /= 4
+            near = check.t_accel_extrema[:, None] + spacing * np.arange(-2, 3)
+            acc_t = np.union1d(acc_t, np.clip(near.ravel(), 0.0, T))
+        # the extra points found here are good starting points at nearby shaping times (warm start)
+        self._hints = (pos_t[-64:] / T, np.append(check.t_accel_extrema, acc_t[-32:]) / T)
+        return self._judge(T, basis, p, check)
+
+    def _lp(self, basis: Basis, A, b, pos_t, acc_t):
+        """min t s.t. A p = b, |u''(s_i)| ≤ t, u(s_i) ≤ X, x_p(s_i) ≤ X, |u'(s_i)| ≤ v_max → (p, t, why)."""
+        rig, n = self.rig, basis.size
+        free = PiecewiseInput(basis.breaks, np.zeros((len(basis.breaks) - 1, 1)), rig.omega, rig.length,
+                              self.start).at(pos_t)
+        unit = [PiecewiseInput(basis.breaks, basis.columns[j], rig.omega, rig.length) for j in range(n)]
+        resp = [u.at(pos_t) for u in unit]
+        acc = basis.values(acc_t)
+        zeros = np.zeros((len(pos_t), 1))
+        ones = np.ones((len(acc_t), 1))
+        Gx = np.column_stack([r.payload_position for r in resp])
+        Gu = np.column_stack([r.position for r in resp])
+        rows = [np.hstack((acc, -ones)), np.hstack((-acc, -ones)), np.hstack((Gx, zeros)), np.hstack((Gu, zeros))]
+        rhs = [np.zeros(len(acc_t)), np.zeros(len(acc_t)),
+               self.limit - free.payload_position, self.limit - free.position]
+        if rig.v_max is not None:
+            Gv = np.hstack((np.column_stack([r.velocity for r in resp]), zeros))
+            rows += [Gv, -Gv]
+            rhs += [rig.v_max - free.velocity, rig.v_max + free.velocity]
+        cost = np.zeros(n + 1)
+        cost[-1] = 1.0
+        res = linprog(cost, A_ub=np.vstack(rows), b_ub=np.concatenate(rhs),
+                      A_eq=np.hstack((A, np.zeros((3, 1)))), b_eq=b,
+                      bounds=[(None, None)] * n + [(0.0, None)], method="highs", options=HIGHS)
+        if res.status != 0:
+            why = ("no inputs keep the trolley and payload within the safety limit" if res.status == 2
+                   else f"linear program failed: {res.message}")
+            return None, math.inf, why
+        p = res.x[:n]
+        p = p + A.T @ np.linalg.solve(A @ A.T, b - A @ p)  # polish A p = b to rounding
+        return p, float(res.x[-1]), ""
+
+    def _check(self, basis: Basis, p) -> "Check":
+        """The exact extrema of the shaping stage under inputs p, against the limits."""
+        response = PiecewiseInput(basis.breaks, basis.command(p), self.rig.omega, self.rig.length, self.start)
+        peak, t_peak = extrema.peak_acceleration(response)
+        xp, t_xp = extrema.max_position(response, self.rig.period, "payload")
+        xu, t_xu = extrema.max_position(response, self.rig.period, "trolley")
+        over, t_over = (xp, t_xp) if xp >= xu else (xu, t_xu)
+        speed_over, t_speed = 0.0, 0.0
+        if self.rig.v_max is not None:
+            speed, t_speed = extrema.peak_speed(response)
+            speed_over = speed - self.rig.v_max
+        return Check(peak, t_peak, over - self.limit, t_over, speed_over, t_speed,
+                     np.append(extrema.acceleration_extrema(response), t_peak))
+
+    def _judge(self, T, basis, p, check: "Check") -> Shaping:
+        a = self.rig.a_max
+        if check.overshoot > POSITION_TOL:
+            why = f"the payload or trolley passes the safety limit by {check.overshoot:.3g} m"
+        elif check.speed_over > 1e-12:
+            why = f"the trolley speed exceeds v_max = {self.rig.v_max:g} m/s by {check.speed_over:.3g} m/s"
+        elif check.peak > a * (1.0 - ACCEL_MARGIN):
+            why = f"peak acceleration {check.peak:.4g} m/s² exceeds a_max = {a:g} m/s²"
+        else:
+            why = ""
+        return Shaping(T, basis, p, check.peak, not why, why)
+
+    # -- the shortest shaping time ------------------------------------------------------------------
+    def lower_bound(self) -> float:
+        """No T below max(|v_d|, L|z_d|)/a_max can meet the end conditions with |u''| ≤ a_max."""
+        a = self.rig.a_max
+        return max(abs(self.start.v) / a, self.rig.length * abs(self.start.z) / a, 1e-3 * self.rig.period)
+
+    def shortest(self, t_max: float, progress=None) -> Shaping:
+        """The shortest feasible T ≤ t_max (scan, then bisect in the first infeasible→feasible bracket)."""
+        unit = self.family.time_unit(self.n, self.cycle) if self.cycle else None
+        step = self.rig.period / SCAN_PER_PERIOD
+        if unit:
+            step = max(unit, snap_to_grid(step, unit))
+        T = self.lower_bound()
+        T = unit * math.ceil(T / unit - 1e-9) if unit else T
+        previous, tried, min_peak, breaches = None, 0, math.inf, 0
+        while T <= t_max * (1 + 1e-12):
+            trial = self.solve(T, relaxed=True)
+            if trial.feasible:
+                trial = self.solve(T)
+            if progress:
+                progress(T)
+            if trial.feasible:
+                return trial if previous is None else self._bisect(previous, trial, unit)
+            tried += 1
+            min_peak = min(min_peak, trial.peak)
+            breaches += "safety limit" in trial.reason
+            previous = T
+            T += step
+        why = (f"no shaping time up to {t_max:.4g} s meets every limit ({self.family.name}, N = {self.n}): "
+               f"the smallest peak acceleration found was {min_peak:.4g} m/s² against a_max = "
+               f"{self.rig.a_max:g} m/s², and {breaches} of {tried} shaping times tried let the payload or "
+               f"trolley pass the safety limit")
+        return Shaping(math.nan, None, None, math.inf, False, why)
+
+    def _bisect(self, lo: float, hi_trial: Shaping, unit: float | None) -> Shaping:
+        """The feasibility boundary inside (lo, hi]: integer bisection on a cycle grid, else Brent's method
+        on peak(T) - a_max (the peak is continuous where only the acceleration limit binds; a trial that
+        breaks another limit counts as too short)."""
+        best = hi_trial
+        if unit:
+            k_lo, k_hi = int(round(lo / unit)), int(round(hi_trial.T / unit))
+            while k_hi - k_lo > 1:
+                mid = (k_lo + k_hi) // 2
+                trial = self.solve(mid * unit)
+                k_lo, k_hi, best = (k_lo, mid, trial) if trial.feasible else (mid, k_hi, best)
+            return best
+        a_eff = self.rig.a_max * (1.0 - ACCEL_MARGIN)
+
+        def excess(T: float) -> float:
+            nonlocal best
+            trial = self.solve(T)
+            if trial.feasible:
+                best = trial if trial.T < best.T else best
+                return trial.peak - a_eff
+            return trial.peak - a_eff if trial.reason.startswith("peak acceleration") else a_eff
+
+        brentq(excess, lo, hi_trial.T, xtol=1e-13, rtol=1e-12, maxiter=200)
+        return best

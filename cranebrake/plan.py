@@ -1,0 +1,210 @@
+"""The braking plan: computed once from (rig, state at the e-stop, family), then queried (Ruckig-style).
+
+`plan_stop` runs the method: the braking stage (eq. 11), then the shaping stage of the chosen family
+with the shortest feasible shaping time (or a given one), optionally on a controller's cycle grid
+(method.md §6). The resulting `BrakingPlan` holds the command as segments covering [0, duration) and
+answers `at_time(t)`, its extrema and its residual swing from the exact closed-form response.
+All positions are in the travel frame, relative to the trolley at the e-stop; `direction` (±1) maps
+them back to the caller's x axis.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from . import extrema
+from .braking import BrakingStage, braking_stage, decelerated
+from .families import check_inputs, get_family, snap_to_grid
+from .feasibility import ShapingProblem
+from .response import PiecewiseInput, PlantState
+from .rig import EStopState, Rig, require_positive
+
+DEFAULT_MAX_PERIODS = 20  # --max-shaping-time default: 20 swing periods
+
+
+@dataclass(frozen=True)
+class Segment:
+    """u''(t) = Σ_k coefficients[k] (t - start)^k on [start, end), t in s from the e-stop."""
+
+    start: float
+    end: float
+    coefficients: tuple[float, ...]
+
+    def as_dict(self) -> dict:
+        return {"start": self.start, "end": self.end, "coefficients": list(self.coefficients)}
+
+
+@dataclass(frozen=True)
+class Sample:
+    """The plan at some times: u'' (m/s²), u' (m/s), u (m), θ (rad), θ' (rad/s), x_p (m)."""
+
+    acceleration: np.ndarray
+    velocity: np.ndarray
+    position: np.ndarray
+    theta: np.ndarray
+    dtheta: np.ndarray
+    payload_position: np.ndarray
+
+
+class BrakingPlan:
+    """A braking command with its exact linear-plant response; metrics are computed lazily, once."""
+
+    def __init__(self, name: str, rig: Rig, state: EStopState, direction: int, breaks, coefficients, *,
+                 stage: BrakingStage | None = None, shaping_time: float | None = None, inputs=(),
+                 feasible: bool = True, reason: str = "", cycle_time: float | None = None):
+        self.name, self.rig, self.state, self.direction = name, rig, state, direction
+        self.stage, self.shaping_time, self.inputs = stage, shaping_time, list(inputs)
+        self.feasible, self.reason, self.cycle_time = feasible, reason, cycle_time
+        travel = state.in_travel_frame(direction)
+        start = PlantState(0.0, travel.speed, complex(travel.rate, rig.omega * travel.angle))
+        breaks = np.asarray(breaks, float)
+        coefficients = np.asarray(coefficients, float).reshape(len(breaks) - 1, -1)
+        if len(breaks) < 2:  # nothing to do: an empty command
+            breaks, coefficients = np.array([0.0, 0.0]), np.zeros((1, 1))
+        self.response = PiecewiseInput(breaks, coefficients, rig.omega, rig.length, start)
+
+    # -- the command -------------------------------------------------------------------------------
+    @property
+    def duration(self) -> float:
+        """Time from the e-stop to the end of the command (s)."""
+        return float(self.response.breaks[-1])
+
+    @cached_property
+    def segments(self) -> list[Segment]:
+        b, C = self.response.breaks, self.response.coefficients
+        return [Segment(float(b[m]), float(b[m + 1]), tuple(float(c) for c in (np.trim_zeros(C[m], "b") + 0.0))
+                or (0.0,)) for m in range(len(C)) if b[m + 1] > b[m]]
+
+    def at_time(self, t) -> Sample:
+        """(u'', u', u, θ, θ', x_p) at time(s) t (s from the e-stop), travel frame; after the end, free motion."""
+        r = self.response.at(t)
+        return Sample(r.acceleration, r.velocity, r.position, r.theta, r.dtheta, r.payload_position)
+
+    # -- metrics, from the closed form -------------------------------------------------------------
+    @property
+    def safety_limit(self) -> float | None:
+        return None if self.stage is None else self.stage.safety_limit
+
+    @cached_property
+    def payload_max_excursion(self) -> float:
+        """Farthest payload position (m), over the command and the free swing after it."""
+        inside, _ = extrema.max_position(self.response, self.rig.period, "payload")
+        return max(inside, extrema.swing_peak_after(self.response))
+
+    @cached_property
+    def trolley_max_position(self) -> float:
+        return extrema.max_position(self.response, self.rig.period, "trolley")[0]
+
+    @property
+    def trolley_final_position(self) -> float:
+        return float(self.response.end.u)
+
+    @property
+    def final_velocity(self) -> float:
+        return float(self.response.end.v)
+
+    @property
+    def residual_swing_amplitude(self) -> float:
+        """Amplitude (rad) of the swing left after the command ends."""
+        return extrema.residual_amplitude(self.response)
+
+    @cached_property
+    def peak_acceleration(self) -> float:
+        return extrema.peak_acceleration(self.response)[0]
+
+    @cached_property
+    def peak_speed(self) -> float:
+        return extrema.peak_speed(self.response)[0]
+
+    @cached_property
+    def jerk(self) -> tuple[float, float]:
+        """(peak |u'''| inside segments, largest jump of u'')."""
+        return extrema.peak_jerk(self.response)
+
+    def summary(self) -> dict:
+        """The plan as the JSON object of the `cranebrake plan` contract."""
+        stage = self.stage
+        ok = self.feasible
+        metric = (lambda v: float(v)) if ok else (lambda v: None)
+        return {
+            "name": self.name,
+            "feasible": ok,
+            "reason": self.reason if not ok else None,
+            "direction": self.direction,
+            "alpha": None if stage is None else stage.alpha,
+            "braking_time": None if stage is None else stage.duration_applied,
+            "safety_limit": self.safety_limit,
+            "shaping_time": self.shaping_time if ok else None,
+            "total_time": metric(self.duration),
+            "cycle_time": self.cycle_time,
+            "payload_max_excursion": metric(self.payload_max_excursion),
+            "trolley_max_position": metric(self.trolley_max_position),
+            "trolley_final_position": metric(self.trolley_final_position),
+            "final_velocity": metric(self.final_velocity),
+            "residual_swing_amplitude": metric(self.residual_swing_amplitude),
+            "peak_acceleration": metric(self.peak_acceleration),
+            "peak_speed": metric(self.peak_speed),
+            "peak_jerk": metric(self.jerk[0]),
+            "max_acceleration_jump": metric(self.jerk[1]),
+            "inputs": self.inputs if ok else [],
+            "segments": [s.as_dict() for s in self.segments],
+        }
+
+
+@dataclass(frozen=True)
+class AppliedStage(BrakingStage):
+    """The braking stage as applied: on a cycle grid it lasts a whole number of cycles (≥ t_d)."""
+
+    duration_applied: float = 0.0
+
+
+def apply_braking(rig: Rig, state: EStopState, cycle: float | None) -> AppliedStage:
+    """Eq. 11 in the travel frame; with a cycle time the braking lasts ceil(t_d / h) cycles, so the
+    payload's farthest point X is still reached inside the braking stage."""
+    stage = braking_stage(rig, state)
+    t_apply = stage.duration
+    if cycle:
+        t_apply = math.ceil(stage.duration / cycle - 1e-9) * cycle
+    u, _, _, z = decelerated(rig, stage.start, t_apply)
+    end = PlantState(float(u), stage.start.v - rig.a_max * t_apply, complex(z))
+    return AppliedStage(stage.alpha, stage.duration, stage.safety_limit, stage.start, end, t_apply)
+
+
+def plan_stop(rig: Rig, state: EStopState, family: str = "steps", inputs: int = 4, *,
+              shaping_time: float | None = None, max_shaping_time: float | None = None,
+              cycle_time: float | None = None, progress=None) -> BrakingPlan:
+    """Plan an emergency stop (paper §2; method.md §2-6) and return the queried-later `BrakingPlan`."""
+    fam = get_family(family)
+    n = check_inputs(inputs)
+    h = None if cycle_time is None else require_positive("cycle time", cycle_time)
+    t_max = rig.period * DEFAULT_MAX_PERIODS if max_shaping_time is None else \
+        require_positive("max shaping time", max_shaping_time)
+    T_given = None if shaping_time is None else require_positive("shaping time", shaping_time)
+    direction = state.travel_direction(rig.length)
+    name = f"proposed-{fam.name}-{n}"
+    if state.is_at_rest():
+        return BrakingPlan(name, rig, state, direction, [0.0], np.zeros((0, 1)), shaping_time=0.0,
+                           stage=AppliedStage(0.0, 0.0, 0.0, PlantState(), PlantState(), 0.0), cycle_time=h)
+    stage = apply_braking(rig, state.in_travel_frame(direction), h)
+    problem = ShapingProblem(rig, stage.end, stage.safety_limit, fam, n, h)
+    if T_given is not None:
+        T = snap_to_grid(T_given, fam.time_unit(n, h)) if h else T_given
+        shaping = problem.solve(T)
+    else:
+        shaping = problem.shortest(t_max, progress)
+    braking = ([0.0, stage.duration_applied], [[-rig.a_max]]) if stage.duration_applied > 0 else ([0.0], [])
+    if not shaping.feasible:
+        return BrakingPlan(name, rig, state, direction, *braking, stage=stage, feasible=False,
+                           reason=shaping.reason, cycle_time=h, shaping_time=None)
+    basis = shaping.basis
+    C = basis.command(shaping.p)
+    order = max(1, C.shape[1])
+    head = np.zeros((len(braking[1]), order))
+    if len(braking[1]):
+        head[0, 0] = -rig.a_max
+    breaks = np.concatenate((braking[0], stage.duration_applied + basis.breaks[1:]))
+    return BrakingPlan(name, rig, state, direction, breaks, np.vstack((head, C)), stage=stage,
+                       shaping_time=float(shaping.T), inputs=fam.inputs_from(shaping.p, shaping.T), cycle_time=h)

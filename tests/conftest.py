@@ -1,0 +1,33 @@
+import numpy as np
+import pytest
+
+from cranebrake import verify
+
+LIMIT_TOL = 1e-9  # m, m/s²: rounding allowed on the 0.1 ms grid
+
+
+def check_plan_by_ode(plan, residual_tol=1e-9, speed_tol=1e-9, dt=1e-4):
+    """Integrate the plant under the plan's segments (independent of the planner) and check every limit."""
+    s = plan.state.in_travel_frame(plan.direction)
+    segments = [seg.as_dict() for seg in plan.segments]
+    traj = verify.simulate(segments, plan.rig.length, plan.rig.gravity, s.speed, s.angle, s.rate,
+                           t_end=plan.duration, dt=dt)
+    final = verify.final_state(segments, plan.rig.length, plan.rig.gravity, s.speed, s.angle, s.rate)
+    w = plan.rig.omega
+    assert np.hypot(final[2], final[3] / w) <= residual_tol, "residual swing"
+    assert abs(final[1]) <= speed_tol, "trolley not stopped"
+    X = plan.safety_limit
+    assert traj.x_payload.max() <= X + LIMIT_TOL, "payload passes X"
+    assert traj.u.max() <= X + LIMIT_TOL, "trolley passes X"
+    assert np.abs(traj.acceleration).max() <= plan.rig.a_max * (1 + 1e-12)
+    if plan.rig.v_max is not None:
+        assert np.abs(traj.v).max() <= plan.rig.v_max + LIMIT_TOL
+    # the plan's own closed-form claims agree with the ODE
+    assert abs(traj.x_payload.max() - plan.payload_max_excursion) < 1e-6
+    assert abs(final[0] - plan.trolley_final_position) < 1e-9
+    return traj
+
+
+@pytest.fixture
+def ode_check():
+    return check_plan_by_ode
