@@ -61,9 +61,9 @@ class BrakingPlan:
         travel = state.in_travel_frame(direction)
         start = PlantState(0.0, travel.speed, complex(travel.rate, rig.omega * travel.angle))
         breaks = np.asarray(breaks, float)
-        coefficients = np.asarray(coefficients, float).reshape(len(breaks) - 1, -1)
         if len(breaks) < 2:  # nothing to do: an empty command
             breaks, coefficients = np.array([0.0, 0.0]), np.zeros((1, 1))
+        coefficients = np.asarray(coefficients, float).reshape(len(breaks) - 1, -1)
         self.response = PiecewiseInput(breaks, coefficients, rig.omega, rig.length, start)
 
     # -- the command -------------------------------------------------------------------------------

@@ -1,0 +1,154 @@
+"""The e-stop controller that the planner FMU wraps: latch, plan once, replay the plan on the grid.
+
+A sampled controller between the operator's command and the trolley drive (method.md §6):
+- until the e-stop it passes the operator's acceleration `a_ref` through;
+- the e-stop latches the first time it is seen (when the command is read, or at a step); the plan
+  starts at the first instant whose command has not been delivered yet, from the measured state there
+  (or, when a command was already delivered for the current step, from the state predicted exactly
+  at the end of that step with the linear plant);
+- the plan is computed on the cycle grid (cycle = the communication step at the e-stop unless given),
+  so with a fixed step the plant stops with no residual swing; it runs to rest even if e-stop chatters;
+- after rest the command is 0; passing a_ref through again needs e_stop to be false;
+- if the chosen family is infeasible it falls back to other families, and as a last resort to full
+  deceleration until the trolley stands (no swing control), and says so.
+Units SI; commands and measurements in the plant's x axis (the plan's travel frame is mapped back).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .baselines import torb
+from .plan import BrakingPlan, plan_stop
+from .response import PiecewiseInput, PlantState
+from .rig import EStopState, Rig
+
+DRIVE, BRAKING, REST = "drive", "braking", "rest"
+AT_REST_SPEED = 1e-6   # m/s: below this, and ...
+AT_REST_SWING = 1e-6   # rad: ... with less swing than this, an e-stop has nothing to stop
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """Inputs at a communication point: e-stop, operator command (m/s²), trolley speed (m/s), θ, θ'."""
+
+    e_stop: bool
+    a_ref: float
+    v_trolley: float
+    theta: float
+    dtheta: float
+
+    def bad_value(self) -> tuple[str, float] | None:
+        for name in ("a_ref", "v_trolley", "theta", "dtheta"):
+            value = getattr(self, name)
+            if not math.isfinite(value):
+                return name, value
+        return None
+
+
+@dataclass
+class EStopController:
+    """Stateful controller; `command(t, m)` delivers the command for [t, next step), `step(t, h, m)` advances."""
+
+    rig: Rig
+    family: str = "steps"
+    inputs: int = 4
+    cycle_time: float | None = None
+    log: callable = print
+    mode: str = DRIVE
+    plan: BrakingPlan | None = None
+    origin: float = 0.0
+    feasible: bool = True
+    residual_swing: float = 0.0
+    _delivered: tuple[float, float] | None = field(default=None, repr=False)
+    _last_step: float | None = field(default=None, repr=False)
+    _latched_at: float = field(default=0.0, repr=False)
+    _pending: float = field(default=0.0, repr=False)
+
+    # -- outputs -----------------------------------------------------------------------------------
+    @property
+    def braking(self) -> bool:
+        return self.mode == BRAKING
+
+    @property
+    def stop_time(self) -> float:
+        """Predicted time from the e-stop to rest (s); 0 before an e-stop."""
+        return 0.0 if self.plan is None else self.origin - self._latched_at + self.plan.duration
+
+    @property
+    def safety_limit(self) -> float:
+        """X (m) relative to the trolley at the start of the plan, in the plant's x axis."""
+        if self.plan is None or self.plan.safety_limit is None:
+            return 0.0
+        return self.plan.direction * self.plan.safety_limit
+
+    # -- the two calls -----------------------------------------------------------------------------
+    def command(self, t: float, m: Measurement) -> float:
+        """The acceleration command (m/s²) to hold from time t until the next communication point."""
+        cycle = self.cycle_time or self._last_step  # unknown before the first step: latch in step()
+        if self.mode == DRIVE and m.e_stop and cycle and m.bad_value() is None:
+            self._latch(t, t, m, None, cycle)
+        value = self._value(t, m)
+        self._delivered = (t, value)
+        return value
+
+    def step(self, t: float, h: float, m: Measurement) -> None:
+        """Advance over [t, t + h) with the inputs measured at t."""
+        if self.mode == DRIVE and m.e_stop:
+            delivered = self._delivered if self._delivered and self._delivered[0] == t else None
+            self._latch(t, t + h if delivered else t, m, delivered[1] if delivered else None, h)
+        elif self.mode == REST and not m.e_stop:
+            self.mode, self.plan = DRIVE, None
+        if self.mode == BRAKING and t + h >= self.origin + self.plan.duration - 1e-9 * max(h, 1e-9):
+            self.mode = REST
+            w = self.rig.omega
+            self.residual_swing = math.hypot(m.theta, m.dtheta / w)
+            self.log("info", f"plan complete at t = {t + h:.6g} s (e-stop to rest {self.stop_time:.6g} s)")
+        self._last_step = h
+
+    # -- internals ---------------------------------------------------------------------------------
+    def _value(self, t: float, m: Measurement) -> float:
+        if self.mode == DRIVE:
+            return float(np.clip(m.a_ref, -self.rig.a_max, self.rig.a_max)) if math.isfinite(m.a_ref) else 0.0
+        if self.mode == REST:
+            return 0.0
+        tau = t - self.origin
+        if tau < 0.0:
+            return self._pending
+        eps = 1e-9 * (self.plan.cycle_time or 1e-3)
+        value = float(self.plan.at_time(min(tau + eps, self.plan.duration)).acceleration) \
+            if tau + eps < self.plan.duration else 0.0
+        return float(np.clip(self.plan.direction * value, -self.rig.a_max, self.rig.a_max))
+
+    def _latch(self, seen: float, origin: float, m: Measurement, pending: float | None, h: float):
+        """Plan from the state at `origin` (measured at `seen`, advanced under `pending` if origin > seen)."""
+        state = EStopState(m.v_trolley, m.theta, m.dtheta)
+        if origin > seen:
+            w, L = self.rig.omega, self.rig.length
+            ahead = PiecewiseInput([seen, origin], [[pending]], w, L,
+                                   PlantState(0.0, m.v_trolley, complex(m.dtheta, w * m.theta))).end
+            state = EStopState(ahead.v, ahead.z.imag / w, ahead.z.real)
+        cycle = self.cycle_time or h
+        self._latched_at, self.origin, self._pending = seen, origin, pending or 0.0
+        if abs(state.speed) < AT_REST_SPEED and math.hypot(state.angle, state.rate / self.rig.omega) < AT_REST_SWING:
+            state = EStopState(0.0)
+        self.plan, self.feasible = self._plan_with_fallback(state, cycle)
+        self.mode = BRAKING if self.plan.duration > 0 else REST
+        self.log("info", f"e-stop latched at t = {seen:.6g} s: {self.plan.name}, stop in {self.stop_time:.6g} s, "
+                 f"safety limit {self.safety_limit:.6g} m")
+
+    def _plan_with_fallback(self, state: EStopState, cycle: float | None) -> tuple[BrakingPlan, bool]:
+        n = self.inputs
+        candidates = [(self.family, n)] + [c for c in [("steps", max(n, 5)), ("steps", 8), ("poly", max(n, 5))]
+                                           if c != (self.family, n)]
+        for family, count in candidates:
+            plan = plan_stop(self.rig, state, family, count, cycle_time=cycle)
+            if plan.feasible:
+                if (family, count) != (self.family, n):
+                    self.log("warning", f"{self.family} with N = {n} is infeasible here; fell back to {plan.name}")
+                return plan, True
+            self.log("warning", f"{plan.name} infeasible: {plan.reason}")
+        self.log("error", "no shaping family meets the limits: full deceleration until the trolley stands")
+        return torb(self.rig, state), False

@@ -1,0 +1,136 @@
+"""CraneBrakePlanner: the emergency-braking planner as an FMI 2.0 co-simulation FMU.
+
+A variable table over `cranebrake.controller.EStopController`; no physics here. Latency: the command
+is a direct-feedthrough output, so a master that sets the inputs before reading `a_cmd` gets the
+e-stop reaction in the same communication step; a master that reads first gets it one step later,
+planned from the state predicted at that instant.
+"""
+from __future__ import annotations
+
+from fmi_table import TableSlave
+
+from cranebrake.controller import EStopController, Measurement
+from cranebrake.rig import Rig
+
+SHAPERS = {1: "steps", 2: "poly"}
+
+VARIABLES = {
+    "e_stop": dict(type="Boolean", causality="input", variability="discrete", start=False,
+                   description="Emergency stop request; latches at the first communication point where it is true"),
+    "a_ref": dict(type="Real", causality="input", variability="continuous", start=0.0, unit="m/s2",
+                  description="Operator/drive acceleration command, passed through (clipped to a_max) until the e-stop"),
+    "v_trolley": dict(type="Real", causality="input", variability="continuous", start=0.0, unit="m/s",
+                      description="Measured trolley velocity"),
+    "theta": dict(type="Real", causality="input", variability="continuous", start=0.0, unit="rad",
+                  description="Measured swing angle (positive: payload behind the trolley, x_p = x - L*theta)"),
+    "dtheta": dict(type="Real", causality="input", variability="continuous", start=0.0, unit="rad/s",
+                   description="Measured swing rate"),
+    "L": dict(type="Real", causality="parameter", variability="fixed", start=0.5, unit="m", min=1e-3, max=1e3,
+              description="Cable length (> 0)"),
+    "g": dict(type="Real", causality="parameter", variability="fixed", start=9.81, unit="m/s2", min=1e-3, max=1e3,
+              description="Gravitational acceleration (> 0)"),
+    "a_max": dict(type="Real", causality="parameter", variability="fixed", start=0.9, unit="m/s2", min=1e-6,
+                  max=1e3, description="Trolley acceleration limit (> 0); the command never exceeds it"),
+    "v_max": dict(type="Real", causality="parameter", variability="fixed", start=0.0, unit="m/s", min=0.0,
+                  max=1e3, description="Trolley speed limit during the stop (>= 0; 0 = no limit)"),
+    "shaper": dict(type="Integer", causality="parameter", variability="fixed", start=1, min=1, max=2,
+                   description="Shaping family: 1 = equal steps (eqs. 3-17), 2 = polynomial (eqs. 18-25)"),
+    "n_inputs": dict(type="Integer", causality="parameter", variability="fixed", start=4, min=3, max=12,
+                     description="Number of shaping inputs N (steps or polynomial coefficients), 3..12"),
+    "cycle_time": dict(type="Real", causality="parameter", variability="fixed", start=0.0, unit="s", min=0.0,
+                       max=1.0, description="Controller cycle for the plan grid (>= 0; 0 = the communication "
+                                            "step size seen at the e-stop)"),
+    "a_cmd": dict(type="Real", causality="output", variability="continuous", initial="exact", start=0.0,
+                  unit="m/s2", getter="_a_cmd",
+                  description="Trolley acceleration command, to be held until the next communication point"),
+    "braking": dict(type="Boolean", causality="output", variability="discrete", initial="exact", start=False,
+                    getter="_braking", description="True from the e-stop until trolley and payload are at rest"),
+    "plan_feasible": dict(type="Boolean", causality="output", variability="discrete", initial="exact",
+                          start=True, getter="_feasible",
+                          description="False when no shaping family met the limits (full deceleration is used)"),
+    "stop_time": dict(type="Real", causality="output", variability="discrete", initial="exact", start=0.0,
+                      unit="s", getter="_stop_time", description="Predicted time from the e-stop to rest"),
+    "safety_limit": dict(type="Real", causality="output", variability="discrete", initial="exact", start=0.0,
+                         unit="m", getter="_safety_limit",
+                         description="Safety limit X: payload's farthest point, relative to the trolley at the plan start"),
+    "residual_swing": dict(type="Real", causality="output", variability="discrete", initial="exact", start=0.0,
+                           unit="rad", getter="_residual",
+                           description="Measured swing amplitude when the plan ended (how well it stopped)"),
+}
+DEFAULT_EXPERIMENT = dict(startTime=0.0, stopTime=5.0, stepSize=0.001)
+INPUTS = ("a_ref", "v_trolley", "theta", "dtheta")
+
+
+class CraneBrakePlanner(TableSlave):
+    author = "cranebrake"
+    description = "Shaped-input emergency braking planner for overhead cranes (Al-Fadhli et al. 2025)"
+    VARIABLES = VARIABLES
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self._controller = None
+        self._error = None
+        self._now = 0.0
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self._now = float(start_time)
+
+    def exit_initialization_mode(self):
+        try:
+            vmax = None if self.v_max == 0 else self.v_max
+            rig = Rig(self.L, self.a_max, self.g, vmax)
+            if self.shaper not in SHAPERS:
+                raise ValueError(f"shaper must be 1 (steps) or 2 (poly), got {self.shaper!r}")
+            if not 3 <= self.n_inputs <= 12:
+                raise ValueError(f"n_inputs must be within 3..12, got {self.n_inputs!r}")
+            if not (self.cycle_time >= 0.0 and self.cycle_time <= 1.0):
+                raise ValueError(f"cycle_time must be within [0, 1] s, got {self.cycle_time!r}")
+        except ValueError as exc:
+            self._error = f"invalid parameter: {exc}"
+            self.report("error", self._error)
+            return
+        self._controller = EStopController(rig, SHAPERS[self.shaper], self.n_inputs, self.cycle_time or None,
+                                           log=self.report)
+
+    def do_step(self, current_time, step_size):
+        if self._error:
+            self.report("error", self._error)
+            return False
+        if not step_size > 0.0:
+            self.report("error", f"communication step size must be > 0, got {step_size!r}")
+            return False
+        bad = self.bad_real(INPUTS)
+        if bad:
+            self.report("error", f"input {bad[0]} = {bad[1]!r} is not finite: step discarded")
+            return False
+        try:
+            self._controller.step(current_time, step_size, self._measurement())
+        except ValueError as exc:
+            self.report("error", f"step at t = {current_time!r} discarded: {exc}")
+            return False
+        self._now = current_time + step_size
+        return True
+
+    def _measurement(self) -> Measurement:
+        return Measurement(bool(self.e_stop), self.a_ref, self.v_trolley, self.theta, self.dtheta)
+
+    # -- outputs (getters) -------------------------------------------------------------------------
+    def _a_cmd(self):
+        if self._controller is None:
+            return 0.0
+        return self._controller.command(self._now, self._measurement())
+
+    def _braking(self):
+        return bool(self._controller and self._controller.braking)
+
+    def _feasible(self):
+        return bool(self._controller is None or self._controller.feasible)
+
+    def _stop_time(self):
+        return float(self._controller.stop_time) if self._controller else 0.0
+
+    def _safety_limit(self):
+        return float(self._controller.safety_limit) if self._controller else 0.0
+
+    def _residual(self):
+        return float(self._controller.residual_swing) if self._controller else 0.0
