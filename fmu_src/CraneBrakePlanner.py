@@ -7,6 +7,8 @@ planned from the state predicted at that instant.
 """
 from __future__ import annotations
 
+import math
+
 from fmi_table import TableSlave
 
 from cranebrake.controller import EStopController, Measurement
@@ -40,6 +42,9 @@ VARIABLES = {
     "cycle_time": dict(type="Real", causality="parameter", variability="fixed", start=0.0, unit="s", min=0.0,
                        max=1.0, description="Controller cycle for the plan grid (>= 0; 0 = the communication "
                                             "step size seen at the e-stop)"),
+    "e_stop_time": dict(type="Real", causality="parameter", variability="fixed", start=-1.0, unit="s",
+                        description="Scheduled e-stop for test benches whose inputs cannot change at run time "
+                                    "(e.g. an SSP in FMPy): the e-stop is requested from this time on; < 0 = none"),
     "a_cmd": dict(type="Real", causality="output", variability="continuous", initial="exact", start=0.0,
                   unit="m/s2", getter="_a_cmd",
                   description="Trolley acceleration command, to be held until the next communication point"),
@@ -71,6 +76,7 @@ class CraneBrakePlanner(TableSlave):
         self._controller = None
         self._error = None
         self._now = 0.0
+        self._step = 0.0
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self._now = float(start_time)
@@ -85,6 +91,8 @@ class CraneBrakePlanner(TableSlave):
                 raise ValueError(f"n_inputs must be within 3..12, got {self.n_inputs!r}")
             if not (self.cycle_time >= 0.0 and self.cycle_time <= 1.0):
                 raise ValueError(f"cycle_time must be within [0, 1] s, got {self.cycle_time!r}")
+            if not math.isfinite(self.e_stop_time):
+                raise ValueError(f"e_stop_time must be finite, got {self.e_stop_time!r}")
         except ValueError as exc:
             self._error = f"invalid parameter: {exc}"
             self.report("error", self._error)
@@ -99,6 +107,7 @@ class CraneBrakePlanner(TableSlave):
         if not step_size > 0.0:
             self.report("error", f"communication step size must be > 0, got {step_size!r}")
             return False
+        self._now = current_time
         bad = self.bad_real(INPUTS)
         if bad:
             self.report("error", f"input {bad[0]} = {bad[1]!r} is not finite: step discarded")
@@ -109,10 +118,12 @@ class CraneBrakePlanner(TableSlave):
             self.report("error", f"step at t = {current_time!r} discarded: {exc}")
             return False
         self._now = current_time + step_size
+        self._step = step_size
         return True
 
     def _measurement(self) -> Measurement:
-        return Measurement(bool(self.e_stop), self.a_ref, self.v_trolley, self.theta, self.dtheta)
+        scheduled = 0.0 <= self.e_stop_time <= self._now + 1e-9 * max(self._step, 1e-9)
+        return Measurement(bool(self.e_stop) or scheduled, self.a_ref, self.v_trolley, self.theta, self.dtheta)
 
     # -- outputs (getters) -------------------------------------------------------------------------
     def _a_cmd(self):

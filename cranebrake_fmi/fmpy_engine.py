@@ -1,0 +1,95 @@
+"""Run the CraneBrake SSP with FMPy's ``simulate_ssp`` (fmpy 0.3.x).
+
+What ``fmpy.ssp.simulation.simulate_ssp`` does (read from its source):
+
+* reads and schema-validates ``SystemStructure.ssd``; parses but **ignores**
+  the SSD ``ParameterBindings``; start values only come from its
+  ``parameter_set`` argument (an ``fmpy.ssp.ssd.ParameterSet`` whose
+  parameter names are ``"component.variable"``), applied after
+  ``fmi2SetupExperiment`` and before ``fmi2EnterInitializationMode``;
+  a Boolean given as the *string* ``"false"`` would be set to True
+  (``value != 0.0``), so values must be real Python types;
+* every *declared* input connector of a component must be connected (an
+  unconnected one raises or silently picks up a wrong source) and is written
+  from its connection before every step; all connector values start at 0.0,
+  so on the first step the inputs see 0, not the other FMU's initial
+  outputs.  Undeclared FMU inputs keep their start value for the whole run
+  (this is how ``planner.e_stop`` / ``planner.a_ref`` are handled: the SSD
+  does not declare them; there is no way to change them during the run);
+* Jacobi stepping in SSD component order with fixed ``step_size``;
+  ``while time < stop_time: time += step_size`` (float accumulation, so it
+  can take one step too many: stop 0.1 / step 0.01 gives 11 steps);
+* each result row is labelled with the time at the *start* of the step but
+  holds the values *after* it; there is no t = 0 row.  :func:`run_ssp_fmpy`
+  relabels rows with the end-of-step time.
+"""
+from __future__ import annotations
+
+import os
+from typing import Dict, Mapping, Optional
+
+import numpy as np
+from fmpy.ssp.simulation import simulate_ssp
+from fmpy.ssp.ssd import Parameter, ParameterSet, find_components, read_ssd
+
+__all__ = ["run_ssp_fmpy", "parameter_set_from_ssd"]
+
+
+def _typed(ptype: str, value):
+    if ptype == "Real":
+        return float(value)
+    if ptype in ("Integer", "Enumeration"):
+        return int(value)
+    if ptype == "Boolean":
+        if isinstance(value, str):
+            if value.strip().lower() in ("true", "1"):
+                return True
+            if value.strip().lower() in ("false", "0"):
+                return False
+            raise ValueError(f"not a Boolean literal: {value!r}")
+        return bool(value)
+    return value
+
+
+def parameter_set_from_ssd(ssp_path, overrides: Optional[Mapping[str, object]] = None) -> ParameterSet:
+    """Flatten the SSD's component parameter bindings into one FMPy ParameterSet.
+
+    ``overrides`` (``{"plant.v0": 0.3}``) replace or extend the bound values.
+    """
+    ssd = read_ssd(str(ssp_path))
+    values: Dict[str, object] = {}
+    for comp in find_components(ssd.system):
+        for binding in comp.parameterBindings:
+            prefix = binding.prefix or ""
+            for pset in binding.parameterValues:
+                for p in pset.parameters:
+                    values[f"{comp.name}.{prefix}{p.name}"] = _typed(p.type, p.value)
+    for name, value in (overrides or {}).items():
+        values[name] = value
+    pset = ParameterSet(name="cranebrake")
+    for name, value in values.items():
+        pset.parameters.append(Parameter(name=name, value=value))
+    return pset
+
+
+def run_ssp_fmpy(
+    ssp_path: os.PathLike | str,
+    step: float = 1e-3,
+    stop_time: float = 10.0,
+    initial_values: Optional[Mapping[str, object]] = None,
+) -> np.ndarray:
+    """``simulate_ssp`` with the SSD bindings (+ ``initial_values``) applied.
+
+    Returns FMPy's structured array (fields ``time`` and
+    ``"component.connector"``) with ``time`` relabelled to the end of each
+    step (the values were always end-of-step values) and trimmed to
+    ``round(stop_time / step)`` rows (no t = 0 row).
+    """
+    pset = parameter_set_from_ssd(ssp_path, initial_values)
+    result = simulate_ssp(str(ssp_path), start_time=0.0, stop_time=stop_time,
+                          step_size=step, parameter_set=pset)
+    result["time"] = result["time"] + step
+    # simulate_ssp accumulates time in floating point and may take one step
+    # too many (e.g. stop 0.1, step 0.01 -> 11 steps); keep the n requested.
+    n = int(round(stop_time / step))
+    return result[:n]

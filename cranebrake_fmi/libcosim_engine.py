@@ -1,0 +1,410 @@
+"""Run the CraneBrake SSP (or any SSP, or loose FMUs) with libcosim via ``libcosimpy``.
+
+What libcosimpy 0.0.6 offers, as used here (findings from its source and from
+running the pythonfmu-built FMUs):
+
+* ``CosimExecution.from_ssp_file(path, step_size_ns)`` accepts a packed
+  ``.ssp`` zip, an SSP *directory*, or a ``SystemStructure.ssd`` path; it
+  applies the SSD's inline ``ParameterBindings`` (Real/Integer/Boolean, to
+  parameters *and* inputs; unknown names only give a warning) and the
+  connections.  System-level connectors are rejected.  Without
+  ``step_size`` the step comes from an OSP annotation in the SSD, so always
+  pass it.
+* FMUs can also be loaded without an SSP: ``CosimExecution.from_step_size`` +
+  ``add_local_slave(CosimLocalSlave(fmu, name))`` + ``connect_*_variables``
+  (see :func:`build_execution_from_fmus`).
+* pythonfmu FMUs load fine (the FMU's binary attaches to the running
+  interpreter); several instances of the same FMU, and different pythonfmu
+  FMUs, coexist in one process.
+* Times are int64 **nanoseconds**.  The fixed-step master steps all slaves
+  in parallel (Jacobi: an input sees the other slave's output from the
+  previous communication point) and transfers connections once during
+  initialisation, so at t = 0 inputs already see the initial outputs.
+* Initial values (``real/integer/boolean_initial_value``) may be set before
+  the first step; they override the SSD bindings.
+* Run-time input changes (e.g. the e-stop) go through an *override
+  manipulator*: ``CosimManipulator.create_override()`` +
+  ``slave_boolean_values(slave, [vr], [True])``; the value is applied before
+  the next step and kept until ``reset_variables``.
+* Observers: ``create_last_value()`` (Real/Integer/Boolean/String after the
+  last step; zeros before the first step) and ``create_time_series()``
+  (Real/Integer only, with step 0 = initialisation).  Pitfall:
+  ``time_series_*_samples`` trims its result by counting zero step numbers,
+  so a request starting at step 0 silently loses its *last* sample; there
+  is no Boolean time series at all.
+
+* ``cosim_file_observer_create_from_cfg`` (LogConfig.xml, CSV per slave)
+  exists in libcosimc but its libcosimpy wrapper is commented out; it is
+  wrapped here with ctypes.  The CSV is only flushed when the execution is
+  destroyed.
+
+This module therefore steps one communication step at a time and reads all
+recorded variables from a last-value observer; the t = 0 row comes from a
+time-series observer (Real/Integer) and, for Booleans, from a file observer
+that logs only step 0 (huge decimation factor), read after the execution has
+been destroyed.  That is why the public functions build the execution
+themselves (:func:`run_ssp_libcosim`, :func:`run_fmus_libcosim`).
+"""
+from __future__ import annotations
+
+import csv
+import gc
+import math
+import os
+import tempfile
+from ctypes import POINTER, c_char_p
+from pathlib import Path
+from typing import Callable, Dict, Iterable, Mapping, Optional, Sequence, Tuple
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from libcosimpy.CosimEnums import CosimVariableCausality, CosimVariableType
+from libcosimpy.CosimExecution import CosimExecution
+from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+from libcosimpy.CosimManipulator import CosimManipulator
+from libcosimpy.CosimObserver import CosimObserver
+from libcosimpy.CosimSlave import CosimLocalSlave
+from libcosimpy._internal import get_last_error_message, libcosimc, wrap_function
+
+__all__ = ["run_ssp_libcosim", "run_fmus_libcosim", "build_execution_from_fmus", "LibcosimError"]
+
+_NS = 1e9  # libcosim time unit: ns
+
+_REAL, _INT, _BOOL = CosimVariableType.REAL, CosimVariableType.INTEGER, CosimVariableType.BOOLEAN
+
+
+class LibcosimError(RuntimeError):
+    pass
+
+
+def _to_ns(seconds: float, what: str) -> int:
+    if not math.isfinite(seconds):
+        raise ValueError(f"{what} must be finite, got {seconds!r}")
+    return int(round(seconds * _NS))
+
+
+def _set_log_level(level: str) -> None:
+    log_output_level(CosimLogLevel[level.upper()])
+
+
+# ------------------------------------------------------------------- execution
+class _Slave:
+    def __init__(self, execution: CosimExecution, index: int, name: str):
+        self.index = index
+        self.name = name
+        self.vars = {}
+        for v in execution.slave_variables(index):
+            self.vars[v.name.decode()] = (
+                v.reference, CosimVariableType(v.type), CosimVariableCausality(v.causality))
+
+    def ref(self, var: str) -> Tuple[int, CosimVariableType]:
+        try:
+            ref, vtype, _ = self.vars[var]
+        except KeyError:
+            raise KeyError(f"{self.name} has no variable {var!r}; "
+                           f"available: {sorted(self.vars)}") from None
+        return ref, vtype
+
+
+def _slaves(execution: CosimExecution) -> Dict[str, _Slave]:
+    return {info.name.decode(): _Slave(execution, info.index, info.name.decode())
+            for info in execution.slave_infos()}
+
+
+def _split(qualified: str) -> Tuple[str, str]:
+    if "." not in qualified:
+        raise ValueError(f"variable name must be 'component.variable', got {qualified!r}")
+    comp, var = qualified.split(".", 1)
+    return comp, var
+
+
+def _set_initial(execution, slave: _Slave, var: str, value) -> None:
+    ref, vtype = slave.ref(var)
+    if vtype is _REAL:
+        ok = execution.real_initial_value(slave.index, ref, float(value))
+    elif vtype is _INT:
+        ok = execution.integer_initial_value(slave.index, ref, int(value))
+    elif vtype is _BOOL:
+        ok = execution.boolean_initial_value(slave.index, ref, bool(value))
+    else:
+        ok = execution.string_initial_value(slave.index, ref, str(value))
+    if not ok:
+        raise LibcosimError(f"setting initial value {slave.name}.{var} = {value!r} failed: "
+                            f"{get_last_error_message()}")
+
+
+def _override(manipulator, slave: _Slave, var: str, value) -> None:
+    ref, vtype = slave.ref(var)
+    if vtype is _REAL:
+        ok = manipulator.slave_real_values(slave.index, [ref], [float(value)])
+    elif vtype is _INT:
+        ok = manipulator.slave_integer_values(slave.index, [ref], [int(value)])
+    elif vtype is _BOOL:
+        ok = manipulator.slave_boolean_values(slave.index, [ref], [bool(value)])
+    else:
+        ok = manipulator.slave_string_values(slave.index, [ref], [str(value)])
+    if not ok:
+        raise LibcosimError(f"override {slave.name}.{var} = {value!r} failed: "
+                            f"{get_last_error_message()}")
+
+
+def build_execution_from_fmus(
+    fmus: Mapping[str, os.PathLike | str],
+    step: float,
+    connections: Iterable[Tuple[str, str]] = (),
+) -> CosimExecution:
+    """Create an execution from loose FMUs (no SSP).
+
+    ``fmus`` maps instance name -> FMU path; ``connections`` are
+    ``("plant.v_trolley", "planner.v_trolley")`` (output -> input) pairs.
+    """
+    execution = CosimExecution.from_step_size(_to_ns(step, "step"))
+    for name, path in fmus.items():
+        idx = execution.add_local_slave(CosimLocalSlave(str(Path(path).resolve()), name))
+        if idx < 0:
+            raise LibcosimError(f"cannot load {path}: {get_last_error_message()}")
+    slaves = _slaves(execution)
+    connect = {_REAL: execution.connect_real_variables, _INT: execution.connect_integer_variables,
+               _BOOL: execution.connect_boolean_variables}
+    for src, dst in connections:
+        (sc, sv), (dc, dv) = _split(src), _split(dst)
+        sref, stype = slaves[sc].ref(sv)
+        dref, dtype = slaves[dc].ref(dv)
+        if stype is not dtype:
+            raise ValueError(f"type mismatch {src} ({stype.name}) -> {dst} ({dtype.name})")
+        if connect[stype](slaves[sc].index, sref, slaves[dc].index, dref) != 0:
+            raise LibcosimError(f"connect {src} -> {dst} failed: {get_last_error_message()}")
+    return execution
+
+
+def _file_observer_from_cfg(log_dir: str, cfg_path: str) -> CosimObserver:
+    create = wrap_function(lib=libcosimc(), funcname="cosim_file_observer_create_from_cfg",
+                           argtypes=[c_char_p, c_char_p], restype=POINTER(CosimObserver))
+    ptr = create(log_dir.encode(), cfg_path.encode())
+    if not ptr:
+        raise LibcosimError(f"cannot create file observer: {get_last_error_message()}")
+    return CosimObserver(CosimObserver._CosimObserver__create_key, ptr)
+
+
+def _write_log_config(path: Path, booleans: Mapping[str, Sequence[str]]) -> None:
+    lines = ['<?xml version="1.0" encoding="utf-8"?>', "<simulators>"]
+    for comp, names in booleans.items():
+        # Only step 0 (initialisation) is wanted: decimate everything else away.
+        lines.append(f"  <simulator name={quoteattr(comp)} decimationFactor=\"{2**62}\">")
+        lines += [f"    <variable name={quoteattr(n)}/>" for n in names]
+        lines.append("  </simulator>")
+    lines.append("</simulators>")
+    path.write_text("\n".join(lines) + "\n")
+
+
+def _read_step0_booleans(log_dir: Path, comp: str) -> Dict[str, bool]:
+    files = sorted(log_dir.glob(f"{comp}_*.csv"))
+    if not files:
+        return {}
+    with open(files[-1], newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    if not rows or rows[0].get("StepCount", "0").strip() != "0":
+        return {}
+    return {k.split(" [")[0].strip(): v.strip().lower() in ("1", "true")
+            for k, v in rows[0].items() if k not in ("Time", "StepCount")}
+
+
+def _run(
+    make_execution: Callable[[], CosimExecution],
+    step: float,
+    stop_time: float,
+    initial_values: Optional[Mapping[str, object]] = None,
+    events: Sequence[Tuple[float, str, object]] = (),
+    record: Optional[Iterable[str]] = None,
+) -> Dict[str, np.ndarray]:
+    n_steps = int(round(stop_time / step))
+    if n_steps < 1 or not math.isclose(n_steps * step, stop_time, rel_tol=1e-9, abs_tol=1e-12):
+        raise ValueError(f"stop_time {stop_time!r} must be a positive multiple of step {step!r}")
+    step_ns = _to_ns(step, "step")
+    # The execution is created here and destroyed before returning (the
+    # step-0 Boolean CSV is only flushed then), so no one else may hold it.
+    execution = make_execution()
+    slaves = _slaves(execution)
+
+    for qualified, value in (initial_values or {}).items():
+        comp, var = _split(qualified)
+        _set_initial(execution, slaves[comp], var, value)
+
+    # Events at t <= 0 are initial values; the rest are overrides applied
+    # before the first step that starts at or after the event time.
+    pending = []
+    for t_ev, qualified, value in sorted(events, key=lambda e: e[0]):
+        comp, var = _split(qualified)
+        if t_ev <= 0.0:
+            _set_initial(execution, slaves[comp], var, value)
+        else:
+            pending.append((int(math.ceil(t_ev / step - 1e-9)), comp, var, value))
+    manipulator = None
+    if pending:
+        manipulator = CosimManipulator.create_override()
+        execution.add_manipulator(manipulator)
+
+    if record is None:
+        names = [f"{s.name}.{v}" for s in slaves.values() for v, (_, _, c) in s.vars.items()
+                 if c is CosimVariableCausality.OUTPUT]
+    else:
+        names = list(record)
+    groups: Dict[Tuple[str, CosimVariableType], list] = {}
+    for qualified in names:
+        comp, var = _split(qualified)
+        ref, vtype = slaves[comp].ref(var)
+        if vtype not in (_REAL, _INT, _BOOL):
+            raise ValueError(f"cannot record {qualified} of type {vtype.name}")
+        groups.setdefault((comp, vtype), []).append((qualified, ref))
+
+    tmp = tempfile.TemporaryDirectory(prefix="cranebrake_libcosim_")
+    log_dir = Path(tmp.name)
+    last = CosimObserver.create_last_value()
+    execution.add_observer(last)
+    series = CosimObserver.create_time_series(buffer_size=4)
+    execution.add_observer(series)
+    for (comp, vtype), items in groups.items():
+        if vtype in (_REAL, _INT):
+            for _, ref in items:
+                series.start_time_series(slaves[comp].index, ref, vtype)
+    booleans = {comp: [q.split(".", 1)[1] for q, _ in items]
+                for (comp, vtype), items in groups.items() if vtype is _BOOL}
+    file_obs = None
+    if booleans:
+        _write_log_config(log_dir / "LogConfig.xml", booleans)
+        file_obs = _file_observer_from_cfg(str(log_dir / "logs"), str(log_dir / "LogConfig.xml"))
+        execution.add_observer(file_obs)
+
+    dtype_of = {_REAL: float, _INT: np.int64, _BOOL: bool}
+    out = {"time": np.arange(n_steps + 1) * step}
+    for (comp, vtype), items in groups.items():
+        for qualified, _ in items:
+            out[qualified] = np.zeros(n_steps + 1, dtype=dtype_of[vtype])
+    readers = {_REAL: last.last_real_values, _INT: last.last_integer_values,
+               _BOOL: last.last_boolean_values}
+
+    try:
+        ev = 0
+        for k in range(n_steps):
+            while ev < len(pending) and pending[ev][0] <= k:
+                _, comp, var, value = pending[ev]
+                _override(manipulator, slaves[comp], var, value)
+                ev += 1
+            if not execution.step(1):
+                raise LibcosimError(f"step {k} (t = {k * step:g} s) failed: "
+                                    f"{get_last_error_message()}")
+            if k == 0:  # initialisation (step 0) samples, Real/Integer
+                for (comp, vtype), items in groups.items():
+                    if vtype is _BOOL:
+                        continue
+                    fetch = (series.time_series_real_samples if vtype is _REAL
+                             else series.time_series_integer_samples)
+                    for qualified, ref in items:
+                        # from_step=0, count 2: libcosimpy drops the last sample.
+                        _, steps, values = fetch(slaves[comp].index, ref, 0, 2)
+                        if not steps or steps[0] != 0:
+                            raise LibcosimError(f"no initial sample for {qualified}")
+                        out[qualified][0] = values[0]
+            for (comp, vtype), items in groups.items():
+                values = readers[vtype](slaves[comp].index, [ref for _, ref in items])
+                for (qualified, _), value in zip(items, values):
+                    out[qualified][k + 1] = value
+        final_ns = execution.status().current_time
+        if final_ns != n_steps * step_ns:
+            raise LibcosimError(f"execution time {final_ns} ns != {n_steps * step_ns} ns")
+    finally:
+        # Destroy the execution first (flushes and closes the file observer).
+        del execution, manipulator, last, series, file_obs
+        gc.collect()
+        try:
+            for comp, names_ in booleans.items():
+                step0 = _read_step0_booleans(log_dir / "logs", comp)
+                for name in names_:
+                    if name in step0:
+                        out[f"{comp}.{name}"][0] = step0[name]
+                    else:  # should not happen; fall back to the first step
+                        out[f"{comp}.{name}"][0] = out[f"{comp}.{name}"][1]
+        finally:
+            tmp.cleanup()
+    return out
+
+
+def run_fmus_libcosim(
+    fmus: Mapping[str, os.PathLike | str],
+    connections: Iterable[Tuple[str, str]] = (),
+    step: float = 1e-3,
+    stop_time: float = 10.0,
+    initial_values: Optional[Mapping[str, object]] = None,
+    *,
+    events: Sequence[Tuple[float, str, object]] = (),
+    record: Optional[Iterable[str]] = None,
+    log_level: str = "warning",
+) -> Dict[str, np.ndarray]:
+    """Like :func:`run_ssp_libcosim` but from loose FMUs (no SSP, no bindings).
+
+    ``fmus`` maps instance name -> FMU path, ``connections`` are
+    ``("plant.v_trolley", "planner.v_trolley")`` pairs.
+    """
+    _set_log_level(log_level)
+    connections = list(connections)
+    return _run(lambda: build_execution_from_fmus(fmus, step, connections), step, stop_time,
+                initial_values=initial_values, events=events, record=record)
+
+
+def run_ssp_libcosim(
+    ssp_path: os.PathLike | str,
+    step: float = 1e-3,
+    stop_time: float = 10.0,
+    initial_values: Optional[Mapping[str, object]] = None,
+    e_stop_time: Optional[float] = None,
+    *,
+    e_stop_variable: str = "planner.e_stop",
+    events: Sequence[Tuple[float, str, object]] = (),
+    record: Optional[Iterable[str]] = None,
+    log_level: str = "warning",
+) -> Dict[str, np.ndarray]:
+    """Simulate an SSP with libcosim's fixed-step master.
+
+    Parameters
+    ----------
+    ssp_path:
+        ``.ssp`` file, SSP directory or ``SystemStructure.ssd``.
+    step, stop_time:
+        Communication step and stop time in seconds (``stop_time`` must be a
+        multiple of ``step``; both are converted to integer nanoseconds).
+    initial_values:
+        ``{"plant.v0": 0.27, "planner.a_max": 0.9, ...}`` applied before
+        initialisation (override the SSD parameter bindings).  Types follow the
+        FMU variable (Real/Integer/Boolean/String).
+    e_stop_time:
+        If given, ``e_stop_variable`` is set to ``True`` from the first
+        communication point ``t_k >= e_stop_time`` on (``<= 0``: already
+        during initialisation).
+    events:
+        Extra ``(time, "comp.var", value)`` input changes, same semantics.
+    record:
+        Variables to record (default: all outputs of all components).
+    log_level:
+        libcosim console log level (trace/debug/info/warning/error/fatal).
+
+    Returns
+    -------
+    dict
+        ``"time"`` (n+1 points from 0 to stop_time) and one array per
+        recorded ``"component.variable"``: value at t = 0 (after
+        initialisation) then after every step.
+    """
+    _set_log_level(log_level)
+    ssp_path = Path(ssp_path).resolve()
+    if not ssp_path.exists():
+        raise FileNotFoundError(ssp_path)
+    all_events = list(events)
+    if e_stop_time is not None:
+        all_events.append((float(e_stop_time), e_stop_variable, True))
+
+    def make():
+        return CosimExecution.from_ssp_file(str(ssp_path), step_size=_to_ns(step, "step"))
+
+    return _run(make, step, stop_time, initial_values=initial_values, events=all_events,
+                record=record)
