@@ -95,8 +95,9 @@ def _clean(value):
     return value
 
 
-def emit(obj, as_json: bool, text: str) -> None:
-    print(json.dumps(_clean(obj), indent=None if as_json else 2) if as_json else text)
+def emit_json(obj) -> None:
+    """The one JSON object on stdout (non-finite numbers as null)."""
+    print(json.dumps(_clean(obj)))
 
 
 def cmd_plan(args) -> int:
@@ -109,7 +110,7 @@ def cmd_plan(args) -> int:
         from .plots import plot_plan
         plot_plan(plan, args.plot)
     if args.json:
-        emit(out, True, "")
+        emit_json(out)
     else:
         print(_plan_text(out, args.plot))
     return 0 if plan.feasible else 1
@@ -156,7 +157,7 @@ def cmd_compare(args) -> int:
         from .plots import plot_compare
         plot_compare([p for p in plans if p.feasible], args.plot)
     if args.json:
-        emit({"rows": rows}, True, "")
+        emit_json({"rows": rows})
     else:
         print(f"{'method':18s} {'stop [s]':>9s} {'excursion [m]':>14s} {'residual [rad]':>15s} {'peak [m/s²]':>12s}")
         for r in rows:
@@ -171,7 +172,7 @@ def cmd_compare(args) -> int:
 def cmd_singular(args) -> int:
     times = singular_times(Rig(args.length, 1.0, args.gravity), args.shaper, args.max_time, args.inputs)
     if args.json:
-        emit({"singular_times": times}, True, "")
+        emit_json({"singular_times": times})
     else:
         print("singular shaping times [s]: " + ", ".join(f"{t:.4f}" for t in times))
     return 0
