@@ -39,6 +39,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
+from .rig import require_finite
+
 __all__ = ["CranePlantModel", "OUTPUT_NAMES", "linear_system_matrix"]
 
 #: Output names, in the order returned by :meth:`CranePlantModel.output_vector`.
@@ -47,16 +49,6 @@ OUTPUT_NAMES = ("x_trolley", "v_trolley", "theta", "dtheta", "x_payload", "v_pay
 _RTOL = 1e-12
 _ATOL = 1e-14
 _MAX_CACHE = 64
-
-
-def _check_finite(name: str, value) -> float:
-    try:
-        f = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {value!r}") from None
-    if not math.isfinite(f):
-        raise ValueError(f"{name} must be finite, got {f!r}")
-    return f
 
 
 def linear_system_matrix(L: float, g: float, damping: float = 0.0) -> np.ndarray:
@@ -90,9 +82,9 @@ class CranePlantModel:
         nonlinear: bool = False,
         damping: float = 0.0,
     ):
-        self.L = _check_finite("L", L)
-        self.g = _check_finite("g", g)
-        self.damping = _check_finite("damping", damping)
+        self.L = require_finite("L", L)
+        self.g = require_finite("g", g)
+        self.damping = require_finite("damping", damping)
         if self.L <= 0.0:
             raise ValueError(f"L must be > 0 (rope length in m), got {self.L!r}")
         if self.g <= 0.0:
@@ -101,7 +93,7 @@ class CranePlantModel:
             raise ValueError(f"damping must be >= 0 (1/s), got {self.damping!r}")
         self.nonlinear = bool(nonlinear)
         state = [
-            _check_finite(n, v)
+            require_finite(n, v)
             for n, v in (("x0", x0), ("v0", v0), ("theta0", theta0), ("dtheta0", dtheta0))
         ]
         self._state = np.array(state, dtype=float)
@@ -181,8 +173,8 @@ class CranePlantModel:
         input (non-finite acceleration, ``h <= 0`` or non-finite) a
         ``ValueError`` is raised and the state is left unchanged.
         """
-        a = _check_finite("a_trolley", a_trolley)
-        h = _check_finite("h", h)
+        a = require_finite("a_trolley", a_trolley)
+        h = require_finite("h", h)
         if h <= 0.0:
             raise ValueError(f"h must be > 0 (step size in s), got {h!r}")
         if self.nonlinear:
