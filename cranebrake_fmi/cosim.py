@@ -1,0 +1,749 @@
+"""Co-simulate an e-stop: the CraneBrakePlanner FMU in closed loop with the CranePlant FMU.
+
+Three ways to run one :class:`Scenario` (:func:`run_cosim`), all returning a :class:`CosimResult`:
+
+``engine="fmpy"`` -- our own master on FMPy's low-level API (:class:`CosimSession`, ``FMU2Slave``
+    on FMUs extracted once). Gauss-Seidel order at every communication point t_k::
+
+        read plant outputs -> set planner inputs (e_stop = t_k >= estop_time, v, θ, θ')
+        -> read planner a_cmd -> set plant a_trolley -> doStep(planner), doStep(plant)
+
+    ``a_cmd`` is a direct-feedthrough output, so the e-stop latches at t_e and the plan starts at t_e
+    from the state measured there: the command applied over [t_e, t_e + h) is already the plan's.
+
+``engine="libcosim"`` -- the packed SSP (``build/CraneBrake.ssp``) with libcosim's fixed-step master
+    (:func:`cranebrake_fmi.libcosim_engine.run_ssp_libcosim`), every SSD parameter binding overridden
+    by the scenario's values. libcosim is a Jacobi master: it reads ``a_cmd`` right after the step
+    that ends at t_e, before the e-stop input is set, so over [t_e, t_e + h) the plant still gets the
+    pre-e-stop command and the planner's plan starts at t_e + h from the state it predicts there
+    (``estop="input"``, the default). With ``estop="parameter"`` the planner's ``e_stop_time``
+    parameter schedules the e-stop instead; the getter then sees it at t_e and the plan starts at
+    t_e (planned from the inputs of t_e - h, which equal those of t_e while the trolley cruises).
+
+``engine="fmpy-ssp"`` -- the same SSP with FMPy's ``simulate_ssp`` (:func:`run_ssp_fmpy`); its inputs
+    cannot change at run time, so the e-stop is always scheduled (``estop="parameter"``). Also a
+    Jacobi master; the rows start at t = h (FMPy records no t = 0 row).
+
+What agrees (linear plant, fixed step; measured ~1e-13, tested to 1e-9): ``fmpy``, ``fmpy-ssp`` and
+``libcosim`` with ``estop="parameter"`` give the same trajectory; ``libcosim`` with ``estop="input"``
+gives the same trajectory one step later (velocities, angles and ``a_cmd`` shifted by h, positions
+additionally offset by v·h, measured stop time longer by h).
+
+Default horizon (``Scenario.stop_time=None``): e-stop time + the predicted e-stop-to-rest time (the
+library's :class:`cranebrake.controller.EStopController` on the step grid -- the same computation the
+planner FMU runs) + the one step of latency when the plan starts one step late + 1 s to watch the
+payload settle, rounded up to a whole number of steps.
+"""
+from __future__ import annotations
+
+import csv
+import math
+import shutil
+import tempfile
+import time as _time
+from ctypes import byref
+from dataclasses import asdict, dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Dict, List, Mapping, Optional, Tuple
+
+import numpy as np
+
+from cranebrake.controller import EStopController, Measurement
+from cranebrake.rig import Rig, require_finite
+
+__all__ = ["Scenario", "CosimResult", "CosimSession", "CosimError", "run_cosim", "ENGINES",
+           "PLANNER_FMU", "PLANT_FMU", "SSP_FILE", "predicted_stop_time"]
+
+PLANNER_FMU = "CraneBrakePlanner.fmu"
+PLANT_FMU = "CranePlant.fmu"
+SSP_FILE = "CraneBrake.ssp"
+ENGINES = ("fmpy", "libcosim", "fmpy-ssp")
+ESTOP_MODES = ("input", "parameter")
+SHAPER_CODES = {"steps": 1, "poly": 2}
+SETTLE_TIME = 1.0          # s watched after the predicted rest (default horizon)
+MAX_STEPS = 10_000_000     # refuse absurd horizons
+SERIES = ("t", "a_cmd", "x_trolley", "v_trolley", "theta", "dtheta", "x_payload", "v_payload",
+          "braking", "e_stop")
+PLANT_OUTPUTS = ("x_trolley", "v_trolley", "theta", "dtheta", "x_payload", "v_payload")
+PLANNER_SUMMARY = ("stop_time", "safety_limit", "residual_swing")
+METRIC_KEYS = ("engine", "stop_time", "predicted_stop_time", "payload_max_excursion", "safety_limit",
+               "residual_swing_amplitude", "peak_acceleration", "final_trolley_velocity", "plan_feasible")
+
+
+class CosimError(RuntimeError):
+    """An FMU failed (fmi2Discard / fmi2Error / fmi2Fatal); the message carries the FMU's log."""
+
+
+# ----------------------------------------------------------------------------------------- scenario
+def _within(name: str, value, lo: float, hi: float, unit: str, lo_open: bool = False) -> float:
+    number = require_finite(name, value)
+    if (number <= lo if lo_open else number < lo) or number > hi:
+        bracket = "(" if lo_open else "["
+        raise ValueError(f"{name} must be within {bracket}{lo:g}, {hi:g}] {unit}, got {number!r}")
+    return number
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One e-stop experiment. The trolley cruises at ``speed`` (payload at rest, x = 0 at t = 0, no
+    operator command) until the e-stop at ``estop_time``; then the planner brings it to rest.
+
+    SI units: length L (m), speed (m/s, either sign), accel a_max (m/s²), gravity (m/s²), vmax (m/s,
+    0 = no speed limit), shaper ``"steps"``/``"poly"``, inputs N (3..12), estop_time (s), step (the
+    communication step = the planner's cycle, s), stop_time (s; None = default horizon, see the module
+    docstring; rounded up to a whole number of steps), nonlinear (nonlinear pendulum plant).
+    Invalid values raise ValueError naming the value. Ranges are the FMUs' declared ranges.
+    """
+
+    length: float = 0.5
+    speed: float = 0.27
+    accel: float = 0.9
+    gravity: float = 9.81
+    vmax: float = 0.0
+    shaper: str = "steps"
+    inputs: int = 4
+    estop_time: float = 1.0
+    step: float = 0.001
+    stop_time: Optional[float] = None
+    nonlinear: bool = False
+
+    def __post_init__(self) -> None:
+        put = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
+        put("length", _within("length", self.length, 1e-3, 1e3, "m"))
+        put("speed", _within("speed", self.speed, -1e3, 1e3, "m/s"))
+        put("accel", _within("accel", self.accel, 1e-6, 1e3, "m/s²"))
+        put("gravity", _within("gravity", self.gravity, 1e-3, 1e3, "m/s²"))
+        put("vmax", _within("vmax", self.vmax, 0.0, 1e3, "m/s (0 = no limit)"))
+        if self.shaper not in SHAPER_CODES:
+            raise ValueError(f"shaper must be one of {', '.join(SHAPER_CODES)}, got {self.shaper!r}")
+        if isinstance(self.inputs, bool) or not isinstance(self.inputs, (int, np.integer)) \
+                or not 3 <= self.inputs <= 12:
+            raise ValueError(f"inputs must be an integer within 3..12, got {self.inputs!r}")
+        put("inputs", int(self.inputs))
+        put("step", _within("step", self.step, 0.0, 1.0, "s", lo_open=True))
+        if self.step < 1e-6:
+            raise ValueError(f"step must be at least 1e-06 s, got {self.step!r}")
+        put("estop_time", _within("estop_time", self.estop_time, 0.0, 1e6, "s"))
+        if self.stop_time is not None:
+            put("stop_time", require_finite("stop_time", self.stop_time))
+            if not self.stop_time > self.estop_time:
+                raise ValueError(f"stop_time must be > estop_time ({self.estop_time!r} s), "
+                                 f"got {self.stop_time!r}")
+            self._check_steps(self.stop_time)
+        if not isinstance(self.nonlinear, (bool, np.bool_)):
+            raise ValueError(f"nonlinear must be a bool, got {self.nonlinear!r}")
+        put("nonlinear", bool(self.nonlinear))
+
+    def _check_steps(self, horizon: float) -> int:
+        n = int(math.ceil(horizon / self.step - 1e-9))
+        if n > MAX_STEPS:
+            raise ValueError(f"stop_time {horizon!r} s / step {self.step!r} s gives {n} steps "
+                             f"(at most {MAX_STEPS})")
+        return max(n, 1)
+
+    # -- derived ---------------------------------------------------------------------------------
+    def rig(self) -> Rig:
+        return Rig(self.length, self.accel, self.gravity, self.vmax or None)
+
+    @property
+    def omega(self) -> float:
+        return math.sqrt(self.gravity / self.length)
+
+    @property
+    def estop_index(self) -> int:
+        """Index of the first communication point t_k = k·h at or after ``estop_time``."""
+        return int(math.ceil(self.estop_time / self.step - 1e-9))
+
+    def n_steps(self, latency_steps: int = 0) -> int:
+        """Number of communication steps of the run (see the module docstring for the default)."""
+        if self.stop_time is not None:
+            return self._check_steps(self.stop_time)
+        horizon = self.estop_index * self.step + predicted_stop_time(self) \
+            + latency_steps * self.step + SETTLE_TIME
+        return self._check_steps(horizon)
+
+    def planner_parameters(self, scheduled_estop: bool = False) -> Dict[str, object]:
+        """Every planner FMU parameter (and input start value) for this scenario."""
+        return {"L": self.length, "g": self.gravity, "a_max": self.accel, "v_max": self.vmax,
+                "shaper": SHAPER_CODES[self.shaper], "n_inputs": self.inputs, "cycle_time": 0.0,
+                "e_stop_time": self.estop_time if scheduled_estop else -1.0,
+                "e_stop": False, "a_ref": 0.0}
+
+    def plant_parameters(self) -> Dict[str, object]:
+        """Every plant FMU parameter (and input start value) for this scenario."""
+        return {"L": self.length, "g": self.gravity, "x0": 0.0, "v0": self.speed, "theta0": 0.0,
+                "dtheta0": 0.0, "nonlinear": self.nonlinear, "damping": 0.0, "a_trolley": 0.0}
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+@lru_cache(maxsize=256)
+def _predicted(length, accel, gravity, vmax, speed, shaper, inputs, step) -> float:
+    controller = EStopController(Rig(length, accel, gravity, vmax or None), shaper, inputs,
+                                 cycle_time=step, log=lambda *_: None)
+    controller.step(0.0, step, Measurement(True, 0.0, speed, 0.0, 0.0))
+    return float(controller.stop_time)
+
+
+def predicted_stop_time(scenario: Scenario) -> float:
+    """Predicted e-stop-to-rest time (s) of the plan the planner FMU makes for this scenario
+    (the state at the e-stop is cruise: v = speed, θ = θ' = 0, linear and nonlinear plant alike)."""
+    s = scenario
+    return _predicted(s.length, s.accel, s.gravity, s.vmax, s.speed, s.shaper, s.inputs, s.step)
+
+
+# ------------------------------------------------------------------------------------------- result
+@dataclass
+class CosimResult:
+    """Time series on the communication grid (value at t_k; ``a_cmd[k]`` is held over [t_k, t_k+1))
+    plus the planner's discrete outputs at the end of the run.
+
+    Positions are in the plant's x axis (x = 0 at t = 0). ``braking`` is the planner output read at
+    t_k; ``e_stop`` what the master requested (t_k >= estop_time).
+    """
+
+    scenario: Scenario
+    engine: str
+    estop: str
+    t: np.ndarray
+    a_cmd: np.ndarray
+    x_trolley: np.ndarray
+    v_trolley: np.ndarray
+    theta: np.ndarray
+    dtheta: np.ndarray
+    x_payload: np.ndarray
+    v_payload: np.ndarray
+    braking: np.ndarray
+    e_stop: np.ndarray
+    plan_feasible: bool = True
+    predicted_stop_time: float = 0.0          # planner output stop_time (e-stop seen -> rest)
+    planner_safety_limit: float = 0.0         # planner output, plant axis, rel. to the trolley at the plan start
+    planner_residual_swing: float = 0.0       # planner output (see README: sampled one step before the end)
+    wall_time: float = 0.0
+    log: List[Tuple[str, int, str, str]] = field(default_factory=list)
+
+    # -- indices ---------------------------------------------------------------------------------
+    @property
+    def direction(self) -> int:
+        return -1 if self.scenario.speed < 0 else 1
+
+    @property
+    def estop_index(self) -> int:
+        """First row at or after the e-stop (the communication point where the e-stop is requested)."""
+        k = int(np.searchsorted(self.t, self.scenario.estop_time - 1e-9 * self.scenario.step))
+        if k >= len(self.t):
+            raise ValueError("the run ends before the e-stop")
+        return k
+
+    @property
+    def plan_start_index(self) -> int:
+        """First row at or after the e-stop where the planner reports braking (the plan's first command);
+        the e-stop row itself when there was nothing to stop."""
+        k_e = self.estop_index
+        hits = np.flatnonzero(self.braking[k_e:])
+        return k_e + int(hits[0]) if len(hits) else k_e
+
+    @property
+    def rest_index(self) -> Optional[int]:
+        """First row after the plan start where braking is false again; None if still braking at the end."""
+        k0 = self.plan_start_index
+        if not self.braking[k0]:
+            return k0
+        off = np.flatnonzero(~self.braking[k0:])
+        return k0 + int(off[0]) if len(off) else None
+
+    @property
+    def safety_limit_position(self) -> float:
+        """The safety limit as an absolute position: trolley position at the plan start + X (for the
+        Gauss-Seidel master that is the payload position at the e-stop + X)."""
+        return float(self.x_trolley[self.plan_start_index] + self.planner_safety_limit)
+
+    # -- metrics ---------------------------------------------------------------------------------
+    def metrics(self) -> dict:
+        """The JSON object of ``cranebrake cosim --json``.
+
+        Distances are measured in the direction of travel. ``stop_time``: measured, from the e-stop
+        (the communication point where it is requested) until braking goes false (None if still
+        braking at the end). ``payload_max_excursion``: max payload position after the e-stop minus the
+        payload position at the e-stop. ``safety_limit``: the planner's X, relative to the trolley at
+        the plan start (= the payload at the e-stop for the Gauss-Seidel master; one step of travel,
+        v·h, further for libcosim with the e-stop as an input). ``residual_swing_amplitude``:
+        sqrt(θ² + (θ'/ω)²) at the end (rad). ``peak_acceleration``: max |a_cmd| from the e-stop on.
+        ``predicted_stop_time``: the planner's stop_time output.
+        """
+        k_e = self.estop_index
+        d = self.direction
+        rest = self.rest_index
+        w = self.scenario.omega
+        return {
+            "engine": self.engine,
+            "stop_time": None if rest is None else float(self.t[rest] - self.t[k_e]),
+            "predicted_stop_time": float(self.predicted_stop_time),
+            "payload_max_excursion": float(d * np.max(d * (self.x_payload[k_e:] - self.x_payload[k_e]))),
+            "safety_limit": float(d * self.planner_safety_limit),
+            "residual_swing_amplitude": float(math.hypot(self.theta[-1], self.dtheta[-1] / w)),
+            "peak_acceleration": float(np.max(np.abs(self.a_cmd[k_e:]))),
+            "final_trolley_velocity": float(self.v_trolley[-1]),
+            "plan_feasible": bool(self.plan_feasible),
+        }
+
+    def series(self) -> Dict[str, np.ndarray]:
+        return {name: getattr(self, name) for name in SERIES}
+
+    def to_csv(self, path) -> None:
+        """Write the time series (one row per communication point, full precision)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        cols = self.series()
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(SERIES)
+            for k in range(len(self.t)):
+                w.writerow([int(cols[n][k]) if n in ("braking", "e_stop") else repr(float(cols[n][k]))
+                            for n in SERIES])
+
+    def plot(self, path) -> None:
+        """Command, trolley and payload positions with the safety limit, swing angle (matplotlib Agg)."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        s, m = self.scenario, self.metrics()
+        t_e = self.t[self.estop_index]
+        fig, ax = plt.subplots(3, 1, sharex=True, figsize=(8, 8))
+        fig.suptitle(f"co-simulation ({self.engine}): L = {s.length:g} m, v = {s.speed:g} m/s, "
+                     f"a_max = {s.accel:g} m/s², {s.shaper} N = {s.inputs}, h = {s.step * 1e3:g} ms")
+        ax[0].plot(self.t, self.a_cmd, drawstyle="steps-post", label="a_cmd")
+        for sign in (1, -1):
+            ax[0].axhline(sign * s.accel, color="r", ls=":", lw=1, label="±a_max" if sign > 0 else None)
+        ax[0].set_ylabel("command [m/s²]")
+        ax[0].legend(loc="upper right")
+        ax[1].plot(self.t, self.x_trolley, label="trolley")
+        ax[1].plot(self.t, self.x_payload, label="payload")
+        ax[1].axhline(self.safety_limit_position, color="r", ls="--", lw=1,
+                      label=f"safety limit (X = {m['safety_limit']:.4f} m)")
+        ax[1].set_ylabel("position [m]")
+        ax[1].legend(loc="lower right")
+        ax[2].plot(self.t, self.theta * 1e3)
+        ax[2].set_ylabel("swing θ [mrad]")
+        ax[2].set_xlabel("time [s]")
+        rest = self.rest_index
+        for a in ax:
+            a.grid(alpha=0.3)
+            a.axvline(t_e, color="0.5", lw=0.8)
+            if rest is not None:
+                a.axvline(self.t[rest], color="0.5", lw=0.8, ls="--")
+        ax[2].text(0.01, 0.04, f"e-stop {t_e:g} s, stop {m['stop_time']:.4g} s, residual "
+                   f"{m['residual_swing_amplitude']:.2e} rad", transform=ax[2].transAxes, fontsize=8)
+        fig.tight_layout()
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+
+
+# ------------------------------------------------------------------------------ our own FMPy master
+class _Fmu:
+    """One extracted FMU instance on FMPy's FMU2Slave, addressed by variable name."""
+
+    def __init__(self, session: "CosimSession", fmu_path: Path, instance: str):
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+
+        self.session, self.name, self.path = session, instance, fmu_path
+        md = read_model_description(str(fmu_path), validate=False)
+        self.vars = {v.name: (v.valueReference, v.type) for v in md.modelVariables}
+        self.unzipdir = extract(str(fmu_path), unzipdir=tempfile.mkdtemp(prefix=f"cranebrake_{instance}_"))
+        self.slave = FMU2Slave(guid=md.guid, unzipDirectory=self.unzipdir,
+                               modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance)
+        self.slave.instantiate(callbacks=session._callbacks, loggingOn=True)
+        self.used = False
+
+    def vr(self, name: str) -> int:
+        try:
+            return self.vars[name][0]
+        except KeyError:
+            raise ValueError(f"{self.name} has no variable {name!r}") from None
+
+    def set(self, values: Mapping[str, object]) -> None:
+        groups: Dict[str, Tuple[list, list]] = {}
+        for name, value in values.items():
+            if name not in self.vars:
+                raise ValueError(f"{self.name} has no variable {name!r}")
+            vr, vtype = self.vars[name]
+            refs, vals = groups.setdefault(vtype, ([], []))
+            refs.append(vr)
+            vals.append(value)
+        for vtype, (refs, vals) in groups.items():
+            if vtype == "Real":
+                self.slave.setReal(refs, [float(v) for v in vals])
+            elif vtype in ("Integer", "Enumeration"):
+                self.slave.setInteger(refs, [int(v) for v in vals])
+            elif vtype == "Boolean":
+                self.slave.setBoolean(refs, [bool(v) for v in vals])
+            else:
+                raise ValueError(f"{self.name}: cannot set {vtype} variables")
+
+    def restart(self) -> None:
+        """Back to the instantiated state: fmi2Reset (pythonfmu re-creates the slave object, so every
+        parameter is back at its class default), or a fresh instance if the reset fails."""
+        from fmpy.fmi1 import FMICallException
+
+        if not self.used:
+            return
+        try:
+            self.slave.reset()
+        except FMICallException:
+            try:
+                self.slave.fmi2FreeInstance(self.slave.component)
+            finally:
+                self.slave.instantiate(callbacks=self.session._callbacks, loggingOn=True)
+        self.used = False
+
+    def close(self) -> None:
+        try:
+            self.slave.fmi2FreeInstance(self.slave.component)
+            self.slave.freeLibrary()
+        finally:
+            shutil.rmtree(self.unzipdir, ignore_errors=True)
+
+
+def _status_name(status: int) -> str:
+    return {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}.get(status, str(status))
+
+
+class CosimSession:
+    """Our FMPy master: extracts and loads the planner and plant FMUs once, then runs many scenarios.
+
+    >>> with CosimSession("build") as session:
+    ...     for s in scenarios:
+    ...         metrics = session.run(s).metrics()
+
+    Between runs both instances go through fmi2Reset and get *every* parameter again (pythonfmu's
+    reset restores the class defaults). One run at a time per session; several sessions may coexist
+    in one process (each has its own instances) and may be advanced interleaved (:meth:`start`).
+    A failed step (fmi2Discard/Error/Fatal) raises :class:`CosimError` with the FMU's log messages;
+    the session stays usable (the next run resets, or re-instantiates, the instances).
+    """
+
+    def __init__(self, build_dir="build"):
+        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, calloc, free)
+        from fmpy.logging import addLoggerProxy
+
+        build_dir = Path(build_dir)
+        missing = [f for f in (PLANNER_FMU, PLANT_FMU) if not (build_dir / f).exists()]
+        if missing:
+            raise FileNotFoundError(f"{', '.join(missing)} not found in {build_dir} "
+                                    f"(build them with build_fmu.py)")
+        self.build_dir = build_dir
+        self.messages: List[Tuple[str, int, str, str]] = []
+        # The callbacks (and the ctypes function objects in them) must outlive the instances.
+        self._logger = fmi2CallbackLoggerTYPE(self._on_log)
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = self._logger
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(byref(self._callbacks))  # formats the variadic message in C
+        self._fmus: Dict[str, _Fmu] = {}
+        self._active: Optional[_Run] = None
+        try:
+            self._fmus["planner"] = _Fmu(self, build_dir / PLANNER_FMU, "planner")
+            self._fmus["plant"] = _Fmu(self, build_dir / PLANT_FMU, "plant")
+        except Exception:
+            self.close()
+            raise
+
+    def _on_log(self, env, instance, status, category, message):
+        self.messages.append((instance.decode(errors="replace") if instance else "", int(status),
+                              category.decode(errors="replace") if category else "",
+                              message.decode(errors="replace") if message else ""))
+
+    @property
+    def planner(self) -> _Fmu:
+        return self._fmus["planner"]
+
+    @property
+    def plant(self) -> _Fmu:
+        return self._fmus["plant"]
+
+    def start(self, scenario: Scenario, parameters: Optional[Mapping[str, object]] = None,
+              estop: str = "input") -> "_Run":
+        """Initialise both FMUs for ``scenario`` and return the run, to be :meth:`_Run.advance`-d.
+
+        ``parameters`` ({"plant.damping": 0.1, ...}) override FMU variables after the scenario's.
+        ``estop``: ``"input"`` sets the planner's e_stop input at t_k >= estop_time; ``"parameter"``
+        schedules it with the planner's e_stop_time parameter instead (same result with this master).
+        """
+        if not self._fmus:
+            raise RuntimeError("session is closed")
+        if estop not in ESTOP_MODES:
+            raise ValueError(f"estop must be one of {', '.join(ESTOP_MODES)}, got {estop!r}")
+        if self._active is not None and not self._active.finished:
+            self._active.abort()
+        run = _Run(self, scenario, parameters or {}, estop)
+        self._active = run
+        return run
+
+    def run(self, scenario: Scenario, parameters: Optional[Mapping[str, object]] = None,
+            estop: str = "input") -> CosimResult:
+        run = self.start(scenario, parameters, estop)
+        run.advance()
+        return run.result()
+
+    def close(self) -> None:
+        fmus, self._fmus = self._fmus, {}
+        for fmu in fmus.values():
+            try:
+                fmu.close()
+            except Exception:  # noqa: BLE001 - best effort on teardown
+                pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001
+            pass
+
+
+class _Run:
+    """One scenario in progress on a session's FMU instances."""
+
+    def __init__(self, session: CosimSession, scenario: Scenario, parameters: Mapping[str, object],
+                 estop: str):
+        from fmpy.fmi1 import FMICallException
+
+        self._exc_type = FMICallException
+        self.session, self.scenario, self.estop = session, scenario, estop
+        self.n = scenario.n_steps()
+        self.k = 0
+        self.finished = False
+        self._log_start = len(session.messages)
+        self._t0 = _time.perf_counter()
+        self._wall = 0.0
+        h = scenario.step
+        n = self.n
+        self.t = np.arange(n + 1) * h
+        self._rows = np.zeros((n + 1, 7))   # a_cmd + the six plant outputs
+        self._braking = np.zeros(n + 1, dtype=bool)
+        self._estop = self.t >= scenario.estop_time - 1e-9 * h
+        pl, pt = session.planner, session.plant
+        self._time = 0.0   # time passed to the FMUs: accumulated t + h, as FMI 2.0 wants
+        overrides: Dict[str, Dict[str, object]] = {"planner": {}, "plant": {}}
+        for qualified, value in parameters.items():
+            comp, _, var = qualified.partition(".")
+            if comp not in overrides or not var:
+                raise ValueError(f"parameter name must be 'planner.<var>' or 'plant.<var>', got {qualified!r}")
+            overrides[comp][var] = value
+        values = {"planner": {**scenario.planner_parameters(estop == "parameter"), **overrides["planner"]},
+                  "plant": {**scenario.plant_parameters(), **overrides["plant"]}}
+        self._fmu = None
+        try:
+            for fmu in (pl, pt):
+                self._fmu = fmu
+                fmu.restart()
+                fmu.used = True
+                fmu.slave.setupExperiment(startTime=0.0, stopTime=n * h)
+                fmu.set(values[fmu.name])
+                fmu.slave.enterInitializationMode()
+            for fmu in (pl, pt):
+                self._fmu = fmu
+                fmu.slave.exitInitializationMode()
+        except FMICallException as exc:
+            self._fail(exc, "initialisation")
+        # value references, resolved once
+        self._y = [pt.vr(v) for v in PLANT_OUTPUTS]
+        self._u = [pl.vr(v) for v in ("v_trolley", "theta", "dtheta")]
+        self._vr_estop, self._vr_acmd, self._vr_braking = pl.vr("e_stop"), pl.vr("a_cmd"), pl.vr("braking")
+        self._vr_atrolley = pt.vr("a_trolley")
+        self._use_input = estop == "input"
+
+    @property
+    def done(self) -> bool:
+        return self.k > self.n
+
+    def _fail(self, exc, where: str):
+        self.finished = True
+        fmu = self._fmu
+        name = fmu.name if fmu else "?"
+        msgs = [m for m in self.session.messages[self._log_start:] if m[0] == name and m[1] >= 1]
+        if not msgs:
+            msgs = [m for m in self.session.messages[self._log_start:] if m[0] == name][-3:]
+        text = "; ".join(m[3] for m in msgs) or "(no log message)"
+        status = getattr(exc, "status", None)
+        raise CosimError(f"{name}: {getattr(exc, 'function', 'FMI call')} returned fmi2"
+                         f"{_status_name(status) if status is not None else 'Error'} during {where}: "
+                         f"{text}") from exc
+
+    def abort(self) -> None:
+        self.finished = True
+
+    def advance(self, steps: Optional[int] = None) -> bool:
+        """Do up to ``steps`` communication points (all remaining if None); returns :attr:`done`."""
+        if self.finished:
+            raise RuntimeError("this run is finished (or was aborted by a newer run on the session)")
+        if self.session._active is not self:
+            raise RuntimeError("another run is active on this session")
+        pl, pt = self.session.planner.slave, self.session.plant.slave
+        planner, plant = self.session.planner, self.session.plant
+        h, n = self.scenario.step, self.n
+        end = n if steps is None else min(n, self.k + steps - 1)
+        rows, braking, estop = self._rows, self._braking, self._estop
+        y_vr, u_vr = self._y, self._u
+        vr_e, vr_a, vr_b, vr_at = [self._vr_estop], [self._vr_acmd], [self._vr_braking], [self._vr_atrolley]
+        t0 = _time.perf_counter()
+        k = self.k
+        try:
+            while k <= end:
+                self._fmu = plant
+                y = pt.getReal(y_vr)
+                self._fmu = planner
+                if self._use_input:
+                    pl.setBoolean(vr_e, [bool(estop[k])])
+                pl.setReal(u_vr, y[1:4])
+                a = pl.getReal(vr_a)[0]
+                braking[k] = pl.getBoolean(vr_b)[0]
+                rows[k, 0] = a
+                rows[k, 1:] = y
+                if k < n:
+                    t = self._time
+                    self._fmu = plant
+                    pt.setReal(vr_at, [a])
+                    self._fmu = planner
+                    pl.doStep(t, h)
+                    self._fmu = plant
+                    pt.doStep(t, h)
+                    self._time = t + h
+                k += 1
+        except self._exc_type as exc:
+            self.k = k
+            self._wall += _time.perf_counter() - t0
+            self._fail(exc, f"the communication point t = {k * h:.6g} s")
+        self.k = k
+        self._wall += _time.perf_counter() - t0
+        return self.done
+
+    def result(self) -> CosimResult:
+        """Finish the run (fmi2Terminate) and return its result."""
+        if not self.done:
+            raise RuntimeError(f"run not finished: {self.k} of {self.n + 1} communication points done")
+        pl = self.session.planner
+        self._fmu = pl
+        try:
+            stop_time, limit, residual = pl.slave.getReal([pl.vr(v) for v in PLANNER_SUMMARY])
+            feasible = bool(pl.slave.getBoolean([pl.vr("plan_feasible")])[0])
+            for fmu in (self.session.planner, self.session.plant):
+                self._fmu = fmu
+                fmu.slave.terminate()
+        except self._exc_type as exc:
+            self._fail(exc, "termination")
+        self.finished = True
+        r = self._rows
+        return CosimResult(
+            self.scenario, "fmpy", self.estop, self.t, r[:, 0].copy(), *(r[:, i].copy() for i in range(1, 7)),
+            braking=self._braking.copy(), e_stop=self._estop.copy(), plan_feasible=feasible,
+            predicted_stop_time=stop_time, planner_safety_limit=limit, planner_residual_swing=residual,
+            wall_time=_time.perf_counter() - self._t0, log=list(self.session.messages[self._log_start:]))
+
+
+# ------------------------------------------------------------------------------ SSP-based engines
+def _ssp_initial_values(scenario: Scenario, scheduled: bool) -> Dict[str, object]:
+    values = {f"planner.{k}": v for k, v in scenario.planner_parameters(scheduled).items()}
+    values.update({f"plant.{k}": v for k, v in scenario.plant_parameters().items()})
+    return values
+
+
+def _from_columns(scenario, engine, estop, cols: Mapping[str, np.ndarray], t0: float) -> CosimResult:
+    t = np.asarray(cols["time"], float)
+    h = scenario.step
+    get = lambda name: np.asarray(cols[name], float).copy()  # noqa: E731
+    last = lambda name: float(np.asarray(cols[name])[-1]) if name in cols else math.nan  # noqa: E731
+    return CosimResult(
+        scenario, engine, estop, t, get("planner.a_cmd"), *(get(f"plant.{v}") for v in PLANT_OUTPUTS),
+        braking=np.asarray(cols["planner.braking"], bool).copy(),
+        e_stop=t >= scenario.estop_time - 1e-9 * h,
+        plan_feasible=bool(np.asarray(cols["planner.plan_feasible"])[-1]),
+        predicted_stop_time=last("planner.stop_time"),
+        planner_safety_limit=last("planner.safety_limit"),
+        planner_residual_swing=last("planner.residual_swing"),  # not an SSD connector: NaN in fmpy-ssp
+        wall_time=_time.perf_counter() - t0)
+
+
+_RECORD = ["planner.a_cmd", "planner.braking", "planner.plan_feasible", "planner.stop_time",
+           "planner.safety_limit", "planner.residual_swing", *(f"plant.{v}" for v in PLANT_OUTPUTS)]
+
+
+def _run_libcosim(scenario: Scenario, ssp: Path, estop: str) -> CosimResult:
+    from .libcosim_engine import LibcosimError, run_ssp_libcosim
+
+    t0 = _time.perf_counter()
+    scheduled = estop == "parameter"
+    n = scenario.n_steps(latency_steps=0 if scheduled else 1)
+    try:
+        cols = run_ssp_libcosim(ssp, step=scenario.step, stop_time=n * scenario.step,
+                                initial_values=_ssp_initial_values(scenario, scheduled),
+                                e_stop_time=None if scheduled else scenario.estop_time, record=_RECORD)
+    except LibcosimError as exc:
+        raise CosimError(f"libcosim: {exc}") from exc
+    return _from_columns(scenario, "libcosim", estop, cols, t0)
+
+
+def _run_fmpy_ssp(scenario: Scenario, ssp: Path) -> CosimResult:
+    from fmpy.fmi1 import FMICallException
+
+    from .fmpy_engine import run_ssp_fmpy
+
+    t0 = _time.perf_counter()
+    n = scenario.n_steps()
+    try:
+        res = run_ssp_fmpy(ssp, step=scenario.step, stop_time=n * scenario.step,
+                           initial_values=_ssp_initial_values(scenario, True))
+    except FMICallException as exc:
+        raise CosimError(f"FMPy simulate_ssp: {exc} (simulate_ssp does not pass on the FMU's log)") from exc
+    cols = {name: res[name] for name in res.dtype.names}
+    # simulate_ssp accumulates `time += step`; put the rows back on the exact grid t_k = k·h, k = 1..n
+    grid = np.arange(1, len(res) + 1) * scenario.step
+    if len(res) != n or np.max(np.abs(cols["time"] - grid)) > 1e-6 * scenario.step:
+        raise CosimError(f"FMPy simulate_ssp returned {len(res)} rows off the {n}-step grid")
+    cols["time"] = grid
+    return _from_columns(scenario, "fmpy-ssp", "parameter", cols, t0)
+
+
+def run_cosim(scenario: Scenario, engine: str = "fmpy", build_dir="build", *,
+              estop: Optional[str] = None) -> CosimResult:
+    """Run one scenario with ``engine`` (``fmpy`` = our master, ``libcosim``, ``fmpy-ssp``).
+
+    ``estop``: ``"input"`` (the planner's e_stop input; default for fmpy and libcosim) or
+    ``"parameter"`` (the planner's e_stop_time parameter; the only choice for fmpy-ssp). For many
+    scenarios with the fmpy engine use one :class:`CosimSession` (loading costs about a second).
+    """
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    if estop is None:
+        estop = "parameter" if engine == "fmpy-ssp" else "input"
+    if estop not in ESTOP_MODES:
+        raise ValueError(f"estop must be one of {', '.join(ESTOP_MODES)}, got {estop!r}")
+    build_dir = Path(build_dir)
+    if engine == "fmpy":
+        with CosimSession(build_dir) as session:
+            return session.run(scenario, estop=estop)
+    ssp = build_dir / SSP_FILE
+    if not ssp.exists():
+        raise FileNotFoundError(f"{ssp} not found (build it with build_fmu.py)")
+    if engine == "libcosim":
+        return _run_libcosim(scenario, ssp, estop)
+    if estop != "parameter":
+        raise ValueError("engine fmpy-ssp cannot change inputs at run time: estop must be 'parameter', "
+                         f"got {estop!r}")
+    return _run_fmpy_ssp(scenario, ssp)
