@@ -1,0 +1,306 @@
+/*
+ * chost: a minimal non-Python FMI 2.0 co-simulation master for the cranebrake FMUs.
+ *
+ * Loads CranePlant and CraneBrakePlanner from their *unzipped* FMU folders with
+ * dlopen/dlsym (FMI 2.0 C API, standard headers fmi2FunctionTypes.h /
+ * fmi2TypesPlatform.h) and co-simulates the default e-stop scenario:
+ *
+ *   plant:   L = 0.5, v0 = 0.27 (all other parameters at their start values)
+ *   planner: L = 0.5, a_max = 0.9 (steps shaper, N = 4, cycle_time = 0 -> step size)
+ *   e-stop requested at t >= t_estop (default 1 s), step h (default 1 ms), stop t_stop (default 4 s)
+ *
+ * Master order at every communication point t_k = k*h (k = 0..N, N = round(t_stop/h)):
+ *   1. get plant outputs (x_trolley, v_trolley, theta, dtheta, x_payload)
+ *   2. set planner inputs e_stop = (t_k >= t_estop), a_ref = 0, v_trolley, theta, dtheta
+ *   3. get planner a_cmd (direct feedthrough), braking
+ *   4. set plant a_trolley = a_cmd
+ *   5. (k < N) fmi2DoStep(planner, t_k, h), fmi2DoStep(plant, t_k, h)
+ *
+ * Output (stdout): CSV header + one row per communication point
+ *   t,a_cmd,x_trolley,v_trolley,theta,dtheta,x_payload,braking
+ * printed with %.17g (round-trips doubles exactly), then '#' summary lines
+ * (key=value): max_x_payload, t_max_x_payload, payload_excursion (max x_payload minus the
+ * trolley position at the e-stop), safety_limit, stop_time, residual_swing, plan_feasible.
+ *
+ * pythonfmu FMUs embed CPython: binaries/linux64/<model>.so calls Py_Initialize() and the
+ * Py* C API but is NOT linked against libpython (NEEDED lists only libstdc++/libgcc/libc/libm).
+ * libpython must therefore be in the *global* symbol namespace before the FMU is dlopen'ed
+ * (and stay there: numpy's/scipy's extension modules resolve Py* symbols the same way):
+ *   --libpython /path/libpython3.11.so.1.0   -> dlopen(..., RTLD_NOW | RTLD_GLOBAL) here, or
+ *   LD_PRELOAD=/path/libpython3.11.so.1.0    -> then omit --libpython.
+ * The embedded interpreter finds its stdlib/site-packages by the usual getpath rules
+ * (program name "python3" searched on PATH, or PYTHONHOME/PYTHONPATH); see docs/importing.md.
+ *
+ * Usage: chost [--libpython SO] [--logging 0|1] [--t-stop S] [--step H] [--t-estop S] PLANT_DIR PLANNER_DIR
+ * Exit status: 0 ok, 1 FMI error, 2 usage/loading error.
+ */
+#define _GNU_SOURCE
+#include <dlfcn.h>
+#include <limits.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2FunctionTypes.h"
+
+typedef struct {
+    const char *dir;        /* unzipped FMU folder */
+    char model_id[256];
+    char guid[256];
+    char *xml;              /* modelDescription.xml contents */
+    void *lib;
+    fmi2Component c;
+    fmi2InstantiateTYPE *instantiate;
+    fmi2FreeInstanceTYPE *free_instance;
+    fmi2SetupExperimentTYPE *setup_experiment;
+    fmi2EnterInitializationModeTYPE *enter_init;
+    fmi2ExitInitializationModeTYPE *exit_init;
+    fmi2TerminateTYPE *terminate;
+    fmi2GetRealTYPE *get_real;
+    fmi2SetRealTYPE *set_real;
+    fmi2GetBooleanTYPE *get_boolean;
+    fmi2SetBooleanTYPE *set_boolean;
+    fmi2GetIntegerTYPE *get_integer;
+    fmi2SetIntegerTYPE *set_integer;
+    fmi2DoStepTYPE *do_step;
+} Fmu;
+
+static void die(int code, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    fputs("chost: ", stderr);
+    vfprintf(stderr, fmt, ap);
+    fputc('\n', stderr);
+    va_end(ap);
+    exit(code);
+}
+
+static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
+                   fmi2String category, fmi2String message, ...)
+{
+    (void)env;
+    va_list ap;
+    va_start(ap, message);
+    fprintf(stderr, "[%s] status=%d category=%s: ", instance ? instance : "?", (int)status,
+            category ? category : "");
+    vfprintf(stderr, message, ap);
+    fputc('\n', stderr);
+    va_end(ap);
+}
+
+static char *read_file(const char *path)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f) return NULL;
+    fseek(f, 0, SEEK_END);
+    long n = ftell(f);
+    fseek(f, 0, SEEK_SET);
+    char *buf = malloc((size_t)n + 1);
+    if (!buf || fread(buf, 1, (size_t)n, f) != (size_t)n) die(2, "cannot read %s", path);
+    buf[n] = '\0';
+    fclose(f);
+    return buf;
+}
+
+/* Value of attribute `name` inside the start tag beginning at `tag` (quote-aware scan). */
+static int tag_attr(const char *tag, const char *name, char *out, size_t outlen)
+{
+    size_t nlen = strlen(name);
+    const char *p = tag;
+    while (*p && *p != '>') {
+        if (*p == '"' || *p == '\'') {            /* skip a quoted value */
+            const char *q = strchr(p + 1, *p);
+            if (!q) return 0;
+            p = q + 1;
+            continue;
+        }
+        if ((p[-1] == ' ' || p[-1] == '\t' || p[-1] == '\n' || p[-1] == '\r') &&
+            strncmp(p, name, nlen) == 0 && p[nlen] == '=' && (p[nlen + 1] == '"' || p[nlen + 1] == '\'')) {
+            const char *v = p + nlen + 2, *e = strchr(v, p[nlen + 1]);
+            if (!e || (size_t)(e - v) >= outlen) return 0;
+            memcpy(out, v, (size_t)(e - v));
+            out[e - v] = '\0';
+            return 1;
+        }
+        p++;
+    }
+    return 0;
+}
+
+static fmi2ValueReference vr_of(const Fmu *m, const char *var)
+{
+    const char *p = m->xml;
+    char buf[256];
+    while ((p = strstr(p, "<ScalarVariable")) != NULL) {
+        p += strlen("<ScalarVariable");
+        if (tag_attr(p, "name", buf, sizeof buf) && strcmp(buf, var) == 0) {
+            if (!tag_attr(p, "valueReference", buf, sizeof buf)) break;
+            return (fmi2ValueReference)strtoul(buf, NULL, 10);
+        }
+    }
+    die(2, "%s: no variable %s in modelDescription.xml", m->model_id, var);
+    return 0;
+}
+
+static void *sym(Fmu *m, const char *name)
+{
+    void *f = dlsym(m->lib, name);
+    if (!f) die(2, "%s: missing symbol %s: %s", m->model_id, name, dlerror());
+    return f;
+}
+
+static void load(Fmu *m, const char *dir)
+{
+    char path[PATH_MAX], real[PATH_MAX];
+    if (!realpath(dir, real)) die(2, "no such FMU folder: %s", dir);
+    m->dir = strdup(real);
+    snprintf(path, sizeof path, "%s/modelDescription.xml", m->dir);
+    if (!(m->xml = read_file(path))) die(2, "cannot open %s", path);
+    const char *root = strstr(m->xml, "<fmiModelDescription");
+    const char *cs = strstr(m->xml, "<CoSimulation");
+    if (!root || !tag_attr(root + 20, "guid", m->guid, sizeof m->guid)) die(2, "%s: no guid", path);
+    if (!cs || !tag_attr(cs + 13, "modelIdentifier", m->model_id, sizeof m->model_id))
+        die(2, "%s: no CoSimulation modelIdentifier", path);
+    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", m->dir, m->model_id);
+    /* RTLD_LOCAL: the two FMUs export the same fmi2* names. */
+    m->lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!m->lib) die(2, "dlopen %s failed: %s (is libpython loaded RTLD_GLOBAL? see --libpython)",
+                     path, dlerror());
+    m->instantiate = sym(m, "fmi2Instantiate");
+    m->free_instance = sym(m, "fmi2FreeInstance");
+    m->setup_experiment = sym(m, "fmi2SetupExperiment");
+    m->enter_init = sym(m, "fmi2EnterInitializationMode");
+    m->exit_init = sym(m, "fmi2ExitInitializationMode");
+    m->terminate = sym(m, "fmi2Terminate");
+    m->get_real = sym(m, "fmi2GetReal");
+    m->set_real = sym(m, "fmi2SetReal");
+    m->get_boolean = sym(m, "fmi2GetBoolean");
+    m->set_boolean = sym(m, "fmi2SetBoolean");
+    m->get_integer = sym(m, "fmi2GetInteger");
+    m->set_integer = sym(m, "fmi2SetInteger");
+    m->do_step = sym(m, "fmi2DoStep");
+}
+
+static fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
+
+static void check(const Fmu *m, fmi2Status s, const char *what)
+{
+    if (s != fmi2OK) die(1, "%s: %s returned status %d", m->model_id, what, (int)s);
+}
+
+static void instantiate(Fmu *m, const char *instance_name, double t0, double t_stop, int logging_on)
+{
+    /* FMI 2.0 fmuResourceLocation: a URI, file:///abs/path/resources (pythonfmu strips the
+     * leading "file://" and decodes only %20, so pass an absolute path with three slashes). */
+    char uri[PATH_MAX + 32];
+    snprintf(uri, sizeof uri, "file://%s/resources", m->dir);
+    m->c = m->instantiate(instance_name, fmi2CoSimulation, m->guid, uri, &callbacks, fmi2False,
+                          logging_on ? fmi2True : fmi2False);
+    if (!m->c) die(1, "%s: fmi2Instantiate failed", m->model_id);
+    check(m, m->setup_experiment(m->c, fmi2False, 0.0, t0, fmi2True, t_stop), "fmi2SetupExperiment");
+}
+
+static void set_r(const Fmu *m, const char *name, double v)
+{
+    fmi2ValueReference vr = vr_of(m, name);
+    check(m, m->set_real(m->c, &vr, 1, &v), "fmi2SetReal");
+}
+
+int main(int argc, char **argv)
+{
+    const char *libpython = NULL;
+    int logging_on = 0;
+    double t_stop = 4.0, h = 1e-3, t_estop = 1.0;
+    int i = 1;
+    for (; i < argc && strncmp(argv[i], "--", 2) == 0; i += 2) {
+        if (i + 1 >= argc) die(2, "option %s needs a value", argv[i]);
+        if (strcmp(argv[i], "--libpython") == 0) libpython = argv[i + 1];
+        else if (strcmp(argv[i], "--logging") == 0) logging_on = atoi(argv[i + 1]) != 0;
+        else if (strcmp(argv[i], "--t-stop") == 0) t_stop = atof(argv[i + 1]);
+        else if (strcmp(argv[i], "--step") == 0) h = atof(argv[i + 1]);
+        else if (strcmp(argv[i], "--t-estop") == 0) t_estop = atof(argv[i + 1]);
+        else die(2, "unknown option %s", argv[i]);
+    }
+    if (argc - i != 2)
+        die(2, "usage: chost [--libpython SO] [--logging 0|1] [--t-stop S] [--step H] [--t-estop S] PLANT_DIR PLANNER_DIR");
+    if (!(h > 0.0) || !(t_stop > 0.0)) die(2, "step and t-stop must be > 0");
+
+    if (libpython && !dlopen(libpython, RTLD_NOW | RTLD_GLOBAL))
+        die(2, "dlopen %s failed: %s", libpython, dlerror());
+
+    Fmu plant = {0}, planner = {0};
+    load(&plant, argv[i]);
+    load(&planner, argv[i + 1]);
+
+    instantiate(&plant, "plant", 0.0, t_stop, logging_on);
+    instantiate(&planner, "planner", 0.0, t_stop, logging_on);
+    check(&plant, plant.enter_init(plant.c), "fmi2EnterInitializationMode");
+    check(&planner, planner.enter_init(planner.c), "fmi2EnterInitializationMode");
+    set_r(&plant, "L", 0.5);
+    set_r(&plant, "v0", 0.27);
+    set_r(&planner, "L", 0.5);
+    set_r(&planner, "a_max", 0.9);
+    check(&plant, plant.exit_init(plant.c), "fmi2ExitInitializationMode");
+    check(&planner, planner.exit_init(planner.c), "fmi2ExitInitializationMode");
+
+    const fmi2ValueReference plant_out[5] = {vr_of(&plant, "x_trolley"), vr_of(&plant, "v_trolley"),
+                                             vr_of(&plant, "theta"), vr_of(&plant, "dtheta"),
+                                             vr_of(&plant, "x_payload")};
+    const fmi2ValueReference plant_in = vr_of(&plant, "a_trolley");
+    const fmi2ValueReference pl_in[4] = {vr_of(&planner, "a_ref"), vr_of(&planner, "v_trolley"),
+                                         vr_of(&planner, "theta"), vr_of(&planner, "dtheta")};
+    const fmi2ValueReference pl_estop = vr_of(&planner, "e_stop");
+    const fmi2ValueReference pl_cmd = vr_of(&planner, "a_cmd");
+    const fmi2ValueReference pl_braking = vr_of(&planner, "braking");
+    const fmi2ValueReference pl_feasible = vr_of(&planner, "plan_feasible");
+    const fmi2ValueReference pl_info[3] = {vr_of(&planner, "safety_limit"), vr_of(&planner, "stop_time"),
+                                           vr_of(&planner, "residual_swing")};
+
+    const long n = lround(t_stop / h);
+    double max_xp = -INFINITY, t_max_xp = 0.0, x_at_estop = NAN;
+    printf("t,a_cmd,x_trolley,v_trolley,theta,dtheta,x_payload,braking\n");
+    for (long k = 0; k <= n; k++) {
+        const double t = (double)k * h;
+        double y[5], u[4], a_cmd;
+        fmi2Boolean e_stop = t >= t_estop, braking;
+        check(&plant, plant.get_real(plant.c, plant_out, 5, y), "fmi2GetReal");
+        u[0] = 0.0; u[1] = y[1]; u[2] = y[2]; u[3] = y[3];
+        check(&planner, planner.set_boolean(planner.c, &pl_estop, 1, &e_stop), "fmi2SetBoolean");
+        check(&planner, planner.set_real(planner.c, pl_in, 4, u), "fmi2SetReal");
+        check(&planner, planner.get_real(planner.c, &pl_cmd, 1, &a_cmd), "fmi2GetReal");
+        check(&planner, planner.get_boolean(planner.c, &pl_braking, 1, &braking), "fmi2GetBoolean");
+        check(&plant, plant.set_real(plant.c, &plant_in, 1, &a_cmd), "fmi2SetReal");
+        printf("%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%d\n", t, a_cmd, y[0], y[1], y[2], y[3], y[4],
+               braking ? 1 : 0);
+        if (e_stop && isnan(x_at_estop)) x_at_estop = y[0];
+        if (y[4] > max_xp) { max_xp = y[4]; t_max_xp = t; }
+        if (k < n) {
+            check(&planner, planner.do_step(planner.c, t, h, fmi2True), "fmi2DoStep");
+            check(&plant, plant.do_step(plant.c, t, h, fmi2True), "fmi2DoStep");
+        }
+    }
+    double info[3];
+    fmi2Boolean feasible;
+    check(&planner, planner.get_real(planner.c, pl_info, 3, info), "fmi2GetReal");
+    check(&planner, planner.get_boolean(planner.c, &pl_feasible, 1, &feasible), "fmi2GetBoolean");
+    printf("# max_x_payload=%.17g\n", max_xp);
+    printf("# t_max_x_payload=%.17g\n", t_max_xp);
+    printf("# payload_excursion=%.17g\n", max_xp - x_at_estop);
+    printf("# safety_limit=%.17g\n", info[0]);
+    printf("# stop_time=%.17g\n", info[1]);
+    printf("# residual_swing=%.17g\n", info[2]);
+    printf("# plan_feasible=%d\n", feasible ? 1 : 0);
+    fflush(stdout);
+
+    check(&planner, planner.terminate(planner.c), "fmi2Terminate");
+    check(&plant, plant.terminate(plant.c), "fmi2Terminate");
+    /* Free every instance while the interpreter is alive.  Do not dlclose(): the first
+     * pythonfmu library loaded owns the interpreter and calls Py_Finalize() from its ELF
+     * destructor; at process exit that runs after all instances are gone. */
+    planner.free_instance(planner.c);
+    plant.free_instance(plant.c);
+    return 0;
+}
