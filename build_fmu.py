@@ -27,6 +27,12 @@ Then ``ssp/SystemStructure.ssd`` + the FMUs it references are packed into
 The SSD is validated against the SSP 1.0 schema shipped with FMPy and its
 connectors are cross-checked against the FMUs' model descriptions.
 
+Finally (unless ``--no-cross-check`` or ``--only``) FMI cross-check artefacts
+are written to ``build/cross-check/<Model>/``: ``<Model>.fmu``,
+``<Model>_in.csv`` (input signal), ``<Model>_ref.csv`` (reference outputs,
+from ``fmpy.simulate_fmu``) and ``<Model>_ref.opt`` (StartTime, StopTime,
+StepSize, RelTol); see :func:`write_cross_check`.
+
 FMU script contract (see ``fmu_src/CranePlant.py``): one ``Fmi2Slave``
 subclass named like the file (the class name is the model identifier; keep
 script names unique across FMUs, pythonfmu imports the script as a top-level
@@ -40,6 +46,7 @@ import argparse
 import importlib.util
 import io
 import math
+import shutil
 import sys
 import tempfile
 import zipfile
@@ -317,6 +324,156 @@ def pack_ssp(build_dir: Path, ssd_path: Path = SSD_PATH) -> Path | None:
     return out
 
 
+# ----------------------------------------------------------------- cross-check
+#: Default closed-loop scenario the cross-check signals are recorded from (FMU
+#: default parameters: plant L = 0.5 m, v0 = 0.27 m/s; planner L = 0.5 m,
+#: a_max = 0.9 m/s2, steps N = 4), e-stop requested from E_STOP_TIME on.
+CROSS_CHECK_OPTIONS = {"StartTime": 0.0, "StopTime": 4.0, "StepSize": 0.001, "RelTol": 1e-6}
+CROSS_CHECK_E_STOP_TIME = 1.0
+CROSS_CHECK_DIR = "cross-check"
+PLANNER_INPUTS = ["e_stop", "a_ref", "v_trolley", "theta", "dtheta"]
+
+
+def write_cross_check_csv(path: Path, time, columns: dict, booleans=()) -> None:
+    """FMI cross-check CSV: quoted header, ``time`` first, one row per sample.
+
+    Reals are written with ``repr`` (shortest literal that round-trips), the
+    columns named in ``booleans`` as 0/1.
+    """
+    def real(v):
+        return repr(float(v))
+
+    def boolean(v):
+        return "1" if v else "0"
+
+    fmts = [real] + [boolean if name in booleans else real for name in columns]
+    with open(path, "w", newline="\n") as f:
+        f.write(",".join(f'"{n}"' for n in ["time", *columns]) + "\n")
+        for row in zip(time, *columns.values()):
+            f.write(",".join(fmt(v) for fmt, v in zip(fmts, row)) + "\n")
+
+
+def write_ref_opt(path: Path, options: dict) -> None:
+    with open(path, "w", newline="\n") as f:
+        for key in ("StartTime", "StopTime", "StepSize", "RelTol"):
+            f.write(f"{key}, {options[key]!r}\n")
+
+
+def record_closed_loop(plant_fmu: Path, planner_fmu: Path, options: dict = CROSS_CHECK_OPTIONS,
+                       e_stop_time: float = CROSS_CHECK_E_STOP_TIME) -> dict:
+    """Run the default e-stop scenario with FMPy (``FMU2Slave``), FMU default parameters.
+
+    Master order at every communication point t_k = StartTime + k*StepSize:
+    get plant outputs -> set planner inputs (e_stop = t_k >= e_stop_time,
+    a_ref = 0) -> get planner a_cmd -> set plant a_trolley -> doStep planner,
+    doStep plant (step t_{k+1} - t_k, as fmpy.simulate_fmu computes it).
+    Returns ``{"time": [...], <planner input>: [...], "a_trolley": [...]}``,
+    i.e. exactly what each FMU saw at every communication point.
+    """
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    slaves, unzipped = [], []
+    try:
+        for fmu, name in ((plant_fmu, "plant"), (planner_fmu, "planner")):
+            md = read_model_description(str(fmu))
+            unzipped.append(extract(str(fmu)))
+            slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped[-1],
+                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+            slaves.append((slave, {v.name: v.valueReference for v in md.modelVariables}))
+        (plant, pv), (planner, cv) = slaves
+        t0, t1, h = options["StartTime"], options["StopTime"], options["StepSize"]
+        for slave, _ in slaves:
+            slave.instantiate()
+            slave.setupExperiment(startTime=t0, stopTime=t1)
+            slave.enterInitializationMode()
+            slave.exitInitializationMode()
+        plant_out = [pv[n] for n in ("v_trolley", "theta", "dtheta")]
+        planner_in = [cv[n] for n in PLANNER_INPUTS[1:]]
+        rec = {k: [] for k in ["time", *PLANNER_INPUTS, "a_trolley"]}
+        n = int(round((t1 - t0) / h))
+        for k in range(n + 1):
+            t = t0 + k * h
+            v, theta, dtheta = plant.getReal(plant_out)
+            e_stop = t >= e_stop_time
+            planner.setBoolean([cv["e_stop"]], [e_stop])
+            planner.setReal(planner_in, [0.0, v, theta, dtheta])
+            (a_cmd,) = planner.getReal([cv["a_cmd"]])
+            plant.setReal([pv["a_trolley"]], [a_cmd])
+            for key, value in zip(rec, (t, e_stop, 0.0, v, theta, dtheta, a_cmd)):
+                rec[key].append(value)
+            if k < n:
+                step = (t0 + (k + 1) * h) - t
+                planner.doStep(t, step)
+                plant.doStep(t, step)
+        for slave, _ in slaves:
+            slave.terminate()
+            slave.freeInstance()
+        return rec
+    finally:
+        for d in unzipped:
+            shutil.rmtree(d, ignore_errors=True)
+
+
+def _names(fmu: Path, causality: str, vtype: str | None = None) -> list[str]:
+    return [name for name, (c, t) in _fmu_variables(fmu).items()
+            if c == causality and (vtype is None or t == vtype)]
+
+
+def write_cross_check(build_dir: Path, options: dict = CROSS_CHECK_OPTIONS) -> list[Path]:
+    """Write ``build_dir/cross-check/<Model>/`` for CranePlant and CraneBrakePlanner.
+
+    Inputs are the signals each FMU saw in the default closed loop
+    (:func:`record_closed_loop`), sampled at every communication point, so
+    that FMPy's linear interpolation of Real inputs and its zero-order hold of
+    the discrete ``e_stop`` both reproduce them exactly on the grid.  The
+    references are ``fmpy.simulate_fmu`` runs of each FMU alone, fed from the
+    ``_in.csv`` as read back by ``fmpy.util.read_csv`` (what a cross-check
+    importer reads), with ``output_interval = StepSize`` (for co-simulation
+    FMPy ignores ``step_size`` and, left alone, would coarsen the
+    communication step to at most 1000 steps).
+
+    FMPy applies the inputs at t_k, calls doStep(t_k), and records the outputs
+    at t_{k+1} *before* setting the inputs of t_{k+1}: the planner's
+    direct-feedthrough ``a_cmd`` in ``_ref.csv`` therefore reacts to the e-stop
+    one sample later than in the closed loop (0 at t = 1 s, then the plan made
+    at 1.001 s from the predicted state), which is the documented latency of a
+    get-before-set master.
+    """
+    from fmpy import simulate_fmu
+    from fmpy.util import read_csv
+
+    plant_fmu, planner_fmu = build_dir / "CranePlant.fmu", build_dir / "CraneBrakePlanner.fmu"
+    missing = [f.name for f in (plant_fmu, planner_fmu) if not f.exists()]
+    if missing:
+        print(f"cross-check not written: missing {', '.join(missing)} in {build_dir}")
+        return []
+    rec = record_closed_loop(plant_fmu, planner_fmu, options)
+    inputs = {"CranePlant": {"a_trolley": rec["a_trolley"]},
+              "CraneBrakePlanner": {name: rec[name] for name in PLANNER_INPUTS}}
+    written = []
+    for model, fmu in (("CranePlant", plant_fmu), ("CraneBrakePlanner", planner_fmu)):
+        out = build_dir / CROSS_CHECK_DIR / model
+        out.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(fmu, out / fmu.name)
+        write_cross_check_csv(out / f"{model}_in.csv", rec["time"], inputs[model],
+                              booleans=_names(fmu, "input", "Boolean"))
+        write_ref_opt(out / f"{model}_ref.opt", options)
+        signals = read_csv(out / f"{model}_in.csv")
+        outputs = _names(fmu, "output")
+        result = simulate_fmu(str(out / fmu.name), start_time=options["StartTime"],
+                              stop_time=options["StopTime"], output_interval=options["StepSize"],
+                              relative_tolerance=options["RelTol"], input=signals, output=outputs)
+        n = int(round((options["StopTime"] - options["StartTime"]) / options["StepSize"])) + 1
+        if len(result) != n:
+            raise BuildError(f"{model}: simulate_fmu returned {len(result)} samples, expected {n}")
+        write_cross_check_csv(out / f"{model}_ref.csv", result["time"],
+                              {name: result[name] for name in outputs},
+                              booleans=_names(fmu, "output", "Boolean"))
+        written.append(out)
+    return written
+
+
 # ------------------------------------------------------------------------- main
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -324,6 +481,8 @@ def main(argv=None) -> int:
     ap.add_argument("--only", action="append", metavar="NAME",
                     help="build only this FMU (script stem); repeatable")
     ap.add_argument("--no-ssp", action="store_true", help="do not pack the SSP")
+    ap.add_argument("--no-cross-check", action="store_true",
+                    help="do not write the FMI cross-check artefacts (build/cross-check/)")
     ap.add_argument("--validate", action="store_true",
                     help="run fmpy validation on every FMU (non-zero exit on problems)")
     args = ap.parse_args(argv)
@@ -349,7 +508,24 @@ def main(argv=None) -> int:
         ssp = pack_ssp(build_dir)
         if ssp is not None:
             print(f"packed {ssp}")
+    if not args.no_cross_check:
+        status = max(status, cross_check_step(build_dir, only=args.only))
     return status
+
+
+def cross_check_step(build_dir: Path, only=None) -> int:
+    """The cross-check step of :func:`main` (needs FMPy; skipped with a message otherwise)."""
+    if only:
+        print("cross-check not written: --only given (it needs both FMUs from this build)")
+        return 0
+    try:
+        import fmpy  # noqa: F401
+    except ImportError:
+        print("cross-check not written: fmpy is not installed")
+        return 0
+    for folder in write_cross_check(build_dir):
+        print(f"cross-check {folder}")
+    return 0
 
 
 if __name__ == "__main__":
