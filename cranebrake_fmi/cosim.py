@@ -281,7 +281,7 @@ class CosimResult:
             "engine": self.engine,
             "stop_time": None if rest is None else float(self.t[rest] - self.t[k_e]),
             "predicted_stop_time": float(self.predicted_stop_time),
-            "payload_max_excursion": float(d * np.max(d * (self.x_payload[k_e:] - self.x_payload[k_e]))),
+            "payload_max_excursion": float(np.max(d * (self.x_payload[k_e:] - self.x_payload[k_e]))),
             "safety_limit": float(d * self.planner_safety_limit),
             "residual_swing_amplitude": float(math.hypot(self.theta[-1], self.dtheta[-1] / w)),
             "peak_acceleration": float(np.max(np.abs(self.a_cmd[k_e:]))),
@@ -411,6 +411,58 @@ class _Fmu:
             shutil.rmtree(self.unzipdir, ignore_errors=True)
 
 
+# FMU log messages. FMPy's native logger proxy (fmpy.logging.addLoggerProxy, which formats the variadic
+# message) forwards to ONE process-global Python callback: the one of the latest addLoggerProxy call.
+# A callback per session would get every session's messages, and once that session is gone the
+# callback is freed and the next message crashes the process (segmentation fault). So there is one
+# module-level dispatcher, never freed, and every session's callback struct carries its own
+# componentEnvironment id, by which the dispatcher routes the message to the session.
+_SINKS: Dict[int, list] = {}
+_DISPATCHER = None
+_NEXT_ID = [1]
+
+
+def _dispatch(env, instance, status, category, message):
+    sink = _SINKS.get(env or 0)
+    if sink is not None:
+        sink.append((instance.decode(errors="replace") if instance else "", int(status),
+                     category.decode(errors="replace") if category else "",
+                     message.decode(errors="replace") if message else ""))
+
+
+def _session_callbacks(sink: list):
+    """(callbacks struct, id) for a new session whose FMU messages go to `sink`."""
+    global _DISPATCHER
+    from ctypes import c_void_p
+
+    from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                           fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, calloc, free)
+
+    if _DISPATCHER is None:
+        _DISPATCHER = fmi2CallbackLoggerTYPE(_dispatch)
+    ident = _NEXT_ID[0]
+    _NEXT_ID[0] += 1
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = _DISPATCHER
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    callbacks.componentEnvironment = c_void_p(ident)
+    _claim_logger(callbacks)
+    _SINKS[ident] = sink
+    return callbacks, ident
+
+
+def _claim_logger(callbacks=None) -> None:
+    """Make our dispatcher FMPy's global logger again (someone else may have installed theirs)."""
+    from fmpy.fmi2 import fmi2CallbackFunctions
+    from fmpy.logging import addLoggerProxy
+
+    if callbacks is None:
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = _DISPATCHER
+    addLoggerProxy(byref(callbacks))  # s_logger = our dispatcher; callbacks.logger = the C proxy
+
+
 def _status_name(status: int) -> str:
     return {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}.get(status, str(status))
 
@@ -427,40 +479,40 @@ class CosimSession:
     in one process (each has its own instances) and may be advanced interleaved (:meth:`start`).
     A failed step (fmi2Discard/Error/Fatal) raises :class:`CosimError` with the FMU's log messages;
     the session stays usable (the next run resets, or re-instantiates, the instances).
+
+    ``engine="libcosim"`` or ``"fmpy-ssp"`` gives the same ``run()`` interface over the SSP engines
+    (for callers that switch engines, e.g. a sweep); those load the FMUs anew for every run
+    (libcosim's execution is destroyed after each run to flush its file observer) and have no
+    :meth:`start`.
     """
 
-    def __init__(self, build_dir="build"):
-        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, calloc, free)
-        from fmpy.logging import addLoggerProxy
-
-        build_dir = Path(build_dir)
+    def __init__(self, build_dir="build", engine: str = "fmpy"):
+        self._closed = True
+        if engine not in ENGINES:
+            raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+        self.engine = engine
+        self.build_dir = Path(build_dir)
+        self.messages: List[Tuple[str, int, str, str]] = []
+        self._fmus: Dict[str, _Fmu] = {}
+        self._active: Optional[_Run] = None
+        self._closed = False
+        if engine != "fmpy":
+            if not (self.build_dir / SSP_FILE).exists():
+                raise FileNotFoundError(f"{self.build_dir / SSP_FILE} not found (build it with build_fmu.py)")
+            return
+        build_dir = self.build_dir
         missing = [f for f in (PLANNER_FMU, PLANT_FMU) if not (build_dir / f).exists()]
         if missing:
             raise FileNotFoundError(f"{', '.join(missing)} not found in {build_dir} "
                                     f"(build them with build_fmu.py)")
-        self.build_dir = build_dir
-        self.messages: List[Tuple[str, int, str, str]] = []
-        # The callbacks (and the ctypes function objects in them) must outlive the instances.
-        self._logger = fmi2CallbackLoggerTYPE(self._on_log)
-        self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = self._logger
-        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(byref(self._callbacks))  # formats the variadic message in C
-        self._fmus: Dict[str, _Fmu] = {}
-        self._active: Optional[_Run] = None
+        # The callbacks struct must outlive the instances (they keep a pointer to it).
+        self._callbacks, self._log_id = _session_callbacks(self.messages)
         try:
             self._fmus["planner"] = _Fmu(self, build_dir / PLANNER_FMU, "planner")
             self._fmus["plant"] = _Fmu(self, build_dir / PLANT_FMU, "plant")
         except Exception:
             self.close()
             raise
-
-    def _on_log(self, env, instance, status, category, message):
-        self.messages.append((instance.decode(errors="replace") if instance else "", int(status),
-                              category.decode(errors="replace") if category else "",
-                              message.decode(errors="replace") if message else ""))
 
     @property
     def planner(self) -> _Fmu:
@@ -478,29 +530,39 @@ class CosimSession:
         ``estop``: ``"input"`` sets the planner's e_stop input at t_k >= estop_time; ``"parameter"``
         schedules it with the planner's e_stop_time parameter instead (same result with this master).
         """
-        if not self._fmus:
+        if self._closed:
             raise RuntimeError("session is closed")
+        if self.engine != "fmpy":
+            raise RuntimeError(f"start() needs engine 'fmpy'; this session runs {self.engine!r} (use run())")
         if estop not in ESTOP_MODES:
             raise ValueError(f"estop must be one of {', '.join(ESTOP_MODES)}, got {estop!r}")
         if self._active is not None and not self._active.finished:
             self._active.abort()
+        _claim_logger()
         run = _Run(self, scenario, parameters or {}, estop)
         self._active = run
         return run
 
     def run(self, scenario: Scenario, parameters: Optional[Mapping[str, object]] = None,
-            estop: str = "input") -> CosimResult:
-        run = self.start(scenario, parameters, estop)
+            estop: Optional[str] = None) -> CosimResult:
+        """Run ``scenario`` to the end (see :meth:`start`; ``estop`` None = the engine's default)."""
+        if self.engine != "fmpy":
+            if self._closed:
+                raise RuntimeError("session is closed")
+            return run_cosim(scenario, self.engine, self.build_dir, estop=estop, parameters=parameters)
+        run = self.start(scenario, parameters, estop or "input")
         run.advance()
         return run.result()
 
     def close(self) -> None:
+        self._closed = True
         fmus, self._fmus = self._fmus, {}
         for fmu in fmus.values():
             try:
                 fmu.close()
             except Exception:  # noqa: BLE001 - best effort on teardown
                 pass
+        _SINKS.pop(getattr(self, "_log_id", None), None)
 
     def __enter__(self):
         return self
@@ -529,7 +591,6 @@ class _Run:
         self.finished = False
         self._log_start = len(session.messages)
         self._t0 = _time.perf_counter()
-        self._wall = 0.0
         h = scenario.step
         n = self.n
         self.t = np.arange(n + 1) * h
@@ -578,7 +639,7 @@ class _Run:
         msgs = [m for m in self.session.messages[self._log_start:] if m[0] == name and m[1] >= 1]
         if not msgs:
             msgs = [m for m in self.session.messages[self._log_start:] if m[0] == name][-3:]
-        text = "; ".join(m[3] for m in msgs) or "(no log message)"
+        text = "; ".join(dict.fromkeys(m[3] for m in msgs)) or "(no log message)"  # each message once
         status = getattr(exc, "status", None)
         raise CosimError(f"{name}: {getattr(exc, 'function', 'FMI call')} returned fmi2"
                          f"{_status_name(status) if status is not None else 'Error'} during {where}: "
@@ -626,10 +687,8 @@ class _Run:
                 k += 1
         except self._exc_type as exc:
             self.k = k
-            self._wall += _time.perf_counter() - t0
             self._fail(exc, f"the communication point t = {k * h:.6g} s")
         self.k = k
-        self._wall += _time.perf_counter() - t0
         return self.done
 
     def result(self) -> CosimResult:
@@ -656,9 +715,14 @@ class _Run:
 
 
 # ------------------------------------------------------------------------------ SSP-based engines
-def _ssp_initial_values(scenario: Scenario, scheduled: bool) -> Dict[str, object]:
+def _ssp_initial_values(scenario: Scenario, scheduled: bool,
+                        parameters: Optional[Mapping[str, object]] = None) -> Dict[str, object]:
     values = {f"planner.{k}": v for k, v in scenario.planner_parameters(scheduled).items()}
     values.update({f"plant.{k}": v for k, v in scenario.plant_parameters().items()})
+    for name in parameters or {}:
+        if name.partition(".")[0] not in ("planner", "plant") or "." not in name:
+            raise ValueError(f"parameter name must be 'planner.<var>' or 'plant.<var>', got {name!r}")
+    values.update(parameters or {})
     return values
 
 
@@ -682,7 +746,7 @@ _RECORD = ["planner.a_cmd", "planner.braking", "planner.plan_feasible", "planner
            "planner.safety_limit", "planner.residual_swing", *(f"plant.{v}" for v in PLANT_OUTPUTS)]
 
 
-def _run_libcosim(scenario: Scenario, ssp: Path, estop: str) -> CosimResult:
+def _run_libcosim(scenario: Scenario, ssp: Path, estop: str, parameters=None) -> CosimResult:
     from .libcosim_engine import LibcosimError, run_ssp_libcosim
 
     t0 = _time.perf_counter()
@@ -690,14 +754,14 @@ def _run_libcosim(scenario: Scenario, ssp: Path, estop: str) -> CosimResult:
     n = scenario.n_steps(latency_steps=0 if scheduled else 1)
     try:
         cols = run_ssp_libcosim(ssp, step=scenario.step, stop_time=n * scenario.step,
-                                initial_values=_ssp_initial_values(scenario, scheduled),
+                                initial_values=_ssp_initial_values(scenario, scheduled, parameters),
                                 e_stop_time=None if scheduled else scenario.estop_time, record=_RECORD)
     except LibcosimError as exc:
         raise CosimError(f"libcosim: {exc}") from exc
     return _from_columns(scenario, "libcosim", estop, cols, t0)
 
 
-def _run_fmpy_ssp(scenario: Scenario, ssp: Path) -> CosimResult:
+def _run_fmpy_ssp(scenario: Scenario, ssp: Path, parameters=None) -> CosimResult:
     from fmpy.fmi1 import FMICallException
 
     from .fmpy_engine import run_ssp_fmpy
@@ -706,7 +770,7 @@ def _run_fmpy_ssp(scenario: Scenario, ssp: Path) -> CosimResult:
     n = scenario.n_steps()
     try:
         res = run_ssp_fmpy(ssp, step=scenario.step, stop_time=n * scenario.step,
-                           initial_values=_ssp_initial_values(scenario, True))
+                           initial_values=_ssp_initial_values(scenario, True, parameters))
     except FMICallException as exc:
         raise CosimError(f"FMPy simulate_ssp: {exc} (simulate_ssp does not pass on the FMU's log)") from exc
     cols = {name: res[name] for name in res.dtype.names}
@@ -719,12 +783,13 @@ def _run_fmpy_ssp(scenario: Scenario, ssp: Path) -> CosimResult:
 
 
 def run_cosim(scenario: Scenario, engine: str = "fmpy", build_dir="build", *,
-              estop: Optional[str] = None) -> CosimResult:
+              estop: Optional[str] = None, parameters: Optional[Mapping[str, object]] = None) -> CosimResult:
     """Run one scenario with ``engine`` (``fmpy`` = our master, ``libcosim``, ``fmpy-ssp``).
 
     ``estop``: ``"input"`` (the planner's e_stop input; default for fmpy and libcosim) or
     ``"parameter"`` (the planner's e_stop_time parameter; the only choice for fmpy-ssp). For many
     scenarios with the fmpy engine use one :class:`CosimSession` (loading costs about a second).
+    ``parameters`` ({"plant.damping": 0.1}) override FMU variables after the scenario's values.
     """
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario must be a Scenario, got {type(scenario).__name__}")
@@ -737,13 +802,13 @@ def run_cosim(scenario: Scenario, engine: str = "fmpy", build_dir="build", *,
     build_dir = Path(build_dir)
     if engine == "fmpy":
         with CosimSession(build_dir) as session:
-            return session.run(scenario, estop=estop)
+            return session.run(scenario, parameters, estop)
     ssp = build_dir / SSP_FILE
     if not ssp.exists():
         raise FileNotFoundError(f"{ssp} not found (build it with build_fmu.py)")
     if engine == "libcosim":
-        return _run_libcosim(scenario, ssp, estop)
+        return _run_libcosim(scenario, ssp, estop, parameters)
     if estop != "parameter":
         raise ValueError("engine fmpy-ssp cannot change inputs at run time: estop must be 'parameter', "
                          f"got {estop!r}")
-    return _run_fmpy_ssp(scenario, ssp)
+    return _run_fmpy_ssp(scenario, ssp, parameters)
