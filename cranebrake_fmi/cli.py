@@ -1,0 +1,137 @@
+"""`cranebrake cosim`: co-simulate the default (or a given) e-stop with the FMUs.
+
+Registered by `cranebrake.cli.build_parser()` through :func:`add_commands` when this package imports
+(it needs fmpy / libcosimpy). Builds the FMUs and the SSP first (build_fmu.py) when the build folder
+lacks them. Exit status: 0 done, 1 the planner found no feasible shaped stop (it fell back to full
+deceleration), 2 invalid arguments (the message names the value), 3 the co-simulation failed (an FMU
+discarded a step; the message carries its log).
+"""
+from __future__ import annotations
+
+import contextlib
+import importlib.util
+import json
+import math
+import sys
+from pathlib import Path
+
+from .cosim import ENGINES, PLANNER_FMU, PLANT_FMU, SSP_FILE, CosimError, Scenario, run_cosim
+
+DEFAULTS = Scenario()
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def add_commands(sub, rig_args=None) -> None:
+    """Add the `cosim` subcommand to the `cranebrake` subparsers (`rig_args` is not used: the rig
+    arguments of `plan` are required, here they have the default scenario's values)."""
+    d = DEFAULTS
+    p = sub.add_parser(
+        "cosim", help="co-simulate an e-stop: planner FMU + crane plant FMU",
+        description="The trolley cruises until the e-stop, then the planner FMU brings it to rest. "
+                    "Engines: fmpy = our Gauss-Seidel master on FMPy (the plan starts at the e-stop); "
+                    "libcosim = the SSP in libcosim (Jacobi: the plan starts one step later); fmpy-ssp = "
+                    "the SSP in FMPy's simulate_ssp (e-stop scheduled by the planner's e_stop_time).",
+        epilog="Exit status: 0 done, 1 no feasible shaped stop (full deceleration used), 2 invalid "
+               "arguments, 3 co-simulation failed.")
+    p.add_argument("--length", type=float, default=d.length, help=f"cable length L [m] (default {d.length:g})")
+    p.add_argument("--speed", type=float, default=d.speed,
+                   help=f"trolley speed at the e-stop [m/s] (default {d.speed:g})")
+    p.add_argument("--accel", type=float, default=d.accel,
+                   help=f"acceleration limit a_max [m/s²] (default {d.accel:g})")
+    p.add_argument("--gravity", type=float, default=d.gravity, help=f"g [m/s²] (default {d.gravity:g})")
+    p.add_argument("--vmax", type=float, default=d.vmax, help="trolley speed limit [m/s] (default 0 = none)")
+    p.add_argument("--shaper", choices=("steps", "poly"), default=d.shaper, help="shaping family (default steps)")
+    p.add_argument("--inputs", type=int, default=d.inputs, help=f"number of inputs N, 3..12 (default {d.inputs})")
+    p.add_argument("--estop-time", type=float, default=d.estop_time,
+                   help=f"time of the e-stop [s] (default {d.estop_time:g})")
+    p.add_argument("--step", type=float, default=d.step,
+                   help=f"communication step = controller cycle [s] (default {d.step:g})")
+    p.add_argument("--stop-time", type=float, default=None,
+                   help="end of the run [s] (default: e-stop + predicted stop + 1 s)")
+    p.add_argument("--nonlinear", action="store_true", help="nonlinear pendulum plant (default linear)")
+    p.add_argument("--engine", choices=ENGINES, default="fmpy", help="co-simulation master (default fmpy)")
+    p.add_argument("--build-dir", default="build", help="folder of the FMUs and the SSP (default build)")
+    p.add_argument("--json", action="store_true", help="print only the metrics JSON object on stdout")
+    p.add_argument("--plot", metavar="FILE.png", help="write command, positions with the safety limit, swing")
+    p.add_argument("--csv", metavar="FILE", help="write the time series")
+    p.set_defaults(run=cmd_cosim)
+
+
+def _scenario(args) -> Scenario:
+    return Scenario(length=args.length, speed=args.speed, accel=args.accel, gravity=args.gravity,
+                    vmax=args.vmax, shaper=args.shaper, inputs=args.inputs, estop_time=args.estop_time,
+                    step=args.step, stop_time=args.stop_time, nonlinear=args.nonlinear)
+
+
+def ensure_built(build_dir, engine: str = "fmpy") -> None:
+    """Build the FMUs (and the SSP) with build_fmu.main when `build_dir` lacks what `engine` needs.
+    Its progress goes to stderr, so that stdout stays clean for --json."""
+    build_dir = Path(build_dir)
+    needed = [PLANNER_FMU, PLANT_FMU] + ([] if engine == "fmpy" else [SSP_FILE])
+    if all((build_dir / f).exists() for f in needed):
+        return
+    script = ROOT / "build_fmu.py"
+    if not script.exists():
+        raise CosimError(f"{build_dir} lacks {', '.join(f for f in needed if not (build_dir / f).exists())} "
+                         f"and build_fmu.py is not at {script}")
+    spec = importlib.util.spec_from_file_location("_cranebrake_build_fmu", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    print(f"building the FMUs into {build_dir} ...", file=sys.stderr)
+    with contextlib.redirect_stdout(sys.stderr):
+        status = module.main(["--build-dir", str(build_dir)])
+    missing = [f for f in needed if not (build_dir / f).exists()]
+    if status or missing:
+        raise CosimError(f"build_fmu.py failed (status {status}); missing: {', '.join(missing) or 'none'}")
+
+
+def _json_safe(obj):
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: _json_safe(v) for k, v in obj.items()}
+    return obj
+
+
+def summary_text(result, plot=None, csv=None) -> str:
+    s, m = result.scenario, result.metrics()
+    fmt = lambda v, spec: "—" if v is None else format(v, spec)  # noqa: E731
+    master = {"fmpy": "our FMPy master, Gauss-Seidel", "libcosim": "libcosim SSP, Jacobi",
+              "fmpy-ssp": "FMPy simulate_ssp, Jacobi"}[result.engine]
+    lines = [
+        f"co-simulation ({master}, e-stop as {result.estop}): L = {s.length:g} m, v = {s.speed:g} m/s, "
+        f"a_max = {s.accel:g} m/s², {s.shaper} N = {s.inputs}, h = {s.step * 1e3:g} ms, "
+        f"{'nonlinear' if s.nonlinear else 'linear'} plant",
+        f"  e-stop          at {result.t[result.estop_index]:g} s, plan starts at "
+        f"{result.t[result.plan_start_index]:g} s ({'feasible' if m['plan_feasible'] else 'INFEASIBLE: full deceleration'})",
+        f"  stop time       {fmt(m['stop_time'], '.6f')} s measured, {m['predicted_stop_time']:.6f} s predicted",
+        f"  safety limit    X = {m['safety_limit']:.6f} m   payload max excursion {m['payload_max_excursion']:.6f} m",
+        f"  at the end      residual swing {m['residual_swing_amplitude']:.3e} rad, "
+        f"trolley velocity {m['final_trolley_velocity']:.3e} m/s",
+        f"  peak |a_cmd|    {m['peak_acceleration']:.6f} m/s² (limit {s.accel:g})",
+        f"  run             {len(result.t) - 1} steps to t = {result.t[-1]:g} s in {result.wall_time:.2f} s",
+    ]
+    if plot:
+        lines.append(f"  plot written to {plot}")
+    if csv:
+        lines.append(f"  time series written to {csv}")
+    return "\n".join(lines)
+
+
+def cmd_cosim(args) -> int:
+    scenario = _scenario(args)          # ValueError -> exit 2 (cranebrake.cli.main)
+    try:
+        ensure_built(args.build_dir, args.engine)
+        result = run_cosim(scenario, args.engine, args.build_dir)
+    except (CosimError, FileNotFoundError) as exc:
+        print(f"cranebrake cosim: {exc}", file=sys.stderr)
+        return 3
+    if args.plot:
+        result.plot(args.plot)
+    if args.csv:
+        result.to_csv(args.csv)
+    if args.json:
+        print(json.dumps(_json_safe(result.metrics())))
+    else:
+        print(summary_text(result, args.plot, args.csv))
+    return 0 if result.plan_feasible else 1
