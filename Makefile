@@ -12,7 +12,8 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(VENV)/bin/cranebrake plan --length 0.5 --speed 0.27 --accel 0.9 --shaper steps --inputs 4 --plot build/plan.png
+	$(PY) build_fmu.py
+	$(VENV)/bin/cranebrake cosim --plot build/cosim.png
 
 test: $(STAMP)
 	$(PY) -m pytest -q
