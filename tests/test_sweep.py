@@ -1,0 +1,262 @@
+"""`cranebrake sweep`: config expansion, a 24-scenario co-simulated sweep on 2 Dask workers (equal to
+single `run_cosim` runs, bad scenarios as error rows), --library-only, --scheduler, Ctrl-C, output."""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("distributed")
+pytest.importorskip("fmpy")
+pytest.importorskip("pyarrow")
+cosim = pytest.importorskip("cranebrake_fmi.cosim")
+
+from cranebrake import EStopState, Rig, plan_stop  # noqa: E402
+from cranebrake_fmi import sweep  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# 6 lengths (one invalid) x 2 speeds x 2 shapers = 24 scenarios, 4 of them invalid; 10 ms steps and
+# a 3 s run keep each co-simulation short (the longest stop here, L = 1.2 m, is about 2.4 s).
+CONFIG = """
+[scenario]
+accel = 0.9
+inputs = 4
+estop_time = 0.1
+step = 0.01
+stop_time = 3.0
+
+[sweep]
+length = [-1.0, 0.3, 0.5, 0.7, 0.9, 1.2]
+speed = [0.2, 0.4]
+shaper = ["steps", "poly"]
+"""
+N_SCENARIOS, N_BAD = 24, 4
+METRIC_KEYS = ("stop_time", "payload_max_excursion", "safety_limit", "residual_swing_amplitude",
+               "peak_acceleration", "final_trolley_velocity", "engine", "plan_feasible",
+               "predicted_stop_time")
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep_fmus")
+    proc = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--build-dir", str(out), "--no-ssp"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return out
+
+
+@pytest.fixture(scope="module")
+def config(tmp_path_factory):
+    path = tmp_path_factory.mktemp("sweep_cfg") / "sweep.toml"
+    path.write_text(CONFIG)
+    return path
+
+
+@pytest.fixture(scope="module")
+def cosim_sweep(fmus, config, tmp_path_factory):
+    """The CLI run of the sweep on 2 local workers: (exit code, JSON summary, CSV rows, plot dir)."""
+    out = tmp_path_factory.mktemp("sweep_out")
+    csv, plots = out / "sweep.csv", out / "plots"
+    from io import StringIO
+    from contextlib import redirect_stdout
+    buf = StringIO()
+    with redirect_stdout(buf):
+        code = sweep.main([str(config), "--workers", "2", "--build-dir", str(fmus), "--out", str(csv),
+                           "--plot", str(plots), "--json", "--no-progress"])
+    return code, json.loads(buf.getvalue()), sweep.read_table(csv), plots
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    from distributed import LocalCluster
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=logging.ERROR) as c:
+        yield c
+
+
+def same(a, b) -> bool:
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return a == b
+
+
+# ------------------------------------------------------------------------------------------ config
+def test_expand_is_the_cartesian_product(config):
+    fixed, axes = sweep.load_config(config)
+    rows = sweep.expand(fixed, axes)
+    assert len(rows) == N_SCENARIOS
+    assert rows[0] == dict(accel=0.9, inputs=4, estop_time=0.1, step=0.01, stop_time=3.0,
+                           length=-1.0, speed=0.2, shaper="steps")
+    assert rows[1]["shaper"] == "poly" and rows[2]["speed"] == 0.4  # last key fastest
+    assert len({tuple(sorted(r.items())) for r in rows}) == N_SCENARIOS
+
+
+def test_integers_for_float_fields_become_floats():
+    rows = sweep.expand(*sweep.parse_config({"scenario": {"accel": 1, "inputs": 5}, "sweep": {"length": [1, 2]}}))
+    assert rows[0]["accel"] == 1.0 and isinstance(rows[0]["accel"], float)
+    assert isinstance(rows[0]["length"], float) and isinstance(rows[0]["inputs"], int)
+
+
+@pytest.mark.parametrize("doc, words", [
+    ({"scenario": {"lenght": 0.5, "sped": 1}}, ["'lenght'", "'sped'"]),
+    ({"sweep": {"lenght": [0.5]}}, ["'lenght'"]),
+    ({"scenarios": {}}, ["'scenarios'"]),
+    ({"scenario": {"length": 0.5}, "sweep": {"length": [0.5]}}, ["'length'", "both"]),
+    ({"sweep": {"length": 0.5}}, ["length", "list"]),
+    ({"sweep": {"length": []}}, ["length", "non-empty"]),
+    ({"scenario": {"length": [0.5]}}, ["length", "scalar"]),
+])
+def test_bad_config_is_a_value_error_naming_the_key(doc, words):
+    with pytest.raises(ValueError) as err:
+        sweep.parse_config(doc)
+    for word in words:
+        assert word in str(err.value)
+
+
+def test_cli_bad_config_exit_2(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[sweep]\nlenght = [0.5]\n")
+    assert sweep.main([str(bad), "--library-only", "--workers", "0", "--no-progress"]) == 2
+    assert "'lenght'" in capsys.readouterr().err
+    assert sweep.main([str(tmp_path / "missing.toml"), "--workers", "0"]) == 2
+
+
+def test_example_config_is_valid():
+    fixed, axes = sweep.load_config(ROOT / "examples" / "sweep.toml")
+    rows = sweep.expand(fixed, axes)
+    assert len(rows) == 24 and set(axes) == {"length", "speed", "shaper"}
+    for values in rows:
+        cosim.Scenario(**values)
+
+
+def test_columns():
+    cols = sweep.columns()
+    assert cols[-3:] == ["wall_time_s", "status", "error"]
+    for key in METRIC_KEYS:
+        assert key in cols
+    assert "sim_stop_time" in cols and cols.count("stop_time") == 1
+    for name in ("length", "speed", "accel", "shaper", "inputs", "estop_time", "step", "nonlinear"):
+        assert name in cols
+
+
+# ------------------------------------------------------------------------------ co-simulated sweep
+def test_sweep_table_is_complete(cosim_sweep):
+    code, summary, rows, _ = cosim_sweep
+    assert code == 1  # some scenarios are error rows
+    assert summary["scenarios"] == summary["finished"] == N_SCENARIOS
+    assert summary["errors"] == N_BAD and summary["ok"] == N_SCENARIOS - N_BAD
+    assert not summary["interrupted"] and summary["workers"] == 2
+    assert len(rows) == N_SCENARIOS
+    assert list(rows[0]) == sweep.columns()
+    combos = [(r["length"], r["speed"], r["shaper"]) for r in rows]
+    assert len(set(combos)) == N_SCENARIOS  # one row per scenario, in sweep order
+    assert combos[0] == (-1.0, 0.2, "steps") and combos[-1] == (1.2, 0.4, "poly")
+
+
+def test_bad_scenarios_are_error_rows_and_the_rest_complete(cosim_sweep):
+    _, summary, rows, _ = cosim_sweep
+    for r in rows:
+        if r["length"] < 0:
+            assert r["status"] == "error" and "length" in r["error"]
+            assert all(r[k] is None for k in METRIC_KEYS)
+        else:
+            assert r["status"] == "ok" and not r["error"], r["error"]
+            assert r["engine"] == "fmpy" and r["plan_feasible"] is True
+            assert r["wall_time_s"] > 0
+            assert r["residual_swing_amplitude"] < 1e-3
+            assert r["payload_max_excursion"] <= r["safety_limit"] + 1e-6
+            assert abs(r["final_trolley_velocity"]) < 1e-6
+            assert r["sim_stop_time"] == 3.0 and r["step"] == 0.01
+    assert [r["status"] for r in summary["rows"]] == [r["status"] for r in rows]
+
+
+@pytest.mark.parametrize("index", [4, 14, 23])
+def test_rows_equal_single_run_cosim(cosim_sweep, fmus, index):
+    _, summary, rows, _ = cosim_sweep
+    row = rows[index]
+    values = {k: row[sweep.column_name(k)] for k in sweep.scenario_fields()}
+    metrics = cosim.run_cosim(cosim.Scenario(**values), engine="fmpy", build_dir=str(fmus)).metrics()
+    for key in METRIC_KEYS:
+        expected = metrics[key]
+        if isinstance(expected, float) and not math.isfinite(expected):
+            expected = None
+        assert same(row[key], expected), key  # from the CSV: exact round trip
+        assert same(summary["rows"][index][key], expected), key  # from --json
+
+
+def test_plots_written(cosim_sweep):
+    *_, plots = cosim_sweep
+    names = sorted(p.name for p in plots.iterdir())
+    assert names == ["residual_swing_heatmap.png", "safety_envelope.png", "vs_length.png", "vs_speed.png"]
+    assert all((plots / n).stat().st_size > 10_000 for n in names)
+
+
+# ---------------------------------------------------------------------------------- library only
+def test_library_only_on_a_scheduler(cluster, config, tmp_path, capsys):
+    out = tmp_path / "lib.parquet"
+    code = sweep.main([str(config), "--library-only", "--scheduler", cluster.scheduler_address,
+                       "--out", str(out), "--json", "--no-progress"])
+    assert code == 1
+    summary = json.loads(capsys.readouterr().out)
+    rows = sweep.read_table(out)
+    assert len(rows) == N_SCENARIOS and list(rows[0]) == sweep.columns()
+    assert summary["library_only"] and summary["errors"] == N_BAD
+    for r in rows:
+        if r["length"] < 0:
+            assert r["status"] == "error" and "length" in r["error"]
+        else:
+            assert r["status"] == "ok" and r["engine"] == "library" and r["plan_feasible"] is True
+    for r in rows[4::5]:  # a few rows against the library called directly
+        plan = plan_stop(Rig(r["length"], r["accel"], r["gravity"]), EStopState(r["speed"]), r["shaper"],
+                         r["inputs"], cycle_time=r["step"])
+        assert r["stop_time"] == plan.duration == r["predicted_stop_time"]
+        assert r["payload_max_excursion"] == plan.payload_max_excursion
+        assert r["safety_limit"] == plan.safety_limit
+        assert r["residual_swing_amplitude"] == plan.residual_swing_amplitude
+        assert r["peak_acceleration"] == plan.peak_acceleration
+        assert r["final_trolley_velocity"] == plan.final_velocity
+
+
+def test_library_only_nan_is_an_error_row():
+    rows = sweep.run_sweep([dict(length=0.5, speed=float("nan")), dict(length=0.5, speed=0.3, step=0.01)],
+                           workers=0, library_only=True, progress=False).rows
+    assert rows[0]["status"] == "error" and "speed" in rows[0]["error"] and math.isnan(rows[0]["speed"])
+    assert rows[1]["status"] == "ok"
+
+
+# ---------------------------------------------------------------------------------------- Ctrl-C
+class _InterruptingBar:
+    """Stands in for the tqdm bar: Ctrl-C arrives while the 5th finished scenario is reported."""
+
+    def __init__(self, *a, **k):
+        self.n = 0
+
+    def update(self, k=1):
+        self.n += k
+        if self.n == 5:
+            raise KeyboardInterrupt
+
+    def close(self):
+        pass
+
+
+def test_ctrl_c_keeps_and_writes_what_finished(cluster, config, tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(sweep, "_progress", _InterruptingBar)
+    out = tmp_path / "partial.csv"
+    code = sweep.main([str(config), "--library-only", "--scheduler", cluster.scheduler_address,
+                       "--out", str(out), "--json"])
+    assert code == 130
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["interrupted"] and summary["finished"] == 5 and summary["scenarios"] == N_SCENARIOS
+    rows = sweep.read_table(out)
+    assert len(rows) == 5 and all(r["status"] in ("ok", "error") for r in rows)
+    # the cluster is still usable: nothing of the interrupted sweep is left running on it
+    from distributed import Client
+    with Client(cluster.scheduler_address) as client:
+        assert client.submit(sum, [1, 2]).result() == 3
