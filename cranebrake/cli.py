@@ -77,6 +77,12 @@ def build_parser() -> Parser:
         pass
     else:
         add_commands(sub, _rig_args)
+    try:
+        from cranebrake_fmi.sweep import add_sweep_command
+    except ImportError:
+        pass
+    else:
+        add_sweep_command(sub)
     return parser
 
 
