@@ -43,7 +43,6 @@ import math
 import os
 import sys
 import time
-import tomllib
 from pathlib import Path
 
 # ------------------------------------------------------------------------------------------ columns
@@ -87,6 +86,8 @@ def columns(fields=None) -> list[str]:
 # ------------------------------------------------------------------------------------------- config
 def load_config(path) -> tuple[dict, dict]:
     """Read a sweep TOML file: ({fixed key: value}, {swept key: [values]}). ValueError on bad content."""
+    import tomllib
+
     try:
         with open(path, "rb") as fh:
             doc = tomllib.load(fh)
