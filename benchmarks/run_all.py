@@ -1,0 +1,122 @@
+#!/usr/bin/env python3
+"""Run the benchmarks and write benchmarks/results/summary.json (`make bench`).
+
+Runs, each in its own process, writing its own JSON under benchmarks/results/:
+  plan_latency     benchmarks/plan_latency.py      -> plan_latency.json     (p99 per family)
+  cosim_throughput benchmarks/cosim_throughput.py  -> cosim_throughput.json (ratio target ≥ 0.7)
+  sweep_scaling    benchmarks/sweep_scaling.py     -> sweep_scaling.json    (speed-up target ≥ 1.8)
+then collects the headline numbers into summary.json:
+  cosim_throughput_ratio, sweep_speedup_2_workers, plan_latency_p99_s ({family: p99 s}), targets,
+  whether each is met, and where every number came from. A benchmark that is skipped (--skip) or
+  fails leaves its previous JSON in use if there is one (summary says so), else null.
+
+  .venv/bin/python benchmarks/run_all.py [--skip plan_latency,...] [--summary-only]
+"""
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+RESULTS = HERE / "results"
+BENCHMARKS = ("plan_latency", "cosim_throughput", "sweep_scaling")
+TARGETS = {"cosim_throughput_ratio": 0.7, "sweep_speedup_2_workers": 1.8}
+
+
+def run(name: str) -> dict:
+    script = HERE / f"{name}.py"
+    if not script.exists():
+        return {"ran": False, "reason": f"{script.name} does not exist"}
+    t0 = time.perf_counter()
+    print(f"== {name}", file=sys.stderr, flush=True)
+    proc = subprocess.run([sys.executable, str(script)], cwd=HERE.parent)
+    return {"ran": True, "returncode": proc.returncode, "wall_time_s": time.perf_counter() - t0}
+
+
+def _load(name: str):
+    path = RESULTS / f"{name}.json"
+    if not path.exists():
+        return None, None
+    doc = json.loads(path.read_text())
+    return doc, {"file": str(path.relative_to(HERE.parent)), "date": doc.get("date"),
+                 "modified": _dt.datetime.fromtimestamp(path.stat().st_mtime, _dt.timezone.utc)
+                 .isoformat(timespec="seconds")}
+
+
+def summarize(runs: dict) -> dict:
+    latency, latency_src = _load("plan_latency")
+    throughput, throughput_src = _load("cosim_throughput")
+    scaling, scaling_src = _load("sweep_scaling")
+    p99 = None
+    if latency:
+        p99 = {name: fam.get("p99_s") for name, fam in latency.get("families", {}).items()}
+    summary = {
+        "cosim_throughput_ratio": throughput.get("cosim_throughput_ratio") if throughput else None,
+        "sweep_speedup_2_workers": scaling.get("sweep_speedup_2_workers") if scaling else None,
+        "plan_latency_p99_s": p99,
+        "plan_latency_groups": {g: {k: v.get(k) for k in ("p99_s", "p99_target_s", "pooled_p99_meets_target",
+                                                         "every_family_p99_meets_target")}
+                                for g, v in latency.get("groups", {}).items()} if latency else None,
+        "cosim_steps_per_s": {k: throughput.get(k) for k in ("ours_steps_per_s", "bare_trivial_steps_per_s",
+                                                            "bare_real_fmus_steps_per_s", "ours_phases",
+                                                            "master_overhead_ratio_ours_vs_bare_real",
+                                                            "load_average_before")}
+        if throughput else None,
+        "sweep_scaling_detail": {k: scaling.get(k) for k in ("best_wall_time_s", "cores_obtained_in_best_run",
+                                                            "scheduling_efficiency_in_best_run",
+                                                            "load_average_before")}
+        if scaling else None,
+        "targets": TARGETS,
+        "meets_targets": {},
+        "sources": {"plan_latency": latency_src, "cosim_throughput": throughput_src,
+                    "sweep_scaling": scaling_src},
+        "runs": runs,
+        "logical_cpus": os.cpu_count(),
+        "load_average_at_summary": list(os.getloadavg()),
+        "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+    }
+    for key, target in TARGETS.items():
+        value = summary[key]
+        summary["meets_targets"][key] = None if value is None else value >= target
+    return summary
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--skip", default="", help=f"comma list of benchmarks not to run ({', '.join(BENCHMARKS)})")
+    ap.add_argument("--summary-only", action="store_true", help="run nothing, summarize the existing JSON files")
+    args = ap.parse_args(argv)
+    skip = {s.strip() for s in args.skip.split(",") if s.strip()}
+    unknown = skip - set(BENCHMARKS)
+    if unknown:
+        ap.error(f"unknown benchmark(s) {sorted(unknown)}")
+    runs = {}
+    for name in BENCHMARKS:
+        if args.summary_only or name in skip:
+            runs[name] = {"ran": False, "reason": "skipped"}
+        else:
+            runs[name] = run(name)
+    summary = summarize(runs)
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    out = RESULTS / "summary.json"
+    out.write_text(json.dumps(summary, indent=2) + "\n")
+    fmt = lambda v: "n/a" if v is None else f"{v:.3g}"  # noqa: E731
+    print(f"cosim throughput ratio   {fmt(summary['cosim_throughput_ratio'])} (target ≥ 0.7)")
+    print(f"sweep speed-up 2 workers {fmt(summary['sweep_speedup_2_workers'])} (target ≥ 1.8)")
+    for name, v in (summary["plan_latency_p99_s"] or {}).items():
+        print(f"plan latency p99 {name:22s} {fmt(v)} s")
+    if summary["plan_latency_p99_s"] is None:
+        print("plan latency: benchmarks/results/plan_latency.json not found")
+    print(f"wrote {out}")
+    failed = [n for n, r in runs.items() if r.get("ran") and r.get("returncode")]
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
