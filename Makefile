@@ -22,7 +22,7 @@ test-long: $(STAMP)
 	$(PY) -m pytest -q -m long
 
 bench: $(STAMP)
-	$(PY) benchmarks/plan_latency.py
+	$(PY) benchmarks/run_all.py
 
 clean:
 	rm -rf build $(VENV)
