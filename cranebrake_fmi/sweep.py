@@ -364,14 +364,19 @@ def run_sweep(scenarios: list[dict], *, workers: int | None = None, scheduler: s
 
 def _connect(workers, scheduler):
     import logging
+    import warnings
 
     from distributed import Client, LocalCluster
 
     if scheduler:
         return Client(scheduler, timeout="20s"), None
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                           silence_logs=logging.ERROR)
+    with warnings.catch_warnings():
+        # with the dashboard off the scheduler still serves /health on 8787, or a free port when that
+        # one is taken (another cluster), saying so in a UserWarning: not the sweep's business
+        warnings.filterwarnings("ignore", message="Port .* is already in use", category=UserWarning)
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
 
