@@ -43,12 +43,15 @@ def build_parser() -> Parser:
     p = sub.add_parser("plan", help="plan an emergency stop and verify its limits",
                        description="Braking stage (eq. 11) then the shortest feasible shaping stage.")
     _rig_args(p)
-    p.add_argument("--shaper", choices=sorted(FAMILIES), default="steps", help="shaping family (default steps)")
+    p.add_argument("--shaper", choices=list(FAMILIES), default="steps",
+                   help="shaping family (default steps; time-optimal ignores --inputs)")
     p.add_argument("--inputs", type=int, default=4, help="number of inputs N ≥ 3 (default 4)")
     p.add_argument("--shaping-time", type=float, default=None, help="fixed shaping duration T [s] (default: shortest)")
     p.add_argument("--max-shaping-time", type=float, default=None,
                    help="longest T searched [s] (default 20 swing periods)")
     p.add_argument("--cycle-time", type=float, default=None, help="controller cycle h [s]: plan on its grid")
+    p.add_argument("--robust", type=float, default=0.0, metavar="E",
+                   help="keep the residual swing ≤ 5%% of the swing at t_d for cable lengths L(1 ± E) (default 0)")
     p.add_argument("--initial-angle", type=float, default=0.0, help="swing angle θ0 at the e-stop [rad]")
     p.add_argument("--initial-rate", type=float, default=0.0, help="swing rate θ0' at the e-stop [rad/s]")
     p.add_argument("--plot", metavar="FILE.png", help="write acceleration, velocity, swing and position plots")
@@ -66,7 +69,7 @@ def build_parser() -> Parser:
                        description="Roots of eq. 17 (steps) or eq. 25 (poly), T being the shaping duration.")
     s.add_argument("--length", type=float, required=True, help="cable length L [m]")
     s.add_argument("--gravity", type=float, default=STANDARD_GRAVITY, help="g [m/s²] (default 9.81)")
-    s.add_argument("--shaper", choices=sorted(FAMILIES), default="steps", help="shaping family")
+    s.add_argument("--shaper", choices=["steps", "poly"], default="steps", help="shaping family")
     s.add_argument("--inputs", type=int, default=3, help="must be 3")
     s.add_argument("--max-time", type=float, required=True, help="largest shaping duration [s]")
     s.add_argument("--json", action="store_true", help='print {"singular_times": [...]}')
@@ -110,7 +113,7 @@ def cmd_plan(args) -> int:
     rig = _rig(args)
     state = EStopState(args.speed, args.initial_angle, args.initial_rate)
     plan = plan_stop(rig, state, args.shaper, args.inputs, shaping_time=args.shaping_time,
-                     max_shaping_time=args.max_shaping_time, cycle_time=args.cycle_time)
+                     max_shaping_time=args.max_shaping_time, cycle_time=args.cycle_time, robust=args.robust)
     out = plan.summary()
     if args.plot:
         from .plots import plot_plan
@@ -139,11 +142,16 @@ def _plan_text(o: dict, plot: str | None) -> str:
     return "\n".join(lines)
 
 
+COMPARED = [("steps", 3, 0.0), ("steps", 4, 0.0), ("steps", 5, 0.0), ("poly", 4, 0.0), ("poly", 5, 0.0)]
+COMPARED_BEYOND = [("time-optimal", 0, 0.0), ("steps", 10, 0.1)]  # the physical limit, and a robust stop
+
+
 def compare_plans(rig: Rig, state: EStopState):
-    """The proposed plans of the comparison and the baselines, in the contract's order."""
-    proposed = [plan_stop(rig, state, fam, n) for fam, n in
-                [("steps", 3), ("steps", 4), ("steps", 5), ("poly", 4), ("poly", 5)]]
-    return proposed + all_baselines(rig, state)
+    """The proposed plans of the comparison and the baselines, in the contract's order, then the
+    time-optimal stop (the physical limit) and a robust one (±10 % cable length)."""
+    proposed = [plan_stop(rig, state, fam, max(n, 3), robust=e) for fam, n, e in COMPARED]
+    beyond = [plan_stop(rig, state, fam, max(n, 3), robust=e) for fam, n, e in COMPARED_BEYOND]
+    return proposed + all_baselines(rig, state) + beyond
 
 
 def compare_row(plan) -> dict:
@@ -159,19 +167,22 @@ def cmd_compare(args) -> int:
     rig = _rig(args)
     plans = compare_plans(rig, EStopState(args.speed))
     rows = [compare_row(p) for p in plans]
+    limit = next((r["stop_time"] for r in rows if r["name"] == "time-optimal"), None)
+    for r in rows:  # how much slower than the physical limit (time-optimal stop within X)
+        r["slower_than_limit"] = (r["stop_time"] / limit - 1.0) if limit and r["stop_time"] is not None else None
     if args.plot:
         from .plots import plot_compare
         plot_compare([p for p in plans if p.feasible], args.plot)
     if args.json:
         emit_json({"rows": rows})
     else:
-        print(f"{'method':18s} {'stop [s]':>9s} {'excursion [m]':>14s} {'residual [rad]':>15s} {'peak [m/s²]':>12s}")
+        print(f"{'method':30s} {'stop [s]':>9s} {'excursion [m]':>14s} {'residual [rad]':>15s} {'peak [m/s²]':>12s}")
         for r in rows:
             if r["feasible"]:
-                print(f"{r['name']:18s} {r['stop_time']:9.4f} {r['payload_max_excursion']:14.6f} "
+                print(f"{r['name']:30s} {r['stop_time']:9.4f} {r['payload_max_excursion']:14.6f} "
                       f"{r['residual_swing_amplitude']:15.3e} {r['peak_acceleration']:12.4f}")
             else:
-                print(f"{r['name']:18s} infeasible: {r['reason']}")
+                print(f"{r['name']:30s} infeasible: {r['reason']}")
     return 0
 
 

@@ -14,18 +14,29 @@ from __future__ import annotations
 import numpy as np
 
 from .families import Basis
-from .response import PiecewiseInput, PlantState
+from .response import PlantState, swing_moments
 from .rig import Rig
+
+
+def swing_moments_of(basis: Basis, omegas) -> np.ndarray:
+    """∫_0^T b_j(s) e^{-i w s} ds for every basis function and every w in `omegas`: shape (len, N)."""
+    omegas = np.atleast_1d(np.asarray(omegas, float))[:, None]
+    start, dur = basis.breaks[:-1], np.diff(basis.breaks)
+    I = swing_moments(basis.columns.shape[2], omegas, np.broadcast_to(dur, (len(omegas), len(dur))))
+    return np.einsum("jmk,nmk->nj", basis.columns, I * np.exp(-1j * omegas * start)[:, :, None])
+
+
+def velocity_moments_of(basis: Basis) -> np.ndarray:
+    """∫_0^T b_j(s) ds for every basis function: shape (N,)."""
+    dur = np.diff(basis.breaks)
+    k = np.arange(basis.columns.shape[2])
+    return np.einsum("jmk,mk->j", basis.columns, dur[:, None] ** (k + 1) / (k + 1))
 
 
 def condition_matrix(basis: Basis, rig: Rig) -> np.ndarray:
     """3 × N matrix: Re and Im of ∫ b_j e^{-iws} ds, and ∫ b_j ds, for every basis function b_j."""
-    rows = np.empty((3, basis.size))
-    for j in range(basis.size):
-        response = PiecewiseInput(basis.breaks, basis.columns[j], rig.omega, rig.length)
-        moment = response.input_moment()
-        rows[:, j] = moment.real, moment.imag, response.end.v
-    return rows
+    moment = swing_moments_of(basis, rig.omega)[0]
+    return np.vstack((moment.real, moment.imag, velocity_moments_of(basis)))
 
 
 def condition_rhs(start: PlantState, rig: Rig) -> np.ndarray:

@@ -126,6 +126,7 @@ def residual_amplitude(response: PiecewiseInput) -> float:
 
 
 def swing_peak_after(response: PiecewiseInput) -> float:
-    """Farthest payload position of the free swing after the input ends (trolley at rest: u + L|z|/w)."""
+    """Farthest payload position of the free swing after the input ends: u + L|z|/w (trolley at rest or
+    drifting back); infinite when the trolley still moves forward."""
     end = response.end
-    return float(end.u + response.length * abs(end.z) / response.omega) if abs(end.v) < 1e-12 else math.inf
+    return float(end.u + response.length * abs(end.z) / response.omega) if end.v < 1e-9 else math.inf

@@ -70,9 +70,20 @@ class Family:
 
     name: str
     summary: str
-    basis: Callable[[float, int, float | None], Basis]
+    basis: Callable[[float, int, float | None], Basis] | None
     time_unit: Callable[[int, float], float]
     inputs_from: Callable[[np.ndarray, float], list[float]]
+    solver: Callable | None = None  # a family that is not linear in its inputs brings its own solver
+
+    @property
+    def uses_inputs(self) -> bool:
+        return self.solver is None
+
+
+def _time_optimal(problem, t_max: float, progress=None):
+    from .optimal import shortest_time_optimal  # optimal.py builds on feasibility.py, which imports this table
+
+    return shortest_time_optimal(problem, t_max, progress)
 
 
 FAMILIES: dict[str, Family] = {
@@ -82,6 +93,8 @@ FAMILIES: dict[str, Family] = {
     "poly": Family("poly", "polynomial of degree N-1 in s = t - t_d (eqs. 18-25)", polynomial,
                    time_unit=lambda n, h: h,
                    inputs_from=lambda p, T: [float(x) * T ** -j for j, x in enumerate(p)]),
+    "time-optimal": Family("time-optimal", "bang-bang, the shortest stop within X (method.md §7); N is ignored",
+                           None, time_unit=lambda n, h: h, inputs_from=lambda p, T: [], solver=_time_optimal),
 }
 
 

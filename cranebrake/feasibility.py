@@ -38,6 +38,7 @@ class Check:
     t_overshoot: float
     speed_over: float
     t_speed: float
+    band_ratio: float
     t_accel_extrema: np.ndarray
 
 
@@ -51,15 +52,17 @@ class Shaping:
     peak: float
     feasible: bool
     reason: str = ""
+    note: str = ""
 
 
 class ShapingProblem:
     """The limits of one e-stop: rig, state at the start of shaping, safety limit X, family and N."""
 
     def __init__(self, rig: Rig, start: PlantState, limit: float, family: Family, n: int,
-                 cycle: float | None = None):
+                 cycle: float | None = None, robust=None):
         self.rig, self.start, self.limit = rig, start, limit
         self.family, self.n, self.cycle = family, n, cycle
+        self.robust = robust  # a robust.RobustBand, or None
         self._hints = (np.zeros(0), np.zeros(0))  # shaping-time fractions worth constraining (warm start)
 
     # -- one shaping time ---------------------------------------------------------------------------
@@ -71,7 +74,7 @@ class ShapingProblem:
         basis = self.family.basis(T, self.n, self.cycle)
         A = condition_matrix(basis, self.rig)
         b = condition_rhs(self.start, self.rig)
-        if self.n == 3:
+        if self.n == 3 and self.robust is None:
             return self._direct(T, basis, A, b)
         return self._linear_program(T, basis, A, b, rounds=1 if relaxed else 12)
 
@@ -86,8 +89,9 @@ class ShapingProblem:
         acc_t = basis.breaks[:-1] if basis.piecewise_constant else np.linspace(0.0, T, 129)
         acc_t = np.union1d(acc_t, self._hints[1] * T)
         spacing = T / 128
+        band = self.robust.rows(basis) if self.robust is not None else None
         for _ in range(rounds):
-            p, lp_peak, failure = self._lp(basis, A, b, pos_t, acc_t)
+            p, lp_peak, failure = self._lp(basis, A, b, pos_t, acc_t, band)
             if p is None:
                 return Shaping(T, basis, None, math.inf, False, failure)
             if rounds == 1:
@@ -107,7 +111,7 @@ class ShapingProblem:
         self._hints = (pos_t[-64:] / T, np.append(check.t_accel_extrema, acc_t[-32:]) / T)
         return self._judge(T, basis, p, check)
 
-    def _lp(self, basis: Basis, A, b, pos_t, acc_t):
+    def _lp(self, basis: Basis, A, b, pos_t, acc_t, band=None):
         """min t s.t. A p = b, |u''(s_i)| ≤ t, u(s_i) ≤ X, x_p(s_i) ≤ X, |u'(s_i)| ≤ v_max → (p, t, why)."""
         rig, n = self.rig, basis.size
         free = PiecewiseInput(basis.breaks, np.zeros((len(basis.breaks) - 1, 1)), rig.omega, rig.length,
@@ -122,6 +126,9 @@ class ShapingProblem:
         rows = [np.hstack((acc, -ones)), np.hstack((-acc, -ones)), np.hstack((Gx, zeros)), np.hstack((Gu, zeros))]
         rhs = [np.zeros(len(acc_t)), np.zeros(len(acc_t)),
                self.limit - free.payload_position, self.limit - free.position]
+        if band is not None:  # robust rows: |residual| bounded over the length band
+            rows.append(np.hstack((band[0], np.zeros((len(band[1]), 1)))))
+            rhs.append(band[1])
         if rig.v_max is not None:
             Gv = np.hstack((np.column_stack([r.velocity for r in resp]), zeros))
             rows += [Gv, -Gv]
@@ -132,7 +139,9 @@ class ShapingProblem:
                       A_eq=np.hstack((A, np.zeros((3, 1)))), b_eq=b,
                       bounds=[(None, None)] * n + [(0.0, None)], method="highs", options=HIGHS)
         if res.status != 0:
-            why = ("no inputs keep the trolley and payload within the safety limit" if res.status == 2
+            why = ("no inputs keep the trolley and payload within the safety limit"
+                   + (" and the residual swing within the length band" if band is not None else "")
+                   if res.status == 2
                    else f"linear program failed: {res.message}")
             return None, math.inf, why
         p = res.x[:n]
@@ -150,7 +159,8 @@ class ShapingProblem:
         if self.rig.v_max is not None:
             speed, t_speed = extrema.peak_speed(response)
             speed_over = speed - self.rig.v_max
-        return Check(peak, t_peak, over - self.limit, t_over, speed_over, t_speed,
+        band = self.robust.worst_ratio(basis, p) if self.robust is not None else 0.0
+        return Check(peak, t_peak, over - self.limit, t_over, speed_over, t_speed, band,
                      np.append(extrema.acceleration_extrema(response), t_peak))
 
     def _judge(self, T, basis, p, check: "Check") -> Shaping:
@@ -159,6 +169,8 @@ class ShapingProblem:
             why = f"the payload or trolley passes the safety limit by {check.overshoot:.3g} m"
         elif check.speed_over > 1e-12:
             why = f"the trolley speed exceeds v_max = {self.rig.v_max:g} m/s by {check.speed_over:.3g} m/s"
+        elif check.band_ratio > 1.0:
+            why = f"the residual swing over the length band is {check.band_ratio:.3g} × the allowed one"
         elif check.peak > a * (1.0 - ACCEL_MARGIN):
             why = f"peak acceleration {check.peak:.4g} m/s² exceeds a_max = {a:g} m/s²"
         else:

@@ -19,6 +19,7 @@ from . import extrema
 from .braking import BrakingStage, braking_stage, decelerated
 from .families import check_inputs, get_family, snap_to_grid
 from .feasibility import ShapingProblem
+from .robust import check_tolerance, robust_band
 from .response import PiecewiseInput, PlantState
 from .rig import EStopState, Rig, require_positive
 
@@ -54,8 +55,10 @@ class BrakingPlan:
 
     def __init__(self, name: str, rig: Rig, state: EStopState, direction: int, breaks, coefficients, *,
                  stage: BrakingStage | None = None, shaping_time: float | None = None, inputs=(),
-                 feasible: bool = True, reason: str = "", cycle_time: float | None = None):
+                 feasible: bool = True, reason: str = "", cycle_time: float | None = None, note: str = "",
+                 robust: float = 0.0):
         self.name, self.rig, self.state, self.direction = name, rig, state, direction
+        self.note, self.robust = note, robust
         self.stage, self.shaping_time, self.inputs = stage, shaping_time, list(inputs)
         self.feasible, self.reason, self.cycle_time = feasible, reason, cycle_time
         travel = state.in_travel_frame(direction)
@@ -140,6 +143,8 @@ class BrakingPlan:
             "shaping_time": self.shaping_time if ok else None,
             "total_time": metric(self.duration),
             "cycle_time": self.cycle_time,
+            "robust_tolerance": self.robust,
+            "note": self.note or None,
             "payload_max_excursion": metric(self.payload_max_excursion),
             "trolley_max_position": metric(self.trolley_max_position),
             "trolley_final_position": metric(self.trolley_final_position),
@@ -175,22 +180,31 @@ def apply_braking(rig: Rig, state: EStopState, cycle: float | None) -> AppliedSt
 
 def plan_stop(rig: Rig, state: EStopState, family: str = "steps", inputs: int = 4, *,
               shaping_time: float | None = None, max_shaping_time: float | None = None,
-              cycle_time: float | None = None, progress=None) -> BrakingPlan:
-    """Plan an emergency stop (paper §2; method.md §2-6) and return the queried-later `BrakingPlan`."""
+              cycle_time: float | None = None, robust: float = 0.0, progress=None) -> BrakingPlan:
+    """Plan an emergency stop (paper §2; method.md §2-6) and return the queried-later `BrakingPlan`.
+
+    `robust` = E > 0 also bounds the residual swing over cable lengths L(1 ± E) (robust.py)."""
     fam = get_family(family)
-    n = check_inputs(inputs)
+    n = check_inputs(inputs) if fam.uses_inputs else 0
+    E = check_tolerance(robust)
     h = None if cycle_time is None else require_positive("cycle time", cycle_time)
     t_max = rig.period * DEFAULT_MAX_PERIODS if max_shaping_time is None else \
         require_positive("max shaping time", max_shaping_time)
     T_given = None if shaping_time is None else require_positive("shaping time", shaping_time)
     direction = state.travel_direction(rig.length)
-    name = f"proposed-{fam.name}-{n}"
+    name = (f"proposed-{fam.name}-{n}" if fam.uses_inputs else fam.name) + (f"-robust-{E:g}" if E else "")
     if state.is_at_rest():
         return BrakingPlan(name, rig, state, direction, [0.0], np.zeros((0, 1)), shaping_time=0.0,
                            stage=AppliedStage(0.0, 0.0, 0.0, PlantState(), PlantState(), 0.0), cycle_time=h)
-    stage = apply_braking(rig, state.in_travel_frame(direction), h)
-    problem = ShapingProblem(rig, stage.end, stage.safety_limit, fam, n, h)
-    if T_given is not None:
+    travel = state.in_travel_frame(direction)
+    stage = apply_braking(rig, travel, h)
+    band = robust_band(rig, travel, stage.duration_applied, stage.end, E)
+    problem = ShapingProblem(rig, stage.end, stage.safety_limit, fam, n, h, band)
+    if fam.solver is not None:
+        if T_given is not None:
+            raise ValueError(f"the {fam.name} family chooses its own shaping time; got shaping time {T_given!r}")
+        shaping = fam.solver(problem, t_max, progress)
+    elif T_given is not None:
         T = snap_to_grid(T_given, fam.time_unit(n, h)) if h else T_given
         shaping = problem.solve(T)
     else:
@@ -206,5 +220,7 @@ def plan_stop(rig: Rig, state: EStopState, family: str = "steps", inputs: int = 
     if len(braking[1]):
         head[0, 0] = -rig.a_max
     breaks = np.concatenate((braking[0], stage.duration_applied + basis.breaks[1:]))
+    inputs = fam.inputs_from(shaping.p, shaping.T) if fam.uses_inputs else [float(c) for c in C[:, 0]]
     return BrakingPlan(name, rig, state, direction, breaks, np.vstack((head, C)), stage=stage,
-                       shaping_time=float(shaping.T), inputs=fam.inputs_from(shaping.p, shaping.T), cycle_time=h)
+                       shaping_time=float(shaping.T), inputs=inputs, cycle_time=h, note=shaping.note,
+                       robust=E)

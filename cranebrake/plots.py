@@ -63,12 +63,17 @@ def plot_compare(plans, path: str) -> None:
                ("residual swing [deg]", [np.degrees(p.residual_swing_amplitude) for p in plans]),
                ("peak acceleration [m/s²]", [p.peak_acceleration for p in plans])]
     fig, ax = plt.subplots(2, 2, figsize=(11, 7))
-    colors = ["tab:blue" if n.startswith("proposed") else "tab:gray" for n in names]
+    colors = ["tab:blue" if n.startswith("proposed") else "tab:green" if n == "time-optimal" else "tab:gray"
+              for n in names]
     for a, (label, values) in zip(ax.ravel(), metrics):
         a.barh(names, values, color=colors)
         a.set_xlabel(label)
         a.invert_yaxis()
         a.grid(axis="x", alpha=0.3)
+    fastest = next((p for p in plans if p.name == "time-optimal"), None)
+    if fastest is not None:
+        ax[0, 0].axvline(fastest.duration, color="k", ls="--", lw=1, label="physical limit (time-optimal)")
+        ax[0, 0].legend(loc="lower right")
     limit = next((p.safety_limit for p in plans if p.safety_limit is not None), None)
     if limit is not None:
         ax[0, 1].axvline(limit, color="r", ls="--", lw=1, label="safety limit X")

@@ -51,7 +51,11 @@ def test_compare_rows():
     rows = json.loads(out)["rows"]
     names = [r["name"] for r in rows]
     assert names == ["proposed-steps-3", "proposed-steps-4", "proposed-steps-5", "proposed-poly-4",
-                     "proposed-poly-5", "torb", "zv", "zvd", "ei", "time-optimal-zv"]
+                     "proposed-poly-5", "torb", "zv", "zvd", "ei", "time-optimal-zv",
+                     "time-optimal", "proposed-steps-10-robust-0.1"]
+    limit = rows[names.index("time-optimal")]
+    assert limit["slower_than_limit"] == 0.0
+    assert all(r["slower_than_limit"] >= -1e-12 for r in rows if r["name"].startswith("proposed"))
     for r in rows:
         assert {"stop_time", "payload_max_excursion", "residual_swing_amplitude", "peak_acceleration"} <= r.keys()
 

@@ -1,0 +1,122 @@
+"""The time-optimal shaping stage: the physical limit of this problem (method.md §7).
+
+After the braking stage the state (v_d, z_d) and the limit X are fixed. The fastest way to rest with
+|u''| ≤ a is bang-bang (Pontryagin): with three terminal conditions the switching function is
+c1 + c2 cos(w s) + c3 sin(w s), so consecutive switches alternate two gaps g and P - g (P the swing
+period). For a first-arc sign σ and k switches the unknowns (s1, g, T) — for k = 2 simply (s1, s2, T)
+— solve the three end conditions of method.md §3. The starting guess comes from the shortest
+fine-step LP (steps family, many inputs), so the root found is the optimum's, not a far one.
+If the bang-bang optimum would pass X the state constraint binds (boundary arcs): then the fine-step
+LP plan is returned and the plan says it is within one fine step of, not exactly, the optimum.
+
+With a cycle time h the command is constant per cycle: the fewest cycles M for which the LP over M
+one-cycle steps is feasible (monotone in M: a stopped crane stays stopped) is the sampled optimum.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.optimize import root
+
+from . import extrema
+from .families import FAMILIES, Basis
+from .feasibility import ShapingProblem, Shaping
+from .response import PiecewiseInput
+
+GUESS_STEPS = 40      # inputs of the fine-step LP that seeds the bang-bang solve
+MAX_EXTRA_CYCLES = 64
+
+
+def switch_times(s1: float, gap: float, k: int, period: float) -> np.ndarray:
+    """k switching times from s1 with alternating gaps `gap` and `period - gap`."""
+    gaps = np.tile([gap, period - gap], k)[: max(k - 1, 0)]
+    return s1 + np.concatenate(([0.0], np.cumsum(gaps)))[:k]
+
+
+def _arcs(sigma: int, x, k: int, problem: ShapingProblem):
+    T = x[-1]
+    sw = np.sort(x[:2]) if k == 2 else switch_times(x[0], x[1], k, problem.rig.period)
+    breaks = np.concatenate(([0.0], sw, [T]))
+    return breaks, sigma * problem.rig.a_max * (-1.0) ** np.arange(k + 1)
+
+
+def _residual(sigma, k, x, problem: ShapingProblem) -> np.ndarray:
+    """End conditions (m/s) of the bang-bang command: ∫u'' e^{-iws} + L z_d and ∫u'' + v_d."""
+    breaks, levels = _arcs(sigma, x, k, problem)
+    w = problem.rig.omega
+    e = np.exp(-1j * w * breaks)
+    miss = np.sum(levels * (e[:-1] - e[1:])) / (1j * w) + problem.rig.length * problem.start.z
+    return np.array([miss.real, miss.imag, np.sum(levels * np.diff(breaks)) + problem.start.v])
+
+
+def _bang_bang_basis(breaks, levels) -> Basis:
+    keep = np.diff(breaks) > 0
+    b = np.concatenate(([0.0], breaks[1:][keep]))
+    return Basis(b, levels[keep][None, :, None])
+
+
+def _exact_from_guess(problem: ShapingProblem, guess: Shaping) -> Shaping | None:
+    """Newton on the bang-bang end conditions from the switches of the fine-step LP solution."""
+    levels = guess.p / problem.rig.a_max
+    dt = guess.T / len(levels)
+    signs = np.sign(levels)
+    sw = []
+    for j in np.nonzero(signs[1:] != signs[:-1])[0]:
+        sw.append((j + 1) * dt)
+    for j in np.nonzero(np.abs(levels) < 1 - 1e-6)[0]:  # an intermediate step hides a switch inside it
+        if 0 < j < len(levels) - 1 and signs[j - 1] != signs[j + 1]:
+            sw = [s for s in sw if abs(s - j * dt) > 1e-12 and abs(s - (j + 1) * dt) > 1e-12]
+            sw.append(j * dt + dt * (1 + signs[j - 1] * levels[j]) / 2)
+    sw = sorted(sw)
+    k, sigma = len(sw), int(signs[0]) or 1
+    if k < 2:
+        return None
+    x0 = [sw[0], sw[1], guess.T] if k == 2 else [sw[0], sw[1] - sw[0], guess.T]
+    sol = root(lambda x: _residual(sigma, k, x, problem), x0, method="hybr", options={"xtol": 1e-15})
+    if np.max(np.abs(_residual(sigma, k, sol.x, problem))) > 1e-12:  # (hybr may flag xtol, not the root)
+        return None
+    breaks, lv = _arcs(sigma, sol.x, k, problem)
+    if np.any(np.diff(breaks) < -1e-12) or abs(sol.x[-1] - guess.T) > 2 * dt:
+        return None
+    basis = _bang_bang_basis(breaks, lv)
+    response = PiecewiseInput(basis.breaks, basis.columns[0], problem.rig.omega, problem.rig.length, problem.start)
+    worst = max(extrema.max_position(response, problem.rig.period, w)[0] for w in ("payload", "trolley"))
+    if worst > problem.limit + 1e-10:
+        return None
+    return Shaping(float(sol.x[-1]), basis, np.array([1.0]), problem.rig.a_max, True)
+
+
+def shortest_time_optimal(problem: ShapingProblem, t_max: float, progress=None) -> Shaping:
+    """The time-optimal shaping stage of `problem` (continuous, or sampled when problem.cycle is set)."""
+    fine = ShapingProblem(problem.rig, problem.start, problem.limit, FAMILIES["steps"], GUESS_STEPS, None,
+                          problem.robust)
+    guess = fine.shortest(t_max, progress)
+    if not guess.feasible:
+        return Shaping(math.nan, None, None, math.inf, False,
+                       guess.reason.replace(f"steps, N = {GUESS_STEPS}", "time-optimal"))
+    exact = None if problem.robust else _exact_from_guess(problem, guess)
+    if problem.cycle:  # the sampled optimum is no shorter than the continuous one
+        return _sampled(problem, exact.T if exact else guess.T - 2 * guess.T / GUESS_STEPS, t_max)
+    if exact is not None:
+        return exact
+    note = ("robust end conditions: fine-step LP optimum" if problem.robust else
+            "the safety limit binds (boundary arcs): fine-step LP optimum")
+    return Shaping(guess.T, guess.basis, guess.p, guess.peak, True, "", note=note)
+
+
+def _sampled(problem: ShapingProblem, t_guess: float, t_max: float) -> Shaping:
+    """Fewest whole cycles M such that M one-cycle steps meet every limit."""
+    h = problem.cycle
+    first = max(1, math.floor(t_guess / h - 1e-9))
+    last = min(first + MAX_EXTRA_CYCLES, int(t_max / h))
+    trial = None
+    for M in range(first, last + 1):
+        cycles = ShapingProblem(problem.rig, problem.start, problem.limit, FAMILIES["steps"], M, None,
+                                problem.robust)
+        trial = cycles.solve(M * h)
+        if trial.feasible:
+            return trial
+    return Shaping(math.nan, None, None, math.inf, False,
+                   f"no whole number of {h:g} s cycles up to {last * h:.4g} s meets every limit"
+                   + (f" ({trial.reason})" if trial is not None else ""))
