@@ -369,7 +369,7 @@ def _connect(workers, scheduler):
     from distributed import Client, LocalCluster
 
     if scheduler:
-        return Client(scheduler, timeout="20s"), None
+        return Client(scheduler), None  # connect timeout: dask config distributed.comm.timeouts.connect
     n = workers or os.cpu_count() or 1
     with warnings.catch_warnings():
         # with the dashboard off the scheduler still serves /health on 8787, or a free port when that

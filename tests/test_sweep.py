@@ -260,3 +260,44 @@ def test_ctrl_c_keeps_and_writes_what_finished(cluster, config, tmp_path, monkey
     from distributed import Client
     with Client(cluster.scheduler_address) as client:
         assert client.submit(sum, [1, 2]).result() == 3
+
+
+# ------------------------------------------------------------------------------ workers, CLI wiring
+def _sessions_here():
+    return {str(k): id(v) for k, v in sweep._SESSIONS.items()}
+
+
+def test_each_worker_loads_the_fmus_once(cluster, fmus):
+    from distributed import Client
+    todo = [dict(length=L, speed=0.3, estop_time=0.05, step=0.01, stop_time=2.0) for L in (0.3, 0.6)]
+    with Client(cluster.scheduler_address) as client:
+        first = sweep.run_sweep(todo, client=client, build_dir=str(fmus), progress=False)
+        sessions = client.run(_sessions_here)
+        again = sweep.run_sweep(todo, client=client, build_dir=str(fmus), progress=False)
+        assert client.run(_sessions_here) == sessions  # the same CosimSession objects, reused
+    assert len(sessions) == 2 and all(len(s) == 1 for s in sessions.values())
+    assert [r["status"] for r in first.rows + again.rows] == ["ok"] * 4
+    assert [r["stop_time"] for r in first.rows] == [r["stop_time"] for r in again.rows]
+
+
+def test_registered_in_the_cranebrake_cli(config):
+    from cranebrake.cli import build_parser
+    args = build_parser().parse_args(["sweep", str(config), "--workers", "3", "--library-only"])
+    assert args.run is sweep.cmd_sweep and args.workers == 3 and args.library_only
+
+
+@pytest.mark.parametrize("extra, word", [(["--out", "x.txt"], ".csv or .parquet"),
+                                         (["--workers", "-1"], "--workers"),
+                                         (["--workers", "2", "--scheduler", "tcp://h:1"], "exclude")])
+def test_bad_arguments_exit_2(config, extra, word, capsys):
+    from cranebrake.cli import main
+    assert main(["sweep", str(config), "--library-only", *extra]) == 2
+    assert word in capsys.readouterr().err
+
+
+def test_unreachable_scheduler_exit_3(config, capsys):
+    import dask
+    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}):
+        code = sweep.main([str(config), "--library-only", "--scheduler", "tcp://127.0.0.1:9", "--no-progress"])
+    assert code == 3
+    assert "cranebrake sweep:" in capsys.readouterr().err
