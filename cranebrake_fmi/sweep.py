@@ -14,11 +14,15 @@ Keys are the field names of `cranebrake_fmi.cosim.Scenario` (length, speed, acce
 shaper, inputs, estop_time, step, stop_time, nonlinear); anything else is a ValueError naming it.
 
 Execution: a Dask ``LocalCluster(n_workers=N, threads_per_worker=1, processes=True)`` or an existing
-scheduler (``--scheduler tcp://HOST:PORT``; its workers need this package installed). Every worker
+scheduler (``--scheduler tcp://HOST:PORT``; its workers need this package installed and the FMUs at
+the same absolute path, e.g. a shared file system); ``--workers 0`` runs in this process. Every worker
 process keeps one `CosimSession` per build directory in a module global (`_SESSIONS`), so the FMUs
 are loaded once per worker and reused for every scenario it runs. Scenarios are submitted in a
 bounded window (a few per worker) and collected as they complete, with a tqdm bar on stderr.
-Ctrl-C cancels what is still queued and writes the rows that finished.
+Ctrl-C cancels what is still queued and writes the rows that finished. A script that calls
+`run_sweep` needs the ``if __name__ == "__main__":`` guard (the workers are spawned processes).
+Exit status: 0 all rows ok, 1 some error rows, 2 invalid config/arguments, 3 the sweep could not
+run (FMUs missing and not buildable, scheduler unreachable), 130 interrupted.
 
 Rows: the scenario's values under their TOML key names (all Scenario fields, defaults filled in;
 the scenario's simulation ``stop_time`` is the column ``sim_stop_time`` because ``stop_time`` is
