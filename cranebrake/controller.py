@@ -8,7 +8,14 @@ A sampled controller between the operator's command and the trolley drive (metho
   at the end of that step with the linear plant);
 - the plan is computed on the cycle grid (cycle = the communication step at the e-stop unless given),
   so with a fixed step the plant stops with no residual swing; it runs to rest even if e-stop chatters;
-- after rest the command is 0; passing a_ref through again needs e_stop to be false;
+  a command latches on the previous step's size, and the step then re-plans if its own size differs;
+- while an e-stop is requested but not yet latched (no cycle known yet, or an invalid measurement) the
+  command is 0: a_ref is never passed through once e_stop is true;
+- a step longer than the whole stop while braking is refused (ValueError, state unchanged): the command
+  is held over a step, so no part of the plan could be realised;
+- after rest the command is 0; passing a_ref through again needs e_stop to be false; the residual swing
+  is measured at the first step after the end of the plan (from that step's inputs: a command may be
+  read with stale inputs, a step is always given the current ones);
 - if the chosen family is infeasible it falls back to other families, and as a last resort to full
   deceleration until the trolley stands (no swing control), and says so.
 Units SI; commands and measurements in the plant's x axis (the plan's travel frame is mapped back).
@@ -40,11 +47,14 @@ class Measurement:
     theta: float
     dtheta: float
 
-    def bad_value(self) -> tuple[str, float] | None:
+    def bad_value(self) -> tuple[str, float, str] | None:
+        """(name, value, why) of the first input the controller cannot use, else None."""
         for name in ("a_ref", "v_trolley", "theta", "dtheta"):
             value = getattr(self, name)
             if not math.isfinite(value):
-                return name, value
+                return name, value, "not finite"
+        if abs(self.theta) >= math.pi / 2:
+            return "theta", self.theta, "outside ±π/2 rad"
         return None
 
 
@@ -66,6 +76,9 @@ class EStopController:
     _last_step: float | None = field(default=None, repr=False)
     _latched_at: float = field(default=0.0, repr=False)
     _pending: float = field(default=0.0, repr=False)
+    _measure_residual: bool = field(default=False, repr=False)
+    _guess: float | None = field(default=None, repr=False)
+    _state: EStopState | None = field(default=None, repr=False)
 
     # -- outputs -----------------------------------------------------------------------------------
     @property
@@ -90,27 +103,41 @@ class EStopController:
         cycle = self.cycle_time or self._last_step  # unknown before the first step: latch in step()
         if self.mode == DRIVE and m.e_stop and cycle and m.bad_value() is None:
             self._latch(t, t, m, None, cycle)
+            self._guess = None if self.cycle_time else cycle  # the previous step: step() checks it
         value = self._value(t, m)
         self._delivered = (t, value)
         return value
 
     def step(self, t: float, h: float, m: Measurement) -> None:
         """Advance over [t, t + h) with the inputs measured at t."""
+        self._observe(m)
+        if self.mode == BRAKING and h > self.plan.duration:
+            raise ValueError(f"communication step size {h!r} s is longer than the whole stop "
+                             f"({self.plan.duration:.6g} s): the braking command cannot be held that long")
+        guess, self._guess = self._guess, None
+        if guess is not None and self.mode == BRAKING and t == self.origin and h != guess:
+            self._replan(t, h, guess)
         if self.mode == DRIVE and m.e_stop:
             delivered = self._delivered if self._delivered and self._delivered[0] == t else None
             self._latch(t, t + h if delivered else t, m, delivered[1] if delivered else None, h)
         elif self.mode == REST and not m.e_stop:
             self.mode, self.plan = DRIVE, None
         if self.mode == BRAKING and t + h >= self.origin + self.plan.duration - 1e-9 * max(h, 1e-9):
-            self.mode = REST
-            w = self.rig.omega
-            self.residual_swing = math.hypot(m.theta, m.dtheta / w)
+            self.mode, self._measure_residual = REST, True
             self.log("info", f"plan complete at t = {t + h:.6g} s (e-stop to rest {self.stop_time:.6g} s)")
         self._last_step = h
 
     # -- internals ---------------------------------------------------------------------------------
+    def _observe(self, m: Measurement) -> None:
+        """The first step's measurement after the plan ended gives the residual swing."""
+        if self._measure_residual and m.bad_value() is None:
+            self.residual_swing = math.hypot(m.theta, m.dtheta / self.rig.omega)
+            self._measure_residual = False
+
     def _value(self, t: float, m: Measurement) -> float:
         if self.mode == DRIVE:
+            if m.e_stop:
+                return 0.0
             return float(np.clip(m.a_ref, -self.rig.a_max, self.rig.a_max)) if math.isfinite(m.a_ref) else 0.0
         if self.mode == REST:
             return 0.0
@@ -134,10 +161,23 @@ class EStopController:
         self._latched_at, self.origin, self._pending = seen, origin, pending or 0.0
         if abs(state.speed) < AT_REST_SPEED and math.hypot(state.angle, state.rate / self.rig.omega) < AT_REST_SWING:
             state = EStopState(0.0)
+        self._state = state
         self.plan, self.feasible = self._plan_with_fallback(state, cycle)
         self.mode = BRAKING if self.plan.duration > 0 else REST
         self.log("info", f"e-stop latched at t = {seen:.6g} s: {self.plan.name}, stop in {self.stop_time:.6g} s, "
                  f"safety limit {self.safety_limit:.6g} m")
+
+    def _replan(self, t: float, h: float, guess: float) -> None:
+        """Latched by a command on a guessed cycle (the previous step), but the step at the e-stop is h:
+        plan again on h, kept if it starts with the command already delivered at t."""
+        old = self.plan, self.feasible
+        self.plan, self.feasible = self._plan_with_fallback(self._state, h)
+        if self._delivered is None or self._delivered[0] != t or self._value(t, None) != self._delivered[1]:
+            self.plan, self.feasible = old
+            self.log("warning", f"e-stop planned on a {guess:.6g} s cycle, but the step at the e-stop is {h:.6g} s")
+            return
+        self.log("info", f"e-stop re-planned on the {h:.6g} s step at the e-stop (not the previous {guess:.6g} s): "
+                 f"{self.plan.name}, stop in {self.stop_time:.6g} s")
 
     def _plan_with_fallback(self, state: EStopState, cycle: float | None) -> tuple[BrakingPlan, bool]:
         n = self.inputs
