@@ -7,8 +7,6 @@ planned from the state predicted at that instant.
 """
 from __future__ import annotations
 
-import math
-
 from fmi_table import TableSlave
 
 from cranebrake.controller import EStopController, Measurement
@@ -63,7 +61,6 @@ VARIABLES = {
                            description="Measured swing amplitude when the plan ended (how well it stopped)"),
 }
 DEFAULT_EXPERIMENT = dict(startTime=0.0, stopTime=5.0, stepSize=0.001)
-INPUTS = ("a_ref", "v_trolley", "theta", "dtheta")
 
 
 class CraneBrakePlanner(TableSlave):
@@ -82,41 +79,44 @@ class CraneBrakePlanner(TableSlave):
         self._now = float(start_time)
 
     def exit_initialization_mode(self):
+        # Declared [min, max] of every parameter (L, g, a_max > 0; v_max >= 0; shaper 1..2; n_inputs 3..12;
+        # cycle_time in [0, 1]) and finiteness; then the library's own validation.
+        problem = self.invalid_parameter()
         try:
-            vmax = None if self.v_max == 0 else self.v_max
-            rig = Rig(self.L, self.a_max, self.g, vmax)
-            if self.shaper not in SHAPERS:
-                raise ValueError(f"shaper must be 1 (steps) or 2 (poly), got {self.shaper!r}")
-            if not 3 <= self.n_inputs <= 12:
-                raise ValueError(f"n_inputs must be within 3..12, got {self.n_inputs!r}")
-            if not (self.cycle_time >= 0.0 and self.cycle_time <= 1.0):
-                raise ValueError(f"cycle_time must be within [0, 1] s, got {self.cycle_time!r}")
-            if not math.isfinite(self.e_stop_time):
-                raise ValueError(f"e_stop_time must be finite, got {self.e_stop_time!r}")
+            if problem is None:
+                rig = Rig(self.L, self.a_max, self.g, None if self.v_max == 0 else self.v_max)
+                self._controller = EStopController(rig, SHAPERS[self.shaper], self.n_inputs,
+                                                   self.cycle_time or None, log=self.report)
         except ValueError as exc:
-            self._error = f"invalid parameter: {exc}"
+            problem = str(exc)
+        except Exception as exc:  # noqa: BLE001 - an escaping exception is fmi2Fatal
+            problem = f"{type(exc).__name__}: {exc}"
+        if problem:
+            self._controller = None
+            self._error = f"invalid parameter: {problem}"
             self.report("error", self._error)
-            return
-        self._controller = EStopController(rig, SHAPERS[self.shaper], self.n_inputs, self.cycle_time or None,
-                                           log=self.report)
 
     def do_step(self, current_time, step_size):
-        if self._error:
-            self.report("error", self._error)
+        if self._error or self._controller is None:
+            self.report("error", self._error or "do_step called before initialization")
             return False
-        if not step_size > 0.0:
-            self.report("error", f"communication step size must be > 0, got {step_size!r}")
+        bad = self.bad_step(step_size)
+        if bad:
+            self.report("error", bad)
             return False
         self._now = current_time
-        bad = self.bad_real(INPUTS)
+        m = self._measurement()
+        bad = m.bad_value()
         if bad:
-            self.report("error", f"input {bad[0]} = {bad[1]!r} is not finite: step discarded")
+            self.report("error", f"input {bad[0]} = {bad[1]!r} is invalid ({bad[2]}): step discarded")
             return False
         try:
-            self._controller.step(current_time, step_size, self._measurement())
+            self._controller.step(current_time, step_size, m)
         except ValueError as exc:
             self.report("error", f"step at t = {current_time!r} discarded: {exc}")
             return False
+        except Exception as exc:  # noqa: BLE001 - an escaping exception is fmi2Fatal
+            return self.unexpected(f"step at t = {current_time!r}", exc)
         self._now = current_time + step_size
         self._step = step_size
         return True

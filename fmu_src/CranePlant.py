@@ -28,12 +28,16 @@ Error handling (pythonfmu 0.7 C++ wrapper, ``PySlaveInstance.cpp`` /
   instance was created with ``loggingOn=fmi2True`` (FMPy: ``debug_logging=True``
   or ``FMU2Slave.instantiate(loggingOn=True)``).
 
-This FMU therefore never raises: invalid parameters (NaN/inf, L <= 0, g <= 0,
-damping < 0) are reported in ``exit_initialization_mode`` with an error-level
+This FMU therefore never raises (every exception is caught at the boundary:
+after an escaping one pythonfmu drops the instance, and a host calling
+``fmi2DoStep`` on it then segfaults): invalid parameters (NaN/inf, or outside
+the ``min``/``max`` declared in ``VARIABLES``: L, g in [1e-3, 1e3],
+|theta0| <= pi/2, damping >= 0) are reported in ``exit_initialization_mode`` with an error-level
 log message naming the variable and its value, and every subsequent
 ``do_step`` returns False (fmi2Discard) and logs again; a non-finite
-``a_trolley`` input makes that step return fmi2Discard too.  Outputs are
-never NaN: they keep their last valid values.
+``a_trolley`` input, or a communication step size that is not finite and
+positive, makes that step return fmi2Discard too (the state is left
+unchanged).  Outputs are never NaN: they keep their last valid values.
 """
 from __future__ import annotations
 
@@ -143,10 +147,14 @@ class CranePlant(TableSlave):
 
     def exit_initialization_mode(self):
         try:
+            problem = self.invalid_parameter()
+            if problem:
+                raise ValueError(problem)
             self._model = CranePlantModel(**{p: getattr(self, p) for p in _PARAMS})
-        except (ValueError, TypeError) as exc:
+        except Exception as exc:  # noqa: BLE001 - an escaping exception is fmi2Fatal
             self._model = None
-            self._error = f"invalid parameter: {exc}"
+            self._error = f"invalid parameter: {exc}" if isinstance(exc, (ValueError, TypeError)) else \
+                f"initialization failed: {type(exc).__name__}: {exc}"
             self._fail(self._error)
             return
         self._error = None
@@ -155,6 +163,9 @@ class CranePlant(TableSlave):
     def do_step(self, current_time, step_size):
         if self._model is None:
             return self._fail(self._error or "do_step called before initialization")
+        bad = self.bad_step(step_size)
+        if bad:
+            return self._fail(bad)
         a = self.a_trolley
         if not (isinstance(a, (int, float)) and math.isfinite(a)):
             return self._fail(f"invalid input a_trolley = {a!r} at t = {current_time!r} s")
@@ -162,5 +173,7 @@ class CranePlant(TableSlave):
             self._model.step(a, step_size)
         except (ValueError, RuntimeError) as exc:
             return self._fail(f"step at t = {current_time!r} s failed: {exc}")
+        except Exception as exc:  # noqa: BLE001 - an escaping exception is fmi2Fatal
+            return self.unexpected(f"step at t = {current_time!r} s", exc)
         self._publish(self._model)
         return True

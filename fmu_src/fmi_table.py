@@ -8,6 +8,11 @@ pythonfmu's status mapping (0.7): an exception escaping a callback becomes fmi2F
 instance; do_step returning False becomes fmi2Discard; there is no way to return fmi2Error. So bad
 parameters and inputs are logged at error level, naming the variable and the value, and the step is
 discarded; outputs keep their last valid values (never NaN).
+
+No exception may escape a callback: besides fmi2Fatal, pythonfmu then drops the Python instance and a
+host that calls fmi2DoStep on it afterwards crashes (segmentation fault). So output getters are guarded
+here (an exception is logged and the output keeps its last value), and the slaves' do_step and
+exit_initialization_mode catch every exception (`unexpected` logs it).
 """
 from __future__ import annotations
 
@@ -34,8 +39,46 @@ class TableSlave(Fmi2Slave):
             kw = {k: getattr(enum, spec[k]) for k, enum in (("causality", Fmi2Causality),
                   ("variability", Fmi2Variability), ("initial", Fmi2Initial)) if k in spec}
             if "getter" in spec:
-                kw["getter"] = getattr(self, spec["getter"])
+                kw["getter"] = self._guarded(name, getattr(self, spec["getter"]), spec.get("start", 0.0))
             self.register_variable(_TYPES[spec["type"]](name, description=spec.get("description"), **kw))
+
+    def _guarded(self, name: str, getter, start):
+        """`getter` that never raises nor returns NaN/inf: on failure, log and return the last good value."""
+        last = [start]
+
+        def get():
+            try:
+                value = getter()
+            except Exception as exc:  # noqa: BLE001 - an escaping exception is fmi2Fatal
+                self.unexpected(f"output {name}", exc)
+                return last[0]
+            if isinstance(value, float) and not math.isfinite(value):
+                self.report("error", f"output {name} = {value!r} is not finite: kept {last[0]!r}")
+                return last[0]
+            last[0] = value
+            return value
+
+        return get
+
+    def invalid_parameter(self) -> str | None:
+        """'parameter NAME = VALUE ...' for the first parameter that is not finite or is outside the
+        [min, max] declared in VARIABLES, else None."""
+        for name, spec in self.VARIABLES.items():
+            if spec["causality"] != "parameter" or spec["type"] == "Boolean":
+                continue
+            value = getattr(self, name)
+            lo, hi = spec.get("min"), spec.get("max")
+            if spec["type"] == "Real" and not math.isfinite(value):
+                return f"parameter {name} = {value!r} is not finite"
+            if (lo is not None and value < lo) or (hi is not None and value > hi):
+                return f"parameter {name} = {value!r} is outside [{lo if lo is not None else '-inf'}, " \
+                       f"{hi if hi is not None else 'inf'}]"
+        return None
+
+    def unexpected(self, where: str, exc: BaseException) -> bool:
+        """Log an exception caught at the FMI boundary; returns False (do_step: fmi2Discard)."""
+        self.report("error", f"{where} failed: {type(exc).__name__}: {exc}")
+        return False
 
     def report(self, level: str, message: str) -> None:
         """Log through the importer's logger callback at the given level (info, warning, error)."""
@@ -48,4 +91,11 @@ class TableSlave(Fmi2Slave):
             value = getattr(self, name)
             if not math.isfinite(value):
                 return name, value
+        return None
+
+    @staticmethod
+    def bad_step(step_size) -> str | None:
+        """Why a communication step size is unusable (not finite, or not > 0), else None."""
+        if not (math.isfinite(step_size) and step_size > 0.0):
+            return f"communication step size must be finite and > 0, got {step_size!r}: step discarded"
         return None
