@@ -25,7 +25,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
 
 from .baselines import torb
 from .plan import BrakingPlan, plan_stop
@@ -35,6 +34,10 @@ from .rig import EStopState, Rig
 DRIVE, BRAKING, REST = "drive", "braking", "rest"
 AT_REST_SPEED = 1e-6   # m/s: below this, and ...
 AT_REST_SWING = 1e-6   # rad: ... with less swing than this, an e-stop has nothing to stop
+
+
+def _clip(value: float, limit: float) -> float:
+    return float(min(max(value, -limit), limit))
 
 
 @dataclass(frozen=True)
@@ -138,16 +141,14 @@ class EStopController:
         if self.mode == DRIVE:
             if m.e_stop:
                 return 0.0
-            return float(np.clip(m.a_ref, -self.rig.a_max, self.rig.a_max)) if math.isfinite(m.a_ref) else 0.0
+            return _clip(m.a_ref, self.rig.a_max) if math.isfinite(m.a_ref) else 0.0
         if self.mode == REST:
             return 0.0
         tau = t - self.origin
         if tau < 0.0:
             return self._pending
         eps = 1e-9 * (self.plan.cycle_time or 1e-3)
-        value = float(self.plan.at_time(min(tau + eps, self.plan.duration)).acceleration) \
-            if tau + eps < self.plan.duration else 0.0
-        return float(np.clip(self.plan.direction * value, -self.rig.a_max, self.rig.a_max))
+        return _clip(self.plan.direction * self.plan.command_at(tau + eps), self.rig.a_max)
 
     def _latch(self, seen: float, origin: float, m: Measurement, pending: float | None, h: float):
         """Plan from the state at `origin` (measured at `seen`, advanced under `pending` if origin > seen)."""

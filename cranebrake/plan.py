@@ -81,6 +81,19 @@ class BrakingPlan:
         return [Segment(float(b[m]), float(b[m + 1]), tuple(float(c) for c in (np.trim_zeros(C[m], "b") + 0.0))
                 or (0.0,)) for m in range(len(C)) if b[m + 1] > b[m]]
 
+    def command_at(self, t: float) -> float:
+        """u''(t) (m/s², travel frame) from the segment table alone; 0 outside [0, duration)."""
+        b = self.response.breaks
+        if not 0.0 <= t < b[-1]:
+            return 0.0
+        m = int(np.searchsorted(b, t, side="right")) - 1
+        c = self.response.coefficients[m]
+        tau = t - b[m]
+        value = 0.0
+        for coefficient in c[::-1]:
+            value = value * tau + coefficient
+        return float(value)
+
     def at_time(self, t) -> Sample:
         """(u'', u', u, θ, θ', x_p) at time(s) t (s from the e-stop), travel frame; after the end, free motion."""
         r = self.response.at(t)
