@@ -74,6 +74,7 @@ UNITS = {
     "rad/s": {"rad": 1, "s": -1},
     "s": {"s": 1},
     "1/s": {"s": -1},
+    "1": {},  # dimensionless
 }
 
 DEFAULT_EXPERIMENT = {"startTime": 0.0, "stopTime": 10.0, "stepSize": 0.001}
@@ -182,6 +183,15 @@ def patch_model_description(xml_bytes: bytes, table: dict, experiment: dict) -> 
     children = list(root)
     cs_index = next(i for i, c in enumerate(children) if c.tag == "CoSimulation")
     root.insert(cs_index + 1, units_el)
+
+    # Output dependencies from the table (e.g. [] for outputs with no direct feedthrough, which breaks
+    # the algebraic loop importers would otherwise assume): indices are 1-based ScalarVariable positions.
+    index = {sv.get("name"): i + 1 for i, sv in enumerate(model_vars.findall("ScalarVariable"))}
+    names = {i: n for n, i in index.items()}
+    for unknown in root.findall("ModelStructure/Outputs/Unknown"):
+        spec = table[names[int(unknown.get("index"))]]
+        if "dependencies" in spec:
+            unknown.set("dependencies", " ".join(str(index[d]) for d in spec["dependencies"]))
 
     # <DefaultExperiment> before <ModelVariables> (after LogCategories).
     for old in root.findall("DefaultExperiment"):

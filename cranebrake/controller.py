@@ -70,6 +70,7 @@ class EStopController:
     inputs: int = 4
     cycle_time: float | None = None
     log: callable = print
+    robust: float = 0.0
     mode: str = DRIVE
     plan: BrakingPlan | None = None
     origin: float = 0.0
@@ -181,14 +182,17 @@ class EStopController:
                  f"{self.plan.name}, stop in {self.stop_time:.6g} s")
 
     def _plan_with_fallback(self, state: EStopState, cycle: float | None) -> tuple[BrakingPlan, bool]:
+        """The requested plan; else the same without robustness, more steps, poly, the time-optimal stop."""
         n = self.inputs
-        candidates = [(self.family, n)] + [c for c in [("steps", max(n, 5)), ("steps", 8), ("poly", max(n, 5))]
-                                           if c != (self.family, n)]
-        for family, count in candidates:
-            plan = plan_stop(self.rig, state, family, count, cycle_time=cycle)
+        wanted = (self.family, n, self.robust)
+        candidates = [wanted] + [c for c in [(self.family, n, 0.0), ("steps", max(n, 5), 0.0), ("steps", 8, 0.0),
+                                             ("poly", max(n, 5), 0.0), ("time-optimal", 3, 0.0)] if c != wanted]
+        for family, count, robust in dict.fromkeys(candidates):
+            plan = plan_stop(self.rig, state, family, count, cycle_time=cycle, robust=robust)
             if plan.feasible:
-                if (family, count) != (self.family, n):
-                    self.log("warning", f"{self.family} with N = {n} is infeasible here; fell back to {plan.name}")
+                if (family, count, robust) != wanted:
+                    self.log("warning", f"the requested {self.family} plan (N = {n}, robust {self.robust:g}) is "
+                             f"infeasible here; fell back to {plan.name}")
                 return plan, True
             self.log("warning", f"{plan.name} infeasible: {plan.reason}")
         self.log("error", "no shaping family meets the limits: full deceleration until the trolley stands")

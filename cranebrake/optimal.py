@@ -21,7 +21,7 @@ from scipy.optimize import root
 
 from . import extrema
 from .families import FAMILIES, Basis
-from .feasibility import ShapingProblem, Shaping
+from .feasibility import ACCEL_MARGIN, ShapingProblem, Shaping
 from .response import PiecewiseInput
 
 GUESS_STEPS = 40      # inputs of the fine-step LP that seeds the bang-bang solve
@@ -97,12 +97,65 @@ def shortest_time_optimal(problem: ShapingProblem, t_max: float, progress=None) 
                        guess.reason.replace(f"steps, N = {GUESS_STEPS}", "time-optimal"))
     exact = None if problem.robust else _exact_from_guess(problem, guess)
     if problem.cycle:  # the sampled optimum is no shorter than the continuous one
-        return _sampled(problem, exact.T if exact else guess.T - 2 * guess.T / GUESS_STEPS, t_max)
+        if exact is not None:
+            return _sampled_near(problem, exact, t_max)
+        return _sampled(problem, guess.T - 2 * guess.T / GUESS_STEPS, t_max)
     if exact is not None:
         return exact
     note = ("robust end conditions: fine-step LP optimum" if problem.robust else
             "the safety limit binds (boundary arcs): fine-step LP optimum")
     return Shaping(guess.T, guess.basis, guess.p, guess.peak, True, "", note=note)
+
+
+def _sampled_near(problem: ShapingProblem, exact: Shaping, t_max: float, free_near: int = 2) -> Shaping:
+    """Sampled optimum from the continuous one: M cycles follow its ±a pattern (stretched to M h), the
+    cycles within `free_near` of a switch and the last ones are free; the end conditions on the free
+    cycles are a small LP (min peak); the fewest M whose solution meets every limit is returned."""
+    h, a = problem.cycle, problem.rig.a_max * (1.0 - ACCEL_MARGIN)
+    switches = exact.basis.breaks[1:-1]
+    sigma = np.sign(exact.basis.columns[0, 0, 0])
+    M = max(1, math.floor(exact.T / h - 1e-9))
+    while M * h <= t_max * (1 + 1e-12):
+        T = M * h
+        mids = (np.arange(M) + 0.5) * h * exact.T / T
+        pattern = sigma * a * (-1.0) ** np.searchsorted(switches, mids)
+        near = np.zeros(M, bool)
+        for s in np.append(switches * T / exact.T, T):
+            j = int(min(M - 1, s // h))
+            near[max(0, j - free_near): j + free_near + 1] = True
+        free = np.nonzero(near)[0]
+        columns = np.zeros((1 + len(free), M, 1))
+        columns[0, ~near, 0] = pattern[~near]
+        columns[1 + np.arange(len(free)), free, 0] = 1.0
+        basis = Basis(np.arange(M + 1) * h, columns)
+        trial = _fixed_first(problem, basis, T)
+        if trial.feasible:
+            return trial
+        M += 1
+    return Shaping(math.nan, None, None, math.inf, False,
+                   f"no whole number of {h:g} s cycles up to {t_max:.4g} s meets every limit")
+
+
+def _fixed_first(problem: ShapingProblem, basis: Basis, T: float) -> Shaping:
+    """Column 0 of `basis` with weight 1, the other columns free: min peak subject to the end conditions."""
+    from scipy.optimize import linprog
+
+    from .conditions import condition_matrix, condition_rhs
+    A = condition_matrix(basis, problem.rig)
+    b = condition_rhs(problem.start, problem.rig) - A[:, 0]
+    n = basis.size - 1
+    cost = np.zeros(n + 1)
+    cost[-1] = 1.0
+    eye = np.eye(n)
+    res = linprog(cost, A_ub=np.vstack((np.hstack((eye, -np.ones((n, 1)))), np.hstack((-eye, -np.ones((n, 1)))))),
+                  b_ub=np.zeros(2 * n), A_eq=np.hstack((A[:, 1:], np.zeros((3, 1)))), b_eq=b,
+                  bounds=[(None, None)] * n + [(0.0, None)], method="highs")
+    if res.status != 0:
+        return Shaping(T, basis, None, math.inf, False, "end conditions unreachable on the free cycles")
+    p = res.x[:n]
+    p = p + A[:, 1:].T @ np.linalg.lstsq(A[:, 1:] @ A[:, 1:].T, b - A[:, 1:] @ p, rcond=None)[0]
+    weights = np.concatenate(([1.0], p))
+    return problem._judge(T, basis, weights, problem._check(basis, weights))
 
 
 def _sampled(problem: ShapingProblem, t_guess: float, t_max: float) -> Shaping:

@@ -15,7 +15,7 @@ import math
 import sys
 from pathlib import Path
 
-from .cosim import ENGINES, PLANNER_FMU, PLANT_FMU, SSP_FILE, CosimError, Scenario, run_cosim
+from .cosim import ENGINES, PLANNER_FMU, PLANT_FMU, SHAPER_CODES, SSP_FILE, CosimError, Scenario, run_cosim
 
 DEFAULTS = Scenario()
 ROOT = Path(__file__).resolve().parents[1]
@@ -40,7 +40,9 @@ def add_commands(sub, rig_args=None) -> None:
                    help=f"acceleration limit a_max [m/s²] (default {d.accel:g})")
     p.add_argument("--gravity", type=float, default=d.gravity, help=f"g [m/s²] (default {d.gravity:g})")
     p.add_argument("--vmax", type=float, default=d.vmax, help="trolley speed limit [m/s] (default 0 = none)")
-    p.add_argument("--shaper", choices=("steps", "poly"), default=d.shaper, help="shaping family (default steps)")
+    p.add_argument("--shaper", choices=tuple(SHAPER_CODES), default=d.shaper, help="shaping family (default steps)")
+    p.add_argument("--robust", type=float, default=d.robust, metavar="E",
+                   help="tolerated relative cable-length error of the plan (default 0)")
     p.add_argument("--inputs", type=int, default=d.inputs, help=f"number of inputs N, 3..12 (default {d.inputs})")
     p.add_argument("--estop-time", type=float, default=d.estop_time,
                    help=f"time of the e-stop [s] (default {d.estop_time:g})")
@@ -60,7 +62,7 @@ def add_commands(sub, rig_args=None) -> None:
 def _scenario(args) -> Scenario:
     return Scenario(length=args.length, speed=args.speed, accel=args.accel, gravity=args.gravity,
                     vmax=args.vmax, shaper=args.shaper, inputs=args.inputs, estop_time=args.estop_time,
-                    step=args.step, stop_time=args.stop_time, nonlinear=args.nonlinear)
+                    step=args.step, stop_time=args.stop_time, nonlinear=args.nonlinear, robust=args.robust)
 
 
 def ensure_built(build_dir, engine: str = "fmpy") -> None:

@@ -60,7 +60,7 @@ PLANT_FMU = "CranePlant.fmu"
 SSP_FILE = "CraneBrake.ssp"
 ENGINES = ("fmpy", "libcosim", "fmpy-ssp")
 ESTOP_MODES = ("input", "parameter")
-SHAPER_CODES = {"steps": 1, "poly": 2}
+SHAPER_CODES = {"steps": 1, "poly": 2, "time-optimal": 3}
 SETTLE_TIME = 1.0          # s watched after the predicted rest (default horizon)
 MAX_STEPS = 10_000_000     # refuse absurd horizons
 SERIES = ("t", "a_cmd", "x_trolley", "v_trolley", "theta", "dtheta", "x_payload", "v_payload",
@@ -90,9 +90,10 @@ class Scenario:
     operator command) until the e-stop at ``estop_time``; then the planner brings it to rest.
 
     SI units: length L (m), speed (m/s, either sign), accel a_max (m/s²), gravity (m/s²), vmax (m/s,
-    0 = no speed limit), shaper ``"steps"``/``"poly"``, inputs N (3..12), estop_time (s), step (the
+    0 = no speed limit), shaper ``"steps"``/``"poly"``/``"time-optimal"``, inputs N (3..12), estop_time (s), step (the
     communication step = the planner's cycle, s), stop_time (s; None = default horizon, see the module
-    docstring; rounded up to a whole number of steps), nonlinear (nonlinear pendulum plant).
+    docstring; rounded up to a whole number of steps), nonlinear (nonlinear pendulum plant), robust
+    (tolerated relative cable-length error E of the plan, the planner's robust_tolerance).
     Invalid values raise ValueError naming the value. Ranges are the FMUs' declared ranges.
     """
 
@@ -107,6 +108,7 @@ class Scenario:
     step: float = 0.001
     stop_time: Optional[float] = None
     nonlinear: bool = False
+    robust: float = 0.0
 
     def __post_init__(self) -> None:
         put = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
@@ -134,6 +136,7 @@ class Scenario:
         if not isinstance(self.nonlinear, (bool, np.bool_)):
             raise ValueError(f"nonlinear must be a bool, got {self.nonlinear!r}")
         put("nonlinear", bool(self.nonlinear))
+        put("robust", _within("robust", self.robust, 0.0, 0.49, "(relative cable-length error)"))
 
     def _check_steps(self, horizon: float) -> int:
         n = int(math.ceil(horizon / self.step - 1e-9))
@@ -167,7 +170,7 @@ class Scenario:
         """Every planner FMU parameter (and input start value) for this scenario."""
         return {"L": self.length, "g": self.gravity, "a_max": self.accel, "v_max": self.vmax,
                 "shaper": SHAPER_CODES[self.shaper], "n_inputs": self.inputs, "cycle_time": 0.0,
-                "e_stop_time": self.estop_time if scheduled_estop else -1.0,
+                "e_stop_time": self.estop_time if scheduled_estop else -1.0, "robust_tolerance": self.robust,
                 "e_stop": False, "a_ref": 0.0}
 
     def plant_parameters(self) -> Dict[str, object]:
@@ -180,9 +183,9 @@ class Scenario:
 
 
 @lru_cache(maxsize=256)
-def _predicted(length, accel, gravity, vmax, speed, shaper, inputs, step) -> float:
+def _predicted(length, accel, gravity, vmax, speed, shaper, inputs, step, robust) -> float:
     controller = EStopController(Rig(length, accel, gravity, vmax or None), shaper, inputs,
-                                 cycle_time=step, log=lambda *_: None)
+                                 cycle_time=step, log=lambda *_: None, robust=robust)
     controller.step(0.0, step, Measurement(True, 0.0, speed, 0.0, 0.0))
     return float(controller.stop_time)
 
@@ -191,7 +194,7 @@ def predicted_stop_time(scenario: Scenario) -> float:
     """Predicted e-stop-to-rest time (s) of the plan the planner FMU makes for this scenario
     (the state at the e-stop is cruise: v = speed, θ = θ' = 0, linear and nonlinear plant alike)."""
     s = scenario
-    return _predicted(s.length, s.accel, s.gravity, s.vmax, s.speed, s.shaper, s.inputs, s.step)
+    return _predicted(s.length, s.accel, s.gravity, s.vmax, s.speed, s.shaper, s.inputs, s.step, s.robust)
 
 
 # ------------------------------------------------------------------------------------------- result

@@ -12,7 +12,7 @@ from fmi_table import TableSlave
 from cranebrake.controller import EStopController, Measurement
 from cranebrake.rig import Rig
 
-SHAPERS = {1: "steps", 2: "poly"}
+SHAPERS = {1: "steps", 2: "poly", 3: "time-optimal"}
 
 VARIABLES = {
     "e_stop": dict(type="Boolean", causality="input", variability="discrete", start=False,
@@ -33,13 +33,17 @@ VARIABLES = {
                   max=1e3, description="Trolley acceleration limit (> 0); the command never exceeds it"),
     "v_max": dict(type="Real", causality="parameter", variability="fixed", start=0.0, unit="m/s", min=0.0,
                   max=1e3, description="Trolley speed limit during the stop (>= 0; 0 = no limit)"),
-    "shaper": dict(type="Integer", causality="parameter", variability="fixed", start=1, min=1, max=2,
-                   description="Shaping family: 1 = equal steps (eqs. 3-17), 2 = polynomial (eqs. 18-25)"),
+    "shaper": dict(type="Integer", causality="parameter", variability="fixed", start=1, min=1, max=3,
+                   description="Shaping family: 1 = equal steps (eqs. 3-17), 2 = polynomial (eqs. 18-25), "
+                               "3 = time-optimal (bang-bang, the physical limit; n_inputs ignored)"),
     "n_inputs": dict(type="Integer", causality="parameter", variability="fixed", start=4, min=3, max=12,
                      description="Number of shaping inputs N (steps or polynomial coefficients), 3..12"),
     "cycle_time": dict(type="Real", causality="parameter", variability="fixed", start=0.0, unit="s", min=0.0,
                        max=1.0, description="Controller cycle for the plan grid (>= 0; 0 = the communication "
                                             "step size seen at the e-stop)"),
+    "robust_tolerance": dict(type="Real", causality="parameter", variability="fixed", start=0.0, unit="1",
+                             min=0.0, max=0.49, description="Relative cable-length error E the stop tolerates: "
+                             "residual swing <= 5 % of the swing at the end of braking for L(1 +- E); 0 = exact L"),
     "e_stop_time": dict(type="Real", causality="parameter", variability="fixed", start=-1.0, unit="s",
                         description="Scheduled e-stop for test benches whose inputs cannot change at run time "
                                     "(e.g. an SSP in FMPy): the e-stop is requested from this time on; < 0 = none"),
@@ -79,14 +83,15 @@ class CraneBrakePlanner(TableSlave):
         self._now = float(start_time)
 
     def exit_initialization_mode(self):
-        # Declared [min, max] of every parameter (L, g, a_max > 0; v_max >= 0; shaper 1..2; n_inputs 3..12;
+        # Declared [min, max] of every parameter (L, g, a_max > 0; v_max >= 0; shaper 1..3; n_inputs 3..12;
         # cycle_time in [0, 1]) and finiteness; then the library's own validation.
         problem = self.invalid_parameter()
         try:
             if problem is None:
                 rig = Rig(self.L, self.a_max, self.g, None if self.v_max == 0 else self.v_max)
                 self._controller = EStopController(rig, SHAPERS[self.shaper], self.n_inputs,
-                                                   self.cycle_time or None, log=self.report)
+                                                   self.cycle_time or None, log=self.report,
+                                                   robust=self.robust_tolerance)
         except ValueError as exc:
             problem = str(exc)
         except Exception as exc:  # noqa: BLE001 - an escaping exception is fmi2Fatal

@@ -93,27 +93,27 @@ VARIABLES = {
         description="Viscous rope damping c in theta'' = ... - c*theta' (>= 0)",
     ),
     "x_trolley": dict(
-        type="Real", causality="output", variability="continuous", initial="exact", unit="m",
+        type="Real", causality="output", dependencies=[], variability="continuous", initial="exact", unit="m",
         description="Trolley position",
     ),
     "v_trolley": dict(
-        type="Real", causality="output", variability="continuous", initial="exact", unit="m/s",
+        type="Real", causality="output", dependencies=[], variability="continuous", initial="exact", unit="m/s",
         description="Trolley velocity",
     ),
     "theta": dict(
-        type="Real", causality="output", variability="continuous", initial="exact", unit="rad",
+        type="Real", causality="output", dependencies=[], variability="continuous", initial="exact", unit="rad",
         description="Rope angle from the vertical (positive = payload behind trolley)",
     ),
     "dtheta": dict(
-        type="Real", causality="output", variability="continuous", initial="exact", unit="rad/s",
+        type="Real", causality="output", dependencies=[], variability="continuous", initial="exact", unit="rad/s",
         description="Rope angular rate",
     ),
     "x_payload": dict(
-        type="Real", causality="output", variability="continuous", initial="exact", unit="m",
+        type="Real", causality="output", dependencies=[], variability="continuous", initial="exact", unit="m",
         description="Payload horizontal position: x - L*theta (linear) or x - L*sin(theta)",
     ),
     "v_payload": dict(
-        type="Real", causality="output", variability="continuous", initial="exact", unit="m/s",
+        type="Real", causality="output", dependencies=[], variability="continuous", initial="exact", unit="m/s",
         description="Payload horizontal velocity: v - L*dtheta (linear) or v - L*dtheta*cos(theta)",
     ),
 }

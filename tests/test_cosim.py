@@ -283,3 +283,18 @@ def test_reverse_travel_is_measured_in_the_direction_of_travel(session):
                 "peak_acceleration"):
         assert mr[key] == pytest.approx(mf[key], abs=1e-15), key
     assert mr["payload_max_excursion"] > 0
+
+
+@pytest.mark.parametrize("shaper,inputs,robust,h", [("time-optimal", 4, 0.0, 0.001), ("time-optimal", 4, 0.0, 0.01),
+                                                    ("steps", 10, 0.1, 0.01)])
+def test_time_optimal_and_robust_through_the_fmu(session, shaper, inputs, robust, h):
+    s = Scenario(shaper=shaper, inputs=inputs, robust=robust, step=h)
+    r = session.run(s)
+    m = check_stopped(r, s)
+    plan = plan_stop(Rig(0.5, 0.9), EStopState(0.27), shaper, inputs, cycle_time=h, robust=robust)
+    assert plan.feasible and m["plan_feasible"]
+    assert m["stop_time"] == pytest.approx(plan.duration, abs=AGREE)
+    np.testing.assert_allclose(r.a_cmd[r.estop_index:], plan_command(plan, len(r.t) - r.estop_index, h),
+                               rtol=0, atol=AGREE)
+    if shaper == "time-optimal":  # the physical limit: faster than the paper's families
+        assert m["stop_time"] < plan_stop(Rig(0.5, 0.9), EStopState(0.27), "steps", 4, cycle_time=h).duration

@@ -19,7 +19,7 @@ return value is ignored → fmi2OK; see fmu_src/fmi_table.py):
 
 | case | call → status | why |
 |---|---|---|
-| invalid parameter (NaN, ±inf, 0/negative where > 0 is required, outside the declared [min, max]: shaper ∉ {1, 2}, n_inputs ∉ 3..12, cycle_time ∉ [0, 1], plant \\|theta0\\| > π/2) | exitInitializationMode → OK + error log; every doStep → Discard + error log; getters → OK (start values) | fmi2Error is impossible; an exception would be Fatal (kills every instance's host); Discard is the honest "cannot advance" |
+| invalid parameter (NaN, ±inf, 0/negative where > 0 is required, outside the declared [min, max]: shaper ∉ {1, 2, 3}, n_inputs ∉ 3..12, cycle_time ∉ [0, 1], plant \\|theta0\\| > π/2) | exitInitializationMode → OK + error log; every doStep → Discard + error log; getters → OK (start values) | fmi2Error is impossible; an exception would be Fatal (kills every instance's host); Discard is the honest "cannot advance" |
 | NaN/±inf planner input (a_ref, v_trolley, theta, dtheta) before, at and during braking; theta outside ±π/2 | getter a_cmd → OK (finite: a_ref/0 before, 0 at the unlatched e-stop, the plan during braking); doStep → Discard + error log; state unchanged | the step cannot be computed from that measurement; the master may retry |
 | NaN/±inf plant input a_trolley (any phase) | plant doStep → Discard + error log; state unchanged | same |
 | communication step 0, < 0, NaN, inf (any phase) | doStep → Discard (both FMUs) + error log | not a step |
@@ -68,7 +68,7 @@ def _cases() -> list[dict]:
         add(f"planner-param-cycle_time={v!r}", kind="param", fmu="planner", name="cycle_time", value=v)
     for v in [NAN, INF, -INF]:
         add(f"planner-param-e_stop_time={v!r}", kind="param", fmu="planner", name="e_stop_time", value=v)
-    for name, v in [("shaper", 0), ("shaper", 3), ("n_inputs", 2), ("n_inputs", 13), ("n_inputs", -4)]:
+    for name, v in [("shaper", 0), ("shaper", 4), ("n_inputs", 2), ("n_inputs", 13), ("n_inputs", -4)]:
         add(f"planner-param-{name}={v!r}", kind="param", fmu="planner", name=name, value=v)
     for name in ("L", "g"):
         for v in positive:
