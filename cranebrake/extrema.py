@@ -40,18 +40,46 @@ def _refine(response: PiecewiseInput, t: np.ndarray, lo: np.ndarray, hi: np.ndar
 
 
 def max_position(response: PiecewiseInput, period: float, which: str, extra=()) -> tuple[float, float]:
-    """(max value, time) of the payload ('payload') or trolley ('trolley') position over the input."""
+    """(max value, time) of the payload ('payload') or trolley ('trolley') position over the input.
+
+    Trolley: exact, at the breaks and the real roots of u' inside each polynomial segment.
+    Payload: on the dense grid, plus every bracket where x_p' turns from + to - (including a rising
+    start or a falling end of the grid) refined by Newton's method on x_p' (x_p'' = g θ)."""
+    if which == "trolley":
+        times = np.concatenate((response.breaks, velocity_roots(response), np.asarray(extra, float)))
+        x = response.at(times).position
+        best = int(np.argmax(x))
+        return float(x[best]), float(times[best])
     times = np.union1d(dense_times(response.breaks, period), np.asarray(extra, float))
     r = response.at(times)
-    x = r.payload_position if which == "payload" else r.position
-    inner = np.nonzero((x[1:-1] >= x[:-2]) & (x[1:-1] >= x[2:]))[0] + 1
-    refined = _refine(response, times[inner], times[inner - 1], times[inner + 1], which)
-    r2 = response.at(refined)
-    x2 = r2.payload_position if which == "payload" else r2.position
+    x, slope = r.payload_position, r.payload_velocity
+    turn = np.nonzero((slope[:-1] > 0.0) & (slope[1:] <= 0.0))[0]
+    refined = _refine(response, 0.5 * (times[turn] + times[turn + 1]), times[turn], times[turn + 1], which)
+    x2 = response.at(refined).payload_position
     all_t = np.concatenate((times, refined))
     all_x = np.concatenate((x, x2))
     best = int(np.argmax(all_x))
     return float(all_x[best]), float(all_t[best])
+
+
+def velocity_roots(response: PiecewiseInput) -> np.ndarray:
+    """Times inside segments where the trolley velocity u' is zero (real roots of each segment's u')."""
+    C = response.coefficients
+    start, dur = response.breaks[:-1], np.diff(response.breaks)
+    v0 = response.v_at_breaks[:-1]
+    if C.shape[1] == 1:  # constant pieces: u' = v0 + c τ
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tau = np.where(C[:, 0] != 0.0, -v0 / C[:, 0], -1.0)
+        inside = (tau > 0.0) & (tau < dur)
+        return start[inside] + tau[inside]
+    out = []
+    for m in range(len(C)):
+        k = np.arange(C.shape[1])
+        poly = np.concatenate(((C[m] / (k + 1))[::-1], [v0[m]]))  # highest power first
+        poly = np.trim_zeros(poly, "f")
+        if len(poly) > 1:
+            out += [start[m] + x.real for x in np.roots(poly) if abs(x.imag) < 1e-9 and 0.0 < x.real < dur[m]]
+    return np.array(out)
 
 
 def _segment_polys(response: PiecewiseInput):

@@ -100,10 +100,9 @@ FAMILIES: dict[str, Family] = {
 
 def get_family(name: str) -> Family:
     """The family called `name`, or ValueError naming it."""
-    try:
-        return FAMILIES[name]
-    except KeyError:
-        raise ValueError(f"unknown shaping family {name!r}; known: {', '.join(FAMILIES)}") from None
+    if not isinstance(name, str) or name not in FAMILIES:
+        raise ValueError(f"unknown shaping family {name!r}; known: {', '.join(FAMILIES)}")
+    return FAMILIES[name]
 
 
 def snap_to_grid(T: float, unit: float) -> float:
@@ -111,10 +110,17 @@ def snap_to_grid(T: float, unit: float) -> float:
     return max(1, int(round(T / unit))) * unit
 
 
+MAX_INPUTS = 64
+
+
 def check_inputs(n: int) -> int:
     """N as int, or ValueError naming it unless it is an integer ≥ 3 (three end conditions)."""
-    if isinstance(n, bool) or not float(n).is_integer() or not math.isfinite(float(n)):
+    try:
+        whole = not isinstance(n, bool) and math.isfinite(float(n)) and float(n).is_integer()
+    except (TypeError, ValueError, OverflowError):
+        whole = False
+    if not whole:
         raise ValueError(f"inputs must be an integer ≥ 3, got {n!r}")
-    if int(n) < 3:
-        raise ValueError(f"inputs must be ≥ 3 (three end conditions), got {n!r}")
+    if not 3 <= int(n) <= MAX_INPUTS:
+        raise ValueError(f"inputs must be within 3..{MAX_INPUTS} (three end conditions), got {n!r}")
     return int(n)

@@ -233,5 +233,15 @@ class ShapingProblem:
                 return trial.peak - a_eff
             return trial.peak - a_eff if trial.reason.startswith("peak acceleration") else a_eff
 
-        brentq(excess, lo, hi_trial.T, xtol=1e-13, rtol=1e-12, maxiter=200)
+        f_lo, f_hi = excess(lo), excess(hi_trial.T)
+        if f_lo > 0.0 >= f_hi:
+            brentq(excess, lo, hi_trial.T, xtol=1e-13, rtol=1e-12, maxiter=200)
+            return best
+        hi = best.T  # no usable sign change (a warm-started re-solve moved an end): plain bisection
+        while hi - lo > 1e-10 * max(1.0, hi):
+            mid = 0.5 * (lo + hi)
+            if excess(mid) <= 0.0:  # ⟺ feasible
+                hi = mid
+            else:
+                lo = mid
         return best

@@ -22,12 +22,26 @@ def require_finite(name: str, value: float) -> float:
     return number
 
 
-def require_positive(name: str, value: float) -> float:
-    """Return `value` as float, or raise ValueError naming it unless it is finite and > 0."""
+def require_positive(name: str, value: float, upper: float = math.inf) -> float:
+    """Return `value` as float, or raise ValueError naming it unless it is finite, > 0 and ≤ upper."""
     number = require_finite(name, value)
     if number <= 0.0:
         raise ValueError(f"{name} must be > 0, got {number!r}")
+    if number > upper:
+        raise ValueError(f"{name} must be at most {upper:g}, got {number!r}")
     return number
+
+
+def require_within(name: str, value: float, bound: float) -> float:
+    """Return `value` as float, or raise ValueError naming it unless it is finite and |value| ≤ bound."""
+    number = require_finite(name, value)
+    if abs(number) > bound:
+        raise ValueError(f"{name} must be within ±{bound:g}, got {number!r}")
+    return number
+
+
+# Physical ranges beyond which an input is a mistake, not a crane (and numerics would overflow).
+MAX_LENGTH, MAX_ACCEL, MAX_GRAVITY, MAX_SPEED, MAX_RATE = 1e4, 1e3, 1e3, 1e3, 1e3
 
 
 @dataclass(frozen=True)
@@ -40,11 +54,11 @@ class Rig:
     v_max: float | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "length", require_positive("length", self.length))
-        object.__setattr__(self, "a_max", require_positive("a_max", self.a_max))
-        object.__setattr__(self, "gravity", require_positive("gravity", self.gravity))
+        object.__setattr__(self, "length", require_positive("length", self.length, MAX_LENGTH))
+        object.__setattr__(self, "a_max", require_positive("a_max", self.a_max, MAX_ACCEL))
+        object.__setattr__(self, "gravity", require_positive("gravity", self.gravity, MAX_GRAVITY))
         if self.v_max is not None:
-            object.__setattr__(self, "v_max", require_positive("v_max", self.v_max))
+            object.__setattr__(self, "v_max", require_positive("v_max", self.v_max, MAX_SPEED))
 
     @property
     def omega(self) -> float:
@@ -69,9 +83,9 @@ class EStopState:
     rate: float = 0.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "speed", require_finite("speed", self.speed))
+        object.__setattr__(self, "speed", require_within("speed", self.speed, MAX_SPEED))
         object.__setattr__(self, "angle", require_finite("initial angle", self.angle))
-        object.__setattr__(self, "rate", require_finite("initial rate", self.rate))
+        object.__setattr__(self, "rate", require_within("initial rate", self.rate, MAX_RATE))
         if abs(self.angle) >= math.pi / 2:
             raise ValueError(f"initial angle must be within ±π/2 rad, got {self.angle!r}")
 

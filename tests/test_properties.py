@@ -11,7 +11,7 @@ a long run stopped early still leaves its count; also printed at the end with `p
 - `make test-long` (`pytest -m long`): the `cranebrake-long` profile, 10^4 random examples per test.
 The record holds the number of plans checked, feasible/infeasible counts, the worst residual swing
 (ODE, rad) with the example that gave it, and the inputs that hit a known library bug (see the strict
-xfail tests at the end; such examples are rejected, not hidden: they are counted).
+regression tests at the end; such examples would be counted, not hidden).
 """
 from __future__ import annotations
 
@@ -41,11 +41,11 @@ settings.register_profile("cranebrake-long", max_examples=10_000, **_COMMON)
 DEFAULT = settings.get_profile("cranebrake-default")
 LONG = settings.get_profile("cranebrake-long")
 
-# Known library bugs (reported; strict xfail reproducers at the end of this file): the planner raises
-# instead of returning a plan or an infeasible one with a reason.
-KNOWN_BUGS = {
-    "f(a) and f(b) must have different signs": "feasibility._bisect: brentq bracket without a sign change",
-}
+# Known library bugs by message (none open: the ones this suite found are fixed and kept as regression
+# tests at the end of this file): a hit would be counted here instead of failing the run.
+KNOWN_BUGS: dict[str, str] = {}
+# ... and plans that the ODE shows violating a limit (the start of the check's message).
+KNOWN_ODE_BUGS: dict[str, str] = {}
 
 
 # ----------------------------------------------------------------------------------------- records
@@ -139,7 +139,11 @@ def check(name: str, rig, state, family, n, **kw):
     try:
         check_plan_by_ode(plan, residual_tol=RESIDUAL_TOL)
     except AssertionError as exc:
-        raise AssertionError(f"ODE check failed: {exc}; reproducer: {case}") from exc
+        known = next((v for k, v in KNOWN_ODE_BUGS.items() if str(exc).startswith(k)), None)
+        if known is None:
+            raise AssertionError(f"ODE check failed: {exc}; reproducer: {case}") from exc
+        record(name).add(dict(case, detail=" ".join(str(exc).splitlines()[:2])[:200]), known_bug=known)
+        assume(False)
     s = state.in_travel_frame(plan.direction)
     final = verify.final_state([seg.as_dict() for seg in plan.segments], rig.length, rig.gravity,
                                s.speed, s.angle, s.rate)
@@ -194,7 +198,7 @@ positive_faults = optional_positive_faults | st.none()
 finite_faults = st.sampled_from(NON_FINITE + NOT_A_NUMBER + [None])
 angle_faults = finite_faults | st.floats(math.pi / 2, 1e6) | st.floats(-1e6, -math.pi / 2)
 # inputs=None, a list as family and integers too large for a float are known bugs (TypeError,
-# OverflowError instead of ValueError): not generated here, see the xfail tests below.
+# OverflowError instead of ValueError): fixed, see the regression tests below.
 inputs_faults = (st.integers(-10**6, 2) | st.sampled_from(NON_FINITE + [True, False, "four", 3.5, 2.0])
                  | st.floats(3.0, 1e6).filter(lambda x: not x.is_integer()))
 family_faults = st.sampled_from([None, 3, "", "Steps", "zv", "steps "]) | st.text(max_size=8).filter(
@@ -239,30 +243,35 @@ def test_invalid_input_raises_value_error_naming_the_value(fault):
 
 
 # ------------------------------------------------------------------- known library bugs (reported)
-@pytest.mark.xfail(strict=True, raises=ValueError, reason="library bug: feasibility._bisect calls brentq on a "
-                   "bracket without a sign change for a valid rig and state")
-def test_known_bug_shortest_search_bracket():
-    rig = Rig(19.217745835101276, 2.2391061534597387)
-    state = EStopState(0.3289938701948063, -0.022940011899897583, 0.0205057508447063)
-    plan = plan_stop(rig, state, "steps", 6)
+def test_fixed_bug_shortest_search_bracket():
+    """Was: feasibility._bisect called brentq on a bracket without a sign change."""
+    # also Rig(19.217745835101276, 2.2391061534597387),
+    #      EStopState(0.3289938701948063, -0.022940011899897583, 0.0205057508447063), "steps", 6
+    plan = plan_stop(Rig(0.99999, 0.99999), EStopState(2.00001), "steps", 6)
     assert plan.feasible or plan.reason
 
 
-@pytest.mark.xfail(strict=True, raises=(TypeError, OverflowError),
-                   reason="library bug: check_inputs / get_family raise TypeError or OverflowError, not ValueError")
+def test_fixed_bug_trolley_passes_x():
+    """Was: a 'feasible' plan whose trolley passed X (ODE max u = 2.5772e-05 m > X = 2.5e-05 m): the trolley
+    maximum is now exact (roots of u' per segment)."""
+    # found by test_long_given_shaping_time_plans_verified_by_ode after 703 plans
+    plan = plan_stop(Rig(1.0, 2.0), EStopState(0.01, 0.0, 0.08770576223655874), "poly", 4,
+                     shaping_time=3.4047620403696723)
+    assert plan.feasible
+    check_plan_by_ode(plan, residual_tol=RESIDUAL_TOL)
+
+
 @pytest.mark.parametrize("family,inputs", [("steps", None), (["steps"], 4), ("steps", 10**400)],
                          ids=["inputs-None", "family-list", "inputs-huge-int"])
-def test_known_bug_non_value_errors(family, inputs):
+def test_fixed_bug_non_value_errors(family, inputs):
+    """Was: TypeError / OverflowError instead of ValueError."""
     with pytest.raises(ValueError):
         plan_stop(Rig(0.5, 0.9), EStopState(0.27), family, inputs)
 
 
-@pytest.mark.xfail(strict=True, reason="library bug: a huge but finite speed/rate reaches scipy/numpy and raises "
-                   "their ValueError ('Invalid input for linprog', 'Maximum allowed size exceeded'), which does not "
-                   "name the value, instead of an infeasible plan or a ValueError naming it")
-@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # the overflows on the way to the bug
 @pytest.mark.parametrize("speed,rate", [(1e200, 0.0), (0.27, 1e300)], ids=["speed-1e200", "rate-1e300"])
-def test_known_bug_huge_finite_state(speed, rate):
+def test_fixed_bug_huge_finite_state(speed, rate):
+    """Was: scipy/numpy errors that did not name the value; now the state's physical range is checked."""
     try:
         plan = plan_stop(Rig(0.5, 0.9), EStopState(speed, 0.0, rate), "steps", 4)
     except ValueError as exc:
