@@ -8,7 +8,8 @@ Runs, each in its own process, writing its own JSON under benchmarks/results/:
 then collects the headline numbers into summary.json:
   cosim_throughput_ratio, sweep_speedup_2_workers, plan_latency_p99_s ({family: p99 s}), targets,
   whether each is met, and where every number came from. A benchmark that is skipped (--skip) or
-  fails leaves its previous JSON in use if there is one (summary says so), else null.
+  fails leaves its previous JSON in use if there is one (NAME.json, else the newest archived
+  NAME.*.json; "sources" names the file and its date), else null.
 
   .venv/bin/python benchmarks/run_all.py [--skip plan_latency,...] [--summary-only]
 """
@@ -40,9 +41,13 @@ def run(name: str) -> dict:
 
 
 def _load(name: str):
+    """The benchmark's JSON; if it is missing, the newest archived copy (e.g. plan_latency.<commit>.json)."""
     path = RESULTS / f"{name}.json"
     if not path.exists():
-        return None, None
+        archived = sorted(RESULTS.glob(f"{name}.*.json"), key=lambda p: p.stat().st_mtime)
+        if not archived:
+            return None, None
+        path = archived[-1]
     doc = json.loads(path.read_text())
     return doc, {"file": str(path.relative_to(HERE.parent)), "date": doc.get("date"),
                  "modified": _dt.datetime.fromtimestamp(path.stat().st_mtime, _dt.timezone.utc)
