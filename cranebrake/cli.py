@@ -93,20 +93,20 @@ def _rig(args) -> Rig:
     return Rig(args.length, args.accel, args.gravity, getattr(args, "vmax", None))
 
 
-def _clean(value):
+def json_safe(value):
     """JSON-safe: non-finite floats become null."""
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
+        return {k: json_safe(v) for k, v in value.items()}
     if isinstance(value, list):
-        return [_clean(v) for v in value]
+        return [json_safe(v) for v in value]
     return value
 
 
 def emit_json(obj) -> None:
     """The one JSON object on stdout (non-finite numbers as null)."""
-    print(json.dumps(_clean(obj)))
+    print(json.dumps(json_safe(obj)))
 
 
 def cmd_plan(args) -> int:

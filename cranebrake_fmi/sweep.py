@@ -42,7 +42,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import itertools
-import json
 import math
 import os
 import sys
@@ -486,16 +485,6 @@ def add_sweep_command(sub) -> argparse.ArgumentParser:
     return p
 
 
-def _clean(value):
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_clean(v) for v in value]
-    return value
-
-
 def cmd_sweep(args) -> int:
     if args.workers is not None and args.workers < 0:
         raise ValueError(f"--workers must be >= 0, got {args.workers}")
@@ -532,7 +521,8 @@ def cmd_sweep(args) -> int:
                "out": str(out) if out else None, "plots": [str(p) for p in plots]}
     if args.json:
         summary["rows"] = result.rows
-        print(json.dumps(_clean(summary)))
+        from cranebrake.cli import emit_json
+        emit_json(summary)
     else:
         print(_text(summary, result.rows, show_rows=out is None))
     if result.interrupted:
