@@ -211,6 +211,11 @@ def plan_stop(rig: Rig, state: EStopState, family: str = "steps", inputs: int = 
                            stage=AppliedStage(0.0, 0.0, 0.0, PlantState(), PlantState(), 0.0), cycle_time=h)
     travel = state.in_travel_frame(direction)
     stage = apply_braking(rig, travel, h)
+    speeding = _speed_limit_broken(rig, travel, stage)
+    if speeding:  # no shaping can repair a limit the e-stop state or the forced braking already breaks
+        braking = ([0.0, stage.duration_applied], [[-rig.a_max]]) if stage.duration_applied > 0 else ([0.0], [])
+        return BrakingPlan(name, rig, state, direction, *braking, stage=stage, feasible=False, reason=speeding,
+                           cycle_time=h, shaping_time=None)
     band = robust_band(rig, travel, stage.duration_applied, stage.end, E)
     problem = ShapingProblem(rig, stage.end, stage.safety_limit, fam, n, h, band)
     if fam.solver is not None:
@@ -237,3 +242,13 @@ def plan_stop(rig: Rig, state: EStopState, family: str = "steps", inputs: int = 
     return BrakingPlan(name, rig, state, direction, breaks, np.vstack((head, C)), stage=stage,
                        shaping_time=float(shaping.T), inputs=inputs, cycle_time=h, note=shaping.note,
                        robust=E)
+
+
+def _speed_limit_broken(rig: Rig, travel: EStopState, stage) -> str:
+    """Why |u'| ≤ v_max cannot hold (speed at the e-stop, or at the end of the forced braking), else ''."""
+    if rig.v_max is None:
+        return ""
+    for when, speed in (("at the e-stop", travel.speed), ("at the end of the braking stage", stage.end.v)):
+        if abs(speed) > rig.v_max * (1 + 1e-12):
+            return f"the trolley speed {speed:.6g} m/s {when} already exceeds v_max = {rig.v_max:g} m/s"
+    return ""

@@ -148,3 +148,8 @@ def test_nonlinear_plant_stays_close():
     plan = plan_stop(Rig(0.5, 0.9), EStopState(0.27), "steps", 4)
     y = verify.final_state([s.as_dict() for s in plan.segments], 0.5, speed=0.27, nonlinear=True)
     assert math.hypot(y[2], y[3] / plan.rig.omega) < 2e-3  # small-angle model error only
+
+
+def test_speed_limit_already_broken_is_reported_at_once():
+    plan = plan_stop(Rig(0.5, 0.9, v_max=0.1), EStopState(0.27), "steps", 4)
+    assert not plan.feasible and "0.27 m/s at the e-stop already exceeds v_max" in plan.reason
