@@ -9,7 +9,10 @@ Families
 Rigs (seeded numpy RNG): L ~ U[0.2, 5] m, v ~ U[0.05, 1.5] m/s, a ~ U[0.2, 2] m/s², cruise state.
 Each call is timed with time.perf_counter around `plan_stop` only (the plan's lazy metrics are not
 queried); the process CPU time of the call (time.process_time) is recorded too (cpu_p50_s, cpu_p99_s),
-as it is less sensitive to other processes competing for the cores. Every family is warmed up on a few rigs from a different seed first.
+as it is less sensitive to other processes competing for the cores. Every family is warmed up on a few
+rigs from a different seed first. The JSON also records the git commit and uncommitted cranebrake/
+files at the start (the code that is timed), whether they changed during the run, the 1/5/15-min load
+averages before and after, the rig list and every call's wall and CPU time ("raw").
 
 Targets (issue): closed-form p99 ≤ 1 ms, shortest-time p99 ≤ 1 s.
 
