@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from .response import PlantState
+from .response import PlantState, evolve
 from .rig import EStopState, Rig
 
 
@@ -62,8 +62,11 @@ def solve_alpha(ratio: float) -> float:
 
 
 def decelerated(rig: Rig, start: PlantState, t: np.ndarray):
-    """u, x_p, x_p' and z under u'' = -a from `start` at t = 0 (closed form of eq. 1)."""
+    """u, x_p, x_p' and z under u'' = -a from `start` at t = 0 (closed form of eq. 1); floats for a float t."""
     a, w, L = rig.a_max, rig.omega, rig.length
+    if isinstance(t, (float, int)):
+        _, v, u, z = evolve(w, L, start.u, start.v, complex(start.z), (-a,), float(t))
+        return u, u - L * z.imag / w, v - L * z.real, z
     t = np.asarray(t, dtype=float)
     rot = np.exp(1j * w * t)
     z = rot * start.z + 1j * a / (w * L) * (rot - 1.0)

@@ -21,16 +21,18 @@ from .rig import Rig
 def swing_moments_of(basis: Basis, omegas) -> np.ndarray:
     """∫_0^T b_j(s) e^{-i w s} ds for every basis function and every w in `omegas`: shape (len, N)."""
     omegas = np.atleast_1d(np.asarray(omegas, float))[:, None]
-    start, dur = basis.breaks[:-1], np.diff(basis.breaks)
-    I = swing_moments(basis.columns.shape[2], omegas, np.broadcast_to(dur, (len(omegas), len(dur))))
-    return np.einsum("jmk,nmk->nj", basis.columns, I * np.exp(-1j * omegas * start)[:, :, None])
+    start, dur = basis.breaks[:-1], basis.breaks[1:] - basis.breaks[:-1]
+    n, segments, order = basis.columns.shape
+    I = swing_moments(order, omegas, dur[None, :]) * np.exp(-1j * omegas * start)[:, :, None]
+    return I.reshape(len(omegas), -1) @ basis.columns.reshape(n, -1).T
 
 
 def velocity_moments_of(basis: Basis) -> np.ndarray:
     """∫_0^T b_j(s) ds for every basis function: shape (N,)."""
-    dur = np.diff(basis.breaks)
-    k = np.arange(basis.columns.shape[2])
-    return np.einsum("jmk,mk->j", basis.columns, dur[:, None] ** (k + 1) / (k + 1))
+    dur = basis.breaks[1:] - basis.breaks[:-1]
+    n, segments, order = basis.columns.shape
+    k = np.arange(order)
+    return basis.columns.reshape(n, -1) @ (dur[:, None] ** (k + 1) / (k + 1)).ravel()
 
 
 def condition_matrix(basis: Basis, rig: Rig) -> np.ndarray:

@@ -13,59 +13,132 @@ import numpy as np
 from .response import PiecewiseInput
 
 POINTS_PER_PERIOD = 32
+PEAK_TOL = 1e-14  # m: a payload maximum is refined until it is exact to this
 
 
 def dense_times(breaks: np.ndarray, period: float, per_period: int = POINTS_PER_PERIOD) -> np.ndarray:
     """Every break plus uniformly spaced interior points, at least `per_period` per swing period."""
-    dur = np.diff(breaks)
-    counts = np.maximum(1, np.ceil(dur / period * per_period).astype(int))
+    dur = breaks[1:] - breaks[:-1]
+    counts = np.maximum(1, np.ceil(dur * (per_period / period)).astype(int))
+    if len(dur) <= 16:  # few segments: plain Python is cheaper than the vectorised form below
+        b, d = breaks.tolist(), dur.tolist()
+        times = [b[m] + j * d[m] / n for m, n in enumerate(counts.tolist()) for j in range(n)]
+        times.append(b[-1])
+        return np.array(times)
     seg = np.repeat(np.arange(len(dur)), counts)
     first = np.concatenate(([0], np.cumsum(counts)[:-1]))
     frac = (np.arange(counts.sum()) - np.repeat(first, counts)) / np.repeat(counts, counts)
     return np.append(breaks[:-1][seg] + frac * dur[seg], breaks[-1])
 
 
-def _refine(response: PiecewiseInput, t: np.ndarray, lo: np.ndarray, hi: np.ndarray, which: str) -> np.ndarray:
-    g = response.omega ** 2 * response.length
-    for _ in range(6):
-        r = response.at(t)
-        if which == "payload":
-            slope, curvature = r.payload_velocity, g * r.theta
+def _bracketed_root(f_and_slope, lo: float, hi: float, f_lo: float, f_hi: float, good_enough=None) -> float:
+    """The root of f in [lo, hi], given f(lo) = `f_lo` and f(hi) = `f_hi` of opposite signs: safeguarded
+    Newton from the secant point, bisecting whenever a step leaves the bracket, until the step is below
+    rounding or `good_enough(f, slope)` says so."""
+    t = lo + (hi - lo) * f_lo / (f_lo - f_hi) if f_lo != f_hi else 0.5 * (lo + hi)
+    if not lo < t < hi:
+        t = 0.5 * (lo + hi)
+    for _ in range(100):
+        f, slope = f_and_slope(t)
+        if f == 0.0 or (good_enough is not None and good_enough(f, slope)):
+            break
+        if (f > 0.0) == (f_lo > 0.0):
+            lo = t
         else:
-            slope, curvature = r.velocity, r.acceleration
-        with np.errstate(divide="ignore", invalid="ignore"):
-            step = np.where(curvature < 0.0, slope / curvature, 0.0)
-        t = np.clip(t - step, lo, hi)
+            hi = t
+        new = t - f / slope if slope != 0.0 else math.nan
+        tol = 1e-15 * max(1.0, abs(t))
+        if abs(new - t) <= tol and lo <= new <= hi:  # converged: the last Newton step is below rounding
+            return new
+        if not lo < new < hi:
+            new = 0.5 * (lo + hi)
+        t = new
+        if hi - lo <= tol:
+            break
     return t
 
 
-def max_position(response: PiecewiseInput, period: float, which: str, extra=()) -> tuple[float, float]:
+def _payload_peak(response: PiecewiseInput, lo: float, hi: float, slope_lo: float, slope_hi: float):
+    """(x_p, t) at the payload maximum inside [lo, hi], where x_p' falls from `slope_lo` > 0 to
+    `slope_hi` ≤ 0: the root of x_p' (x_p'' = g θ), refined until a further Newton step would raise x_p by
+    less than PEAK_TOL (near a multiple root, e.g. the payload coming to rest, t converges only linearly
+    while x_p is already exact)."""
+    g = response.omega ** 2 * response.length
+
+    def slope_and_curvature(t):
+        r = response.at(t)
+        return r.payload_velocity, g * r.theta
+
+    def good_enough(slope, curvature):  # the gain of one more step, ≈ slope² / (2 |x_p''|)
+        return slope * slope <= 2.0 * PEAK_TOL * abs(curvature)
+
+    t = _bracketed_root(slope_and_curvature, lo, hi, slope_lo, slope_hi, good_enough)
+    return response.at(t).payload_position, t
+
+
+def max_position(response: PiecewiseInput, period: float, which: str) -> tuple[float, float]:
     """(max value, time) of the payload ('payload') or trolley ('trolley') position over the input.
 
     Trolley: exact, at the breaks and the real roots of u' inside each polynomial segment.
-    Payload: on the dense grid, plus every bracket where x_p' turns from + to - (including a rising
-    start or a falling end of the grid) refined by Newton's method on x_p' (x_p'' = g θ)."""
+    Payload: on the dense grid, plus every bracket where x_p' turns from + to - refined by
+    safeguarded Newton on x_p' (x_p'' = g θ)."""
     if which == "trolley":
-        times = np.concatenate((response.breaks, velocity_roots(response), np.asarray(extra, float)))
-        x = response.at(times).position
-        best = int(np.argmax(x))
-        return float(x[best]), float(times[best])
-    times = np.union1d(dense_times(response.breaks, period), np.asarray(extra, float))
+        best = int(np.argmax(response.u_at_breaks))
+        x, t = float(response.u_at_breaks[best]), float(response.breaks[best])
+        for root in velocity_roots(response).tolist():
+            value = response.at(root).position
+            if value > x:
+                x, t = value, root
+        return x, t
+    times = dense_times(response.breaks, period)
     r = response.at(times)
-    x, slope = r.payload_position, r.payload_velocity
-    turn = np.nonzero((slope[:-1] > 0.0) & (slope[1:] <= 0.0))[0]
-    refined = _refine(response, 0.5 * (times[turn] + times[turn + 1]), times[turn], times[turn + 1], which)
-    x2 = response.at(refined).payload_position
-    all_t = np.concatenate((times, refined))
-    all_x = np.concatenate((x, x2))
-    best = int(np.argmax(all_x))
-    return float(all_x[best]), float(all_t[best])
+    best = int(np.argmax(r.payload_position))
+    x, t = float(r.payload_position[best]), float(times[best])
+    slope = r.payload_velocity
+    for i in np.nonzero((slope[:-1] > 0.0) & (slope[1:] <= 0.0))[0]:
+        xi, ti = _payload_peak(response, *times[i:i + 2].tolist(), *slope[i:i + 2].tolist())
+        if xi > x:
+            x, t = xi, ti
+    return x, t
+
+
+def _roots_inside(c, dur: float) -> list[float]:
+    """Real roots in (0, dur) where Σ c_k τ^k changes sign: closed form up to degree 2; above, one
+    bracketed root between consecutive roots of the derivative (where the polynomial is monotone)."""
+    c = list(c)
+    while c and c[-1] == 0.0:
+        c.pop()
+    if len(c) <= 1:
+        return []
+    if len(c) == 2:
+        roots = [-c[0] / c[1]]
+    elif len(c) == 3:
+        disc = c[1] * c[1] - 4.0 * c[2] * c[0]
+        if disc < 0.0:
+            return []
+        q = -0.5 * (c[1] + math.copysign(math.sqrt(disc), c[1]))  # no cancellation
+        roots = sorted([q / c[2]] + ([c[0] / q] if q != 0.0 else []))
+    else:
+        d = _derivative(c)
+        knots = [0.0] + _roots_inside(d, dur) + [dur]
+        roots = []
+        for lo, hi in zip(knots[:-1], knots[1:]):
+            f_lo, f_hi = _polyval(c, lo), _polyval(c, hi)
+            if f_lo * f_hi < 0.0:
+                roots.append(_bracketed_root(lambda t: (_polyval(c, t), _polyval(d, t)), lo, hi, f_lo, f_hi))
+            elif f_hi == 0.0 and hi < dur:
+                roots.append(hi)
+    return [x for x in roots if 0.0 < x < dur]
+
+
+def _derivative(c):
+    return [k * c[k] for k in range(1, len(c))]
 
 
 def velocity_roots(response: PiecewiseInput) -> np.ndarray:
     """Times inside segments where the trolley velocity u' is zero (real roots of each segment's u')."""
     C = response.coefficients
-    start, dur = response.breaks[:-1], np.diff(response.breaks)
+    start, dur = response.breaks[:-1], response.breaks[1:] - response.breaks[:-1]
     v0 = response.v_at_breaks[:-1]
     if C.shape[1] == 1:  # constant pieces: u' = v0 + c τ
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -73,28 +146,29 @@ def velocity_roots(response: PiecewiseInput) -> np.ndarray:
         inside = (tau > 0.0) & (tau < dur)
         return start[inside] + tau[inside]
     out = []
-    for m in range(len(C)):
-        k = np.arange(C.shape[1])
-        poly = np.concatenate(((C[m] / (k + 1))[::-1], [v0[m]]))  # highest power first
-        poly = np.trim_zeros(poly, "f")
-        if len(poly) > 1:
-            out += [start[m] + x.real for x in np.roots(poly) if abs(x.imag) < 1e-9 and 0.0 < x.real < dur[m]]
+    for m, (s, d, v, c) in enumerate(zip(start.tolist(), dur.tolist(), v0.tolist(), C.tolist())):
+        out += [s + x for x in _roots_inside([v] + [ck / (k + 1) for k, ck in enumerate(c)], d)]
     return np.array(out)
 
 
 def _segment_polys(response: PiecewiseInput):
-    for m, coeffs in enumerate(response.coefficients):
-        yield m, float(response.breaks[m + 1] - response.breaks[m]), np.trim_zeros(coeffs, "b")
+    """(start, duration, coefficients low→high) of every segment, as Python floats."""
+    b = response.breaks.tolist()
+    return zip(b[:-1], [e - s for s, e in zip(b[:-1], b[1:])], response.coefficients.tolist())
 
 
 def acceleration_extrema(response: PiecewiseInput) -> np.ndarray:
     """Times of every local extremum of u'' inside polynomial segments (roots of its derivative)."""
-    times = []
-    for m, dur, c in _segment_polys(response):
-        if len(c) > 2:
-            crit = np.roots(np.polyder(c[::-1]))
-            times += [response.breaks[m] + x.real for x in crit if abs(x.imag) < 1e-12 and 0.0 < x.real < dur]
-    return np.array(times)
+    if response.coefficients.shape[1] <= 2:  # constant or linear pieces: extrema only at the breaks
+        return np.zeros(0)
+    return np.array([s + x for s, dur, c in _segment_polys(response) for x in _roots_inside(_derivative(c), dur)])
+
+
+def _polyval(c, tau: float) -> float:
+    value = 0.0
+    for coefficient in reversed(c):
+        value = value * tau + coefficient
+    return value
 
 
 def peak_acceleration(response: PiecewiseInput) -> tuple[float, float]:
@@ -104,29 +178,20 @@ def peak_acceleration(response: PiecewiseInput) -> tuple[float, float]:
         m = int(np.argmax(np.abs(C[:, 0])))
         return float(abs(C[m, 0])), float(response.breaks[m])
     best = (0.0, float(response.breaks[0]))
-    for m, dur, c in _segment_polys(response):
-        if not len(c):
-            continue
-        taus = [0.0, dur]
-        if len(c) > 2:
-            crit = np.roots(np.polyder(c[::-1]))
-            taus += [x.real for x in crit if abs(x.imag) < 1e-12 and 0.0 < x.real < dur]
-        vals = np.abs(np.polyval(c[::-1], taus))
-        i = int(np.argmax(vals))
-        if vals[i] > best[0]:
-            best = (float(vals[i]), float(response.breaks[m] + taus[i]))
+    for s, dur, c in _segment_polys(response):
+        for tau in [0.0, dur] + _roots_inside(_derivative(c), dur):
+            value = abs(_polyval(c, tau))
+            if value > best[0]:
+                best = (value, s + tau)
     return best
 
 
 def peak_speed(response: PiecewiseInput) -> tuple[float, float]:
     """(max |u'|, time) over the input: at breaks and where u'' changes sign inside a segment."""
-    times = [response.breaks]
-    for m, dur, c in _segment_polys(response):
-        if len(c) > 1:
-            roots = np.roots(c[::-1])
-            inside = [x.real for x in roots if abs(x.imag) < 1e-12 and 0.0 < x.real < dur]
-            times.append(response.breaks[m] + np.array(inside))
-    times = np.concatenate(times)
+    times = response.breaks
+    if response.coefficients.shape[1] > 1:
+        inside = [s + x for s, dur, c in _segment_polys(response) for x in _roots_inside(c, dur)]
+        times = np.concatenate((times, inside))
     speed = np.abs(response.at(times).velocity)
     i = int(np.argmax(speed))
     return float(speed[i]), float(times[i])
@@ -135,16 +200,15 @@ def peak_speed(response: PiecewiseInput) -> tuple[float, float]:
 def peak_jerk(response: PiecewiseInput) -> tuple[float, float]:
     """(max |u'''| inside segments (m/s³), max jump of u'' at a break (m/s²))."""
     C = response.coefficients
-    ends = np.array([np.polyval(c[::-1], dur) for _, dur, c in _segment_polys(response)])
+    ends = np.array([_polyval(c, dur) for _, dur, c in _segment_polys(response)])
     starts = C[:, 0]
     jumps = np.abs(np.concatenate(([starts[0]], starts[1:] - ends[:-1], [ends[-1]])))
     inner = 0.0
-    for _, dur, c in _segment_polys(response):
-        if len(c) > 1:
-            d = np.polyder(c[::-1])
-            taus = [0.0, dur] + ([x.real for x in np.roots(np.polyder(d)) if abs(x.imag) < 1e-12
-                                  and 0 < x.real < dur] if len(d) > 1 else [])
-            inner = max(inner, float(np.max(np.abs(np.polyval(d, taus)))))
+    if C.shape[1] > 1:
+        for _, dur, c in _segment_polys(response):
+            d = _derivative(c)
+            taus = [0.0, dur] + _roots_inside(_derivative(d), dur)
+            inner = max([inner] + [abs(_polyval(d, tau)) for tau in taus])
     return inner, float(np.max(jumps))
 
 

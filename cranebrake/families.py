@@ -39,7 +39,8 @@ class Basis:
 
     def command(self, p: np.ndarray) -> np.ndarray:
         """Segment coefficients (M, K) of Σ_j p_j b_j."""
-        return np.tensordot(np.asarray(p, float), self.columns, axes=1)
+        n, segments, order = self.columns.shape
+        return (np.asarray(p, float) @ self.columns.reshape(n, -1)).reshape(segments, order)
 
 
 def equal_steps(T: float, n: int, cycle: float | None = None) -> Basis:

@@ -8,37 +8,42 @@ u''(t) = Σ_k C[m, k] (t - b_m)^k. With the complex swing state z = θ' + i w θ
     z(τ) = e^{iwτ} (z + (1/L) Σ_k C_k I_k(τ)),   I_k(τ) = ∫_0^τ σ^k e^{-iwσ} dσ
 
 Everything is linear in C and in the initial state, and vectorised over segments and query times.
-After the last break the input is zero (free motion).
+After the last break the input is zero (free motion). A single query time (a float) is evaluated
+with the same formulas in plain Python arithmetic, which is ~20x cheaper than numpy for one point
+(root refinement calls it in a loop).
 """
 from __future__ import annotations
 
+import bisect
+import cmath
+import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
 
 def swing_moments(order: int, omega: float, tau: np.ndarray) -> np.ndarray:
-    """I_k(τ) = ∫_0^τ σ^k e^{-iwσ} dσ for k = 0..order-1; shape tau.shape + (order,)."""
+    """I_k(τ) = ∫_0^τ σ^k e^{-iwσ} dσ for k = 0..order-1; shape (broadcast of omega, tau).shape + (order,)."""
     tau = np.asarray(tau, dtype=float)
     x = omega * tau
-    rot = np.exp(-1j * x)
-    out = np.empty(tau.shape + (order,), dtype=complex)
+    sin_x = np.sin(x)
     # I_0 = (1 - e^{-ix})/(iw), written without cancellation: 1 - e^{-ix} = 2 sin²(x/2) + i sin x
-    out[..., 0] = (2.0 * np.sin(0.5 * x) ** 2 + 1j * np.sin(x)) / (1j * omega)
-    power = np.ones_like(tau)
+    half = np.sin(0.5 * x)
+    first = (sin_x - 2j * half * half) / omega
+    if order == 1:
+        return first[..., None]
+    out = np.empty(x.shape + (order,), dtype=complex)
+    out[..., 0] = first
+    rot = np.cos(x) - 1j * sin_x
+    power = tau
     for k in range(1, order):
+        out[..., k] = (k * out[..., k - 1] - power * rot) * (-1j / omega)
         power = power * tau
-        out[..., k] = (k * out[..., k - 1] - power * rot) / (1j * omega)
     return out
 
 
-def _powers_integrals(order: int, tau: np.ndarray):
-    """Σ-weights for velocity and position: τ^{k+1}/(k+1) and τ^{k+2}/((k+1)(k+2))."""
-    k = np.arange(order)
-    tau = np.asarray(tau, dtype=float)[..., None]
-    vel = tau ** (k + 1) / (k + 1)
-    pos = tau ** (k + 2) / ((k + 1) * (k + 2))
-    return vel, pos
+FEW_SEGMENTS = 16  # up to this many segments the break states are propagated in plain Python
 
 
 @dataclass(frozen=True)
@@ -74,23 +79,49 @@ class PiecewiseInput:
         self.omega = float(omega)
         self.length = float(length)
         self.initial = initial
+        order = self.coefficients.shape[1]
+        k = np.arange(order)
+        self._velocity_weights = 1.0 / (k + 1)           # τ^{k+1}/(k+1) = τ · τ^k · weight
+        self._position_weights = 1.0 / ((k + 1) * (k + 2))
+        # one zero row for the free motion after the last break
+        self._padded = np.concatenate((self.coefficients, np.zeros((1, order))))
         self._propagate()
 
+    def _powers(self, tau: np.ndarray) -> np.ndarray:
+        """τ^k for k = 0..K-1: shape tau.shape + (K,)."""
+        return tau[..., None] ** np.arange(self.coefficients.shape[1])
+
     def _propagate(self) -> None:
-        """States at every break, by cumulative sums in the frame rotating with e^{iwt}."""
+        """States at every break: segment by segment (`evolve`) for a few segments, else by cumulative
+        sums in the frame rotating with e^{iwt} (numpy)."""
         w, L, C = self.omega, self.length, self.coefficients
+        if len(C) <= FEW_SEGMENTS:
+            u, v, z = [self.initial.u], [self.initial.v], [complex(self.initial.z)]
+            b = self.breaks.tolist()
+            for m, c in enumerate(C.tolist()):
+                _, v_end, u_end, z_end = evolve(w, L, u[-1], v[-1], z[-1], c, b[m + 1] - b[m])
+                u.append(u_end), v.append(v_end), z.append(z_end)
+            self.u_at_breaks, self.v_at_breaks, self.z_at_breaks = np.array(u), np.array(v), np.array(z)
+            return
         start = self.breaks[:-1]
-        dur = np.diff(self.breaks)
-        order = C.shape[1]
-        vel_w, pos_w = _powers_integrals(order, dur)
-        dv = np.sum(C * vel_w, axis=1)
-        v = self.initial.v + np.concatenate(([0.0], np.cumsum(dv)))
-        du = v[:-1] * dur + np.sum(C * pos_w, axis=1)
-        u = self.initial.u + np.concatenate(([0.0], np.cumsum(du)))
+        dur = self.breaks[1:] - start
+        weighted = C * self._powers(dur)
+        dv = dur * (weighted @ self._velocity_weights)
+        v = np.empty(len(self.breaks))
+        v[0] = self.initial.v
+        np.cumsum(dv, out=v[1:])
+        v[1:] += self.initial.v
+        du = v[:-1] * dur + dur * dur * (weighted @ self._position_weights)
+        u = np.empty(len(self.breaks))
+        u[0] = self.initial.u
+        np.cumsum(du, out=u[1:])
+        u[1:] += self.initial.u
         # ζ = z e^{-iwt} only changes by the input's moment over each segment
-        moments = np.sum(C * swing_moments(order, w, dur), axis=1) * np.exp(-1j * w * start) / L
-        t0 = self.breaks[0]
-        zeta = self.initial.z * np.exp(-1j * w * t0) + np.concatenate(([0j], np.cumsum(moments)))
+        moments = (C * swing_moments(C.shape[1], w, dur)).sum(axis=1) * np.exp(-1j * w * start) / L
+        zeta = np.empty(len(self.breaks), dtype=complex)
+        zeta[0] = self.initial.z * np.exp(-1j * w * self.breaks[0])
+        np.cumsum(moments, out=zeta[1:])
+        zeta[1:] += zeta[0]
         self.u_at_breaks, self.v_at_breaks = u, v
         self.z_at_breaks = zeta * np.exp(1j * w * self.breaks)
 
@@ -104,21 +135,67 @@ class PiecewiseInput:
                 - self.initial.z) * self.length
 
     def at(self, times) -> Response:
-        """The exact response at `times` (s, absolute); times before b_0 are clamped to b_0."""
-        w, L, C, b = self.omega, self.length, self.coefficients, self.breaks
-        t = np.clip(np.asarray(times, dtype=float), b[0], None)
-        # segment index; index M is the free motion after the last break (zero input)
-        m = np.clip(np.searchsorted(b, t, side="right") - 1, 0, len(b) - 1)
+        """The exact response at `times` (s, absolute); times before b_0 are clamped to b_0.
+
+        A float gives a Response of floats; anything else a Response of arrays of its shape."""
+        if isinstance(times, (float, int)):
+            return self._at_scalar(float(times))
+        w, L, b = self.omega, self.length, self.breaks
+        t = np.maximum(np.asarray(times, dtype=float), b[0])
+        # segment index (t ≥ b_0, so 0 ≤ m ≤ M); index M is the free motion after the last break
+        m = b.searchsorted(t, side="right") - 1
         tau = t - b[m]
-        coeff = np.vstack((C, np.zeros((1, C.shape[1]))))[m]
-        order = C.shape[1]
-        k = np.arange(order)
-        vel_w, pos_w = _powers_integrals(order, tau)
-        acc = np.sum(coeff * np.where(k == 0, 1.0, tau[..., None] ** k), axis=-1)
-        vel = self.v_at_breaks[m] + np.sum(coeff * vel_w, axis=-1)
-        pos = self.u_at_breaks[m] + self.v_at_breaks[m] * tau + np.sum(coeff * pos_w, axis=-1)
-        moment = np.sum(coeff * swing_moments(order, w, tau), axis=-1)
+        coeff = self._padded[m]
+        v0 = self.v_at_breaks[m]
+        if coeff.shape[-1] == 1:  # constant pieces
+            acc = coeff[..., 0]
+            vel = v0 + acc * tau
+            pos = self.u_at_breaks[m] + (v0 + 0.5 * acc * tau) * tau
+            moment = acc * swing_moments(1, w, tau)[..., 0]
+        else:
+            weighted = coeff * self._powers(tau)
+            acc = weighted.sum(axis=-1)
+            vel = v0 + tau * (weighted @ self._velocity_weights)
+            pos = self.u_at_breaks[m] + (v0 + tau * (weighted @ self._position_weights)) * tau
+            moment = (coeff * swing_moments(coeff.shape[-1], w, tau)).sum(axis=-1)
         z = np.exp(1j * w * tau) * (self.z_at_breaks[m] + moment / L)
         theta = z.imag / w
         dtheta = z.real
         return Response(acc, vel, pos, theta, dtheta, pos - L * theta, vel - L * dtheta)
+
+    @cached_property
+    def _tables(self):
+        """Breaks, padded coefficients and break states as Python lists, for `_at_scalar`."""
+        return (self.breaks.tolist(), self._padded.tolist(), self.u_at_breaks.tolist(),
+                self.v_at_breaks.tolist(), self.z_at_breaks.tolist())
+
+    def _at_scalar(self, t: float) -> Response:
+        """`at` for one time, in plain floats (the same closed form as the array path)."""
+        w, L = self.omega, self.length
+        breaks, coefficients, u, v, z = self._tables
+        t = max(t, breaks[0])
+        m = bisect.bisect_right(breaks, t) - 1
+        acc, vel, pos, zt = evolve(w, L, u[m], v[m], z[m], coefficients[m], t - breaks[m])
+        theta = zt.imag / w
+        return Response(acc, vel, pos, theta, zt.real, pos - L * theta, vel - L * zt.real)
+
+
+def evolve(w: float, L: float, u: float, v: float, z: complex, c, tau: float):
+    """(u'', u', u, z) after τ on one segment with u'' = Σ_k c_k σ^k, from (u, u', z) — the module's
+    closed form for one time, in plain Python floats."""
+    x = w * tau
+    sin_x, half = math.sin(x), math.sin(0.5 * x)
+    moment_k = (sin_x - 2j * half * half) / w  # I_0
+    rot = complex(math.cos(x), -sin_x)          # e^{-ix}
+    acc = vel = pos = 0.0
+    moment = 0j
+    power = 1.0                                 # τ^k
+    for k, ck in enumerate(c):
+        if k:
+            moment_k = (k * moment_k - power * rot) * (-1j / w)
+        acc += ck * power
+        vel += ck * power * tau / (k + 1)
+        pos += ck * power * tau * tau / ((k + 1) * (k + 2))
+        moment += ck * moment_k
+        power *= tau
+    return acc, v + vel, u + v * tau + pos, cmath.exp(1j * x) * (z + moment / L)
