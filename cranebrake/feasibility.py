@@ -25,7 +25,10 @@ from .rig import Rig
 POSITION_TOL = 1e-10      # m: allowed overshoot of X by rounding
 ACCEL_MARGIN = 1e-9       # relative: feasibility asks peak ≤ a_max (1 - margin)
 SCAN_PER_PERIOD = 32      # shaping times tried per swing period in the scan
-HIGHS = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10}
+EXCHANGE_TOL = 1e-8       # relative: the exchange stops once the exact peak is this close to the LP's
+SHAPING_TIME_TOL = 1e-10  # s: the shortest shaping time is located to this
+# the LPs are tiny (N + 1 columns, a few hundred rows): presolve costs more than it saves
+HIGHS = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10, "presolve": False}
 
 
 @dataclass(frozen=True)
@@ -66,17 +69,19 @@ class ShapingProblem:
         self._hints = (np.zeros(0), np.zeros(0))  # shaping-time fractions worth constraining (warm start)
 
     # -- one shaping time ---------------------------------------------------------------------------
-    def solve(self, T: float, relaxed: bool = False) -> Shaping:
+    def solve(self, T: float, relaxed: bool = False, decide: bool = False) -> Shaping:
         """The inputs with the smallest peak |u''| that meet the end conditions and position limits at T.
 
         `relaxed` imposes the limits on the initial grid only: one LP, a necessary condition (used to skip
-        shaping times quickly in the scan)."""
+        shaping times quickly in the scan). `decide` stops the exchange as soon as feasibility is certain
+        and the peak known well enough for the shortest-time search (`_decided`); the inputs then meet
+        every limit but their peak may not be the smallest."""
         basis = self.family.basis(T, self.n, self.cycle)
         A = condition_matrix(basis, self.rig)
         b = condition_rhs(self.start, self.rig)
         if self.n == 3 and self.robust is None:
             return self._direct(T, basis, A, b)
-        return self._linear_program(T, basis, A, b, rounds=1 if relaxed else 12)
+        return self._linear_program(T, basis, A, b, rounds=1 if relaxed else 12, decide=decide)
 
     def _direct(self, T, basis, A, b) -> Shaping:
         if abs(np.linalg.det(A)) < 1e-13 * np.prod(np.linalg.norm(A, axis=0)):
@@ -84,11 +89,11 @@ class ShapingProblem:
         p = np.linalg.solve(A, b)
         return self._judge(T, basis, p, self._check(basis, p))
 
-    def _linear_program(self, T, basis, A, b, rounds: int) -> Shaping:
+    def _linear_program(self, T, basis, A, b, rounds: int, decide: bool = False) -> Shaping:
         pos_t = np.union1d(extrema.dense_times(basis.breaks, self.rig.period, 48)[1:], self._hints[0] * T)
-        acc_t = basis.breaks[:-1] if basis.piecewise_constant else np.linspace(0.0, T, 129)
+        acc_t = basis.breaks[:-1] if basis.piecewise_constant else np.linspace(0.0, T, 65)
         acc_t = np.union1d(acc_t, self._hints[1] * T)
-        spacing = T / 128
+        spacing = T / 64
         band = self.robust.rows(basis) if self.robust is not None else None
         for _ in range(rounds):
             p, lp_peak, failure = self._lp(basis, A, b, pos_t, acc_t, band)
@@ -99,7 +104,9 @@ class ShapingProblem:
                 return Shaping(T, basis, p, lp_peak, ok, "" if ok else f"peak acceleration {lp_peak:.4g} m/s² "
                                f"exceeds a_max = {self.rig.a_max:g} m/s² on the grid")
             check = self._check(basis, p)
-            accel_ok = basis.piecewise_constant or check.peak <= lp_peak * (1 + 1e-10) + 1e-13
+            if decide and self._decided(T, basis, p, check, lp_peak):
+                break
+            accel_ok = basis.piecewise_constant or check.peak <= lp_peak * (1 + EXCHANGE_TOL) + 1e-13
             if accel_ok and check.overshoot <= POSITION_TOL and check.speed_over <= 1e-12:
                 break
             pos_t = np.union1d(pos_t, [check.t_overshoot, check.t_speed])
@@ -110,6 +117,15 @@ class ShapingProblem:
         # the extra points found here are good starting points at nearby shaping times (warm start)
         self._hints = (pos_t[-64:] / T, np.append(check.t_accel_extrema, acc_t[-32:]) / T)
         return self._judge(T, basis, p, check)
+
+    def _decided(self, T, basis, p, check: "Check", lp_peak: float) -> bool:
+        """Feasibility at T is certain and the peak known to 10 % of its distance from a_max: the LP's
+        peak (a lower bound of the smallest) exceeds a_max, or the exact check of p meets every limit."""
+        a_eff = self.rig.a_max * (1.0 - ACCEL_MARGIN)
+        gap = check.peak - lp_peak  # the smallest peak lies in [lp_peak, check.peak]
+        if lp_peak > a_eff:
+            return gap <= 0.1 * (lp_peak - a_eff)
+        return self._judge(T, basis, p, check).feasible and gap <= 0.1 * (a_eff - check.peak)
 
     def _lp(self, basis: Basis, A, b, pos_t, acc_t, band=None):
         """min t s.t. A p = b, |u''(s_i)| ≤ t, u(s_i) ≤ X, x_p(s_i) ≤ X, |u'(s_i)| ≤ v_max → (p, t, why)."""
@@ -195,7 +211,7 @@ class ShapingProblem:
         while T <= t_max * (1 + 1e-12):
             trial = self.solve(T, relaxed=True)
             if trial.feasible:
-                trial = self.solve(T)
+                trial = self.solve(T, decide=True)
             if progress:
                 progress(T)
             if trial.feasible:
@@ -203,7 +219,7 @@ class ShapingProblem:
             tried += 1
             min_peak = min(min_peak, trial.peak)
             breaches += "safety limit" in trial.reason
-            previous = T
+            previous = trial
             T += step
         why = (f"no shaping time up to {t_max:.4g} s meets every limit ({self.family.name}, N = {self.n}): "
                f"the smallest peak acceleration found was {min_peak:.4g} m/s² against a_max = "
@@ -211,34 +227,43 @@ class ShapingProblem:
                f"trolley pass the safety limit")
         return Shaping(math.nan, None, None, math.inf, False, why)
 
-    def _bisect(self, lo: float, hi_trial: Shaping, unit: float | None) -> Shaping:
-        """The feasibility boundary inside (lo, hi]: integer bisection on a cycle grid, else Brent's method
-        on peak(T) - a_max (the peak is continuous where only the acceleration limit binds; a trial that
-        breaks another limit counts as too short)."""
-        best = hi_trial
+    def _bisect(self, lo_trial: Shaping, hi_trial: Shaping, unit: float | None) -> Shaping:
+        """The feasibility boundary inside (lo, hi] (an infeasible and a feasible trial): integer bisection
+        on a cycle grid, else Brent's method on peak(T) - a_max (the peak is continuous where only the
+        acceleration limit binds; a trial that breaks another limit counts as too short)."""
+        best, lo = hi_trial, lo_trial.T
         if unit:
             k_lo, k_hi = int(round(lo / unit)), int(round(hi_trial.T / unit))
             while k_hi - k_lo > 1:
                 mid = (k_lo + k_hi) // 2
-                trial = self.solve(mid * unit)
+                trial = self.solve(mid * unit, decide=True)
                 k_lo, k_hi, best = (k_lo, mid, trial) if trial.feasible else (mid, k_hi, best)
             return best
         a_eff = self.rig.a_max * (1.0 - ACCEL_MARGIN)
+        known = {}
+
+        def value(trial: Shaping) -> float:
+            if trial.feasible or trial.reason.startswith("peak acceleration"):
+                return trial.peak - a_eff
+            return a_eff
 
         def excess(T: float) -> float:
             nonlocal best
-            trial = self.solve(T)
-            if trial.feasible:
-                best = trial if trial.T < best.T else best
-                return trial.peak - a_eff
-            return trial.peak - a_eff if trial.reason.startswith("peak acceleration") else a_eff
+            if T not in known:
+                trial = self.solve(T, decide=True)
+                if trial.feasible and trial.T < best.T:
+                    best = trial
+                known[T] = value(trial)
+            return known[T]
 
-        f_lo, f_hi = excess(lo), excess(hi_trial.T)
+        # the scan's trials decide both ends already (a relaxed LP's peak is a lower bound of the smallest)
+        f_lo = known[lo] = value(lo_trial)
+        f_hi = known[hi_trial.T] = value(hi_trial)
         if f_lo > 0.0 >= f_hi:
-            brentq(excess, lo, hi_trial.T, xtol=1e-13, rtol=1e-12, maxiter=200)
+            brentq(excess, lo, hi_trial.T, xtol=SHAPING_TIME_TOL, rtol=1e-12, maxiter=200)
             return best
         hi = best.T  # no usable sign change (a warm-started re-solve moved an end): plain bisection
-        while hi - lo > 1e-10 * max(1.0, hi):
+        while hi - lo > SHAPING_TIME_TOL * max(1.0, hi):
             mid = 0.5 * (lo + hi)
             if excess(mid) <= 0.0:  # ⟺ feasible
                 hi = mid
