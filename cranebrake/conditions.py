@@ -23,8 +23,9 @@ def swing_moments_of(basis: Basis, omegas) -> np.ndarray:
     omegas = np.atleast_1d(np.asarray(omegas, float))[:, None]
     start, dur = basis.breaks[:-1], basis.breaks[1:] - basis.breaks[:-1]
     n, segments, order = basis.columns.shape
-    I = swing_moments(order, omegas, dur[None, :]) * np.exp(-1j * omegas * start)[:, :, None]
-    return I.reshape(len(omegas), -1) @ basis.columns.reshape(n, -1).T
+    I = (swing_moments(order, omegas, dur[None, :]) * np.exp(-1j * omegas * start)[:, :, None]).reshape(len(omegas), -1)
+    columns = basis.columns.reshape(n, -1).T
+    return I.real @ columns + 1j * (I.imag @ columns)  # (numpy's complex @ real matmul is not BLAS: ~300x slower)
 
 
 def velocity_moments_of(basis: Basis) -> np.ndarray:

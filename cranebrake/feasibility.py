@@ -25,6 +25,7 @@ from .rig import Rig
 POSITION_TOL = 1e-10      # m: allowed overshoot of X by rounding
 ACCEL_MARGIN = 1e-9       # relative: feasibility asks peak ≤ a_max (1 - margin)
 SCAN_PER_PERIOD = 32      # shaping times tried per swing period in the scan
+LP_PIECES = 128           # up to this many constant pieces, |u''| is imposed on every one from the start
 EXCHANGE_TOL = 1e-8       # relative: the exchange stops once the exact peak is this close to the LP's
 SHAPING_TIME_TOL = 1e-10  # s: the shortest shaping time is located to this
 # the LPs are tiny (N + 1 columns, a few hundred rows): presolve costs more than it saves
@@ -90,13 +91,14 @@ class ShapingProblem:
         return self._judge(T, basis, p, self._check(basis, p))
 
     def _linear_program(self, T, basis, A, b, rounds: int, decide: bool = False) -> Shaping:
-        pos_t = np.union1d(extrema.dense_times(basis.breaks, self.rig.period, 48)[1:], self._hints[0] * T)
-        acc_t = basis.breaks[:-1] if basis.piecewise_constant else np.linspace(0.0, T, 65)
+        pos_t, acc_t, exact_acc = self._initial_grids(T, basis)
+        pos_t = np.union1d(pos_t, self._hints[0] * T)
         acc_t = np.union1d(acc_t, self._hints[1] * T)
         spacing = T / 64
         band = self.robust.rows(basis) if self.robust is not None else None
+        responses = self._responses(basis)
         for _ in range(rounds):
-            p, lp_peak, failure = self._lp(basis, A, b, pos_t, acc_t, band)
+            p, lp_peak, failure = self._lp(basis, A, b, pos_t, acc_t, band, responses)
             if p is None:
                 return Shaping(T, basis, None, math.inf, False, failure)
             if rounds == 1:
@@ -106,7 +108,7 @@ class ShapingProblem:
             check = self._check(basis, p)
             if decide and self._decided(T, basis, p, check, lp_peak):
                 break
-            accel_ok = basis.piecewise_constant or check.peak <= lp_peak * (1 + EXCHANGE_TOL) + 1e-13
+            accel_ok = exact_acc or check.peak <= lp_peak * (1 + EXCHANGE_TOL) + 1e-13
             if accel_ok and check.overshoot <= POSITION_TOL and check.speed_over <= 1e-12:
                 break
             pos_t = np.union1d(pos_t, [check.t_overshoot, check.t_speed])
@@ -118,6 +120,21 @@ class ShapingProblem:
         self._hints = (pos_t[-64:] / T, np.append(check.t_accel_extrema, acc_t[-32:]) / T)
         return self._judge(T, basis, p, check)
 
+    def _initial_grids(self, T: float, basis: Basis):
+        """Where the LP first imposes the limits: positions at 48 points per swing period (on every segment,
+        or uniformly when segments are shorter than that, e.g. one per controller cycle); |u''| at every
+        constant piece when there are at most LP_PIECES (exact), else at 65 points, refined by the exchange.
+        Returns (position times, acceleration times, whether the acceleration rows are exact)."""
+        period, M = self.rig.period, len(basis.breaks) - 1
+        per_period = 48
+        if M > per_period * T / period:
+            pos_t = np.linspace(0.0, T, int(math.ceil(per_period * T / period)) + 1)[1:]
+        else:
+            pos_t = extrema.dense_times(basis.breaks, period, per_period)[1:]
+        if basis.piecewise_constant and M <= LP_PIECES:
+            return pos_t, basis.breaks[:-1], True
+        return pos_t, np.linspace(0.0, T, 65), False
+
     def _decided(self, T, basis, p, check: "Check", lp_peak: float) -> bool:
         """Feasibility at T is certain and the peak known to 10 % of its distance from a_max: the LP's
         peak (a lower bound of the smallest) exceeds a_max, or the exact check of p meets every limit."""
@@ -127,13 +144,19 @@ class ShapingProblem:
             return gap <= 0.1 * (lp_peak - a_eff)
         return self._judge(T, basis, p, check).feasible and gap <= 0.1 * (a_eff - check.peak)
 
-    def _lp(self, basis: Basis, A, b, pos_t, acc_t, band=None):
+    def _responses(self, basis: Basis):
+        """The free response from the start state and each basis function's response from rest: x_p, u
+        and u' are their linear combination with the inputs p (superposition)."""
+        rig = self.rig
+        free = PiecewiseInput(basis.breaks, np.zeros((len(basis.breaks) - 1, 1)), rig.omega, rig.length,
+                              self.start)
+        return free, [PiecewiseInput(basis.breaks, column, rig.omega, rig.length) for column in basis.columns]
+
+    def _lp(self, basis: Basis, A, b, pos_t, acc_t, band, responses):
         """min t s.t. A p = b, |u''(s_i)| ≤ t, u(s_i) ≤ X, x_p(s_i) ≤ X, |u'(s_i)| ≤ v_max → (p, t, why)."""
         rig, n = self.rig, basis.size
-        free = PiecewiseInput(basis.breaks, np.zeros((len(basis.breaks) - 1, 1)), rig.omega, rig.length,
-                              self.start).at(pos_t)
-        unit = [PiecewiseInput(basis.breaks, basis.columns[j], rig.omega, rig.length) for j in range(n)]
-        resp = [u.at(pos_t) for u in unit]
+        free = responses[0].at(pos_t)
+        resp = [u.at(pos_t) for u in responses[1]]
         acc = basis.values(acc_t)
         zeros = np.zeros((len(pos_t), 1))
         ones = np.ones((len(acc_t), 1))

@@ -70,7 +70,8 @@ class RobustBand:
     def worst_ratio(self, basis: Basis, p) -> float:
         """max over the band of residual / allowed residual (≤ 1 means the band is met)."""
         const, moments, bound = self._terms(basis, CHECK_SAMPLES)
-        return float(np.max(np.abs(const + moments @ np.asarray(p, float)) / bound))
+        p = np.asarray(p, float)
+        return float(np.max(np.abs(const + moments.real @ p + 1j * (moments.imag @ p)) / bound))
 
 
 def robust_band(rig: Rig, travel_state, braking_time: float, swing_at_td: PlantState, tolerance: float):
