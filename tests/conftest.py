@@ -6,8 +6,10 @@ from cranebrake import verify
 LIMIT_TOL = 1e-9  # m, m/s²: rounding allowed on the 0.1 ms grid
 
 
-def check_plan_by_ode(plan, residual_tol=1e-9, speed_tol=1e-9, dt=1e-4):
-    """Integrate the plant under the plan's segments (independent of the planner) and check every limit."""
+def check_plan_by_ode(plan, residual_tol=1e-9, speed_tol=1e-9, dt=1e-4, with_final=False):
+    """Integrate the plant under the plan's segments (independent of the planner) and check every limit.
+
+    Returns the sampled trajectory, and with `with_final` also the final state (u, u', θ, θ')."""
     s = plan.state.in_travel_frame(plan.direction)
     segments = [seg.as_dict() for seg in plan.segments]
     traj = verify.simulate(segments, plan.rig.length, plan.rig.gravity, s.speed, s.angle, s.rate,
@@ -25,7 +27,7 @@ def check_plan_by_ode(plan, residual_tol=1e-9, speed_tol=1e-9, dt=1e-4):
     # the plan's own closed-form claims agree with the ODE
     assert abs(traj.x_payload.max() - plan.payload_max_excursion) < 1e-6
     assert abs(final[0] - plan.trolley_final_position) < 1e-9
-    return traj
+    return (traj, final) if with_final else traj
 
 
 @pytest.fixture

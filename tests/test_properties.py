@@ -25,7 +25,7 @@ import pytest
 from hypothesis import HealthCheck, Phase, assume, given, settings, target
 from hypothesis import strategies as st
 
-from cranebrake import EStopState, Rig, plan_stop, verify
+from cranebrake import EStopState, Rig, plan_stop
 
 from conftest import check_plan_by_ode
 
@@ -137,16 +137,13 @@ def check(name: str, rig, state, family, n, **kw):
         return plan
     assert plan.peak_acceleration <= rig.a_max * (1 + 1e-12), case
     try:
-        check_plan_by_ode(plan, residual_tol=RESIDUAL_TOL)
+        _, final = check_plan_by_ode(plan, residual_tol=RESIDUAL_TOL, with_final=True)
     except AssertionError as exc:
         known = next((v for k, v in KNOWN_ODE_BUGS.items() if str(exc).startswith(k)), None)
         if known is None:
             raise AssertionError(f"ODE check failed: {exc}; reproducer: {case}") from exc
         record(name).add(dict(case, detail=" ".join(str(exc).splitlines()[:2])[:200]), known_bug=known)
         assume(False)
-    s = state.in_travel_frame(plan.direction)
-    final = verify.final_state([seg.as_dict() for seg in plan.segments], rig.length, rig.gravity,
-                               s.speed, s.angle, s.rate)
     residual = float(math.hypot(final[2], final[3] / rig.omega))
     record(name).add(case, plan, residual)
     target(residual / RESIDUAL_TOL, label="residual / tolerance")  # steer the search towards large residuals
