@@ -5,8 +5,10 @@ Runs, each in its own process, writing its own JSON under benchmarks/results/:
   plan_latency     benchmarks/plan_latency.py      -> plan_latency.json     (p99 per family)
   cosim_throughput benchmarks/cosim_throughput.py  -> cosim_throughput.json (ratio target ≥ 0.7)
   sweep_scaling    benchmarks/sweep_scaling.py     -> sweep_scaling.json    (speed-up target ≥ 1.8)
+  estop_latency    benchmarks/estop_latency.py     -> estop_latency.json    (the FMU's e-stop point)
 then collects the headline numbers into summary.json:
-  cosim_throughput_ratio, sweep_speedup_2_workers, plan_latency_p99_s ({family: p99 s}), targets,
+  cosim_throughput_ratio, sweep_speedup_2_workers, plan_latency_p99_s ({family: p99 s}),
+  estop_latency_s ({family: {p50_s, p99_s}}: the planner inside the FMU at the e-stop), targets,
   whether each is met, and where every number came from. A benchmark that is skipped (--skip) or
   fails leaves its previous JSON in use if there is one (NAME.json, else the newest archived
   NAME.*.json; "sources" names the file and its date), else null.
@@ -26,7 +28,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
-BENCHMARKS = ("plan_latency", "cosim_throughput", "sweep_scaling")
+BENCHMARKS = ("plan_latency", "cosim_throughput", "sweep_scaling", "estop_latency")
 TARGETS = {"cosim_throughput_ratio": 0.7, "sweep_speedup_2_workers": 1.8}
 
 
@@ -58,6 +60,7 @@ def summarize(runs: dict) -> dict:
     latency, latency_src = _load("plan_latency")
     throughput, throughput_src = _load("cosim_throughput")
     scaling, scaling_src = _load("sweep_scaling")
+    estop, estop_src = _load("estop_latency")
     p99 = None
     if latency:
         p99 = {name: fam.get("p99_s") for name, fam in latency.get("families", {}).items()}
@@ -65,6 +68,8 @@ def summarize(runs: dict) -> dict:
         "cosim_throughput_ratio": throughput.get("cosim_throughput_ratio") if throughput else None,
         "sweep_speedup_2_workers": scaling.get("sweep_speedup_2_workers") if scaling else None,
         "plan_latency_p99_s": p99,
+        "estop_latency_s": {name: {k: fam.get(k) for k in ("p50_s", "p99_s")}
+                            for name, fam in estop.get("families", {}).items()} if estop else None,
         "plan_latency_groups": {g: {k: v.get(k) for k in ("p99_s", "p99_target_s", "pooled_p99_meets_target",
                                                          "every_family_p99_meets_target")}
                                 for g, v in latency.get("groups", {}).items()} if latency else None,
@@ -80,7 +85,7 @@ def summarize(runs: dict) -> dict:
         "targets": TARGETS,
         "meets_targets": {},
         "sources": {"plan_latency": latency_src, "cosim_throughput": throughput_src,
-                    "sweep_scaling": scaling_src},
+                    "sweep_scaling": scaling_src, "estop_latency": estop_src},
         "runs": runs,
         "logical_cpus": os.cpu_count(),
         "load_average_at_summary": list(os.getloadavg()),
@@ -116,6 +121,8 @@ def main(argv=None) -> int:
     print(f"sweep speed-up 2 workers {fmt(summary['sweep_speedup_2_workers'])} (target ≥ 1.8)")
     for name, v in (summary["plan_latency_p99_s"] or {}).items():
         print(f"plan latency p99 {name:22s} {fmt(v)} s")
+    for name, v in (summary["estop_latency_s"] or {}).items():
+        print(f"FMU e-stop point {name:22s} p50 {fmt(v['p50_s'])} s  p99 {fmt(v['p99_s'])} s")
     if summary["plan_latency_p99_s"] is None:
         print("plan latency: benchmarks/results/plan_latency.json not found")
     print(f"wrote {out}")
