@@ -23,8 +23,9 @@ Units SI; commands and measurements in the plant's x axis (the plan's travel fra
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from dataclasses import dataclass, field
-
+from typing import NamedTuple
 
 from .baselines import torb
 from .plan import BrakingPlan, plan_stop
@@ -40,9 +41,15 @@ def _clip(value: float, limit: float) -> float:
     return float(min(max(value, -limit), limit))
 
 
-@dataclass(frozen=True)
-class Measurement:
-    """Inputs at a communication point: e-stop, operator command (m/s²), trolley speed (m/s), θ, θ'."""
+_HALF_PI = math.pi / 2
+_isfinite = math.isfinite
+
+
+class Measurement(NamedTuple):
+    """Inputs at a communication point: e-stop, operator command (m/s²), trolley speed (m/s), θ, θ'.
+
+    Immutable (a named tuple: built twice per communication step by the planner FMU, so it must be
+    cheap to make)."""
 
     e_stop: bool
     a_ref: float
@@ -52,6 +59,9 @@ class Measurement:
 
     def bad_value(self) -> tuple[str, float, str] | None:
         """(name, value, why) of the first input the controller cannot use, else None."""
+        _, a_ref, v, theta, dtheta = self
+        if _isfinite(a_ref) and _isfinite(v) and _isfinite(dtheta) and -_HALF_PI < theta < _HALF_PI:
+            return None   # the common case (θ in (-π/2, π/2) is finite)
         for name in ("a_ref", "v_trolley", "theta", "dtheta"):
             value = getattr(self, name)
             if not math.isfinite(value):
@@ -83,6 +93,8 @@ class EStopController:
     _measure_residual: bool = field(default=False, repr=False)
     _guess: float | None = field(default=None, repr=False)
     _state: EStopState | None = field(default=None, repr=False)
+    _table_of: BrakingPlan | None = field(default=None, repr=False, compare=False)
+    _table: tuple = field(default=((), (), 0.0), repr=False, compare=False)
 
     # -- outputs -----------------------------------------------------------------------------------
     @property
@@ -92,7 +104,7 @@ class EStopController:
     @property
     def stop_time(self) -> float:
         """Predicted time from the e-stop to rest (s); 0 before an e-stop."""
-        return 0.0 if self.plan is None else self.origin - self._latched_at + self.plan.duration
+        return 0.0 if self.plan is None else self.origin - self._latched_at + self._replay()[2]
 
     @property
     def safety_limit(self) -> float:
@@ -115,7 +127,7 @@ class EStopController:
     def step(self, t: float, h: float, m: Measurement) -> None:
         """Advance over [t, t + h) with the inputs measured at t."""
         self._observe(m)
-        if self.mode == BRAKING and h > self.plan.duration:
+        if self.mode == BRAKING and h > self._replay()[2]:
             raise ValueError(f"communication step size {h!r} s is longer than the whole stop "
                              f"({self.plan.duration:.6g} s): the braking command cannot be held that long")
         guess, self._guess = self._guess, None
@@ -126,12 +138,35 @@ class EStopController:
             self._latch(t, t + h if delivered else t, m, delivered[1] if delivered else None, h)
         elif self.mode == REST and not m.e_stop:
             self.mode, self.plan = DRIVE, None
-        if self.mode == BRAKING and t + h >= self.origin + self.plan.duration - 1e-9 * max(h, 1e-9):
+        if self.mode == BRAKING and t + h >= self.origin + self._replay()[2] - 1e-9 * max(h, 1e-9):
             self.mode, self._measure_residual = REST, True
             self.log("info", f"plan complete at t = {t + h:.6g} s (e-stop to rest {self.stop_time:.6g} s)")
         self._last_step = h
 
     # -- internals ---------------------------------------------------------------------------------
+    def _replay(self) -> tuple:
+        """The plan's segment table as Python floats: (breaks, reversed coefficients per segment,
+        duration), built once per plan (the replay reads it every step)."""
+        plan = self.plan
+        if plan is not self._table_of:
+            r = plan.response
+            self._table = ([float(b) for b in r.breaks], [tuple(float(c) for c in row[::-1])
+                                                          for row in r.coefficients], plan.duration)
+            self._table_of = plan
+        return self._table
+
+    def _command_at(self, t: float) -> float:
+        """`self.plan.command_at(t)` (same arithmetic, same order) from the cached table."""
+        breaks, coefficients, end = self._replay()
+        if not 0.0 <= t < end:
+            return 0.0
+        m = bisect_right(breaks, t) - 1
+        tau = t - breaks[m]
+        value = 0.0
+        for coefficient in coefficients[m]:
+            value = value * tau + coefficient
+        return value
+
     def _observe(self, m: Measurement) -> None:
         """The first step's measurement after the plan ended gives the residual swing."""
         if self._measure_residual and m.bad_value() is None:
@@ -149,7 +184,7 @@ class EStopController:
         if tau < 0.0:
             return self._pending
         eps = 1e-9 * (self.plan.cycle_time or 1e-3)
-        return _clip(self.plan.direction * self.plan.command_at(tau + eps), self.rig.a_max)
+        return _clip(self.plan.direction * self._command_at(tau + eps), self.rig.a_max)
 
     def _latch(self, seen: float, origin: float, m: Measurement, pending: float | None, h: float):
         """Plan from the state at `origin` (measured at `seen`, advanced under `pending` if origin > seen)."""

@@ -29,6 +29,12 @@ The linear plant is advanced exactly for any step ``h`` with the matrix
 exponential of the augmented 5x5 system ``z = [x, v, theta, theta', a]``,
 ``z' = M z`` (``a' = 0``), cached per distinct ``h``.  The nonlinear plant is
 integrated with ``solve_ivp`` (DOP853, rtol 1e-12, atol 1e-14).
+
+Per-step cost (the plant FMU steps this once per communication step): the state
+is kept as four Python floats and the linear step is the 4x5 product with the
+cached rows of ``expm(M h)`` written out in plain float arithmetic (numpy call
+overhead on a 5-vector is several times the arithmetic); the outputs are
+computed once per step, not on every read.
 """
 from __future__ import annotations
 
@@ -96,16 +102,28 @@ class CranePlantModel:
             require_finite(n, v)
             for n, v in (("x0", x0), ("v0", v0), ("theta0", theta0), ("dtheta0", dtheta0))
         ]
-        self._state = np.array(state, dtype=float)
+        self._set_state(*state)
         self.time = 0.0
         self._M = linear_system_matrix(self.L, self.g, self.damping)
         self._phi_cache: Dict[float, np.ndarray] = {}
+        self._rows_h: float | None = None   # step size of self._rows
+        self._rows: tuple = ()              # rows 0..3 of expm(M h) as 20 floats
+
+    def _set_state(self, x: float, v: float, th: float, om: float) -> None:
+        """Store the state (Python floats) and the outputs derived from it."""
+        self._x, self._v, self._th, self._om = x, v, th, om
+        if self.nonlinear:
+            self._xp = x - self.L * math.sin(th)
+            self._vp = v - self.L * om * math.cos(th)
+        else:
+            self._xp = x - self.L * th
+            self._vp = v - self.L * om
 
     # ------------------------------------------------------------------ state
     @property
     def state(self) -> np.ndarray:
         """Copy of ``[x, v, theta, theta']``."""
-        return self._state.copy()
+        return np.array([self._x, self._v, self._th, self._om])
 
     @property
     def omega(self) -> float:
@@ -114,36 +132,38 @@ class CranePlantModel:
 
     @property
     def x_trolley(self) -> float:
-        return float(self._state[0])
+        return self._x
 
     @property
     def v_trolley(self) -> float:
-        return float(self._state[1])
+        return self._v
 
     @property
     def theta(self) -> float:
-        return float(self._state[2])
+        return self._th
 
     @property
     def dtheta(self) -> float:
-        return float(self._state[3])
+        return self._om
 
     @property
     def x_payload(self) -> float:
-        x, _, th, _ = self._state
-        return float(x - self.L * (math.sin(th) if self.nonlinear else th))
+        return self._xp
 
     @property
     def v_payload(self) -> float:
-        _, v, th, om = self._state
-        return float(v - self.L * om * (math.cos(th) if self.nonlinear else 1.0))
+        return self._vp
+
+    def output_values(self) -> tuple:
+        """All outputs as a tuple in the order of :data:`OUTPUT_NAMES`."""
+        return self._x, self._v, self._th, self._om, self._xp, self._vp
 
     def outputs(self) -> Dict[str, float]:
         """All outputs as a dict keyed by :data:`OUTPUT_NAMES`."""
-        return {name: getattr(self, name) for name in OUTPUT_NAMES}
+        return dict(zip(OUTPUT_NAMES, self.output_values()))
 
     def output_vector(self) -> np.ndarray:
-        return np.array([getattr(self, name) for name in OUTPUT_NAMES])
+        return np.array(self.output_values())
 
     # ---------------------------------------------------------------- dynamics
     def transition_matrix(self, h: float) -> np.ndarray:
@@ -166,22 +186,25 @@ class CranePlantModel:
             -g_l * math.sin(th) - self.damping * om + (a / self.L) * math.cos(th),
         ]
 
-    def step(self, a_trolley: float, h: float) -> np.ndarray:
-        """Advance by ``h`` seconds with the trolley acceleration held at ``a_trolley``.
+    def advance(self, a_trolley: float, h: float) -> None:
+        """Advance by ``h`` seconds with the trolley acceleration held at ``a_trolley``
+        (what :meth:`step` does, without returning the state).
 
-        Returns the new state ``[x, v, theta, theta']`` (a copy).  On invalid
-        input (non-finite acceleration, ``h <= 0`` or non-finite) a
+        On invalid input (non-finite acceleration, ``h <= 0`` or non-finite) a
         ``ValueError`` is raised and the state is left unchanged.
         """
-        a = require_finite("a_trolley", a_trolley)
-        h = require_finite("h", h)
+        a, h = a_trolley, h
+        if not (a.__class__ is float and math.isfinite(a)):
+            a = require_finite("a_trolley", a)
+        if not (h.__class__ is float and math.isfinite(h)):
+            h = require_finite("h", h)
         if h <= 0.0:
             raise ValueError(f"h must be > 0 (step size in s), got {h!r}")
         if self.nonlinear:
             sol = solve_ivp(
                 self._rhs,
                 (0.0, h),
-                self._state,
+                np.array([self._x, self._v, self._th, self._om]),
                 method="DOP853",
                 rtol=_RTOL,
                 atol=_ATOL,
@@ -189,21 +212,36 @@ class CranePlantModel:
             )
             if not sol.success:
                 raise RuntimeError(f"nonlinear plant integration failed: {sol.message}")
-            new = sol.y[:, -1]
+            x, v, th, om = (float(c) for c in sol.y[:, -1])
         else:
-            z = np.empty(5)
-            z[:4] = self._state
-            z[4] = a
-            new = (self.transition_matrix(h) @ z)[:4]
-        if not np.all(np.isfinite(new)):
-            raise RuntimeError(f"plant state became non-finite: {new!r}")
-        self._state = np.asarray(new, dtype=float).copy()
+            if h != self._rows_h:
+                self._rows = tuple(float(c) for c in self.transition_matrix(h)[:4].ravel())
+                self._rows_h = h
+            (p00, p01, p02, p03, p04, p10, p11, p12, p13, p14,
+             p20, p21, p22, p23, p24, p30, p31, p32, p33, p34) = self._rows
+            x0, v0, th0, om0 = self._x, self._v, self._th, self._om
+            x = p00 * x0 + p01 * v0 + p02 * th0 + p03 * om0 + p04 * a
+            v = p10 * x0 + p11 * v0 + p12 * th0 + p13 * om0 + p14 * a
+            th = p20 * x0 + p21 * v0 + p22 * th0 + p23 * om0 + p24 * a
+            om = p30 * x0 + p31 * v0 + p32 * th0 + p33 * om0 + p34 * a
+        if not (math.isfinite(x) and math.isfinite(v) and math.isfinite(th) and math.isfinite(om)):
+            raise RuntimeError(f"plant state became non-finite: {np.array([x, v, th, om])!r}")
+        self._set_state(x, v, th, om)
         self.time += h
-        return self._state.copy()
+
+    def step(self, a_trolley: float, h: float) -> np.ndarray:
+        """Advance by ``h`` seconds with the trolley acceleration held at ``a_trolley``.
+
+        Returns the new state ``[x, v, theta, theta']`` (a copy).  On invalid
+        input (non-finite acceleration, ``h <= 0`` or non-finite) a
+        ``ValueError`` is raised and the state is left unchanged.
+        """
+        self.advance(a_trolley, h)
+        return self.state
 
     def __repr__(self) -> str:
         kind = "nonlinear" if self.nonlinear else "linear"
         return (
             f"CranePlantModel({kind}, L={self.L}, g={self.g}, damping={self.damping}, "
-            f"state={self._state.tolist()})"
+            f"state={[self._x, self._v, self._th, self._om]})"
         )

@@ -138,8 +138,8 @@ class CranePlant(TableSlave):
         self._error = None
 
     def _publish(self, model: CranePlantModel) -> None:
-        for name, value in model.outputs().items():
-            setattr(self, name, value)
+        (self.x_trolley, self.v_trolley, self.theta, self.dtheta, self.x_payload,
+         self.v_payload) = model.output_values()
 
     def _fail(self, msg: str) -> bool:
         self.report("error", msg)
@@ -163,14 +163,15 @@ class CranePlant(TableSlave):
     def do_step(self, current_time, step_size):
         if self._model is None:
             return self._fail(self._error or "do_step called before initialization")
-        bad = self.bad_step(step_size)
-        if bad:
-            return self._fail(bad)
+        if not (step_size.__class__ is float and 0.0 < step_size < math.inf):  # the common case, fast
+            bad = self.bad_step(step_size)
+            if bad:
+                return self._fail(bad)
         a = self.a_trolley
         if not (isinstance(a, (int, float)) and math.isfinite(a)):
             return self._fail(f"invalid input a_trolley = {a!r} at t = {current_time!r} s")
         try:
-            self._model.step(a, step_size)
+            self._model.advance(a, step_size)
         except (ValueError, RuntimeError) as exc:
             return self._fail(f"step at t = {current_time!r} s failed: {exc}")
         except Exception as exc:  # noqa: BLE001 - an escaping exception is fmi2Fatal

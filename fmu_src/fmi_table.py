@@ -13,6 +13,11 @@ No exception may escape a callback: besides fmi2Fatal, pythonfmu then drops the 
 host that calls fmi2DoStep on it afterwards crashes (segmentation fault). So output getters are guarded
 here (an exception is logged and the output keeps its last value), and the slaves' do_step and
 exit_initialization_mode catch every exception (`unexpected` logs it).
+
+Per-call cost: the importer calls get_real/set_real/... several times per communication step, so the
+slave keeps, per variable type, a table value reference -> attribute name (or getter) instead of
+pythonfmu's per-call isinstance checks and lambdas. The behaviour is pythonfmu's: a value reference
+of another type, or an unknown one, goes to pythonfmu's own implementation (TypeError / KeyError).
 """
 from __future__ import annotations
 
@@ -33,6 +38,11 @@ class TableSlave(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        # per type: {value reference: attribute name} (plain variables), {value reference: getter}
+        # (outputs with a getter), {value reference: attribute name} (settable variables)
+        plain = {Real: {}, Integer: {}, Boolean: {}}
+        getters = {Real: {}, Integer: {}, Boolean: {}}
+        settable = {Real: {}, Integer: {}, Boolean: {}}
         for name, spec in self.VARIABLES.items():
             if "start" in spec:
                 setattr(self, name, spec["start"])
@@ -40,7 +50,77 @@ class TableSlave(Fmi2Slave):
                   ("variability", Fmi2Variability), ("initial", Fmi2Initial)) if k in spec}
             if "getter" in spec:
                 kw["getter"] = self._guarded(name, getattr(self, spec["getter"]), spec.get("start", 0.0))
-            self.register_variable(_TYPES[spec["type"]](name, description=spec.get("description"), **kw))
+            kind = _TYPES[spec["type"]]
+            var = kind(name, description=spec.get("description"), **kw)
+            self.register_variable(var)
+            vr = var.value_reference
+            if "getter" in spec:
+                getters[kind][vr] = var.getter
+            else:           # pythonfmu's default getter: getattr(self, name)
+                plain[kind][vr] = name
+            if var.setter is not None:   # pythonfmu's default setter: setattr(self, name, value)
+                settable[kind][vr] = name
+        self._real_plain, self._real_getters, self._real_settable = plain[Real], getters[Real], settable[Real]
+        self._bool_plain, self._bool_getters, self._bool_settable = \
+            plain[Boolean], getters[Boolean], settable[Boolean]
+        self._int_plain, self._int_getters, self._int_settable = \
+            plain[Integer], getters[Integer], settable[Integer]
+
+    # -- the importer's getters and setters: pythonfmu's semantics, dispatched through the tables ----
+    # (a value reference of another type, or an unknown one, goes to pythonfmu: TypeError / KeyError)
+    def get_real(self, vrs):
+        plain, getters, out = self._real_plain, self._real_getters, []
+        try:
+            for vr in vrs:
+                name = plain.get(vr)
+                out.append(float(getattr(self, name) if name is not None else getters[vr]()))
+        except KeyError:
+            return super().get_real(vrs)
+        return out
+
+    def get_boolean(self, vrs):
+        plain, getters, out = self._bool_plain, self._bool_getters, []
+        try:
+            for vr in vrs:
+                name = plain.get(vr)
+                out.append(bool(getattr(self, name) if name is not None else getters[vr]()))
+        except KeyError:
+            return super().get_boolean(vrs)
+        return out
+
+    def get_integer(self, vrs):
+        plain, getters, out = self._int_plain, self._int_getters, []
+        try:
+            for vr in vrs:
+                name = plain.get(vr)
+                out.append(int(getattr(self, name) if name is not None else getters[vr]()))
+        except KeyError:
+            return super().get_integer(vrs)
+        return out
+
+    def set_real(self, vrs, values):
+        names = self._real_settable
+        try:
+            for vr, value in zip(vrs, values):
+                setattr(self, names[vr], value)
+        except KeyError:
+            super().set_real(vrs, values)
+
+    def set_boolean(self, vrs, values):
+        names = self._bool_settable
+        try:
+            for vr, value in zip(vrs, values):
+                setattr(self, names[vr], value)
+        except KeyError:
+            super().set_boolean(vrs, values)
+
+    def set_integer(self, vrs, values):
+        names = self._int_settable
+        try:
+            for vr, value in zip(vrs, values):
+                setattr(self, names[vr], value)
+        except KeyError:
+            super().set_integer(vrs, values)
 
     def _guarded(self, name: str, getter, start):
         """`getter` that never raises nor returns NaN/inf: on failure, log and return the last good value."""
