@@ -41,7 +41,7 @@ import math
 import shutil
 import tempfile
 import time as _time
-from ctypes import byref
+from ctypes import CFUNCTYPE, addressof, byref, c_double, c_int, c_size_t, c_uint, c_void_p
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -580,6 +580,29 @@ class CosimSession:
             pass
 
 
+def _refs(vrs):
+    """A C array of value references."""
+    return (c_uint * len(vrs))(*vrs)
+
+
+class _FmiCalls:
+    """The FMI 2.0 functions our master calls per communication step, taken from the shared library
+    FMPy loaded for `slave`, with prototypes whose arrays are plain addresses (c_void_p), so a step
+    passes preallocated buffers and the result rows themselves. Each returns the fmi2Status; the
+    loop raises FMICallException for a status > fmi2Warning, as FMPy's wrappers do."""
+
+    _ARRAY = CFUNCTYPE(c_int, c_void_p, c_void_p, c_size_t, c_void_p)
+    _STEP = CFUNCTYPE(c_int, c_void_p, c_double, c_double, c_int)
+
+    def __init__(self, slave):
+        self.component = slave.component
+        self.getReal = self._ARRAY(("fmi2GetReal", slave.dll))
+        self.setReal = self._ARRAY(("fmi2SetReal", slave.dll))
+        self.getBoolean = self._ARRAY(("fmi2GetBoolean", slave.dll))
+        self.setBoolean = self._ARRAY(("fmi2SetBoolean", slave.dll))
+        self.doStep = self._STEP(("fmi2DoStep", slave.dll))
+
+
 class _Run:
     """One scenario in progress on a session's FMU instances."""
 
@@ -597,8 +620,8 @@ class _Run:
         h = scenario.step
         n = self.n
         self.t = np.arange(n + 1) * h
-        self._rows = np.zeros((n + 1, 7))   # a_cmd + the six plant outputs
-        self._braking = np.zeros(n + 1, dtype=bool)
+        self._rows = np.zeros((n + 1, 7))   # a_cmd + the six plant outputs (C order: the FMUs write here)
+        self._braking = np.zeros(n + 1, dtype=np.int32)   # fmi2Boolean, written by fmi2GetBoolean
         self._estop = self.t >= scenario.estop_time - 1e-9 * h
         pl, pt = session.planner, session.plant
         self._time = 0.0   # time passed to the FMUs: accumulated t + h, as FMI 2.0 wants
@@ -630,6 +653,7 @@ class _Run:
         self._vr_estop, self._vr_acmd, self._vr_braking = pl.vr("e_stop"), pl.vr("a_cmd"), pl.vr("braking")
         self._vr_atrolley = pt.vr("a_trolley")
         self._use_input = estop == "input"
+        self._calls = (_FmiCalls(pl.slave), _FmiCalls(pt.slave))
 
     @property
     def done(self) -> bool:
@@ -652,46 +676,73 @@ class _Run:
         self.finished = True
 
     def advance(self, steps: Optional[int] = None) -> bool:
-        """Do up to ``steps`` communication points (all remaining if None); returns :attr:`done`."""
+        """Do up to ``steps`` communication points (all remaining if None); returns :attr:`done`.
+
+        The FMI calls are FMPy's (same functions, same status check: fmi2Discard and worse raise
+        FMICallException), made on preallocated buffers: the plant's outputs and the planner's
+        a_cmd are read straight into the result rows, the planner's measurements and the plant's
+        input are set from those rows (no Python lists, no per-call ctypes arrays)."""
         if self.finished:
             raise RuntimeError("this run is finished (or was aborted by a newer run on the session)")
         if self.session._active is not self:
             raise RuntimeError("another run is active on this session")
-        pl, pt = self.session.planner.slave, self.session.plant.slave
         planner, plant = self.session.planner, self.session.plant
+        cp, ct = self._calls
         h, n = self.scenario.step, self.n
         end = n if steps is None else min(n, self.k + steps - 1)
-        rows, braking, estop = self._rows, self._braking, self._estop
-        y_vr, u_vr = self._y, self._u
-        vr_e, vr_a, vr_b, vr_at = [self._vr_estop], [self._vr_acmd], [self._vr_braking], [self._vr_atrolley]
-        t0 = _time.perf_counter()
+        rows, braking = self._rows, self._braking
+        row0, stride = rows.ctypes.data, rows.strides[0]          # &rows[k, 0] = row0 + k * stride
+        b0, bstride = braking.ctypes.data, braking.strides[0]
+        y_vr, u_vr = _refs(self._y), _refs(self._u)
+        vr_e, vr_a, vr_b, vr_at = (_refs([v]) for v in (self._vr_estop, self._vr_acmd, self._vr_braking,
+                                                            self._vr_atrolley))
+        on, off = (c_int * 1)(1), (c_int * 1)(0)
+        estop = [addressof(on) if e else addressof(off) for e in self._estop.tolist()] \
+            if self._use_input else None
+        c_pl, c_pt = cp.component, ct.component
+        pl_set_bool, pl_set_real, pl_get_real, pl_get_bool, pl_step = \
+            cp.setBoolean, cp.setReal, cp.getReal, cp.getBoolean, cp.doStep
+        pt_get_real, pt_set_real, pt_step = ct.getReal, ct.setReal, ct.doStep
+        t = self._time
         k = self.k
+        self._fmu = None
         try:
             while k <= end:
-                self._fmu = plant
-                y = pt.getReal(y_vr)
-                self._fmu = planner
-                if self._use_input:
-                    pl.setBoolean(vr_e, [bool(estop[k])])
-                pl.setReal(u_vr, y[1:4])
-                a = pl.getReal(vr_a)[0]
-                braking[k] = pl.getBoolean(vr_b)[0]
-                rows[k, 0] = a
-                rows[k, 1:] = y
-                if k < n:
-                    t = self._time
+                row = row0 + k * stride
+                # plant outputs -> rows[k, 1:7]
+                if (st := pt_get_real(c_pt, y_vr, 6, row + 8)) > 1:
                     self._fmu = plant
-                    pt.setReal(vr_at, [a])
+                    raise self._exc_type("fmi2GetReal", st)
+                if estop is not None and (st := pl_set_bool(c_pl, vr_e, 1, estop[k])) > 1:
                     self._fmu = planner
-                    pl.doStep(t, h)
-                    self._fmu = plant
-                    pt.doStep(t, h)
-                    self._time = t + h
+                    raise self._exc_type("fmi2SetBoolean", st)
+                # v_trolley, theta, dtheta = rows[k, 2:5] -> planner
+                if (st := pl_set_real(c_pl, u_vr, 3, row + 16)) > 1:
+                    self._fmu = planner
+                    raise self._exc_type("fmi2SetReal", st)
+                # a_cmd -> rows[k, 0]; braking -> braking[k]
+                if (st := pl_get_real(c_pl, vr_a, 1, row)) > 1:
+                    self._fmu = planner
+                    raise self._exc_type("fmi2GetReal", st)
+                if (st := pl_get_bool(c_pl, vr_b, 1, b0 + k * bstride)) > 1:
+                    self._fmu = planner
+                    raise self._exc_type("fmi2GetBoolean", st)
+                if k < n:
+                    if (st := pt_set_real(c_pt, vr_at, 1, row)) > 1:       # a_trolley = rows[k, 0]
+                        self._fmu = plant
+                        raise self._exc_type("fmi2SetReal", st)
+                    if (st := pl_step(c_pl, t, h, 1)) > 1:
+                        self._fmu = planner
+                        raise self._exc_type("fmi2DoStep", st)
+                    if (st := pt_step(c_pt, t, h, 1)) > 1:
+                        self._fmu = plant
+                        raise self._exc_type("fmi2DoStep", st)
+                    t += h
                 k += 1
         except self._exc_type as exc:
-            self.k = k
+            self.k, self._time = k, t
             self._fail(exc, f"the communication point t = {k * h:.6g} s")
-        self.k = k
+        self.k, self._time = k, t
         return self.done
 
     def result(self) -> CosimResult:
@@ -712,7 +763,7 @@ class _Run:
         r = self._rows
         return CosimResult(
             self.scenario, "fmpy", self.estop, self.t, r[:, 0].copy(), *(r[:, i].copy() for i in range(1, 7)),
-            braking=self._braking.copy(), e_stop=self._estop.copy(), plan_feasible=feasible,
+            braking=self._braking != 0, e_stop=self._estop.copy(), plan_feasible=feasible,
             predicted_stop_time=stop_time, planner_safety_limit=limit, planner_residual_swing=residual,
             wall_time=_time.perf_counter() - self._t0, log=list(self.session.messages[self._log_start:]))
 
