@@ -10,12 +10,20 @@ Three timings of the same number of communication steps (default 5000 steps of 1
                 preallocated array) over two trivial pythonfmu FMUs with the same interface shape
                 (benchmarks/trivial_fmus/, built into a temporary folder);
   bare real     the same bare loop over our two real FMUs (a diagnostic: it separates the master's
-                own overhead, ours / bare real, from the work inside the FMUs).
+                own cost, ours / bare real, from the work inside the FMUs; bare real / bare trivial
+                is what the FMUs' own per-step work and the plan cost).
 
-cosim_throughput_ratio = ours / bare trivial (target ≥ 0.7). Each timing is the best of --repeats
-runs after one warm-up run. Also recorded: our run split at the e-stop (steps/s while cruising, the
-one communication point where the planner plans, steps/s while it replays the plan), which shows
-where the time goes.
+Both masters make the same FMI calls per communication point (get 6 plant outputs, set e_stop,
+set 3 measurements, get a_cmd, get braking, set a_trolley, doStep planner, doStep plant); the bare
+loop through FMU2Slave's convenience methods (a ctypes array and a list per call), ours on
+preallocated buffers (see cranebrake_fmi.cosim._Run.advance).
+
+cosim_throughput_ratio = ours / bare trivial over the full run, the plan included (target ≥ 0.7).
+Each timing is the best of --repeats runs after one warm-up run. Also recorded: our run split at
+the e-stop (steps/s while cruising, the one communication point where the planner plans, steps/s
+while it replays the plan; each the best of max(1, repeats // 2 + 1) split runs, taken separately,
+since the short cruise window is the most sensitive to a loaded machine), and the steps/s of all
+the other communication points, the plan point left out — which shows where the time goes.
 
   .venv/bin/python benchmarks/cosim_throughput.py [--steps 5000] [--repeats 5]
                                                   [--out benchmarks/results/cosim_throughput.json]
@@ -93,7 +101,7 @@ class Bare:
             fmus.append(fmu)
         ctrl, plant = fmus
         cvr, pvr = self.parts[0]["vr"], self.parts[1]["vr"]
-        # the same calls per communication point as cranebrake_fmi.cosim's master (Gauss-Seidel):
+        # the same FMI calls per communication point as cranebrake_fmi.cosim's master (Gauss-Seidel):
         # get plant outputs, set e_stop + 3 measurements, get a_cmd and braking, set a_trolley, 2 doSteps
         c_in = [cvr[n] for n in CTRL_IN]
         c_estop, c_out, c_braking = [cvr["e_stop"]], [cvr["a_cmd"]], [cvr["braking"]]
@@ -147,7 +155,14 @@ def phases(session, scenario) -> dict:
     run.result()
     rest = run.n - k_e
     return {"cruise_steps_per_s": k_e / (t1 - t0), "plan_point_s": t2 - t1,
-            "after_estop_steps_per_s": rest / (t3 - t2)}
+            "after_estop_steps_per_s": rest / (t3 - t2),
+            "excluding_plan_point_steps_per_s": (run.n - 1) / ((t1 - t0) + (t3 - t2))}
+
+
+def best_phases(session, scenario, runs: int) -> dict:
+    """`phases` over `runs` runs, each figure the best of the runs (rates: max; plan point: min)."""
+    splits = [phases(session, scenario) for _ in range(runs)]
+    return {key: (min if key == "plan_point_s" else max)(d[key] for d in splits) for key in splits[0]}
 
 
 def main(argv=None) -> int:
@@ -170,8 +185,7 @@ def main(argv=None) -> int:
         result = session.run(scenario)
         n_ours = _steps_of(result, args.steps)
         ours, ours_times = best_rate(lambda: session.run(scenario), n_ours, args.repeats)
-        split = max((phases(session, scenario) for _ in range(max(1, args.repeats // 2 + 1))),
-                    key=lambda d: d["after_estop_steps_per_s"])
+        split = best_phases(session, scenario, max(1, args.repeats // 2 + 1))
         bare_t = Bare(trivial["BenchTrivialController"], trivial["BenchTrivialPlant"], {}, {"v0": 0.27})
         bare_trivial, bare_trivial_times = best_rate(lambda: bare_t.run(args.steps), args.steps, args.repeats)
         bare_r = Bare(real["CraneBrakePlanner"], real["CranePlant"],
@@ -191,7 +205,8 @@ def main(argv=None) -> int:
         "ours_phases": split,
         "ours_steady_steps_per_s_vs_bare_trivial": {
             "cruise": split["cruise_steps_per_s"] / bare_trivial,
-            "after_estop": split["after_estop_steps_per_s"] / bare_trivial},
+            "after_estop": split["after_estop_steps_per_s"] / bare_trivial,
+            "excluding_plan_point": split["excluding_plan_point_steps_per_s"] / bare_trivial},
         "steps": {"ours": n_ours, "bare": args.steps, "step_size_s": STEP, "estop_time_s": ESTOP},
         "times_s": {"ours": ours_times, "bare_trivial": bare_trivial_times, "bare_real": bare_real_times},
         "scenario_metrics": metrics,
@@ -207,7 +222,9 @@ def main(argv=None) -> int:
           f"steps/s; ratio {ratio:.3f} (target {TARGET}): {'meets' if ratio >= TARGET else 'MISSES'}; "
           f"master overhead ours/bare-real {ours / bare_real:.3f}; ours cruising "
           f"{split['cruise_steps_per_s']:,.0f} steps/s, after the e-stop {split['after_estop_steps_per_s']:,.0f} "
-          f"steps/s, planning point {split['plan_point_s'] * 1e3:.0f} ms; wrote {args.out}")
+          f"steps/s, planning point {split['plan_point_s'] * 1e3:.0f} ms, all but the planning point "
+          f"{split['excluding_plan_point_steps_per_s']:,.0f} steps/s "
+          f"({split['excluding_plan_point_steps_per_s'] / bare_trivial:.3f}x); wrote {args.out}")
     return 0
 
 
