@@ -35,6 +35,13 @@ is kept as four Python floats and the linear step is the 4x5 product with the
 cached rows of ``expm(M h)`` written out in plain float arithmetic (numpy call
 overhead on a 5-vector is several times the arithmetic); the outputs are
 computed once per step, not on every read.
+
+``expm`` here is :func:`matrix_exponential` (a Padé approximant on numpy's
+matmul and solve for the usual small ``||M h||``, scipy's expm beyond), not
+``scipy.linalg.expm`` alone: scipy's LAPACK solve even on a 5x5 matrix wakes
+the OpenBLAS worker threads, which then spin for ~60 ms of CPU -- at the first
+step of every run, so on a loaded machine they took the core from the
+co-simulation while it cruised.  The two agree to ~1e-16 there.
 """
 from __future__ import annotations
 
@@ -43,11 +50,10 @@ from typing import Dict
 
 import numpy as np
 from scipy.integrate import solve_ivp
-from scipy.linalg import expm
 
 from .rig import require_finite
 
-__all__ = ["CranePlantModel", "OUTPUT_NAMES", "linear_system_matrix"]
+__all__ = ["CranePlantModel", "OUTPUT_NAMES", "linear_system_matrix", "matrix_exponential"]
 
 #: Output names, in the order returned by :meth:`CranePlantModel.output_vector`.
 OUTPUT_NAMES = ("x_trolley", "v_trolley", "theta", "dtheta", "x_payload", "v_payload")
@@ -55,6 +61,57 @@ OUTPUT_NAMES = ("x_trolley", "v_trolley", "theta", "dtheta", "x_payload", "v_pay
 _RTOL = 1e-12
 _ATOL = 1e-14
 _MAX_CACHE = 64
+
+
+# Padé coefficients b_0..b_m and the 1-norm bounds theta_m of Higham (2005), "The scaling and
+# squaring method for the matrix exponential revisited", Table 2.3 / eq. (2.3)-(2.4).
+_PADE = {
+    3: (120.0, 60.0, 12.0, 1.0),
+    5: (30240.0, 15120.0, 3360.0, 420.0, 30.0, 1.0),
+    7: (17297280.0, 8648640.0, 1995840.0, 277200.0, 25200.0, 1512.0, 56.0, 1.0),
+    9: (17643225600.0, 8821612800.0, 2075673600.0, 302702400.0, 30270240.0, 2162160.0, 110880.0,
+        3960.0, 90.0, 1.0),
+    13: (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0,
+         129060195264000.0, 10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0,
+         40840800.0, 960960.0, 16380.0, 182.0, 1.0),
+}
+_THETA = {3: 1.495585217958292e-2, 5: 2.539398330063230e-1, 7: 9.504178996162932e-1,
+          9: 2.097847961257068e0, 13: 5.371920351148152e0}
+
+
+def matrix_exponential(A) -> np.ndarray:
+    """``exp(A)`` of a small square matrix.
+
+    For ``||A||_1 <= 5.37`` (e.g. the plant's ``M h`` for h = 1 ms and L >= ~2 mm, or h = 10 ms
+    and L >= ~20 mm) a diagonal Padé approximant of degree 3/5/7/9/13 chosen from the 1-norm, no
+    scaling (Higham 2005; backward error at unit roundoff), on numpy's matmul and solve: unlike
+    ``scipy.linalg.expm`` it does not wake OpenBLAS's worker threads (see the module docstring).
+    Larger norms would need scaling and squaring, where scipy's Al-Mohy & Higham (2009) algorithm
+    is the more accurate one: those go to ``scipy.linalg.expm``."""
+    A = np.asarray(A, dtype=float)
+    norm = float(np.max(np.sum(np.abs(A), axis=0))) if A.size else 0.0
+    if not norm <= _THETA[13]:      # large, or not finite
+        from scipy.linalg import expm
+
+        return expm(A)
+    ident = np.eye(A.shape[0])
+    A2 = A @ A
+    for m in (3, 5, 7, 9):
+        if norm <= _THETA[m]:
+            b = _PADE[m]
+            power, u, v = ident, b[1] * ident, b[0] * ident
+            for k in range(2, m + 1, 2):
+                power = power @ A2
+                u = u + b[k + 1] * power
+                v = v + b[k] * power
+            u = A @ u
+            return np.linalg.solve(v - u, v + u)
+    A4 = A2 @ A2
+    A6 = A4 @ A2
+    b = _PADE[13]
+    u = A @ (A6 @ (b[13] * A6 + b[11] * A4 + b[9] * A2) + b[7] * A6 + b[5] * A4 + b[3] * A2 + b[1] * ident)
+    v = A6 @ (b[12] * A6 + b[10] * A4 + b[8] * A2) + b[6] * A6 + b[4] * A4 + b[2] * A2 + b[0] * ident
+    return np.linalg.solve(v - u, v + u)
 
 
 def linear_system_matrix(L: float, g: float, damping: float = 0.0) -> np.ndarray:
@@ -172,7 +229,7 @@ class CranePlantModel:
         if phi is None:
             if len(self._phi_cache) >= _MAX_CACHE:
                 self._phi_cache.clear()
-            phi = expm(self._M * h)
+            phi = matrix_exponential(self._M * h)
             self._phi_cache[h] = phi
         return phi
 
