@@ -71,6 +71,20 @@ class Measurement(NamedTuple):
         return None
 
 
+def _horner(table: tuple, t: float) -> float:
+    """u''(t) from a (breaks, reversed coefficients, duration, ...) table: BrakingPlan.command_at's
+    arithmetic in the same order, on Python floats (bisect instead of numpy's searchsorted)."""
+    breaks, coefficients, end = table[0], table[1], table[2]
+    if not 0.0 <= t < end:
+        return 0.0
+    m = bisect_right(breaks, t) - 1
+    tau = t - breaks[m]
+    value = 0.0
+    for coefficient in coefficients[m]:
+        value = value * tau + coefficient
+    return value
+
+
 @dataclass
 class EStopController:
     """Stateful controller; `command(t, m)` delivers the command for [t, next step), `step(t, h, m)` advances."""
@@ -94,7 +108,7 @@ class EStopController:
     _guess: float | None = field(default=None, repr=False)
     _state: EStopState | None = field(default=None, repr=False)
     _table_of: BrakingPlan | None = field(default=None, repr=False, compare=False)
-    _table: tuple = field(default=((), (), 0.0), repr=False, compare=False)
+    _table: tuple = field(default=((), (), 0.0, False), repr=False, compare=False)
 
     # -- outputs -----------------------------------------------------------------------------------
     @property
@@ -146,26 +160,25 @@ class EStopController:
     # -- internals ---------------------------------------------------------------------------------
     def _replay(self) -> tuple:
         """The plan's segment table as Python floats: (breaks, reversed coefficients per segment,
-        duration), built once per plan (the replay reads it every step)."""
+        duration, same), built once per plan (the replay reads it every step). `same`: the table
+        reproduces `plan.command_at` exactly at a sample of segments (checked once, at the build);
+        if it ever did not (a changed plan representation), the replay asks the plan itself."""
         plan = self.plan
         if plan is not self._table_of:
             r = plan.response
-            self._table = ([float(b) for b in r.breaks], [tuple(float(c) for c in row[::-1])
-                                                          for row in r.coefficients], plan.duration)
-            self._table_of = plan
+            breaks = [float(b) for b in r.breaks]
+            table = (breaks, [tuple(float(c) for c in row[::-1]) for row in r.coefficients], plan.duration)
+            count = len(breaks) - 1
+            probes = [(breaks[m] + breaks[m + 1]) / 2 for m in sorted({0, count // 3, 2 * count // 3, count - 1})
+                      if 0 <= m < count] + [breaks[0], breaks[-1]]
+            same = all(_horner(table, t) == plan.command_at(t) for t in probes)
+            self._table, self._table_of = (*table, same), plan
         return self._table
 
     def _command_at(self, t: float) -> float:
         """`self.plan.command_at(t)` (same arithmetic, same order) from the cached table."""
-        breaks, coefficients, end = self._replay()
-        if not 0.0 <= t < end:
-            return 0.0
-        m = bisect_right(breaks, t) - 1
-        tau = t - breaks[m]
-        value = 0.0
-        for coefficient in coefficients[m]:
-            value = value * tau + coefficient
-        return value
+        table = self._replay()
+        return _horner(table, t) if table[3] else self.plan.command_at(t)
 
     def _observe(self, m: Measurement) -> None:
         """The first step's measurement after the plan ended gives the residual swing."""
