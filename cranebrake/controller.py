@@ -23,7 +23,6 @@ Units SI; commands and measurements in the plant's x axis (the plan's travel fra
 from __future__ import annotations
 
 import math
-from bisect import bisect_right
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -71,20 +70,6 @@ class Measurement(NamedTuple):
         return None
 
 
-def _horner(table: tuple, t: float) -> float:
-    """u''(t) from a (breaks, reversed coefficients, duration, ...) table: BrakingPlan.command_at's
-    arithmetic in the same order, on Python floats (bisect instead of numpy's searchsorted)."""
-    breaks, coefficients, end = table[0], table[1], table[2]
-    if not 0.0 <= t < end:
-        return 0.0
-    m = bisect_right(breaks, t) - 1
-    tau = t - breaks[m]
-    value = 0.0
-    for coefficient in coefficients[m]:
-        value = value * tau + coefficient
-    return value
-
-
 @dataclass
 class EStopController:
     """Stateful controller; `command(t, m)` delivers the command for [t, next step), `step(t, h, m)` advances."""
@@ -107,8 +92,6 @@ class EStopController:
     _measure_residual: bool = field(default=False, repr=False)
     _guess: float | None = field(default=None, repr=False)
     _state: EStopState | None = field(default=None, repr=False)
-    _table_of: BrakingPlan | None = field(default=None, repr=False, compare=False)
-    _table: tuple = field(default=((), (), 0.0, False), repr=False, compare=False)
 
     # -- outputs -----------------------------------------------------------------------------------
     @property
@@ -118,7 +101,7 @@ class EStopController:
     @property
     def stop_time(self) -> float:
         """Predicted time from the e-stop to rest (s); 0 before an e-stop."""
-        return 0.0 if self.plan is None else self.origin - self._latched_at + self._replay()[2]
+        return 0.0 if self.plan is None else self.origin - self._latched_at + self.plan.duration
 
     @property
     def safety_limit(self) -> float:
@@ -141,7 +124,7 @@ class EStopController:
     def step(self, t: float, h: float, m: Measurement) -> None:
         """Advance over [t, t + h) with the inputs measured at t."""
         self._observe(m)
-        if self.mode == BRAKING and h > self._replay()[2]:
+        if self.mode == BRAKING and h > self.plan.duration:
             raise ValueError(f"communication step size {h!r} s is longer than the whole stop "
                              f"({self.plan.duration:.6g} s): the braking command cannot be held that long")
         guess, self._guess = self._guess, None
@@ -152,34 +135,12 @@ class EStopController:
             self._latch(t, t + h if delivered else t, m, delivered[1] if delivered else None, h)
         elif self.mode == REST and not m.e_stop:
             self.mode, self.plan = DRIVE, None
-        if self.mode == BRAKING and t + h >= self.origin + self._replay()[2] - 1e-9 * max(h, 1e-9):
+        if self.mode == BRAKING and t + h >= self.origin + self.plan.duration - 1e-9 * max(h, 1e-9):
             self.mode, self._measure_residual = REST, True
             self.log("info", f"plan complete at t = {t + h:.6g} s (e-stop to rest {self.stop_time:.6g} s)")
         self._last_step = h
 
     # -- internals ---------------------------------------------------------------------------------
-    def _replay(self) -> tuple:
-        """The plan's segment table as Python floats: (breaks, reversed coefficients per segment,
-        duration, same), built once per plan (the replay reads it every step). `same`: the table
-        reproduces `plan.command_at` exactly at a sample of segments (checked once, at the build);
-        if it ever did not (a changed plan representation), the replay asks the plan itself."""
-        plan = self.plan
-        if plan is not self._table_of:
-            r = plan.response
-            breaks = [float(b) for b in r.breaks]
-            table = (breaks, [tuple(float(c) for c in row[::-1]) for row in r.coefficients], plan.duration)
-            count = len(breaks) - 1
-            probes = [(breaks[m] + breaks[m + 1]) / 2 for m in sorted({0, count // 3, 2 * count // 3, count - 1})
-                      if 0 <= m < count] + [breaks[0], breaks[-1]]
-            same = all(_horner(table, t) == plan.command_at(t) for t in probes)
-            self._table, self._table_of = (*table, same), plan
-        return self._table
-
-    def _command_at(self, t: float) -> float:
-        """`self.plan.command_at(t)` (same arithmetic, same order) from the cached table."""
-        table = self._replay()
-        return _horner(table, t) if table[3] else self.plan.command_at(t)
-
     def _observe(self, m: Measurement) -> None:
         """The first step's measurement after the plan ended gives the residual swing."""
         if self._measure_residual and m.bad_value() is None:
@@ -197,7 +158,7 @@ class EStopController:
         if tau < 0.0:
             return self._pending
         eps = 1e-9 * (self.plan.cycle_time or 1e-3)
-        return _clip(self.plan.direction * self._command_at(tau + eps), self.rig.a_max)
+        return _clip(self.plan.direction * self.plan.command_at(tau + eps), self.rig.a_max)
 
     def _latch(self, seen: float, origin: float, m: Measurement, pending: float | None, h: float):
         """Plan from the state at `origin` (measured at `seen`, advanced under `pending` if origin > seen)."""

@@ -70,7 +70,7 @@ class BrakingPlan:
         self.response = PiecewiseInput(breaks, coefficients, rig.omega, rig.length, start)
 
     # -- the command -------------------------------------------------------------------------------
-    @property
+    @cached_property
     def duration(self) -> float:
         """Time from the e-stop to the end of the command (s)."""
         return float(self.response.breaks[-1])
@@ -83,16 +83,7 @@ class BrakingPlan:
 
     def command_at(self, t: float) -> float:
         """u''(t) (m/s², travel frame) from the segment table alone; 0 outside [0, duration)."""
-        b = self.response.breaks
-        if not 0.0 <= t < b[-1]:
-            return 0.0
-        m = int(np.searchsorted(b, t, side="right")) - 1
-        c = self.response.coefficients[m]
-        tau = t - b[m]
-        value = 0.0
-        for coefficient in c[::-1]:
-            value = value * tau + coefficient
-        return float(value)
+        return self.response.acceleration_at(t) if 0.0 <= t < self.duration else 0.0
 
     def at_time(self, t) -> Sample:
         """(u'', u', u, θ, θ', x_p) at time(s) t (s from the e-stop), travel frame; after the end, free motion."""

@@ -163,6 +163,17 @@ class PiecewiseInput:
         dtheta = z.real
         return Response(acc, vel, pos, theta, dtheta, pos - L * theta, vel - L * dtheta)
 
+    def acceleration_at(self, t: float) -> float:
+        """u''(t) at one time (Horner on plain floats; 0 after the last break): a controller's replay."""
+        breaks, coefficients = self._tables[:2]
+        t = max(t, breaks[0])
+        m = bisect.bisect_right(breaks, t) - 1
+        tau = t - breaks[m]
+        value = 0.0
+        for c in reversed(coefficients[m]):
+            value = value * tau + c
+        return value
+
     @cached_property
     def _tables(self):
         """Breaks, padded coefficients and break states as Python lists, for `_at_scalar`."""
