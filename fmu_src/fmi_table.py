@@ -60,67 +60,42 @@ class TableSlave(Fmi2Slave):
                 plain[kind][vr] = name
             if var.setter is not None:   # pythonfmu's default setter: setattr(self, name, value)
                 settable[kind][vr] = name
-        self._real_plain, self._real_getters, self._real_settable = plain[Real], getters[Real], settable[Real]
-        self._bool_plain, self._bool_getters, self._bool_settable = \
-            plain[Boolean], getters[Boolean], settable[Boolean]
-        self._int_plain, self._int_getters, self._int_settable = \
-            plain[Integer], getters[Integer], settable[Integer]
+        self._plain, self._getters, self._settable = plain, getters, settable
 
     # -- the importer's getters and setters: pythonfmu's semantics, dispatched through the tables ----
     # (a value reference of another type, or an unknown one, goes to pythonfmu: TypeError / KeyError)
-    def get_real(self, vrs):
-        plain, getters, out = self._real_plain, self._real_getters, []
+    def _get(self, kind, convert, vrs, fallback):
+        plain, getters = self._plain[kind], self._getters[kind]
         try:
-            for vr in vrs:
-                name = plain.get(vr)
-                out.append(float(getattr(self, name) if name is not None else getters[vr]()))
+            return [convert(getattr(self, plain[vr]) if vr in plain else getters[vr]()) for vr in vrs]
         except KeyError:
-            return super().get_real(vrs)
-        return out
+            return fallback(vrs)
 
-    def get_boolean(self, vrs):
-        plain, getters, out = self._bool_plain, self._bool_getters, []
+    def _set(self, kind, vrs, values, fallback):
+        names = self._settable[kind]
         try:
-            for vr in vrs:
-                name = plain.get(vr)
-                out.append(bool(getattr(self, name) if name is not None else getters[vr]()))
+            for vr, value in zip(vrs, values):
+                setattr(self, names[vr], value)
         except KeyError:
-            return super().get_boolean(vrs)
-        return out
+            fallback(vrs, values)
+
+    def get_real(self, vrs):
+        return self._get(Real, float, vrs, super().get_real)
 
     def get_integer(self, vrs):
-        plain, getters, out = self._int_plain, self._int_getters, []
-        try:
-            for vr in vrs:
-                name = plain.get(vr)
-                out.append(int(getattr(self, name) if name is not None else getters[vr]()))
-        except KeyError:
-            return super().get_integer(vrs)
-        return out
+        return self._get(Integer, int, vrs, super().get_integer)
+
+    def get_boolean(self, vrs):
+        return self._get(Boolean, bool, vrs, super().get_boolean)
 
     def set_real(self, vrs, values):
-        names = self._real_settable
-        try:
-            for vr, value in zip(vrs, values):
-                setattr(self, names[vr], value)
-        except KeyError:
-            super().set_real(vrs, values)
-
-    def set_boolean(self, vrs, values):
-        names = self._bool_settable
-        try:
-            for vr, value in zip(vrs, values):
-                setattr(self, names[vr], value)
-        except KeyError:
-            super().set_boolean(vrs, values)
+        self._set(Real, vrs, values, super().set_real)
 
     def set_integer(self, vrs, values):
-        names = self._int_settable
-        try:
-            for vr, value in zip(vrs, values):
-                setattr(self, names[vr], value)
-        except KeyError:
-            super().set_integer(vrs, values)
+        self._set(Integer, vrs, values, super().set_integer)
+
+    def set_boolean(self, vrs, values):
+        self._set(Boolean, vrs, values, super().set_boolean)
 
     def _guarded(self, name: str, getter, start):
         """`getter` that never raises nor returns NaN/inf: on failure, log and return the last good value."""
