@@ -1,8 +1,9 @@
 """Extrema of a plan's exact response, found from the closed form (no re-simulation).
 
-Positions are sampled densely on every segment (at least 32 points per swing period), every local
-maximum is refined by Newton's method on its derivative (x_p'' = g θ, u'' is the command), and
-accelerations and velocities are maximised exactly per polynomial segment.
+The payload position is sampled densely on every segment (at least 32 points per swing period) and every
+local maximum is refined by safeguarded Newton on x_p' (x_p'' = g θ). The trolley position is exact at
+the breaks and the roots of u'; accelerations and velocities are exact per polynomial segment (roots
+in closed form up to degree 2, above that one bracketed root between consecutive roots of the derivative).
 """
 from __future__ import annotations
 
