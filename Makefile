@@ -18,8 +18,15 @@ run: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
+# the long property run, one shard per core (SHARDS=n to choose), then the shards' records summed
+SHARDS ?= $(shell nproc)
 test-long: $(STAMP)
-	$(PY) -m pytest -q -m long
+	mkdir -p build; rm -f build/property-stats/long-*.json
+	pids=""; for k in $$(seq 0 $$(($(SHARDS) - 1))); do \
+	  CRANEBRAKE_PROPERTY_SHARD=$$k/$(SHARDS) $(PY) -m pytest -q -p no:cacheprovider -m long \
+	    > build/test-long.shard$$k.log 2>&1 & pids="$$pids $$!"; done; \
+	rc=0; for p in $$pids; do wait $$p || rc=1; done; \
+	tail -n 3 build/test-long.shard*.log; $(PY) tests/property_stats.py; exit $$rc
 
 bench: $(STAMP)
 	$(PY) benchmarks/run_all.py

@@ -8,7 +8,10 @@ and nothing else ever escapes.
 Runs and what they record (JSON in build/property-stats/<test>.json, rewritten after every example, so
 a long run stopped early still leaves its count; also printed at the end with `pytest -s`):
 - default run (`pytest`): derandomized (same examples every run), a few hundred examples in ~1-2 min;
-- `make test-long` (`pytest -m long`): the `cranebrake-long` profile, 10^4 random examples per test.
+- `make test-long` (`pytest -m long`): the `cranebrake-long` profile, 10^4 random examples per test,
+  split over one process per core: with CRANEBRAKE_PROPERTY_SHARD=k/n a process runs its share
+  ceil(10^4 / n) of every long test and records it as <test>.shard<k>of<n>.json; `property_stats.py`
+  then sums the shards into <test>.json (`make test-long` does all of it).
 The record holds the number of plans checked, feasible/infeasible counts, the worst residual swing
 (ODE, rad) with the example that gave it, and the inputs that hit a known library bug (see the strict
 regression tests at the end; such examples would be counted, not hidden).
@@ -37,7 +40,10 @@ STATS_DIR = Path(os.environ.get("CRANEBRAKE_PROPERTY_STATS",
 _COMMON = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
                phases=[Phase.explicit, Phase.reuse, Phase.generate, Phase.target])
 settings.register_profile("cranebrake-default", derandomize=True, database=None, **_COMMON)
-settings.register_profile("cranebrake-long", max_examples=10_000, **_COMMON)
+SHARD, SHARDS = (int(x) for x in os.environ.get("CRANEBRAKE_PROPERTY_SHARD", "0/1").split("/"))
+LONG_EXAMPLES = int(os.environ.get("CRANEBRAKE_LONG_EXAMPLES", 10_000))  # per test, over all shards
+# no example database: shards run at once and must not replay each other's examples
+settings.register_profile("cranebrake-long", max_examples=-(-LONG_EXAMPLES // SHARDS), database=None, **_COMMON)
 DEFAULT = settings.get_profile("cranebrake-default")
 LONG = settings.get_profile("cranebrake-long")
 
@@ -53,7 +59,8 @@ class Record:
     """Counts and the worst residual of one property test, written to STATS_DIR/<name>.json."""
 
     def __init__(self, name: str):
-        self.path = STATS_DIR / f"{name}.json"
+        shard = f".shard{SHARD}of{SHARDS}" if SHARDS > 1 and name.startswith("long-") else ""
+        self.path = STATS_DIR / f"{name}{shard}.json"
         self.data = dict(test=name, plans=0, feasible=0, infeasible=0, worst_residual=0.0, worst_case=None,
                          known_bug_hits=[], started=time.strftime("%Y-%m-%d %H:%M:%S"), elapsed_s=0.0)
         self._t0 = time.monotonic()
