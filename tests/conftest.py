@@ -1,9 +1,25 @@
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from cranebrake import verify
 
 LIMIT_TOL = 1e-9  # m, m/s²: rounding allowed on the 0.1 ms grid
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="session")
+def fmu_build(tmp_path_factory) -> Path:
+    """build_fmu.py's output (both FMUs, the SSP, the cross-check files), built once per test session;
+    tests read it and may add files of their own, but change nothing in it."""
+    out = tmp_path_factory.mktemp("fmus")
+    proc = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--build-dir", str(out)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return out
 
 
 def check_plan_by_ode(plan, residual_tol=1e-9, speed_tol=1e-9, dt=1e-4, with_final=False):

@@ -52,21 +52,18 @@ def _explicit_python_env(**extra) -> dict:
 
 
 @pytest.fixture(scope="module")
-def chost_setup(tmp_path_factory):
-    out = tmp_path_factory.mktemp("chost")
-    proc = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--build-dir", str(out),
-                           "--no-ssp", "--no-cross-check"], cwd=ROOT, capture_output=True, text=True,
-                          timeout=600)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
+def chost_setup(fmu_build, tmp_path_factory):
+    out = fmu_build
+    unzipped = tmp_path_factory.mktemp("chost")
     dirs = {}
     for model in MODELS:
-        d = out / "unzipped" / model
+        d = unzipped / model
         with zipfile.ZipFile(out / f"{model}.fmu") as z:
             z.extractall(d)
         dirs[model] = d
     include = Path(fmpy.__file__).parent / "c-code"
     assert (include / "fmi2FunctionTypes.h").is_file(), "FMPy no longer ships the FMI 2.0 headers"
-    exe = out / "chost"
+    exe = unzipped / "chost"
     proc = subprocess.run([CC, "-std=c11", "-O2", "-Wall", "-Wextra", f"-I{include}",
                            "-o", str(exe), str(CHOST / "chost.c"), "-ldl", "-lm"],
                           capture_output=True, text=True, timeout=120)

@@ -26,12 +26,8 @@ CASES = [(L, v) for L in (0.5, 1.5) for v in (0.27, 0.6)]
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    out = tmp_path_factory.mktemp("cosim_fmus")
-    proc = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--build-dir", str(out)],
-                          cwd=ROOT, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    return out
+def built(fmu_build):
+    return fmu_build
 
 
 @pytest.fixture(scope="module")

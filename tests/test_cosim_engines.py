@@ -1,7 +1,6 @@
 """libcosim / FMPy engines on the CranePlant FMU (and the full SSP once the planner exists)."""
 from __future__ import annotations
 
-import subprocess
 import sys
 import zipfile
 from pathlib import Path
@@ -54,12 +53,9 @@ PLANT_ONLY_SSD = """<?xml version="1.0" encoding="UTF-8"?>
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    out = tmp_path_factory.mktemp("engines")
-    proc = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--build-dir", str(out)],
-                          cwd=ROOT, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    ssp = out / "plant_only.ssp"
+def built(fmu_build, tmp_path_factory):
+    out = fmu_build
+    ssp = tmp_path_factory.mktemp("engines") / "plant_only.ssp"
     with zipfile.ZipFile(ssp, "w") as z:
         z.writestr("SystemStructure.ssd", PLANT_ONLY_SSD)
         z.write(out / "CranePlant.fmu", "resources/CranePlant.fmu")

@@ -7,7 +7,6 @@ reproduce its _ref.csv.  The tests also pin down how FMPy applies the inputs (at
 """
 from __future__ import annotations
 
-import subprocess
 import sys
 from pathlib import Path
 
@@ -27,12 +26,8 @@ TOL = 1e-12
 
 
 @pytest.fixture(scope="module")
-def cross_check(tmp_path_factory):
-    out = tmp_path_factory.mktemp("cross_check")
-    proc = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--build-dir", str(out), "--no-ssp"],
-                          cwd=ROOT, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    return out
+def cross_check(fmu_build):
+    return fmu_build
 
 
 def _variables(fmu: Path, causality: str) -> list[str]:

@@ -104,12 +104,8 @@ def worker(fmu_dir: str, tmp: str, out_path: str) -> None:
 
 # ============================================================================================ pytest
 @pytest.fixture(scope="module")
-def fmu_dir(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("lifecycle_fmus")
-    proc = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--no-ssp", "--build-dir", str(out)],
-                          cwd=ROOT, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    return out
+def fmu_dir(fmu_build) -> Path:
+    return fmu_build
 
 
 @pytest.fixture(scope="module")
