@@ -336,7 +336,7 @@ def run_case(world, case: dict) -> dict:
 
     def do_fault():
         """The faulty attempt at step `case['step']`, then the master's repair; returns when done."""
-        k, t = loop.k, loop.t
+        t = loop.t
         m0, n0 = len(loop.pn.messages), len(loop.pl.messages)
         rec = dict(t=t)
         if kind == "planner_input":
