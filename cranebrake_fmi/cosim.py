@@ -675,6 +675,11 @@ class _Run:
     def abort(self) -> None:
         self.finished = True
 
+    def _failed_call(self, fmu, function: str, status: int):
+        """A per-step FMI call returned worse than fmi2Warning: FMPy's exception, naming the FMU."""
+        self._fmu = fmu
+        raise self._exc_type(function, status)
+
     def advance(self, steps: Optional[int] = None) -> bool:
         """Do up to ``steps`` communication points (all remaining if None); returns :attr:`done`.
 
@@ -711,32 +716,24 @@ class _Run:
                 row = row0 + k * stride
                 # plant outputs -> rows[k, 1:7]
                 if (st := pt_get_real(c_pt, y_vr, 6, row + 8)) > 1:
-                    self._fmu = plant
-                    raise self._exc_type("fmi2GetReal", st)
+                    self._failed_call(plant, "fmi2GetReal", st)
                 if estop is not None and (st := pl_set_bool(c_pl, vr_e, 1, estop[k])) > 1:
-                    self._fmu = planner
-                    raise self._exc_type("fmi2SetBoolean", st)
+                    self._failed_call(planner, "fmi2SetBoolean", st)
                 # v_trolley, theta, dtheta = rows[k, 2:5] -> planner
                 if (st := pl_set_real(c_pl, u_vr, 3, row + 16)) > 1:
-                    self._fmu = planner
-                    raise self._exc_type("fmi2SetReal", st)
+                    self._failed_call(planner, "fmi2SetReal", st)
                 # a_cmd -> rows[k, 0]; braking -> braking[k]
                 if (st := pl_get_real(c_pl, vr_a, 1, row)) > 1:
-                    self._fmu = planner
-                    raise self._exc_type("fmi2GetReal", st)
+                    self._failed_call(planner, "fmi2GetReal", st)
                 if (st := pl_get_bool(c_pl, vr_b, 1, b0 + k * bstride)) > 1:
-                    self._fmu = planner
-                    raise self._exc_type("fmi2GetBoolean", st)
+                    self._failed_call(planner, "fmi2GetBoolean", st)
                 if k < n:
                     if (st := pt_set_real(c_pt, vr_at, 1, row)) > 1:       # a_trolley = rows[k, 0]
-                        self._fmu = plant
-                        raise self._exc_type("fmi2SetReal", st)
+                        self._failed_call(plant, "fmi2SetReal", st)
                     if (st := pl_step(c_pl, t, h, 1)) > 1:
-                        self._fmu = planner
-                        raise self._exc_type("fmi2DoStep", st)
+                        self._failed_call(planner, "fmi2DoStep", st)
                     if (st := pt_step(c_pt, t, h, 1)) > 1:
-                        self._fmu = plant
-                        raise self._exc_type("fmi2DoStep", st)
+                        self._failed_call(plant, "fmi2DoStep", st)
                     t += h
                 k += 1
         except self._exc_type as exc:
