@@ -18,14 +18,19 @@ from .response import PlantState, swing_moments
 from .rig import Rig
 
 
+def complex_times_real(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a @ b for complex a and real b, as two real products: numpy's mixed complex @ real matmul takes a
+    non-BLAS path, ~300x slower (8 ms vs 22 us for a sampled basis of 2558 cycles)."""
+    return a.real @ b + 1j * (a.imag @ b)
+
+
 def swing_moments_of(basis: Basis, omegas) -> np.ndarray:
     """∫_0^T b_j(s) e^{-i w s} ds for every basis function and every w in `omegas`: shape (len, N)."""
     omegas = np.atleast_1d(np.asarray(omegas, float))[:, None]
     start, dur = basis.breaks[:-1], basis.breaks[1:] - basis.breaks[:-1]
     n, segments, order = basis.columns.shape
     I = (swing_moments(order, omegas, dur[None, :]) * np.exp(-1j * omegas * start)[:, :, None]).reshape(len(omegas), -1)
-    columns = basis.columns.reshape(n, -1).T
-    return I.real @ columns + 1j * (I.imag @ columns)  # (numpy's complex @ real matmul is not BLAS: ~300x slower)
+    return complex_times_real(I, basis.columns.reshape(n, -1).T)
 
 
 def velocity_moments_of(basis: Basis) -> np.ndarray:

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from .response import PiecewiseInput
+from .response import FEW_SEGMENTS, PiecewiseInput
 
 POINTS_PER_PERIOD = 32
 PEAK_TOL = 1e-14  # m: a payload maximum is refined until it is exact to this
@@ -21,7 +21,7 @@ def dense_times(breaks: np.ndarray, period: float, per_period: int = POINTS_PER_
     """Every break plus uniformly spaced interior points, at least `per_period` per swing period."""
     dur = breaks[1:] - breaks[:-1]
     counts = np.maximum(1, np.ceil(dur * (per_period / period)).astype(int))
-    if len(dur) <= 16:  # few segments: plain Python is cheaper than the vectorised form below
+    if len(dur) <= FEW_SEGMENTS:  # few segments: plain Python is cheaper than the vectorised form below
         b, d = breaks.tolist(), dur.tolist()
         times = [b[m] + j * d[m] / n for m, n in enumerate(counts.tolist()) for j in range(n)]
         times.append(b[-1])

@@ -26,6 +26,7 @@ POSITION_TOL = 1e-10      # m: allowed overshoot of X by rounding
 ACCEL_MARGIN = 1e-9       # relative: feasibility asks peak ≤ a_max (1 - margin)
 SCAN_PER_PERIOD = 32      # shaping times tried per swing period in the scan
 LP_PIECES = 128           # up to this many constant pieces, |u''| is imposed on every one from the start
+ACC_INTERVALS = 64        # else |u''| starts on a uniform grid of this many intervals (the exchange adds more)
 EXCHANGE_TOL = 1e-8       # relative: the exchange stops once the exact peak is this close to the LP's
 SHAPING_TIME_TOL = 1e-10  # s: the shortest shaping time is located to this
 # the LPs are tiny (N + 1 columns, a few hundred rows): presolve costs more than it saves
@@ -94,7 +95,7 @@ class ShapingProblem:
         pos_t, acc_t, exact_acc = self._initial_grids(T, basis)
         pos_t = np.union1d(pos_t, self._hints[0] * T)
         acc_t = np.union1d(acc_t, self._hints[1] * T)
-        spacing = T / 64
+        spacing = T / ACC_INTERVALS
         band = self.robust.rows(basis) if self.robust is not None else None
         responses = self._responses(basis)
         for _ in range(rounds):
@@ -123,7 +124,8 @@ class ShapingProblem:
     def _initial_grids(self, T: float, basis: Basis):
         """Where the LP first imposes the limits: positions at 48 points per swing period (on every segment,
         or uniformly when segments are shorter than that, e.g. one per controller cycle); |u''| at every
-        constant piece when there are at most LP_PIECES (exact), else at 65 points, refined by the exchange.
+        constant piece when there are at most LP_PIECES (exact), else at ACC_INTERVALS + 1 points, refined
+        by the exchange.
         Returns (position times, acceleration times, whether the acceleration rows are exact)."""
         period, M = self.rig.period, len(basis.breaks) - 1
         per_period = 48
@@ -133,7 +135,7 @@ class ShapingProblem:
             pos_t = extrema.dense_times(basis.breaks, period, per_period)[1:]
         if basis.piecewise_constant and M <= LP_PIECES:
             return pos_t, basis.breaks[:-1], True
-        return pos_t, np.linspace(0.0, T, 65), False
+        return pos_t, np.linspace(0.0, T, ACC_INTERVALS + 1), False
 
     def _decided(self, T, basis, p, check: "Check", lp_peak: float) -> bool:
         """Feasibility at T is certain and the peak known to 10 % of its distance from a_max: the LP's

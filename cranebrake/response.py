@@ -176,7 +176,7 @@ class PiecewiseInput:
 
     @cached_property
     def _tables(self):
-        """Breaks, padded coefficients and break states as Python lists, for `_at_scalar`."""
+        """Breaks, padded coefficients and break states as Python lists, for the one-time queries."""
         return (self.breaks.tolist(), self._padded.tolist(), self.u_at_breaks.tolist(),
                 self.v_at_breaks.tolist(), self.z_at_breaks.tolist())
 

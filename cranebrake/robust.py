@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .conditions import swing_moments_of
+from .conditions import complex_times_real, swing_moments_of
 from .families import Basis
 from .response import PlantState
 from .rig import Rig, require_finite
@@ -70,8 +70,7 @@ class RobustBand:
     def worst_ratio(self, basis: Basis, p) -> float:
         """max over the band of residual / allowed residual (≤ 1 means the band is met)."""
         const, moments, bound = self._terms(basis, CHECK_SAMPLES)
-        p = np.asarray(p, float)
-        return float(np.max(np.abs(const + moments.real @ p + 1j * (moments.imag @ p)) / bound))
+        return float(np.max(np.abs(const + complex_times_real(moments, np.asarray(p, float))) / bound))
 
 
 def robust_band(rig: Rig, travel_state, braking_time: float, swing_at_td: PlantState, tolerance: float):
