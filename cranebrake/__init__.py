@@ -1,5 +1,7 @@
 """cranebrake: shaped-input emergency braking for overhead cranes (Al-Fadhli, Alghanim, Khorshid 2025)."""
+__version__ = "0.1.0"  # the package version (pyproject reads it; the FMUs carry it)
+
 from .plan import BrakingPlan, plan_stop
 from .rig import EStopState, Rig
 
-__all__ = ["BrakingPlan", "EStopState", "Rig", "plan_stop"]
+__all__ = ["__version__", "BrakingPlan", "EStopState", "Rig", "plan_stop"]

@@ -10,20 +10,46 @@ import json
 import math
 import sys
 
+from . import __version__
 from .baselines import all_baselines
 from .families import FAMILIES
-from .plan import plan_stop
+from .plan import DEFAULT_MAX_PERIODS, plan_stop
+from .progress import Progress
 from .rig import EStopState, Rig, STANDARD_GRAVITY
 from .singular import singular_times
+
+MAX_CYCLE_TIME = 1.0          # s, the planner FMU's declared cycle_time range (0, 1]
+MAX_SEARCH_PERIODS = 100      # --max-shaping-time, --shaping-time, singular-times --max-time: swing periods
 
 
 class UsageError(Exception):
     pass
 
 
+class DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Every option's default in --help: appended as "(default: X)" unless the help already says it."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if "default" in text or action.required or action.default is argparse.SUPPRESS \
+                or isinstance(action, (argparse._StoreTrueAction, argparse._VersionAction)) \
+                or not action.option_strings:
+            return text
+        return text + (" (default: none)" if action.default is None else " (default: %(default)s)")
+
+
 class Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", DefaultsHelpFormatter)
+        super().__init__(*args, **kwargs)
+
     def error(self, message):
         raise UsageError(f"{self.prog}: {message}")
+
+
+def out_of_range(option: str, value, allowed: str) -> UsageError:
+    """Exit 2 with a message naming the option, its value and the allowed range."""
+    return UsageError(f"cranebrake: {option} {value!r} is out of range: {allowed}")
 
 
 def _rig_args(p, with_vmax=True):
@@ -38,7 +64,8 @@ def _rig_args(p, with_vmax=True):
 def build_parser() -> Parser:
     parser = Parser(prog="cranebrake", description="Shaped-input emergency braking for overhead cranes "
                     "(Al-Fadhli, Alghanim, Khorshid 2025). SI units; x forward in the direction of travel.")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
+    parser.add_argument("--version", action="version", version=f"cranebrake {__version__}")
+    sub = parser.add_subparsers(dest="command", parser_class=Parser)
 
     p = sub.add_parser("plan", help="plan an emergency stop and verify its limits",
                        description="Braking stage (eq. 11) then the shortest feasible shaping stage.")
@@ -49,12 +76,16 @@ def build_parser() -> Parser:
     p.add_argument("--shaping-time", type=float, default=None, help="fixed shaping duration T [s] (default: shortest)")
     p.add_argument("--max-shaping-time", type=float, default=None,
                    help="longest T searched [s] (default 20 swing periods)")
-    p.add_argument("--cycle-time", type=float, default=None, help="controller cycle h [s]: plan on its grid")
+    p.add_argument("--cycle-time", type=float, default=None,
+                   help=f"controller cycle h [s], 0 < h ≤ {MAX_CYCLE_TIME:g}: plan on its grid (default: none, continuous)")
     p.add_argument("--robust", type=float, default=0.0, metavar="E",
                    help="keep the residual swing ≤ 5%% of the swing at t_d for cable lengths L(1 ± E) (default 0)")
     p.add_argument("--initial-angle", type=float, default=0.0, help="swing angle θ0 at the e-stop [rad]")
     p.add_argument("--initial-rate", type=float, default=0.0, help="swing rate θ0' at the e-stop [rad/s]")
     p.add_argument("--plot", metavar="FILE.png", help="write acceleration, velocity, swing and position plots")
+    p.add_argument("--csv", metavar="FILE", help="write the stop for a PLC or drive: time, acceleration, velocity, "
+                   "position, theta, dtheta, payload_position (SI, from the e-stop); with --cycle-time one row "
+                   "per cycle, the acceleration held over it, else a 1 ms sampling")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(run=cmd_plan)
 
@@ -71,7 +102,8 @@ def build_parser() -> Parser:
     s.add_argument("--gravity", type=float, default=STANDARD_GRAVITY, help="g [m/s²] (default 9.81)")
     s.add_argument("--shaper", choices=["steps", "poly"], default="steps", help="shaping family")
     s.add_argument("--inputs", type=int, default=3, help="must be 3")
-    s.add_argument("--max-time", type=float, required=True, help="largest shaping duration [s]")
+    s.add_argument("--max-time", type=float, required=True,
+                   help=f"largest shaping duration [s], at most {MAX_SEARCH_PERIODS} swing periods")
     s.add_argument("--json", action="store_true", help='print {"singular_times": [...]}')
     s.set_defaults(run=cmd_singular)
     try:
@@ -109,19 +141,41 @@ def emit_json(obj) -> None:
     print(json.dumps(json_safe(obj)))
 
 
+def _check_plan_ranges(args, rig: Rig) -> None:
+    """Options whose value no plan can use: exit 2 naming them (instead of an infeasibility report)."""
+    if args.cycle_time is not None and not 0.0 < args.cycle_time <= MAX_CYCLE_TIME:
+        raise out_of_range("--cycle-time", args.cycle_time, f"0 < h ≤ {MAX_CYCLE_TIME:g} s")
+    longest = MAX_SEARCH_PERIODS * rig.period
+    for option, value in (("--shaping-time", args.shaping_time), ("--max-shaping-time", args.max_shaping_time)):
+        if value is not None and not 0.0 < value <= longest:
+            raise out_of_range(option, value, f"0 < T ≤ {MAX_SEARCH_PERIODS} swing periods = {longest:.6g} s "
+                                              f"at L = {rig.length:g} m (default {DEFAULT_MAX_PERIODS} periods)")
+
+
 def cmd_plan(args) -> int:
     rig = _rig(args)
     state = EStopState(args.speed, args.initial_angle, args.initial_rate)
-    plan = plan_stop(rig, state, args.shaper, args.inputs, shaping_time=args.shaping_time,
-                     max_shaping_time=args.max_shaping_time, cycle_time=args.cycle_time, robust=args.robust)
+    _check_plan_ranges(args, rig)
+    with Progress("cranebrake plan") as progress:
+        plan = plan_stop(rig, state, args.shaper, args.inputs, shaping_time=args.shaping_time,
+                         max_shaping_time=args.max_shaping_time, cycle_time=args.cycle_time, robust=args.robust,
+                         progress=progress)
     out = plan.summary()
     if args.plot:
         from .plots import plot_plan
         plot_plan(plan, args.plot)
+    csv_note = None
+    if args.csv:
+        from .export import write_plan_csv
+        if plan.feasible:
+            rows = write_plan_csv(plan, args.csv, args.cycle_time)
+            csv_note = f"  csv written to {args.csv} ({rows} rows)"
+        else:
+            print(f"cranebrake plan: no feasible stop, {args.csv} not written", file=sys.stderr)
     if args.json:
         emit_json(out)
     else:
-        print(_plan_text(out, args.plot))
+        print(_plan_text(out, args.plot) + ("\n" + csv_note if csv_note else ""))
     return 0 if plan.feasible else 1
 
 
@@ -187,6 +241,10 @@ def cmd_compare(args) -> int:
 
 
 def cmd_singular(args) -> int:
+    rig = Rig(args.length, 1.0, args.gravity)
+    if not 0.0 < args.max_time <= MAX_SEARCH_PERIODS * rig.period:
+        raise out_of_range("--max-time", args.max_time, f"0 < T ≤ {MAX_SEARCH_PERIODS} swing periods = "
+                                                        f"{MAX_SEARCH_PERIODS * rig.period:.6g} s at L = {rig.length:g} m")
     times = singular_times(Rig(args.length, 1.0, args.gravity), args.shaper, args.max_time, args.inputs)
     if args.json:
         emit_json({"singular_times": times})
@@ -199,6 +257,9 @@ def main(argv=None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
+        if args.command is None:   # a bare `cranebrake`: the help
+            parser.print_help()
+            return 0
         return args.run(args)
     except UsageError as exc:
         print(exc, file=sys.stderr)
