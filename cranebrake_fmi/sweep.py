@@ -40,11 +40,14 @@ dask, tqdm, pyarrow, matplotlib and the FMI master are imported when a sweep run
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import itertools
 import math
 import os
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -127,7 +130,27 @@ def parse_config(doc: dict, where: str = "sweep config") -> tuple[dict, dict]:
     for key, v in fixed.items():
         if isinstance(v, (list, dict)):
             raise ValueError(f"{where}: [scenario] {key} must be a scalar (lists go in [sweep]), got {v!r}")
+        check_type(f"{where}: [scenario] {key}", key, v, known[key])
+    for key, values in axes.items():
+        for v in values:
+            check_type(f"{where}: [sweep] {key}", key, v, known[key])
     return dict(fixed), dict(axes)
+
+
+def check_type(where: str, key: str, value, default) -> None:
+    """ValueError (exit 2) naming the key and the value when a TOML value has the wrong type for the field
+    (a number for the float fields, an integer for inputs, a string for shaper, a boolean for nonlinear).
+    Values of the right type but out of range are the scenario's business: an error row."""
+    if isinstance(default, bool):
+        ok, kind = isinstance(value, bool), "a boolean"
+    elif isinstance(default, int):
+        ok, kind = isinstance(value, int) and not isinstance(value, bool), "an integer"
+    elif isinstance(default, str):
+        ok, kind = isinstance(value, str), "a string"
+    else:  # float fields (and stop_time, default None)
+        ok, kind = isinstance(value, (int, float)) and not isinstance(value, bool), "a number"
+    if not ok:
+        raise ValueError(f"{where} = {value!r} has the wrong type: {key} must be {kind}")
 
 
 def _coerce(key: str, value, default):
@@ -378,9 +401,26 @@ def _connect(workers, scheduler):
         # with the dashboard off the scheduler still serves /health on 8787, or a free port when that
         # one is taken (another cluster), saying so in a UserWarning: not the sweep's business
         warnings.filterwarnings("ignore", message="Port .* is already in use", category=UserWarning)
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=logging.ERROR)
+        with _sigint_ignored():  # the worker processes inherit it: Ctrl-C reaches only this process
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                                   silence_logs=logging.ERROR)
     return Client(cluster), cluster
+
+
+@contextlib.contextmanager
+def _sigint_ignored():
+    """SIGINT ignored while the local workers are spawned (an ignored signal stays ignored in a child
+    process, and Python then installs no KeyboardInterrupt handler there): a Ctrl-C in the terminal then
+    interrupts only the sweep, which cancels the rest and says so in one line, instead of every worker
+    printing its own KeyboardInterrupt traceback. Outside the main thread nothing changes."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _shutdown(client, cluster):
