@@ -256,6 +256,8 @@ def build_fmu(script: Path, build_dir: Path) -> Path:
             needsExecutionTool=False)
     fmu = Path(fmu)
     rewrite_fmu(fmu, table, experiment)
+    from cranebrake_fmi.fmu_docs import add_documentation  # documentation/index.html, documentation/licenses/
+    add_documentation(fmu, table, experiment, cranebrake.__version__)
     return fmu
 
 
