@@ -32,7 +32,7 @@ import numpy as np
 from fmpy.ssp.simulation import simulate_ssp
 from fmpy.ssp.ssd import Parameter, ParameterSet, find_components, read_ssd
 
-__all__ = ["run_ssp_fmpy", "parameter_set_from_ssd"]
+__all__ = ["run_ssp_fmpy", "parameter_set_from_ssd", "ssp_default_experiment"]
 
 
 def _typed(ptype: str, value):
@@ -49,6 +49,33 @@ def _typed(ptype: str, value):
             raise ValueError(f"not a Boolean literal: {value!r}")
         return bool(value)
     return value
+
+
+OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
+
+
+def ssp_default_experiment(ssp_path) -> Dict[str, float]:
+    """{"startTime", "stopTime", "stepSize"} of an SSP (.ssp zip or .ssd file): the SSD's DefaultExperiment
+    and the step of its OSP annotation (osp:Algorithm/osp:FixedStepAlgorithm baseStepSize, what libcosim
+    reads). FMPy's simulate_ssp reads neither, so pass them to it (:func:`run_ssp_fmpy`)."""
+    import zipfile
+    from xml.etree import ElementTree as ET
+
+    path = os.fspath(ssp_path)
+    if zipfile.is_zipfile(path):
+        with zipfile.ZipFile(path) as z:
+            root = ET.fromstring(z.read("SystemStructure.ssd"))
+    else:
+        root = ET.parse(path).getroot()
+    de = root.find(f"{{{SSD_NS}}}DefaultExperiment")
+    if de is None:
+        raise ValueError(f"{path}: no DefaultExperiment")
+    step = de.find(f".//{{{OSP_NS}}}FixedStepAlgorithm")
+    if step is None or step.get("baseStepSize") is None:
+        raise ValueError(f"{path}: the DefaultExperiment states no step (OSP FixedStepAlgorithm baseStepSize)")
+    return {"startTime": float(de.get("startTime", 0.0)), "stopTime": float(de.get("stopTime")),
+            "stepSize": float(step.get("baseStepSize"))}
 
 
 def parameter_set_from_ssd(ssp_path, overrides: Optional[Mapping[str, object]] = None) -> ParameterSet:

@@ -64,7 +64,8 @@ VARIABLES = {
                            unit="rad", getter="_residual",
                            description="Measured swing amplitude when the plan ended (how well it stopped)"),
 }
-DEFAULT_EXPERIMENT = dict(startTime=0.0, stopTime=5.0, stepSize=0.001)
+# = `cranebrake cosim`'s default run and the SSP's: e-stop at 1 s, predicted rest 1.58 s later, 1 s to watch
+DEFAULT_EXPERIMENT = dict(startTime=0.0, stopTime=3.58, stepSize=0.001)
 
 
 class CraneBrakePlanner(TableSlave):

@@ -119,7 +119,8 @@ VARIABLES = {
 }
 
 #: Read by build_fmu.py for <DefaultExperiment>.
-DEFAULT_EXPERIMENT = dict(startTime=0.0, stopTime=10.0, stepSize=0.001)
+# = `cranebrake cosim`'s default run and the SSP's: e-stop at 1 s, predicted rest 1.58 s later, 1 s to watch
+DEFAULT_EXPERIMENT = dict(startTime=0.0, stopTime=3.58, stepSize=0.001)
 
 _PARAMS = ("L", "g", "x0", "v0", "theta0", "dtheta0", "nonlinear", "damping")
 

@@ -155,8 +155,9 @@ def test_full_ssp_both_engines(built):
     assert not np.any(r["planner.braking"][:k_e + 1])
     assert np.all(r["planner.braking"][k_e + 1:])
     np.testing.assert_allclose(r["plant.v_trolley"][:k_e + 1], 0.27, atol=1e-15)
-    # FMPy: e_stop stays at its start value (false); a_ref passed through.
-    f = run_ssp_fmpy(ssp, step=h, stop_time=1.0, initial_values={"planner.a_ref": 0.1})
+    # FMPy: e_stop stays at its start value (false); a_ref passed through (the SSD's demonstration e-stop,
+    # e_stop_time = 1 s, switched off).
+    f = run_ssp_fmpy(ssp, step=h, stop_time=1.0, initial_values={"planner.a_ref": 0.1, "planner.e_stop_time": -1.0})
     assert not np.any(f["planner.braking"])
     np.testing.assert_allclose(f["planner.a_cmd"], 0.1, atol=1e-12)
     # First step: plant.a_trolley is still the connector's initial 0.0.

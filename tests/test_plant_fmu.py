@@ -179,7 +179,7 @@ def test_model_description_metadata(plant_fmu, model_description):
     units = {u.name for u in md.unitDefinitions}
     assert {"m", "m/s", "m/s2", "rad", "rad/s", "1/s"} <= units
     assert float(md.defaultExperiment.startTime) == 0.0
-    assert float(md.defaultExperiment.stopTime) == pytest.approx(10.0)
+    assert float(md.defaultExperiment.stopTime) == pytest.approx(3.58)   # = cosim's default run (issue 13)
     assert float(md.defaultExperiment.stepSize) == pytest.approx(0.001)
     by_name = {v.name: v for v in md.modelVariables}
     for v in md.modelVariables:
