@@ -175,7 +175,7 @@ def main(argv=None) -> int:
 
     stop = args.steps * STEP
     scenario = Scenario(length=0.5, speed=0.27, accel=0.9, shaper="steps", inputs=4, estop_time=ESTOP,
-                        step=STEP, stop_time=stop)
+                        step=STEP, sim_end=stop)
     load_before = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="cranebrake_tp_") as tmp:
         tmp = Path(tmp)

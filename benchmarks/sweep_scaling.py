@@ -33,7 +33,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-FIXED = dict(accel=0.9, inputs=4, shaper="steps", estop_time=0.2, step=0.001, stop_time=4.0)
+FIXED = dict(accel=0.9, inputs=4, shaper="steps", estop_time=0.2, step=0.001, sim_end=4.0)
 LENGTHS = [0.3, 0.5, 0.8, 1.2]
 SPEEDS = [0.2, 0.4, 0.6, 0.8]
 TARGET = 1.8

@@ -209,10 +209,12 @@ def compare_plans(rig: Rig, state: EStopState):
 
 
 def compare_row(plan) -> dict:
+    """One row of `compare`: a method that never brings the crane to rest has at_rest false and no stop_time."""
     ok = plan.feasible
     val = (lambda v: float(v)) if ok else (lambda v: None)
-    return {"name": plan.name, "feasible": ok, "reason": plan.reason or None,
-            "stop_time": val(plan.duration), "payload_max_excursion": val(plan.payload_max_excursion),
+    at_rest = bool(ok and plan.at_rest)
+    return {"name": plan.name, "feasible": ok, "reason": plan.reason or None, "at_rest": at_rest if ok else None,
+            "stop_time": val(plan.duration) if at_rest else None, "payload_max_excursion": val(plan.payload_max_excursion),
             "residual_swing_amplitude": val(plan.residual_swing_amplitude),
             "peak_acceleration": val(plan.peak_acceleration), "safety_limit": plan.safety_limit}
 
@@ -233,7 +235,8 @@ def cmd_compare(args) -> int:
         print(f"{'method':30s} {'stop [s]':>9s} {'excursion [m]':>14s} {'residual [rad]':>15s} {'peak [m/s²]':>12s}")
         for r in rows:
             if r["feasible"]:
-                print(f"{r['name']:30s} {r['stop_time']:9.4f} {r['payload_max_excursion']:14.6f} "
+                stop = f"{r['stop_time']:9.4f}" if r["at_rest"] else f"{'no rest':>9s}"
+                print(f"{r['name']:30s} {stop} {r['payload_max_excursion']:14.6f} "
                       f"{r['residual_swing_amplitude']:15.3e} {r['peak_acceleration']:12.4f}")
             else:
                 print(f"{r['name']:30s} infeasible: {r['reason']}")

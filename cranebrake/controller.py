@@ -92,6 +92,7 @@ class EStopController:
     _measure_residual: bool = field(default=False, repr=False)
     _guess: float | None = field(default=None, repr=False)
     _state: EStopState | None = field(default=None, repr=False)
+    _limit_plan: BrakingPlan | None = field(default=None, repr=False)   # X when only the fallback is left
 
     # -- outputs -----------------------------------------------------------------------------------
     @property
@@ -106,9 +107,10 @@ class EStopController:
     @property
     def safety_limit(self) -> float:
         """X (m) relative to the trolley at the start of the plan, in the plant's x axis."""
-        if self.plan is None or self.plan.safety_limit is None:
+        plan = self.plan if self.plan is None or self.plan.safety_limit is not None else self._limit_plan
+        if plan is None or plan.safety_limit is None:
             return 0.0
-        return self.plan.direction * self.plan.safety_limit
+        return plan.direction * plan.safety_limit   # the fallback's: X of the braking stage, still known
 
     # -- the two calls -----------------------------------------------------------------------------
     def command(self, t: float, m: Measurement) -> float:
@@ -196,8 +198,11 @@ class EStopController:
         wanted = (self.family, n, self.robust)
         candidates = [wanted] + [c for c in [(self.family, n, 0.0), ("steps", max(n, 5), 0.0), ("steps", 8, 0.0),
                                              ("poly", max(n, 5), 0.0), ("time-optimal", 3, 0.0)] if c != wanted]
+        self._limit_plan = None
         for family, count, robust in dict.fromkeys(candidates):
             plan = plan_stop(self.rig, state, family, count, cycle_time=cycle, robust=robust)
+            if plan.safety_limit is not None:
+                self._limit_plan = plan     # an infeasible plan still has its braking stage and X
             if plan.feasible:
                 if (family, count, robust) != wanted:
                     self.log("warning", f"the requested {self.family} plan (N = {n}, robust {self.robust:g}) is "

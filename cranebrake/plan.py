@@ -24,6 +24,7 @@ from .response import PiecewiseInput, PlantState
 from .rig import EStopState, Rig, require_positive
 
 DEFAULT_MAX_PERIODS = 20  # --max-shaping-time default: 20 swing periods
+AT_REST_TOL = 1e-9        # rad and m/s: residual swing and final trolley speed of a stop that ends at rest
 
 
 @dataclass(frozen=True)
@@ -117,6 +118,11 @@ class BrakingPlan:
     def residual_swing_amplitude(self) -> float:
         """Amplitude (rad) of the swing left after the command ends."""
         return extrema.residual_amplitude(self.response)
+
+    @property
+    def at_rest(self) -> bool:
+        """True when the command leaves trolley and payload at rest (TORB, for one, never does)."""
+        return self.residual_swing_amplitude <= AT_REST_TOL and abs(self.final_velocity) <= AT_REST_TOL
 
     @cached_property
     def peak_acceleration(self) -> float:

@@ -5,6 +5,9 @@ import os
 
 import numpy as np
 
+#: The one unit of the swing angle in every figure (plan, compare, cosim, sweep); JSON and CSV stay in rad.
+SWING_UNIT, SWING_PER_RAD = "mrad", 1e3
+
 
 def _pyplot():
     import matplotlib
@@ -36,8 +39,8 @@ def plot_plan(plan, path: str, tail: float = 1.0) -> None:
     ax[0].legend(loc="upper right")
     ax[1].plot(t, s.velocity)
     ax[1].set_ylabel("u' [m/s]")
-    ax[2].plot(t, np.degrees(s.theta))
-    ax[2].set_ylabel("θ [deg]")
+    ax[2].plot(t, SWING_PER_RAD * s.theta)
+    ax[2].set_ylabel(f"θ [{SWING_UNIT}]")
     ax[3].plot(t, s.position, label="trolley u")
     ax[3].plot(t, s.payload_position, label="payload x_p")
     if plan.safety_limit is not None:
@@ -58,15 +61,18 @@ def plot_compare(plans, path: str) -> None:
     """The paper's Fig. 7 made readable: stop time, payload excursion, residual swing, peak acceleration."""
     plt = _pyplot()
     names = [p.name for p in plans]
-    metrics = [("stop time [s]", [p.duration for p in plans]),
+    metrics = [("stop time [s] (none: never at rest)", [p.duration if p.at_rest else np.nan for p in plans]),
                ("payload max excursion [m]", [p.payload_max_excursion for p in plans]),
-               ("residual swing [deg]", [np.degrees(p.residual_swing_amplitude) for p in plans]),
+               (f"residual swing [{SWING_UNIT}]", [SWING_PER_RAD * p.residual_swing_amplitude for p in plans]),
                ("peak acceleration [m/s²]", [p.peak_acceleration for p in plans])]
     fig, ax = plt.subplots(2, 2, figsize=(11, 7))
     colors = ["tab:blue" if n.startswith("proposed") else "tab:green" if n == "time-optimal" else "tab:gray"
               for n in names]
     for a, (label, values) in zip(ax.ravel(), metrics):
         a.barh(names, values, color=colors)
+        for i, v in enumerate(values):
+            if not np.isfinite(v):
+                a.text(0.0, i, " never at rest", va="center", fontsize=8, color="0.3")
         a.set_xlabel(label)
         a.invert_yaxis()
         a.grid(axis="x", alpha=0.3)

@@ -48,8 +48,11 @@ def add_commands(sub, rig_args=None) -> None:
                    help=f"time of the e-stop [s] (default {d.estop_time:g})")
     p.add_argument("--step", type=float, default=d.step,
                    help=f"communication step = controller cycle [s] (default {d.step:g})")
-    p.add_argument("--stop-time", type=float, default=None,
-                   help="end of the run [s] (default: e-stop + predicted stop + 1 s)")
+    p.add_argument("--sim-end", type=float, default=None,
+                   help="end of the simulation [s] (default: e-stop + predicted stop + 1 s)")
+    p.add_argument("--stop-time", dest="deprecated_stop_time", type=float, default=None, metavar="SIM_END",
+                   help="deprecated alias of --sim-end, for one release (default: none); stop_time in the JSON "
+                        "is the time from the e-stop to rest")
     p.add_argument("--nonlinear", action="store_true", help="nonlinear pendulum plant (default linear)")
     p.add_argument("--engine", choices=ENGINES, default="fmpy", help="co-simulation master (default fmpy)")
     p.add_argument("--build-dir", default="build", help="folder of the FMUs and the SSP (default build)")
@@ -59,10 +62,21 @@ def add_commands(sub, rig_args=None) -> None:
     p.set_defaults(run=cmd_cosim)
 
 
+def _sim_end(args):
+    """--sim-end, or its deprecated alias --stop-time (with a warning on stderr)."""
+    if args.deprecated_stop_time is None:
+        return args.sim_end
+    print("cranebrake cosim: --stop-time is deprecated, use --sim-end (stop_time means the time from the "
+          "e-stop to rest)", file=sys.stderr)
+    if args.sim_end is not None and args.sim_end != args.deprecated_stop_time:
+        raise ValueError(f"--sim-end {args.sim_end!r} and --stop-time {args.deprecated_stop_time!r} differ")
+    return args.deprecated_stop_time
+
+
 def _scenario(args) -> Scenario:
     return Scenario(length=args.length, speed=args.speed, accel=args.accel, gravity=args.gravity,
                     vmax=args.vmax, shaper=args.shaper, inputs=args.inputs, estop_time=args.estop_time,
-                    step=args.step, stop_time=args.stop_time, nonlinear=args.nonlinear, robust=args.robust)
+                    step=args.step, sim_end=_sim_end(args), nonlinear=args.nonlinear, robust=args.robust)
 
 
 def ensure_built(build_dir, engine: str = "fmpy") -> None:
@@ -107,12 +121,20 @@ def summary_text(result, plot=None, csv=None) -> str:
         f"  e-stop          at {result.t[result.estop_index]:g} s, plan starts at "
         f"{result.t[result.plan_start_index]:g} s ({'feasible' if m['plan_feasible'] else 'INFEASIBLE: full deceleration'})",
         f"  stop time       {fmt(m['stop_time'], '.6f')} s measured, {m['predicted_stop_time']:.6f} s predicted",
-        f"  safety limit    X = {m['safety_limit']:.6f} m   payload max excursion {m['payload_max_excursion']:.6f} m",
+        f"  safety limit    X = {m['safety_limit']:.6f} m   payload max excursion {m['payload_max_excursion']:.6f} m"
+        + (" (within steps)" if m["excursion_within_steps"] else " (at communication points)")
+        + (f"  ABOVE X by {m['payload_max_excursion'] - m['safety_limit']:.3e} m" if m["excursion_above_limit"] else ""),
         f"  at the end      residual swing {m['residual_swing_amplitude']:.3e} rad, "
         f"trolley velocity {m['final_trolley_velocity']:.3e} m/s",
         f"  peak |a_cmd|    {m['peak_acceleration']:.6f} m/s² (limit {s.accel:g})",
         f"  run             {len(result.t) - 1} steps to t = {result.t[-1]:g} s in {result.wall_time:.2f} s",
     ]
+    if m["excursion_between_steps_unchecked"]:
+        lines.append(f"  warning         the step {s.step:g} s exceeds a tenth of the swing period: the payload may "
+                     "go farther between communication points than reported")
+    if m["excursion_above_limit"] and result.plan_start_index > result.estop_index:
+        lines.append(f"  note            the plan started {result.t[result.plan_start_index] - result.t[result.estop_index]:g} s "
+                     "after the e-stop (Jacobi master): X is relative to the trolley there")
     if plot:
         lines.append(f"  plot written to {plot}")
     if csv:

@@ -29,7 +29,7 @@ What agrees (linear plant, fixed step; measured ~1e-13, tested to 1e-9): ``fmpy`
 gives the same trajectory one step later (velocities, angles and ``a_cmd`` shifted by h, positions
 additionally offset by v·h, measured stop time longer by h).
 
-Default horizon (``Scenario.stop_time=None``): e-stop time + the predicted e-stop-to-rest time (the
+Default horizon (``Scenario.sim_end=None``): e-stop time + the predicted e-stop-to-rest time (the
 library's :class:`cranebrake.controller.EStopController` on the step grid -- the same computation the
 planner FMU runs) + the one step of latency when the plan starts one step late + 1 s to watch the
 payload settle, rounded up to a whole number of steps.
@@ -42,7 +42,8 @@ import shutil
 import tempfile
 import time as _time
 from ctypes import CFUNCTYPE, addressof, byref, c_double, c_int, c_size_t, c_uint, c_void_p
-from dataclasses import asdict, dataclass, field
+import warnings
+from dataclasses import InitVar, asdict, dataclass, field
 from functools import lru_cache
 from pathlib import Path
 from typing import Dict, List, Mapping, Optional, Tuple
@@ -68,7 +69,12 @@ SERIES = ("t", "a_cmd", "x_trolley", "v_trolley", "theta", "dtheta", "x_payload"
 PLANT_OUTPUTS = ("x_trolley", "v_trolley", "theta", "dtheta", "x_payload", "v_payload")
 PLANNER_SUMMARY = ("stop_time", "safety_limit", "residual_swing")
 METRIC_KEYS = ("engine", "stop_time", "predicted_stop_time", "payload_max_excursion", "safety_limit",
-               "residual_swing_amplitude", "peak_acceleration", "final_trolley_velocity", "plan_feasible")
+               "residual_swing_amplitude", "peak_acceleration", "final_trolley_velocity", "plan_feasible",
+               "excursion_above_limit", "excursion_within_steps", "excursion_between_steps_unchecked")
+
+
+DEPRECATED_STOP_TIME = ("Scenario stop_time (the end of the simulation) is deprecated: use sim_end; stop_time "
+                        "means the time from the e-stop to rest")
 
 
 class CosimError(RuntimeError):
@@ -91,8 +97,9 @@ class Scenario:
 
     SI units: length L (m), speed (m/s, either sign), accel a_max (m/s²), gravity (m/s²), vmax (m/s,
     0 = no speed limit), shaper ``"steps"``/``"poly"``/``"time-optimal"``, inputs N (3..12), estop_time (s), step (the
-    communication step = the planner's cycle, s), stop_time (s; None = default horizon, see the module
-    docstring; rounded up to a whole number of steps), nonlinear (nonlinear pendulum plant), robust
+    communication step = the planner's cycle, s), sim_end (the end of the simulation, s; None = default
+    horizon, see the module docstring; rounded up to a whole number of steps; ``stop_time=`` is its
+    deprecated alias for one release: stop_time means e-stop to rest everywhere else), nonlinear (nonlinear pendulum plant), robust
     (tolerated relative cable-length error E of the plan, the planner's robust_tolerance).
     Invalid values raise ValueError naming the value. Ranges are the FMUs' declared ranges.
     """
@@ -106,12 +113,18 @@ class Scenario:
     inputs: int = 4
     estop_time: float = 1.0
     step: float = 0.001
-    stop_time: Optional[float] = None
+    sim_end: Optional[float] = None
     nonlinear: bool = False
     robust: float = 0.0
+    stop_time: InitVar[Optional[float]] = None   # deprecated alias of sim_end (one release)
 
-    def __post_init__(self) -> None:
+    def __post_init__(self, stop_time: Optional[float] = None) -> None:
         put = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
+        if stop_time is not None:
+            warnings.warn(DEPRECATED_STOP_TIME, DeprecationWarning, stacklevel=3)
+            if self.sim_end is not None and self.sim_end != stop_time:
+                raise ValueError(f"sim_end {self.sim_end!r} and its deprecated alias stop_time {stop_time!r} differ")
+            put("sim_end", stop_time)
         put("length", _within("length", self.length, 1e-3, 1e3, "m"))
         put("speed", _within("speed", self.speed, -1e3, 1e3, "m/s"))
         put("accel", _within("accel", self.accel, 1e-6, 1e3, "m/s²"))
@@ -127,12 +140,12 @@ class Scenario:
         if self.step < 1e-6:
             raise ValueError(f"step must be at least 1e-06 s, got {self.step!r}")
         put("estop_time", _within("estop_time", self.estop_time, 0.0, 1e6, "s"))
-        if self.stop_time is not None:
-            put("stop_time", require_finite("stop_time", self.stop_time))
-            if not self.stop_time > self.estop_time:
-                raise ValueError(f"stop_time must be > estop_time ({self.estop_time!r} s), "
-                                 f"got {self.stop_time!r}")
-            self._check_steps(self.stop_time)
+        if self.sim_end is not None:
+            put("sim_end", require_finite("sim_end", self.sim_end))
+            if not self.sim_end > self.estop_time:
+                raise ValueError(f"sim_end must be > estop_time ({self.estop_time!r} s), "
+                                 f"got {self.sim_end!r}")
+            self._check_steps(self.sim_end)
         if not isinstance(self.nonlinear, (bool, np.bool_)):
             raise ValueError(f"nonlinear must be a bool, got {self.nonlinear!r}")
         put("nonlinear", bool(self.nonlinear))
@@ -141,7 +154,7 @@ class Scenario:
     def _check_steps(self, horizon: float) -> int:
         n = int(math.ceil(horizon / self.step - 1e-9))
         if n > MAX_STEPS:
-            raise ValueError(f"stop_time {horizon!r} s / step {self.step!r} s gives {n} steps "
+            raise ValueError(f"sim_end {horizon!r} s / step {self.step!r} s gives {n} steps "
                              f"(at most {MAX_STEPS})")
         return max(n, 1)
 
@@ -160,8 +173,8 @@ class Scenario:
 
     def n_steps(self, latency_steps: int = 0) -> int:
         """Number of communication steps of the run (see the module docstring for the default)."""
-        if self.stop_time is not None:
-            return self._check_steps(self.stop_time)
+        if self.sim_end is not None:
+            return self._check_steps(self.sim_end)
         horizon = self.estop_index * self.step + predicted_stop_time(self) \
             + latency_steps * self.step + SETTLE_TIME
         return self._check_steps(horizon)
@@ -180,6 +193,15 @@ class Scenario:
 
     def as_dict(self) -> dict:
         return asdict(self)
+
+
+def _deprecated_stop_time(self) -> Optional[float]:
+    """Deprecated: the end of the simulation, now :attr:`Scenario.sim_end`."""
+    warnings.warn(DEPRECATED_STOP_TIME, DeprecationWarning, stacklevel=2)
+    return self.sim_end
+
+
+Scenario.stop_time = property(_deprecated_stop_time)   # read access of the old name, for one release
 
 
 @lru_cache(maxsize=256)
@@ -276,20 +298,27 @@ class CosimResult:
         sqrt(θ² + (θ'/ω)²) at the end (rad). ``peak_acceleration``: max |a_cmd| from the e-stop on.
         ``predicted_stop_time``: the planner's stop_time output.
         """
+        from .excursion import above_limit, payload_excursion
+
         k_e = self.estop_index
         d = self.direction
         rest = self.rest_index
         w = self.scenario.omega
+        excursion = payload_excursion(self)
+        limit = float(d * self.planner_safety_limit)
         return {
             "engine": self.engine,
             "stop_time": None if rest is None else float(self.t[rest] - self.t[k_e]),
             "predicted_stop_time": float(self.predicted_stop_time),
-            "payload_max_excursion": float(np.max(d * (self.x_payload[k_e:] - self.x_payload[k_e]))),
-            "safety_limit": float(d * self.planner_safety_limit),
+            "payload_max_excursion": excursion["payload_max_excursion"],
+            "safety_limit": limit,
             "residual_swing_amplitude": float(math.hypot(self.theta[-1], self.dtheta[-1] / w)),
             "peak_acceleration": float(np.max(np.abs(self.a_cmd[k_e:]))),
             "final_trolley_velocity": float(self.v_trolley[-1]),
             "plan_feasible": bool(self.plan_feasible),
+            "excursion_above_limit": above_limit(excursion["payload_max_excursion"], limit),
+            "excursion_within_steps": excursion["excursion_within_steps"],
+            "excursion_between_steps_unchecked": excursion["excursion_between_steps_unchecked"],
         }
 
     def series(self) -> Dict[str, np.ndarray]:
@@ -330,8 +359,10 @@ class CosimResult:
                       label=f"safety limit (X = {m['safety_limit']:.4f} m)")
         ax[1].set_ylabel("position [m]")
         ax[1].legend(loc="lower right")
-        ax[2].plot(self.t, self.theta * 1e3)
-        ax[2].set_ylabel("swing θ [mrad]")
+        from cranebrake.plots import SWING_PER_RAD, SWING_UNIT
+
+        ax[2].plot(self.t, self.theta * SWING_PER_RAD)
+        ax[2].set_ylabel(f"swing θ [{SWING_UNIT}]")
         ax[2].set_xlabel("time [s]")
         rest = self.rest_index
         for a in ax:
@@ -340,7 +371,8 @@ class CosimResult:
             if rest is not None:
                 a.axvline(self.t[rest], color="0.5", lw=0.8, ls="--")
         ax[2].text(0.01, 0.04, f"e-stop {t_e:g} s, stop {m['stop_time']:.4g} s, residual "
-                   f"{m['residual_swing_amplitude']:.2e} rad", transform=ax[2].transAxes, fontsize=8)
+                   f"{m['residual_swing_amplitude'] * SWING_PER_RAD:.2e} {SWING_UNIT}", transform=ax[2].transAxes,
+                   fontsize=8)
         fig.tight_layout()
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)

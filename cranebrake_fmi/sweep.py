@@ -4,14 +4,16 @@ The config (TOML, read with tomllib):
 
     [scenario]            # fixed values for every scenario
     accel = 0.9
-    stop_time = 8.0
+    sim_end = 8.0
     [sweep]               # lists; their cartesian product is run
     length = [0.3, 0.5, 1.0]
     speed = [0.2, 0.4]
     shaper = ["steps", "poly"]
 
 Keys are the field names of `cranebrake_fmi.cosim.Scenario` (length, speed, accel, gravity, vmax,
-shaper, inputs, estop_time, step, stop_time, nonlinear); anything else is a ValueError naming it.
+shaper, inputs, estop_time, step, sim_end, nonlinear, robust); anything else is a ValueError naming it.
+``stop_time`` for the end of the simulation is a deprecated alias of ``sim_end`` (one release; a warning
+on stderr): ``stop_time`` means the time from the e-stop to rest, as in every output.
 
 Execution: a Dask ``LocalCluster(n_workers=N, threads_per_worker=1, processes=True)`` or an existing
 scheduler (``--scheduler tcp://HOST:PORT``; its workers need this package installed and the FMUs at
@@ -25,8 +27,7 @@ Exit status: 0 all rows ok, 1 some error rows, 2 invalid config/arguments, 3 the
 run (FMUs missing and not buildable, scheduler unreachable), 130 interrupted.
 
 Rows: the scenario's values under their TOML key names (all Scenario fields, defaults filled in;
-the scenario's simulation ``stop_time`` is the column ``sim_stop_time`` because ``stop_time`` is
-the metric of ``cosim --json``), every metric of ``cosim --json`` under its JSON name, then
+the end of the simulation is the column ``sim_end``, ``stop_time`` is the metric of ``cosim --json``), every metric of ``cosim --json`` under its JSON name, then
 ``wall_time_s`` (time of this scenario on its worker), ``status`` ("ok" / "error") and ``error``
 (the message, empty when ok). A scenario that fails — invalid values, a failed co-simulation, a
 worker that died — is an error row; the sweep goes on.
@@ -54,9 +55,13 @@ from pathlib import Path
 # ------------------------------------------------------------------------------------------ columns
 #: The metrics of `cosim --json` (CosimResult.metrics()), in column order (= cosim.METRIC_KEYS).
 METRIC_KEYS = ("engine", "stop_time", "predicted_stop_time", "payload_max_excursion", "safety_limit",
-               "residual_swing_amplitude", "peak_acceleration", "final_trolley_velocity", "plan_feasible")
+               "residual_swing_amplitude", "peak_acceleration", "final_trolley_velocity", "plan_feasible",
+               "excursion_above_limit", "excursion_within_steps", "excursion_between_steps_unchecked")
+FLAG_KEYS = ("plan_feasible", "excursion_above_limit", "excursion_within_steps", "excursion_between_steps_unchecked")
 #: Scenario fields whose name is also a metric's get a column name of their own.
-RENAMED_FIELDS = {"stop_time": "sim_stop_time"}
+RENAMED_FIELDS: dict = {}
+#: Deprecated TOML keys (one release) and the field each one means.
+DEPRECATED_KEYS = {"stop_time": "sim_end"}
 TAIL_COLUMNS = ("wall_time_s", "status", "error")
 OK, ERROR = "ok", "error"
 DEFAULT_BUILD_DIR = "build"
@@ -113,6 +118,7 @@ def parse_config(doc: dict, where: str = "sweep config") -> tuple[dict, dict]:
     for name, table in (("scenario", fixed), ("sweep", axes)):
         if not isinstance(table, dict):
             raise ValueError(f"{where}: [{name}] must be a table")
+    fixed, axes = _renamed(fixed, "scenario", where), _renamed(axes, "sweep", where)
     known = scenario_fields()
     unknown = sorted(k for k in [*fixed, *axes] if k not in known)
     if unknown:
@@ -137,6 +143,19 @@ def parse_config(doc: dict, where: str = "sweep config") -> tuple[dict, dict]:
     return dict(fixed), dict(axes)
 
 
+def _renamed(table: dict, name: str, where: str) -> dict:
+    """The table with deprecated keys under their new names (a warning on stderr for each)."""
+    out = dict(table)
+    for old, new in DEPRECATED_KEYS.items():
+        if old in out:
+            if new in out:
+                raise ValueError(f"{where}: [{name}] has both {new} and its deprecated alias {old}")
+            print(f"cranebrake sweep: {where}: [{name}] {old} is deprecated, use {new} ({old} means the time "
+                  "from the e-stop to rest)", file=sys.stderr)
+            out[new] = out.pop(old)
+    return out
+
+
 def check_type(where: str, key: str, value, default) -> None:
     """ValueError (exit 2) naming the key and the value when a TOML value has the wrong type for the field
     (a number for the float fields, an integer for inputs, a string for shaper, a boolean for nonlinear).
@@ -147,7 +166,7 @@ def check_type(where: str, key: str, value, default) -> None:
         ok, kind = isinstance(value, int) and not isinstance(value, bool), "an integer"
     elif isinstance(default, str):
         ok, kind = isinstance(value, str), "a string"
-    else:  # float fields (and stop_time, default None)
+    else:  # float fields (and sim_end, default None)
         ok, kind = isinstance(value, (int, float)) and not isinstance(value, bool), "a number"
     if not ok:
         raise ValueError(f"{where} = {value!r} has the wrong type: {key} must be {kind}")
@@ -155,7 +174,7 @@ def check_type(where: str, key: str, value, default) -> None:
 
 def _coerce(key: str, value, default):
     """TOML integers for float fields become floats (so a column has one type); nothing else changes."""
-    float_field = isinstance(default, float) or (default is None and key == "stop_time")
+    float_field = isinstance(default, float) or (default is None and key == "sim_end")
     if float_field and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
     return value
@@ -243,6 +262,10 @@ def library_metrics(scenario) -> dict:
         "engine": "library",
         "plan_feasible": bool(ok),
         "predicted_stop_time": value(lambda: plan.duration),
+        # the plan's exact closed form: its excursion is exact, between cycle points too
+        "excursion_above_limit": bool(ok and plan.payload_max_excursion > plan.safety_limit + 1e-9),
+        "excursion_within_steps": bool(ok),
+        "excursion_between_steps_unchecked": False,
     }
 
 
@@ -454,8 +477,8 @@ def _arrow_table(rows: list[dict]):
         elif isinstance(default, str):
             types[column_name(name)] = pa.string()
     types.update({k: pa.float64() for k in METRIC_KEYS})
-    types.update(engine=pa.string(), plan_feasible=pa.bool_(), wall_time_s=pa.float64(),
-                 status=pa.string(), error=pa.string())
+    types.update(engine=pa.string(), wall_time_s=pa.float64(), status=pa.string(), error=pa.string())
+    types.update({k: pa.bool_() for k in FLAG_KEYS})
     arrays = []
     for name in names:
         col = [r.get(name) for r in rows]

@@ -16,6 +16,8 @@ import math
 import os
 from collections import defaultdict
 
+from cranebrake.plots import SWING_PER_RAD, SWING_UNIT
+
 
 def _pyplot():
     import matplotlib
@@ -98,7 +100,7 @@ def _heatmap(plt, rows, path):
         worst = _worst([r for r in rows if _family(r) == fam], ("speed", "length"), "residual_swing_amplitude")
         g = np.full((len(speeds), len(lengths)), np.nan)
         for (s, L), v in worst.items():
-            g[speeds.index(s), lengths.index(L)] = v
+            g[speeds.index(s), lengths.index(L)] = v * SWING_PER_RAD
         grids.append(g)
     finite = np.concatenate([g[np.isfinite(g)] for g in grids]) if grids else np.array([])
     floor = 1e-20  # exact zeros would have no place on a log scale
@@ -113,7 +115,7 @@ def _heatmap(plt, rows, path):
         a.set_title(fam)
     axes[0, 0].set_ylabel("speed at e-stop [m/s]")
     if image is not None:
-        fig.colorbar(image, ax=list(axes[0]), label="residual swing amplitude [rad]")
+        fig.colorbar(image, ax=list(axes[0]), label=f"residual swing amplitude [{SWING_UNIT}]")
     fig.suptitle("residual swing (worst case per cell)")
     fig.savefig(path, dpi=120, bbox_inches="tight")
     plt.close(fig)

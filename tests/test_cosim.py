@@ -208,7 +208,7 @@ def test_libcosim_estop_input_is_one_step_late(built, gauss_seidel):
     (dict(length=0.0), "length"), (dict(length=float("nan")), "nan"), (dict(speed=float("inf")), "inf"),
     (dict(accel=-1.0), "-1.0"), (dict(vmax=-0.1), "vmax"), (dict(shaper="spline"), "spline"),
     (dict(inputs=2), "2"), (dict(inputs=4.0), "4.0"), (dict(estop_time=-1.0), "estop_time"),
-    (dict(step=0.0), "step"), (dict(stop_time=0.5), "0.5"), (dict(nonlinear="yes"), "yes")])
+    (dict(step=0.0), "step"), (dict(sim_end=0.5), "0.5"), (dict(nonlinear="yes"), "yes")])
 def test_scenario_validation_names_the_value(kwargs, word):
     with pytest.raises(ValueError, match=word.replace(".", r"\.").replace("-", r"\-")):
         Scenario(**kwargs)
@@ -217,7 +217,10 @@ def test_scenario_validation_names_the_value(kwargs, word):
 def test_default_horizon():
     s = Scenario()
     assert s.n_steps() == int(math.ceil((1.0 + predicted_stop_time(s) + 1.0) / s.step - 1e-9))
-    assert Scenario(stop_time=2.0).n_steps() == 2000
+    assert Scenario(sim_end=2.0).n_steps() == 2000
+    with pytest.warns(DeprecationWarning, match="use sim_end"):   # the old name, for one release
+        old = Scenario(stop_time=2.0)
+    assert old == Scenario(sim_end=2.0) and old.n_steps() == 2000
     assert predicted_stop_time(s) == pytest.approx(plan_stop(Rig(0.5, 0.9), EStopState(0.27), "steps", 4,
                                                              cycle_time=1e-3).duration, abs=1e-12)
 

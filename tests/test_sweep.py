@@ -29,7 +29,7 @@ accel = 0.9
 inputs = 4
 estop_time = 0.1
 step = 0.01
-stop_time = 3.0
+sim_end = 3.0
 
 [sweep]
 length = [-1.0, 0.3, 0.5, 0.7, 0.9, 1.2]
@@ -91,7 +91,7 @@ def test_expand_is_the_cartesian_product(config):
     fixed, axes = sweep.load_config(config)
     rows = sweep.expand(fixed, axes)
     assert len(rows) == N_SCENARIOS
-    assert rows[0] == dict(accel=0.9, inputs=4, estop_time=0.1, step=0.01, stop_time=3.0,
+    assert rows[0] == dict(accel=0.9, inputs=4, estop_time=0.1, step=0.01, sim_end=3.0,
                            length=-1.0, speed=0.2, shaper="steps")
     assert rows[1]["shaper"] == "poly" and rows[2]["speed"] == 0.4  # last key fastest
     assert len({tuple(sorted(r.items())) for r in rows}) == N_SCENARIOS
@@ -140,7 +140,7 @@ def test_columns():
     assert cols[-3:] == ["wall_time_s", "status", "error"]
     for key in METRIC_KEYS:
         assert key in cols
-    assert "sim_stop_time" in cols and cols.count("stop_time") == 1
+    assert "sim_end" in cols and cols.count("stop_time") == 1
     for name in ("length", "speed", "accel", "shaper", "inputs", "estop_time", "step", "nonlinear"):
         assert name in cols
 
@@ -172,7 +172,7 @@ def test_bad_scenarios_are_error_rows_and_the_rest_complete(cosim_sweep):
             assert r["residual_swing_amplitude"] < 1e-3
             assert r["payload_max_excursion"] <= r["safety_limit"] + 1e-6
             assert abs(r["final_trolley_velocity"]) < 1e-6
-            assert r["sim_stop_time"] == 3.0 and r["step"] == 0.01
+            assert r["sim_end"] == 3.0 and r["step"] == 0.01
     assert [r["status"] for r in summary["rows"]] == [r["status"] for r in rows]
 
 
@@ -269,7 +269,7 @@ def _sessions_here():
 
 def test_each_worker_loads_the_fmus_once(cluster, fmus):
     from distributed import Client
-    todo = [dict(length=L, speed=0.3, estop_time=0.05, step=0.01, stop_time=2.0) for L in (0.3, 0.6)]
+    todo = [dict(length=L, speed=0.3, estop_time=0.05, step=0.01, sim_end=2.0) for L in (0.3, 0.6)]
     with Client(cluster.scheduler_address) as client:
         first = sweep.run_sweep(todo, client=client, build_dir=str(fmus), progress=False)
         sessions = client.run(_sessions_here)
@@ -301,3 +301,11 @@ def test_unreachable_scheduler_exit_3(config, capsys):
         code = sweep.main([str(config), "--library-only", "--scheduler", "tcp://127.0.0.1:9", "--no-progress"])
     assert code == 3
     assert "cranebrake sweep:" in capsys.readouterr().err
+
+
+def test_stop_time_key_is_a_deprecated_alias_of_sim_end(capsys):
+    fixed, axes = sweep.parse_config({"scenario": {"stop_time": 3.0}, "sweep": {"length": [0.5]}}, "cfg")
+    assert fixed == {"sim_end": 3.0} and axes == {"length": [0.5]}
+    assert "stop_time is deprecated, use sim_end" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="both sim_end and its deprecated alias stop_time"):
+        sweep.parse_config({"scenario": {"stop_time": 3.0, "sim_end": 3.0}}, "cfg")
