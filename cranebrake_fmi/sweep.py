@@ -435,7 +435,9 @@ def _sigint_ignored():
     """SIGINT ignored while the local workers are spawned (an ignored signal stays ignored in a child
     process, and Python then installs no KeyboardInterrupt handler there): a Ctrl-C in the terminal then
     interrupts only the sweep, which cancels the rest and says so in one line, instead of every worker
-    printing its own KeyboardInterrupt traceback. Outside the main thread nothing changes."""
+    printing its own KeyboardInterrupt traceback. The price: a Ctrl-C while the cluster starts (about a
+    second) is lost. (Blocking SIGINT instead does not reach the workers: they still print tracebacks.)
+    Outside the main thread nothing changes."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return

@@ -4,7 +4,8 @@
 What an integrator writes without cranebrake's own master: extract CraneBrakePlanner.fmu and CranePlant.fmu
 once, instantiate each once, and for every cable length reset both, set the parameters, run the closed loop
 (Gauss-Seidel: plant outputs -> planner inputs -> planner a_cmd -> plant input -> step both) at a fixed 1 ms
-step, and keep one row of results. Needs only fmpy (and numpy/scipy for the FMUs).
+step, and keep one row of results (the payload excursion as sampled at the communication points). Needs
+only fmpy (and numpy/scipy for the FMUs).
 
     .venv/bin/python build_fmu.py
     .venv/bin/python examples/fmpy_batch.py --build-dir build --lengths 0.3 0.5 1.0 2.0 --out build/batch.csv

@@ -104,15 +104,31 @@ def test_slow_plan_reports_progress_on_stderr_and_keeps_stdout_json():
 
 @pytest.mark.skipif(os.name != "posix", reason="process groups and SIGINT")
 def test_ctrl_c_in_a_sweep_prints_one_line(tmp_path, fmu_build):
+    import re
+    import threading
+
     config = tmp_path / "long.toml"
     config.write_text("[scenario]\nsim_end = 4.0\n[sweep]\nlength = [0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]\n"
                       "speed = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]\n")
     proc = subprocess.Popen([sys.executable, "-m", "cranebrake.cli", "sweep", str(config), "--workers", "2",
-                             "--no-progress", "--build-dir", str(fmu_build)],
+                             "--build-dir", str(fmu_build)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
-    time.sleep(6.0)
+    err, started = [], threading.Event()
+
+    def read():   # the progress bar on stderr says when the workers run scenarios
+        for chunk in iter(lambda: proc.stderr.read(1), ""):
+            err.append(chunk)
+            if not started.is_set() and re.search(r"\b[1-9]\d*/80\b", "".join(err[-200:])):
+                started.set()
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    assert started.wait(300), "".join(err)
     os.killpg(proc.pid, signal.SIGINT)      # a terminal's Ctrl-C: the whole foreground process group
-    out, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
-    assert err.splitlines() and len(err.strip().splitlines()) == 1, err
-    assert err.startswith("cranebrake sweep: interrupted:")
+    proc.wait(timeout=120)
+    reader.join(timeout=30)
+    proc.stdout.read()
+    lines = [line for line in "".join(err).replace("\r", "\n").splitlines()
+             if line.strip() and not line.startswith("sweep")]          # tqdm's bar lines start with "sweep"
+    assert proc.returncode == 130, lines
+    assert len(lines) == 1 and lines[0].startswith("cranebrake sweep: interrupted:"), lines

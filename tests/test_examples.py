@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -28,9 +29,13 @@ def test_fmpy_batch_over_cable_lengths(fmu_build, tmp_path):
     assert [float(r["length"]) for r in rows] == [0.3, 1.0, 2.0]
     with CosimSession(fmu_build) as session:           # the same e-stops through cranebrake's master
         for r in rows:
-            m = session.run(Scenario(length=float(r["length"]), speed=0.27)).metrics()
+            result = session.run(Scenario(length=float(r["length"]), speed=0.27))
+            m = result.metrics()
+            k = result.estop_index    # the example samples at the communication points, as its docstring says
+            sampled = float(np.max(result.x_payload[k:] - result.x_payload[k]))
             assert float(r["stop_time"]) == pytest.approx(m["stop_time"], abs=1e-9)
-            assert float(r["payload_max_excursion"]) == pytest.approx(m["payload_max_excursion"], abs=1e-12)
+            assert float(r["payload_max_excursion"]) == pytest.approx(sampled, abs=1e-12)
+            assert sampled <= m["payload_max_excursion"] <= sampled + 1e-6   # cosim's includes inside the steps
             assert float(r["safety_limit"]) == pytest.approx(m["safety_limit"], abs=1e-12)
             assert float(r["residual_swing"]) < 1e-9 and abs(float(r["final_trolley_velocity"])) < 1e-9
             assert float(r["payload_max_excursion"]) <= float(r["safety_limit"]) + 1e-9
