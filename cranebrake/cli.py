@@ -200,11 +200,11 @@ COMPARED = [("steps", 3, 0.0), ("steps", 4, 0.0), ("steps", 5, 0.0), ("poly", 4,
 COMPARED_BEYOND = [("time-optimal", 0, 0.0), ("steps", 10, 0.1)]  # the physical limit, and a robust stop
 
 
-def compare_plans(rig: Rig, state: EStopState):
+def compare_plans(rig: Rig, state: EStopState, progress=None):
     """The proposed plans of the comparison and the baselines, in the contract's order, then the
     time-optimal stop (the physical limit) and a robust one (±10 % cable length)."""
-    proposed = [plan_stop(rig, state, fam, max(n, 3), robust=e) for fam, n, e in COMPARED]
-    beyond = [plan_stop(rig, state, fam, max(n, 3), robust=e) for fam, n, e in COMPARED_BEYOND]
+    proposed = [plan_stop(rig, state, fam, max(n, 3), robust=e, progress=progress) for fam, n, e in COMPARED]
+    beyond = [plan_stop(rig, state, fam, max(n, 3), robust=e, progress=progress) for fam, n, e in COMPARED_BEYOND]
     return proposed + all_baselines(rig, state) + beyond
 
 
@@ -221,7 +221,8 @@ def compare_row(plan) -> dict:
 
 def cmd_compare(args) -> int:
     rig = _rig(args)
-    plans = compare_plans(rig, EStopState(args.speed))
+    with Progress("cranebrake compare") as progress:
+        plans = compare_plans(rig, EStopState(args.speed), progress)
     rows = [compare_row(p) for p in plans]
     limit = next((r["stop_time"] for r in rows if r["name"] == "time-optimal"), None)
     for r in rows:  # how much slower than the physical limit (time-optimal stop within X)
