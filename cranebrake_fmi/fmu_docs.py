@@ -169,8 +169,11 @@ def index_html(model: str, description: str, table: Mapping[str, Mapping], exper
         "<code>CraneBrake.ssp</code> wires both FMUs and demonstrates the e-stop with no overrides.</li>",
         "<li>With FMPy: <code>fmpy.simulate_fmu(\"" + html.escape(model) + ".fmu\", step_size=" +
         (_number(float(step)) if step else "0.001") + ", output_interval=" + (_number(float(step)) if step else "0.001")
-        + ")</code>; with the SSP: <code>fmpy.ssp.simulate.simulate_ssp(\"CraneBrake.ssp\", step_size=0.001)</code>"
-        " or libcosim.</li>",
+        + ")</code> (for co-simulation FMPy's communication step is <code>output_interval</code>). The SSP in "
+        "libcosim: <code>CosimExecution.from_ssp_file(\"CraneBrake.ssp\")</code> takes the step from the SSP; "
+        "FMPy's <code>fmpy.ssp.simulation.simulate_ssp</code> reads neither the SSP's step nor its parameter "
+        "bindings: pass <code>step_size</code>, <code>stop_time</code> and a <code>parameter_set</code> "
+        "(<code>cranebrake_fmi.fmpy_engine.run_ssp_fmpy</code> does).</li>",
         "</ul>", "</body>", "</html>", ""]
     return "\n".join(parts)
 
