@@ -62,6 +62,8 @@ FLAG_KEYS = ("plan_feasible", "excursion_above_limit", "excursion_within_steps",
 RENAMED_FIELDS: dict = {}
 #: Deprecated TOML keys (one release) and the field each one means.
 DEPRECATED_KEYS = {"stop_time": "sim_end"}
+#: Deprecated columns (one release): the old name, written next to the field it copies.
+DEPRECATED_COLUMNS = {"sim_end": "sim_stop_time"}
 TAIL_COLUMNS = ("wall_time_s", "status", "error")
 OK, ERROR = "ok", "error"
 DEFAULT_BUILD_DIR = "build"
@@ -91,7 +93,12 @@ def column_name(field: str) -> str:
 
 def columns(fields=None) -> list[str]:
     fields = list(scenario_fields()) if fields is None else list(fields)
-    return [column_name(f) for f in fields] + list(METRIC_KEYS) + list(TAIL_COLUMNS)
+    names = []
+    for f in fields:
+        names.append(column_name(f))
+        if f in DEPRECATED_COLUMNS:
+            names.append(DEPRECATED_COLUMNS[f])
+    return names + list(METRIC_KEYS) + list(TAIL_COLUMNS)
 
 
 # ------------------------------------------------------------------------------------------- config
@@ -229,6 +236,8 @@ def _row(values: dict, metrics: dict | None, wall: float, status: str, error: st
     row = {}
     for name, default in fields.items():
         row[column_name(name)] = values.get(name, default)
+        if name in DEPRECATED_COLUMNS:
+            row[DEPRECATED_COLUMNS[name]] = row[column_name(name)]
     metrics = metrics or {}
     for key in METRIC_KEYS:
         row[key] = _finite_or_none(metrics.get(key))
@@ -476,6 +485,8 @@ def _arrow_table(rows: list[dict]):
             types[column_name(name)] = pa.int64()
         elif isinstance(default, float) or default is None:
             types[column_name(name)] = pa.float64()
+            if name in DEPRECATED_COLUMNS:
+                types[DEPRECATED_COLUMNS[name]] = pa.float64()
         elif isinstance(default, str):
             types[column_name(name)] = pa.string()
     types.update({k: pa.float64() for k in METRIC_KEYS})

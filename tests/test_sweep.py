@@ -141,6 +141,8 @@ def test_columns():
     for key in METRIC_KEYS:
         assert key in cols
     assert "sim_end" in cols and cols.count("stop_time") == 1
+    # the pre-0.2 column name of the simulation end stays one release, next to sim_end
+    assert cols[cols.index("sim_end") + 1] == "sim_stop_time"
     for name in ("length", "speed", "accel", "shaper", "inputs", "estop_time", "step", "nonlinear"):
         assert name in cols
 
@@ -172,7 +174,7 @@ def test_bad_scenarios_are_error_rows_and_the_rest_complete(cosim_sweep):
             assert r["residual_swing_amplitude"] < 1e-3
             assert r["payload_max_excursion"] <= r["safety_limit"] + 1e-6
             assert abs(r["final_trolley_velocity"]) < 1e-6
-            assert r["sim_end"] == 3.0 and r["step"] == 0.01
+            assert r["sim_end"] == r["sim_stop_time"] == 3.0 and r["step"] == 0.01
     assert [r["status"] for r in summary["rows"]] == [r["status"] for r in rows]
 
 
