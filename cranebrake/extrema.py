@@ -187,15 +187,47 @@ def peak_acceleration(response: PiecewiseInput) -> tuple[float, float]:
     return best
 
 
-def peak_speed(response: PiecewiseInput) -> tuple[float, float]:
-    """(max |u'|, time) over the input: at breaks and where u'' changes sign inside a segment."""
+def _velocity_extremum_times(response: PiecewiseInput) -> np.ndarray:
+    """Where u' can have an extremum: the breaks and where u'' changes sign inside a segment."""
     times = response.breaks
     if response.coefficients.shape[1] > 1:
         inside = [s + x for s, dur, c in _segment_polys(response) for x in _roots_inside(c, dur)]
         times = np.concatenate((times, inside))
+    return times
+
+
+def peak_speed(response: PiecewiseInput) -> tuple[float, float]:
+    """(max |u'|, time) over the input: at breaks and where u'' changes sign inside a segment."""
+    times = _velocity_extremum_times(response)
     speed = np.abs(response.at(times).velocity)
     i = int(np.argmax(speed))
     return float(speed[i]), float(times[i])
+
+
+def min_velocity(response: PiecewiseInput) -> tuple[float, float]:
+    """(min u', time) over the input (the fastest reversal when negative)."""
+    times = _velocity_extremum_times(response)
+    velocity = response.at(times).velocity
+    i = int(np.argmin(velocity))
+    return float(velocity[i]), float(times[i])
+
+
+def mirrored(response: PiecewiseInput) -> PiecewiseInput:
+    """The same input and initial state with x mirrored: every position, velocity and swing negated."""
+    s = response.initial
+    return PiecewiseInput(response.breaks, -response.coefficients, response.omega, response.length,
+                          type(s)(-s.u, -s.v, -s.z))
+
+
+def min_position(response: PiecewiseInput, period: float, which: str) -> tuple[float, float]:
+    """(min value, time) of the payload or trolley position over the input (max_position, mirrored)."""
+    value, t = max_position(mirrored(response), period, which)
+    return -value, t
+
+
+def swing_low_after(response: PiecewiseInput) -> float:
+    """Rearmost payload position of the free swing after the input ends (swing_peak_after, mirrored)."""
+    return -swing_peak_after(mirrored(response))
 
 
 def peak_jerk(response: PiecewiseInput) -> tuple[float, float]:

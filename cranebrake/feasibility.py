@@ -45,6 +45,8 @@ class Check:
     t_speed: float
     band_ratio: float
     t_accel_extrema: np.ndarray
+    rear_over: float = 0.0   # m: how far trolley or payload pass the rear limit (≤ 0: held)
+    t_rear: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -110,8 +112,11 @@ class ShapingProblem:
             if decide and self._decided(T, basis, p, check, lp_peak):
                 break
             accel_ok = exact_acc or check.peak <= lp_peak * (1 + EXCHANGE_TOL) + 1e-13
-            if accel_ok and check.overshoot <= POSITION_TOL and check.speed_over <= 1e-12:
+            if accel_ok and check.overshoot <= POSITION_TOL and check.speed_over <= 1e-12 \
+                    and check.rear_over <= POSITION_TOL:
                 break
+            if check.rear_over > POSITION_TOL:
+                pos_t = np.union1d(pos_t, [check.t_rear])
             pos_t = np.union1d(pos_t, [check.t_overshoot, check.t_speed])
             # exchange step: every local extremum of u'', with a local grid that shrinks 4x per round
             spacing /= 4
@@ -174,6 +179,10 @@ class ShapingProblem:
             Gv = np.hstack((np.column_stack([r.velocity for r in resp]), zeros))
             rows += [Gv, -Gv]
             rhs += [rig.v_max - free.velocity, rig.v_max + free.velocity]
+        if rig.rear_limit is not None:
+            rear_rows, rear_rhs = _rear_rows(rig.rear_limit, free, Gx, Gu)
+            rows += rear_rows
+            rhs += rear_rhs
         cost = np.zeros(n + 1)
         cost[-1] = 1.0
         res = linprog(cost, A_ub=np.vstack(rows), b_ub=np.concatenate(rhs),
@@ -201,13 +210,17 @@ class ShapingProblem:
             speed, t_speed = extrema.peak_speed(response)
             speed_over = speed - self.rig.v_max
         band = self.robust.worst_ratio(basis, p) if self.robust is not None else 0.0
+        rear_over, t_rear = rear_overshoot(self.rig, response)
         return Check(peak, t_peak, over - self.limit, t_over, speed_over, t_speed, band,
-                     np.append(extrema.acceleration_extrema(response), t_peak))
+                     np.append(extrema.acceleration_extrema(response), t_peak), rear_over, t_rear)
 
     def _judge(self, T, basis, p, check: "Check") -> Shaping:
         a = self.rig.a_max
         if check.overshoot > POSITION_TOL:
             why = f"the payload or trolley passes the safety limit by {check.overshoot:.3g} m"
+        elif check.rear_over > POSITION_TOL:
+            why = (f"the payload or trolley passes the rear limit R = {self.rig.rear_limit:g} m by "
+                   f"{check.rear_over:.3g} m")
         elif check.speed_over > 1e-12:
             why = f"the trolley speed exceeds v_max = {self.rig.v_max:g} m/s by {check.speed_over:.3g} m/s"
         elif check.band_ratio > 1.0:
@@ -295,3 +308,19 @@ class ShapingProblem:
             else:
                 lo = mid
         return best
+
+
+def _rear_rows(rear: float, free, Gx, Gu):
+    """LP rows of the rear limit (issue 12): -x_p(s_i) ≤ R and -u(s_i) ≤ R on the position grid."""
+    zeros = np.zeros((Gx.shape[0], 1))
+    return ([np.hstack((-Gx, zeros)), np.hstack((-Gu, zeros))],
+            [rear + free.payload_position, rear + free.position])
+
+
+def rear_overshoot(rig: Rig, response: PiecewiseInput) -> tuple[float, float]:
+    """(how far the trolley or payload pass -R, time) over the shaping stage, exact; (0, 0) without R."""
+    if rig.rear_limit is None:
+        return 0.0, 0.0
+    lows = [extrema.min_position(response, rig.period, which) for which in ("payload", "trolley")]
+    low, t = min(lows)
+    return -rig.rear_limit - low, t

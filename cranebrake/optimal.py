@@ -21,7 +21,7 @@ from scipy.optimize import root
 
 from . import extrema
 from .families import FAMILIES, Basis
-from .feasibility import ACCEL_MARGIN, ShapingProblem, Shaping
+from .feasibility import ACCEL_MARGIN, ShapingProblem, Shaping, rear_overshoot
 from .response import PiecewiseInput
 
 GUESS_STEPS = 40      # inputs of the fine-step LP that seeds the bang-bang solve
@@ -82,7 +82,7 @@ def _exact_from_guess(problem: ShapingProblem, guess: Shaping) -> Shaping | None
     basis = _bang_bang_basis(breaks, lv)
     response = PiecewiseInput(basis.breaks, basis.columns[0], problem.rig.omega, problem.rig.length, problem.start)
     worst = max(extrema.max_position(response, problem.rig.period, w)[0] for w in ("payload", "trolley"))
-    if worst > problem.limit + 1e-10:
+    if worst > problem.limit + 1e-10 or rear_overshoot(problem.rig, response)[0] > 1e-10:
         return None
     return Shaping(float(sol.x[-1]), basis, np.array([1.0]), problem.rig.a_max, True)
 

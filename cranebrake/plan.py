@@ -17,6 +17,7 @@ import numpy as np
 
 from . import extrema
 from .braking import BrakingStage, braking_stage, decelerated
+from .limited_braking import limited_braking
 from .families import check_inputs, get_family, snap_to_grid
 from .feasibility import ShapingProblem
 from .robust import check_tolerance, robust_band
@@ -24,6 +25,7 @@ from .response import PiecewiseInput, PlantState
 from .rig import EStopState, Rig, require_positive
 
 DEFAULT_MAX_PERIODS = 20  # --max-shaping-time default: 20 swing periods
+REAR_TOL = 1e-10          # m: allowed pass of the rear limit by rounding
 
 
 @dataclass(frozen=True)
@@ -127,6 +129,22 @@ class BrakingPlan:
         return extrema.peak_speed(self.response)[0]
 
     @cached_property
+    def peak_reverse_speed(self) -> float:
+        """Fastest backward trolley speed (m/s, ≥ 0; 0 when the trolley never reverses)."""
+        return max(0.0, -extrema.min_velocity(self.response)[0])
+
+    @cached_property
+    def trolley_min_position(self) -> float:
+        """Rearmost trolley position (m, negative = behind the e-stop point)."""
+        return min(extrema.min_position(self.response, self.rig.period, "trolley")[0], self.trolley_final_position)
+
+    @cached_property
+    def payload_min_position(self) -> float:
+        """Rearmost payload position (m), over the command and the free swing after it."""
+        inside, _ = extrema.min_position(self.response, self.rig.period, "payload")
+        return min(inside, extrema.swing_low_after(self.response))
+
+    @cached_property
     def jerk(self) -> tuple[float, float]:
         """(peak |u'''| inside segments, largest jump of u'')."""
         return extrema.peak_jerk(self.response)
@@ -156,6 +174,11 @@ class BrakingPlan:
             "residual_swing_amplitude": metric(self.residual_swing_amplitude),
             "peak_acceleration": metric(self.peak_acceleration),
             "peak_speed": metric(self.peak_speed),
+            "peak_reverse_speed": metric(self.peak_reverse_speed),
+            "trolley_min_position": metric(self.trolley_min_position),
+            "payload_min_position": metric(self.payload_min_position),
+            "speed_limit": self.rig.v_max,
+            "rear_limit": self.rig.rear_limit,
             "peak_jerk": metric(self.jerk[0]),
             "max_acceleration_jump": metric(self.jerk[1]),
             "inputs": self.inputs if ok else [],
@@ -165,21 +188,53 @@ class BrakingPlan:
 
 @dataclass(frozen=True)
 class AppliedStage(BrakingStage):
-    """The braking stage as applied: on a cycle grid it lasts a whole number of cycles (≥ t_d)."""
+    """The braking stage as applied: on a cycle grid it lasts a whole number of cycles (≥ t_d).
+
+    `breaks`, `levels`: its command u'' (constant levels); empty = full deceleration over the stage."""
 
     duration_applied: float = 0.0
+    breaks: tuple[float, ...] = ()
+    levels: tuple[float, ...] = ()
+
+    def command(self, a_max: float):
+        """(breaks, [[level], ...]) of the braking command on [0, duration_applied]."""
+        if self.levels:
+            return list(self.breaks), [[level] for level in self.levels]
+        return ([0.0, self.duration_applied], [[-a_max]]) if self.duration_applied > 0 else ([0.0], [])
 
 
 def apply_braking(rig: Rig, state: EStopState, cycle: float | None) -> AppliedStage:
     """Eq. 11 in the travel frame; with a cycle time the braking lasts ceil(t_d / h) cycles, so the
-    payload's farthest point X is still reached inside the braking stage."""
+    payload's farthest point X is still reached inside the braking stage. When that braking would break
+    the rig's speed limit or rear limit, the limited braking of limited_braking.py replaces it."""
     stage = braking_stage(rig, state)
     t_apply = stage.duration
     if cycle:
         t_apply = math.ceil(stage.duration / cycle - 1e-9) * cycle
     u, _, _, z = decelerated(rig, stage.start, t_apply)
     end = PlantState(float(u), stage.start.v - rig.a_max * t_apply, complex(z))
-    return AppliedStage(stage.alpha, stage.duration, stage.safety_limit, stage.start, end, t_apply)
+    applied = AppliedStage(stage.alpha, stage.duration, stage.safety_limit, stage.start, end, t_apply)
+    if not _braking_breaks_limits(rig, applied) or state.speed > (rig.v_max or math.inf):
+        return applied
+    t_d, limit, t_apply, breaks, levels = limited_braking(rig, stage.start, cycle)
+    response = PiecewiseInput(breaks, np.asarray(levels, float).reshape(-1, 1), rig.omega, rig.length, stage.start)
+    return AppliedStage(rig.omega * t_d, t_d, limit, stage.start, response.end, duration_applied=t_apply,
+                        breaks=tuple(breaks), levels=tuple(levels))
+
+
+def _braking_breaks_limits(rig: Rig, stage: AppliedStage) -> bool:
+    """Whether full deceleration over the applied stage passes -v_max or the rear limit."""
+    if rig.v_max is not None and stage.end.v < -rig.v_max:
+        return True
+    if rig.rear_limit is None:
+        return False
+    response = PiecewiseInput(*stage.command(rig.a_max), rig.omega, rig.length, stage.start)
+    return lowest_position(response, rig.period) < -rig.rear_limit
+
+
+def lowest_position(response: PiecewiseInput, period: float) -> float:
+    """min over the input of the trolley and payload positions (m)."""
+    return min(extrema.min_position(response, period, which)[0] for which in ("trolley", "payload"))
 
 
 def plan_stop(rig: Rig, state: EStopState, family: str = "steps", inputs: int = 4, *,
@@ -202,12 +257,12 @@ def plan_stop(rig: Rig, state: EStopState, family: str = "steps", inputs: int = 
                            stage=AppliedStage(0.0, 0.0, 0.0, PlantState(), PlantState(), 0.0), cycle_time=h)
     travel = state.in_travel_frame(direction)
     stage = apply_braking(rig, travel, h)
-    speeding = _speed_limit_broken(rig, travel, stage)
+    speeding = _speed_limit_broken(rig, travel, stage) or _rear_limit_broken(rig, stage)
     if speeding:  # no shaping can repair a limit the e-stop state or the forced braking already breaks
-        braking = ([0.0, stage.duration_applied], [[-rig.a_max]]) if stage.duration_applied > 0 else ([0.0], [])
+        braking = stage.command(rig.a_max)
         return BrakingPlan(name, rig, state, direction, *braking, stage=stage, feasible=False, reason=speeding,
                            cycle_time=h, shaping_time=None)
-    band = robust_band(rig, travel, stage.duration_applied, stage.end, E)
+    band = robust_band(rig, travel, stage.duration_applied, stage.end, E, stage.breaks, stage.levels)
     problem = ShapingProblem(rig, stage.end, stage.safety_limit, fam, n, h, band)
     if fam.solver is not None:
         if T_given is not None:
@@ -218,16 +273,16 @@ def plan_stop(rig: Rig, state: EStopState, family: str = "steps", inputs: int = 
         shaping = problem.solve(T)
     else:
         shaping = problem.shortest(t_max, progress)
-    braking = ([0.0, stage.duration_applied], [[-rig.a_max]]) if stage.duration_applied > 0 else ([0.0], [])
+    braking = stage.command(rig.a_max)
     if not shaping.feasible:
         return BrakingPlan(name, rig, state, direction, *braking, stage=stage, feasible=False,
-                           reason=shaping.reason, cycle_time=h, shaping_time=None)
+                           reason=shaping.reason + _limits_note(rig), cycle_time=h, shaping_time=None)
     basis = shaping.basis
     C = basis.command(shaping.p)
     order = max(1, C.shape[1])
     head = np.zeros((len(braking[1]), order))
     if len(braking[1]):
-        head[0, 0] = -rig.a_max
+        head[:, 0] = np.asarray(braking[1])[:, 0]
     breaks = np.concatenate((braking[0], stage.duration_applied + basis.breaks[1:]))
     inputs = fam.inputs_from(shaping.p, shaping.T) if fam.uses_inputs else [float(c) for c in C[:, 0]]
     return BrakingPlan(name, rig, state, direction, breaks, np.vstack((head, C)), stage=stage,
@@ -243,3 +298,23 @@ def _speed_limit_broken(rig: Rig, travel: EStopState, stage) -> str:
         if abs(speed) > rig.v_max * (1 + 1e-12):
             return f"the trolley speed {speed:.6g} m/s {when} already exceeds v_max = {rig.v_max:g} m/s"
     return ""
+
+
+def _rear_limit_broken(rig: Rig, stage: AppliedStage) -> str:
+    """Why trolley and payload cannot stay within the rear limit (already broken by the braking), else ''."""
+    if rig.rear_limit is None:
+        return ""
+    response = PiecewiseInput(*stage.command(rig.a_max), rig.omega, rig.length, stage.start)
+    lowest = lowest_position(response, rig.period)
+    if lowest < -rig.rear_limit - REAR_TOL:
+        return (f"the braking stage already takes the trolley or payload {-lowest:.6g} m behind the e-stop "
+                f"point, beyond the rear limit R = {rig.rear_limit:g} m")
+    return ""
+
+
+def _limits_note(rig: Rig) -> str:
+    """The limits an infeasible shaping stage was held to, beyond a_max and X (for its reason)."""
+    held = ([f"|u'| ≤ v_max = {rig.v_max:g} m/s"] if rig.v_max is not None else []) + \
+        ([f"trolley and payload within R = {rig.rear_limit:g} m behind the e-stop point"]
+         if rig.rear_limit is not None else [])
+    return f" (with {' and '.join(held)})" if held else ""

@@ -32,6 +32,14 @@ def require_positive(name: str, value: float, upper: float = math.inf) -> float:
     return number
 
 
+def require_non_negative(name: str, value: float, upper: float = math.inf) -> float:
+    """Return `value` as float, or raise ValueError naming it unless it is finite, ≥ 0 and ≤ upper."""
+    number = require_finite(name, value)
+    if not 0.0 <= number <= upper:
+        raise ValueError(f"{name} must be within [0, {upper:g}], got {number!r}")
+    return number
+
+
 def require_within(name: str, value: float, bound: float) -> float:
     """Return `value` as float, or raise ValueError naming it unless it is finite and |value| ≤ bound."""
     number = require_finite(name, value)
@@ -46,12 +54,14 @@ MAX_LENGTH, MAX_ACCEL, MAX_GRAVITY, MAX_SPEED, MAX_RATE = 1e4, 1e3, 1e3, 1e3, 1e
 
 @dataclass(frozen=True)
 class Rig:
-    """Cable length L (m), acceleration limit a_max (m/s²), gravity g (m/s²), optional speed limit v_max (m/s)."""
+    """Cable length L (m), acceleration limit a_max (m/s²), gravity g (m/s²), optional speed limit v_max (m/s)
+    and optional rear limit R (m): trolley and payload stay within R behind the trolley's e-stop position."""
 
     length: float
     a_max: float
     gravity: float = STANDARD_GRAVITY
     v_max: float | None = None
+    rear_limit: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "length", require_positive("length", self.length, MAX_LENGTH))
@@ -59,6 +69,8 @@ class Rig:
         object.__setattr__(self, "gravity", require_positive("gravity", self.gravity, MAX_GRAVITY))
         if self.v_max is not None:
             object.__setattr__(self, "v_max", require_positive("v_max", self.v_max, MAX_SPEED))
+        if self.rear_limit is not None:
+            object.__setattr__(self, "rear_limit", require_non_negative("rear limit", self.rear_limit, MAX_LENGTH))
 
     @property
     def omega(self) -> float:

@@ -46,6 +46,8 @@ class RobustBand:
     rate: float
     braking_time: float
     allowed: float  # rad: RESIDUAL_FRACTION × nominal swing amplitude at t_d
+    braking_breaks: tuple = ()  # a braking command other than -a over [0, t_b] (limited_braking.py)
+    braking_levels: tuple = ()
 
     def lengths(self, n: int) -> np.ndarray:
         return self.rig.length * np.linspace(1 - self.tolerance, 1 + self.tolerance, n)
@@ -56,7 +58,11 @@ class RobustBand:
         w = np.sqrt(self.rig.gravity / L)
         a, tb = self.rig.a_max, self.braking_time
         z0 = self.rate + 1j * w * self.angle
-        const = L * z0 - a * (1 - np.exp(-1j * w * tb)) / (1j * w)
+        if self.braking_levels:  # Σ_j level_j ∫ e^{-iw't} over the j-th piece of the braking
+            e = np.exp(-1j * w[:, None] * np.asarray(self.braking_breaks)[None, :])
+            const = L * z0 + (np.asarray(self.braking_levels)[None, :] * (e[:, :-1] - e[:, 1:])).sum(axis=1) / (1j * w)
+        else:
+            const = L * z0 - a * (1 - np.exp(-1j * w * tb)) / (1j * w)
         moments = swing_moments_of(basis, w) * np.exp(-1j * w * tb)[:, None]
         return const, moments, self.allowed * L * w
 
@@ -73,10 +79,12 @@ class RobustBand:
         return float(np.max(np.abs(const + complex_times_real(moments, np.asarray(p, float))) / bound))
 
 
-def robust_band(rig: Rig, travel_state, braking_time: float, swing_at_td: PlantState, tolerance: float):
-    """The band for an e-stop from `travel_state` braked for `braking_time`; None when E = 0."""
+def robust_band(rig: Rig, travel_state, braking_time: float, swing_at_td: PlantState, tolerance: float,
+                braking_breaks=(), braking_levels=()):
+    """The band for an e-stop from `travel_state` braked for `braking_time` (at -a, or with the given
+    braking command); None when E = 0."""
     if tolerance == 0.0:
         return None
     allowed = RESIDUAL_FRACTION * abs(swing_at_td.z) / rig.omega
     return RobustBand(rig, tolerance, travel_state.speed, travel_state.angle, travel_state.rate,
-                      braking_time, allowed)
+                      braking_time, allowed, tuple(braking_breaks), tuple(braking_levels))
