@@ -32,7 +32,10 @@ def _rig_args(p, with_vmax=True):
     p.add_argument("--accel", type=float, required=True, help="acceleration limit a_max [m/s²]")
     p.add_argument("--gravity", type=float, default=STANDARD_GRAVITY, help="g [m/s²] (default 9.81)")
     if with_vmax:
-        p.add_argument("--vmax", type=float, default=None, help="trolley speed limit [m/s] (default: none)")
+        p.add_argument("--vmax", type=float, default=None,
+                       help="trolley speed limit [m/s], in both stages (default: none)")
+        p.add_argument("--rear-limit", type=float, default=None, metavar="R",
+                       help="keep trolley and payload within R m behind the trolley's e-stop position (default: none)")
 
 
 def build_parser() -> Parser:
@@ -90,7 +93,7 @@ def build_parser() -> Parser:
 
 
 def _rig(args) -> Rig:
-    return Rig(args.length, args.accel, args.gravity, getattr(args, "vmax", None))
+    return Rig(args.length, args.accel, args.gravity, getattr(args, "vmax", None), getattr(args, "rear_limit", None))
 
 
 def json_safe(value):
@@ -134,12 +137,32 @@ def _plan_text(o: dict, plot: str | None) -> str:
                   f"  payload max     {o['payload_max_excursion']:.6f} m   trolley max {o['trolley_max_position']:.6f} m"
                   f"   trolley final {o['trolley_final_position']:.6f} m",
                   f"  residual swing  {o['residual_swing_amplitude']:.3e} rad   peak |u''| {o['peak_acceleration']:.6f} m/s²",
+                  "  reversal        " + reversal_text(o["peak_reverse_speed"], o["trolley_min_position"],
+                                                       o["payload_min_position"], o["trolley_final_position"]),
                   "  inputs          " + ", ".join(f"{x:.6g}" for x in o["inputs"])]
     else:
         lines.append(f"  reason: {o['reason']}")
     if plot:
         lines.append(f"  plot written to {plot}")
     return "\n".join(lines)
+
+
+def _behind(position: float) -> str:
+    return f"{-position:.2f} m behind" if position < 0 else f"{position:.2f} m ahead of"
+
+
+def reversal_text(peak_reverse_speed: float, trolley_min: float, payload_min: float,
+                  trolley_final: float | None = None) -> str:
+    """One line on how the stop reverses, e.g. 'trolley reverses to 0.48 m/s, ends 0.49 m behind the
+    e-stop point; payload at most 0.49 m behind' (positions relative to the trolley at the e-stop)."""
+    if peak_reverse_speed <= 1e-9 and trolley_min >= -1e-9:
+        text = "trolley never reverses"
+    else:
+        end = trolley_min if trolley_final is None else trolley_final
+        text = f"trolley reverses to {peak_reverse_speed:.2f} m/s, ends {_behind(end)} the e-stop point"
+        if trolley_final is not None and trolley_min < trolley_final - 5e-3:
+            text += f" (at most {_behind(trolley_min)} it)"
+    return text + f"; payload at most {_behind(payload_min)} the e-stop point"
 
 
 COMPARED = [("steps", 3, 0.0), ("steps", 4, 0.0), ("steps", 5, 0.0), ("poly", 4, 0.0), ("poly", 5, 0.0)]
@@ -160,7 +183,9 @@ def compare_row(plan) -> dict:
     return {"name": plan.name, "feasible": ok, "reason": plan.reason or None,
             "stop_time": val(plan.duration), "payload_max_excursion": val(plan.payload_max_excursion),
             "residual_swing_amplitude": val(plan.residual_swing_amplitude),
-            "peak_acceleration": val(plan.peak_acceleration), "safety_limit": plan.safety_limit}
+            "peak_acceleration": val(plan.peak_acceleration), "safety_limit": plan.safety_limit,
+            "peak_reverse_speed": val(plan.peak_reverse_speed), "trolley_min_position": val(plan.trolley_min_position),
+            "payload_min_position": val(plan.payload_min_position)}
 
 
 def cmd_compare(args) -> int:
@@ -176,11 +201,13 @@ def cmd_compare(args) -> int:
     if args.json:
         emit_json({"rows": rows})
     else:
-        print(f"{'method':30s} {'stop [s]':>9s} {'excursion [m]':>14s} {'residual [rad]':>15s} {'peak [m/s²]':>12s}")
+        print(f"{'method':30s} {'stop [s]':>9s} {'excursion [m]':>14s} {'residual [rad]':>15s} {'peak [m/s²]':>12s}"
+              f" {'reverse [m/s]':>14s} {'rear [m]':>9s}")
         for r in rows:
             if r["feasible"]:
                 print(f"{r['name']:30s} {r['stop_time']:9.4f} {r['payload_max_excursion']:14.6f} "
-                      f"{r['residual_swing_amplitude']:15.3e} {r['peak_acceleration']:12.4f}")
+                      f"{r['residual_swing_amplitude']:15.3e} {r['peak_acceleration']:12.4f} "
+                      f"{r['peak_reverse_speed']:14.4f} {-min(r['trolley_min_position'], r['payload_min_position']):9.4f}")
             else:
                 print(f"{r['name']:30s} infeasible: {r['reason']}")
     return 0

@@ -15,6 +15,8 @@ import math
 import sys
 from pathlib import Path
 
+from cranebrake.cli import reversal_text
+
 from .cosim import ENGINES, PLANNER_FMU, PLANT_FMU, SHAPER_CODES, SSP_FILE, CosimError, Scenario, run_cosim
 
 DEFAULTS = Scenario()
@@ -40,6 +42,8 @@ def add_commands(sub, rig_args=None) -> None:
                    help=f"acceleration limit a_max [m/s²] (default {d.accel:g})")
     p.add_argument("--gravity", type=float, default=d.gravity, help=f"g [m/s²] (default {d.gravity:g})")
     p.add_argument("--vmax", type=float, default=d.vmax, help="trolley speed limit [m/s] (default 0 = none)")
+    p.add_argument("--rear-limit", type=float, default=d.rear_limit, metavar="R",
+                   help="keep trolley and payload within R m behind the trolley's e-stop position (default: none)")
     p.add_argument("--shaper", choices=tuple(SHAPER_CODES), default=d.shaper, help="shaping family (default steps)")
     p.add_argument("--robust", type=float, default=d.robust, metavar="E",
                    help="tolerated relative cable-length error of the plan (default 0)")
@@ -62,7 +66,8 @@ def add_commands(sub, rig_args=None) -> None:
 def _scenario(args) -> Scenario:
     return Scenario(length=args.length, speed=args.speed, accel=args.accel, gravity=args.gravity,
                     vmax=args.vmax, shaper=args.shaper, inputs=args.inputs, estop_time=args.estop_time,
-                    step=args.step, stop_time=args.stop_time, nonlinear=args.nonlinear, robust=args.robust)
+                    step=args.step, stop_time=args.stop_time, nonlinear=args.nonlinear, robust=args.robust,
+                    rear_limit=args.rear_limit)
 
 
 def ensure_built(build_dir, engine: str = "fmpy") -> None:
@@ -111,6 +116,8 @@ def summary_text(result, plot=None, csv=None) -> str:
         f"  at the end      residual swing {m['residual_swing_amplitude']:.3e} rad, "
         f"trolley velocity {m['final_trolley_velocity']:.3e} m/s",
         f"  peak |a_cmd|    {m['peak_acceleration']:.6f} m/s² (limit {s.accel:g})",
+        "  reversal        " + reversal_text(m["peak_reverse_speed"], m["trolley_min_position"],
+                                             m["payload_min_position"], result.trolley_final_position),
         f"  run             {len(result.t) - 1} steps to t = {result.t[-1]:g} s in {result.wall_time:.2f} s",
     ]
     if plot:

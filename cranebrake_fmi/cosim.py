@@ -68,7 +68,8 @@ SERIES = ("t", "a_cmd", "x_trolley", "v_trolley", "theta", "dtheta", "x_payload"
 PLANT_OUTPUTS = ("x_trolley", "v_trolley", "theta", "dtheta", "x_payload", "v_payload")
 PLANNER_SUMMARY = ("stop_time", "safety_limit", "residual_swing")
 METRIC_KEYS = ("engine", "stop_time", "predicted_stop_time", "payload_max_excursion", "safety_limit",
-               "residual_swing_amplitude", "peak_acceleration", "final_trolley_velocity", "plan_feasible")
+               "residual_swing_amplitude", "peak_acceleration", "final_trolley_velocity", "plan_feasible",
+               "peak_reverse_speed", "trolley_min_position", "payload_min_position")
 
 
 class CosimError(RuntimeError):
@@ -109,6 +110,7 @@ class Scenario:
     stop_time: Optional[float] = None
     nonlinear: bool = False
     robust: float = 0.0
+    rear_limit: Optional[float] = None
 
     def __post_init__(self) -> None:
         put = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
@@ -137,6 +139,8 @@ class Scenario:
             raise ValueError(f"nonlinear must be a bool, got {self.nonlinear!r}")
         put("nonlinear", bool(self.nonlinear))
         put("robust", _within("robust", self.robust, 0.0, 0.49, "(relative cable-length error)"))
+        if self.rear_limit is not None:
+            put("rear_limit", _within("rear_limit", self.rear_limit, 0.0, 1e3, "m (None = no limit)"))
 
     def _check_steps(self, horizon: float) -> int:
         n = int(math.ceil(horizon / self.step - 1e-9))
@@ -147,7 +151,7 @@ class Scenario:
 
     # -- derived ---------------------------------------------------------------------------------
     def rig(self) -> Rig:
-        return Rig(self.length, self.accel, self.gravity, self.vmax or None)
+        return Rig(self.length, self.accel, self.gravity, self.vmax or None, self.rear_limit)
 
     @property
     def omega(self) -> float:
@@ -171,7 +175,7 @@ class Scenario:
         return {"L": self.length, "g": self.gravity, "a_max": self.accel, "v_max": self.vmax,
                 "shaper": SHAPER_CODES[self.shaper], "n_inputs": self.inputs, "cycle_time": 0.0,
                 "e_stop_time": self.estop_time if scheduled_estop else -1.0, "robust_tolerance": self.robust,
-                "e_stop": False, "a_ref": 0.0}
+                "e_stop": False, "a_ref": 0.0, "rear_limit": -1.0 if self.rear_limit is None else self.rear_limit}
 
     def plant_parameters(self) -> Dict[str, object]:
         """Every plant FMU parameter (and input start value) for this scenario."""
@@ -183,8 +187,8 @@ class Scenario:
 
 
 @lru_cache(maxsize=256)
-def _predicted(length, accel, gravity, vmax, speed, shaper, inputs, step, robust) -> float:
-    controller = EStopController(Rig(length, accel, gravity, vmax or None), shaper, inputs,
+def _predicted(length, accel, gravity, vmax, speed, shaper, inputs, step, robust, rear_limit=None) -> float:
+    controller = EStopController(Rig(length, accel, gravity, vmax or None, rear_limit), shaper, inputs,
                                  cycle_time=step, log=lambda *_: None, robust=robust)
     controller.step(0.0, step, Measurement(True, 0.0, speed, 0.0, 0.0))
     return float(controller.stop_time)
@@ -194,7 +198,8 @@ def predicted_stop_time(scenario: Scenario) -> float:
     """Predicted e-stop-to-rest time (s) of the plan the planner FMU makes for this scenario
     (the state at the e-stop is cruise: v = speed, θ = θ' = 0, linear and nonlinear plant alike)."""
     s = scenario
-    return _predicted(s.length, s.accel, s.gravity, s.vmax, s.speed, s.shaper, s.inputs, s.step, s.robust)
+    return _predicted(s.length, s.accel, s.gravity, s.vmax, s.speed, s.shaper, s.inputs, s.step, s.robust,
+                      s.rear_limit)
 
 
 # ------------------------------------------------------------------------------------------- result
@@ -290,7 +295,23 @@ class CosimResult:
             "peak_acceleration": float(np.max(np.abs(self.a_cmd[k_e:]))),
             "final_trolley_velocity": float(self.v_trolley[-1]),
             "plan_feasible": bool(self.plan_feasible),
+            **self.reversal(),
         }
+
+    @property
+    def trolley_final_position(self) -> float:
+        """Trolley position at the end of the run relative to its e-stop position, direction of travel (m)."""
+        return float(self.direction * (self.x_trolley[-1] - self.x_trolley[self.estop_index]))
+
+    def reversal(self) -> dict:
+        """How far the stop reverses, from the e-stop on, in the direction of travel: the fastest backward
+        trolley speed (m/s, ≥ 0) and the rearmost trolley and payload positions relative to the trolley
+        at the e-stop (m, negative = behind it), on the communication grid."""
+        k_e, d = self.estop_index, self.direction
+        origin = self.x_trolley[k_e]
+        return {"peak_reverse_speed": float(max(0.0, np.max(-d * self.v_trolley[k_e:]))),
+                "trolley_min_position": float(np.min(d * (self.x_trolley[k_e:] - origin))),
+                "payload_min_position": float(np.min(d * (self.x_payload[k_e:] - origin)))}
 
     def series(self) -> Dict[str, np.ndarray]:
         return {name: getattr(self, name) for name in SERIES}

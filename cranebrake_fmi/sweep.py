@@ -11,7 +11,7 @@ The config (TOML, read with tomllib):
     shaper = ["steps", "poly"]
 
 Keys are the field names of `cranebrake_fmi.cosim.Scenario` (length, speed, accel, gravity, vmax,
-shaper, inputs, estop_time, step, stop_time, nonlinear); anything else is a ValueError naming it.
+shaper, inputs, estop_time, step, stop_time, nonlinear, robust, rear_limit); anything else is a ValueError naming it.
 
 Execution: a Dask ``LocalCluster(n_workers=N, threads_per_worker=1, processes=True)`` or an existing
 scheduler (``--scheduler tcp://HOST:PORT``; its workers need this package installed and the FMUs at
@@ -51,7 +51,8 @@ from pathlib import Path
 # ------------------------------------------------------------------------------------------ columns
 #: The metrics of `cosim --json` (CosimResult.metrics()), in column order (= cosim.METRIC_KEYS).
 METRIC_KEYS = ("engine", "stop_time", "predicted_stop_time", "payload_max_excursion", "safety_limit",
-               "residual_swing_amplitude", "peak_acceleration", "final_trolley_velocity", "plan_feasible")
+               "residual_swing_amplitude", "peak_acceleration", "final_trolley_velocity", "plan_feasible",
+               "peak_reverse_speed", "trolley_min_position", "payload_min_position")
 #: Scenario fields whose name is also a metric's get a column name of their own.
 RENAMED_FIELDS = {"stop_time": "sim_stop_time"}
 TAIL_COLUMNS = ("wall_time_s", "status", "error")
@@ -205,7 +206,7 @@ def _message(exc: BaseException) -> str:
 def library_metrics(scenario) -> dict:
     """The metrics of a scenario from the planner library alone (no FMU, no plant)."""
     from cranebrake import EStopState, Rig, plan_stop
-    rig = Rig(scenario.length, scenario.accel, scenario.gravity, scenario.vmax or None)
+    rig = Rig(scenario.length, scenario.accel, scenario.gravity, scenario.vmax or None, scenario.rear_limit)
     plan = plan_stop(rig, EStopState(scenario.speed), scenario.shaper, scenario.inputs,
                      cycle_time=scenario.step)
     ok = plan.feasible
@@ -220,6 +221,9 @@ def library_metrics(scenario) -> dict:
         "engine": "library",
         "plan_feasible": bool(ok),
         "predicted_stop_time": value(lambda: plan.duration),
+        "peak_reverse_speed": value(lambda: plan.peak_reverse_speed),
+        "trolley_min_position": value(lambda: plan.trolley_min_position),
+        "payload_min_position": value(lambda: plan.payload_min_position),
     }
 
 

@@ -63,6 +63,9 @@ VARIABLES = {
     "residual_swing": dict(type="Real", causality="output", variability="discrete", initial="exact", start=0.0,
                            unit="rad", getter="_residual",
                            description="Measured swing amplitude when the plan ended (how well it stopped)"),
+    "rear_limit": dict(type="Real", causality="parameter", variability="fixed", start=-1.0, unit="m", max=1e3,
+                       description="Rear limit R: trolley and payload stay within R behind the trolley's position "
+                                   "at the plan start, in both stages (>= 0; < 0 = none)"),
 }
 DEFAULT_EXPERIMENT = dict(startTime=0.0, stopTime=5.0, stepSize=0.001)
 
@@ -84,11 +87,12 @@ class CraneBrakePlanner(TableSlave):
 
     def exit_initialization_mode(self):
         # Declared [min, max] of every parameter (L, g, a_max > 0; v_max >= 0; shaper 1..3; n_inputs 3..12;
-        # cycle_time in [0, 1]) and finiteness; then the library's own validation.
+        # cycle_time in [0, 1]; rear_limit <= 1e3, < 0 = none) and finiteness; then the library's own validation.
         problem = self.invalid_parameter()
         try:
             if problem is None:
-                rig = Rig(self.L, self.a_max, self.g, None if self.v_max == 0 else self.v_max)
+                rig = Rig(self.L, self.a_max, self.g, None if self.v_max == 0 else self.v_max,
+                          None if self.rear_limit < 0 else self.rear_limit)
                 self._controller = EStopController(rig, SHAPERS[self.shaper], self.n_inputs,
                                                    self.cycle_time or None, log=self.report,
                                                    robust=self.robust_tolerance)
