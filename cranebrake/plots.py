@@ -42,6 +42,12 @@ def plot_plan(plan, path: str, tail: float = 1.0) -> None:
     ax[3].plot(t, s.payload_position, label="payload x_p")
     if plan.safety_limit is not None:
         ax[3].axhline(plan.safety_limit, color="r", ls="--", lw=1, label=f"safety limit X = {plan.safety_limit:.4f} m")
+    if plan.rig.rear_limit is not None:
+        ax[3].axhline(-plan.rig.rear_limit, color="m", ls="--", lw=1, label=f"rear limit -R = {-plan.rig.rear_limit:.4f} m")
+    if plan.rig.v_max is not None:
+        for sign in (1, -1):
+            ax[1].axhline(sign * plan.rig.v_max, color="r", ls=":", lw=1, label="±v_max" if sign > 0 else None)
+        ax[1].legend(loc="upper right")
     ax[3].set_ylabel("position [m]")
     ax[3].set_xlabel("time since e-stop [s]")
     ax[3].legend(loc="lower right")

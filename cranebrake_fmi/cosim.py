@@ -349,6 +349,9 @@ class CosimResult:
         ax[1].plot(self.t, self.x_payload, label="payload")
         ax[1].axhline(self.safety_limit_position, color="r", ls="--", lw=1,
                       label=f"safety limit (X = {m['safety_limit']:.4f} m)")
+        if s.rear_limit is not None:
+            rear = self.x_trolley[self.plan_start_index] - self.direction * s.rear_limit
+            ax[1].axhline(rear, color="m", ls="--", lw=1, label=f"rear limit (R = {s.rear_limit:g} m)")
         ax[1].set_ylabel("position [m]")
         ax[1].legend(loc="lower right")
         ax[2].plot(self.t, self.theta * 1e3)

@@ -39,7 +39,14 @@ def check_plan_by_ode(plan, residual_tol=1e-9, speed_tol=1e-9, dt=1e-4, with_fin
     assert traj.u.max() <= X + LIMIT_TOL, "trolley passes X"
     assert np.abs(traj.acceleration).max() <= plan.rig.a_max * (1 + 1e-12)
     if plan.rig.v_max is not None:
-        assert np.abs(traj.v).max() <= plan.rig.v_max + LIMIT_TOL
+        assert np.abs(traj.v).max() <= plan.rig.v_max + LIMIT_TOL, "trolley exceeds v_max"
+    if plan.rig.rear_limit is not None:
+        assert traj.u.min() >= -plan.rig.rear_limit - LIMIT_TOL, "trolley passes the rear limit"
+        assert traj.x_payload.min() >= -plan.rig.rear_limit - LIMIT_TOL, "payload passes the rear limit"
+    # the reversal the plan reports agrees with the ODE (on the 0.1 ms grid)
+    assert abs(max(0.0, -traj.v.min()) - plan.peak_reverse_speed) <= plan.rig.a_max * dt + 1e-9
+    assert abs(traj.u.min() - plan.trolley_min_position) < 1e-6
+    assert abs(traj.x_payload.min() - plan.payload_min_position) < 1e-6
     # the plan's own closed-form claims agree with the ODE
     assert abs(traj.x_payload.max() - plan.payload_max_excursion) < 1e-6
     assert abs(final[0] - plan.trolley_final_position) < 1e-9

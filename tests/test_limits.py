@@ -1,0 +1,144 @@
+"""Issue 12: the speed limit in both stages, the rear limit, the reversal reported.
+
+- The braking of least payload excursion under |u'| ≤ v_max, |u''| ≤ a_max (limited_braking.py) is
+  checked against an independent LP over a fine grid of piecewise-constant inputs.
+- Plans under v_max and a rear limit R, every family, are verified by the ODE (conftest.check_plan_by_ode
+  checks |u'| ≤ v_max, u ≥ -R, x_p ≥ -R on a 0.1 ms grid); infeasible ones carry a reason.
+- Without limits (or with limits that do not bind) the plan is the paper's, bit for bit.
+"""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from cranebrake import EStopState, Rig, extrema, plan_stop
+from cranebrake.cli import main
+from cranebrake.response import PiecewiseInput, PlantState
+
+from conftest import check_plan_by_ode
+
+
+def least_excursion_lp(rig: Rig, speed: float, horizon: float, steps: int = 240, points: int = 960):
+    """min over piecewise-constant u'' (`steps` equal steps on [0, horizon]) of max x_p on a grid of
+    `points`, with |u''| ≤ a_max and |u'| ≤ v_max at every step end (u' is piecewise linear, so exactly):
+    an independent check. Returns (the LP's grid maximum, the LP's input as a PiecewiseInput)."""
+    w, L = rig.omega, rig.length
+    breaks = np.linspace(0.0, horizon, steps + 1)
+    t = np.linspace(0.0, horizon, points + 1)
+    free = PiecewiseInput(breaks, np.zeros((steps, 1)), w, L, PlantState(0.0, speed, 0j)).at(t)
+    G = np.empty((len(t), steps))
+    for k in range(steps):
+        column = np.zeros((steps, 1))
+        column[k] = 1.0
+        G[:, k] = PiecewiseInput(breaks, column, w, L).at(t).payload_position
+    dt = horizon / steps
+    V = np.tril(np.ones((steps, steps))) * dt  # u' at step ends = speed + V @ levels
+    rows = [np.hstack((G, -np.ones((len(t), 1))))]
+    rhs = [-free.payload_position]
+    if rig.v_max is not None:
+        rows += [np.hstack((V, np.zeros((steps, 1)))), np.hstack((-V, np.zeros((steps, 1))))]
+        rhs += [np.full(steps, rig.v_max - speed), np.full(steps, rig.v_max + speed)]
+    cost = np.zeros(steps + 1)
+    cost[-1] = 1.0
+    res = linprog(cost, A_ub=np.vstack(rows), b_ub=np.concatenate(rhs),
+                  bounds=[(-rig.a_max, rig.a_max)] * steps + [(None, None)], method="highs")
+    assert res.status == 0, res.message
+    levels = np.clip(res.x[:steps], -rig.a_max, rig.a_max)
+    optimum = PiecewiseInput(breaks, levels[:, None], w, L, PlantState(0.0, speed, 0j))
+    return float(res.x[-1]), optimum
+
+
+@pytest.mark.parametrize("length,speed,v_max", [(1.0, 0.27, 0.27), (2.0, 0.27, 0.27), (10.0, 0.27, 0.27),
+                                                (10.0, 0.5, 0.5), (20.0, 1.0, 1.0)])
+def test_speed_limited_braking_is_least_excursion(length, speed, v_max):
+    """The braking stage's X equals the LP's least payload excursion (to the LP's discretisation), and the
+    LP never finds a smaller one than X (the proof in docs/limits.md)."""
+    rig = Rig(length, 0.9, v_max=v_max)
+    plan = plan_stop(rig, EStopState(speed), "steps", 4, shaping_time=rig.period)
+    X = plan.safety_limit
+    lp, optimum = least_excursion_lp(rig, speed, horizon=plan.stage.duration + 0.5 * rig.period)
+    assert plan.stage.levels, "the speed limit binds in the braking stage here"
+    assert extrema.peak_speed(optimum)[0] <= v_max * (1 + 1e-9)
+    true_lp = extrema.max_position(optimum, rig.period, "payload")[0]  # the LP input's exact excursion
+    assert true_lp >= X - 1e-12, (true_lp, X)   # nothing admissible does better than X
+    assert lp <= X * (1 + 2e-3), (lp, X)        # and the LP gets there (to its discretisation)
+
+
+def test_limits_that_do_not_bind_keep_the_paper_braking():
+    """v_max and R that the paper's stop meets: the same braking stage bit for bit, the same plan to
+    rounding (the LP has the extra rows; without limits the code path is the paper's, unchanged)."""
+    state = EStopState(0.27)
+    paper = plan_stop(Rig(0.5, 0.9), state, "steps", 4).summary()
+    limited = plan_stop(Rig(0.5, 0.9, v_max=0.27, rear_limit=1.0), state, "steps", 4).summary()
+    for key in ("alpha", "braking_time", "safety_limit"):
+        assert paper[key] == limited[key], key
+    for key in ("total_time", "payload_max_excursion", "peak_reverse_speed", "trolley_min_position"):
+        assert limited[key] == pytest.approx(paper[key], rel=1e-12, abs=1e-14), key
+    assert paper["peak_reverse_speed"] == pytest.approx(0.2455230291890334, abs=1e-12)
+    assert paper["speed_limit"] is None and paper["rear_limit"] is None
+
+
+def test_speed_limit_binds_in_both_stages_and_is_reported():
+    """Issue 12: `plan --length 1 --vmax 0.27` was infeasible for every family (the braking alone reached
+    -0.273 m/s); now the braking holds -v_max and X grows by what that costs."""
+    for family, n in (("steps", 4), ("poly", 5), ("time-optimal", 3)):
+        plan = plan_stop(Rig(1.0, 0.9, v_max=0.27), EStopState(0.27), family, n)
+        assert plan.feasible, plan.reason
+        check_plan_by_ode(plan)
+        assert plan.peak_reverse_speed <= 0.27 + 1e-12
+        assert plan.safety_limit >= plan_stop(Rig(1.0, 0.9), EStopState(0.27), family, n).safety_limit
+
+
+def test_speed_above_vmax_stays_infeasible_with_its_reason():
+    plan = plan_stop(Rig(0.5, 0.9, v_max=0.2), EStopState(0.27), "steps", 4)
+    assert not plan.feasible and "0.27 m/s at the e-stop already exceeds v_max" in plan.reason
+
+
+@pytest.mark.parametrize("family,n,robust,cycle", [("steps", 4, 0.0, None), ("poly", 5, 0.0, None),
+                                                   ("time-optimal", 3, 0.0, None), ("steps", 10, 0.05, None),
+                                                   ("steps", 4, 0.0, 0.01)])
+def test_rear_limit_holds_by_ode_in_every_family(family, n, robust, cycle):
+    rig = Rig(10.0, 0.9, rear_limit=0.1)
+    plan = plan_stop(rig, EStopState(0.27), family, n, robust=robust, cycle_time=cycle)
+    assert plan.feasible, plan.reason
+    check_plan_by_ode(plan)
+    assert plan.stage.levels, "the rear limit binds in the braking stage here"
+    free = plan_stop(Rig(10.0, 0.9), EStopState(0.27), family, n, robust=robust, cycle_time=cycle)
+    assert free.trolley_min_position < -0.1 - 1e-3  # without the limit the trolley goes farther back
+
+
+@pytest.mark.parametrize("family,n", [("steps", 4), ("poly", 4), pytest.param("time-optimal", 3, marks=pytest.mark.xfail(
+    strict=True, reason="known, also on main before issue 12: the sampled time-optimal stage (optimal._sampled) "
+                        "finds no cycle count under any v_max, e.g. L = 0.5, v_max = 0.3, h = 5 ms"))])
+def test_speed_limit_with_a_cycle_time(family, n):
+    plan = plan_stop(Rig(2.0, 0.9, v_max=0.27), EStopState(0.27), family, n, cycle_time=0.005)
+    assert plan.feasible, plan.reason
+    assert plan.stage.levels and all(b % 0.005 < 1e-9 or 0.005 - b % 0.005 < 1e-9 for b in plan.stage.breaks)
+    check_plan_by_ode(plan)
+
+
+def test_impossible_rear_limit_is_reported_with_a_reason():
+    plan = plan_stop(Rig(0.5, 0.9, rear_limit=0.0), EStopState(0.27), "steps", 4, max_shaping_time=2.0)
+    assert not plan.feasible
+    assert "R = 0 m behind the e-stop point" in plan.reason
+    assert plan.summary()["reason"] == plan.reason
+
+
+def test_cli_reports_the_reversal(capsys):
+    assert main(["plan", "--length", "2", "--speed", "0.27", "--accel", "0.9"]) == 0
+    assert "trolley reverses to 0.48 m/s, ends 0.49 m behind the e-stop point" in capsys.readouterr().out
+    assert main(["plan", "--length", "10", "--speed", "0.27", "--accel", "0.9", "--rear-limit", "0.1",
+                 "--vmax", "0.5", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["feasible"] and out["rear_limit"] == 0.1
+    assert out["trolley_min_position"] >= -0.1 - 1e-10 and out["payload_min_position"] >= -0.1 - 1e-10
+    assert 0.0 < out["peak_reverse_speed"] <= 0.5
+    assert main(["compare", "--length", "2", "--speed", "0.27", "--accel", "0.9", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)["rows"]
+    assert all({"peak_reverse_speed", "trolley_min_position", "payload_min_position"} <= set(r) for r in rows)
+    assert main(["plan", "--length", "2", "--speed", "0.27", "--accel", "0.9", "--rear-limit", "-0.1"]) == 2
+    assert "rear limit" in capsys.readouterr().err
