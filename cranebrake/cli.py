@@ -154,15 +154,17 @@ def _behind(position: float) -> str:
 def reversal_text(peak_reverse_speed: float, trolley_min: float, payload_min: float,
                   trolley_final: float | None = None) -> str:
     """One line on how the stop reverses, e.g. 'trolley reverses to 0.48 m/s, ends 0.49 m behind the
-    e-stop point; payload at most 0.49 m behind' (positions relative to the trolley at the e-stop)."""
+    e-stop point; payload rearmost 0.49 m behind the e-stop point' (relative to the trolley at the e-stop)."""
     if peak_reverse_speed <= 1e-9 and trolley_min >= -1e-9:
         text = "trolley never reverses"
     else:
         end = trolley_min if trolley_final is None else trolley_final
         text = f"trolley reverses to {peak_reverse_speed:.2f} m/s, ends {_behind(end)} the e-stop point"
         if trolley_final is not None and trolley_min < trolley_final - 5e-3:
-            text += f" (at most {_behind(trolley_min)} it)"
-    return text + f"; payload at most {_behind(payload_min)} the e-stop point"
+            text += f" (rearmost {_behind(trolley_min)} it)"
+    if payload_min >= -1e-9:
+        return text + "; payload never behind the e-stop point"
+    return text + f"; payload rearmost {_behind(payload_min)} the e-stop point"
 
 
 COMPARED = [("steps", 3, 0.0), ("steps", 4, 0.0), ("steps", 5, 0.0), ("poly", 4, 0.0), ("poly", 5, 0.0)]

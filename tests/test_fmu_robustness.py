@@ -68,6 +68,8 @@ def _cases() -> list[dict]:
         add(f"planner-param-cycle_time={v!r}", kind="param", fmu="planner", name="cycle_time", value=v)
     for v in [NAN, INF, -INF]:
         add(f"planner-param-e_stop_time={v!r}", kind="param", fmu="planner", name="e_stop_time", value=v)
+    for v in [NAN, INF, -INF, 2000.0]:
+        add(f"planner-param-rear_limit={v!r}", kind="param", fmu="planner", name="rear_limit", value=v)
     for name, v in [("shaper", 0), ("shaper", 4), ("n_inputs", 2), ("n_inputs", 13), ("n_inputs", -4)]:
         add(f"planner-param-{name}={v!r}", kind="param", fmu="planner", name=name, value=v)
     for name in ("L", "g"):
