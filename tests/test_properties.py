@@ -121,9 +121,21 @@ def stops(draw):
     return rig, state, family, n
 
 
+@st.composite
+def limited_stops(draw):
+    """`stops` with a speed limit and a rear limit (issue 12), each present most of the time: v_max in
+    [0.9, 3] |v| (below |v| a tenth of the time: infeasible with its reason), R in [0, 2] (v²/a + L/10)."""
+    rig, state, family, n = draw(stops())
+    v_max = draw(st.none() | st.floats(0.9, 3.0).map(lambda k: k * abs(state.speed)))
+    scale = state.speed ** 2 / rig.a_max + 0.1 * rig.length
+    rear = draw(st.none() | st.floats(0.0, 2.0).map(lambda k: k * scale))
+    family = draw(st.sampled_from([family, "time-optimal"])) if draw(st.integers(0, 4)) == 0 else family
+    return Rig(rig.length, rig.a_max, v_max=v_max, rear_limit=rear), state, family, n
+
+
 def describe(rig, state, family, n, **kw) -> dict:
-    return dict(length=rig.length, a_max=rig.a_max, speed=state.speed, angle=state.angle, rate=state.rate,
-                family=family, inputs=n, **kw)
+    return dict(length=rig.length, a_max=rig.a_max, v_max=rig.v_max, rear_limit=rig.rear_limit, speed=state.speed,
+                angle=state.angle, rate=state.rate, family=family, inputs=n, **kw)
 
 
 def check(name: str, rig, state, family, n, **kw):
@@ -176,6 +188,21 @@ def test_given_shaping_time_plans_verified_by_ode(case, periods):
     check("given", rig, state, family, n, shaping_time=periods * rig.period)
 
 
+@settings(DEFAULT, max_examples=60)
+@given(limited_stops())
+def test_limited_shortest_plans_verified_by_ode(case):
+    """Issue 12: random v_max and rear limits; feasible ⇒ both hold by ODE (check_plan_by_ode), else a reason."""
+    rig, state, family, n = case
+    check("limited-shortest", rig, state, family, n, max_shaping_time=3 * rig.period)
+
+
+@settings(DEFAULT, max_examples=200)
+@given(limited_stops().filter(lambda c: c[2] != "time-optimal"), st.floats(0.2, 4.0))
+def test_limited_given_shaping_time_plans_verified_by_ode(case, periods):
+    rig, state, family, n = case
+    check("limited-given", rig, state, family, n, shaping_time=periods * rig.period)
+
+
 @pytest.mark.long
 @settings(LONG)
 @given(stops())
@@ -211,6 +238,7 @@ family_faults = st.sampled_from([None, 3, "", "Steps", "zv", "steps "]) | st.tex
 FAULTS = {
     "length": positive_faults, "a_max": positive_faults, "gravity": positive_faults,
     "v_max": optional_positive_faults,
+    "rear_limit": st.sampled_from(NON_FINITE + NOT_A_NUMBER) | st.floats(max_value=-1e-300, min_value=-1e300),
     "speed": finite_faults, "angle": angle_faults, "rate": finite_faults,
     "family": family_faults, "inputs": inputs_faults,
     "cycle_time": optional_positive_faults, "shaping_time": optional_positive_faults,
@@ -233,7 +261,7 @@ def names_value(message: str, value) -> bool:
 def test_invalid_input_raises_value_error_naming_the_value(fault):
     """One argument invalid, the others valid: ValueError naming the value, nothing else."""
     name, bad = fault
-    rig_kw = dict(length=0.5, a_max=0.9, gravity=9.81, v_max=None)
+    rig_kw = dict(length=0.5, a_max=0.9, gravity=9.81, v_max=None, rear_limit=None)
     state_kw = dict(speed=0.27, angle=0.0, rate=0.0)
     plan_kw = dict(family="steps", inputs=4)
     for kw in (rig_kw, state_kw, plan_kw):
