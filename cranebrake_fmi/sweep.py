@@ -133,7 +133,7 @@ def parse_config(doc: dict, where: str = "sweep config") -> tuple[dict, dict]:
 
 def _coerce(key: str, value, default):
     """TOML integers for float fields become floats (so a column has one type); nothing else changes."""
-    float_field = isinstance(default, float) or (default is None and key == "stop_time")
+    float_field = isinstance(default, float) or (default is None and key in ("stop_time", "rear_limit"))
     if float_field and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
     return value

@@ -142,3 +142,14 @@ def test_cli_reports_the_reversal(capsys):
     assert all({"peak_reverse_speed", "trolley_min_position", "payload_min_position"} <= set(r) for r in rows)
     assert main(["plan", "--length", "2", "--speed", "0.27", "--accel", "0.9", "--rear-limit", "-0.1"]) == 2
     assert "rear limit" in capsys.readouterr().err
+
+
+def test_sweep_key_rear_limit_library_only():
+    from cranebrake_fmi.sweep import expand, parse_config, run_scenario
+    fixed, axes = parse_config({"scenario": {"length": 10.0, "speed": 0.27}, "sweep": {"rear_limit": [0, 0.1]}})
+    rows = [run_scenario(values, library_only=True) for values in expand(fixed, axes)]
+    assert [r["rear_limit"] for r in rows] == [0.0, 0.1]
+    for r in rows:
+        assert r["status"] == "ok", r["error"]
+        assert r["trolley_min_position"] >= -r["rear_limit"] - 1e-10
+        assert r["payload_min_position"] >= -r["rear_limit"] - 1e-10

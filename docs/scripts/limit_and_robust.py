@@ -104,7 +104,9 @@ def main():
             "swing at t_d over L(1 ± E); the residuals below are measured by integrating the plant with the "
             "wrong length (9 lengths across the band), linear and nonlinear.", ""] + robust + [
             "", "![trade-off](robust_tradeoff.png)", ""]
-    (ROOT / "docs" / "results.md").write_text("\n".join(text))
+    page = ROOT / "docs" / "results.md"
+    kept = page.read_text().partition("<!-- limits-table: begin -->")  # limits_table.py's section stays
+    page.write_text("\n".join(text) + ("\n" + kept[1] + kept[2] if kept[1] else ""))
 
 
 if __name__ == "__main__":
