@@ -1,7 +1,7 @@
 """Regenerate the speed-limit / rear-limit table of docs/results.md (issue 12).
 
 For L = 0.5, 1, 2, 5, 10 m and v = 0.27, 1.0 m/s (a_max = 0.9 m/s², steps N = 4, the CLI's default
-family and search), four settings: the paper's default (no limits), v_max = the travel speed, and rear
+family and search; the rear limits also time-optimal), four settings: the paper's default (no limits), v_max = the travel speed, and rear
 limits R = 0 and 0.1 m. Every feasible plan is integrated by the independent ODE (cranebrake.verify,
 DOP853, sampled every 0.1 ms) and checked: residual swing, trolley stopped, x_p and u ≤ X, |u''| ≤ a_max,
 |u'| ≤ v_max, u and x_p ≥ -R. The table reports what the ODE measured. The section between the markers
@@ -25,8 +25,11 @@ TOL = 1e-9  # m, m/s: rounding allowed on the 0.1 ms grid
 
 
 def settings(speed: float):
-    return [("paper default", None, None), (f"v_max = {speed:g} m/s", speed, None),
-            ("R = 0 m", None, 0.0), ("R = 0.1 m", None, 0.1)]
+    """(name, v_max, R, families): the rear limits also with the time-optimal family, the physical limit
+    (when it is infeasible no family of the planner meets the limits)."""
+    both = [(FAMILY, N), ("time-optimal", 3)]
+    return [("paper default", None, None, both[:1]), (f"v_max = {speed:g} m/s", speed, None, both[:1]),
+            ("R = 0 m", None, 0.0, both), ("R = 0.1 m", None, 0.1, both)]
 
 
 def verified(plan) -> dict:
@@ -44,28 +47,28 @@ def verified(plan) -> dict:
     rear = -min(traj.u.min(), traj.x_payload.min())
     if rig.rear_limit is not None:
         assert rear <= rig.rear_limit + TOL, "passes the rear limit"
-    return dict(X=max(traj.x_payload.max(), traj.u.max()), reverse=max(0.0, -traj.v.min()), rear=rear,
+    return dict(X=max(traj.x_payload.max(), traj.u.max()), reverse=max(0.0, -traj.v.min()), rear=max(rear, 0.0),
                 trolley_end=final[0], residual=residual)
 
 
 def table() -> list[str]:
-    lines = ["| L [m] | v [m/s] | setting | X [m] | stop time [s] | peak reverse speed [m/s] | rear travel [m] "
-             "| trolley ends [m] | ODE residual [rad] |", "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| L [m] | v [m/s] | setting | plan | X [m] | stop time [s] | peak reverse speed [m/s] "
+             "| rear travel [m] | trolley ends [m] | ODE residual [rad] |", "|---|---|---|---|---|---|---|---|---|---|"]
     for L in LENGTHS:
         for v in SPEEDS:
-            for name, v_max, rear in settings(v):
-                t0 = time.perf_counter()
-                plan = plan_stop(Rig(L, A_MAX, v_max=v_max, rear_limit=rear), EStopState(v), FAMILY, N)
-                if plan.feasible:
-                    m = verified(plan)
-                    lines.append(f"| {L:g} | {v:g} | {name} | {m['X']:.4f} | {plan.duration:.4f} | "
-                                 f"{m['reverse']:.4f} | {m['rear']:.4f} | {m['trolley_end']:+.4f} | "
-                                 f"{m['residual']:.1e} |")
-                else:
-                    lines.append(f"| {L:g} | {v:g} | {name} | {plan.safety_limit:.4f} | infeasible: {plan.reason} "
-                                 "| | | | |")
-                print(f"L {L:g} v {v:g} {name}: {'ok' if plan.feasible else 'infeasible'} "
-                      f"({time.perf_counter() - t0:.1f} s)", file=sys.stderr, flush=True)
+            for name, v_max, rear, families in settings(v):
+                for family, n in families:
+                    t0 = time.perf_counter()
+                    plan = plan_stop(Rig(L, A_MAX, v_max=v_max, rear_limit=rear), EStopState(v), family, n)
+                    row = f"| {L:g} | {v:g} | {name} | {plan.name} |"
+                    if plan.feasible:
+                        m = verified(plan)
+                        lines.append(f"{row} {m['X']:.4f} | {plan.duration:.4f} | {m['reverse']:.4f} | "
+                                     f"{m['rear']:.4f} | {m['trolley_end']:+.4f} | {m['residual']:.1e} |")
+                    else:
+                        lines.append(f"{row} {plan.safety_limit:.4f} | infeasible: {plan.reason} | | | | |")
+                    print(f"L {L:g} v {v:g} {name} {plan.name}: {'ok' if plan.feasible else 'infeasible'} "
+                          f"({time.perf_counter() - t0:.1f} s)", file=sys.stderr, flush=True)
     return lines
 
 
@@ -80,8 +83,9 @@ def section() -> str:
         "position. Every number is measured by the independent ODE (DOP853, 0.1 ms grid) on the plan's command, "
         "which also checked every limit: at rest, within X, |u''| ≤ a_max, |u'| ≤ v_max, u, x_p ≥ -R. "
         "X is the farthest point reached; rear travel = how far behind the e-stop point the trolley or payload "
-        "gets (max of -u, -x_p); trolley ends = its final position. An infeasible row gives the planner's reason "
-        "and the braking stage's X.",
+        "gets (max of -u, -x_p, 0); trolley ends = its final position. An infeasible row gives the planner's "
+        "reason and the braking stage's X. The rear limits are also planned with the time-optimal family "
+        "(the physical limit: where it is infeasible, no family meets the limits with that X).",
         "",
         *table(),
         END,
