@@ -1,7 +1,7 @@
 """Limits and feasibility of the shaping stage (method.md §5).
 
 For a fixed shaping time T every limit is linear in the family's inputs p:
-  |u''| ≤ a_max,  u ≤ X,  x_p ≤ X,  |u'| ≤ v_max (when given), plus the three end conditions.
+  |u''| ≤ a_max,  u ≤ X,  x_p ≤ X,  |u'| ≤ v_max and u, x_p ≥ -R (when given), plus the three end conditions.
 N = 3 is solved directly from the 3×3 conditions (eqs. 16, 24); N > 3 is a linear program (HiGHS)
 that minimises the peak |u''| (the free inputs of eqs. 14-15, 23). Limits are imposed on a grid and the
 solution is checked against the exact extrema; points that violate are added and the LP re-solved.

@@ -1,7 +1,7 @@
 """Regenerate the speed-limit / rear-limit table of docs/results.md (issue 12).
 
 For L = 0.5, 1, 2, 5, 10 m and v = 0.27, 1.0 m/s (a_max = 0.9 m/s², steps N = 4, the CLI's default
-family and search; the rear limits also time-optimal), four settings: the paper's default (no limits), v_max = the travel speed, and rear
+family and search; where that is infeasible also time-optimal), four settings: the paper's default (no limits), v_max = the travel speed, and rear
 limits R = 0 and 0.1 m. Every feasible plan is integrated by the independent ODE (cranebrake.verify,
 DOP853, sampled every 0.1 ms) and checked: residual swing, trolley stopped, x_p and u ≤ X, |u''| ≤ a_max,
 |u'| ≤ v_max, u and x_p ≥ -R. The table reports what the ODE measured. The section between the markers
@@ -24,12 +24,22 @@ LENGTHS, SPEEDS, A_MAX, FAMILY, N = (0.5, 1.0, 2.0, 5.0, 10.0), (0.27, 1.0), 0.9
 TOL = 1e-9  # m, m/s: rounding allowed on the 0.1 ms grid
 
 
+SECOND_PERIODS = 3  # the time-optimal second try searches shaping times up to this many swing periods
+
+
 def settings(speed: float):
-    """(name, v_max, R, families): the rear limits also with the time-optimal family, the physical limit
-    (when it is infeasible no family of the planner meets the limits)."""
-    both = [(FAMILY, N), ("time-optimal", 3)]
-    return [("paper default", None, None, both[:1]), (f"v_max = {speed:g} m/s", speed, None, both[:1]),
-            ("R = 0 m", None, 0.0, both), ("R = 0.1 m", None, 0.1, both)]
+    """(name, v_max, R) of the four settings."""
+    return [("paper default", None, None), (f"v_max = {speed:g} m/s", speed, None),
+            ("R = 0 m", None, 0.0), ("R = 0.1 m", None, 0.1)]
+
+
+def plans(rig: Rig, speed: float):
+    """The steps-N plan, and when it is infeasible the time-optimal one (the physical limit), searched up to
+    SECOND_PERIODS swing periods (its full 20-period search of an infeasible rig takes minutes here)."""
+    first = plan_stop(rig, EStopState(speed), FAMILY, N)
+    yield first
+    if not first.feasible:
+        yield plan_stop(rig, EStopState(speed), "time-optimal", max_shaping_time=SECOND_PERIODS * rig.period)
 
 
 def verified(plan) -> dict:
@@ -56,10 +66,9 @@ def table() -> list[str]:
              "| rear travel [m] | trolley ends [m] | ODE residual [rad] |", "|---|---|---|---|---|---|---|---|---|---|"]
     for L in LENGTHS:
         for v in SPEEDS:
-            for name, v_max, rear, families in settings(v):
-                for family, n in families:
-                    t0 = time.perf_counter()
-                    plan = plan_stop(Rig(L, A_MAX, v_max=v_max, rear_limit=rear), EStopState(v), family, n)
+            for name, v_max, rear in settings(v):
+                t0 = time.perf_counter()
+                for plan in plans(Rig(L, A_MAX, v_max=v_max, rear_limit=rear), v):
                     row = f"| {L:g} | {v:g} | {name} | {plan.name} |"
                     if plan.feasible:
                         m = verified(plan)
@@ -69,6 +78,7 @@ def table() -> list[str]:
                         lines.append(f"{row} {plan.safety_limit:.4f} | infeasible: {plan.reason} | | | | |")
                     print(f"L {L:g} v {v:g} {name} {plan.name}: {'ok' if plan.feasible else 'infeasible'} "
                           f"({time.perf_counter() - t0:.1f} s)", file=sys.stderr, flush=True)
+                    t0 = time.perf_counter()
     return lines
 
 
@@ -84,8 +94,8 @@ def section() -> str:
         "which also checked every limit: at rest, within X, |u''| ≤ a_max, |u'| ≤ v_max, u, x_p ≥ -R. "
         "X is the farthest point reached; rear travel = how far behind the e-stop point the trolley or payload "
         "gets (max of -u, -x_p, 0); trolley ends = its final position. An infeasible row gives the planner's "
-        "reason and the braking stage's X. The rear limits are also planned with the time-optimal family "
-        "(the physical limit: where it is infeasible, no family meets the limits with that X).",
+        "reason and the braking stage's X. Where steps N = 4 is infeasible the time-optimal family (the physical "
+        f"limit) is tried too, with shaping times up to {SECOND_PERIODS} swing periods.",
         "",
         *table(),
         END,
