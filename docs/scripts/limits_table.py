@@ -57,7 +57,7 @@ def verified(plan) -> dict:
     rear = -min(traj.u.min(), traj.x_payload.min())
     if rig.rear_limit is not None:
         assert rear <= rig.rear_limit + TOL, "passes the rear limit"
-    return dict(X=max(traj.x_payload.max(), traj.u.max()), reverse=max(0.0, -traj.v.min()), rear=max(rear, 0.0),
+    return dict(X=max(traj.x_payload.max(), traj.u.max()), reverse=max(0.0, -traj.v.min()), rear=max(rear, 0.0) + 0.0,
                 trolley_end=final[0], residual=residual)
 
 
