@@ -209,7 +209,7 @@ def cmd_compare(args) -> int:
             if r["feasible"]:
                 print(f"{r['name']:30s} {r['stop_time']:9.4f} {r['payload_max_excursion']:14.6f} "
                       f"{r['residual_swing_amplitude']:15.3e} {r['peak_acceleration']:12.4f} "
-                      f"{r['peak_reverse_speed']:14.4f} {-min(r['trolley_min_position'], r['payload_min_position']):9.4f}")
+                      f"{r['peak_reverse_speed']:14.4f} {max(0.0, -min(r['trolley_min_position'], r['payload_min_position'])) + 0.0:9.4f}")
             else:
                 print(f"{r['name']:30s} infeasible: {r['reason']}")
     return 0
