@@ -70,7 +70,8 @@ PLANT_OUTPUTS = ("x_trolley", "v_trolley", "theta", "dtheta", "x_payload", "v_pa
 PLANNER_SUMMARY = ("stop_time", "safety_limit", "residual_swing")
 METRIC_KEYS = ("engine", "stop_time", "predicted_stop_time", "payload_max_excursion", "safety_limit",
                "residual_swing_amplitude", "peak_acceleration", "final_trolley_velocity", "plan_feasible",
-               "excursion_above_limit", "excursion_within_steps", "excursion_between_steps_unchecked")
+               "excursion_above_limit", "excursion_within_steps", "excursion_between_steps_unchecked",
+               "peak_reverse_speed", "trolley_min_position", "payload_min_position")
 
 
 DEPRECATED_STOP_TIME = ("Scenario stop_time (the end of the simulation) is deprecated: use sim_end; stop_time "
@@ -116,6 +117,7 @@ class Scenario:
     sim_end: Optional[float] = None
     nonlinear: bool = False
     robust: float = 0.0
+    rear_limit: Optional[float] = None
     stop_time: InitVar[Optional[float]] = None   # deprecated alias of sim_end (one release)
 
     def __post_init__(self, stop_time: Optional[float] = None) -> None:
@@ -150,6 +152,8 @@ class Scenario:
             raise ValueError(f"nonlinear must be a bool, got {self.nonlinear!r}")
         put("nonlinear", bool(self.nonlinear))
         put("robust", _within("robust", self.robust, 0.0, 0.49, "(relative cable-length error)"))
+        if self.rear_limit is not None:
+            put("rear_limit", _within("rear_limit", self.rear_limit, 0.0, 1e3, "m (None = no limit)"))
 
     def _check_steps(self, horizon: float) -> int:
         n = int(math.ceil(horizon / self.step - 1e-9))
@@ -160,7 +164,7 @@ class Scenario:
 
     # -- derived ---------------------------------------------------------------------------------
     def rig(self) -> Rig:
-        return Rig(self.length, self.accel, self.gravity, self.vmax or None)
+        return Rig(self.length, self.accel, self.gravity, self.vmax or None, self.rear_limit)
 
     @property
     def omega(self) -> float:
@@ -184,7 +188,7 @@ class Scenario:
         return {"L": self.length, "g": self.gravity, "a_max": self.accel, "v_max": self.vmax,
                 "shaper": SHAPER_CODES[self.shaper], "n_inputs": self.inputs, "cycle_time": 0.0,
                 "e_stop_time": self.estop_time if scheduled_estop else -1.0, "robust_tolerance": self.robust,
-                "e_stop": False, "a_ref": 0.0}
+                "e_stop": False, "a_ref": 0.0, "rear_limit": -1.0 if self.rear_limit is None else self.rear_limit}
 
     def plant_parameters(self) -> Dict[str, object]:
         """Every plant FMU parameter (and input start value) for this scenario."""
@@ -205,8 +209,8 @@ Scenario.stop_time = property(_deprecated_stop_time)   # read access of the old 
 
 
 @lru_cache(maxsize=256)
-def _predicted(length, accel, gravity, vmax, speed, shaper, inputs, step, robust) -> float:
-    controller = EStopController(Rig(length, accel, gravity, vmax or None), shaper, inputs,
+def _predicted(length, accel, gravity, vmax, speed, shaper, inputs, step, robust, rear_limit=None) -> float:
+    controller = EStopController(Rig(length, accel, gravity, vmax or None, rear_limit), shaper, inputs,
                                  cycle_time=step, log=lambda *_: None, robust=robust)
     controller.step(0.0, step, Measurement(True, 0.0, speed, 0.0, 0.0))
     return float(controller.stop_time)
@@ -216,7 +220,8 @@ def predicted_stop_time(scenario: Scenario) -> float:
     """Predicted e-stop-to-rest time (s) of the plan the planner FMU makes for this scenario
     (the state at the e-stop is cruise: v = speed, θ = θ' = 0, linear and nonlinear plant alike)."""
     s = scenario
-    return _predicted(s.length, s.accel, s.gravity, s.vmax, s.speed, s.shaper, s.inputs, s.step, s.robust)
+    return _predicted(s.length, s.accel, s.gravity, s.vmax, s.speed, s.shaper, s.inputs, s.step, s.robust,
+                      s.rear_limit)
 
 
 # ------------------------------------------------------------------------------------------- result
@@ -319,7 +324,23 @@ class CosimResult:
             "excursion_above_limit": above_limit(excursion["payload_max_excursion"], limit),
             "excursion_within_steps": excursion["excursion_within_steps"],
             "excursion_between_steps_unchecked": excursion["excursion_between_steps_unchecked"],
+            **self.reversal(),
         }
+
+    @property
+    def trolley_final_position(self) -> float:
+        """Trolley position at the end of the run relative to its e-stop position, direction of travel (m)."""
+        return float(self.direction * (self.x_trolley[-1] - self.x_trolley[self.estop_index]))
+
+    def reversal(self) -> dict:
+        """How far the stop reverses, from the e-stop on, in the direction of travel: the fastest backward
+        trolley speed (m/s, ≥ 0) and the rearmost trolley and payload positions relative to the trolley
+        at the e-stop (m, negative = behind it), on the communication grid."""
+        k_e, d = self.estop_index, self.direction
+        origin = self.x_trolley[k_e]
+        return {"peak_reverse_speed": float(max(0.0, np.max(-d * self.v_trolley[k_e:]))),
+                "trolley_min_position": float(np.min(d * (self.x_trolley[k_e:] - origin))),
+                "payload_min_position": float(np.min(d * (self.x_payload[k_e:] - origin)))}
 
     def series(self) -> Dict[str, np.ndarray]:
         return {name: getattr(self, name) for name in SERIES}
@@ -357,6 +378,9 @@ class CosimResult:
         ax[1].plot(self.t, self.x_payload, label="payload")
         ax[1].axhline(self.safety_limit_position, color="r", ls="--", lw=1,
                       label=f"safety limit (X = {m['safety_limit']:.4f} m)")
+        if s.rear_limit is not None:
+            rear = self.x_trolley[self.plan_start_index] - self.direction * s.rear_limit
+            ax[1].axhline(rear, color="m", ls="--", lw=1, label=f"rear limit (R = {s.rear_limit:g} m)")
         ax[1].set_ylabel("position [m]")
         ax[1].legend(loc="lower right")
         from cranebrake.plots import SWING_PER_RAD, SWING_UNIT

@@ -11,9 +11,9 @@ The config (TOML, read with tomllib):
     shaper = ["steps", "poly"]
 
 Keys are the field names of `cranebrake_fmi.cosim.Scenario` (length, speed, accel, gravity, vmax,
-shaper, inputs, estop_time, step, sim_end, nonlinear, robust); anything else is a ValueError naming it.
-``stop_time`` for the end of the simulation is a deprecated alias of ``sim_end`` (one release; a warning
-on stderr): ``stop_time`` means the time from the e-stop to rest, as in every output.
+shaper, inputs, estop_time, step, sim_end, nonlinear, robust, rear_limit); anything else is a ValueError
+naming it. ``stop_time`` for the end of the simulation is a deprecated alias of ``sim_end`` (one release; a
+warning on stderr): ``stop_time`` means the time from the e-stop to rest, as in every output.
 
 Execution: a Dask ``LocalCluster(n_workers=N, threads_per_worker=1, processes=True)`` or an existing
 scheduler (``--scheduler tcp://HOST:PORT``; its workers need this package installed and the FMUs at
@@ -56,7 +56,8 @@ from pathlib import Path
 #: The metrics of `cosim --json` (CosimResult.metrics()), in column order (= cosim.METRIC_KEYS).
 METRIC_KEYS = ("engine", "stop_time", "predicted_stop_time", "payload_max_excursion", "safety_limit",
                "residual_swing_amplitude", "peak_acceleration", "final_trolley_velocity", "plan_feasible",
-               "excursion_above_limit", "excursion_within_steps", "excursion_between_steps_unchecked")
+               "excursion_above_limit", "excursion_within_steps", "excursion_between_steps_unchecked",
+               "peak_reverse_speed", "trolley_min_position", "payload_min_position")
 FLAG_KEYS = ("plan_feasible", "excursion_above_limit", "excursion_within_steps", "excursion_between_steps_unchecked")
 #: Scenario fields whose name is also a metric's get a column name of their own.
 RENAMED_FIELDS: dict = {}
@@ -181,7 +182,7 @@ def check_type(where: str, key: str, value, default) -> None:
 
 def _coerce(key: str, value, default):
     """TOML integers for float fields become floats (so a column has one type); nothing else changes."""
-    float_field = isinstance(default, float) or (default is None and key == "sim_end")
+    float_field = isinstance(default, float) or (default is None and key in ("sim_end", "rear_limit"))
     if float_field and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
     return value
@@ -256,7 +257,7 @@ def _message(exc: BaseException) -> str:
 def library_metrics(scenario) -> dict:
     """The metrics of a scenario from the planner library alone (no FMU, no plant)."""
     from cranebrake import EStopState, Rig, plan_stop
-    rig = Rig(scenario.length, scenario.accel, scenario.gravity, scenario.vmax or None)
+    rig = Rig(scenario.length, scenario.accel, scenario.gravity, scenario.vmax or None, scenario.rear_limit)
     plan = plan_stop(rig, EStopState(scenario.speed), scenario.shaper, scenario.inputs,
                      cycle_time=scenario.step)
     ok = plan.feasible
@@ -275,6 +276,9 @@ def library_metrics(scenario) -> dict:
         "excursion_above_limit": bool(ok and plan.payload_max_excursion > plan.safety_limit + 1e-9),
         "excursion_within_steps": bool(ok),
         "excursion_between_steps_unchecked": False,
+        "peak_reverse_speed": value(lambda: plan.peak_reverse_speed),
+        "trolley_min_position": value(lambda: plan.trolley_min_position),
+        "payload_min_position": value(lambda: plan.payload_min_position),
     }
 
 
