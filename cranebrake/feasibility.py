@@ -2,7 +2,7 @@
 
 For a fixed shaping time T every limit is linear in the family's inputs p:
   |u''| ≤ a_max,  u ≤ X,  x_p ≤ X,  |u'| ≤ v_max (when given), plus the three end conditions.
-N = 3 is solved directly from the 3×3 conditions (eqs. 16, 24); N > 3 is a linear program (HiGHS)
+N = 3 is solved directly from the 3×3 conditions (eqs. 16, 24); N > 3 is a linear program (dense_lp.py; HiGHS as fallback)
 that minimises the peak |u''| (the free inputs of eqs. 14-15, 23). Limits are imposed on a grid and the
 solution is checked against the exact extrema; points that violate are added and the LP re-solved.
 The shortest feasible T is found by scanning upward and bisecting inside the first bracket, since the
@@ -16,10 +16,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq, linprog
 
-from . import extrema
+from . import dense_lp, extrema
 from .conditions import condition_matrix, condition_rhs
 from .families import Basis, Family, snap_to_grid
-from .response import PiecewiseInput, PlantState
+from .reachable import shortest_time_bound
+from .response import PiecewiseInput, PlantState, unit_responses
 from .rig import Rig
 
 POSITION_TOL = 1e-10      # m: allowed overshoot of X by rounding
@@ -48,6 +49,46 @@ class Check:
 
 
 @dataclass(frozen=True)
+class LimitRows:
+    """One block of the shaping LP's rows G [p, t] ≤ h, named by its limit; `keys` place each row (time
+    fraction s/T, or index) so that a warm start can find the same row in the next LP."""
+
+    name: str
+    G: np.ndarray
+    h: np.ndarray
+    keys: np.ndarray
+
+
+def _row_keys(blocks: list[LimitRows], rows) -> tuple:
+    """(limit name, key) of each row index of the stacked blocks (box rows: None)."""
+    starts = np.cumsum([0] + [len(blk.h) for blk in blocks])
+    out = []
+    for r in rows:
+        if r < 0:
+            return ()
+        i = int(np.searchsorted(starts, r, side="right") - 1)
+        out.append((blocks[i].name, float(blocks[i].keys[r - starts[i]])))
+    return tuple(out)
+
+
+def _match_rows(blocks: list[LimitRows], keys) -> list[int] | None:
+    """Row indices of the stacked blocks nearest to (limit name, key) pairs from an earlier LP."""
+    if not keys:
+        return None
+    start, where = 0, {}
+    for blk in blocks:
+        where[blk.name] = (start, blk.keys)
+        start += len(blk.h)
+    rows = []
+    for name, key in keys:
+        if name not in where or len(where[name][1]) == 0:
+            return None
+        first, k = where[name]
+        rows.append(first + int(np.argmin(np.abs(k - key))))
+    return rows
+
+
+@dataclass(frozen=True)
 class Shaping:
     """Inputs p for one shaping time T, with the peak |u''| and whether every limit holds."""
 
@@ -69,6 +110,7 @@ class ShapingProblem:
         self.family, self.n, self.cycle = family, n, cycle
         self.robust = robust  # a robust.RobustBand, or None
         self._hints = (np.zeros(0), np.zeros(0))  # shaping-time fractions worth constraining (warm start)
+        self._lp_basis = ()  # the last LP's optimal basis as (limit, time fraction) rows (warm start)
 
     # -- one shaping time ---------------------------------------------------------------------------
     def solve(self, T: float, relaxed: bool = False, decide: bool = False) -> Shaping:
@@ -97,9 +139,8 @@ class ShapingProblem:
         acc_t = np.union1d(acc_t, self._hints[1] * T)
         spacing = T / ACC_INTERVALS
         band = self.robust.rows(basis) if self.robust is not None else None
-        responses = self._responses(basis)
         for _ in range(rounds):
-            p, lp_peak, failure = self._lp(basis, A, b, pos_t, acc_t, band, responses)
+            p, lp_peak, failure = self._lp(basis, A, b, pos_t, acc_t, band)
             if p is None:
                 return Shaping(T, basis, None, math.inf, False, failure)
             if rounds == 1:
@@ -146,48 +187,64 @@ class ShapingProblem:
             return gap <= 0.1 * (lp_peak - a_eff)
         return self._judge(T, basis, p, check).feasible and gap <= 0.1 * (a_eff - check.peak)
 
-    def _responses(self, basis: Basis):
-        """The free response from the start state and each basis function's response from rest: x_p, u
-        and u' are their linear combination with the inputs p (superposition)."""
-        rig = self.rig
-        free = PiecewiseInput(basis.breaks, np.zeros((len(basis.breaks) - 1, 1)), rig.omega, rig.length,
-                              self.start)
-        return free, [PiecewiseInput(basis.breaks, column, rig.omega, rig.length) for column in basis.columns]
-
-    def _lp(self, basis: Basis, A, b, pos_t, acc_t, band, responses):
-        """min t s.t. A p = b, |u''(s_i)| ≤ t, u(s_i) ≤ X, x_p(s_i) ≤ X, |u'(s_i)| ≤ v_max → (p, t, why)."""
-        rig, n = self.rig, basis.size
-        free = responses[0].at(pos_t)
-        resp = [u.at(pos_t) for u in responses[1]]
+    def _limit_rows(self, basis: Basis, pos_t, acc_t, band) -> list[LimitRows]:
+        """Every limit of the shaping LP in the unknowns [p, t], as named blocks of rows G [p, t] ≤ h — the
+        one place the LP's rows are assembled (a new limit is a new block): |u''(s_i)| ≤ t at `acc_t`,
+        x_p(s_i) ≤ X and u(s_i) ≤ X at `pos_t`, the robust band, |u'(s_i)| ≤ v_max, and t ≥ 0.
+        Positions and speeds are the free response from the start state plus the basis functions' responses
+        from rest (superposition, `unit_responses`)."""
+        rig, n, T = self.rig, basis.size, float(basis.breaks[-1])
+        free = PiecewiseInput(basis.breaks[[0, -1]], np.zeros((1, 1)), rig.omega, rig.length, self.start).at(pos_t)
+        columns = basis.columns.reshape(n, -1).T
+        velocity, position, theta = (r.reshape(len(pos_t), -1) @ columns for r in
+                                     unit_responses(basis.breaks, basis.columns.shape[2], rig.omega, rig.length, pos_t))
         acc = basis.values(acc_t)
-        zeros = np.zeros((len(pos_t), 1))
-        ones = np.ones((len(acc_t), 1))
-        Gx = np.column_stack([r.payload_position for r in resp])
-        Gu = np.column_stack([r.position for r in resp])
-        rows = [np.hstack((acc, -ones)), np.hstack((-acc, -ones)), np.hstack((Gx, zeros)), np.hstack((Gu, zeros))]
-        rhs = [np.zeros(len(acc_t)), np.zeros(len(acc_t)),
-               self.limit - free.payload_position, self.limit - free.position]
+        zeros, ones = np.zeros((len(pos_t), 1)), np.ones((len(acc_t), 1))
+        keys_acc, keys_pos = acc_t / T, pos_t / T
+        blocks = [LimitRows("peak+", np.hstack((acc, -ones)), np.zeros(len(acc_t)), keys_acc),
+                  LimitRows("peak-", np.hstack((-acc, -ones)), np.zeros(len(acc_t)), keys_acc),
+                  LimitRows("payload", np.hstack((position - rig.length * theta, zeros)),
+                            self.limit - free.payload_position, keys_pos),
+                  LimitRows("trolley", np.hstack((position, zeros)), self.limit - free.position, keys_pos)]
         if band is not None:  # robust rows: |residual| bounded over the length band
-            rows.append(np.hstack((band[0], np.zeros((len(band[1]), 1)))))
-            rhs.append(band[1])
+            blocks.append(LimitRows("band", np.hstack((band[0], np.zeros((len(band[1]), 1)))), band[1],
+                                    np.arange(len(band[1]), dtype=float)))
         if rig.v_max is not None:
-            Gv = np.hstack((np.column_stack([r.velocity for r in resp]), zeros))
-            rows += [Gv, -Gv]
-            rhs += [rig.v_max - free.velocity, rig.v_max + free.velocity]
-        cost = np.zeros(n + 1)
-        cost[-1] = 1.0
-        res = linprog(cost, A_ub=np.vstack(rows), b_ub=np.concatenate(rhs),
-                      A_eq=np.hstack((A, np.zeros((3, 1)))), b_eq=b,
-                      bounds=[(None, None)] * n + [(0.0, None)], method="highs", options=HIGHS)
-        if res.status != 0:
-            why = ("no inputs keep the trolley and payload within the safety limit"
-                   + (" and the residual swing within the length band" if band is not None else "")
-                   if res.status == 2
-                   else f"linear program failed: {res.message}")
-            return None, math.inf, why
-        p = res.x[:n]
+            Gv = np.hstack((velocity, zeros))
+            blocks += [LimitRows("speed+", Gv, rig.v_max - free.velocity, keys_pos),
+                       LimitRows("speed-", -Gv, rig.v_max + free.velocity, keys_pos)]
+        blocks.append(LimitRows("peak >= 0", -np.eye(1, n + 1, n), np.zeros(1), np.zeros(1)))
+        return blocks
+
+    def _lp(self, basis: Basis, A, b, pos_t, acc_t, band):
+        """min t s.t. A p = b and the `_limit_rows` → (p, t, why): the dense dual simplex, warm-started from
+        the previous LP's basis (rows matched by limit and time fraction); scipy's HiGHS when it fails."""
+        n = basis.size
+        blocks = self._limit_rows(basis, pos_t, acc_t, band)
+        G, h = np.vstack([blk.G for blk in blocks]), np.concatenate([blk.h for blk in blocks])
+        cost = np.eye(1, n + 1, n)[0]
+        A_eq = np.hstack((A, np.zeros((3, 1))))
+        sol = dense_lp.solve(cost, G, h, A_eq, b, basis=_match_rows(blocks, self._lp_basis))
+        if sol.status == dense_lp.OPTIMAL:
+            self._lp_basis = _row_keys(blocks, sol.basis)
+            x = sol.x
+        elif sol.status == dense_lp.INFEASIBLE:
+            return None, math.inf, self._unreachable(band)
+        else:
+            res = linprog(cost, A_ub=G, b_ub=h, A_eq=A_eq, b_eq=b, bounds=[(None, None)] * (n + 1),
+                          method="highs", options=HIGHS)
+            if res.status != 0:
+                return None, math.inf, (self._unreachable(band) if res.status == 2
+                                        else f"linear program failed: {res.message}")
+            x = res.x
+        p = x[:n]
         p = p + A.T @ np.linalg.solve(A @ A.T, b - A @ p)  # polish A p = b to rounding
-        return p, float(res.x[-1]), ""
+        return p, float(max(x[-1], 0.0)), ""
+
+    @staticmethod
+    def _unreachable(band) -> str:
+        return ("no inputs keep the trolley and payload within the safety limit"
+                + (" and the residual swing within the length band" if band is not None else ""))
 
     def _check(self, basis: Basis, p) -> "Check":
         """The exact extrema of the shaping stage under inputs p, against the limits."""
@@ -225,32 +282,58 @@ class ShapingProblem:
         return max(abs(self.start.v) / a, self.rig.length * abs(self.start.z) / a, 1e-3 * self.rig.period)
 
     def shortest(self, t_max: float, progress=None) -> Shaping:
-        """The shortest feasible T ≤ t_max (scan, then bisect in the first infeasible→feasible bracket)."""
+        """The shortest feasible T ≤ t_max (scan, then bisect in the first infeasible→feasible bracket).
+
+        The scan's grid starts at `lower_bound`; grid points below the reachable-set bound (reachable.py)
+        are infeasible for every family, so the scan starts at the last of them (the bracket's lower end
+        when the next point is feasible). Only when no T is feasible are the skipped points tried too, so
+        that the reason counts every shaping time of the grid."""
         unit = self.family.time_unit(self.n, self.cycle) if self.cycle else None
         step = self.rig.period / SCAN_PER_PERIOD
         if unit:
             step = max(unit, snap_to_grid(step, unit))
         T = self.lower_bound()
         T = unit * math.ceil(T / unit - 1e-9) if unit else T
+        first, end = T, t_max * (1 + 1e-12)
+        unreachable = self.reachable_bound() * (1.0 - 1e-9)
+        while T + step < unreachable and T + step <= end:
+            T += step
+        found, counts = self._scan(T, end, step, unit, progress)
+        if found is not None:
+            return found
+        if T > first:  # count the skipped points as the full scan would have (from a fresh warm start)
+            self._hints, self._lp_basis = (np.zeros(0), np.zeros(0)), ()
+            _, skipped = self._scan(first, T * (1 - 1e-12), step, unit, progress)
+            counts = [x + y if i != 1 else min(x, y) for i, (x, y) in enumerate(zip(counts, skipped))]
+        tried, min_peak, breaches = counts
+        why = (f"no shaping time up to {t_max:.4g} s meets every limit ({self.family.name}, N = {self.n}): "
+               f"the smallest peak acceleration found was {min_peak:.4g} m/s² against a_max = "
+               f"{self.rig.a_max:g} m/s², and {breaches} of {tried} shaping times tried let the payload or "
+               f"trolley pass the safety limit")
+        return Shaping(math.nan, None, None, math.inf, False, why)
+
+    def reachable_bound(self) -> float:
+        """No T below this lets any |u''| ≤ a_max reach rest (reachable.py; no other limit considered)."""
+        return shortest_time_bound(-self.start.v, -self.rig.length * self.start.z, self.rig.a_max, self.rig.omega)
+
+    def _scan(self, T: float, end: float, step: float, unit, progress):
+        """Scan T, T + step, ... while ≤ `end`: (the shortest feasible Shaping or None, [tried, min peak,
+        breaches of the safety limit] over the infeasible points)."""
         previous, tried, min_peak, breaches = None, 0, math.inf, 0
-        while T <= t_max * (1 + 1e-12):
+        while T <= end:
             trial = self.solve(T, relaxed=True)
             if trial.feasible:
                 trial = self.solve(T, decide=True)
             if progress:
                 progress(T)
             if trial.feasible:
-                return trial if previous is None else self._bisect(previous, trial, unit)
+                return (trial if previous is None else self._bisect(previous, trial, unit)), None
             tried += 1
             min_peak = min(min_peak, trial.peak)
             breaches += "safety limit" in trial.reason
             previous = trial
             T += step
-        why = (f"no shaping time up to {t_max:.4g} s meets every limit ({self.family.name}, N = {self.n}): "
-               f"the smallest peak acceleration found was {min_peak:.4g} m/s² against a_max = "
-               f"{self.rig.a_max:g} m/s², and {breaches} of {tried} shaping times tried let the payload or "
-               f"trolley pass the safety limit")
-        return Shaping(math.nan, None, None, math.inf, False, why)
+        return None, [tried, min_peak, breaches]
 
     def _bisect(self, lo_trial: Shaping, hi_trial: Shaping, unit: float | None) -> Shaping:
         """The feasibility boundary inside (lo, hi] (an infeasible and a feasible trial): integer bisection

@@ -210,3 +210,21 @@ def evolve(w: float, L: float, u: float, v: float, z: complex, c, tau: float):
         moment += ck * moment_k
         power *= tau
     return acc, v + vel, u + v * tau + pos, cmath.exp(1j * x) * (z + moment / L)
+
+
+def unit_responses(breaks: np.ndarray, order: int, omega: float, length: float, times: np.ndarray):
+    """(u', u, θ) at `times` from rest under each unit coefficient C[m, k] = 1 alone: three arrays of
+    shape (len(times), M, order). The response to any C from rest is their contraction with C
+    (superposition), so a basis's limit rows need no PiecewiseInput per basis function. With
+    τ = clip(t - b_m, 0, b_{m+1} - b_m): u' = τ^{k+1}/(k+1), u = τ^{k+2}/((k+1)(k+2)) + u'(t - b_m - τ),
+    z = e^{iw(t - b_m)} I_k(τ)/L (the module's closed form, free motion after the segment)."""
+    t = np.asarray(times, float)[:, None]
+    start, dur = breaks[:-1][None, :], (breaks[1:] - breaks[:-1])[None, :]
+    since = np.maximum(t - start, 0.0)
+    tau = np.minimum(since, dur)
+    k = np.arange(order)
+    power = tau[..., None] ** (k + 1)
+    velocity = power / (k + 1)
+    position = power * tau[..., None] / ((k + 1) * (k + 2)) + velocity * (since - tau)[..., None]
+    z = np.exp(1j * omega * since)[..., None] * swing_moments(order, omega, tau) / length
+    return velocity, position, z.imag / omega
