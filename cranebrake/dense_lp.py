@@ -25,6 +25,7 @@ FEASIBILITY_TOL = 1e-10  # a row counts as met when G_r y - h_r ≤ this (rows s
 PIVOT_TOL = 1e-12        # entries of the pivot row below this do not count in the ratio test
 BOX = 1e7                # the cold start's box, relative to the largest |h_r|
 MAX_INVERSE = 1e10       # a basis whose inverse has a larger entry counts as singular
+REFACTOR = 32            # pivots between fresh inversions of the basis
 
 
 @dataclass(frozen=True)
@@ -74,19 +75,32 @@ def solve(c, G, h, A=None, b=None, basis=None, max_pivots: int | None = None) ->
         B = [-1 - k for k in range(d)]
     GB, hB = rows_of(B)
     limit = max_pivots if max_pivots is not None else 50 + 10 * (m + d)
-    for pivot in range(limit + 1):
-        inverse = _inverse(GB)
+    inverse = _inverse(GB)
+    if warm:
         lam = None if inverse is None else -(cy @ inverse)  # G_Bᵀ λ = -c
-        if warm and pivot == 0 and (inverse is None or not np.all(lam >= -1e-12 * max(1.0, float(np.abs(lam).max())))):
-            B, warm = [-1 - k for k in range(d)], False  # the old basis is singular or no longer dual feasible
+        if lam is None or not np.all(lam >= -1e-12 * max(1.0, float(np.abs(lam).max()))):
+            B = [-1 - k for k in range(d)]  # the old basis is singular or no longer dual feasible
             GB, hB = rows_of(B)
             inverse = _inverse(GB)
-            lam = None if inverse is None else -(cy @ inverse)
+    fresh = True  # `inverse` computed directly, not by updates
+    for pivot in range(limit + 1):
+        if pivot % REFACTOR == REFACTOR - 1:  # the rank-one updates below drift: start afresh now and then
+            inverse, fresh = _inverse(GB), True
         if inverse is None:
             return Solution(FAILED, None, tuple(B), pivot)
+        lam = -(cy @ inverse)
         y = inverse @ hB
         violation = Gs @ y - hs
         r = int(np.argmax(violation))
+        if violation[r] <= FEASIBILITY_TOL:
+            if not fresh:  # confirm the optimum with a fresh inverse
+                inverse, fresh = _inverse(GB), True
+                if inverse is None:
+                    return Solution(FAILED, None, tuple(B), pivot)
+                y = inverse @ hB
+                violation = Gs @ y - hs
+                r = int(np.argmax(violation))
+                lam = -(cy @ inverse)
         if violation[r] <= FEASIBILITY_TOL:
             if min(B) < 0:  # a box row still binds: unbounded, or a face the rows do not pin down
                 return Solution(FAILED, None, tuple(B), pivot)
@@ -103,6 +117,13 @@ def solve(c, G, h, A=None, b=None, basis=None, max_pivots: int | None = None) ->
         leave = int(ties[np.argmax(alpha[ties])])  # among ties, the largest pivot (numerically safest)
         B[leave] = r
         GB[leave], hB[leave] = Gs[r], hs[r]
+        # row `leave` of G_B replaced: Sherman-Morrison, (alpha - e_leave) = (new row - old row) G_B⁻¹
+        change = alpha.copy()
+        change[leave] -= 1.0
+        inverse = inverse - np.outer(inverse[:, leave], change) / alpha[leave]
+        fresh = False
+        if not np.all(np.isfinite(inverse)):
+            inverse = _inverse(GB)
     return Solution(FAILED, None, tuple(B), limit)
 
 

@@ -136,7 +136,8 @@ class ShapingProblem:
     def _linear_program(self, T, basis, A, b, rounds: int, decide: bool = False) -> Shaping:
         pos_t, acc_t, exact_acc = self._initial_grids(T, basis)
         pos_t = np.union1d(pos_t, self._hints[0] * T)
-        acc_t = np.union1d(acc_t, self._hints[1] * T)
+        if not exact_acc:  # (exact rows, one per constant piece: more times would only repeat them)
+            acc_t = np.union1d(acc_t, self._hints[1] * T)
         spacing = T / ACC_INTERVALS
         band = self.robust.rows(basis) if self.robust is not None else None
         for _ in range(rounds):
@@ -157,7 +158,8 @@ class ShapingProblem:
             # exchange step: every local extremum of u'', with a local grid that shrinks 4x per round
             spacing /= 4
             near = check.t_accel_extrema[:, None] + spacing * np.arange(-2, 3)
-            acc_t = np.union1d(acc_t, np.clip(near.ravel(), 0.0, T))
+            if not exact_acc:
+                acc_t = np.union1d(acc_t, np.clip(near.ravel(), 0.0, T))
         # the extra points found here are good starting points at nearby shaping times (warm start)
         self._hints = (pos_t[-64:] / T, np.append(check.t_accel_extrema, acc_t[-32:]) / T)
         return self._judge(T, basis, p, check)
