@@ -158,11 +158,22 @@ def _segment_polys(response: PiecewiseInput):
     return zip(b[:-1], [e - s for s, e in zip(b[:-1], b[1:])], response.coefficients.tolist())
 
 
-def acceleration_extrema(response: PiecewiseInput) -> np.ndarray:
-    """Times of every local extremum of u'' inside polynomial segments (roots of its derivative)."""
-    if response.coefficients.shape[1] <= 2:  # constant or linear pieces: extrema only at the breaks
-        return np.zeros(0)
-    return np.array([s + x for s, dur, c in _segment_polys(response) for x in _roots_inside(_derivative(c), dur)])
+def peak_and_extrema_of_acceleration(response: PiecewiseInput) -> tuple[float, float, np.ndarray]:
+    """(max |u''|, its time, the times of every local extremum of u'' inside segments), from one pass
+    over the segments: the peak is at a break or at one of those extrema."""
+    C = response.coefficients
+    if C.shape[1] == 1:
+        m = int(np.argmax(np.abs(C[:, 0])))
+        return float(abs(C[m, 0])), float(response.breaks[m]), np.zeros(0)
+    best, inside = (0.0, float(response.breaks[0])), []
+    for s, dur, c in _segment_polys(response):
+        roots = _roots_inside(_derivative(c), dur) if len(c) > 2 else []
+        inside += [s + x for x in roots]
+        for tau in [0.0, dur] + roots:
+            value = abs(_polyval(c, tau))
+            if value > best[0]:
+                best = (value, s + tau)
+    return best[0], best[1], np.array(inside)
 
 
 def _polyval(c, tau: float) -> float:
@@ -174,17 +185,7 @@ def _polyval(c, tau: float) -> float:
 
 def peak_acceleration(response: PiecewiseInput) -> tuple[float, float]:
     """(max |u''|, time) over all segments, exact for polynomial segments (endpoints and critical points)."""
-    C = response.coefficients
-    if C.shape[1] == 1:
-        m = int(np.argmax(np.abs(C[:, 0])))
-        return float(abs(C[m, 0])), float(response.breaks[m])
-    best = (0.0, float(response.breaks[0]))
-    for s, dur, c in _segment_polys(response):
-        for tau in [0.0, dur] + _roots_inside(_derivative(c), dur):
-            value = abs(_polyval(c, tau))
-            if value > best[0]:
-                best = (value, s + tau)
-    return best
+    return peak_and_extrema_of_acceleration(response)[:2]
 
 
 def peak_speed(response: PiecewiseInput) -> tuple[float, float]:

@@ -30,6 +30,7 @@ LP_PIECES = 128           # up to this many constant pieces, |u''| is imposed on
 ACC_INTERVALS = 64        # else |u''| starts on a uniform grid of this many intervals (the exchange adds more)
 EXCHANGE_TOL = 1e-8       # relative: the exchange stops once the exact peak is this close to the LP's
 SHAPING_TIME_TOL = 1e-10  # s: the shortest shaping time is located to this
+HINTS = 64                # exchange points carried to the next shaping time's LP (warm start)
 # the LPs are tiny (N + 1 columns, a few hundred rows): presolve costs more than it saves
 HIGHS = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10, "presolve": False}
 
@@ -135,9 +136,10 @@ class ShapingProblem:
 
     def _linear_program(self, T, basis, A, b, rounds: int, decide: bool = False) -> Shaping:
         pos_t, acc_t, exact_acc = self._initial_grids(T, basis)
-        pos_t = np.union1d(pos_t, self._hints[0] * T)
+        added_pos, added_acc = self._hints[0] * T, self._hints[1] * T  # points beyond the grids (warm start)
+        pos_t = np.union1d(pos_t, added_pos)
         if not exact_acc:  # (exact rows, one per constant piece: more times would only repeat them)
-            acc_t = np.union1d(acc_t, self._hints[1] * T)
+            acc_t = np.union1d(acc_t, added_acc)
         spacing = T / ACC_INTERVALS
         band = self.robust.rows(basis) if self.robust is not None else None
         for _ in range(rounds):
@@ -154,14 +156,16 @@ class ShapingProblem:
             accel_ok = exact_acc or check.peak <= lp_peak * (1 + EXCHANGE_TOL) + 1e-13
             if accel_ok and check.overshoot <= POSITION_TOL and check.speed_over <= 1e-12:
                 break
-            pos_t = np.union1d(pos_t, [check.t_overshoot, check.t_speed])
+            new_pos = [check.t_overshoot, check.t_speed]
+            pos_t, added_pos = np.union1d(pos_t, new_pos), np.append(added_pos, new_pos)
             # exchange step: every local extremum of u'', with a local grid that shrinks 4x per round
             spacing /= 4
-            near = check.t_accel_extrema[:, None] + spacing * np.arange(-2, 3)
+            near = np.clip((check.t_accel_extrema[:, None] + spacing * np.arange(-2, 3)).ravel(), 0.0, T)
+            added_acc = np.append(added_acc, near)
             if not exact_acc:
-                acc_t = np.union1d(acc_t, np.clip(near.ravel(), 0.0, T))
-        # the extra points found here are good starting points at nearby shaping times (warm start)
-        self._hints = (pos_t[-64:] / T, np.append(check.t_accel_extrema, acc_t[-32:]) / T)
+                acc_t = np.union1d(acc_t, near)
+        # the points the exchange added (latest last) are good starting points at nearby shaping times
+        self._hints = (added_pos[-HINTS:] / T, np.append(check.t_accel_extrema, added_acc[-HINTS:]) / T)
         return self._judge(T, basis, p, check)
 
     def _initial_grids(self, T: float, basis: Basis):
@@ -196,7 +200,8 @@ class ShapingProblem:
         Positions and speeds are the free response from the start state plus the basis functions' responses
         from rest (superposition, `unit_responses`)."""
         rig, n, T = self.rig, basis.size, float(basis.breaks[-1])
-        free = PiecewiseInput(basis.breaks[[0, -1]], np.zeros((1, 1)), rig.omega, rig.length, self.start).at(pos_t)
+        start = self.start  # the free response: u = u_d + v_d s, z = e^{iws} z_d (response.py, no input)
+        free_u, free_theta = start.u + start.v * pos_t, (np.exp(1j * rig.omega * pos_t) * start.z).imag / rig.omega
         columns = basis.columns.reshape(n, -1).T
         velocity, position, theta = (r.reshape(len(pos_t), -1) @ columns for r in
                                      unit_responses(basis.breaks, basis.columns.shape[2], rig.omega, rig.length, pos_t))
@@ -206,15 +211,15 @@ class ShapingProblem:
         blocks = [LimitRows("peak+", np.hstack((acc, -ones)), np.zeros(len(acc_t)), keys_acc),
                   LimitRows("peak-", np.hstack((-acc, -ones)), np.zeros(len(acc_t)), keys_acc),
                   LimitRows("payload", np.hstack((position - rig.length * theta, zeros)),
-                            self.limit - free.payload_position, keys_pos),
-                  LimitRows("trolley", np.hstack((position, zeros)), self.limit - free.position, keys_pos)]
+                            self.limit - (free_u - rig.length * free_theta), keys_pos),
+                  LimitRows("trolley", np.hstack((position, zeros)), self.limit - free_u, keys_pos)]
         if band is not None:  # robust rows: |residual| bounded over the length band
             blocks.append(LimitRows("band", np.hstack((band[0], np.zeros((len(band[1]), 1)))), band[1],
                                     np.arange(len(band[1]), dtype=float)))
         if rig.v_max is not None:
             Gv = np.hstack((velocity, zeros))
-            blocks += [LimitRows("speed+", Gv, rig.v_max - free.velocity, keys_pos),
-                       LimitRows("speed-", -Gv, rig.v_max + free.velocity, keys_pos)]
+            blocks += [LimitRows("speed+", Gv, rig.v_max - start.v, keys_pos),
+                       LimitRows("speed-", -Gv, rig.v_max + start.v, keys_pos)]
         blocks.append(LimitRows("peak >= 0", -np.eye(1, n + 1, n), np.zeros(1), np.zeros(1)))
         return blocks
 
@@ -251,7 +256,7 @@ class ShapingProblem:
     def _check(self, basis: Basis, p) -> "Check":
         """The exact extrema of the shaping stage under inputs p, against the limits."""
         response = PiecewiseInput(basis.breaks, basis.command(p), self.rig.omega, self.rig.length, self.start)
-        peak, t_peak = extrema.peak_acceleration(response)
+        peak, t_peak, t_extrema = extrema.peak_and_extrema_of_acceleration(response)
         xp, t_xp = extrema.max_position(response, self.rig.period, "payload")
         xu, t_xu = extrema.max_position(response, self.rig.period, "trolley")
         over, t_over = (xp, t_xp) if xp >= xu else (xu, t_xu)
@@ -261,7 +266,7 @@ class ShapingProblem:
             speed_over = speed - self.rig.v_max
         band = self.robust.worst_ratio(basis, p) if self.robust is not None else 0.0
         return Check(peak, t_peak, over - self.limit, t_over, speed_over, t_speed, band,
-                     np.append(extrema.acceleration_extrema(response), t_peak))
+                     np.append(t_extrema, t_peak))
 
     def _judge(self, T, basis, p, check: "Check") -> Shaping:
         a = self.rig.a_max
