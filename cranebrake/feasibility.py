@@ -218,8 +218,8 @@ class ShapingProblem:
                                     np.arange(len(band[1]), dtype=float)))
         if rig.v_max is not None:
             Gv = np.hstack((velocity, zeros))
-            blocks += [LimitRows("speed+", Gv, rig.v_max - start.v, keys_pos),
-                       LimitRows("speed-", -Gv, rig.v_max + start.v, keys_pos)]
+            blocks += [LimitRows("speed+", Gv, np.full(len(pos_t), rig.v_max - start.v), keys_pos),
+                       LimitRows("speed-", -Gv, np.full(len(pos_t), rig.v_max + start.v), keys_pos)]
         blocks.append(LimitRows("peak >= 0", -np.eye(1, n + 1, n), np.zeros(1), np.zeros(1)))
         return blocks
 
