@@ -5,6 +5,7 @@ Families
   closed-form:steps-3, closed-form:poly-3   N = 3 at a fixed shaping time T = 1.3 swing periods
                                             (direct 3×3 solve + exact limit check; may be infeasible)
   shortest:steps-3/4/5, shortest:poly-4/5   shortest feasible shaping time (shaping_time=None)
+  shortest:time-optimal                     the time-optimal stage (bang-bang; its own shortest-T search)
 
 Rigs (seeded numpy RNG): L ~ U[0.2, 5] m, v ~ U[0.05, 1.5] m/s, a ~ U[0.2, 2] m/s², cruise state.
 Each call is timed with time.perf_counter around `plan_stop` only (the plan's lazy metrics are not
@@ -14,7 +15,7 @@ rigs from a different seed first. The JSON also records the git commit and uncom
 files at the start (the code that is timed), whether they changed during the run, the 1/5/15-min load
 averages before and after, the rig list and every call's wall and CPU time ("raw").
 
-Targets (issue): closed-form p99 ≤ 1 ms, shortest-time p99 ≤ 1 s.
+Targets: closed-form p99 ≤ 1 ms (issue 2); shortest-time p99 ≤ 20 ms (issue 11, item 2; was ≤ 1 s).
 
   .venv/bin/python benchmarks/plan_latency.py [--rigs 1000] [--out benchmarks/results/plan_latency.json]
                                               [--families closed-form,shortest | FAMILY,...] [--jobs 1]
@@ -47,8 +48,9 @@ FAMILIES = {
     "shortest:steps-5": ("steps", 5, False),
     "shortest:poly-4": ("poly", 4, False),
     "shortest:poly-5": ("poly", 5, False),
+    "shortest:time-optimal": ("time-optimal", 0, False),  # N is ignored
 }
-GROUPS = {"closed-form": 1e-3, "shortest": 1.0}  # group -> p99 target (s)
+GROUPS = {"closed-form": 1e-3, "shortest": 20e-3}  # group -> p99 target (s)
 RANGES = {"length": (0.2, 5.0), "speed": (0.05, 1.5), "a_max": (0.2, 2.0)}
 
 
