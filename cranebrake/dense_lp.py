@@ -49,7 +49,7 @@ def solve(c, G, h, A=None, b=None, basis=None, max_pivots: int | None = None) ->
     d = Q.shape[1]
     norms = np.sqrt(np.einsum("ij,ij->i", Gy, Gy))
     flat = norms <= 1e-14 * max(1.0, float(norms.max(initial=0.0)))
-    if np.any(hy[flat] < -FEASIBILITY_TOL):  # 0 ≤ h_r < 0: no x meets row r
+    if flat.any() and (hy[flat] < -FEASIBILITY_TOL).any():  # 0 ≤ h_r < 0: no x meets row r
         return Solution(INFEASIBLE, None, (), 0)
     scale = np.where(flat, 1.0, norms)
     Gs, hs = Gy / scale[:, None], np.where(flat, 1.0, hy / scale)  # flat rows can never be violated
@@ -78,7 +78,7 @@ def solve(c, G, h, A=None, b=None, basis=None, max_pivots: int | None = None) ->
     inverse = _inverse(GB)
     if warm:
         lam = None if inverse is None else -(cy @ inverse)  # G_Bᵀ λ = -c
-        if lam is None or not np.all(lam >= -1e-12 * max(1.0, float(np.abs(lam).max()))):
+        if lam is None or lam.min() < -1e-12 * max(1.0, float(np.abs(lam).max())):
             B = [-1 - k for k in range(d)]  # the old basis is singular or no longer dual feasible
             GB, hB = rows_of(B)
             inverse = _inverse(GB)
@@ -122,7 +122,7 @@ def solve(c, G, h, A=None, b=None, basis=None, max_pivots: int | None = None) ->
         change[leave] -= 1.0
         inverse = inverse - np.outer(inverse[:, leave], change) / alpha[leave]
         fresh = False
-        if not np.all(np.isfinite(inverse)):
+        if not np.isfinite(inverse).all():
             inverse = _inverse(GB)
     return Solution(FAILED, None, tuple(B), limit)
 
@@ -133,7 +133,7 @@ def _inverse(GB):
         inverse = np.linalg.inv(GB)
     except np.linalg.LinAlgError:
         return None
-    return inverse if np.all(np.isfinite(inverse)) and np.abs(inverse).max() <= MAX_INVERSE else None
+    return inverse if np.abs(inverse).max() <= MAX_INVERSE else None  # (False for NaN too)
 
 
 def _eliminate(c, G, h, A, b):

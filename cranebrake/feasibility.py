@@ -61,32 +61,36 @@ class LimitRows:
 
 
 def _row_keys(blocks: list[LimitRows], rows) -> tuple:
-    """(limit name, key) of each row index of the stacked blocks (box rows: None)."""
+    """(limit name of each row, key of each row) for row indices of the stacked blocks; () when a box row
+    (negative index) is among them."""
+    rows = np.asarray(rows, int)
+    if rows.size == 0 or rows.min() < 0:
+        return ()
     starts = np.cumsum([0] + [len(blk.h) for blk in blocks])
-    out = []
-    for r in rows:
-        if r < 0:
-            return ()
-        i = int(np.searchsorted(starts, r, side="right") - 1)
-        out.append((blocks[i].name, float(blocks[i].keys[r - starts[i]])))
-    return tuple(out)
+    which = np.searchsorted(starts, rows, side="right") - 1
+    return [blocks[i].name for i in which.tolist()], np.concatenate([blk.keys for blk in blocks])[rows]
 
 
-def _match_rows(blocks: list[LimitRows], keys) -> list[int] | None:
-    """Row indices of the stacked blocks nearest to (limit name, key) pairs from an earlier LP."""
-    if not keys:
+def _match_rows(blocks: list[LimitRows], saved) -> list[int] | None:
+    """Row indices of the stacked blocks nearest to the (limit names, keys) of an earlier LP's rows (every
+    block's keys are sorted)."""
+    if not saved:
         return None
-    start, where = 0, {}
+    names, keys = saved
+    rows, start, wanted = np.empty(len(keys), int), 0, np.array(names)
+    found = 0
     for blk in blocks:
-        where[blk.name] = (start, blk.keys)
+        mine = np.nonzero(wanted == blk.name)[0]
+        if len(mine):
+            if len(blk.keys) == 0:
+                return None
+            q = keys[mine]
+            i = np.searchsorted(blk.keys, q)
+            lo, hi = np.clip(i - 1, 0, len(blk.keys) - 1), np.clip(i, 0, len(blk.keys) - 1)
+            rows[mine] = start + np.where(np.abs(q - blk.keys[lo]) <= np.abs(blk.keys[hi] - q), lo, hi)
+            found += len(mine)
         start += len(blk.h)
-    rows = []
-    for name, key in keys:
-        if name not in where or len(where[name][1]) == 0:
-            return None
-        first, k = where[name]
-        rows.append(first + int(np.argmin(np.abs(k - key))))
-    return rows
+    return rows.tolist() if found == len(keys) else None
 
 
 @dataclass(frozen=True)
@@ -206,20 +210,21 @@ class ShapingProblem:
         velocity, position, theta = (r.reshape(len(pos_t), -1) @ columns for r in
                                      unit_responses(basis.breaks, basis.columns.shape[2], rig.omega, rig.length, pos_t))
         acc = basis.values(acc_t)
-        zeros, ones = np.zeros((len(pos_t), 1)), np.ones((len(acc_t), 1))
         keys_acc, keys_pos = acc_t / T, pos_t / T
-        blocks = [LimitRows("peak+", np.hstack((acc, -ones)), np.zeros(len(acc_t)), keys_acc),
-                  LimitRows("peak-", np.hstack((-acc, -ones)), np.zeros(len(acc_t)), keys_acc),
-                  LimitRows("payload", np.hstack((position - rig.length * theta, zeros)),
+
+        def rows(G, last=0.0):  # [G, last]: the peak t enters only the |u''| rows
+            return np.column_stack((G, np.full(len(G), last)))
+
+        blocks = [LimitRows("peak+", rows(acc, -1.0), np.zeros(len(acc_t)), keys_acc),
+                  LimitRows("peak-", rows(-acc, -1.0), np.zeros(len(acc_t)), keys_acc),
+                  LimitRows("payload", rows(position - rig.length * theta),
                             self.limit - (free_u - rig.length * free_theta), keys_pos),
-                  LimitRows("trolley", np.hstack((position, zeros)), self.limit - free_u, keys_pos)]
+                  LimitRows("trolley", rows(position), self.limit - free_u, keys_pos)]
         if band is not None:  # robust rows: |residual| bounded over the length band
-            blocks.append(LimitRows("band", np.hstack((band[0], np.zeros((len(band[1]), 1)))), band[1],
-                                    np.arange(len(band[1]), dtype=float)))
+            blocks.append(LimitRows("band", rows(band[0]), band[1], np.arange(len(band[1]), dtype=float)))
         if rig.v_max is not None:
-            Gv = np.hstack((velocity, zeros))
-            blocks += [LimitRows("speed+", Gv, np.full(len(pos_t), rig.v_max - start.v), keys_pos),
-                       LimitRows("speed-", -Gv, np.full(len(pos_t), rig.v_max + start.v), keys_pos)]
+            blocks += [LimitRows("speed+", rows(velocity), np.full(len(pos_t), rig.v_max - start.v), keys_pos),
+                       LimitRows("speed-", rows(-velocity), np.full(len(pos_t), rig.v_max + start.v), keys_pos)]
         blocks.append(LimitRows("peak >= 0", -np.eye(1, n + 1, n), np.zeros(1), np.zeros(1)))
         return blocks
 
