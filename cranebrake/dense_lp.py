@@ -38,8 +38,9 @@ class Solution:
     pivots: int
 
 
-def solve(c, G, h, A=None, b=None, basis=None, max_pivots: int | None = None) -> Solution:
-    """min c·x s.t. G x ≤ h and A x = b (dense); `basis` (rows of G) warm-starts when dual feasible."""
+def solve(c, G, h, A=None, b=None, bases=(), max_pivots: int | None = None) -> Solution:
+    """min c·x s.t. G x ≤ h and A x = b (dense); the first of `bases` (each a list of rows of G) that is
+    nonsingular and dual feasible warm-starts the dual simplex, else it starts cold."""
     c, G, h = np.asarray(c, float), np.asarray(G, float), np.asarray(h, float)
     m, n = G.shape
     reduced = _eliminate(c, G, h, A, b)
@@ -69,19 +70,22 @@ def solve(c, G, h, A=None, b=None, basis=None, max_pivots: int | None = None) ->
                 GB[i, -1 - r] = box_sign[-1 - r]
         return GB, hB
 
-    B = _warm_basis(basis, m, d, flat)
-    warm = B is not None
-    if not warm:
-        B = [-1 - k for k in range(d)]
-    GB, hB = rows_of(B)
-    limit = max_pivots if max_pivots is not None else 50 + 10 * (m + d)
-    inverse = _inverse(GB)
-    if warm:
+    B, inverse = None, None
+    for candidate in bases:  # warm start
+        B = _warm_basis(candidate, m, d, flat)
+        if B is None:
+            continue
+        GB, hB = rows_of(B)
+        inverse = _inverse(GB)
         lam = None if inverse is None else -(cy @ inverse)  # G_Bᵀ λ = -c
-        if lam is None or lam.min() < -1e-12 * max(1.0, float(np.abs(lam).max())):
-            B = [-1 - k for k in range(d)]  # the old basis is singular or no longer dual feasible
-            GB, hB = rows_of(B)
-            inverse = _inverse(GB)
+        if lam is not None and lam.min() >= -1e-12 * max(1.0, float(np.abs(lam).max())):
+            break
+        B = None  # singular, or no longer dual feasible
+    if B is None:
+        B = [-1 - k for k in range(d)]
+        GB, hB = rows_of(B)
+        inverse = _inverse(GB)
+    limit = max_pivots if max_pivots is not None else 50 + 10 * (m + d)
     fresh = True  # `inverse` computed directly, not by updates
     for pivot in range(limit + 1):
         if pivot % REFACTOR == REFACTOR - 1:  # the rank-one updates below drift: start afresh now and then

@@ -31,6 +31,7 @@ ACC_INTERVALS = 64        # else |u''| starts on a uniform grid of this many int
 EXCHANGE_TOL = 1e-8       # relative: the exchange stops once the exact peak is this close to the LP's
 SHAPING_TIME_TOL = 1e-10  # s: the shortest shaping time is located to this
 HINTS = 64                # exchange points carried to the next shaping time's LP (warm start)
+WARM_BASES = 4            # optimal LP bases kept for warm starts (the nearest T's is tried first)
 # the LPs are tiny (N + 1 columns, a few hundred rows): presolve costs more than it saves
 HIGHS = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10, "presolve": False}
 
@@ -115,7 +116,8 @@ class ShapingProblem:
         self.family, self.n, self.cycle = family, n, cycle
         self.robust = robust  # a robust.RobustBand, or None
         self._hints = (np.zeros(0), np.zeros(0))  # shaping-time fractions worth constraining (warm start)
-        self._lp_basis = ()  # the last LP's optimal basis as (limit, time fraction) rows (warm start)
+        self._lp_bases = {}  # recent LPs' optimal bases, by T, as (limits, time fractions) of their rows
+        self._relaxed = (None,)  # (T, p, peak, why) of the last relaxed LP, reused by a full solve at that T
 
     # -- one shaping time ---------------------------------------------------------------------------
     def solve(self, T: float, relaxed: bool = False, decide: bool = False) -> Shaping:
@@ -146,11 +148,16 @@ class ShapingProblem:
             acc_t = np.union1d(acc_t, added_acc)
         spacing = T / ACC_INTERVALS
         band = self.robust.rows(basis) if self.robust is not None else None
-        for _ in range(rounds):
-            p, lp_peak, failure = self._lp(basis, A, b, pos_t, acc_t, band)
+        relaxed, self._relaxed = self._relaxed, (None,)
+        for exchange_round in range(rounds):
+            if exchange_round == 0 and relaxed[0] == T:  # the scan's relaxed LP at this T: the same first LP
+                p, lp_peak, failure = relaxed[1:]
+            else:
+                p, lp_peak, failure = self._lp(basis, A, b, pos_t, acc_t, band)
             if p is None:
                 return Shaping(T, basis, None, math.inf, False, failure)
             if rounds == 1:
+                self._relaxed = (T, p, lp_peak, failure)
                 ok = lp_peak <= self.rig.a_max * (1.0 - ACCEL_MARGIN)
                 return Shaping(T, basis, p, lp_peak, ok, "" if ok else f"peak acceleration {lp_peak:.4g} m/s² "
                                f"exceeds a_max = {self.rig.a_max:g} m/s² on the grid")
@@ -236,9 +243,16 @@ class ShapingProblem:
         G, h = np.vstack([blk.G for blk in blocks]), np.concatenate([blk.h for blk in blocks])
         cost = np.eye(1, n + 1, n)[0]
         A_eq = np.hstack((A, np.zeros((3, 1))))
-        sol = dense_lp.solve(cost, G, h, A_eq, b, basis=_match_rows(blocks, self._lp_basis))
+        T = float(basis.breaks[-1])
+        recent = sorted(self._lp_bases, key=lambda t: abs(t - T))  # warm start: the nearest shaping times first
+        candidates = [rows for rows in (_match_rows(blocks, self._lp_bases[t]) for t in recent) if rows]
+        sol = dense_lp.solve(cost, G, h, A_eq, b, bases=candidates)
         if sol.status == dense_lp.OPTIMAL:
-            self._lp_basis = _row_keys(blocks, sol.basis)
+            keys = _row_keys(blocks, sol.basis)
+            if keys:
+                self._lp_bases[T] = keys
+                while len(self._lp_bases) > WARM_BASES:
+                    del self._lp_bases[next(iter(self._lp_bases))]  # the oldest
             x = sol.x
         elif sol.status == dense_lp.INFEASIBLE:
             return None, math.inf, self._unreachable(band)
@@ -314,7 +328,7 @@ class ShapingProblem:
         if found is not None:
             return found
         if T > first:  # count the skipped points as the full scan would have (from a fresh warm start)
-            self._hints, self._lp_basis = (np.zeros(0), np.zeros(0)), ()
+            self._hints, self._lp_bases = (np.zeros(0), np.zeros(0)), {}
             _, skipped = self._scan(first, T * (1 - 1e-12), step, unit, progress)
             counts = [x + y if i != 1 else min(x, y) for i, (x, y) in enumerate(zip(counts, skipped))]
         tried, min_peak, breaches = counts
