@@ -1,0 +1,136 @@
+"""The dense dual simplex (cranebrake.dense_lp) against scipy's HiGHS, the LP rows' superposition against the
+exact response, and the reachable-set bound of the shortest-T scan against the plans it bounds."""
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from cranebrake import dense_lp, feasibility
+from cranebrake.families import FAMILIES, equal_steps, polynomial
+from cranebrake.plan import apply_braking, plan_stop
+from cranebrake.reachable import shortest_time_bound
+from cranebrake.response import PiecewiseInput, PlantState, unit_responses
+from cranebrake.rig import EStopState, Rig
+
+
+def peak_lp(rng, n, m_acc, m_pos):
+    """A random LP shaped like the shaping stage's: min t s.t. |B p| ≤ t, P p ≤ h, A p = b (3 rows), t ≥ 0."""
+    B, P = rng.normal(size=(m_acc, n)), rng.normal(size=(m_pos, n))
+    ones = np.ones((m_acc, 1))
+    G = np.vstack([np.hstack([B, -ones]), np.hstack([-B, -ones]), np.hstack([P, np.zeros((m_pos, 1))]),
+                   np.eye(1, n + 1, n) * -1.0])
+    h = np.concatenate([np.zeros(2 * m_acc), rng.uniform(0.0, 3.0, m_pos), [0.0]])
+    A = np.hstack([rng.normal(size=(3, n)), np.zeros((3, 1))])
+    return np.eye(1, n + 1, n)[0], G, h, A, rng.normal(size=3)
+
+
+def highs(c, G, h, A, b):
+    return linprog(c, A_ub=G, b_ub=h, A_eq=A, b_eq=b, bounds=[(None, None)] * len(c), method="highs")
+
+
+def agrees(sol, ref, c, G, h, A, b):
+    """Same status; when optimal, the same objective (1e-8) and x meets every row (1e-8)."""
+    if sol.status == dense_lp.INFEASIBLE:
+        return ref.status == 2
+    assert sol.status == dense_lp.OPTIMAL, sol
+    return (ref.status == 0 and abs(c @ sol.x - ref.fun) <= 1e-8 * (1 + abs(ref.fun))
+            and np.max(G @ sol.x - h) <= 1e-8 and np.max(np.abs(A @ sol.x - b), initial=0.0) <= 1e-9)
+
+
+def test_cold_solves_agree_with_highs_on_random_lps():
+    rng = np.random.default_rng(11)
+    counts = {dense_lp.OPTIMAL: 0, dense_lp.INFEASIBLE: 0}
+    for _ in range(300):
+        lp = peak_lp(rng, int(rng.integers(4, 14)), int(rng.integers(4, 70)), int(rng.integers(0, 40)))
+        sol = dense_lp.solve(*lp)
+        assert agrees(sol, highs(*lp), *lp)
+        counts[sol.status] += 1
+    assert min(counts.values()) >= 30  # both outcomes were exercised
+
+
+def test_warm_starts_agree_with_highs_on_perturbed_lps():
+    """The shortest-T search re-solves nearly the same LP: warm from the previous basis, same optimum."""
+    rng = np.random.default_rng(12)
+    warm_pivots, cold_pivots = 0, 0
+    for _ in range(100):
+        c, G, h, A, b = peak_lp(rng, int(rng.integers(4, 10)), 40, 10)
+        h[-11:-1] += 5.0  # loose position rows: mostly feasible
+        first = dense_lp.solve(c, G, h, A, b)
+        if first.status != dense_lp.OPTIMAL:
+            continue
+        G2, b2 = G + 1e-3 * rng.normal(size=G.shape) * (G != 0), b + 1e-3 * rng.normal(size=3)
+        warm = dense_lp.solve(c, G2, h, A, b2, bases=[first.basis])
+        cold = dense_lp.solve(c, G2, h, A, b2)
+        assert agrees(warm, highs(c, G2, h, A, b2), c, G2, h, A, b2)
+        warm_pivots, cold_pivots = warm_pivots + warm.pivots, cold_pivots + cold.pivots
+    assert warm_pivots < 0.5 * cold_pivots
+
+
+def test_general_objective_and_unbounded():
+    rng = np.random.default_rng(13)
+    for _ in range(200):
+        n = int(rng.integers(2, 8))
+        G = np.vstack([rng.normal(size=(int(rng.integers(1, 30)), n)), np.eye(n), -np.eye(n)])
+        h = np.concatenate([rng.uniform(-1.0, 2.0, len(G) - 2 * n), rng.uniform(0.5, 3.0, 2 * n)])
+        c = rng.normal(size=n)
+        A = rng.normal(size=(int(rng.integers(0, n)), n))
+        b = A @ rng.uniform(-0.3, 0.3, n) if len(A) else np.zeros(0)
+        sol = dense_lp.solve(c, G, h, A if len(A) else None, b if len(A) else None)
+        ref = linprog(c, A_ub=G, b_ub=h, A_eq=A if len(A) else None, b_eq=b if len(A) else None,
+                      bounds=[(None, None)] * n, method="highs")
+        assert agrees(sol, ref, c, G, h, A if len(A) else np.zeros((0, n)), b)
+    # min -x over x ≤ 1 alone is bounded; min x is not: the solver must not call that optimal
+    assert dense_lp.solve([-1.0], [[1.0]], [1.0]).x == pytest.approx([1.0])
+    assert dense_lp.solve([1.0], [[1.0]], [1.0]).status == dense_lp.FAILED
+
+
+def test_shaping_falls_back_to_highs_when_the_dense_solver_fails(monkeypatch):
+    rig, state = Rig(0.5, 0.9), EStopState(0.27)
+    expected = plan_stop(rig, state, "poly", 4, shaping_time=2.0)
+    monkeypatch.setattr(dense_lp, "solve", lambda *a, **k: dense_lp.Solution(dense_lp.FAILED, None, (), 0))
+    fallback = plan_stop(rig, state, "poly", 4, shaping_time=2.0)
+    assert fallback.feasible == expected.feasible
+    assert fallback.inputs == pytest.approx(expected.inputs, rel=1e-6, abs=1e-9)
+
+
+@pytest.mark.parametrize("basis", [equal_steps(2.3, 5), polynomial(1.7, 5), polynomial(1.7, 4, cycle=0.01)])
+def test_unit_responses_superpose_to_the_exact_response(basis):
+    """Each basis function's response from rest, built from unit_responses, equals PiecewiseInput's."""
+    omega, length = 3.1, 1.02
+    times = np.linspace(0.0, basis.breaks[-1], 37)
+    velocity, position, theta = (r.reshape(len(times), -1) @ basis.columns.reshape(basis.size, -1).T
+                                 for r in unit_responses(basis.breaks, basis.columns.shape[2], omega, length, times))
+    for j in range(basis.size):
+        exact = PiecewiseInput(basis.breaks, basis.columns[j], omega, length).at(times)
+        assert np.allclose(velocity[:, j], exact.velocity, rtol=1e-12, atol=1e-13)
+        assert np.allclose(position[:, j], exact.position, rtol=1e-12, atol=1e-13)
+        assert np.allclose(theta[:, j], exact.theta, rtol=1e-11, atol=1e-13)
+
+
+def test_reachable_bound_is_below_every_shortest_stop():
+    """No family, the time-optimal stage included, stops in less than the reachable-set bound; the bound is
+    tighter than the old max(|v_d|, L|z_d|)/a_max start of the scan."""
+    rng = np.random.default_rng(14)
+    for _ in range(12):
+        rig = Rig(float(rng.uniform(0.2, 5.0)), float(rng.uniform(0.2, 2.0)))
+        state = EStopState(float(rng.uniform(0.05, 1.5)), float(rng.uniform(-0.05, 0.05)), float(rng.uniform(-0.2, 0.2)))
+        stage = apply_braking(rig, state.in_travel_frame(state.travel_direction(rig.length)), None)
+        problem = feasibility.ShapingProblem(rig, stage.end, stage.safety_limit, FAMILIES["steps"], 4)
+        bound = problem.reachable_bound()
+        assert bound >= problem.lower_bound() - 1e-12
+        for family, n in [("time-optimal", 0), ("steps", 4), ("poly", 5)]:
+            plan = plan_stop(rig, state, family, n)
+            if plan.feasible:
+                assert plan.shaping_time >= bound
+
+
+def test_reachable_bound_of_simple_targets():
+    """Nothing to do: 0. Only a speed to remove: at least |v|/a (the velocity row alone), and no more than
+    the time of a command known to reach the target."""
+    assert shortest_time_bound(0.0, 0j, 0.9, 2.0) == 0.0
+    bound = shortest_time_bound(-0.6, 0j, 0.9, 2.0)
+    assert bound >= 0.6 / 0.9 * (1 - 1e-12)
+    # -a on [0, τ], τ = a whole swing period: ∫u'' = -a P and ∫u'' e^{-iws} = 0, so T = P reaches v = -a P
+    period = 2 * math.pi / 2.0
+    assert shortest_time_bound(-0.9 * period, 0j, 0.9, 2.0) <= period * (1 + 1e-12)
