@@ -83,24 +83,35 @@ def max_position(response: PiecewiseInput, period: float, which: str) -> tuple[f
     Trolley: exact, at the breaks and the real roots of u' inside each polynomial segment.
     Payload: on the dense grid, plus every bracket where x_p' turns from + to - refined by
     safeguarded Newton on x_p' (x_p'' = g θ)."""
+    return position_peaks(response, period, which)[0]
+
+
+def position_peaks(response: PiecewiseInput, period: float, which: str):
+    """((max value, time), [(value, time) of every candidate maximum]) as `max_position` finds them: the
+    trolley at its largest break and at every root of u'; the payload at its largest grid point and at every
+    refined local maximum. The shaping LP's exchange adds every candidate beyond the limit at once."""
     if which == "trolley":
         best = int(np.argmax(response.u_at_breaks))
         x, t = float(response.u_at_breaks[best]), float(response.breaks[best])
+        candidates = [(x, t)]
         for root in velocity_roots(response).tolist():
             value = response.at(root).position
+            candidates.append((value, root))
             if value > x:
                 x, t = value, root
-        return x, t
+        return (x, t), candidates
     times = dense_times(response.breaks, period)
     r = response.at(times)
     best = int(np.argmax(r.payload_position))
     x, t = float(r.payload_position[best]), float(times[best])
+    candidates = [(x, t)]
     slope = r.payload_velocity
     for i in np.nonzero((slope[:-1] > 0.0) & (slope[1:] <= 0.0))[0]:
         xi, ti = _payload_peak(response, *times[i:i + 2].tolist(), *slope[i:i + 2].tolist())
+        candidates.append((xi, ti))
         if xi > x:
             x, t = xi, ti
-    return x, t
+    return (x, t), candidates
 
 
 def _roots_inside(c, dur: float) -> list[float]:

@@ -48,6 +48,7 @@ class Check:
     t_speed: float
     band_ratio: float
     t_accel_extrema: np.ndarray
+    t_beyond: np.ndarray  # times of every local maximum of x_p or u beyond X
 
 
 @dataclass(frozen=True)
@@ -87,7 +88,7 @@ def _match_rows(blocks: list[LimitRows], saved) -> list[int] | None:
                 return None
             q = keys[mine]
             i = np.searchsorted(blk.keys, q)
-            lo, hi = np.clip(i - 1, 0, len(blk.keys) - 1), np.clip(i, 0, len(blk.keys) - 1)
+            lo, hi = np.maximum(i - 1, 0), np.minimum(i, len(blk.keys) - 1)
             rows[mine] = start + np.where(np.abs(q - blk.keys[lo]) <= np.abs(blk.keys[hi] - q), lo, hi)
             found += len(mine)
         start += len(blk.h)
@@ -167,7 +168,7 @@ class ShapingProblem:
             accel_ok = exact_acc or check.peak <= lp_peak * (1 + EXCHANGE_TOL) + 1e-13
             if accel_ok and check.overshoot <= POSITION_TOL and check.speed_over <= 1e-12:
                 break
-            new_pos = [check.t_overshoot, check.t_speed]
+            new_pos = np.append(check.t_beyond, [check.t_overshoot, check.t_speed])
             pos_t, added_pos = np.union1d(pos_t, new_pos), np.append(added_pos, new_pos)
             # exchange step: every local extremum of u'', with a local grid that shrinks 4x per round
             spacing /= 4
@@ -245,7 +246,7 @@ class ShapingProblem:
         A_eq = np.hstack((A, np.zeros((3, 1))))
         T = float(basis.breaks[-1])
         recent = sorted(self._lp_bases, key=lambda t: abs(t - T))  # warm start: the nearest shaping times first
-        candidates = [rows for rows in (_match_rows(blocks, self._lp_bases[t]) for t in recent) if rows]
+        candidates = (rows for rows in (_match_rows(blocks, self._lp_bases[t]) for t in recent) if rows)  # lazily
         sol = dense_lp.solve(cost, G, h, A_eq, b, bases=candidates)
         if sol.status == dense_lp.OPTIMAL:
             keys = _row_keys(blocks, sol.basis)
@@ -276,16 +277,17 @@ class ShapingProblem:
         """The exact extrema of the shaping stage under inputs p, against the limits."""
         response = PiecewiseInput(basis.breaks, basis.command(p), self.rig.omega, self.rig.length, self.start)
         peak, t_peak, t_extrema = extrema.peak_and_extrema_of_acceleration(response)
-        xp, t_xp = extrema.max_position(response, self.rig.period, "payload")
-        xu, t_xu = extrema.max_position(response, self.rig.period, "trolley")
+        (xp, t_xp), payload = extrema.position_peaks(response, self.rig.period, "payload")
+        (xu, t_xu), trolley = extrema.position_peaks(response, self.rig.period, "trolley")
         over, t_over = (xp, t_xp) if xp >= xu else (xu, t_xu)
+        beyond = np.array([t for x, t in payload + trolley if x > self.limit + POSITION_TOL])
         speed_over, t_speed = 0.0, 0.0
         if self.rig.v_max is not None:
             speed, t_speed = extrema.peak_speed(response)
             speed_over = speed - self.rig.v_max
         band = self.robust.worst_ratio(basis, p) if self.robust is not None else 0.0
         return Check(peak, t_peak, over - self.limit, t_over, speed_over, t_speed, band,
-                     np.append(t_extrema, t_peak))
+                     np.append(t_extrema, t_peak), beyond)
 
     def _judge(self, T, basis, p, check: "Check") -> Shaping:
         a = self.rig.a_max
