@@ -30,7 +30,6 @@ LP_PIECES = 128           # up to this many constant pieces, |u''| is imposed on
 ACC_INTERVALS = 64        # else |u''| starts on a uniform grid of this many intervals (the exchange adds more)
 EXCHANGE_TOL = 1e-8       # relative: the exchange stops once the exact peak is this close to the LP's
 SHAPING_TIME_TOL = 1e-10  # s: the shortest shaping time is located to this
-HINTS = 64                # exchange points carried to the next shaping time's LP (warm start)
 WARM_BASES = 4            # optimal LP bases kept for warm starts (the nearest T's is tried first)
 # the LPs are tiny (N + 1 columns, a few hundred rows): presolve costs more than it saves
 HIGHS = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10, "presolve": False}
@@ -143,10 +142,9 @@ class ShapingProblem:
 
     def _linear_program(self, T, basis, A, b, rounds: int, decide: bool = False) -> Shaping:
         pos_t, acc_t, exact_acc = self._initial_grids(T, basis)
-        added_pos, added_acc = self._hints[0] * T, self._hints[1] * T  # points beyond the grids (warm start)
-        pos_t = np.union1d(pos_t, added_pos)
+        pos_t = np.union1d(pos_t, self._hints[0] * T)
         if not exact_acc:  # (exact rows, one per constant piece: more times would only repeat them)
-            acc_t = np.union1d(acc_t, added_acc)
+            acc_t = np.union1d(acc_t, self._hints[1] * T)
         spacing = T / ACC_INTERVALS
         band = self.robust.rows(basis) if self.robust is not None else None
         relaxed, self._relaxed = self._relaxed, (None,)
@@ -168,16 +166,15 @@ class ShapingProblem:
             accel_ok = exact_acc or check.peak <= lp_peak * (1 + EXCHANGE_TOL) + 1e-13
             if accel_ok and check.overshoot <= POSITION_TOL and check.speed_over <= 1e-12:
                 break
-            new_pos = np.append(check.t_beyond, [check.t_overshoot, check.t_speed])
-            pos_t, added_pos = np.union1d(pos_t, new_pos), np.append(added_pos, new_pos)
+            # every local maximum of x_p or u beyond X, with the worst overshoot and the speed peak
+            pos_t = np.union1d(pos_t, np.append(check.t_beyond, [check.t_overshoot, check.t_speed]))
             # exchange step: every local extremum of u'', with a local grid that shrinks 4x per round
             spacing /= 4
-            near = np.clip((check.t_accel_extrema[:, None] + spacing * np.arange(-2, 3)).ravel(), 0.0, T)
-            added_acc = np.append(added_acc, near)
+            near = check.t_accel_extrema[:, None] + spacing * np.arange(-2, 3)
             if not exact_acc:
-                acc_t = np.union1d(acc_t, near)
-        # the points the exchange added (latest last) are good starting points at nearby shaping times
-        self._hints = (added_pos[-HINTS:] / T, np.append(check.t_accel_extrema, added_acc[-HINTS:]) / T)
+                acc_t = np.union1d(acc_t, np.clip(near.ravel(), 0.0, T))
+        # the extra points found here are good starting points at nearby shaping times (warm start)
+        self._hints = (pos_t[-64:] / T, np.append(check.t_accel_extrema, acc_t[-32:]) / T)
         return self._judge(T, basis, p, check)
 
     def _initial_grids(self, T: float, basis: Basis):
