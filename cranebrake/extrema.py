@@ -83,24 +83,35 @@ def max_position(response: PiecewiseInput, period: float, which: str) -> tuple[f
     Trolley: exact, at the breaks and the real roots of u' inside each polynomial segment.
     Payload: on the dense grid, plus every bracket where x_p' turns from + to - refined by
     safeguarded Newton on x_p' (x_p'' = g θ)."""
+    return position_peaks(response, period, which)[0]
+
+
+def position_peaks(response: PiecewiseInput, period: float, which: str):
+    """((max value, time), [(value, time) of every candidate maximum]) as `max_position` finds them: the
+    trolley at its largest break and at every root of u'; the payload at its largest grid point and at every
+    refined local maximum. The shaping LP's exchange adds every candidate beyond the limit at once."""
     if which == "trolley":
         best = int(np.argmax(response.u_at_breaks))
         x, t = float(response.u_at_breaks[best]), float(response.breaks[best])
+        candidates = [(x, t)]
         for root in velocity_roots(response).tolist():
             value = response.at(root).position
+            candidates.append((value, root))
             if value > x:
                 x, t = value, root
-        return x, t
+        return (x, t), candidates
     times = dense_times(response.breaks, period)
     r = response.at(times)
     best = int(np.argmax(r.payload_position))
     x, t = float(r.payload_position[best]), float(times[best])
+    candidates = [(x, t)]
     slope = r.payload_velocity
     for i in np.nonzero((slope[:-1] > 0.0) & (slope[1:] <= 0.0))[0]:
         xi, ti = _payload_peak(response, *times[i:i + 2].tolist(), *slope[i:i + 2].tolist())
+        candidates.append((xi, ti))
         if xi > x:
             x, t = xi, ti
-    return x, t
+    return (x, t), candidates
 
 
 def _roots_inside(c, dur: float) -> list[float]:
@@ -158,11 +169,22 @@ def _segment_polys(response: PiecewiseInput):
     return zip(b[:-1], [e - s for s, e in zip(b[:-1], b[1:])], response.coefficients.tolist())
 
 
-def acceleration_extrema(response: PiecewiseInput) -> np.ndarray:
-    """Times of every local extremum of u'' inside polynomial segments (roots of its derivative)."""
-    if response.coefficients.shape[1] <= 2:  # constant or linear pieces: extrema only at the breaks
-        return np.zeros(0)
-    return np.array([s + x for s, dur, c in _segment_polys(response) for x in _roots_inside(_derivative(c), dur)])
+def peak_and_extrema_of_acceleration(response: PiecewiseInput) -> tuple[float, float, np.ndarray]:
+    """(max |u''|, its time, the times of every local extremum of u'' inside segments), from one pass
+    over the segments: the peak is at a break or at one of those extrema."""
+    C = response.coefficients
+    if C.shape[1] == 1:
+        m = int(np.argmax(np.abs(C[:, 0])))
+        return float(abs(C[m, 0])), float(response.breaks[m]), np.zeros(0)
+    best, inside = (0.0, float(response.breaks[0])), []
+    for s, dur, c in _segment_polys(response):
+        roots = _roots_inside(_derivative(c), dur) if len(c) > 2 else []
+        inside += [s + x for x in roots]
+        for tau in [0.0, dur] + roots:
+            value = abs(_polyval(c, tau))
+            if value > best[0]:
+                best = (value, s + tau)
+    return best[0], best[1], np.array(inside)
 
 
 def _polyval(c, tau: float) -> float:
@@ -174,17 +196,7 @@ def _polyval(c, tau: float) -> float:
 
 def peak_acceleration(response: PiecewiseInput) -> tuple[float, float]:
     """(max |u''|, time) over all segments, exact for polynomial segments (endpoints and critical points)."""
-    C = response.coefficients
-    if C.shape[1] == 1:
-        m = int(np.argmax(np.abs(C[:, 0])))
-        return float(abs(C[m, 0])), float(response.breaks[m])
-    best = (0.0, float(response.breaks[0]))
-    for s, dur, c in _segment_polys(response):
-        for tau in [0.0, dur] + _roots_inside(_derivative(c), dur):
-            value = abs(_polyval(c, tau))
-            if value > best[0]:
-                best = (value, s + tau)
-    return best
+    return peak_and_extrema_of_acceleration(response)[:2]
 
 
 def _velocity_extremum_times(response: PiecewiseInput) -> np.ndarray:

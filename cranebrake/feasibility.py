@@ -2,7 +2,7 @@
 
 For a fixed shaping time T every limit is linear in the family's inputs p:
   |u''| ≤ a_max,  u ≤ X,  x_p ≤ X,  |u'| ≤ v_max and u, x_p ≥ -R (when given), plus the three end conditions.
-N = 3 is solved directly from the 3×3 conditions (eqs. 16, 24); N > 3 is a linear program (HiGHS)
+N = 3 is solved directly from the 3×3 conditions (eqs. 16, 24); N > 3 is a linear program (dense_lp.py; HiGHS as fallback)
 that minimises the peak |u''| (the free inputs of eqs. 14-15, 23). Limits are imposed on a grid and the
 solution is checked against the exact extrema; points that violate are added and the LP re-solved.
 The shortest feasible T is found by scanning upward and bisecting inside the first bracket, since the
@@ -16,10 +16,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq, linprog
 
-from . import extrema
+from . import dense_lp, extrema
 from .conditions import condition_matrix, condition_rhs
 from .families import Basis, Family, snap_to_grid
-from .response import PiecewiseInput, PlantState
+from .reachable import shortest_time_bound
+from .response import PiecewiseInput, PlantState, unit_responses
 from .rig import Rig
 
 POSITION_TOL = 1e-10      # m: allowed overshoot of X by rounding
@@ -29,7 +30,9 @@ LP_PIECES = 128           # up to this many constant pieces, |u''| is imposed on
 ACC_INTERVALS = 64        # else |u''| starts on a uniform grid of this many intervals (the exchange adds more)
 EXCHANGE_TOL = 1e-8       # relative: the exchange stops once the exact peak is this close to the LP's
 SHAPING_TIME_TOL = 1e-10  # s: the shortest shaping time is located to this
+WARM_BASES = 4            # optimal LP bases kept for warm starts (the nearest T's is tried first)
 # the LPs are tiny (N + 1 columns, a few hundred rows): presolve costs more than it saves
+DENSE_MAX_INPUTS = 64    # the dense dual simplex for the tiny LPs; HiGHS for wider ones (whole-cycle plans)
 HIGHS = {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10, "presolve": False}
 
 
@@ -45,8 +48,53 @@ class Check:
     t_speed: float
     band_ratio: float
     t_accel_extrema: np.ndarray
+    t_beyond: np.ndarray  # times of every local maximum of x_p or u beyond X
     rear_over: float = 0.0   # m: how far trolley or payload pass the rear limit (≤ 0: held)
     t_rear: float = 0.0
+
+
+@dataclass(frozen=True)
+class LimitRows:
+    """One block of the shaping LP's rows G [p, t] ≤ h, named by its limit; `keys` place each row (time
+    fraction s/T, or index) so that a warm start can find the same row in the next LP."""
+
+    name: str
+    G: np.ndarray
+    h: np.ndarray
+    keys: np.ndarray
+
+
+def _row_keys(blocks: list[LimitRows], rows) -> tuple:
+    """(limit name of each row, key of each row) for row indices of the stacked blocks; () when a box row
+    (negative index) is among them."""
+    rows = np.asarray(rows, int)
+    if rows.size == 0 or rows.min() < 0:
+        return ()
+    starts = np.cumsum([0] + [len(blk.h) for blk in blocks])
+    which = np.searchsorted(starts, rows, side="right") - 1
+    return [blocks[i].name for i in which.tolist()], np.concatenate([blk.keys for blk in blocks])[rows]
+
+
+def _match_rows(blocks: list[LimitRows], saved) -> list[int] | None:
+    """Row indices of the stacked blocks nearest to the (limit names, keys) of an earlier LP's rows (every
+    block's keys are sorted)."""
+    if not saved:
+        return None
+    names, keys = saved
+    rows, start, wanted = np.empty(len(keys), int), 0, np.array(names)
+    found = 0
+    for blk in blocks:
+        mine = np.nonzero(wanted == blk.name)[0]
+        if len(mine):
+            if len(blk.keys) == 0:
+                return None
+            q = keys[mine]
+            i = np.searchsorted(blk.keys, q)
+            lo, hi = np.maximum(i - 1, 0), np.minimum(i, len(blk.keys) - 1)
+            rows[mine] = start + np.where(np.abs(q - blk.keys[lo]) <= np.abs(blk.keys[hi] - q), lo, hi)
+            found += len(mine)
+        start += len(blk.h)
+    return rows.tolist() if found == len(keys) else None
 
 
 @dataclass(frozen=True)
@@ -71,6 +119,8 @@ class ShapingProblem:
         self.family, self.n, self.cycle = family, n, cycle
         self.robust = robust  # a robust.RobustBand, or None
         self._hints = (np.zeros(0), np.zeros(0))  # shaping-time fractions worth constraining (warm start)
+        self._lp_bases = {}  # recent LPs' optimal bases, by T, as (limits, time fractions) of their rows
+        self._relaxed = (None,)  # (T, p, peak, why) of the last relaxed LP, reused by a full solve at that T
 
     # -- one shaping time ---------------------------------------------------------------------------
     def solve(self, T: float, relaxed: bool = False, decide: bool = False) -> Shaping:
@@ -96,15 +146,20 @@ class ShapingProblem:
     def _linear_program(self, T, basis, A, b, rounds: int, decide: bool = False) -> Shaping:
         pos_t, acc_t, exact_acc = self._initial_grids(T, basis)
         pos_t = np.union1d(pos_t, self._hints[0] * T)
-        acc_t = np.union1d(acc_t, self._hints[1] * T)
+        if not exact_acc:  # (exact rows, one per constant piece: more times would only repeat them)
+            acc_t = np.union1d(acc_t, self._hints[1] * T)
         spacing = T / ACC_INTERVALS
         band = self.robust.rows(basis) if self.robust is not None else None
-        responses = self._responses(basis)
-        for _ in range(rounds):
-            p, lp_peak, failure = self._lp(basis, A, b, pos_t, acc_t, band, responses)
+        relaxed, self._relaxed = self._relaxed, (None,)
+        for exchange_round in range(rounds):
+            if exchange_round == 0 and relaxed[0] == T:  # the scan's relaxed LP at this T: the same first LP
+                p, lp_peak, failure = relaxed[1:]
+            else:
+                p, lp_peak, failure = self._lp(basis, A, b, pos_t, acc_t, band)
             if p is None:
                 return Shaping(T, basis, None, math.inf, False, failure)
             if rounds == 1:
+                self._relaxed = (T, p, lp_peak, failure)
                 ok = lp_peak <= self.rig.a_max * (1.0 - ACCEL_MARGIN)
                 return Shaping(T, basis, p, lp_peak, ok, "" if ok else f"peak acceleration {lp_peak:.4g} m/s² "
                                f"exceeds a_max = {self.rig.a_max:g} m/s² on the grid")
@@ -117,11 +172,13 @@ class ShapingProblem:
                 break
             if check.rear_over > POSITION_TOL:
                 pos_t = np.union1d(pos_t, [check.t_rear])
-            pos_t = np.union1d(pos_t, [check.t_overshoot, check.t_speed])
+            # every local maximum of x_p or u beyond X, with the worst overshoot and the speed peak
+            pos_t = np.union1d(pos_t, np.append(check.t_beyond, [check.t_overshoot, check.t_speed]))
             # exchange step: every local extremum of u'', with a local grid that shrinks 4x per round
             spacing /= 4
             near = check.t_accel_extrema[:, None] + spacing * np.arange(-2, 3)
-            acc_t = np.union1d(acc_t, np.clip(near.ravel(), 0.0, T))
+            if not exact_acc:
+                acc_t = np.union1d(acc_t, np.clip(near.ravel(), 0.0, T))
         # the extra points found here are good starting points at nearby shaping times (warm start)
         self._hints = (pos_t[-64:] / T, np.append(check.t_accel_extrema, acc_t[-32:]) / T)
         return self._judge(T, basis, p, check)
@@ -151,60 +208,85 @@ class ShapingProblem:
             return gap <= 0.1 * (lp_peak - a_eff)
         return self._judge(T, basis, p, check).feasible and gap <= 0.1 * (a_eff - check.peak)
 
-    def _responses(self, basis: Basis):
-        """The free response from the start state and each basis function's response from rest: x_p, u
-        and u' are their linear combination with the inputs p (superposition)."""
-        rig = self.rig
-        free = PiecewiseInput(basis.breaks, np.zeros((len(basis.breaks) - 1, 1)), rig.omega, rig.length,
-                              self.start)
-        return free, [PiecewiseInput(basis.breaks, column, rig.omega, rig.length) for column in basis.columns]
-
-    def _lp(self, basis: Basis, A, b, pos_t, acc_t, band, responses):
-        """min t s.t. A p = b, |u''(s_i)| ≤ t, u(s_i) ≤ X, x_p(s_i) ≤ X, |u'(s_i)| ≤ v_max → (p, t, why)."""
-        rig, n = self.rig, basis.size
-        free = responses[0].at(pos_t)
-        resp = [u.at(pos_t) for u in responses[1]]
+    def _limit_rows(self, basis: Basis, pos_t, acc_t, band) -> list[LimitRows]:
+        """Every limit of the shaping LP in the unknowns [p, t], as named blocks of rows G [p, t] ≤ h — the
+        one place the LP's rows are assembled (a new limit is a new block): |u''(s_i)| ≤ t at `acc_t`,
+        x_p(s_i) ≤ X and u(s_i) ≤ X at `pos_t`, the robust band, |u'(s_i)| ≤ v_max, and t ≥ 0.
+        Positions and speeds are the free response from the start state plus the basis functions' responses
+        from rest (superposition, `unit_responses`)."""
+        rig, n, T = self.rig, basis.size, float(basis.breaks[-1])
+        start = self.start  # the free response: u = u_d + v_d s, z = e^{iws} z_d (response.py, no input)
+        free_u, free_theta = start.u + start.v * pos_t, (np.exp(1j * rig.omega * pos_t) * start.z).imag / rig.omega
+        columns = basis.columns.reshape(n, -1).T
+        velocity, position, theta = (r.reshape(len(pos_t), -1) @ columns for r in
+                                     unit_responses(basis.breaks, basis.columns.shape[2], rig.omega, rig.length, pos_t))
         acc = basis.values(acc_t)
-        zeros = np.zeros((len(pos_t), 1))
-        ones = np.ones((len(acc_t), 1))
-        Gx = np.column_stack([r.payload_position for r in resp])
-        Gu = np.column_stack([r.position for r in resp])
-        rows = [np.hstack((acc, -ones)), np.hstack((-acc, -ones)), np.hstack((Gx, zeros)), np.hstack((Gu, zeros))]
-        rhs = [np.zeros(len(acc_t)), np.zeros(len(acc_t)),
-               self.limit - free.payload_position, self.limit - free.position]
+        keys_acc, keys_pos = acc_t / T, pos_t / T
+
+        def rows(G, last=0.0):  # [G, last]: the peak t enters only the |u''| rows
+            return np.column_stack((G, np.full(len(G), last)))
+
+        blocks = [LimitRows("peak+", rows(acc, -1.0), np.zeros(len(acc_t)), keys_acc),
+                  LimitRows("peak-", rows(-acc, -1.0), np.zeros(len(acc_t)), keys_acc),
+                  LimitRows("payload", rows(position - rig.length * theta),
+                            self.limit - (free_u - rig.length * free_theta), keys_pos),
+                  LimitRows("trolley", rows(position), self.limit - free_u, keys_pos)]
         if band is not None:  # robust rows: |residual| bounded over the length band
-            rows.append(np.hstack((band[0], np.zeros((len(band[1]), 1)))))
-            rhs.append(band[1])
+            blocks.append(LimitRows("band", rows(band[0]), band[1], np.arange(len(band[1]), dtype=float)))
         if rig.v_max is not None:
-            Gv = np.hstack((np.column_stack([r.velocity for r in resp]), zeros))
-            rows += [Gv, -Gv]
-            rhs += [rig.v_max - free.velocity, rig.v_max + free.velocity]
+            blocks += [LimitRows("speed+", rows(velocity), np.full(len(pos_t), rig.v_max - start.v), keys_pos),
+                       LimitRows("speed-", rows(-velocity), np.full(len(pos_t), rig.v_max + start.v), keys_pos)]
         if rig.rear_limit is not None:
-            rear_rows, rear_rhs = _rear_rows(rig.rear_limit, free, Gx, Gu)
-            rows += rear_rows
-            rhs += rear_rhs
-        cost = np.zeros(n + 1)
-        cost[-1] = 1.0
-        res = linprog(cost, A_ub=np.vstack(rows), b_ub=np.concatenate(rhs),
-                      A_eq=np.hstack((A, np.zeros((3, 1)))), b_eq=b,
-                      bounds=[(None, None)] * n + [(0.0, None)], method="highs", options=HIGHS)
-        if res.status != 0:
-            why = ("no inputs keep the trolley and payload within the safety limit"
-                   + (" and the residual swing within the length band" if band is not None else "")
-                   if res.status == 2
-                   else f"linear program failed: {res.message}")
-            return None, math.inf, why
-        p = res.x[:n]
+            blocks += _rear_rows(rig.rear_limit, rows(position - rig.length * theta), free_u - rig.length * free_theta,
+                                 rows(position), free_u, keys_pos)
+        blocks.append(LimitRows("peak >= 0", -np.eye(1, n + 1, n), np.zeros(1), np.zeros(1)))
+        return blocks
+
+    def _lp(self, basis: Basis, A, b, pos_t, acc_t, band):
+        """min t s.t. A p = b and the `_limit_rows` → (p, t, why): the dense dual simplex, warm-started from
+        the previous LP's basis (rows matched by limit and time fraction); scipy's HiGHS when it fails."""
+        n = basis.size
+        blocks = self._limit_rows(basis, pos_t, acc_t, band)
+        G, h = np.vstack([blk.G for blk in blocks]), np.concatenate([blk.h for blk in blocks])
+        cost = np.eye(1, n + 1, n)[0]
+        A_eq = np.hstack((A, np.zeros((3, 1))))
+        T = float(basis.breaks[-1])
+        recent = sorted(self._lp_bases, key=lambda t: abs(t - T))  # warm start: the nearest shaping times first
+        candidates = (rows for rows in (_match_rows(blocks, self._lp_bases[t]) for t in recent) if rows)  # lazily
+        sol = dense_lp.solve(cost, G, h, A_eq, b, bases=candidates) if n <= DENSE_MAX_INPUTS else None
+        if sol is not None and sol.status == dense_lp.OPTIMAL:
+            keys = _row_keys(blocks, sol.basis)
+            if keys:
+                self._lp_bases[T] = keys
+                while len(self._lp_bases) > WARM_BASES:
+                    del self._lp_bases[next(iter(self._lp_bases))]  # the oldest
+            x = sol.x
+        elif sol is not None and sol.status == dense_lp.INFEASIBLE:
+            return None, math.inf, self._unreachable(band)
+        else:
+            res = linprog(cost, A_ub=G, b_ub=h, A_eq=A_eq, b_eq=b, bounds=[(None, None)] * (n + 1),
+                          method="highs", options=HIGHS)
+            if res.status != 0:
+                return None, math.inf, (self._unreachable(band) if res.status == 2
+                                        else f"linear program failed: {res.message}")
+            x = res.x
+        p = x[:n]
         p = p + A.T @ np.linalg.solve(A @ A.T, b - A @ p)  # polish A p = b to rounding
-        return p, float(res.x[-1]), ""
+        return p, float(max(x[-1], 0.0)), ""
+
+    @staticmethod
+    def _unreachable(band) -> str:
+        return ("no inputs keep the trolley and payload within the safety limit"
+                + (" and the residual swing within the length band" if band is not None else ""))
 
     def _check(self, basis: Basis, p) -> "Check":
         """The exact extrema of the shaping stage under inputs p, against the limits."""
         response = PiecewiseInput(basis.breaks, basis.command(p), self.rig.omega, self.rig.length, self.start)
-        peak, t_peak = extrema.peak_acceleration(response)
-        xp, t_xp = extrema.max_position(response, self.rig.period, "payload")
-        xu, t_xu = extrema.max_position(response, self.rig.period, "trolley")
+        peak, t_peak, t_extrema = extrema.peak_and_extrema_of_acceleration(response)
+        (xp, t_xp), payload = extrema.position_peaks(response, self.rig.period, "payload")
+        (xu, t_xu), trolley = extrema.position_peaks(response, self.rig.period, "trolley")
         over, t_over = (xp, t_xp) if xp >= xu else (xu, t_xu)
+        beyond = np.array([t for x, t in payload + trolley if x > self.limit + POSITION_TOL])
         speed_over, t_speed = 0.0, 0.0
         if self.rig.v_max is not None:
             speed, t_speed = extrema.peak_speed(response)
@@ -212,7 +294,7 @@ class ShapingProblem:
         band = self.robust.worst_ratio(basis, p) if self.robust is not None else 0.0
         rear_over, t_rear = rear_overshoot(self.rig, response)
         return Check(peak, t_peak, over - self.limit, t_over, speed_over, t_speed, band,
-                     np.append(extrema.acceleration_extrema(response), t_peak), rear_over, t_rear)
+                     np.append(t_extrema, t_peak), beyond, rear_over, t_rear)
 
     def _judge(self, T, basis, p, check: "Check") -> Shaping:
         a = self.rig.a_max
@@ -238,32 +320,58 @@ class ShapingProblem:
         return max(abs(self.start.v) / a, self.rig.length * abs(self.start.z) / a, 1e-3 * self.rig.period)
 
     def shortest(self, t_max: float, progress=None) -> Shaping:
-        """The shortest feasible T ≤ t_max (scan, then bisect in the first infeasible→feasible bracket)."""
+        """The shortest feasible T ≤ t_max (scan, then bisect in the first infeasible→feasible bracket).
+
+        The scan's grid starts at `lower_bound`; grid points below the reachable-set bound (reachable.py)
+        are infeasible for every family, so the scan starts at the last of them (the bracket's lower end
+        when the next point is feasible). Only when no T is feasible are the skipped points tried too, so
+        that the reason counts every shaping time of the grid."""
         unit = self.family.time_unit(self.n, self.cycle) if self.cycle else None
         step = self.rig.period / SCAN_PER_PERIOD
         if unit:
             step = max(unit, snap_to_grid(step, unit))
         T = self.lower_bound()
         T = unit * math.ceil(T / unit - 1e-9) if unit else T
+        first, end = T, t_max * (1 + 1e-12)
+        unreachable = self.reachable_bound() * (1.0 - 1e-9)
+        while T + step < unreachable and T + step <= end:
+            T += step
+        found, counts = self._scan(T, end, step, unit, progress)
+        if found is not None:
+            return found
+        if T > first:  # count the skipped points as the full scan would have (from a fresh warm start)
+            self._hints, self._lp_bases = (np.zeros(0), np.zeros(0)), {}
+            _, skipped = self._scan(first, T * (1 - 1e-12), step, unit, progress)
+            counts = [x + y if i != 1 else min(x, y) for i, (x, y) in enumerate(zip(counts, skipped))]
+        tried, min_peak, breaches = counts
+        why = (f"no shaping time up to {t_max:.4g} s meets every limit ({self.family.name}, N = {self.n}): "
+               f"the smallest peak acceleration found was {min_peak:.4g} m/s² against a_max = "
+               f"{self.rig.a_max:g} m/s², and {breaches} of {tried} shaping times tried let the payload or "
+               f"trolley pass the safety limit")
+        return Shaping(math.nan, None, None, math.inf, False, why)
+
+    def reachable_bound(self) -> float:
+        """No T below this lets any |u''| ≤ a_max reach rest (reachable.py; no other limit considered)."""
+        return shortest_time_bound(-self.start.v, -self.rig.length * self.start.z, self.rig.a_max, self.rig.omega)
+
+    def _scan(self, T: float, end: float, step: float, unit, progress):
+        """Scan T, T + step, ... while ≤ `end`: (the shortest feasible Shaping or None, [tried, min peak,
+        breaches of the safety limit] over the infeasible points)."""
         previous, tried, min_peak, breaches = None, 0, math.inf, 0
-        while T <= t_max * (1 + 1e-12):
+        while T <= end:
             trial = self.solve(T, relaxed=True)
             if trial.feasible:
                 trial = self.solve(T, decide=True)
             if progress:
                 progress(T)
             if trial.feasible:
-                return trial if previous is None else self._bisect(previous, trial, unit)
+                return (trial if previous is None else self._bisect(previous, trial, unit)), None
             tried += 1
             min_peak = min(min_peak, trial.peak)
             breaches += "safety limit" in trial.reason
             previous = trial
             T += step
-        why = (f"no shaping time up to {t_max:.4g} s meets every limit ({self.family.name}, N = {self.n}): "
-               f"the smallest peak acceleration found was {min_peak:.4g} m/s² against a_max = "
-               f"{self.rig.a_max:g} m/s², and {breaches} of {tried} shaping times tried let the payload or "
-               f"trolley pass the safety limit")
-        return Shaping(math.nan, None, None, math.inf, False, why)
+        return None, [tried, min_peak, breaches]
 
     def _bisect(self, lo_trial: Shaping, hi_trial: Shaping, unit: float | None) -> Shaping:
         """The feasibility boundary inside (lo, hi] (an infeasible and a feasible trial): integer bisection
@@ -310,11 +418,11 @@ class ShapingProblem:
         return best
 
 
-def _rear_rows(rear: float, free, Gx, Gu):
-    """LP rows of the rear limit (issue 12): -x_p(s_i) ≤ R and -u(s_i) ≤ R on the position grid."""
-    zeros = np.zeros((Gx.shape[0], 1))
-    return ([np.hstack((-Gx, zeros)), np.hstack((-Gu, zeros))],
-            [rear + free.payload_position, rear + free.position])
+def _rear_rows(rear: float, payload_rows, free_payload, trolley_rows, free_trolley, keys) -> list[LimitRows]:
+    """LP rows of the rear limit: -x_p(s_i) ≤ R and -u(s_i) ≤ R on the position grid (`payload_rows`,
+    `trolley_rows`: the [p, t] rows of x_p and u; `free_*`: their free responses)."""
+    return [LimitRows("rear payload", -payload_rows, rear + free_payload, keys),
+            LimitRows("rear trolley", -trolley_rows, rear + free_trolley, keys)]
 
 
 def rear_overshoot(rig: Rig, response: PiecewiseInput) -> tuple[float, float]:
