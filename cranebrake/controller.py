@@ -17,7 +17,21 @@ A sampled controller between the operator's command and the trolley drive (metho
   is measured at the first step after the end of the plan (from that step's inputs: a command may be
   read with stale inputs, a step is always given the current ones);
 - if the chosen family is infeasible it falls back to other families, and as a last resort to full
-  deceleration until the trolley stands (no swing control), and says so.
+  deceleration until the trolley stands (no swing control), and says so: `feasible` is whether the
+  *requested* family (with its robustness) was feasible, `fallback` whether another plan runs, and
+  `running` which one (family, N), None for full deceleration;
+- `background=True` (the planner FMU) reacts at once and plans off the caller's thread: every plan
+  the fallback chain can return starts with full deceleration (eq. 11: -a_max for the braking stage,
+  ceil(t_d / cycle) cycles; full deceleration for |v| / a_max), so for the cycles inside the shorter
+  of the two the command is -a_max in closed form while the worker (background.py) plans; the first
+  call that needs more of the plan waits for it. The commands are exactly the synchronous ones. When
+  that window is empty (t_d = 0: payload at rest, or already swinging back, at the e-stop; or no
+  speed to take off) the plan is made synchronously in the call that latches the e-stop;
+- with steps off the plan's cycle grid (a master with variable steps) the command tracks the plan's
+  trolley speed from the measured `v_trolley`: the plan's mean acceleration over the next step (the
+  last step size as its estimate) plus a correction of the speed error over the largest step seen,
+  and after the plan ends the speed is brought to zero the same way (at most SETTLE_LIMIT s);
+  steps on the grid replay the plan exactly.
 Units SI; commands and measurements in the plant's x axis (the plan's travel frame is mapped back).
 """
 from __future__ import annotations
@@ -26,14 +40,16 @@ import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
+from . import background as _background
 from .baselines import torb
-from .plan import BrakingPlan, plan_stop
+from .plan import BrakingPlan, apply_braking, plan_stop
 from .response import PiecewiseInput, PlantState
 from .rig import EStopState, Rig
 
 DRIVE, BRAKING, REST = "drive", "braking", "rest"
 AT_REST_SPEED = 1e-6   # m/s: below this, and ...
 AT_REST_SWING = 1e-6   # rad: ... with less swing than this, an e-stop has nothing to stop
+SETTLE_LIMIT = 1.0     # s: the longest the speed is tracked to zero after the plan ends (variable steps)
 
 
 def _clip(value: float, limit: float) -> float:
@@ -80,10 +96,13 @@ class EStopController:
     cycle_time: float | None = None
     log: callable = print
     robust: float = 0.0
+    background: bool = False
     mode: str = DRIVE
     plan: BrakingPlan | None = None
     origin: float = 0.0
     feasible: bool = True
+    fallback: bool = False
+    running: tuple[str, int] | None = None
     residual_swing: float = 0.0
     _delivered: tuple[float, float] | None = field(default=None, repr=False)
     _last_step: float | None = field(default=None, repr=False)
@@ -92,6 +111,24 @@ class EStopController:
     _measure_residual: bool = field(default=False, repr=False)
     _guess: float | None = field(default=None, repr=False)
     _state: EStopState | None = field(default=None, repr=False)
+    # a plan in the making (background): the request (state, cycle) until submitted, then the job;
+    # meanwhile -a_max (travel frame) is commanded for tau in [0, _window)
+    _request: tuple[EStopState, float] | None = field(default=None, repr=False)
+    _job: _background.PlanJob | None = field(default=None, repr=False)
+    _window: float = field(default=0.0, repr=False)
+    _window_eps: float = field(default=0.0, repr=False)
+    _full_brake: float = field(default=0.0, repr=False)
+    _braking_limit: float = field(default=0.0, repr=False)
+    # variable steps: tracking the plan's speed instead of replaying its grid
+    _cycle: float = field(default=0.0, repr=False)
+    _braking_step: float | None = field(default=None, repr=False)
+    _tracking: bool = field(default=False, repr=False)
+    _largest_step: float = field(default=0.0, repr=False)
+
+    def __post_init__(self):
+        self.running = (self.family, self.inputs)
+        if self.background:
+            _background.WORKER.start()
 
     # -- outputs -----------------------------------------------------------------------------------
     @property
@@ -99,13 +136,24 @@ class EStopController:
         return self.mode == BRAKING
 
     @property
+    def planning(self) -> bool:
+        """True while the shaping plan is being made in the background (the braking stage runs)."""
+        self._poll()
+        return self._request is not None or self._job is not None
+
+    @property
     def stop_time(self) -> float:
-        """Predicted time from the e-stop to rest (s); 0 before an e-stop."""
-        return 0.0 if self.plan is None else self.origin - self._latched_at + self.plan.duration
+        """Predicted time from the e-stop to rest (s); 0 before an e-stop and while the plan is made."""
+        if self.planning or self.plan is None:
+            return 0.0
+        return self.origin - self._latched_at + self.plan.duration
 
     @property
     def safety_limit(self) -> float:
-        """X (m) relative to the trolley at the start of the plan, in the plant's x axis."""
+        """X (m) relative to the trolley at the start of the plan, in the plant's x axis (while the plan
+        is made: the braking stage's X)."""
+        if self.planning:
+            return self._braking_limit
         if self.plan is None or self.plan.safety_limit is None:
             return 0.0
         return self.plan.direction * self.plan.safety_limit
@@ -124,7 +172,9 @@ class EStopController:
     def step(self, t: float, h: float, m: Measurement) -> None:
         """Advance over [t, t + h) with the inputs measured at t."""
         self._observe(m)
-        if self.mode == BRAKING and h > self.plan.duration:
+        if self.mode == BRAKING and not self._known_until(t + h, h):
+            self._resolve()
+        if self.mode == BRAKING and self.plan is not None and h > self.plan.duration:
             raise ValueError(f"communication step size {h!r} s is longer than the whole stop "
                              f"({self.plan.duration:.6g} s): the braking command cannot be held that long")
         guess, self._guess = self._guess, None
@@ -132,13 +182,26 @@ class EStopController:
             self._replan(t, h, guess)
         if self.mode == DRIVE and m.e_stop:
             delivered = self._delivered if self._delivered and self._delivered[0] == t else None
-            self._latch(t, t + h if delivered else t, m, delivered[1] if delivered else None, h)
+            # nothing read for [t, t + h) yet (a master that steps the planner before reading a_cmd, at
+            # its first step): the command for this step is the one read after it, so plan from t + h
+            # as if the unlatched e-stop's 0 had been held over it
+            self._latch(t, t + h, m, delivered[1] if delivered else 0.0, h)
         elif self.mode == REST and not m.e_stop:
             self.mode, self.plan = DRIVE, None
-        if self.mode == BRAKING and t + h >= self.origin + self.plan.duration - 1e-9 * max(h, 1e-9):
-            self.mode, self._measure_residual = REST, True
-            self.log("info", f"plan complete at t = {t + h:.6g} s (e-stop to rest {self.stop_time:.6g} s)")
+        if self.mode == BRAKING:
+            self._follow_steps(t, h)
+            if self._done_after(t, h, m):
+                self.mode, self._measure_residual = REST, True
+                self.log("info", f"plan complete at t = {t + h:.6g} s (e-stop to rest {self.stop_time:.6g} s)")
         self._last_step = h
+        if self._request is not None:
+            self._submit()
+
+    def close(self) -> None:
+        """Drop a plan still in the making (the instance is going away)."""
+        if self._job is not None:
+            self._job.cancel()
+        self._job = self._request = None
 
     # -- internals ---------------------------------------------------------------------------------
     def _observe(self, m: Measurement) -> None:
@@ -157,6 +220,14 @@ class EStopController:
         tau = t - self.origin
         if tau < 0.0:
             return self._pending
+        if self.plan is None:
+            self._poll()
+        if self.plan is None:
+            if tau + self._window_eps < self._window:
+                return self._full_brake        # every plan it can be starts with full deceleration
+            self._resolve()
+        if self._tracking and m is not None:
+            return self._tracked(tau, m)
         eps = 1e-9 * (self.plan.cycle_time or 1e-3)
         return _clip(self.plan.direction * self.plan.command_at(tau + eps), self.rig.a_max)
 
@@ -170,39 +241,161 @@ class EStopController:
             state = EStopState(ahead.v, ahead.z.imag / w, ahead.z.real)
         cycle = self.cycle_time or h
         self._latched_at, self.origin, self._pending = seen, origin, pending or 0.0
+        self._cycle, self._braking_step, self._tracking, self._largest_step = cycle, None, False, 0.0
         if abs(state.speed) < AT_REST_SPEED and math.hypot(state.angle, state.rate / self.rig.omega) < AT_REST_SWING:
             state = EStopState(0.0)
         self._state = state
-        self.plan, self.feasible = self._plan_with_fallback(state, cycle)
-        self.mode = BRAKING if self.plan.duration > 0 else REST
+        if self.background and self._open_window(state, cycle):
+            self.plan, self.mode = None, BRAKING
+            self.feasible, self.fallback, self.running = True, False, self._requested()
+            self._request = (state, cycle)
+            self.log("info", f"e-stop latched at t = {seen:.6g} s: full deceleration now (braking stage "
+                     f"{self._window:.6g} s, safety limit {self._braking_limit:.6g} m); planning the "
+                     f"{self.family} shaping stage in the background")
+            return
+        self._install(self._plan_with_fallback(state, cycle, self.log))
         self.log("info", f"e-stop latched at t = {seen:.6g} s: {self.plan.name}, stop in {self.stop_time:.6g} s, "
                  f"safety limit {self.safety_limit:.6g} m")
+
+    def _open_window(self, state: EStopState, cycle: float) -> bool:
+        """The closed-form start of every plan the fallback chain can return: the shaping plans brake
+        at -a_max for the applied braking stage (eq. 11 on the cycle grid), full deceleration for
+        |v| / a_max; -a_max holds for tau + eps < the shorter (eps: the replay's 1e-9 of a cycle, or
+        1e-12 s for full deceleration, which has no grid). True if that covers the first command."""
+        direction = state.travel_direction(self.rig.length)
+        stage = apply_braking(self.rig, state.in_travel_frame(direction), cycle)
+        self._window = min(stage.duration_applied, abs(state.speed) / self.rig.a_max)
+        self._window_eps = max(1e-9 * cycle, 1e-12)
+        self._full_brake = _clip(direction * -self.rig.a_max, self.rig.a_max)
+        self._braking_limit = direction * stage.safety_limit
+        return self._window_eps < self._window
+
+    def _known_until(self, end: float, h: float) -> bool:
+        """Whether the step ending at `end` needs nothing of a plan still in the making (it cannot be
+        the last step of the plan, nor longer than it)."""
+        if self.plan is not None:
+            return True
+        return end < self.origin + self._window - 1e-9 * max(h, 1e-9)
+
+    def _submit(self) -> None:
+        state, cycle = self._request
+        self._request = None
+        self._job = _background.submit(lambda job: self._plan_in_background(state, cycle, job))
+
+    def _plan_in_background(self, state, cycle, job):
+        messages = []
+        result = self._plan_with_fallback(state, cycle, lambda level, msg: messages.append((level, msg)),
+                                          job.check)
+        return result, messages
+
+    def _poll(self) -> None:
+        """Install the background plan if it is ready (never waits)."""
+        if self._job is not None and self._job.done():
+            self._resolve()
+
+    def _resolve(self) -> None:
+        """Install the plan now: make it here if it was not handed to the worker yet, else wait for it."""
+        if self._request is not None:
+            state, cycle = self._request
+            self._request = None
+            self._install(self._plan_with_fallback(state, cycle, self.log))
+        elif self._job is not None:
+            job, self._job = self._job, None
+            result, messages = job.result()
+            for level, msg in messages:
+                self.log(level, msg)
+            self._install(result)
+        else:
+            return
+        self.log("info", f"plan ready: {self.plan.name}, stop in {self.stop_time:.6g} s, "
+                 f"safety limit {self.safety_limit:.6g} m")
+
+    def _install(self, result) -> None:
+        self.plan, self.feasible, self.running = result
+        self.fallback = not self.feasible
+        if self.mode != BRAKING:
+            self.mode = BRAKING if self.plan.duration > 0 else REST
+
+    def _requested(self) -> tuple[str, int]:
+        return self.family, self.inputs
 
     def _replan(self, t: float, h: float, guess: float) -> None:
         """Latched by a command on a guessed cycle (the previous step), but the step at the e-stop is h:
         plan again on h, kept if it starts with the command already delivered at t."""
-        old = self.plan, self.feasible
-        self.plan, self.feasible = self._plan_with_fallback(self._state, h)
+        if self._request is not None:
+            state, _ = self._request
+            if self._open_window(state, h):   # both start with full deceleration: take the plan on h
+                self._request, self._cycle = (state, h), h
+                self.log("info", f"e-stop re-planned on the {h:.6g} s step at the e-stop (not the previous "
+                         f"{guess:.6g} s)")
+                return
+            self._open_window(state, guess)
+            self._resolve()
+        old = self.plan, self.feasible, self.running
+        self._install(self._plan_with_fallback(self._state, h, self.log))
         if self._delivered is None or self._delivered[0] != t or self._value(t, None) != self._delivered[1]:
-            self.plan, self.feasible = old
+            self._install(old)
             self.log("warning", f"e-stop planned on a {guess:.6g} s cycle, but the step at the e-stop is {h:.6g} s")
             return
         self.log("info", f"e-stop re-planned on the {h:.6g} s step at the e-stop (not the previous {guess:.6g} s): "
                  f"{self.plan.name}, stop in {self.stop_time:.6g} s")
+        self._cycle = h
 
-    def _plan_with_fallback(self, state: EStopState, cycle: float | None) -> tuple[BrakingPlan, bool]:
-        """The requested plan; else the same without robustness, more steps, poly, the time-optimal stop."""
+    # -- variable steps: track the plan's speed ------------------------------------------------------
+    def _follow_steps(self, t: float, h: float) -> None:
+        """From the first step of another size on (than the plan's cycle, or with a cycle_time given,
+        than the first step of the stop), commands track the plan's speed: the plan's grid is lost."""
+        self._largest_step = max(self._largest_step, h)
+        if self._tracking or t + h <= self.origin:
+            return
+        if self._braking_step is None:
+            self._braking_step = self._cycle if self.cycle_time is None else h
+        self._tracking = abs(h - self._braking_step) > 1e-9 * self._braking_step
+
+    def _tracked(self, tau: float, m: Measurement) -> float:
+        """The plan's mean acceleration over the next step (estimated as the last one), plus the
+        measured speed error taken off over the largest step seen (stable for any step up to twice it)."""
+        plan, d = self.plan, self.plan.direction
+        h_next = self._last_step or self.plan.cycle_time or 1e-3
+        v_now, v_next = self._plan_speed(tau), self._plan_speed(tau + h_next)
+        error = d * m.v_trolley - v_now
+        relax = max(self._largest_step, h_next)
+        return _clip(d * ((v_next - v_now) / h_next - error / relax), self.rig.a_max)
+
+    def _plan_speed(self, tau: float) -> float:
+        """The plan's trolley speed (travel frame) tau after its start; 0 after its end."""
+        if tau >= self.plan.duration:
+            return 0.0
+        return self.plan.response.at(max(tau, 0.0)).velocity
+
+    def _done_after(self, t: float, h: float, m: Measurement) -> bool:
+        """Whether the step [t, t + h) ends the stop: the end of the plan on the grid; with tracking,
+        once the plan has ended and the speed predicted at t + h is at rest (or SETTLE_LIMIT passed)."""
+        end = self.origin + self.plan.duration if self.plan is not None else math.inf
+        if not t + h >= end - 1e-9 * max(h, 1e-9):
+            return False
+        if not self._tracking:
+            return True
+        delivered = self._delivered[1] if self._delivered and self._delivered[0] == t else 0.0
+        speed = m.v_trolley + delivered * h
+        return abs(speed) < AT_REST_SPEED or t + h >= end + SETTLE_LIMIT
+
+    def _plan_with_fallback(self, state: EStopState, cycle: float | None, log, check=None):
+        """(plan, requested family feasible, running (family, N) or None): the requested plan; else the
+        same without robustness, more steps, poly, the time-optimal stop; else full deceleration."""
         n = self.inputs
         wanted = (self.family, n, self.robust)
         candidates = [wanted] + [c for c in [(self.family, n, 0.0), ("steps", max(n, 5), 0.0), ("steps", 8, 0.0),
                                              ("poly", max(n, 5), 0.0), ("time-optimal", 3, 0.0)] if c != wanted]
         for family, count, robust in dict.fromkeys(candidates):
-            plan = plan_stop(self.rig, state, family, count, cycle_time=cycle, robust=robust)
+            if check:
+                check()
+            plan = plan_stop(self.rig, state, family, count, cycle_time=cycle, robust=robust, progress=check)
             if plan.feasible:
                 if (family, count, robust) != wanted:
-                    self.log("warning", f"the requested {self.family} plan (N = {n}, robust {self.robust:g}) is "
-                             f"infeasible here; fell back to {plan.name}")
-                return plan, True
-            self.log("warning", f"{plan.name} infeasible: {plan.reason}")
-        self.log("error", "no shaping family meets the limits: full deceleration until the trolley stands")
-        return torb(self.rig, state), False
+                    log("warning", f"the requested {self.family} plan (N = {n}, robust {self.robust:g}) is "
+                        f"infeasible here; fell back to {plan.name}")
+                return plan, (family, count, robust) == wanted, (family, count)
+            log("warning", f"{plan.name} infeasible: {plan.reason}")
+        log("error", "no shaping family meets the limits: full deceleration until the trolley stands")
+        return torb(self.rig, state), False, None
