@@ -138,7 +138,7 @@ class EStopController:
     @property
     def planning(self) -> bool:
         """True while the shaping plan is being made in the background (the braking stage runs)."""
-        self._poll()
+        self.poll()
         return self._request is not None or self._job is not None
 
     @property
@@ -221,7 +221,7 @@ class EStopController:
         if tau < 0.0:
             return self._pending
         if self.plan is None:
-            self._poll()
+            self.poll()
         if self.plan is None:
             if tau + self._window_eps < self._window:
                 return self._full_brake        # every plan it can be starts with full deceleration
@@ -288,7 +288,7 @@ class EStopController:
                                           job.check)
         return result, messages
 
-    def _poll(self) -> None:
+    def poll(self) -> None:
         """Install the background plan if it is ready (never waits)."""
         if self._job is not None and self._job.done():
             self._resolve()

@@ -196,7 +196,7 @@ def plan_stop(rig: Rig, state: EStopState, family: str = "steps", inputs: int = 
         require_positive("max shaping time", max_shaping_time)
     T_given = None if shaping_time is None else require_positive("shaping time", shaping_time)
     direction = state.travel_direction(rig.length)
-    name = (f"proposed-{fam.name}-{n}" if fam.uses_inputs else fam.name) + (f"-robust-{E:g}" if E else "")
+    name = plan_name(fam.name, n, E)
     if state.is_at_rest():
         return BrakingPlan(name, rig, state, direction, [0.0], np.zeros((0, 1)), shaping_time=0.0,
                            stage=AppliedStage(0.0, 0.0, 0.0, PlantState(), PlantState(), 0.0), cycle_time=h)
@@ -233,6 +233,12 @@ def plan_stop(rig: Rig, state: EStopState, family: str = "steps", inputs: int = 
     return BrakingPlan(name, rig, state, direction, breaks, np.vstack((head, C)), stage=stage,
                        shaping_time=float(shaping.T), inputs=inputs, cycle_time=h, note=shaping.note,
                        robust=E)
+
+
+def plan_name(family: str, inputs: int, robust: float = 0.0) -> str:
+    """The name `plan_stop` gives a plan: proposed-steps-4, proposed-poly-5-robust-0.1, time-optimal."""
+    fam = get_family(family)
+    return (f"proposed-{fam.name}-{inputs}" if fam.uses_inputs else fam.name) + (f"-robust-{robust:g}" if robust else "")
 
 
 def _speed_limit_broken(rig: Rig, travel: EStopState, stage) -> str:

@@ -2,8 +2,8 @@
 
 Registered by `cranebrake.cli.build_parser()` through :func:`add_commands` when this package imports
 (it needs fmpy / libcosimpy). Builds the FMUs and the SSP first (build_fmu.py) when the build folder
-lacks them. Exit status: 0 done, 1 the planner found no feasible shaped stop (it fell back to full
-deceleration), 2 invalid arguments (the message names the value), 3 the co-simulation failed (an FMU
+lacks them. Exit status: 0 done, 1 the requested family fell back (the planner runs another family,
+or full deceleration: see shaper_active), 2 invalid arguments (the message names the value), 3 the co-simulation failed (an FMU
 discarded a step; the message carries its log).
 """
 from __future__ import annotations
@@ -31,8 +31,8 @@ def add_commands(sub, rig_args=None) -> None:
                     "Engines: fmpy = our Gauss-Seidel master on FMPy (the plan starts at the e-stop); "
                     "libcosim = the SSP in libcosim (Jacobi: the plan starts one step later); fmpy-ssp = "
                     "the SSP in FMPy's simulate_ssp (e-stop scheduled by the planner's e_stop_time).",
-        epilog="Exit status: 0 done, 1 no feasible shaped stop (full deceleration used), 2 invalid "
-               "arguments, 3 co-simulation failed.")
+        epilog="Exit status: 0 done, 1 the requested family fell back (another family or full deceleration "
+               "ran: see shaper_active), 2 invalid arguments, 3 co-simulation failed.")
     p.add_argument("--length", type=float, default=d.length, help=f"cable length L [m] (default {d.length:g})")
     p.add_argument("--speed", type=float, default=d.speed,
                    help=f"trolley speed at the e-stop [m/s] (default {d.speed:g})")
@@ -105,7 +105,7 @@ def summary_text(result, plot=None, csv=None) -> str:
         f"a_max = {s.accel:g} m/s², {s.shaper} N = {s.inputs}, h = {s.step * 1e3:g} ms, "
         f"{'nonlinear' if s.nonlinear else 'linear'} plant",
         f"  e-stop          at {result.t[result.estop_index]:g} s, plan starts at "
-        f"{result.t[result.plan_start_index]:g} s ({'feasible' if m['plan_feasible'] else 'INFEASIBLE: full deceleration'})",
+        f"{result.t[result.plan_start_index]:g} s, running {m['shaper_active']}{_fallback_note(result)}",
         f"  stop time       {fmt(m['stop_time'], '.6f')} s measured, {m['predicted_stop_time']:.6f} s predicted",
         f"  safety limit    X = {m['safety_limit']:.6f} m   payload max excursion {m['payload_max_excursion']:.6f} m",
         f"  at the end      residual swing {m['residual_swing_amplitude']:.3e} rad, "
@@ -118,6 +118,16 @@ def summary_text(result, plot=None, csv=None) -> str:
     if csv:
         lines.append(f"  time series written to {csv}")
     return "\n".join(lines)
+
+
+def _fallback_note(result) -> str:
+    if not result.fallback:
+        return " (the requested family, feasible)"
+    s = result.scenario
+    asked = f"{s.shaper} N = {s.inputs}" + (f", robust {s.robust:g}" if s.robust else "")
+    what = "no shaping family meets the limits: no swing control" if result.shaper_active == "full-deceleration" \
+        else "fell back"
+    return f" (FALLBACK: the requested {asked} is infeasible; {what})"
 
 
 def cmd_cosim(args) -> int:
@@ -136,4 +146,4 @@ def cmd_cosim(args) -> int:
         print(json.dumps(_json_safe(result.metrics())))
     else:
         print(summary_text(result, args.plot, args.csv))
-    return 0 if result.plan_feasible else 1
+    return 1 if result.fallback else 0

@@ -50,6 +50,7 @@ from typing import Dict, List, Mapping, Optional, Tuple
 import numpy as np
 
 from cranebrake.controller import EStopController, Measurement
+from cranebrake.plan import plan_name
 from cranebrake.rig import Rig, require_finite
 
 __all__ = ["Scenario", "CosimResult", "CosimSession", "CosimError", "run_cosim", "ENGINES",
@@ -68,7 +69,9 @@ SERIES = ("t", "a_cmd", "x_trolley", "v_trolley", "theta", "dtheta", "x_payload"
 PLANT_OUTPUTS = ("x_trolley", "v_trolley", "theta", "dtheta", "x_payload", "v_payload")
 PLANNER_SUMMARY = ("stop_time", "safety_limit", "residual_swing")
 METRIC_KEYS = ("engine", "stop_time", "predicted_stop_time", "payload_max_excursion", "safety_limit",
-               "residual_swing_amplitude", "peak_acceleration", "final_trolley_velocity", "plan_feasible")
+               "residual_swing_amplitude", "peak_acceleration", "final_trolley_velocity", "plan_feasible",
+               "shaper_active", "fallback")
+FULL_DECELERATION = "full-deceleration"   # shaper_active's name for code 0
 
 
 class CosimError(RuntimeError):
@@ -186,7 +189,9 @@ class Scenario:
 def _predicted(length, accel, gravity, vmax, speed, shaper, inputs, step, robust) -> float:
     controller = EStopController(Rig(length, accel, gravity, vmax or None), shaper, inputs,
                                  cycle_time=step, log=lambda *_: None, robust=robust)
-    controller.step(0.0, step, Measurement(True, 0.0, speed, 0.0, 0.0))
+    e_stop = Measurement(True, 0.0, speed, 0.0, 0.0)
+    controller.command(0.0, e_stop)   # latches at t = 0 (the cycle is given)
+    controller.step(0.0, step, e_stop)
     return float(controller.stop_time)
 
 
@@ -195,6 +200,16 @@ def predicted_stop_time(scenario: Scenario) -> float:
     (the state at the e-stop is cruise: v = speed, θ = θ' = 0, linear and nonlinear plant alike)."""
     s = scenario
     return _predicted(s.length, s.accel, s.gravity, s.vmax, s.speed, s.shaper, s.inputs, s.step, s.robust)
+
+
+def active_name(code: int, n_inputs: int, fallback: bool, scenario: Scenario) -> str:
+    """The running family's plan name from the planner outputs shaper_active / n_inputs_active /
+    fallback: e.g. proposed-steps-5, time-optimal, or full-deceleration (code 0). Only the requested
+    plan carries the scenario's robustness (every fallback plan is planned without)."""
+    if code == 0:
+        return FULL_DECELERATION
+    family = {c: name for name, c in SHAPER_CODES.items()}[code]
+    return plan_name(family, n_inputs, 0.0 if fallback else scenario.robust)
 
 
 # ------------------------------------------------------------------------------------------- result
@@ -224,6 +239,8 @@ class CosimResult:
     predicted_stop_time: float = 0.0          # planner output stop_time (e-stop seen -> rest)
     planner_safety_limit: float = 0.0         # planner output, plant axis, rel. to the trolley at the plan start
     planner_residual_swing: float = 0.0       # planner output (see README: sampled one step before the end)
+    shaper_active: Optional[str] = None       # name of the family running at the end (planner outputs
+    fallback: bool = False                    # shaper_active, n_inputs_active, fallback; see active_name)
     wall_time: float = 0.0
     log: List[Tuple[str, int, str, str]] = field(default_factory=list)
 
@@ -290,6 +307,8 @@ class CosimResult:
             "peak_acceleration": float(np.max(np.abs(self.a_cmd[k_e:]))),
             "final_trolley_velocity": float(self.v_trolley[-1]),
             "plan_feasible": bool(self.plan_feasible),
+            "shaper_active": self.shaper_active,
+            "fallback": bool(self.fallback),
         }
 
     def series(self) -> Dict[str, np.ndarray]:
@@ -750,7 +769,8 @@ class _Run:
         self._fmu = pl
         try:
             stop_time, limit, residual = pl.slave.getReal([pl.vr(v) for v in PLANNER_SUMMARY])
-            feasible = bool(pl.slave.getBoolean([pl.vr("plan_feasible")])[0])
+            feasible, fallback = map(bool, pl.slave.getBoolean([pl.vr("plan_feasible"), pl.vr("fallback")]))
+            code, n_active = pl.slave.getInteger([pl.vr("shaper_active"), pl.vr("n_inputs_active")])
             for fmu in (self.session.planner, self.session.plant):
                 self._fmu = fmu
                 fmu.slave.terminate()
@@ -762,6 +782,7 @@ class _Run:
             self.scenario, "fmpy", self.estop, self.t, r[:, 0].copy(), *(r[:, i].copy() for i in range(1, 7)),
             braking=self._braking != 0, e_stop=self._estop.copy(), plan_feasible=feasible,
             predicted_stop_time=stop_time, planner_safety_limit=limit, planner_residual_swing=residual,
+            shaper_active=active_name(code, n_active, fallback, self.scenario), fallback=fallback,
             wall_time=_time.perf_counter() - self._t0, log=list(self.session.messages[self._log_start:]))
 
 
@@ -781,6 +802,7 @@ def _from_columns(scenario, engine, estop, cols: Mapping[str, np.ndarray], t0: f
     t = np.asarray(cols["time"], float)
     h = scenario.step
     get = lambda name: np.asarray(cols[name], float).copy()  # noqa: E731
+    fallback = bool(np.asarray(cols["planner.fallback"])[-1])
     last = lambda name: float(np.asarray(cols[name])[-1]) if name in cols else math.nan  # noqa: E731
     return CosimResult(
         scenario, engine, estop, t, get("planner.a_cmd"), *(get(f"plant.{v}") for v in PLANT_OUTPUTS),
@@ -790,11 +812,14 @@ def _from_columns(scenario, engine, estop, cols: Mapping[str, np.ndarray], t0: f
         predicted_stop_time=last("planner.stop_time"),
         planner_safety_limit=last("planner.safety_limit"),
         planner_residual_swing=last("planner.residual_swing"),  # not an SSD connector: NaN in fmpy-ssp
-        wall_time=_time.perf_counter() - t0)
+        shaper_active=active_name(int(np.asarray(cols["planner.shaper_active"])[-1]),
+                                  int(np.asarray(cols["planner.n_inputs_active"])[-1]), fallback, scenario),
+        fallback=fallback, wall_time=_time.perf_counter() - t0)
 
 
 _RECORD = ["planner.a_cmd", "planner.braking", "planner.plan_feasible", "planner.stop_time",
-           "planner.safety_limit", "planner.residual_swing", *(f"plant.{v}" for v in PLANT_OUTPUTS)]
+           "planner.safety_limit", "planner.residual_swing", "planner.shaper_active", "planner.fallback",
+           "planner.n_inputs_active", *(f"plant.{v}" for v in PLANT_OUTPUTS)]
 
 
 def _run_libcosim(scenario: Scenario, ssp: Path, estop: str, parameters=None) -> CosimResult:

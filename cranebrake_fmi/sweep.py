@@ -27,9 +27,12 @@ run (FMUs missing and not buildable, scheduler unreachable), 130 interrupted.
 Rows: the scenario's values under their TOML key names (all Scenario fields, defaults filled in;
 the scenario's simulation ``stop_time`` is the column ``sim_stop_time`` because ``stop_time`` is
 the metric of ``cosim --json``), every metric of ``cosim --json`` under its JSON name, then
-``wall_time_s`` (time of this scenario on its worker), ``status`` ("ok" / "error") and ``error``
-(the message, empty when ok). A scenario that fails — invalid values, a failed co-simulation, a
-worker that died — is an error row; the sweep goes on.
+``wall_time_s`` (time of this scenario on its worker), ``status`` and ``error`` (the message, empty
+unless status is "error"). ``status``: "ok" (the requested family ran), "fallback" (it was infeasible
+and another shaping family ran), "no-shaped-stop" (no shaping family met the limits: full deceleration,
+swing left; with --library-only: the requested family is infeasible) or "error". A scenario that fails
+— invalid values, a failed co-simulation, a worker that died — is an error row; the sweep goes on.
+The summary counts each status; the exit status counts only errors.
 
 ``--library-only`` plans each scenario with `cranebrake.plan_stop` (cycle_time = step, cruise
 state at the e-stop) instead of co-simulating: same columns, metrics from the plan, engine "library".
@@ -51,11 +54,14 @@ from pathlib import Path
 # ------------------------------------------------------------------------------------------ columns
 #: The metrics of `cosim --json` (CosimResult.metrics()), in column order (= cosim.METRIC_KEYS).
 METRIC_KEYS = ("engine", "stop_time", "predicted_stop_time", "payload_max_excursion", "safety_limit",
-               "residual_swing_amplitude", "peak_acceleration", "final_trolley_velocity", "plan_feasible")
+               "residual_swing_amplitude", "peak_acceleration", "final_trolley_velocity", "plan_feasible",
+               "shaper_active", "fallback")
 #: Scenario fields whose name is also a metric's get a column name of their own.
 RENAMED_FIELDS = {"stop_time": "sim_stop_time"}
 TAIL_COLUMNS = ("wall_time_s", "status", "error")
-OK, ERROR = "ok", "error"
+OK, FALLBACK, NO_SHAPED_STOP, ERROR = "ok", "fallback", "no-shaped-stop", "error"
+STATUSES = (OK, FALLBACK, NO_SHAPED_STOP, ERROR)
+FULL_DECELERATION = "full-deceleration"   # = cosim.FULL_DECELERATION (not imported: see the docstring)
 DEFAULT_BUILD_DIR = "build"
 
 
@@ -220,7 +226,16 @@ def library_metrics(scenario) -> dict:
         "engine": "library",
         "plan_feasible": bool(ok),
         "predicted_stop_time": value(lambda: plan.duration),
+        "shaper_active": plan.name if ok else None,
+        "fallback": False,
     }
+
+
+def row_status(metrics: dict) -> str:
+    """ok / fallback / no-shaped-stop from a scenario's metrics (cosim --json or library_metrics)."""
+    if metrics.get("fallback"):
+        return NO_SHAPED_STOP if metrics.get("shaper_active") == FULL_DECELERATION else FALLBACK
+    return OK if metrics.get("plan_feasible", True) else NO_SHAPED_STOP
 
 
 def run_scenario(values: dict, build_dir: str = DEFAULT_BUILD_DIR, library_only: bool = False,
@@ -244,7 +259,7 @@ def run_scenario(values: dict, build_dir: str = DEFAULT_BUILD_DIR, library_only:
             # after anything unexpected start the next scenario on a fresh session
             _drop_session(build_dir, engine)
         return _row(full, None, time.perf_counter() - t0, ERROR, _message(exc))
-    return _row(full, metrics, time.perf_counter() - t0, OK, "")
+    return _row(full, metrics, time.perf_counter() - t0, row_status(metrics), "")
 
 
 def _warm(build_dir: str, engine: str) -> str:
@@ -264,7 +279,11 @@ class SweepResult:
 
     @property
     def errors(self) -> int:
-        return sum(r["status"] != OK for r in self.rows)
+        return sum(r["status"] == ERROR for r in self.rows)
+
+    def counts(self) -> dict:
+        """Rows per status (every status listed, 0 included)."""
+        return {s: sum(r["status"] == s for r in self.rows) for s in STATUSES}
 
 
 def _progress(total: int, enabled: bool):
@@ -414,7 +433,8 @@ def _arrow_table(rows: list[dict]):
         elif isinstance(default, str):
             types[column_name(name)] = pa.string()
     types.update({k: pa.float64() for k in METRIC_KEYS})
-    types.update(engine=pa.string(), plan_feasible=pa.bool_(), wall_time_s=pa.float64(),
+    types.update(engine=pa.string(), plan_feasible=pa.bool_(), shaper_active=pa.string(), fallback=pa.bool_(),
+                 wall_time_s=pa.float64(),
                  status=pa.string(), error=pa.string())
     arrays = []
     for name in names:
@@ -515,8 +535,10 @@ def cmd_sweep(args) -> int:
     if result.interrupted:
         print(f"cranebrake sweep: interrupted: {len(result.rows)} of {result.total} scenarios finished"
               + (f" and written to {out}" if out else ""), file=sys.stderr)
-    summary = {"scenarios": result.total, "finished": len(result.rows), "ok": len(result.rows) - result.errors,
-               "errors": result.errors, "interrupted": result.interrupted, "workers": result.workers,
+    counts = result.counts()
+    summary = {"scenarios": result.total, "finished": len(result.rows), "ok": counts[OK],
+               "fallback": counts[FALLBACK], "no_shaped_stop": counts[NO_SHAPED_STOP], "errors": result.errors,
+               "status_counts": counts, "interrupted": result.interrupted, "workers": result.workers,
                "library_only": bool(args.library_only), "wall_time_s": result.wall_time_s,
                "out": str(out) if out else None, "plots": [str(p) for p in plots]}
     if args.json:
@@ -532,6 +554,7 @@ def cmd_sweep(args) -> int:
 
 def _text(summary: dict, rows: list[dict], show_rows: bool) -> str:
     lines = [f"{summary['finished']} of {summary['scenarios']} scenarios finished: {summary['ok']} ok, "
+             f"{summary['fallback']} fallback, {summary['no_shaped_stop']} no-shaped-stop, "
              f"{summary['errors']} errors, {summary['wall_time_s']:.2f} s on {summary['workers'] or 'no'} "
              f"worker(s){' (library only)' if summary['library_only'] else ''}"]
     if summary["out"]:

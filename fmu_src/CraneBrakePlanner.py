@@ -4,6 +4,12 @@ A variable table over `cranebrake.controller.EStopController`; no physics here. 
 is a direct-feedthrough output, so a master that sets the inputs before reading `a_cmd` gets the
 e-stop reaction in the same communication step; a master that reads first gets it one step later,
 planned from the state predicted at that instant.
+
+Real time: the controller runs with `background=True`: at the e-stop `a_cmd` is -a_max at once (the
+braking stage, eq. 11, in closed form) and the shaping stage is planned on a worker thread inside
+this process while the trolley brakes; the first call that needs the plan waits for it, so results
+equal the synchronous plan's. Each FMI call holds the GIL only for its own work (pythonfmu, like any
+runtime that takes the GIL per call), so the worker plans between the host's calls.
 """
 from __future__ import annotations
 
@@ -54,7 +60,8 @@ VARIABLES = {
                     getter="_braking", description="True from the e-stop until trolley and payload are at rest"),
     "plan_feasible": dict(type="Boolean", causality="output", variability="discrete", initial="exact",
                           start=True, getter="_feasible",
-                          description="False when no shaping family met the limits (full deceleration is used)"),
+                          description="False when the requested shaping family (shaper, n_inputs, "
+                                      "robust_tolerance) cannot meet the limits (see shaper_active)"),
     "stop_time": dict(type="Real", causality="output", variability="discrete", initial="exact", start=0.0,
                       unit="s", getter="_stop_time", description="Predicted time from the e-stop to rest"),
     "safety_limit": dict(type="Real", causality="output", variability="discrete", initial="exact", start=0.0,
@@ -63,7 +70,20 @@ VARIABLES = {
     "residual_swing": dict(type="Real", causality="output", variability="discrete", initial="exact", start=0.0,
                            unit="rad", getter="_residual",
                            description="Measured swing amplitude when the plan ended (how well it stopped)"),
+    # appended after the original outputs: every earlier value reference stays
+    "shaper_active": dict(type="Integer", causality="output", variability="discrete", initial="exact", start=1,
+                          getter="_shaper_active",
+                          description="Shaping family actually running, codes as shaper (1 steps, 2 poly, "
+                                      "3 time-optimal); 0 = the full-deceleration fallback (no swing control)"),
+    "fallback": dict(type="Boolean", causality="output", variability="discrete", initial="exact", start=False,
+                     getter="_fallback",
+                     description="True when the requested family was infeasible and another plan runs"),
+    "n_inputs_active": dict(type="Integer", causality="output", variability="discrete", initial="exact",
+                            start=4, getter="_n_inputs_active",
+                            description="N of the running shaping family (0 for time-optimal and full "
+                                        "deceleration, which take no N)"),
 }
+CODES = {name: code for code, name in SHAPERS.items()}
 DEFAULT_EXPERIMENT = dict(startTime=0.0, stopTime=5.0, stepSize=0.001)
 
 
@@ -91,7 +111,7 @@ class CraneBrakePlanner(TableSlave):
                 rig = Rig(self.L, self.a_max, self.g, None if self.v_max == 0 else self.v_max)
                 self._controller = EStopController(rig, SHAPERS[self.shaper], self.n_inputs,
                                                    self.cycle_time or None, log=self.report,
-                                                   robust=self.robust_tolerance)
+                                                   robust=self.robust_tolerance, background=True)
         except ValueError as exc:
             problem = str(exc)
         except Exception as exc:  # noqa: BLE001 - an escaping exception is fmi2Fatal
@@ -139,8 +159,15 @@ class CraneBrakePlanner(TableSlave):
     def _braking(self):
         return bool(self._controller and self._controller.braking)
 
+    def _polled(self):
+        """The controller, with a background plan installed if it is ready (never waits), or None."""
+        if self._controller is not None:
+            self._controller.poll()
+        return self._controller
+
     def _feasible(self):
-        return bool(self._controller is None or self._controller.feasible)
+        c = self._polled()
+        return bool(c is None or c.feasible)
 
     def _stop_time(self):
         return float(self._controller.stop_time) if self._controller else 0.0
@@ -150,3 +177,26 @@ class CraneBrakePlanner(TableSlave):
 
     def _residual(self):
         return float(self._controller.residual_swing) if self._controller else 0.0
+
+    def _running(self):
+        """(code, N) of the family running; the requested one until a plan says otherwise."""
+        c = self._polled()
+        running = c.running if c else (SHAPERS.get(self.shaper, "steps"), self.n_inputs)
+        if running is None:
+            return 0, 0
+        family, n = running
+        return CODES[family], (n if family in ("steps", "poly") else 0)
+
+    def _shaper_active(self):
+        return int(self._running()[0])
+
+    def _n_inputs_active(self):
+        return int(self._running()[1])
+
+    def _fallback(self):
+        c = self._polled()
+        return bool(c and c.fallback)
+
+    def terminate(self):
+        if self._controller is not None:
+            self._controller.close()
