@@ -53,8 +53,8 @@ class PlanJob:
 
     def _run(self) -> None:
         try:
-            if not self.cancelled:
-                self._result = self._fn(self)
+            self.check()
+            self._result = self._fn(self)
         except BaseException as exc:  # noqa: BLE001 - handed to whoever waits for the result
             self._error = exc
         finally:

@@ -222,9 +222,12 @@ class EStopController:
             return self._pending
         if self.plan is None:
             self.poll()
+        # every plan it can be starts with full deceleration for _window: with tracking, as long as the
+        # next step (estimated as the last) ends inside it (the speed then follows the plan's exactly)
+        ahead = self._last_step if self._tracking else 0.0
+        if tau + ahead + self._window_eps < self._window and (self.plan is None or self._tracking):
+            return self._full_brake
         if self.plan is None:
-            if tau + self._window_eps < self._window:
-                return self._full_brake        # every plan it can be starts with full deceleration
             self._resolve()
         if self._tracking and m is not None:
             return self._tracked(tau, m)
@@ -245,7 +248,7 @@ class EStopController:
         if abs(state.speed) < AT_REST_SPEED and math.hypot(state.angle, state.rate / self.rig.omega) < AT_REST_SWING:
             state = EStopState(0.0)
         self._state = state
-        if self.background and self._open_window(state, cycle):
+        if self._open_window(state, cycle) and self.background:
             self.plan, self.mode = None, BRAKING
             self.feasible, self.fallback, self.running = True, False, self._requested()
             self._request = (state, cycle)
@@ -333,8 +336,10 @@ class EStopController:
             self._resolve()
         old = self.plan, self.feasible, self.running
         self._install(self._plan_with_fallback(self._state, h, self.log))
+        self._open_window(self._state, h)
         if self._delivered is None or self._delivered[0] != t or self._value(t, None) != self._delivered[1]:
             self._install(old)
+            self._open_window(self._state, guess)
             self.log("warning", f"e-stop planned on a {guess:.6g} s cycle, but the step at the e-stop is {h:.6g} s")
             return
         self.log("info", f"e-stop re-planned on the {h:.6g} s step at the e-stop (not the previous {guess:.6g} s): "

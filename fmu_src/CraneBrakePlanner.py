@@ -63,7 +63,8 @@ VARIABLES = {
                           description="False when the requested shaping family (shaper, n_inputs, "
                                       "robust_tolerance) cannot meet the limits (see shaper_active)"),
     "stop_time": dict(type="Real", causality="output", variability="discrete", initial="exact", start=0.0,
-                      unit="s", getter="_stop_time", description="Predicted time from the e-stop to rest"),
+                      unit="s", getter="_stop_time", description="Predicted time from the e-stop to rest (0 until the "
+                      "shaping plan is ready: it is made during the braking stage)"),
     "safety_limit": dict(type="Real", causality="output", variability="discrete", initial="exact", start=0.0,
                          unit="m", getter="_safety_limit",
                          description="Safety limit X: payload's farthest point, relative to the trolley at the plan start"),
