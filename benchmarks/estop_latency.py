@@ -1,17 +1,25 @@
 #!/usr/bin/env python3
-"""Planner time at the e-stop inside the FMU: the communication point where CraneBrakePlanner plans.
+"""The planner FMU's communication points at and after the e-stop: the e-stop point, and the worst
+point during the stop.
 
 For random rigs (seeded; L ~ U[0.2, 5] m, v ~ U[0.05, 1.5] m/s, a ~ U[0.2, 2] m/s², cruise state) and
 each family, one planner FMU instance (FMPy FMU2Slave, loaded once) is reset and re-initialised per rig,
-stepped once while cruising, and then the e-stop communication point is timed: set e_stop and the
-measurements, get a_cmd (the planner plans here: a_cmd is a direct-feedthrough output), doStep —
-exactly the calls `cranebrake_fmi.cosim`'s master makes at that point. The plan is on the cycle grid
-of the 1 ms communication step (cycle_time = 0), as in every co-simulation. Every timed point must
-return fmi2OK with a_cmd = -a_max (the braking stage starts at once), else the run fails.
+stepped once while cruising, and then every communication point from the e-stop until the planner
+reports rest is timed: set e_stop and the measurements, get a_cmd, doStep — exactly the calls
+`cranebrake_fmi.cosim`'s master makes. The measurements come from the library's exact plant model
+(`cranebrake.plant.CranePlantModel`, stepped outside the timed calls). The plan is on the cycle grid
+of the 1 ms step (cycle_time = 0). The e-stop point must return fmi2OK with a_cmd = -a_max (the
+braking stage starts at once), else the run fails.
+
+Since issue 11 the FMU plans the shaping stage on a background thread while the braking stage runs:
+the e-stop point no longer plans (unless t_d = 0), and the loop here runs as fast as it can, so the
+point that first needs the plan waits for the rest of it: "worst point during the stop" is that wait
+(a real-time host, which gives the planner the braking stage's wall time, is benchmarks/realtime_loop.py).
 
   .venv/bin/python benchmarks/estop_latency.py [--rigs 200] [--out benchmarks/results/estop_latency.json]
 
-Writes p50/p99/max wall time per family and the slowest rigs. Speed is not asserted anywhere.
+Writes per family p50/p99/max of the e-stop point and of the worst point during the stop, and the
+slowest rigs. Speed is not asserted anywhere.
 """
 from __future__ import annotations
 
@@ -31,7 +39,9 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 STEP = 1e-3
-FAMILIES = {"steps-3": (1, 3), "steps-4": (1, 4), "steps-5": (1, 5), "poly-4": (2, 4), "poly-5": (2, 5)}
+FAMILIES = {"steps-3": (1, 3), "steps-4": (1, 4), "steps-5": (1, 5), "poly-4": (2, 4), "poly-5": (2, 5),
+            "time-optimal": (3, 3)}
+MAX_STOP = 60.0   # s: a stop longer than this is cut (none is, in these ranges)
 RANGES = {"length": (0.2, 5.0), "speed": (0.05, 1.5), "a_max": (0.2, 2.0)}
 
 
@@ -56,8 +66,10 @@ class Planner:
         self.slave.instantiate()
         self.fresh = True
 
-    def estop_point(self, shaper: int, n: int, length: float, speed: float, a_max: float) -> float:
-        """Wall time (s) of the e-stop communication point for one rig; checks the reaction."""
+    def estop_point(self, shaper: int, n: int, length: float, speed: float, a_max: float) -> tuple:
+        """(wall time of the e-stop point, of the worst point until rest, that point's index after the
+        e-stop) in s / points, for one rig; checks the reaction."""
+        from cranebrake.plant import CranePlantModel
         s, vr = self.slave, self.vr
         if not self.fresh:
             s.reset()
@@ -68,18 +80,30 @@ class Planner:
         s.setInteger([vr["shaper"], vr["n_inputs"]], [shaper, n])
         s.exitInitializationMode()
         inputs = [vr["v_trolley"], vr["theta"], vr["dtheta"]]
+        plant = CranePlantModel(L=length, g=9.81, x0=0.0, v0=speed, theta0=0.0, dtheta0=0.0, nonlinear=False,
+                                damping=0.0)
         s.setReal(inputs, [speed, 0.0, 0.0])
-        s.getReal([vr["a_cmd"]])
+        plant.step(s.getReal([vr["a_cmd"]])[0], STEP)
         s.doStep(0.0, STEP)
-        t0 = time.perf_counter()
-        s.setBoolean([vr["e_stop"]], [True])
-        s.setReal(inputs, [speed, 0.0, 0.0])
-        a = s.getReal([vr["a_cmd"]])[0]
-        s.doStep(STEP, STEP)  # FMPy raises on a status other than fmi2OK
-        dt = time.perf_counter() - t0
-        if not abs(a + a_max) <= 1e-12 * a_max:
-            raise RuntimeError(f"a_cmd = {a!r} at the e-stop, expected -a_max = {-a_max!r}")
-        return dt
+        times, k, t = [], 0, STEP
+        while k * STEP < MAX_STOP:
+            o = plant.outputs()
+            t0 = time.perf_counter()
+            s.setBoolean([vr["e_stop"]], [True])
+            s.setReal(inputs, [o["v_trolley"], o["theta"], o["dtheta"]])
+            a = s.getReal([vr["a_cmd"]])[0]
+            braking = s.getBoolean([vr["braking"]])[0]
+            s.doStep(t, STEP)  # FMPy raises on a status other than fmi2OK
+            times.append(time.perf_counter() - t0)
+            if k == 0 and not abs(a + a_max) <= 1e-12 * a_max:
+                raise RuntimeError(f"a_cmd = {a!r} at the e-stop, expected -a_max = {-a_max!r}")
+            if k > 0 and not braking:
+                break
+            plant.step(a, STEP)
+            k += 1
+            t += STEP
+        worst = int(np.argmax(times))
+        return times[0], times[worst], worst
 
 
 def percentile(x, q):
@@ -104,16 +128,25 @@ def main(argv=None) -> int:
         planner.estop_point(1, 4, 0.5, 0.27, 0.9)  # warm-up
         bar = tqdm(total=len(FAMILIES) * args.rigs, desc="e-stop points", unit="rig", file=sys.stderr)
         for name, (shaper, n) in FAMILIES.items():
-            times = []
+            times, worst, where = [], [], []
             for L, v, a in rigs:
-                times.append(planner.estop_point(shaper, n, float(L), float(v), float(a)))
+                at_estop, worst_point, index = planner.estop_point(shaper, n, float(L), float(v), float(a))
+                times.append(at_estop)
+                worst.append(worst_point)
+                where.append(index)
                 bar.update()
             slow = np.argsort(times)[::-1][:5]
+            slow_stop = np.argsort(worst)[::-1][:5]
+            rig_of = lambda i: {"length": float(rigs[i, 0]), "speed": float(rigs[i, 1]),  # noqa: E731
+                                "a_max": float(rigs[i, 2])}
             families[name] = {
                 "p50_s": percentile(times, 50), "p99_s": percentile(times, 99), "max_s": max(times),
                 "mean_s": float(np.mean(times)),
-                "slowest": [{"length": float(rigs[i, 0]), "speed": float(rigs[i, 1]), "a_max": float(rigs[i, 2]),
-                             "seconds": times[i]} for i in slow],
+                "worst_point_p50_s": percentile(worst, 50), "worst_point_p99_s": percentile(worst, 99),
+                "worst_point_max_s": max(worst),
+                "slowest": [{**rig_of(i), "seconds": times[i]} for i in slow],
+                "slowest_during_stop": [{**rig_of(i), "seconds": worst[i], "points_after_estop": where[i]}
+                                        for i in slow_stop],
             }
         bar.close()
     head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True)
@@ -123,7 +156,10 @@ def main(argv=None) -> int:
         "rigs": args.rigs,
         "seed": args.seed,
         "rig_ranges": RANGES,
-        "measured": "set e_stop + measurements, get a_cmd (plans), doStep, through FMPy's FMU2Slave",
+        "measured": "per communication point from the e-stop to rest: set e_stop + measurements, get a_cmd "
+                    "and braking, doStep, through FMPy's FMU2Slave, as fast as possible (p50_s/p99_s/max_s: "
+                    "the e-stop point; worst_point_*: the slowest point of each stop, the wait for the "
+                    "background plan)",
         "git_commit": head.stdout.strip() or None,
         "machine": {"platform": platform.platform(), "logical_cpus": os.cpu_count(),
                     "python": platform.python_version()},
@@ -134,7 +170,9 @@ def main(argv=None) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(doc, indent=1))
     for name, f in families.items():
-        print(f"{name:8s} p50 {f['p50_s'] * 1e3:8.2f} ms  p99 {f['p99_s'] * 1e3:8.2f} ms  max {f['max_s'] * 1e3:8.2f} ms")
+        print(f"{name:12s} e-stop point p50 {f['p50_s'] * 1e3:7.3f} ms p99 {f['p99_s'] * 1e3:7.3f} ms max "
+              f"{f['max_s'] * 1e3:7.3f} ms | worst point of the stop p50 {f['worst_point_p50_s'] * 1e3:8.2f} ms "
+              f"p99 {f['worst_point_p99_s'] * 1e3:8.2f} ms max {f['worst_point_max_s'] * 1e3:8.2f} ms")
     print(f"wrote {args.out}")
     return 0
 

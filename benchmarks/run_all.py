@@ -5,10 +5,15 @@ Runs, each in its own process, writing its own JSON under benchmarks/results/:
   plan_latency     benchmarks/plan_latency.py      -> plan_latency.json     (p99 per family)
   cosim_throughput benchmarks/cosim_throughput.py  -> cosim_throughput.json (ratio target ≥ 0.7)
   sweep_scaling    benchmarks/sweep_scaling.py     -> sweep_scaling.json    (speed-up target ≥ 1.8)
-  estop_latency    benchmarks/estop_latency.py     -> estop_latency.json    (the FMU's e-stop point)
+  estop_latency    benchmarks/estop_latency.py     -> estop_latency.json    (the FMU's e-stop point, and
+                                                      the worst point during the stop)
+  realtime_loop    benchmarks/realtime_loop.py     -> realtime_loop.json    (1 ms loop paced to wall-clock
+                                                      ticks, 100 e-stops: missed deadlines)
 then collects the headline numbers into summary.json:
   cosim_throughput_ratio, sweep_speedup_2_workers, plan_latency_p99_s ({family: p99 s}),
-  estop_latency_s ({family: {p50_s, p99_s}}: the planner inside the FMU at the e-stop), targets,
+  estop_latency_s ({family: {p50_s, p99_s, worst_point_p99_s, worst_point_max_s}}: the planner FMU's
+  e-stop point and its slowest point during the stop), realtime_loop ({missed_deadlines, overruns,
+  points, per family: missed, overruns, point p99/max; baseline_no_estop}), targets,
   whether each is met, and where every number came from. A benchmark that is skipped (--skip) or
   fails leaves its previous JSON in use if there is one (NAME.json, else the newest archived
   NAME.*.json; "sources" names the file and its date), else null.
@@ -28,7 +33,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
-BENCHMARKS = ("plan_latency", "cosim_throughput", "sweep_scaling", "estop_latency")
+BENCHMARKS = ("plan_latency", "cosim_throughput", "sweep_scaling", "estop_latency", "realtime_loop")
 TARGETS = {"cosim_throughput_ratio": 0.7, "sweep_speedup_2_workers": 1.8}
 
 
@@ -61,6 +66,7 @@ def summarize(runs: dict) -> dict:
     throughput, throughput_src = _load("cosim_throughput")
     scaling, scaling_src = _load("sweep_scaling")
     estop, estop_src = _load("estop_latency")
+    realtime, realtime_src = _load("realtime_loop")
     p99 = None
     if latency:
         p99 = {name: fam.get("p99_s") for name, fam in latency.get("families", {}).items()}
@@ -68,8 +74,15 @@ def summarize(runs: dict) -> dict:
         "cosim_throughput_ratio": throughput.get("cosim_throughput_ratio") if throughput else None,
         "sweep_speedup_2_workers": scaling.get("sweep_speedup_2_workers") if scaling else None,
         "plan_latency_p99_s": p99,
-        "estop_latency_s": {name: {k: fam.get(k) for k in ("p50_s", "p99_s")}
+        "estop_latency_s": {name: {k: fam.get(k) for k in ("p50_s", "p99_s", "worst_point_p99_s",
+                                                            "worst_point_max_s")}
                             for name, fam in estop.get("families", {}).items()} if estop else None,
+        "realtime_loop": {
+            **{k: realtime.get(k) for k in ("missed_deadlines", "overruns", "points", "estops", "baseline_no_estop",
+                                            "load_average_before")},
+            "families": {name: {k: fam.get(k) for k in ("estops", "missed_deadlines", "overruns", "point_p99_s",
+                                                        "point_max_s", "estop_point_max_s")}
+                         for name, fam in realtime.get("families", {}).items()}} if realtime else None,
         "plan_latency_groups": {g: {k: v.get(k) for k in ("p99_s", "p99_target_s", "pooled_p99_meets_target",
                                                          "every_family_p99_meets_target")}
                                 for g, v in latency.get("groups", {}).items()} if latency else None,
@@ -85,7 +98,7 @@ def summarize(runs: dict) -> dict:
         "targets": TARGETS,
         "meets_targets": {},
         "sources": {"plan_latency": latency_src, "cosim_throughput": throughput_src,
-                    "sweep_scaling": scaling_src, "estop_latency": estop_src},
+                    "sweep_scaling": scaling_src, "estop_latency": estop_src, "realtime_loop": realtime_src},
         "runs": runs,
         "logical_cpus": os.cpu_count(),
         "load_average_at_summary": list(os.getloadavg()),
@@ -122,7 +135,12 @@ def main(argv=None) -> int:
     for name, v in (summary["plan_latency_p99_s"] or {}).items():
         print(f"plan latency p99 {name:22s} {fmt(v)} s")
     for name, v in (summary["estop_latency_s"] or {}).items():
-        print(f"FMU e-stop point {name:22s} p50 {fmt(v['p50_s'])} s  p99 {fmt(v['p99_s'])} s")
+        print(f"FMU e-stop point {name:22s} p50 {fmt(v['p50_s'])} s  p99 {fmt(v['p99_s'])} s  worst point "
+              f"of the stop p99 {fmt(v.get('worst_point_p99_s'))} s")
+    rt = summary["realtime_loop"]
+    if rt:
+        print(f"real-time 1 ms loop: {rt['missed_deadlines']} missed deadlines ({rt['overruns']} overruns) in "
+              f"{rt['points']} points over {rt['estops']} e-stops")
     if summary["plan_latency_p99_s"] is None:
         print("plan latency: benchmarks/results/plan_latency.json not found")
     print(f"wrote {out}")

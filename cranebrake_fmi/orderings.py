@@ -11,7 +11,9 @@
     - ``jacobi``: read every output (plant outputs and ``a_cmd``) -> set every input -> doStep both;
 - any sequence of step sizes (`step_pattern`: fixed, random, switching at the e-stop);
 - optionally real-time pacing: each communication point starts at its wall-clock tick (time.sleep
-  to the tick), and the wall time of each point's FMI calls is recorded (a real-time host's view).
+  to the tick), and per point the wall time of its FMI calls and their end measured from the tick
+  are recorded (a real-time host's view: the point misses its deadline if that end is after the
+  next tick).
 
 The e-stop is the planner's ``e_stop`` input, true from the first point t_k >= estop_time. The result
 is a `CosimResult` (rows at the points t_k; ``a_cmd[k]`` is what the plant held over [t_k, t_k+1)).
@@ -50,11 +52,13 @@ def step_pattern(pattern: str, horizon: float, step: float, estop_time: float = 
 
 
 def run_ordered(session: CosimSession, scenario: Scenario, ordering: str, steps: Sequence[float], *,
-                pace: bool = False, parameters=None, step_times: Optional[list] = None) -> CosimResult:
+                pace: bool = False, parameters=None, step_times: Optional[list] = None,
+                until_rest: bool = False) -> CosimResult:
     """Run `scenario` (its estop_time and rig; its step is ignored) over `steps` with `ordering`.
 
-    With `pace`, point k starts at wall-clock start + t_k and the wall time (s) of its FMI calls is
-    appended to `step_times`."""
+    With `pace`, point k starts at wall-clock start + t_k. `step_times` gets, per point, (wall time of
+    its FMI calls, their end minus the point's tick) in s. `until_rest`: end at the first point where
+    the planner reports braking false again after the e-stop."""
     if ordering not in ORDERINGS:
         raise ValueError(f"ordering must be one of {', '.join(ORDERINGS)}, got {ordering!r}")
     run = session.start(scenario, parameters, "input")   # initialised instances, parameters set
@@ -70,9 +74,11 @@ def run_ordered(session: CosimSession, scenario: Scenario, ordering: str, steps:
     e_stop = t_grid >= scenario.estop_time - 1e-9 * min(steps)
     t = 0.0
     wall0 = time.perf_counter()
+    end = n
     for k in range(n + 1):
+        tick = wall0 + t_grid[k]
         if pace:
-            delay = wall0 + t_grid[k] - time.perf_counter()
+            delay = tick - time.perf_counter()
             if delay > 0:
                 time.sleep(delay)
         began = time.perf_counter()
@@ -100,14 +106,19 @@ def run_ordered(session: CosimSession, scenario: Scenario, ordering: str, steps:
             a = pn.getReal([vr_a])[0]
             braking[k] = pn.getBoolean([vr_b])[0]
         if step_times is not None:
-            step_times.append(time.perf_counter() - began)
+            done = time.perf_counter()
+            step_times.append((done - began, done - tick))
         rows[k, 0], rows[k, 1:] = a, y
+        if until_rest and e_stop[k] and k > 0 and braking[k - 1] and not braking[k]:
+            end = k
+            break
     stop_time, limit, residual = pn.getReal([planner.vr(v) for v in PLANNER_SUMMARY])
     feasible, fallback = map(bool, pn.getBoolean([planner.vr("plan_feasible"), planner.vr("fallback")]))
     code, n_active = pn.getInteger([planner.vr("shaper_active"), planner.vr("n_inputs_active")])
     for fmu in (pn, pt):
         fmu.terminate()
     run.abort()
+    rows, t_grid, braking, e_stop = rows[:end + 1], t_grid[:end + 1], braking[:end + 1], e_stop[:end + 1]
     return CosimResult(
         scenario, f"fmpy-{ordering}", "input", t_grid, rows[:, 0].copy(), *(rows[:, i].copy() for i in range(1, 7)),
         braking=braking, e_stop=e_stop, plan_feasible=feasible, predicted_stop_time=stop_time,
