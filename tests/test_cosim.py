@@ -294,3 +294,22 @@ def test_time_optimal_and_robust_through_the_fmu(session, shaper, inputs, robust
                                rtol=0, atol=AGREE)
     if shaper == "time-optimal":  # the physical limit: faster than the paper's families
         assert m["stop_time"] < plan_stop(Rig(0.5, 0.9), EStopState(0.27), "steps", 4, cycle_time=h).duration
+
+
+FALLBACK_RIG = ["--length", "1.2", "--accel", "0.5", "--speed", "0.5", "--inputs", "3"]
+
+
+@pytest.mark.parametrize("args,active", [
+    (FALLBACK_RIG + ["--shaper", "steps"], "proposed-steps-3"),            # feasible as requested
+    (FALLBACK_RIG + ["--shaper", "poly"], "proposed-steps-5"),             # poly-3 infeasible: falls back
+    (FALLBACK_RIG + ["--shaper", "steps", "--vmax", "0.4"], "full-deceleration"),  # v > v_max at the e-stop
+], ids=["requested", "fallback", "full-deceleration"])
+def test_cli_names_the_family_that_ran_and_exits_1_on_fallback(built, args, active):
+    requested = active == "proposed-steps-3"
+    p = cli("--step", "0.01", "--json", "--build-dir", str(built), *args)
+    assert p.returncode == (0 if requested else 1), p.stderr
+    obj = json.loads(p.stdout)
+    assert (obj["shaper_active"], obj["fallback"], obj["plan_feasible"]) == (active, not requested, requested)
+    text = cli("--step", "0.01", "--build-dir", str(built), *args)
+    assert text.returncode == p.returncode and f"running {active}" in text.stdout
+    assert ("FALLBACK" in text.stdout) is (not requested)

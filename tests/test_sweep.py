@@ -301,3 +301,42 @@ def test_unreachable_scheduler_exit_3(config, capsys):
         code = sweep.main([str(config), "--library-only", "--scheduler", "tcp://127.0.0.1:9", "--no-progress"])
     assert code == 3
     assert "cranebrake sweep:" in capsys.readouterr().err
+
+
+STATUS_CONFIG = """
+[scenario]
+length = 1.2
+accel = 0.5
+speed = 0.5
+inputs = 3
+estop_time = 0.1
+step = 0.01
+stop_time = 6.0
+
+[sweep]
+vmax = [0.0, 0.4]
+shaper = ["steps", "poly"]
+"""
+
+
+def test_status_ok_fallback_no_shaped_stop_counted(fmus, tmp_path):
+    """steps-3 runs as asked (ok); poly-3 is infeasible and steps-5 runs (fallback); with v > v_max at the
+    e-stop no shaping family can (no-shaped-stop, full deceleration): the rows, the summary and the table."""
+    cfg = tmp_path / "status.toml"
+    cfg.write_text(STATUS_CONFIG)
+    run = lambda *extra: subprocess.run(  # noqa: E731
+        [sys.executable, "-m", "cranebrake.cli", "sweep", str(cfg), "--workers", "0", "--no-progress",
+         "--build-dir", str(fmus), *extra], capture_output=True, text=True, cwd=ROOT, timeout=600)
+    p = run("--json")
+    assert p.returncode == 0, p.stderr        # fallbacks are not errors
+    summary = json.loads(p.stdout)
+    by = {(r["vmax"], r["shaper"]): r for r in summary["rows"]}
+    assert {k: (r["status"], r["shaper_active"], r["fallback"]) for k, r in by.items()} == {
+        (0.0, "steps"): ("ok", "proposed-steps-3", False), (0.0, "poly"): ("fallback", "proposed-steps-5", True),
+        (0.4, "steps"): ("no-shaped-stop", "full-deceleration", True),
+        (0.4, "poly"): ("no-shaped-stop", "full-deceleration", True)}
+    assert summary["status_counts"] == {"ok": 1, "fallback": 1, "no-shaped-stop": 2, "error": 0}
+    assert (summary["ok"], summary["fallback"], summary["no_shaped_stop"], summary["errors"]) == (1, 1, 2, 0)
+    text = run()
+    assert "1 ok, 1 fallback, 2 no-shaped-stop, 0 errors" in text.stdout
+    assert text.stdout.count("no-shaped-stop") == 3 and "  fallback" in text.stdout   # the status column
