@@ -9,9 +9,22 @@ e-stop) costs nothing at the e-stop itself. The GIL: while a plan is in flight e
 (the FMI host's calls into the planner and plant FMUs) competes with it for the GIL, and CPython's
 default switch interval (5 ms) would let the worker keep it for up to 5 ms per request. So while any
 job is in flight the switch interval is lowered to FAST_SWITCH_INTERVAL and restored afterwards.
+
+Shutdown: the thread is stopped by an atexit handler (jobs still queued or running are cancelled), so
+no daemon thread is left blocked on a lock that interpreter finalization frees — in an FMU whose
+embedding runtime calls Py_Finalize (pythonfmu does, when its library is unloaded or the process
+exits) such a thread can wake on freed memory and corrupt the heap. A later job starts it again.
+
+Where not to use it (`threads_safe_here`): in an interpreter started by an FMU runtime inside a
+non-Python host (tests/chost with pythonfmu 0.7), plans made on this thread left the heap corrupted:
+glibc aborts the host at exit ("free(): corrupted unsorted chunks", found by OpenBLAS's and
+libgfortran's finalizers) in about half the runs, while pure-Python, numpy-BLAS-only and HiGHS-only
+jobs on the same thread were clean in every run; the cause was not found. There the FMU plans
+synchronously, as before issue 11.
 """
 from __future__ import annotations
 
+import atexit
 import queue
 import sys
 import threading
@@ -48,7 +61,7 @@ class PlanJob:
 
     def check(self, *_):
         """Called by the job itself at safe points (e.g. as plan_stop's `progress`): stop if cancelled."""
-        if self.cancelled:
+        if self.cancelled or WORKER.stopping:
             raise Cancelled
 
     def _run(self) -> None:
@@ -68,6 +81,7 @@ class _Worker:
         self._in_flight = 0
         self._saved_interval = None
         self._thread: threading.Thread | None = None
+        self.stopping = False
 
     def submit(self, fn) -> PlanJob:
         job = PlanJob(fn)
@@ -89,9 +103,24 @@ class _Worker:
                 self._thread = threading.Thread(target=self._loop, name="cranebrake-planner", daemon=True)
                 self._thread.start()
 
+    def stop(self, timeout: float = 10.0) -> None:
+        """End the thread: cancel what is queued or running, wait for it (at most `timeout` s)."""
+        with self._lock:
+            thread, self._thread = self._thread, None
+        if thread is None or not thread.is_alive():
+            return
+        self.stopping = True
+        try:
+            self._queue.put(None)
+            thread.join(timeout)
+        finally:
+            self.stopping = False
+
     def _loop(self) -> None:
         while True:
             job = self._queue.get()
+            if job is None:
+                return
             try:
                 job._run()
             finally:
@@ -103,6 +132,13 @@ class _Worker:
 
 
 WORKER = _Worker()
+atexit.register(WORKER.stop)
+
+
+def threads_safe_here() -> bool:
+    """False in an interpreter started by an embedding runtime (sys.orig_argv is empty: no Python
+    command line, e.g. a C host that loaded a pythonfmu FMU): see the module docstring."""
+    return bool(getattr(sys, "orig_argv", None))
 
 
 def submit(fn) -> PlanJob:

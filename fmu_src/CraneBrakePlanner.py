@@ -9,12 +9,15 @@ Real time: the controller runs with `background=True`: at the e-stop `a_cmd` is 
 braking stage, eq. 11, in closed form) and the shaping stage is planned on a worker thread inside
 this process while the trolley brakes; the first call that needs the plan waits for it, so results
 equal the synchronous plan's. Each FMI call holds the GIL only for its own work (pythonfmu, like any
-runtime that takes the GIL per call), so the worker plans between the host's calls.
+runtime that takes the GIL per call), so the worker plans between the host's calls. Only in a
+Python host: in an interpreter the FMU runtime started itself (a C host) the plan is made in the
+calls, as before (`cranebrake.background.threads_safe_here`).
 """
 from __future__ import annotations
 
 from fmi_table import TableSlave
 
+from cranebrake.background import threads_safe_here
 from cranebrake.controller import EStopController, Measurement
 from cranebrake.rig import Rig
 
@@ -112,7 +115,12 @@ class CraneBrakePlanner(TableSlave):
                 rig = Rig(self.L, self.a_max, self.g, None if self.v_max == 0 else self.v_max)
                 self._controller = EStopController(rig, SHAPERS[self.shaper], self.n_inputs,
                                                    self.cycle_time or None, log=self.report,
-                                                   robust=self.robust_tolerance, background=True)
+                                                   robust=self.robust_tolerance,
+                                                   background=threads_safe_here())
+                if not self._controller.background:
+                    self.report("info", "planning in the foreground: this interpreter was started by the FMU "
+                                "runtime (no Python host), where background plans are not safe (see "
+                                "cranebrake/background.py)")
         except ValueError as exc:
             problem = str(exc)
         except Exception as exc:  # noqa: BLE001 - an escaping exception is fmi2Fatal
