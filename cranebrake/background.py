@@ -28,8 +28,11 @@ import atexit
 import queue
 import sys
 import threading
+import time
 
 FAST_SWITCH_INTERVAL = 5e-5   # s, while a plan is in flight (CPython's default is 5e-3 s)
+START_DELAY = 5e-4            # s: a job starts this long after it is handed over, so that the rest of
+                              # the host's e-stop step (e.g. the plant's doStep) need not wait for the GIL
 
 
 class Cancelled(Exception):
@@ -121,6 +124,7 @@ class _Worker:
             job = self._queue.get()
             if job is None:
                 return
+            time.sleep(START_DELAY)
             try:
                 job._run()
             finally:
