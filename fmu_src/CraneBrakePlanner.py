@@ -4,11 +4,20 @@ A variable table over `cranebrake.controller.EStopController`; no physics here. 
 is a direct-feedthrough output, so a master that sets the inputs before reading `a_cmd` gets the
 e-stop reaction in the same communication step; a master that reads first gets it one step later,
 planned from the state predicted at that instant.
+
+Real time: the controller runs with `background=True`: at the e-stop `a_cmd` is -a_max at once (the
+braking stage, eq. 11, in closed form) and the shaping stage is planned on a worker thread inside
+this process while the trolley brakes; the first call that needs the plan waits for it, so results
+equal the synchronous plan's. Each FMI call holds the GIL only for its own work (pythonfmu, like any
+runtime that takes the GIL per call), so the worker plans between the host's calls. Only in a
+Python host: in an interpreter the FMU runtime started itself (a C host) the plan is made in the
+calls, as before (`cranebrake.background.threads_safe_here`).
 """
 from __future__ import annotations
 
 from fmi_table import TableSlave
 
+from cranebrake.background import threads_safe_here
 from cranebrake.controller import EStopController, Measurement
 from cranebrake.rig import Rig
 
@@ -54,9 +63,11 @@ VARIABLES = {
                     getter="_braking", description="True from the e-stop until trolley and payload are at rest"),
     "plan_feasible": dict(type="Boolean", causality="output", variability="discrete", initial="exact",
                           start=True, getter="_feasible",
-                          description="False when no shaping family met the limits (full deceleration is used)"),
+                          description="False when the requested shaping family (shaper, n_inputs, "
+                                      "robust_tolerance) cannot meet the limits (see shaper_active)"),
     "stop_time": dict(type="Real", causality="output", variability="discrete", initial="exact", start=0.0,
-                      unit="s", getter="_stop_time", description="Predicted time from the e-stop to rest"),
+                      unit="s", getter="_stop_time", description="Predicted time from the e-stop to rest (0 until the "
+                      "shaping plan is ready: it is made during the braking stage)"),
     "safety_limit": dict(type="Real", causality="output", variability="discrete", initial="exact", start=0.0,
                          unit="m", getter="_safety_limit",
                          description="Safety limit X: payload's farthest point, relative to the trolley at the plan start"),
@@ -66,7 +77,20 @@ VARIABLES = {
     "rear_limit": dict(type="Real", causality="parameter", variability="fixed", start=-1.0, unit="m", max=1e3,
                        description="Rear limit R: trolley and payload stay within R behind the trolley's position "
                                    "at the plan start, in both stages (>= 0; < 0 = none)"),
+    # appended after the original outputs: every earlier value reference stays
+    "shaper_active": dict(type="Integer", causality="output", variability="discrete", initial="exact", start=1,
+                          getter="_shaper_active",
+                          description="Shaping family actually running, codes as shaper (1 steps, 2 poly, "
+                                      "3 time-optimal); 0 = the full-deceleration fallback (no swing control)"),
+    "fallback": dict(type="Boolean", causality="output", variability="discrete", initial="exact", start=False,
+                     getter="_fallback",
+                     description="True when the requested family was infeasible and another plan runs"),
+    "n_inputs_active": dict(type="Integer", causality="output", variability="discrete", initial="exact",
+                            start=4, getter="_n_inputs_active",
+                            description="N of the running shaping family (0 for time-optimal and full "
+                                        "deceleration, which take no N)"),
 }
+CODES = {name: code for code, name in SHAPERS.items()}
 # = `cranebrake cosim`'s default run and the SSP's: e-stop at 1 s, predicted rest 1.58 s later, 1 s to watch
 DEFAULT_EXPERIMENT = dict(startTime=0.0, stopTime=3.58, stepSize=0.001)
 
@@ -96,7 +120,12 @@ class CraneBrakePlanner(TableSlave):
                           None if self.rear_limit < 0 else self.rear_limit)
                 self._controller = EStopController(rig, SHAPERS[self.shaper], self.n_inputs,
                                                    self.cycle_time or None, log=self.report,
-                                                   robust=self.robust_tolerance)
+                                                   robust=self.robust_tolerance,
+                                                   background=threads_safe_here())
+                if not self._controller.background:
+                    self.report("info", "planning in the foreground: this interpreter was started by the FMU "
+                                "runtime (no Python host), where background plans are not safe (see "
+                                "cranebrake/background.py)")
         except ValueError as exc:
             problem = str(exc)
         except Exception as exc:  # noqa: BLE001 - an escaping exception is fmi2Fatal
@@ -144,8 +173,15 @@ class CraneBrakePlanner(TableSlave):
     def _braking(self):
         return bool(self._controller and self._controller.braking)
 
+    def _polled(self):
+        """The controller, with a background plan installed if it is ready (never waits), or None."""
+        if self._controller is not None:
+            self._controller.poll()
+        return self._controller
+
     def _feasible(self):
-        return bool(self._controller is None or self._controller.feasible)
+        c = self._polled()
+        return bool(c is None or c.feasible)
 
     def _stop_time(self):
         return float(self._controller.stop_time) if self._controller else 0.0
@@ -155,3 +191,26 @@ class CraneBrakePlanner(TableSlave):
 
     def _residual(self):
         return float(self._controller.residual_swing) if self._controller else 0.0
+
+    def _running(self):
+        """(code, N) of the family running; the requested one until a plan says otherwise."""
+        c = self._polled()
+        running = c.running if c else (SHAPERS.get(self.shaper, "steps"), self.n_inputs)
+        if running is None:
+            return 0, 0
+        family, n = running
+        return CODES[family], (n if family in ("steps", "poly") else 0)
+
+    def _shaper_active(self):
+        return int(self._running()[0])
+
+    def _n_inputs_active(self):
+        return int(self._running()[1])
+
+    def _fallback(self):
+        c = self._polled()
+        return bool(c and c.fallback)
+
+    def terminate(self):
+        if self._controller is not None:
+            self._controller.close()
