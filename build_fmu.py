@@ -43,15 +43,16 @@ module and Python caches modules per process by name), ``VARIABLES`` =
 from __future__ import annotations
 
 import argparse
-import importlib.util
-import io
 import math
 import shutil
 import sys
 import tempfile
+import tomllib
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
+
+import fmu_packaging
 
 ROOT = Path(__file__).resolve().parent
 FMU_SRC = ROOT / "fmu_src"
@@ -62,8 +63,19 @@ DEFAULT_BUILD_DIR = ROOT / "build"
 #: FMU scripts, built in this order (missing ones are skipped).
 FMU_SCRIPTS = ["CranePlant.py", "CraneBrakePlanner.py"]
 
-#: requirements.txt placed in every FMU's resources/ (pythonfmu deploy reads it).
+#: requirements.txt placed in every FMU's resources/: what the host's Python needs (not bundled).
 FMU_REQUIREMENTS = ["numpy>=1.26", "scipy>=1.11"]
+FMU_AUTHOR = "cranebrake"
+FMU_COPYRIGHT = "Copyright (c) 2026 the cranebrake authors"
+FMU_LICENSE = "MIT"
+#: <LogCategories> (fmu_src/runtime/fmi2_python.c knows them by name)
+LOG_CATEGORIES = {
+    "logStatusWarning": "Log messages with fmi2Warning status.",
+    "logStatusDiscard": "Log messages with fmi2Discard status.",
+    "logStatusError": "Log messages with fmi2Error status (always logged).",
+    "logStatusFatal": "Log messages with fmi2Fatal status (always logged).",
+    "logAll": "Log all messages.",
+}
 
 #: Known units and their SI base-unit exponents (FMI 2.0 <BaseUnit>).
 UNITS = {
@@ -92,28 +104,6 @@ class BuildError(RuntimeError):
     pass
 
 
-# --------------------------------------------------------------------------- tables
-def load_fmu_table(script: Path) -> tuple[dict, dict]:
-    """Return ``(VARIABLES, DEFAULT_EXPERIMENT)`` of an FMU script.
-
-    The script is executed under a private module name so that the pythonfmu
-    module cache (keyed by the script stem) is not polluted.
-    """
-    for path in (ROOT, script.parent):
-        if str(path) not in sys.path:
-            sys.path.insert(0, str(path))
-    name = f"_cranebrake_fmu_table_{script.stem}"
-    spec = importlib.util.spec_from_file_location(name, script)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    table = getattr(module, "VARIABLES", None)
-    if not isinstance(table, dict) or not table:
-        raise BuildError(f"{script}: no module-level VARIABLES table")
-    experiment = dict(DEFAULT_EXPERIMENT)
-    experiment.update(getattr(module, "DEFAULT_EXPERIMENT", {}) or {})
-    return table, experiment
-
-
 def _fmt(value) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
@@ -122,35 +112,54 @@ def _fmt(value) -> str:
     return str(value)
 
 
+def package_version() -> str:
+    with open(ROOT / "pyproject.toml", "rb") as f:
+        return tomllib.load(f)["project"]["version"]
+
+
 # ------------------------------------------------------------- modelDescription
-def patch_model_description(xml_bytes: bytes, table: dict, experiment: dict) -> bytes:
-    """Add units, UnitDefinitions, min/max, descriptions, DefaultExperiment."""
-    root = ET.fromstring(xml_bytes)
-    model_vars = root.find("ModelVariables")
-    seen = set()
+def model_description(model: str, slave_class, experiment: dict, guid: str) -> bytes:
+    """modelDescription.xml of `model` from the slave class's VARIABLES table (value reference = position
+    in the table): units with SI BaseUnit exponents, min/max, descriptions, start values (those of a
+    fresh slave), DefaultExperiment, Boolean inputs/outputs discrete, outputs initial="exact", output
+    dependencies where the table declares them."""
+    table = slave_class.VARIABLES
+    starts = slave_class().start_values()
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "2.0", "modelName": model, "guid": guid,
+        "description": getattr(slave_class, "description", model), "author": FMU_AUTHOR,
+        "version": package_version(), "copyright": FMU_COPYRIGHT, "license": FMU_LICENSE,
+        "generationTool": "cranebrake build_fmu.py", "variableNamingConvention": "structured"})
+    ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": model, "needsExecutionTool": "false",
+        "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
+        "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "true",
+        "canGetAndSetFMUstate": "false", "canSerializeFMUstate": "false",
+        "providesDirectionalDerivative": "false"})
+    units_el = ET.SubElement(root, "UnitDefinitions")
+    categories = ET.SubElement(root, "LogCategories")
+    for name, text in LOG_CATEGORIES.items():
+        ET.SubElement(categories, "Category", name=name, description=text)
+    ET.SubElement(root, "DefaultExperiment", {k: _fmt(float(v)) for k, v in experiment.items()})
+    model_vars = ET.SubElement(root, "ModelVariables")
     used_units: list[str] = []
-    for sv in model_vars.findall("ScalarVariable"):
-        name = sv.get("name")
-        spec = table.get(name)
-        if spec is None:
-            raise BuildError(f"variable {name!r} is registered but not in VARIABLES")
-        seen.add(name)
-        type_el = next(iter(sv))
-        if type_el.tag != spec["type"]:
-            raise BuildError(f"{name}: type {type_el.tag} in XML but {spec['type']} in VARIABLES")
+    for vr, (name, spec) in enumerate(table.items()):
         desc = spec.get("description")
         if not desc:
             raise BuildError(f"{name}: missing description in VARIABLES")
-        sv.set("description", desc)
-        causality = sv.get("causality", "local")
+        causality = spec["causality"]
+        sv = ET.SubElement(model_vars, "ScalarVariable", name=name, valueReference=str(vr), description=desc,
+                           causality=causality)
         if spec["type"] == "Boolean" and causality in ("input", "output", "local"):
             sv.set("variability", "discrete")
         elif spec.get("variability"):
             sv.set("variability", spec["variability"])
         if causality == "output":
             sv.set("initial", "exact")
-            if type_el.get("start") is None:
-                raise BuildError(f"{name}: output with initial=exact needs a start value")
+        type_el = ET.SubElement(sv, spec["type"])
+        if causality in ("input", "parameter", "output"):
+            type_el.set("start", _fmt(starts[name]))
         if spec["type"] == "Real":
             unit = spec.get("unit")
             if unit not in UNITS:
@@ -159,104 +168,60 @@ def patch_model_description(xml_bytes: bytes, table: dict, experiment: dict) -> 
             if unit not in used_units:
                 used_units.append(unit)
         for bound in ("min", "max"):
-            if bound in spec and spec[bound] is not None:
+            if spec.get(bound) is not None:
                 value = spec[bound]
                 if isinstance(value, float) and not math.isfinite(value):
                     raise BuildError(f"{name}: {bound} must be finite")
                 type_el.set(bound, _fmt(value))
-        lo, hi, start = type_el.get("min"), type_el.get("max"), type_el.get("start")
-        if start is not None and spec["type"] in ("Real", "Integer"):
-            s = float(start)
-            if (lo is not None and s < float(lo)) or (hi is not None and s > float(hi)):
-                raise BuildError(f"{name}: start {start} outside [{lo}, {hi}]")
-    missing = set(table) - seen
-    if missing:
-        raise BuildError(f"VARIABLES entries not registered by the slave: {sorted(missing)}")
-
-    # <UnitDefinitions> right after <CoSimulation> (schema order).
-    for old in root.findall("UnitDefinitions"):
-        root.remove(old)
-    units_el = ET.Element("UnitDefinitions")
+        start = starts[name]
+        if spec["type"] in ("Real", "Integer") and (
+                (spec.get("min") is not None and start < spec["min"]) or
+                (spec.get("max") is not None and start > spec["max"])):
+            raise BuildError(f"{name}: start {start} outside [{spec.get('min')}, {spec.get('max')}]")
     for unit in used_units:
         u = ET.SubElement(units_el, "Unit", name=unit)
         ET.SubElement(u, "BaseUnit", {k: str(v) for k, v in UNITS[unit].items()})
-    children = list(root)
-    cs_index = next(i for i, c in enumerate(children) if c.tag == "CoSimulation")
-    root.insert(cs_index + 1, units_el)
-
     # Output dependencies from the table (e.g. [] for outputs with no direct feedthrough, which breaks
     # the algebraic loop importers would otherwise assume): indices are 1-based ScalarVariable positions.
-    index = {sv.get("name"): i + 1 for i, sv in enumerate(model_vars.findall("ScalarVariable"))}
-    names = {i: n for n, i in index.items()}
-    for unknown in root.findall("ModelStructure/Outputs/Unknown"):
-        spec = table[names[int(unknown.get("index"))]]
-        if "dependencies" in spec:
-            unknown.set("dependencies", " ".join(str(index[d]) for d in spec["dependencies"]))
-
-    # <DefaultExperiment> before <ModelVariables> (after LogCategories).
-    for old in root.findall("DefaultExperiment"):
-        root.remove(old)
-    de = ET.Element("DefaultExperiment", {k: _fmt(float(v)) for k, v in experiment.items()})
-    root.insert(list(root).index(model_vars), de)
-
+    index = {name: i + 1 for i, name in enumerate(table)}
+    outputs = ET.SubElement(ET.SubElement(root, "ModelStructure"), "Outputs")
+    for name, spec in table.items():
+        if spec["causality"] == "output":
+            unknown = ET.SubElement(outputs, "Unknown", index=str(index[name]))
+            if "dependencies" in spec:
+                unknown.set("dependencies", " ".join(str(index[d]) for d in spec["dependencies"]))
     ET.indent(root, space="  ")
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
 
 
-def rewrite_fmu(fmu: Path, table: dict, experiment: dict) -> None:
-    with zipfile.ZipFile(fmu) as zin:
-        entries = [(info, zin.read(info.filename)) for info in zin.infolist()]
-    buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zout:
-        for info, data in entries:
-            if info.filename == "modelDescription.xml":
-                data = patch_model_description(data, table, experiment)
-            if info.filename == "resources/requirements.txt":
-                continue
-            zout.writestr(info.filename, data)
-        zout.writestr("resources/requirements.txt", "\n".join(FMU_REQUIREMENTS) + "\n")
-    fmu.write_bytes(buf.getvalue())
-
-
-def helper_modules(script: Path) -> list[Path]:
-    """Shared helper modules next to the FMU scripts (e.g. ``fmu_src/fmi_table.py``).
-
-    Every ``*.py`` in the script's folder that is not itself an FMU script is
-    bundled into ``resources/`` of every FMU.  Such modules are imported as
-    top-level modules, so in a process that loads several FMUs the first
-    loaded copy is shared by all of them (keep them identical across FMUs,
-    i.e. build all FMUs from the same tree).
-    """
-    return sorted(p for p in script.parent.glob("*.py")
-                  if p.name not in FMU_SCRIPTS and p != script and not p.name.startswith("."))
+def extra_fmu_files(model: str) -> dict[str, bytes]:
+    """{path in the zip: contents} of files added to every FMU besides the model description, the
+    binary and resources/cranebrake_fmu/ (the place for e.g. a documentation/ folder)."""
+    return {"resources/requirements.txt": ("\n".join(FMU_REQUIREMENTS) + "\n").encode()}
 
 
 def build_fmu(script: Path, build_dir: Path) -> Path:
     """Build one FMU from ``script`` into ``build_dir``; returns the .fmu path."""
-    from pythonfmu import FmuBuilder
-
-    # Make sure the *real* cranebrake package is the cached one in this
-    # process (pythonfmu temporarily puts a copy on sys.path).
-    if str(ROOT) not in sys.path:
-        sys.path.insert(0, str(ROOT))
-    import cranebrake  # noqa: F401
-
-    table, experiment = load_fmu_table(script)
+    model = script.stem
     build_dir.mkdir(parents=True, exist_ok=True)
-    dest = build_dir / f"{script.stem}.fmu"
-    with tempfile.TemporaryDirectory(prefix="cranebrake_pkg_") as tmp:
-        # Copy the package without caches / stray artefacts.
-        import shutil
-
-        pkg = Path(tmp) / "cranebrake"
-        shutil.copytree(PACKAGE_DIR, pkg, ignore=shutil.ignore_patterns(
-            "__pycache__", "*.pyc", "*.egg-info"))
-        fmu = FmuBuilder.build_FMU(
-            script, dest=dest, project_files=[pkg, *helper_modules(script)],
-            needsExecutionTool=False)
-    fmu = Path(fmu)
-    rewrite_fmu(fmu, table, experiment)
-    return fmu
+    dest = build_dir / f"{model}.fmu"
+    with tempfile.TemporaryDirectory(prefix=f"cranebrake_{model}_") as tmp:
+        staged = Path(tmp) / "fmu"
+        bundle = fmu_packaging.stage_bundle(script, staged / "resources")
+        slave_class, module = fmu_packaging.load_model(bundle, model)
+        experiment = dict(DEFAULT_EXPERIMENT)
+        experiment.update(getattr(module, "DEFAULT_EXPERIMENT", {}) or {})
+        draft = model_description(model, slave_class, experiment, guid="")
+        guid = fmu_packaging.content_guid(draft, fmu_packaging.tree_digest(bundle),
+                                          *(p.read_bytes() for p in sorted(fmu_packaging.RUNTIME_C.glob("*.[ch]"))))
+        (staged / "modelDescription.xml").write_bytes(model_description(model, slave_class, experiment, guid))
+        fmu_packaging.compile_binary(model, guid, staged / "binaries" / "linux64" / f"{model}.so")
+        with zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as z:
+            for path in sorted(p for p in staged.rglob("*") if p.is_file() and "__pycache__" not in p.parts):
+                z.write(path, path.relative_to(staged).as_posix())
+            for name, data in extra_fmu_files(model).items():
+                z.writestr(name, data)
+    return dest
 
 
 def validate_fmu(fmu: Path) -> list[str]:

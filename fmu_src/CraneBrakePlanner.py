@@ -4,13 +4,17 @@ A variable table over `cranebrake.controller.EStopController`; no physics here. 
 is a direct-feedthrough output, so a master that sets the inputs before reading `a_cmd` gets the
 e-stop reaction in the same communication step; a master that reads first gets it one step later,
 planned from the state predicted at that instant.
+
+Errors (the status contract of docs/importing.md): NaN/inf or out-of-[min, max] values are refused when
+set; `exit_initialization_mode` raises ValueError (-> fmi2Error) for a parameter set the library
+rejects; `do_step` raises ValueError (-> fmi2Error, nothing changed) for a bad step size, an unusable
+measurement (theta outside +-pi/2) or a step the plan cannot be realised over.
 """
 from __future__ import annotations
 
-from fmi_table import TableSlave
-
-from cranebrake.controller import EStopController, Measurement
-from cranebrake.rig import Rig
+from .cranebrake.controller import EStopController, Measurement
+from .cranebrake.rig import Rig
+from .fmi_table import TableSlave
 
 SHAPERS = {1: "steps", 2: "poly", 3: "time-optimal"}
 
@@ -68,14 +72,12 @@ DEFAULT_EXPERIMENT = dict(startTime=0.0, stopTime=5.0, stepSize=0.001)
 
 
 class CraneBrakePlanner(TableSlave):
-    author = "cranebrake"
     description = "Shaped-input emergency braking planner for overhead cranes (Al-Fadhli et al. 2025)"
     VARIABLES = VARIABLES
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._controller = None
-        self._error = None
         self._now = 0.0
         self._step = 0.0
 
@@ -86,45 +88,34 @@ class CraneBrakePlanner(TableSlave):
         # Declared [min, max] of every parameter (L, g, a_max > 0; v_max >= 0; shaper 1..3; n_inputs 3..12;
         # cycle_time in [0, 1]) and finiteness; then the library's own validation.
         problem = self.invalid_parameter()
-        try:
-            if problem is None:
+        if problem is None:
+            try:
                 rig = Rig(self.L, self.a_max, self.g, None if self.v_max == 0 else self.v_max)
                 self._controller = EStopController(rig, SHAPERS[self.shaper], self.n_inputs,
                                                    self.cycle_time or None, log=self.report,
                                                    robust=self.robust_tolerance)
-        except ValueError as exc:
-            problem = str(exc)
-        except Exception as exc:  # noqa: BLE001 - an escaping exception is fmi2Fatal
-            problem = f"{type(exc).__name__}: {exc}"
+            except ValueError as exc:
+                problem = str(exc)
         if problem:
             self._controller = None
-            self._error = f"invalid parameter: {problem}"
-            self.report("error", self._error)
+            raise ValueError(f"invalid parameter: {problem}")
 
     def do_step(self, current_time, step_size):
-        if self._error or self._controller is None:
-            self.report("error", self._error or "do_step called before initialization")
-            return False
         bad = self.bad_step(step_size)
         if bad:
-            self.report("error", bad)
-            return False
-        self._now = current_time
+            raise ValueError(bad)
+        previous, self._now = self._now, current_time
         m = self._measurement()
         bad = m.bad_value()
-        if bad:
-            self.report("error", f"input {bad[0]} = {bad[1]!r} is invalid ({bad[2]}): step discarded")
-            return False
         try:
+            if bad:
+                raise ValueError(f"input {bad[0]} = {bad[1]!r} is invalid ({bad[2]})")
             self._controller.step(current_time, step_size, m)
-        except ValueError as exc:
-            self.report("error", f"step at t = {current_time!r} discarded: {exc}")
-            return False
-        except Exception as exc:  # noqa: BLE001 - an escaping exception is fmi2Fatal
-            return self.unexpected(f"step at t = {current_time!r}", exc)
+        except ValueError:
+            self._now = previous     # a refused step changes nothing
+            raise
         self._now = current_time + step_size
         self._step = step_size
-        return True
 
     def _measurement(self) -> Measurement:
         scheduled = 0.0 <= self.e_stop_time <= self._now + 1e-9 * max(self._step, 1e-9)

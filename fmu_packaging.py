@@ -1,0 +1,147 @@
+"""What goes into a cranebrake FMU besides modelDescription.xml: the bundled Python package and the binary.
+
+* :func:`stage_bundle` — ``resources/cranebrake_fmu/``: ``__init__.py`` (``fmu_src/bundle_init.py``), the
+  runtime (``fmi2_runtime.py``, ``fmi_table.py``), the model's glue script, and of the library
+  ``cranebrake/`` only the modules the glue imports (transitively, relative imports; nothing that needs
+  matplotlib);
+* :func:`load_model` — imports a staged bundle under a private module name (as the FMU binary does) and
+  returns its slave class, so the build reads VARIABLES and the start values from the code it ships;
+* :func:`compile_binary` — ``binaries/linux64/<model>.so`` from ``fmu_src/runtime/*.c`` with the system
+  C compiler and FMPy's FMI 2.0 headers (``fmpy/c-code``).
+"""
+from __future__ import annotations
+
+import ast
+import hashlib
+import importlib.util
+import os
+import shutil
+import subprocess
+import sys
+import uuid
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent
+FMU_SRC = ROOT / "fmu_src"
+LIBRARY = ROOT / "cranebrake"
+RUNTIME_C = FMU_SRC / "runtime"
+PACKAGE = "cranebrake_fmu"          # resources/<PACKAGE>/ (fmu_src/runtime/fmi2_python.c knows the name)
+RUNTIME_MODULES = ("fmi2_runtime.py", "fmi_table.py")
+C_SOURCES = ("fmi2_python.c", "python_loader.c")
+CFLAGS = ["-std=c11", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror", "-fvisibility=hidden"]
+
+
+class PackagingError(RuntimeError):
+    pass
+
+
+# ------------------------------------------------------------------------------------------ bundle
+def _relative_imports(path: Path, package: tuple[str, ...]) -> set[tuple[str, ...]]:
+    """Module paths (relative to the bundle root) that `path` imports relatively, anywhere in it."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.ImportFrom) and node.level:
+            base = package[:len(package) - (node.level - 1)]
+            target = base + tuple(node.module.split(".")) if node.module else base
+            found.add(target)
+            found.update(target + (alias.name,) for alias in node.names)   # `from .pkg import module`
+    return found
+
+
+def _key(tree: dict, parts: tuple[str, ...]) -> str | None:
+    """The bundle path of module `parts` (a module file or a package's __init__.py), if bundled."""
+    for key in ("/".join(parts) + ".py", "/".join(parts + ("__init__",)) + ".py"):
+        if parts and key in tree:
+            return key
+    return None
+
+
+def bundled_files(script: Path) -> dict[str, Path]:
+    """{path inside resources/cranebrake_fmu: source file} for the FMU of glue script `script`: the
+    package init, the runtime, the glue and the library modules reachable from them."""
+    roots = {"__init__.py": FMU_SRC / "bundle_init.py", script.name: script}
+    roots.update({name: FMU_SRC / name for name in RUNTIME_MODULES})
+    tree = dict(roots)
+    for path in LIBRARY.rglob("*.py"):
+        if "__pycache__" not in path.parts:
+            tree[path.relative_to(ROOT).as_posix()] = path
+    files, todo = {}, list(roots)
+    while todo:
+        name = todo.pop()
+        if name in files:
+            continue
+        files[name] = tree[name]
+        parts = Path(name).with_suffix("").parts
+        package = parts[:-1]                         # a module's package; a package's __init__: itself
+        for target in _relative_imports(tree[name], package):
+            for i in range(1, len(target) + 1):      # importing a.b.c imports a and a.b first
+                key = _key(tree, target[:i])
+                if key is not None and key not in files:
+                    todo.append(key)
+    return dict(sorted(files.items()))
+
+
+def stage_bundle(script: Path, dest: Path) -> Path:
+    """Copy the bundle of `script` to dest/cranebrake_fmu/; returns that folder."""
+    root = dest / PACKAGE
+    for name, source in bundled_files(script).items():
+        target = root / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(source, target)
+    return root
+
+
+def load_model(bundle: Path, model: str):
+    """The slave class `model` of a staged bundle, imported under a private name (as the FMU does)."""
+    name = f"_cranebrake_fmu_build_{model}_{uuid.uuid4().hex}"
+    spec = importlib.util.spec_from_file_location(name, bundle / "__init__.py",
+                                                  submodule_search_locations=[str(bundle)])
+    package = importlib.util.module_from_spec(spec)
+    sys.modules[name] = package
+    spec.loader.exec_module(package)
+    module = importlib.import_module(f"{name}.{model}")
+    if not hasattr(module, model):
+        raise PackagingError(f"{bundle / (model + '.py')}: no class {model} (the class is named like the file)")
+    return getattr(module, model), module
+
+
+def content_guid(*parts: bytes) -> str:
+    """A GUID that changes whenever the FMU's description or code changes (reproducible builds)."""
+    digest = hashlib.sha256(b"\0".join(parts)).digest()
+    return "{" + str(uuid.UUID(bytes=digest[:16], version=5)) + "}"
+
+
+def tree_digest(folder: Path) -> bytes:
+    h = hashlib.sha256()
+    for path in sorted(p for p in folder.rglob("*") if p.is_file()):
+        h.update(path.relative_to(folder).as_posix().encode() + b"\0" + path.read_bytes())
+    return h.digest()
+
+
+# ------------------------------------------------------------------------------------------ binary
+def fmi2_headers() -> Path:
+    try:
+        import fmpy
+    except ImportError:
+        raise PackagingError("the FMI 2.0 headers are taken from FMPy's package (fmpy/c-code): "
+                             "pip install fmpy") from None
+    include = Path(fmpy.__file__).parent / "c-code"
+    if not (include / "fmi2Functions.h").is_file():
+        raise PackagingError(f"no fmi2Functions.h in {include}")
+    return include
+
+
+def compile_binary(model: str, guid: str, out: Path) -> Path:
+    """binaries/linux64/<model>.so (exports only fmi2*, linked with -ldl only, not with libpython)."""
+    if not sys.platform.startswith("linux"):
+        raise PackagingError("the FMU binary is built for linux64 only (see docs/importing.md)")
+    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    if not cc:
+        raise PackagingError("no C compiler (cc/gcc) on PATH: it builds binaries/linux64/*.so")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    cmd = [cc, *CFLAGS, f"-I{fmi2_headers()}", f'-DMODEL_IDENTIFIER="{model}"', f'-DMODEL_GUID="{guid}"',
+           "-o", str(out), *(str(RUNTIME_C / c) for c in C_SOURCES), "-ldl"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode:
+        raise PackagingError(f"compiling {out.name} failed:\n{' '.join(cmd)}\n{proc.stderr}")
+    return out

@@ -1,0 +1,46 @@
+"""An FMU's bundled Python code (resources/cranebrake_fmu/__init__.py, copied from fmu_src/bundle_init.py).
+
+The FMU binary loads this package once per instance under a unique module name
+(`_cranebrake_fmu_<model>_<uuid>`, never `cranebrake`), so FMUs of different builds run side by side
+in one interpreter, each with its own code, and an installed `cranebrake` neither shadows nor is
+shadowed by the bundled copy (the glue imports the library relatively: `.cranebrake`). `instantiate`
+imports every bundled module at once: nothing is read from the (possibly deleted) folder afterwards.
+"""
+from __future__ import annotations
+
+import importlib
+import sys
+from pathlib import Path
+
+REQUIREMENTS = "numpy>=1.26 and scipy>=1.11"
+
+
+def _import_all() -> None:
+    root = Path(__file__).resolve().parent
+    for path in sorted(root.rglob("*.py")):
+        parts = path.relative_to(root).with_suffix("").parts
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        if parts:
+            importlib.import_module(".".join((__name__, *parts)))
+
+
+def _forget() -> None:
+    """Drop this package's modules from sys.modules (the instance that loaded them is freed)."""
+    for key in [k for k in sys.modules if k == __name__ or k.startswith(__name__ + ".")]:
+        del sys.modules[key]
+
+
+def instantiate(model: str, instance_name: str, log_address: int, instance_address: int):
+    """The runtime object of one instance of `model` (the class of that name in module `model`)."""
+    try:
+        _import_all()
+    except ImportError as exc:
+        raise ImportError(f"{exc}: the FMU needs {REQUIREMENTS} in the Python it runs in ({sys.executable}, "
+                          f"Python {sys.version.split()[0]}); install them there (pip install -r "
+                          f"resources/requirements.txt) or set CRANEBRAKE_FMU_PYTHON to a python that has "
+                          f"them") from None
+    from .fmi2_runtime import Runtime
+
+    slave_class = getattr(importlib.import_module(f"{__name__}.{model}"), model)
+    return Runtime(slave_class, instance_name, log_address, instance_address, on_free=_forget)

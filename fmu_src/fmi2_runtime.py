@@ -1,0 +1,175 @@
+"""The Python half of the FMU runtime: what binaries/<platform>/<model> (fmu_src/runtime/*.c) calls.
+
+The C side owns the FMI state machine and calls one `Runtime` object per FMU instance with plain
+integers: a value kind (0 Real, 1 Integer, 2 Boolean), the address and length of the value-reference
+array, the address of the value array. Every method returns a status number (0 OK, 3 Error, 4 Fatal):
+
+* a call the model rejects (unknown value reference, a value reference of another type, a variable
+  that may not be set now, a NaN/inf/out-of-[min, max] value, a ValueError from the model: a bad
+  parameter set, a step it cannot take) -> Error, logged, nothing changed;
+* any other exception -> Fatal, logged with its type: the runtime or the glue is broken.
+
+Only the status numbers, the kinds and the function names in messages are FMI 2.0; the slave
+(`fmi_table.TableSlave`) knows nothing about the FMI version.
+"""
+from __future__ import annotations
+
+import ctypes
+import math
+
+OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
+KINDS = ("Real", "Integer", "Boolean")
+_CTYPES = (ctypes.c_double, ctypes.c_int, ctypes.c_int)     # fmi2Real, fmi2Integer, fmi2Boolean
+_VR = ctypes.c_uint                                          # fmi2ValueReference
+PREFIX = "fmi2"
+LOG_FUNCTION = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_char_p)
+_CATEGORY = {OK: b"logAll", WARNING: b"logStatusWarning", DISCARD: b"logStatusDiscard",
+             ERROR: b"logStatusError", FATAL: b"logStatusFatal"}
+
+
+class _Arrays:
+    """ctypes array types by length (the host's few array sizes are created once)."""
+
+    def __init__(self, element):
+        self.element, self.types = element, {}
+
+    def at(self, address: int, n: int):
+        kind = self.types.get(n)
+        if kind is None:
+            kind = self.types[n] = self.element * n
+        return kind.from_address(address)
+
+
+_VR_ARRAYS = _Arrays(_VR)
+_VALUE_ARRAYS = tuple(_Arrays(t) for t in _CTYPES)
+
+
+class Runtime:
+    """One FMU instance: the slave object of `slave_class` plus the logger back into C."""
+
+    def __init__(self, slave_class, instance_name: str, log_address: int, instance_address: int,
+                 on_free=None):
+        self._slave_class, self._name, self._on_free = slave_class, instance_name, on_free
+        self._c_log, self._instance = LOG_FUNCTION(log_address), instance_address
+        self._last_real: dict[int, float] = {}
+        self._new_slave()
+
+    def _new_slave(self) -> None:
+        self.slave = self._slave_class(instance_name=self._name, log=self.log)
+        self._readers, self._writers = self.slave.fmi_tables()
+        self._last_real = {}
+
+    # -- logging -------------------------------------------------------------------------------
+    def log(self, status: int, message: str) -> None:
+        """To the host's logger through C (errors always, the rest if the host enabled logging)."""
+        self._c_log(self._instance, status, _CATEGORY.get(status, b"logAll"),
+                    message.encode("utf-8", "replace"))
+
+    def _rejected(self, function: str, message: str) -> int:
+        self.log(ERROR, f"{PREFIX}{function}: {message}")
+        return ERROR
+
+    def _broken(self, function: str, exc: BaseException) -> int:
+        self.log(FATAL, f"{PREFIX}{function}: unexpected {type(exc).__name__} in the model: {exc}")
+        return FATAL
+
+    def _guard(self, function: str, action) -> int:
+        try:
+            action()
+        except ValueError as exc:
+            return self._rejected(function, str(exc))
+        except Exception as exc:  # noqa: BLE001 - the FMI boundary: never let an exception into C
+            return self._broken(function, exc)
+        return OK
+
+    def _wrong_vr(self, function: str, kind: int, vr: int) -> int:
+        for other, table in enumerate(self._readers):
+            if vr in table:
+                return self._rejected(function, f"value reference {vr} is {table[vr][0]}, a {KINDS[other]} "
+                                                f"variable, not a {KINDS[kind]}")
+        return self._rejected(function, f"unknown value reference {vr}")
+
+    # -- values ----------------------------------------------------------------------------------
+    def get(self, kind: int, vr_address: int, n: int, value_address: int) -> int:
+        function = "Get" + KINDS[kind]
+        try:
+            vrs = _VR_ARRAYS.at(vr_address, n)
+            out = _VALUE_ARRAYS[kind].at(value_address, n)
+            readers, slave = self._readers[kind], self.slave
+            status = OK
+            for i in range(n):
+                reader = readers.get(vrs[i])
+                if reader is None:
+                    return self._wrong_vr(function, kind, vrs[i])
+                name, getter = reader
+                value = getter() if getter is not None else getattr(slave, name)
+                if kind == 0:
+                    if math.isfinite(value):
+                        self._last_real[vrs[i]] = value
+                    else:   # never hand out NaN/inf: the last valid value, and say so
+                        last = self._last_real.get(vrs[i], 0.0)
+                        status = self._rejected(function, f"output {name} = {value!r} is not finite: "
+                                                          f"kept {last!r}")
+                        value = last
+                out[i] = value
+            return status
+        except Exception as exc:  # noqa: BLE001
+            return self._broken(function, exc)
+
+    def set(self, kind: int, vr_address: int, n: int, value_address: int, running: int) -> int:
+        """All values or none: each is checked (type, may it be set now, finite, [min, max]) first."""
+        function = "Set" + KINDS[kind]
+        try:
+            vrs = _VR_ARRAYS.at(vr_address, n)
+            values = _VALUE_ARRAYS[kind].at(value_address, n)
+            writers = self._writers[kind]
+            accepted = []
+            for i in range(n):
+                writer = writers.get(vrs[i])
+                if writer is None:
+                    return self._wrong_vr(function, kind, vrs[i])
+                name, check = writer
+                value = values[i]
+                problem = check(value, running)
+                if problem:
+                    return self._rejected(function, problem)
+                accepted.append((name, value))
+            slave = self.slave
+            for name, value in accepted:
+                setattr(slave, name, bool(value) if kind == 2 else value)
+            return OK
+        except Exception as exc:  # noqa: BLE001
+            return self._broken(function, exc)
+
+    # -- life cycle --------------------------------------------------------------------------------
+    def setup_experiment(self, tolerance_defined, tolerance, start, stop_defined, stop) -> int:
+        return self._guard("SetupExperiment", lambda: self.slave.setup_experiment(
+            start, stop if stop_defined else None, tolerance if tolerance_defined else None))
+
+    def enter_initialization_mode(self) -> int:
+        return self._guard("EnterInitializationMode", self.slave.enter_initialization_mode)
+
+    def exit_initialization_mode(self) -> int:
+        return self._guard("ExitInitializationMode", self.slave.exit_initialization_mode)
+
+    def do_step(self, t: float, h: float) -> int:
+        try:
+            self.slave.do_step(t, h)
+        except ValueError as exc:
+            return self._rejected("DoStep", f"{exc} (t = {t!r} s, step {h!r} s): step not taken")
+        except Exception as exc:  # noqa: BLE001
+            return self._broken("DoStep", exc)
+        return OK
+
+    def terminate(self) -> int:
+        return self._guard("Terminate", self.slave.terminate)
+
+    def reset(self) -> int:
+        """Back to the start values: a new slave object."""
+        return self._guard("Reset", self._new_slave)
+
+    def free(self) -> int:
+        """The instance is gone: forget the bundled modules (`on_free`)."""
+        if self._on_free is not None:
+            return self._guard("FreeInstance", self._on_free)
+        return OK
