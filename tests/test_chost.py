@@ -1,18 +1,24 @@
 """A non-Python importer: tests/chost/chost.c (FMI 2.0 C API via dlopen) against FMPy on the same FMUs.
 
-The C host and tests/chost/fmpy_master.py run the default e-stop scenario with the same master order;
-every value at every communication point must agree to 1e-12 (in practice they are bit-identical: the
-same Python code computes them, only the host differs).  Also pins down how a non-Python process has
-to provide libpython to a pythonfmu FMU on Linux (docs/importing.md).
+The C host runs with a stripped environment (`env -i PATH=/usr/bin:/bin CRANEBRAKE_FMU_PYTHON=<this
+venv's python>`: no LD_PRELOAD, PYTHONHOME, PYTHONPATH) and the FMUs find their Python themselves. The C
+host and tests/chost/fmpy_master.py run the default e-stop scenario with the same master order; every
+value at every communication point must agree to 1e-12 (in practice they are bit-identical: the same
+Python code computes them, only the host differs). Then: many consecutive short runs, each a process
+that instantiates, initializes, steps, terminates, frees, dlcloses and exits (all must exit 0), and
+the instantiate failures a user with the wrong Python sees (on stderr, with logging off).
+
+`make test-long` (marker `long`, first shard only) runs 1000 short runs and one under valgrind, and
+writes the counts to build/chost-long.json.
 """
 from __future__ import annotations
 
+import json
 import os
+import re
 import shutil
-import site
 import subprocess
 import sys
-import sysconfig
 import zipfile
 from pathlib import Path
 
@@ -25,30 +31,23 @@ ROOT = Path(__file__).resolve().parents[1]
 CHOST = ROOT / "tests" / "chost"
 MODELS = ("CranePlant", "CraneBrakePlanner")
 TOL = 1e-12
+SHORT = ("--t-stop", "0.2", "--t-estop", "0.1")
+RUNS = 50
+LONG_RUNS = 1000
 
 if not sys.platform.startswith("linux"):
     pytest.skip("the C host uses dlopen and binaries/linux64", allow_module_level=True)
 CC = shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
 if CC is None:
     pytest.skip("no C compiler (gcc/cc) on PATH: cannot build tests/chost/chost.c", allow_module_level=True)
-LIBPYTHON = Path(sysconfig.get_config_var("LIBDIR") or "") / (sysconfig.get_config_var("INSTSONAME") or "")
-if not sysconfig.get_config_var("Py_ENABLE_SHARED") or not LIBPYTHON.is_file():
-    pytest.skip(f"{sys.executable} is not a shared-libpython build (no {LIBPYTHON}): a non-Python host "
-                "has no libpython to give the FMUs", allow_module_level=True)
 
 
-def _clean_env(**extra) -> dict:
-    """The test's environment without anything that would pick an interpreter for the FMUs."""
-    env = {k: v for k, v in os.environ.items()
-           if k not in ("LD_PRELOAD", "PYTHONHOME", "PYTHONPATH", "PYTHONVERBOSE", "PYTHONEXECUTABLE")}
-    env.update(extra)
+def stripped_env(python=sys.executable, path="/usr/bin:/bin") -> dict:
+    """What `env -i PATH=... CRANEBRAKE_FMU_PYTHON=...` gives the C host."""
+    env = {"PATH": path}
+    if python is not None:
+        env["CRANEBRAKE_FMU_PYTHON"] = str(python)
     return env
-
-
-def _explicit_python_env(**extra) -> dict:
-    """PYTHONHOME = this interpreter's base prefix (its stdlib), PYTHONPATH = its site-packages."""
-    return _clean_env(PYTHONHOME=sys.base_prefix, PYTHONPATH=os.pathsep.join(site.getsitepackages()),
-                      PYTHONNOUSERSITE="1", **extra)
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +63,7 @@ def chost_setup(fmu_build, tmp_path_factory):
     include = Path(fmpy.__file__).parent / "c-code"
     assert (include / "fmi2FunctionTypes.h").is_file(), "FMPy no longer ships the FMI 2.0 headers"
     exe = unzipped / "chost"
-    proc = subprocess.run([CC, "-std=c11", "-O2", "-Wall", "-Wextra", f"-I{include}",
+    proc = subprocess.run([CC, "-std=c11", "-O2", "-Wall", "-Wextra", "-Werror", f"-I{include}",
                            "-o", str(exe), str(CHOST / "chost.c"), "-ldl", "-lm"],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
@@ -83,17 +82,16 @@ def _parse(text: str):
     return rows, summary
 
 
-def _run_chost(exe, dirs, env, *options):
-    return subprocess.run([str(exe), *options, str(dirs["CranePlant"]), str(dirs["CraneBrakePlanner"])],
-                          capture_output=True, text=True, env=env, timeout=600)
+def _run_chost(exe, dirs, env, *options, timeout=600, wrapper=()):
+    return subprocess.run([*wrapper, str(exe), *options, str(dirs["CranePlant"]), str(dirs["CraneBrakePlanner"])],
+                          capture_output=True, text=True, env=env, timeout=timeout)
 
 
 @pytest.fixture(scope="module")
 def fmpy_result(chost_setup):
     out, _, _ = chost_setup
     proc = subprocess.run([sys.executable, str(CHOST / "fmpy_master.py"), str(out / "CranePlant.fmu"),
-                           str(out / "CraneBrakePlanner.fmu")], capture_output=True, text=True,
-                          env=_clean_env(), timeout=600)
+                           str(out / "CraneBrakePlanner.fmu")], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     return _parse(proc.stdout)
 
@@ -101,7 +99,7 @@ def fmpy_result(chost_setup):
 @pytest.fixture(scope="module")
 def chost_result(chost_setup):
     _, exe, dirs = chost_setup
-    proc = _run_chost(exe, dirs, _explicit_python_env(), "--libpython", str(LIBPYTHON), "--logging", "1")
+    proc = _run_chost(exe, dirs, stripped_env(), "--logging", "1")
     assert proc.returncode == 0, proc.stderr
     return proc, _parse(proc.stdout)
 
@@ -133,23 +131,107 @@ def test_chost_scenario_is_the_default_stop(chost_result):
     assert "e-stop latched at t = 1 s" in proc.stderr     # --logging 1: the FMU's own log reached C
 
 
-def test_ld_preload_and_venv_on_path_give_the_same_result(chost_setup, chost_result):
-    """The other way to provide libpython (LD_PRELOAD), and getpath finding the venv via PATH."""
+def test_first_python3_on_path_is_used(chost_setup, chost_result):
+    """Without CRANEBRAKE_FMU_PYTHON the FMU takes the first python3 on PATH: this venv's bin/ first."""
     _, exe, dirs = chost_setup
-    venv_bin = str(Path(sys.executable).parent)
-    env = _clean_env(LD_PRELOAD=str(LIBPYTHON), PATH=venv_bin + os.pathsep + os.environ.get("PATH", ""),
-                     PYTHONVERBOSE="1")
-    proc = _run_chost(exe, dirs, env)
+    venv_bin = Path(sys.executable).parent
+    if not (venv_bin / "python3").exists():
+        pytest.skip(f"no python3 in {venv_bin}")
+    proc = _run_chost(exe, dirs, stripped_env(None, f"{venv_bin}:/usr/bin:/bin"), "--logging", "1")
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert proc.stdout == chost_result[0].stdout
-    # the embedded interpreter imported numpy from *this* environment's site-packages
-    numpy_init = str(Path(np.__file__))
-    assert f"matches {numpy_init}" in proc.stderr or f"code object from '{numpy_init}'" in proc.stderr
 
 
-def test_without_libpython_the_fmu_does_not_load(chost_setup):
-    """pythonfmu's .so is not linked against libpython: a plain dlopen fails on the first Py* data symbol."""
+def test_consecutive_short_runs_exit_cleanly(chost_setup):
+    """RUNS processes, each: instantiate both FMUs, initialize, 0.2 s of steps with an e-stop at 0.1 s,
+    terminate, free, dlclose, exit. Every one must exit 0 (the old wrapper crashed in ~4 % at exit)."""
     _, exe, dirs = chost_setup
-    proc = _run_chost(exe, dirs, _explicit_python_env())
-    assert proc.returncode == 2
-    assert "undefined symbol" in proc.stderr and "_Py" in proc.stderr
+    proc = _run_chost(exe, dirs, stripped_env(), "--runs", str(RUNS), *SHORT, timeout=3600)
+    assert proc.stdout.strip() == f"runs={RUNS} exit0={RUNS} failed=0", proc.stdout + proc.stderr[-3000:]
+
+
+# --------------------------------------------------------------------- the Python the user points at
+def _instantiate_failure(chost_setup, env):
+    _, exe, dirs = chost_setup
+    proc = _run_chost(exe, dirs, env, "--logging", "0", *SHORT)
+    assert proc.returncode == 1, proc.stderr
+    # the FMU's own line on stderr, and the same reason through the logger callback (chost prints it)
+    fmu_line = next(line for line in proc.stderr.splitlines() if line.startswith("CranePlant: fmi2Instantiate(plant) failed: "))
+    logged = next(line for line in proc.stderr.splitlines() if line.startswith("[plant] status=3 category=logStatusError: fmi2Instantiate failed: "))
+    reason = fmu_line.split(" failed: ", 1)[1]
+    assert logged.endswith(reason)
+    return reason
+
+
+def test_no_such_python(chost_setup):
+    reason = _instantiate_failure(chost_setup, stripped_env("/nonexistent/python3"))
+    assert "CRANEBRAKE_FMU_PYTHON=/nonexistent/python3 is not an executable file" in reason
+
+
+def test_python_without_numpy_and_scipy(chost_setup, tmp_path):
+    """A venv with nothing installed: the reason names the missing module and what to do."""
+    bare = tmp_path / "bare"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(bare)], check=True, timeout=120)
+    # a venv of this venv's base: its site-packages has no numpy/scipy
+    reason = _instantiate_failure(chost_setup, stripped_env(bare / "bin" / "python"))
+    assert "No module named 'numpy'" in reason or "No module named 'scipy'" in reason, reason
+    assert "the FMU needs numpy>=1.26 and scipy>=1.11" in reason and str(bare / "bin" / "python") in reason
+
+
+def test_system_python_without_numpy(chost_setup):
+    """PATH=/usr/bin:/bin and no CRANEBRAKE_FMU_PYTHON: the system python3, here without numpy."""
+    system = Path("/usr/bin/python3")
+    if not system.exists() or subprocess.run([str(system), "-c", "import numpy, scipy"],
+                                             capture_output=True).returncode == 0:
+        pytest.skip("needs a /usr/bin/python3 without numpy/scipy")
+    reason = _instantiate_failure(chost_setup, stripped_env(None))
+    assert "the FMU needs numpy>=1.26 and scipy>=1.11" in reason and "/usr/bin/python3" in reason, reason
+
+
+# -------------------------------------------------------------------------------- make test-long
+def _first_shard() -> bool:
+    return os.environ.get("CRANEBRAKE_PROPERTY_SHARD", "0/1").split("/")[0] == "0"
+
+
+def _record(key, value):
+    path = ROOT / "build" / "chost-long.json"
+    path.parent.mkdir(exist_ok=True)
+    data = json.loads(path.read_text()) if path.exists() else {}
+    data[key] = value
+    path.write_text(json.dumps(data, indent=1) + "\n")
+
+
+@pytest.mark.long
+def test_thousand_short_runs(chost_setup):
+    if not _first_shard():
+        pytest.skip("runs in the first shard of make test-long only")
+    _, exe, dirs = chost_setup
+    proc = _run_chost(exe, dirs, stripped_env(), "--runs", str(LONG_RUNS), *SHORT, timeout=4 * 3600)
+    _record("short_runs", dict(stdout=proc.stdout.strip(), failures=proc.stderr.splitlines()[:20]))
+    assert proc.stdout.strip() == f"runs={LONG_RUNS} exit0={LONG_RUNS} failed=0", proc.stderr[-3000:]
+
+
+@pytest.mark.long
+def test_valgrind_no_invalid_access_in_the_fmu_binaries(chost_setup, tmp_path):
+    """memcheck over one short run: no invalid read/write whose stack is in an FMU binary (CPython's own
+    allocator noise is suppressed by tests/chost/python.supp), and the run itself exits 0."""
+    if not _first_shard():
+        pytest.skip("runs in the first shard of make test-long only")
+    valgrind = shutil.which("valgrind")
+    if valgrind is None:
+        pytest.skip("valgrind not installed")
+    _, exe, dirs = chost_setup
+    log = tmp_path / "valgrind.log"
+    proc = _run_chost(exe, dirs, stripped_env(), *SHORT, timeout=3600,
+                      wrapper=(valgrind, f"--log-file={log}", "--num-callers=40",
+                               f"--suppressions={CHOST / 'python.supp'}"))
+    text = log.read_text()
+    blocks = re.split(r"\n==\d+== *\n", text)        # valgrind separates its reports by empty lines
+    errors = [block for block in blocks if re.search(r"Invalid (read|write|free)", block)]
+    in_fmu = [b for b in errors if any(f"{m}.so" in b for m in MODELS)]
+    summary = next((line.split("ERROR SUMMARY:")[1].strip() for line in text.splitlines()
+                    if "ERROR SUMMARY" in line), "?")
+    _record("valgrind", dict(exit=proc.returncode, error_summary=summary, invalid_accesses=len(errors),
+                             invalid_in_fmu_binaries=len(in_fmu)))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert in_fmu == [], in_fmu[:3]

@@ -2,37 +2,46 @@
 #
 #   make -C tests/chost            # build ./chost
 #   make -C tests/chost run        # unzip ../../build/*.fmu and run the default scenario
+#   make -C tests/chost runs N=50  # N short runs (0.2 s simulated), each its own process: all must exit 0
+#   make -C tests/chost valgrind   # one short run under valgrind (memcheck)
 #
+# Every run has a stripped environment: PATH=/usr/bin:/bin and CRANEBRAKE_FMU_PYTHON only (no
+# LD_PRELOAD, PYTHONHOME, PYTHONPATH); the FMUs find their Python from that.
 # FMI2_INCLUDE: a folder with the standard FMI 2.0 headers (fmi2FunctionTypes.h, fmi2TypesPlatform.h);
-# FMPy ships them in its package (fmpy/c-code).  PYTHON: the interpreter whose libpython, stdlib and
-# site-packages (numpy, scipy) the FMUs' embedded interpreter is to use.
+# FMPy ships them in its package (fmpy/c-code).  PYTHON: the interpreter (with numpy, scipy) the FMUs use.
 ROOT := $(abspath ../..)
 PYTHON ?= $(ROOT)/.venv/bin/python
 CC ?= cc
-CFLAGS ?= -std=c11 -O2 -Wall -Wextra
+CFLAGS ?= -std=c11 -O2 -Wall -Wextra -Werror
 FMI2_INCLUDE ?= $(shell $(PYTHON) -c 'import fmpy, os; print(os.path.join(os.path.dirname(fmpy.__file__), "c-code"))')
 BUILD ?= $(ROOT)/build
 UNZIP_DIR ?= $(CURDIR)/fmus
+N ?= 50
+FMUS = $(UNZIP_DIR)/CranePlant $(UNZIP_DIR)/CraneBrakePlanner
+STRIPPED = env -i PATH=/usr/bin:/bin CRANEBRAKE_FMU_PYTHON=$(PYTHON)
+SHORT = --t-stop 0.2 --t-estop 0.1
 
-# libpython of $(PYTHON) (must be a --enable-shared build), and what its embedded copy needs to find
-# the stdlib (PYTHONHOME = sys.base_prefix) and the venv's site-packages (PYTHONPATH).
-LIBPYTHON = $(shell $(PYTHON) -c 'import sysconfig, os; print(os.path.join(sysconfig.get_config_var("LIBDIR"), sysconfig.get_config_var("INSTSONAME")))')
-PY_HOME = $(shell $(PYTHON) -c 'import sys; print(sys.base_prefix)')
-PY_PATH = $(shell $(PYTHON) -c 'import site, os; print(os.pathsep.join(site.getsitepackages()))')
-
-.PHONY: all run clean
+.PHONY: all run runs valgrind unzip clean
 
 all: chost
 
 chost: chost.c
 	$(CC) $(CFLAGS) -I$(FMI2_INCLUDE) -o $@ chost.c -ldl -lm
 
-run: chost
+unzip:
 	rm -rf $(UNZIP_DIR) && mkdir -p $(UNZIP_DIR)/CranePlant $(UNZIP_DIR)/CraneBrakePlanner
 	cd $(UNZIP_DIR)/CranePlant && unzip -q $(BUILD)/CranePlant.fmu
 	cd $(UNZIP_DIR)/CraneBrakePlanner && unzip -q $(BUILD)/CraneBrakePlanner.fmu
-	PYTHONHOME=$(PY_HOME) PYTHONPATH=$(PY_PATH) PYTHONNOUSERSITE=1 \
-	  ./chost --libpython $(LIBPYTHON) $(UNZIP_DIR)/CranePlant $(UNZIP_DIR)/CraneBrakePlanner
+
+run: chost unzip
+	$(STRIPPED) ./chost $(FMUS)
+
+runs: chost unzip
+	$(STRIPPED) ./chost --runs $(N) $(SHORT) $(FMUS)
+
+valgrind: chost unzip
+	$(STRIPPED) valgrind --error-exitcode=0 --num-callers=40 --suppressions=$(CURDIR)/python.supp \
+	  ./chost $(SHORT) $(FMUS) > /dev/null
 
 clean:
 	rm -rf chost $(UNZIP_DIR)

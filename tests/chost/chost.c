@@ -22,20 +22,22 @@
  * (key=value): max_x_payload, t_max_x_payload, payload_excursion (max x_payload minus the
  * trolley position at the e-stop), safety_limit, stop_time, residual_swing, plan_feasible.
  *
- * pythonfmu FMUs embed CPython: binaries/linux64/<model>.so calls Py_Initialize() and the
- * Py* C API but is NOT linked against libpython (NEEDED lists only libstdc++/libgcc/libc/libm).
- * libpython must therefore be in the *global* symbol namespace before the FMU is dlopen'ed
- * (and stay there: numpy's/scipy's extension modules resolve Py* symbols the same way):
- *   --libpython /path/libpython3.11.so.1.0   -> dlopen(..., RTLD_NOW | RTLD_GLOBAL) here, or
- *   LD_PRELOAD=/path/libpython3.11.so.1.0    -> then omit --libpython.
- * The embedded interpreter finds its stdlib/site-packages by the usual getpath rules
- * (program name "python3" searched on PATH, or PYTHONHOME/PYTHONPATH); see docs/importing.md.
+ * The FMUs embed CPython (fmu_src/runtime): binaries/linux64/<model>.so is not linked against libpython and
+ * finds its interpreter itself ($CRANEBRAKE_FMU_PYTHON, else the first python3 on PATH; see
+ * docs/importing.md), so this host needs no LD_PRELOAD, PYTHONHOME or PYTHONPATH.  After the run every
+ * instance is freed and both libraries are dlclose'd before exit (the FMUs must survive that).
  *
- * Usage: chost [--libpython SO] [--logging 0|1] [--t-stop S] [--step H] [--t-estop S] PLANT_DIR PLANNER_DIR
+ * Usage: chost [--logging 0|1] [--t-stop S] [--step H] [--t-estop S] [--runs N] PLANT_DIR PLANNER_DIR
+ *   --runs N: run the scenario N times, each in its own process (this program again, stdout discarded),
+ *             one after the other; prints "runs=N exit0=K failed=F" and the first failures' statuses.
  * Exit status: 0 ok, 1 FMI error, 2 usage/loading error.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <fcntl.h>
+#include <unistd.h>
 #include <limits.h>
 #include <math.h>
 #include <stdarg.h>
@@ -167,8 +169,7 @@ static void load(Fmu *m, const char *dir)
     snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", m->dir, m->model_id);
     /* RTLD_LOCAL: the two FMUs export the same fmi2* names. */
     m->lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (!m->lib) die(2, "dlopen %s failed: %s (is libpython loaded RTLD_GLOBAL? see --libpython)",
-                     path, dlerror());
+    if (!m->lib) die(2, "dlopen %s failed: %s", path, dlerror());
     m->instantiate = sym(m, "fmi2Instantiate");
     m->free_instance = sym(m, "fmi2FreeInstance");
     m->setup_experiment = sym(m, "fmi2SetupExperiment");
@@ -193,10 +194,17 @@ static void check(const Fmu *m, fmi2Status s, const char *what)
 
 static void instantiate(Fmu *m, const char *instance_name, double t0, double t_stop, int logging_on)
 {
-    /* FMI 2.0 fmuResourceLocation: a URI, file:///abs/path/resources (pythonfmu strips the
-     * leading "file://" and decodes only %20, so pass an absolute path with three slashes). */
-    char uri[PATH_MAX + 32];
-    snprintf(uri, sizeof uri, "file://%s/resources", m->dir);
+    /* FMI 2.0 fmuResourceLocation: a file URI, file:///abs/path/resources, percent-encoded. */
+    char uri[3 * PATH_MAX + 32] = "file://", path[PATH_MAX + 16];
+    snprintf(path, sizeof path, "%s/resources", m->dir);
+    for (const unsigned char *p = (const unsigned char *)path; *p; p++) {
+        size_t n = strlen(uri);
+        if ((*p >= 'a' && *p <= 'z') || (*p >= 'A' && *p <= 'Z') || (*p >= '0' && *p <= '9') ||
+            strchr("/-._~", *p))
+            uri[n] = (char)*p, uri[n + 1] = '\0';
+        else
+            snprintf(uri + n, sizeof uri - n, "%%%02X", *p);
+    }
     m->c = m->instantiate(instance_name, fmi2CoSimulation, m->guid, uri, &callbacks, fmi2False,
                           logging_on ? fmi2True : fmi2False);
     if (!m->c) die(1, "%s: fmi2Instantiate failed", m->model_id);
@@ -209,15 +217,48 @@ static void set_r(const Fmu *m, const char *name, double v)
     check(m, m->set_real(m->c, &vr, 1, &v), "fmi2SetReal");
 }
 
+/* --runs N: this program again, N times, one process after the other; 0 iff every run exited 0. */
+static int run_many(long runs, char **argv, int runs_index)
+{
+    char self[PATH_MAX];
+    ssize_t len = readlink("/proc/self/exe", self, sizeof self - 1);
+    if (len <= 0) die(2, "cannot find this program (/proc/self/exe)");
+    self[len] = '\0';
+    char *args[64];
+    int k = 0;
+    for (int i = 0; argv[i] && k < 62; i++)
+        if (i != runs_index && i != runs_index + 1) args[k++] = argv[i];
+    args[k] = NULL;
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, "/dev/null", O_WRONLY, 0);
+    extern char **environ;
+    long ok = 0, failed = 0;
+    for (long r = 0; r < runs; r++) {
+        pid_t pid;
+        int status = 0;
+        if (posix_spawn(&pid, self, &actions, NULL, args, environ) != 0) die(2, "cannot start %s", self);
+        while (waitpid(pid, &status, 0) < 0) {}
+        if (WIFEXITED(status) && WEXITSTATUS(status) == 0) { ok++; continue; }
+        if (failed++ < 10)
+            fprintf(stderr, "chost: run %ld: %s %d\n", r + 1, WIFSIGNALED(status) ? "signal" : "exit status",
+                    WIFSIGNALED(status) ? WTERMSIG(status) : WEXITSTATUS(status));
+    }
+    posix_spawn_file_actions_destroy(&actions);
+    printf("runs=%ld exit0=%ld failed=%ld\n", runs, ok, failed);
+    return failed ? 1 : 0;
+}
+
 int main(int argc, char **argv)
 {
-    const char *libpython = NULL;
+    long runs = 0;
+    int runs_index = 0;
     int logging_on = 0;
     double t_stop = 4.0, h = 1e-3, t_estop = 1.0;
     int i = 1;
     for (; i < argc && strncmp(argv[i], "--", 2) == 0; i += 2) {
         if (i + 1 >= argc) die(2, "option %s needs a value", argv[i]);
-        if (strcmp(argv[i], "--libpython") == 0) libpython = argv[i + 1];
+        if (strcmp(argv[i], "--runs") == 0) runs = atol(argv[i + 1]), runs_index = i;
         else if (strcmp(argv[i], "--logging") == 0) logging_on = atoi(argv[i + 1]) != 0;
         else if (strcmp(argv[i], "--t-stop") == 0) t_stop = atof(argv[i + 1]);
         else if (strcmp(argv[i], "--step") == 0) h = atof(argv[i + 1]);
@@ -225,11 +266,12 @@ int main(int argc, char **argv)
         else die(2, "unknown option %s", argv[i]);
     }
     if (argc - i != 2)
-        die(2, "usage: chost [--libpython SO] [--logging 0|1] [--t-stop S] [--step H] [--t-estop S] PLANT_DIR PLANNER_DIR");
+        die(2, "usage: chost [--logging 0|1] [--t-stop S] [--step H] [--t-estop S] [--runs N] PLANT_DIR PLANNER_DIR");
     if (!(h > 0.0) || !(t_stop > 0.0)) die(2, "step and t-stop must be > 0");
-
-    if (libpython && !dlopen(libpython, RTLD_NOW | RTLD_GLOBAL))
-        die(2, "dlopen %s failed: %s", libpython, dlerror());
+    if (runs_index) {
+        if (runs < 1) die(2, "--runs needs a count >= 1");
+        return run_many(runs, argv, runs_index);
+    }
 
     Fmu plant = {0}, planner = {0};
     load(&plant, argv[i]);
@@ -297,10 +339,12 @@ int main(int argc, char **argv)
 
     check(&planner, planner.terminate(planner.c), "fmi2Terminate");
     check(&plant, plant.terminate(plant.c), "fmi2Terminate");
-    /* Free every instance while the interpreter is alive.  Do not dlclose(): the first
-     * pythonfmu library loaded owns the interpreter and calls Py_Finalize() from its ELF
-     * destructor; at process exit that runs after all instances are gone. */
     planner.free_instance(planner.c);
     plant.free_instance(plant.c);
+    if (dlclose(planner.lib) || dlclose(plant.lib)) die(2, "dlclose failed: %s", dlerror());
+    free(planner.xml);
+    free(plant.xml);
+    free((void *)planner.dir);
+    free((void *)plant.dir);
     return 0;
 }
