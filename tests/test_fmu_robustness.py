@@ -5,27 +5,26 @@ no NaN/inf on any output, and leaves another instance in the same process unaffe
 The matrix runs in a subprocess (this file run as a script, `--worker`), one closed loop per case, with
 a healthy reference pair (planner + plant) stepped interleaved with the case's instances in the same
 process. The pytest process only reads the JSON results, so even a crash of the host (after an
-fmi2Fatal, pythonfmu drops the Python instance and the next fmi2DoStep segfaults) would fail that case
+fmi2Fatal, the old wrapper dropped the Python instance and the next fmi2DoStep segfaulted) would fail that case
 instead of the session. The master is the one of the FMU contract: per communication point t, get the
 plant outputs → set the planner inputs → get a_cmd → set a_trolley → doStep planner, doStep plant.
 FMPy's FMU2Slave raises FMICallException on a status above fmi2Warning; the master catches it and reads
-`.status`. After a discarded step the master repairs the cause (valid inputs, the nominal step size)
-and retries the same step — a discarded step must leave the instance unchanged, so the repaired run
+`.status`. After a refused value or step the master repairs the cause (valid inputs, the nominal step
+size) and retries the same step — a refused call must leave the instance unchanged, so the repaired run
 must reproduce the nominal one exactly.
 
-Status mapping (pythonfmu 0.7 cannot return fmi2Error or fmi2Warning: an exception in a callback is
-fmi2Fatal and kills the instance, `do_step` returning False is fmi2Discard, every other callback's
-return value is ignored → fmi2OK; see fmu_src/fmi_table.py):
+Status mapping (the contract of docs/importing.md, fmu_src/runtime + fmu_src/fmi2_runtime.py):
 
-| case | call → status | why |
+| case | call -> status | why |
 |---|---|---|
-| invalid parameter (NaN, ±inf, 0/negative where > 0 is required, outside the declared [min, max]: shaper ∉ {1, 2, 3}, n_inputs ∉ 3..12, cycle_time ∉ [0, 1], plant \\|theta0\\| > π/2) | exitInitializationMode → OK + error log; every doStep → Discard + error log; getters → OK (start values) | fmi2Error is impossible; an exception would be Fatal (kills every instance's host); Discard is the honest "cannot advance" |
-| NaN/±inf planner input (a_ref, v_trolley, theta, dtheta) before, at and during braking; theta outside ±π/2 | getter a_cmd → OK (finite: a_ref/0 before, 0 at the unlatched e-stop, the plan during braking); doStep → Discard + error log; state unchanged | the step cannot be computed from that measurement; the master may retry |
-| NaN/±inf plant input a_trolley (any phase) | plant doStep → Discard + error log; state unchanged | same |
-| communication step 0, < 0, NaN, inf (any phase) | doStep → Discard (both FMUs) + error log | not a step |
-| huge step (100 s, longer than the whole stop) at the e-stop or while braking | planner doStep → Discard + error log | the command is held over the step: no part of the plan could be realised |
-| huge step before any e-stop | doStep → OK | nothing to control; the plant is exact for any step |
-| variable steps, e-stop chattering every step, e-stop at t = 0, at the last step, while standing, while reversing, payload swinging at standstill | every call → OK | regular operation |
+| invalid parameter (NaN, +-inf, 0/negative where > 0 is required, outside the declared [min, max]: shaper not in {1, 2, 3}, n_inputs not in 3..12, cycle_time not in [0, 1], plant \\|theta0\\| > pi/2) | fmi2SetReal/Integer -> Error + log naming the parameter and the value; the value is not taken (the start value stays); exitInitializationMode, doStep, getters -> OK | FMI 2.0: an illegal value is fmi2Error |
+| NaN/+-inf planner input (a_ref, v_trolley, theta, dtheta) before, at and during braking | fmi2SetReal -> Error + log; value not taken; the master's next valid set and step reproduce the nominal run | checked when set |
+| theta outside +-pi/2 (no declared range) | set OK; doStep -> Error + log; state unchanged; retry reproduces the nominal run | the step cannot be computed from that measurement |
+| NaN/+-inf plant input a_trolley (any phase) | fmi2SetReal -> Error + log; value not taken | same |
+| communication step 0, < 0, NaN, inf (any phase) | doStep -> Error (both FMUs) + log; state unchanged | not a step |
+| huge step (100 s, longer than the whole stop) at the e-stop or while braking | planner doStep -> Error + log; state unchanged | the command is held over the step: no part of the plan could be realised |
+| huge step before any e-stop | doStep -> OK | nothing to control; the plant is exact for any step |
+| variable steps, e-stop chattering every step, e-stop at t = 0, at the last step, while standing, while reversing, payload swinging at standstill | every call -> OK | regular operation |
 """
 from __future__ import annotations
 
@@ -47,7 +46,7 @@ BEFORE, AT, DURING = 5, int(round(T_ESTOP / H)), int(round(T_ESTOP / H)) + 15  #
 PLANT_OUT = ("x_trolley", "v_trolley", "theta", "dtheta", "x_payload", "v_payload")
 PLANNER_OUT = ("a_cmd", "stop_time", "safety_limit", "residual_swing")
 PLANNER_BOOL = ("braking", "plan_feasible")
-OK, DISCARD, FATAL = 0, 2, 4
+OK, DISCARD, ERROR, FATAL = 0, 2, 3, 4
 
 
 # =========================================================================================== the matrix
@@ -168,7 +167,7 @@ class Instance:
     def call(self, fname, *args):
         from fmpy.fmi1 import FMICallException
 
-        if self.dead:  # after fmi2Fatal no call is allowed (and pythonfmu would segfault)
+        if self.dead:  # after fmi2Fatal no call is allowed
             return FATAL, None
         try:
             return OK, getattr(self.fmu, fname)(*args)
@@ -229,13 +228,17 @@ class Loop:
                 self.nonfinite.append((where or f"t={self.t:.4f}", name, repr(v)))
         return dict(zip(PLANT_OUT, plant)), dict(zip(PLANNER_OUT + PLANNER_BOOL, planner + flags))
 
-    def command(self, overrides=None) -> float | None:
-        """Plant outputs → planner inputs (with overrides) → a_cmd."""
+    def set_inputs(self, overrides=None) -> int:
+        """Plant outputs -> planner inputs (with overrides); the worst status of the sets."""
         _, plant = self.pl.get(PLANT_OUT)
         inputs = dict(e_stop=bool(self.estop(self.k, self.t)), a_ref=self.a_ref, v_trolley=plant[1],
                       theta=plant[2], dtheta=plant[3])
         inputs.update(overrides or {})
-        self.pn.set(**inputs)
+        return self.pn.set(**inputs)
+
+    def command(self, overrides=None) -> float | None:
+        """Plant outputs -> planner inputs (with overrides) -> a_cmd."""
+        self.set_inputs(overrides)
         status, (a,) = self.pn.get(["a_cmd"])
         self.get_status = max(self.get_status, status)
         if a is None or not math.isfinite(a):
@@ -303,7 +306,11 @@ def run_case(world, case: dict) -> dict:
     out = dict(id=case["id"])
     if kind == "param":
         bad = world.instance(case["fmu"], "bad")
-        out["init_status"] = bad.init(**{case["name"]: case["value"]})
+        statuses = [bad.call("setupExperiment", None, 0.0)[0], bad.call("enterInitializationMode")[0]]
+        start = bad.get([case["name"]])[1][0]
+        out["set_status"] = bad.set(**{case["name"]: case["value"]})
+        out["after_set"], out["start"] = bad.get([case["name"]])[1][0], start
+        out["init_status"] = max(statuses + [bad.call("exitInitializationMode")[0]])
         init_messages = new_messages(bad, 0)
         steps = []
 
@@ -340,20 +347,23 @@ def run_case(world, case: dict) -> dict:
         m0, n0 = len(loop.pn.messages), len(loop.pl.messages)
         rec = dict(t=t)
         if kind == "planner_input":
-            rec["a_cmd"] = loop.command({case["name"]: case["value"]})
-            loop.pl.set(a_trolley=rec["a_cmd"])
-            rec["planner"], rec["plant"] = loop.pn.step(t, H), None
+            _, (before,) = loop.pn.get([case["name"]])
+            rec["set"] = loop.set_inputs({case["name"]: case["value"]})
+            _, (rec["after_set"],) = loop.pn.get([case["name"]])
+            rec["before_set"] = before
+            rec["a_cmd"], rec["planner"] = None, None
+            if rec["set"] == OK:            # a value the set cannot refuse (theta = 2): the step refuses it
+                rec["a_cmd"] = loop.command({case["name"]: case["value"]})
+                loop.pl.set(a_trolley=rec["a_cmd"])
+                rec["planner"] = loop.pn.step(t, H)
+            rec["plant"] = None
         elif kind == "plant_input":
-            a = loop.command()
-            loop.pl.set(a_trolley=case["value"])
-            rec["planner"] = loop.pn.step(t, H)
-            rec["plant"] = loop.pl.step(t, H)
-            rec["outputs_after"] = loop.read("after the discarded plant step")[0]
-            loop.pl.set(a_trolley=a)  # repair: retry the plant's step only (the planner's step is done)
-            rec["retry"] = loop.pl.step(t, H)
-            loop.trace.append((t, a))
-            loop.t += H
-            loop.k += 1
+            _, (before,) = loop.pl.get([case["name"]])
+            rec["set"] = loop.pl.set(a_trolley=case["value"])
+            _, (rec["after_set"],) = loop.pl.get([case["name"]])
+            rec["before_set"] = before
+            rec["outputs_after"] = loop.read("after the refused plant input")[0]
+            rec["retry"] = loop.advance(H)  # repair: the master sets a valid command and steps
         elif kind in ("step", "planner_step", "accepted_step"):
             a = loop.command()
             loop.pl.set(a_trolley=a)
@@ -488,16 +498,16 @@ PARAM_CASES = [c for c in CASES if c["kind"] == "param"]
 
 @pytest.mark.parametrize("case", PARAM_CASES, ids=[c["id"] for c in PARAM_CASES])
 def test_invalid_parameter(results, case):
-    """exitInitializationMode OK + error log naming the parameter and value; each doStep Discard + log."""
+    """The set is refused (fmi2Error) with a log naming the parameter and the value; the value is not
+    taken, so initialization and the steps run on the start value."""
     r = results[case["id"]]
     _assert_common(r, results["__baseline__"]["reference"])
-    assert r["init_status"] == OK
-    errors = [m for s, _, m in r["init_messages"] if s == 3]
+    assert r["set_status"] == ERROR
+    assert r["after_set"] == r["start"] and r["init_status"] == OK
+    errors = [m for s, _, m in r["init_messages"] if s == ERROR]
     assert errors and _named(errors[0], case["name"], case["value"]), r["init_messages"]
-    assert len(r["steps"]) == 3
-    for status, messages in r["steps"]:
-        assert status == DISCARD
-        assert any(_named(m, case["name"], case["value"]) for _, _, m in messages), messages
+    assert "value not taken" in errors[0]
+    assert [status for status, _ in r["steps"]] == [OK, OK, OK]
     assert all(math.isfinite(v) for v in r["outputs"].values()), r["outputs"]
 
 
@@ -506,22 +516,23 @@ INPUT_CASES = [c for c in CASES if c["kind"] in ("planner_input", "plant_input")
 
 @pytest.mark.parametrize("case", INPUT_CASES, ids=[c["id"] for c in INPUT_CASES])
 def test_invalid_input(results, nominal, case):
-    """The faulty step is discarded with a log naming the input and value, the instance is unchanged:
-    the master's retry with valid inputs reproduces the nominal run exactly."""
+    """A NaN/inf input is refused when set (fmi2Error, value not taken, log naming input and value); an
+    input without a declared range that the planner cannot use (theta = 2 rad) is refused by its doStep
+    (fmi2Error, state unchanged). Either way the master's retry with valid inputs reproduces the nominal
+    run exactly."""
     r = results[case["id"]]
     _assert_common(r, results["__baseline__"]["reference"])
     f = r["fault"]
     assert f is not None, "fault step never reached"
-    if case["kind"] == "planner_input":
-        assert f["planner"] == DISCARD and f["plant"] is None
-        assert any(_named(m, case["name"], case["value"]) for _, _, m in f["planner_messages"]), \
-            f["planner_messages"]
-        assert math.isfinite(f["a_cmd"])
+    messages = f["planner_messages"] if case["kind"] == "planner_input" else f["plant_messages"]
+    assert any(_named(m, case["name"], case["value"]) for _, _, m in messages), messages
+    if math.isfinite(case["value"]):         # theta = 2.0: accepted by the set, refused by the step
+        assert f["set"] == OK and f["planner"] == ERROR and math.isfinite(f["a_cmd"])
         if case["phase"] == "at":
             assert f["a_cmd"] == 0.0  # e-stop requested, not latched: never a_ref
     else:
-        assert f["planner"] == OK and f["plant"] == DISCARD and f["retry"] == OK
-        assert any(_named(m, case["name"], case["value"]) for _, _, m in f["plant_messages"]), f["plant_messages"]
+        assert f["set"] == ERROR and f["after_set"] == f["before_set"]
+        assert all(s == ERROR for s, _, _ in messages)
     assert f["retry"] in (OK, [OK, OK])
     assert r["trace"] == nominal["trace"]
     assert r["plant"] == nominal["plant"] and r["planner"] == nominal["planner"]
@@ -540,11 +551,11 @@ def test_communication_step(results, nominal, case):
         assert r["planner"]["braking"] is False and abs(r["plant"]["v_trolley"]) < 1e-9
         assert r["planner"]["residual_swing"] < 1e-9
         return
-    assert f["planner"] == DISCARD
+    assert f["planner"] == ERROR
     words = ("step size", repr(case["value"]))
     assert any(all(w in m for w in words) for _, _, m in f["planner_messages"]), f["planner_messages"]
     if case["kind"] == "step":
-        assert f["plant"] == DISCARD
+        assert f["plant"] == ERROR
         assert any(all(w in m for w in words) for _, _, m in f["plant_messages"]), f["plant_messages"]
     assert f["retry"] == [OK, OK]
     assert r["trace"] == nominal["trace"]

@@ -1,12 +1,12 @@
 """FMU life cycle through FMPy's low-level API, both FMUs, in one (sub)process:
 
 - 100 × instantiate → initialize → run a short e-stop → terminate → free: identical results every time;
-- fmi2Reset, then initialization again, reproduces the first run (pythonfmu's reset re-creates the Python
-  slave, so every variable is back to its class default and the parameters must be set again);
+- fmi2Reset, then initialization again, reproduces the first run (the reset re-creates the Python slave,
+  so every variable is back to its start value and the parameters must be set again; values can be read
+  again from initialization mode on, a get in the instantiated state is an fmi2Error);
 - two planner instances with different parameters, stepped interleaved, equal each one run alone;
-- FMU state get/set: only if modelDescription says canGetAndSetFMUstate (pythonfmu writes it only with
-  `--handle-state`, which build_fmu.py does not pass), else the flag is checked false and the round trip
-  is skipped.
+- FMU state get/set: only if modelDescription says canGetAndSetFMUstate (our FMUs do not), else the flag
+  is checked false and the round trip is skipped (tests/test_fmi_status.py checks the fmi2Error).
 
 Everything runs in a worker subprocess (this file as a script; the FMI driver is the one of
 test_fmu_robustness.py), so the pytest process never hosts the embedded slaves: FMPy's logger proxy is
@@ -25,7 +25,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_fmu_robustness import OK, PLANNER_BOOL, PLANNER_OUT, PLANT_OUT, Loop, World  # noqa: E402
+from test_fmu_robustness import ERROR, OK, PLANNER_BOOL, PLANNER_OUT, PLANT_OUT, Loop, World  # noqa: E402
 
 CYCLES = 100
 H, STEPS = 0.05, 50  # 2.5 s: an e-stop at 0.1 s and the whole stop (2.1 s; N = 3 steps, no LP)
@@ -74,14 +74,19 @@ def worker(fmu_dir: str, tmp: str, out_path: str) -> None:
     loop = Loop(world, "reset", PARAMS["planner"], PARAMS["plant"], estop=estop)
     first = run(loop)
     reset = [loop.pn.call("reset")[0], loop.pl.call("reset")[0]]
+    get_before_init = loop.pn.get(["L"])[0]
+    for inst in (loop.pn, loop.pl):
+        inst.call("setupExperiment", None, 0.0)
+        inst.call("enterInitializationMode")
     _, after_reset_pn = loop.pn.get(["L", "a_max"])
     _, after_reset_int = loop.pn.get(["n_inputs"])
     _, after_reset_pl = loop.pl.get(["L", "v0", "theta0"] + list(PLANT_OUT))
     _, after_reset_out = loop.pn.get(list(PLANNER_OUT) + list(PLANNER_BOOL))
-    reinit = [loop.pn.init(**PARAMS["planner"]), loop.pl.init(**PARAMS["plant"])]
+    reinit = [max(inst.set(**params), inst.call("exitInitializationMode")[0])
+              for inst, params in ((loop.pn, PARAMS["planner"]), (loop.pl, PARAMS["plant"]))]
     loop.t, loop.k, loop.trace = 0.0, 0, []
     second = run(loop)
-    out["reset"] = dict(first=first, second=second, reset=reset, reinit=reinit,
+    out["reset"] = dict(first=first, second=second, reset=reset, reinit=reinit, get_before_init=get_before_init,
                         planner_params_after_reset=after_reset_pn + after_reset_int,
                         plant_after_reset=after_reset_pl, planner_outputs_after_reset=after_reset_out,
                         close=loop.close())
@@ -138,7 +143,8 @@ def test_hundred_life_cycles_identical(lifecycle):
 def test_reset_then_reinitialize_reproduces_the_first_run(lifecycle):
     r = lifecycle["reset"]
     assert r["reset"] == [OK, OK] and r["reinit"] == [OK, OK] and r["close"] == [OK, OK]
-    # pythonfmu's reset re-creates the slave: class defaults again (L = 0.5, a_max = 0.9, N = 4; v0 = 0.27)
+    assert r["get_before_init"] == ERROR   # FMI 2.0: no fmi2GetReal in the instantiated state
+    # the reset re-creates the slave: start values again (L = 0.5, a_max = 0.9, N = 4; v0 = 0.27)
     assert r["planner_params_after_reset"] == [0.5, 0.9, 4]
     assert r["plant_after_reset"][:3] == [0.5, 0.27, 0.0]
     assert r["planner_outputs_after_reset"][0] == 0.0 and r["planner_outputs_after_reset"][-2] is False
@@ -172,13 +178,9 @@ def test_fmu_state_get_set(fmu_dir, model):
     cs = read_model_description(str(fmu_dir / f"{model}.fmu")).coSimulation
     if not cs.canGetAndSetFMUstate:
         assert cs.canSerializeFMUstate is False
-        pytest.skip(f"{model}: canGetAndSetFMUstate=false (pythonfmu needs --handle-state, and build_fmu.py "
-                    "does not pass it), so fmi2GetFMUstate/fmi2SetFMUstate may not be called")
-    # pythonfmu's FMU state is only the registered variables' values (Fmi2Slave._get_fmu_state calls the
-    # getters), not the controller / plant model objects behind them: it could not restore a run.
-    pytest.fail(f"{model} declares canGetAndSetFMUstate, but pythonfmu's state holds only the variables' values, "
-                "not the controller/plant model: give the slave its own _get_fmu_state/_set_fmu_state and add "
-                "the get → run → set → run round trip here")
+        pytest.skip(f"{model}: canGetAndSetFMUstate=false, so fmi2GetFMUstate/fmi2SetFMUstate may not be "
+                    "called (they return fmi2Error: tests/test_fmi_status.py)")
+    pytest.fail(f"{model} declares canGetAndSetFMUstate: add the get -> run -> set -> run round trip here")
 
 
 if __name__ == "__main__" and len(sys.argv) > 1 and sys.argv[1] == "--worker":
