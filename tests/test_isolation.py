@@ -1,0 +1,165 @@
+"""Several of our FMUs in one process, the way users run them, each instance on its own bundled code.
+
+* A second venv with only fmpy, numpy and scipy (no cranebrake install; created once and cached in
+  build/isolation-venv/): in ONE process `fmpy.simulate_fmu` straight from the .fmu files — plant,
+  planner, plant, planner, three rounds (simulate_fmu extracts to a temporary folder and deletes it
+  after each run) — every run equals its cross-check reference bit for bit.
+* Two CranePlant FMUs built from different copies of the tree (the second one's glue adds 1 m to
+  x_trolley), alternately in the same process: each gives its own result.
+* In this project's venv, where `cranebrake` is installed (editable) and imported before the FMU: the
+  running instance's library modules are the ones in the FMU's extraction folder, under the FMU's
+  private package name; `sys.modules["cranebrake"]` is untouched, and freeing the instance forgets them.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+import venv
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("fmpy")
+
+ROOT = Path(__file__).resolve().parents[1]
+VENV = ROOT / "build" / "isolation-venv"
+PACKAGES = ("fmpy", "numpy", "scipy")
+MODELS = ("CranePlant", "CraneBrakePlanner")
+ROUNDS = 3
+
+
+def _venv_python() -> Path:
+    return VENV / "bin" / "python"
+
+
+@pytest.fixture(scope="session")
+def isolation_python() -> Path:
+    """build/isolation-venv: fmpy, numpy, scipy only (the versions of this venv, from pip's cache)."""
+    python = _venv_python()
+    stamp = VENV / ".ready"
+    if not stamp.exists():
+        shutil.rmtree(VENV, ignore_errors=True)
+        venv.EnvBuilder(with_pip=True, clear=True).create(VENV)
+        import fmpy, numpy, scipy  # noqa: E401 - pin what this venv runs
+        pins = [f"fmpy=={fmpy.__version__}", f"numpy=={numpy.__version__}", f"scipy=={scipy.__version__}"]
+        proc = subprocess.run([str(python), "-m", "pip", "install", "--quiet", *pins],
+                              capture_output=True, text=True, timeout=1800)
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        stamp.write_text("\n".join(pins) + "\n")
+    check = subprocess.run([str(python), "-c", "import cranebrake"], capture_output=True, text=True, cwd=VENV)
+    assert check.returncode != 0, "the isolation venv must not have cranebrake installed"
+    return python
+
+
+SIMULATE_ROUNDS = r'''
+import json, sys
+from fmpy import simulate_fmu
+from fmpy.util import read_csv
+build, rounds = sys.argv[1], int(sys.argv[2])
+out = []
+for r in range(rounds):
+    for model in ("CranePlant", "CraneBrakePlanner"):
+        folder = f"{build}/cross-check/{model}"
+        signals = read_csv(f"{folder}/{model}_in.csv")
+        ref = read_csv(f"{folder}/{model}_ref.csv")
+        res = simulate_fmu(f"{build}/{model}.fmu", start_time=0.0, stop_time=4.0, output_interval=0.001,
+                           input=signals, output=[n for n in ref.dtype.names if n != "time"])
+        equal = len(res) == len(ref) and all((res[n] == ref[n]).all() for n in ref.dtype.names)
+        out.append(dict(round=r, model=model, equal=bool(equal), samples=len(res)))
+print(json.dumps(out))
+'''
+
+
+def test_simulate_fmu_rounds_in_one_process(isolation_python, fmu_build):
+    proc = subprocess.run([str(isolation_python), "-c", SIMULATE_ROUNDS, str(fmu_build), str(ROUNDS)],
+                          capture_output=True, text=True, timeout=1800, cwd=fmu_build)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    runs = json.loads(proc.stdout)
+    assert [(r["round"], r["model"]) for r in runs] == [(k, m) for k in range(ROUNDS) for m in MODELS]
+    assert all(r["equal"] and r["samples"] == 4001 for r in runs), runs
+
+
+@pytest.fixture(scope="module")
+def other_plant(tmp_path_factory) -> Path:
+    """CranePlant.fmu from a copy of the tree whose glue reports x_trolley + 1 m (a detectable difference)."""
+    tree = tmp_path_factory.mktemp("other_tree")
+    for item in ("build_fmu.py", "fmu_packaging.py", "pyproject.toml", "cranebrake", "fmu_src", "ssp"):
+        src = ROOT / item
+        (shutil.copytree if src.is_dir() else shutil.copyfile)(src, tree / item)
+    glue = tree / "fmu_src" / "CranePlant.py"
+    text = glue.read_text()
+    marker = "         self.v_payload) = model.output_values()\n"
+    assert marker in text
+    glue.write_text(text.replace(marker, marker + "        self.x_trolley += 1.0\n"))
+    out = tree / "out"
+    proc = subprocess.run([sys.executable, str(tree / "build_fmu.py"), "--build-dir", str(out), "--only",
+                           "CranePlant", "--no-ssp"], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return out / "CranePlant.fmu"
+
+
+TWO_BUILDS = r'''
+import json, sys
+from fmpy import simulate_fmu
+from fmpy.util import read_csv
+ours, other, folder, rounds = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
+signals = read_csv(f"{folder}/CranePlant_in.csv")
+ref = read_csv(f"{folder}/CranePlant_ref.csv")
+out = []
+for r in range(rounds):
+    for name, fmu, offset in (("ours", ours, 0.0), ("other", other, 1.0)):
+        res = simulate_fmu(fmu, stop_time=4.0, output_interval=0.001, input=signals, output=["x_trolley", "v_trolley"])
+        out.append(dict(name=name, x=bool((res["x_trolley"] == ref["x_trolley"] + offset).all()),
+                        v=bool((res["v_trolley"] == ref["v_trolley"]).all())))
+print(json.dumps(out))
+'''
+
+
+def test_two_builds_in_one_process(isolation_python, fmu_build, other_plant):
+    folder = fmu_build / "cross-check" / "CranePlant"
+    proc = subprocess.run([str(isolation_python), "-c", TWO_BUILDS, str(fmu_build / "CranePlant.fmu"),
+                           str(other_plant), str(folder), "2"], capture_output=True, text=True, timeout=1800,
+                          cwd=fmu_build)   # not the source tree: nothing named cranebrake on sys.path
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    runs = json.loads(proc.stdout)
+    assert [r["name"] for r in runs] == ["ours", "other"] * 2
+    assert all(r["x"] and r["v"] for r in runs), runs
+
+
+BUNDLED_MODULES = r'''
+import json, sys
+import cranebrake.plant as installed             # the project's own install, imported first
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+fmu = sys.argv[1]
+md = read_model_description(fmu)
+unzipdir = extract(fmu)
+slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName="plant")
+before = {k for k in sys.modules if k == "cranebrake" or k.startswith("cranebrake.")}
+slave.instantiate()
+private = {k: getattr(m, "__file__", None) for k, m in sys.modules.items() if k.startswith("_cranebrake_fmu_")}
+after = {k for k in sys.modules if k == "cranebrake" or k.startswith("cranebrake.")}
+slave.setupExperiment(startTime=0.0)
+slave.enterInitializationMode(); slave.exitInitializationMode(); slave.doStep(0.0, 0.01)
+slave.terminate(); slave.freeInstance()
+left = [k for k in sys.modules if k.startswith("_cranebrake_fmu_")]
+print(json.dumps(dict(unzipdir=str(unzipdir), private=private, same_installed=sys.modules["cranebrake.plant"] is installed,
+                      installed_file=installed.__file__, before=sorted(before), after=sorted(after), left=left)))
+'''
+
+
+def test_bundled_library_is_the_running_one(fmu_build):
+    proc = subprocess.run([sys.executable, "-c", BUNDLED_MODULES, str(fmu_build / "CranePlant.fmu")],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    r = json.loads(proc.stdout)
+    unzipdir = Path(r["unzipdir"]).resolve()
+    plant = [f for k, f in r["private"].items() if k.endswith(".cranebrake.plant")]
+    assert len(plant) == 1 and Path(plant[0]).resolve().is_relative_to(unzipdir), r["private"]
+    assert all(Path(f).resolve().is_relative_to(unzipdir) for f in r["private"].values() if f), r["private"]
+    assert Path(r["installed_file"]).resolve() == (ROOT / "cranebrake" / "plant.py").resolve()
+    assert r["same_installed"] and r["before"] == r["after"], (r["before"], r["after"])
+    assert r["left"] == []
