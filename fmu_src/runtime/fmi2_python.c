@@ -348,7 +348,7 @@ void fmi2FreeInstance(fmi2Component component)
 {
     Instance *c = component;
     if (!c) return;
-    if (c->state != FATAL) call(c, "fmi2FreeInstance", c->free, "()");
+    call(c, "fmi2FreeInstance", c->free, "()");    /* forget the bundled modules, even after a fatal error */
     PyGILState_STATE gil = py.GILStateEnsure();
     drop_python(c);
     py.GILStateRelease(gil);
