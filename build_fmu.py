@@ -7,20 +7,20 @@ Usage::
     .venv/bin/python build_fmu.py --only CranePlant --no-ssp
     .venv/bin/python build_fmu.py --build-dir /tmp/out --validate
 
-For every script in ``FMU_SCRIPTS`` that exists:
+For every script in ``FMU_SCRIPTS`` that exists (see ``fmu_packaging.py``):
 
-1. ``pythonfmu.FmuBuilder.build_FMU`` with ``needsExecutionTool=false``
-   (= ``--no-external-tool``), bundling the ``cranebrake`` package as a
-   project file (``resources/cranebrake/``) so the FMU runs on hosts that
-   have numpy/scipy but not cranebrake, plus the shared helper modules in
-   ``fmu_src/`` that are not FMU scripts (e.g. ``fmi_table.py``);
-2. post-processing of ``modelDescription.xml`` inside the zip, driven by the
-   script's module-level ``VARIABLES`` table (the single place where unit,
-   description, min/max live) and optional ``DEFAULT_EXPERIMENT`` dict:
-   ``unit`` on every Real, ``<UnitDefinitions>`` with SI ``BaseUnit``
-   exponents, ``min``/``max``, ``description`` on every variable,
-   ``<DefaultExperiment>``, Boolean inputs/outputs ``variability="discrete"``,
-   outputs ``initial="exact"``; plus ``resources/requirements.txt``.
+1. the bundle ``resources/cranebrake_fmu/``: the glue script, the runtime (``fmu_src/fmi2_runtime.py``,
+   ``fmu_src/fmi_table.py``), ``fmu_src/bundle_init.py`` as ``__init__.py`` and the modules of the
+   ``cranebrake`` package the glue imports (relative imports), so the FMU runs on hosts that have
+   numpy/scipy but not cranebrake; plus ``resources/requirements.txt`` (:func:`extra_fmu_files`);
+2. ``modelDescription.xml`` written from the script's module-level ``VARIABLES`` table (the single
+   place where unit, description, min/max live; value reference = position in the table) and optional
+   ``DEFAULT_EXPERIMENT`` dict, with the start values of a fresh slave: ``unit`` on every Real,
+   ``<UnitDefinitions>`` with SI ``BaseUnit`` exponents, ``min``/``max``, ``description`` on every
+   variable, ``<DefaultExperiment>``, Boolean inputs/outputs ``variability="discrete"``, outputs
+   ``initial="exact"``, the package version, author, copyright and license; the GUID is a hash of the
+   description and the code (reproducible builds);
+3. ``binaries/linux64/<Model>.so`` compiled from ``fmu_src/runtime/*.c`` with the system C compiler.
 
 Then ``ssp/SystemStructure.ssd`` + the FMUs it references are packed into
 ``build/CraneBrake.ssp`` (skipped, with a message, while an FMU is missing).
@@ -33,12 +33,10 @@ are written to ``build/cross-check/<Model>/``: ``<Model>.fmu``,
 from ``fmpy.simulate_fmu``) and ``<Model>_ref.opt`` (StartTime, StopTime,
 StepSize, RelTol); see :func:`write_cross_check`.
 
-FMU script contract (see ``fmu_src/CranePlant.py``): one ``Fmi2Slave``
-subclass named like the file (the class name is the model identifier; keep
-script names unique across FMUs, pythonfmu imports the script as a top-level
-module and Python caches modules per process by name), ``VARIABLES`` =
-``{name: {type, causality, variability, [initial], [start], [unit], [min],
-[max], description}}``.
+FMU script contract (see ``fmu_src/CranePlant.py``): one ``fmi_table.TableSlave`` subclass named
+like the file (the class name is the model identifier), importing the library relatively
+(``from .cranebrake.plant import ...``), ``VARIABLES`` = ``{name: {type, causality, variability,
+[initial], [start], [unit], [min], [max], description}}``.
 """
 from __future__ import annotations
 

@@ -391,7 +391,7 @@ class _Fmu:
                 raise ValueError(f"{self.name}: cannot set {vtype} variables")
 
     def restart(self) -> None:
-        """Back to the instantiated state: fmi2Reset (pythonfmu re-creates the slave object, so every
+        """Back to the instantiated state: fmi2Reset (the FMU re-creates its slave object, so every
         parameter is back at its class default), or a fresh instance if the reset fails."""
         from fmpy.fmi1 import FMICallException
 
@@ -477,8 +477,8 @@ class CosimSession:
     ...     for s in scenarios:
     ...         metrics = session.run(s).metrics()
 
-    Between runs both instances go through fmi2Reset and get *every* parameter again (pythonfmu's
-    reset restores the class defaults). One run at a time per session; several sessions may coexist
+    Between runs both instances go through fmi2Reset and get *every* parameter again (the FMU's
+    reset restores the start values). One run at a time per session; several sessions may coexist
     in one process (each has its own instances) and may be advanced interleaved (:meth:`start`).
     A failed step (fmi2Discard/Error/Fatal) raises :class:`CosimError` with the FMU's log messages;
     the session stays usable (the next run resets, or re-instantiates, the instances).

@@ -1,7 +1,7 @@
 """Run the CraneBrake SSP (or any SSP, or loose FMUs) with libcosim via ``libcosimpy``.
 
 What libcosimpy 0.0.6 offers, as used here (findings from its source and from
-running the pythonfmu-built FMUs):
+running our FMUs):
 
 * ``CosimExecution.from_ssp_file(path, step_size_ns)`` accepts a packed
   ``.ssp`` zip, an SSP *directory*, or a ``SystemStructure.ssd`` path; it
@@ -13,9 +13,9 @@ running the pythonfmu-built FMUs):
 * FMUs can also be loaded without an SSP: ``CosimExecution.from_step_size`` +
   ``add_local_slave(CosimLocalSlave(fmu, name))`` + ``connect_*_variables``
   (see :func:`build_execution_from_fmus`).
-* pythonfmu FMUs load fine (the FMU's binary attaches to the running
-  interpreter); several instances of the same FMU, and different pythonfmu
-  FMUs, coexist in one process.
+* our FMUs load fine (the FMU's binary attaches to the running
+  interpreter); several instances of the same FMU, and different FMUs,
+  coexist in one process.
 * Times are int64 **nanoseconds**.  The fixed-step master steps all slaves
   in parallel (Jacobi: an input sees the other slave's output from the
   previous communication point) and transfers connections once during
