@@ -28,16 +28,21 @@ _CATEGORY = {OK: b"logAll", WARNING: b"logStatusWarning", DISCARD: b"logStatusDi
 
 
 class _Arrays:
-    """ctypes array types by length (the host's few array sizes are created once)."""
+    """ctypes views of the host's arrays, cached by (address, length): masters reuse a few buffers. A
+    view does not own its memory and is only read or written during a call, while the host guarantees
+    the array (FMI 2.0); a stale view of memory the host has freed is never touched."""
 
     def __init__(self, element):
-        self.element, self.types = element, {}
+        self.element, self.views = element, {}
 
     def at(self, address: int, n: int):
-        kind = self.types.get(n)
-        if kind is None:
-            kind = self.types[n] = self.element * n
-        return kind.from_address(address)
+        key = (address, n)
+        view = self.views.get(key)
+        if view is None:
+            if len(self.views) > 256:
+                self.views.clear()
+            view = self.views[key] = (self.element * n).from_address(address)
+        return view
 
 
 _VR_ARRAYS = _Arrays(_VR)
@@ -91,7 +96,6 @@ class Runtime:
 
     # -- values ----------------------------------------------------------------------------------
     def get(self, kind: int, vr_address: int, n: int, value_address: int) -> int:
-        function = "Get" + KINDS[kind]
         try:
             vrs = _VR_ARRAYS.at(vr_address, n)
             out = _VALUE_ARRAYS[kind].at(value_address, n)
@@ -100,7 +104,7 @@ class Runtime:
             for i in range(n):
                 reader = readers.get(vrs[i])
                 if reader is None:
-                    return self._wrong_vr(function, kind, vrs[i])
+                    return self._wrong_vr("Get" + KINDS[kind], kind, vrs[i])
                 name, getter = reader
                 value = getter() if getter is not None else getattr(slave, name)
                 if kind == 0:
@@ -108,17 +112,16 @@ class Runtime:
                         self._last_real[vrs[i]] = value
                     else:   # never hand out NaN/inf: the last valid value, and say so
                         last = self._last_real.get(vrs[i], 0.0)
-                        status = self._rejected(function, f"output {name} = {value!r} is not finite: "
+                        status = self._rejected("Get" + KINDS[kind], f"output {name} = {value!r} is not finite: "
                                                           f"kept {last!r}")
                         value = last
                 out[i] = value
             return status
         except Exception as exc:  # noqa: BLE001
-            return self._broken(function, exc)
+            return self._broken("Get" + KINDS[kind], exc)
 
     def set(self, kind: int, vr_address: int, n: int, value_address: int, running: int) -> int:
         """All values or none: each is checked (type, may it be set now, finite, [min, max]) first."""
-        function = "Set" + KINDS[kind]
         try:
             vrs = _VR_ARRAYS.at(vr_address, n)
             values = _VALUE_ARRAYS[kind].at(value_address, n)
@@ -127,19 +130,19 @@ class Runtime:
             for i in range(n):
                 writer = writers.get(vrs[i])
                 if writer is None:
-                    return self._wrong_vr(function, kind, vrs[i])
+                    return self._wrong_vr("Set" + KINDS[kind], kind, vrs[i])
                 name, check = writer
                 value = values[i]
                 problem = check(value, running)
                 if problem:
-                    return self._rejected(function, problem)
+                    return self._rejected("Set" + KINDS[kind], problem)
                 accepted.append((name, value))
             slave = self.slave
             for name, value in accepted:
                 setattr(slave, name, bool(value) if kind == 2 else value)
             return OK
         except Exception as exc:  # noqa: BLE001
-            return self._broken(function, exc)
+            return self._broken("Set" + KINDS[kind], exc)
 
     # -- life cycle --------------------------------------------------------------------------------
     def setup_experiment(self, tolerance_defined, tolerance, start, stop_defined, stop) -> int:

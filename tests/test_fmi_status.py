@@ -144,6 +144,22 @@ def worker(fmu_dir: str, tmp: str, out_path: str) -> None:
     q.call("terminate")
     out["reset_free"] = q.call("freeInstance")[0]
 
+    # -- a parameter set the model rejects at fmi2ExitInitializationMode: the error state -----------------
+    e = new("CranePlant", "exit_error")
+    e.call("setupExperiment", None, 0.0)
+    e.call("enterInitializationMode")
+    glue = [m for k, m in sys.modules.items() if k.startswith("_cranebrake_fmu_CranePlant_") and k.endswith(".CranePlant")]
+    assert len(glue) == 1, glue
+
+    def reject(self):
+        raise ValueError("invalid parameter: L = 0.5 and g = 9.81 rejected by the test")
+    glue[0].CranePlant.exit_initialization_mode = reject
+    out["exit_error"] = _check(e, "exitInitializationMode", "exitInitializationMode")
+    out["exit_error_step"] = _check(e, "doStep in the error state", "doStep", 0.0, 0.01)
+    out["exit_error_get"] = _check(e, "getReal in the error state", "getReal", [e.vr["x_trolley"]])
+    out["exit_error_reset"] = e.call("reset")[0]
+    e.call("freeInstance")
+
     # -- fatal: an exception the glue did not expect, and a broken runtime object -------------------------
     for key, target in (("fatal_glue", "glue"), ("fatal_runtime", "runtime")):
         f = new("CranePlant", key)
@@ -243,6 +259,12 @@ def test_invalid_parameter_values(status):
     _error(status["param_inf"], "fmi2SetReal", "theta0 = inf", "not finite")
 
 
+def test_parameter_set_rejected_at_exit_initialization(status):
+    _error(status["exit_error"], "fmi2ExitInitializationMode", "invalid parameter", "L = 0.5")
+    _error(status["exit_error_step"], "fmi2DoStep", "state error", "fmi2ExitInitializationMode failed")
+    assert status["exit_error_get"]["status"] == OK and status["exit_error_reset"] == OK
+
+
 def test_invalid_input_value_is_not_taken(status):
     _error(status["input_nan"], "fmi2SetReal", "v_trolley = nan", "value not taken")
     assert status["v_after_nan"] == [0.0]
@@ -303,7 +325,8 @@ ROWS = {
     "unknown value reference": "test_unknown_or_wrong_type_value_reference",
     "setting a variable that may not be set now": "test_variable_that_may_not_be_set_now",
     "a call in the wrong state": "test_call_in_the_wrong_state",
-    "NaN / inf / out-of-[min,max] parameter": "test_invalid_parameter_values",
+    "NaN / inf / out-of-[min,max] parameter": ["test_invalid_parameter_values",
+                                               "test_parameter_set_rejected_at_exit_initialization"],
     "NaN / inf / out-of-range input value": "test_invalid_input_value_is_not_taken",
     "communication step size not finite or <= 0": "test_bad_step_size_leaves_the_state_unchanged",
     "an optional capability the FMU does not declare": "test_optional_capabilities_not_declared",
@@ -332,7 +355,7 @@ def test_docs_status_table_matches_the_tested_rows():
     for case, returns in rows:
         key = next((k for k in ROWS if case.startswith(k)), None)
         assert key is not None, f"docs row {case!r} has no test in tests/test_fmi_status.py"
-        assert ROWS[key] in globals()
+        assert all(name in globals() for name in ([ROWS[key]] if isinstance(ROWS[key], str) else ROWS[key]))
         assert re.match(r"(fmi2OK|fmi2Error|fmi2Fatal|NULL)\b", returns), returns
     expected = {"success": "fmi2OK", "the embedded Python runtime itself is broken": "fmi2Fatal",
                 "fmi2Instantiate fails": "NULL", "fmi2Terminate / fmi2FreeInstance / fmi2Reset": "fmi2OK"}
