@@ -113,20 +113,20 @@ static fmi2Status call(Instance *c, const char *function, PyObject *method, cons
     va_end(ap);
     PyObject *result = args ? py.CallObject(method, args) : NULL;
     long status = result ? py.LongAsLong(result) : -1;
-    if (status < fmi2OK || status > fmi2Pending || py.ErrOccurred()) {
+    int broken = status < fmi2OK || status > fmi2Pending || py.ErrOccurred();
+    if (broken) {
         char text[512] = "no exception";
         if (py.ErrOccurred()) py_error_text(text, sizeof text);
         snprintf(c->reason, sizeof c->reason, "%s: the embedded Python runtime failed: %s", function, text);
         status = fmi2Fatal;
+    } else if (status == fmi2Fatal) {      /* the runtime caught an unexpected exception and logged it */
+        snprintf(c->reason, sizeof c->reason, "%s: unexpected exception in the model (see the log)", function);
     }
     if (result) py.DecRef(result);
     if (args) py.DecRef(args);
     py.GILStateRelease(gil);
-    if (status == fmi2Fatal) {
-        if (c->state != FATAL && !*c->reason) snprintf(c->reason, sizeof c->reason, "%s: fatal", function);
-        logf_(c, fmi2Fatal, "%s", c->reason);
-        c->state = FATAL;
-    }
+    if (broken) logf_(c, fmi2Fatal, "%s", c->reason);
+    if (status == fmi2Fatal) c->state = FATAL;
     return (fmi2Status)status;
 }
 
