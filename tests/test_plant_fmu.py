@@ -1,7 +1,7 @@
 """CranePlant FMU: build, validation, accuracy, initial outputs, instances, errors.
 
 The FMU is built once per session with ``build_fmu.py`` (in a subprocess, so
-this process' module cache is not touched by pythonfmu's builder).
+this process' module cache is not touched by the build).
 """
 from __future__ import annotations
 
@@ -19,7 +19,6 @@ import pytest
 from scipy.integrate import solve_ivp
 
 fmpy = pytest.importorskip("fmpy")
-pytest.importorskip("pythonfmu")
 
 from fmpy import extract, read_model_description  # noqa: E402
 from fmpy.fmi1 import FMICallException  # noqa: E402
@@ -30,7 +29,7 @@ from fmpy.fmi2 import (  # noqa: E402
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
-    fmi2Discard,
+    fmi2Error,
     free,
 )
 
@@ -201,8 +200,13 @@ def test_model_description_metadata(plant_fmu, model_description):
         names = set(z.namelist())
         reqs = z.read("resources/requirements.txt").decode()
         root = ET.fromstring(z.read("modelDescription.xml"))
-    assert "resources/cranebrake/plant.py" in names
-    assert "resources/CranePlant.py" in names
+    assert "resources/cranebrake_fmu/cranebrake/plant.py" in names
+    assert "resources/cranebrake_fmu/CranePlant.py" in names
+    # only the modules it runs: no CLI, no plots (matplotlib), no planner glue or controller
+    for absent in ("cli.py", "plots.py", "controller.py", "verify.py"):
+        assert f"resources/cranebrake_fmu/cranebrake/{absent}" not in names, absent
+    assert "resources/cranebrake_fmu/CraneBrakePlanner.py" not in names
+    assert root.get("version") and root.get("license") == "MIT" and root.get("copyright")
     assert not any("__pycache__" in n for n in names)
     assert "numpy" in reqs and "scipy" in reqs
     ubm = {u.get("name"): u.find("BaseUnit").attrib for u in root.find("UnitDefinitions")}
@@ -302,44 +306,55 @@ def test_two_instances_in_one_process_are_independent(plant_unzipped, model_desc
 ])
 def test_bad_parameter_reports_error_without_crash(plant_unzipped, model_description,
                                                    name, value):
+    """fmi2SetReal refuses the value (fmi2Error, logged with name and value); the start value stays."""
     inst = Instance(plant_unzipped, model_description, f"bad_{name}")
-    inst.init(**{name: value})  # exitInitializationMode itself returns fmi2OK
-    out0 = inst.outputs()
-    assert np.all(np.isfinite(out0))
+    with pytest.raises(FMICallException) as exc:
+        inst.init(**{name: value})
+    assert exc.value.status == fmi2Error
     errors = [m for s, _, m in inst.messages if s == 3]  # fmi2Error
     assert errors, inst.messages
     assert name in errors[0] and repr(value) in errors[0], errors[0]
-    with pytest.raises(FMICallException) as exc:
-        inst.step(0.1, 1e-3)
-    assert exc.value.status == fmi2Discard
+    start = next(v.start for v in model_description.modelVariables if v.name == name)
+    assert inst.fmu.getReal([inst.vr[name]]) == [float(start)]
+    inst.fmu.exitInitializationMode()                  # initialization goes on with the start value
+    out0 = inst.outputs()
+    assert np.all(np.isfinite(out0))
+    inst.step(0.1, 1e-3)
     assert np.all(np.isfinite(inst.outputs()))
-    np.testing.assert_array_equal(inst.outputs(), out0)
     inst.close()
 
 
-def test_non_finite_input_discards_step_and_keeps_outputs(plant_unzipped, model_description):
+def test_non_finite_input_is_refused_and_keeps_outputs(plant_unzipped, model_description):
     inst = Instance(plant_unzipped, model_description, "nan_input").init()
     inst.step(0.5, 1e-2)
     before = inst.outputs()
     with pytest.raises(FMICallException) as exc:
-        inst.step(float("nan"), 1e-2)
-    assert exc.value.status == fmi2Discard
+        inst.step(float("nan"), 1e-2)                  # refused by fmi2SetReal: no step taken
+    assert exc.value.status == fmi2Error
     assert any("a_trolley" in m and "nan" in m for s, _, m in inst.messages if s == 3)
     np.testing.assert_array_equal(inst.outputs(), before)
-    inst.time -= 1e-2  # the discarded step did not advance
+    assert inst.fmu.getReal([inst.vr["a_trolley"]]) == [0.5]   # the value was not taken
+    inst.time -= 1e-2  # the refused step did not advance
     inst.step(-0.5, 1e-2)  # the instance is still usable
     assert np.all(np.isfinite(inst.outputs()))
     inst.close()
 
 
 def test_fmu_runs_with_bundled_cranebrake(plant_fmu, tmp_path):
-    """In a fresh process the FMU imports the cranebrake copy from its resources/."""
+    """In a fresh process the FMU runs the cranebrake copy from its resources/ (under its private
+    package name: nothing named `cranebrake` is imported, and nothing is left once it is freed)."""
     script = textwrap.dedent(f"""
         import sys
         from fmpy import extract, simulate_fmu
         d = extract({str(plant_fmu)!r}, unzipdir={str(tmp_path / 'u')!r})
-        res = simulate_fmu(d, stop_time=0.1, step_size=0.01)
-        print(sys.modules['cranebrake.plant'].__file__)
+        seen = []
+        def step_finished(time, recorder):
+            seen.extend(m.__file__ for k, m in sys.modules.items() if k.endswith(".cranebrake.plant"))
+            return True
+        res = simulate_fmu(d, stop_time=0.1, output_interval=0.01, step_finished=step_finished)
+        assert not any(k == "cranebrake" or k.startswith("cranebrake.") for k in sys.modules)
+        assert not any(k.startswith("_cranebrake_fmu_") for k in sys.modules)
+        print(seen[0])
         print(res['v_trolley'][-1])
     """)
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
