@@ -141,8 +141,9 @@ def test_nonlinear_plant_stops_with_small_swing(session):
 
 @pytest.mark.parametrize("params,word", [({"plant.damping": -1.0}, "damping"),
                                          ({"planner.n_inputs": 2}, "n_inputs")])
-def test_failed_step_raises_with_the_fmu_log(session, params, word):
-    with pytest.raises(CosimError, match="Discard") as info:
+def test_bad_parameter_raises_with_the_fmu_log(session, params, word):
+    """The FMU refuses the value (fmi2Error, its log names the parameter and the value)."""
+    with pytest.raises(CosimError, match="fmi2Error during initialisation") as info:
         session.run(Scenario(step=0.01), parameters=params)
     assert word in str(info.value)
     assert session.run(Scenario(step=0.01)).metrics()["residual_swing_amplitude"] <= AT_REST  # still usable
