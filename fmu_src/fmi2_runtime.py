@@ -17,8 +17,9 @@ from __future__ import annotations
 import ctypes
 import math
 
+from .fmi_table import KINDS     # the value kinds in the order the C side numbers them
+
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
-KINDS = ("Real", "Integer", "Boolean")
 _CTYPES = (ctypes.c_double, ctypes.c_int, ctypes.c_int)     # fmi2Real, fmi2Integer, fmi2Boolean
 _VR = ctypes.c_uint                                          # fmi2ValueReference
 PREFIX = "fmi2"
