@@ -127,20 +127,16 @@ class Runtime:
             vrs = _VR_ARRAYS.at(vr_address, n)
             values = _VALUE_ARRAYS[kind].at(value_address, n)
             writers = self._writers[kind]
-            accepted = []
-            for i in range(n):
+            for i in range(n):                        # check every value first: all or nothing
                 writer = writers.get(vrs[i])
                 if writer is None:
                     return self._wrong_vr("Set" + KINDS[kind], kind, vrs[i])
-                name, check = writer
-                value = values[i]
-                problem = check(value, running)
+                problem = writer[1](values[i], running)
                 if problem:
                     return self._rejected("Set" + KINDS[kind], problem)
-                accepted.append((name, value))
             slave = self.slave
-            for name, value in accepted:
-                setattr(slave, name, bool(value) if kind == 2 else value)
+            for i in range(n):
+                setattr(slave, writers[vrs[i]][0], bool(values[i]) if kind == 2 else values[i])
             return OK
         except Exception as exc:  # noqa: BLE001
             return self._broken("Set" + KINDS[kind], exc)

@@ -111,22 +111,35 @@ def _value_problem(name: str, spec: dict, value) -> str | None:
 
 
 def _checker(name: str, spec: dict):
-    """check(value, running) -> why the importer may not set `value` now, else None."""
+    """check(value, running) -> why the importer may not set `value` now, else None (specialised per
+    variable: the importer calls it for every value it sets)."""
     causality = spec["causality"]
     fixed = causality == "parameter" and spec.get("variability", "fixed") == "fixed"
-    settable = causality in ("parameter", "input")
-    lo, hi = spec.get("min"), spec.get("max")
+    lo = spec.get("min", -math.inf)
+    hi = spec.get("max", math.inf)
+    lo, hi = (-math.inf if lo is None else lo), (math.inf if hi is None else hi)
     real = spec["type"] == "Real"
 
-    def check(value, running):
-        if not settable:
-            return f"{name} is {'an' if causality[0] in 'aeiou' else 'a'} {causality} and cannot be set"
-        if fixed and running:
-            return f"{name} is a fixed parameter and cannot be set after initialization"
-        if real and not (-math.inf < value < math.inf):
-            return f"{_value_problem(name, spec, value)}: value not taken"
-        if (lo is not None and value < lo) or (hi is not None and value > hi):
-            return f"{_value_problem(name, spec, value)}: value not taken"
-        return None
+    def refused(value):
+        return f"{_value_problem(name, spec, value)}: value not taken"
 
-    return check
+    if causality not in ("parameter", "input"):
+        article = "an" if causality[0] in "aeiou" else "a"
+        return lambda value, running: f"{name} is {article} {causality} and cannot be set"
+    if spec["type"] == "Boolean":
+        if fixed:
+            return lambda value, running: (f"{name} is a fixed parameter and cannot be set after "
+                                           f"initialization") if running else None
+        return lambda value, running: None
+    if fixed:
+        def check(value, running):
+            if running:
+                return f"{name} is a fixed parameter and cannot be set after initialization"
+            if not (lo <= value <= hi) or (real and not -math.inf < value < math.inf):
+                return refused(value)
+            return None
+        return check
+    if real and lo == -math.inf and hi == math.inf:     # the usual input: any finite value
+        return lambda value, running: None if -math.inf < value < math.inf else refused(value)
+    return lambda value, running: (None if lo <= value <= hi and (not real or -math.inf < value < math.inf)
+                                   else refused(value))
