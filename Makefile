@@ -18,7 +18,8 @@ run: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
-# the long property run, one shard per core (SHARDS=n to choose), then the shards' records summed
+# the long property run, one shard per core (SHARDS=n to choose), then the shards' records summed;
+# the first shard also runs tests/test_chost.py's long tests (1000 C-host runs, valgrind: build/chost-long.json)
 SHARDS ?= $(shell nproc)
 test-long: $(STAMP)
 	mkdir -p build; rm -f build/property-stats/long-*.json
