@@ -50,7 +50,9 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-import fmu_packaging
+if str(Path(__file__).resolve().parent) not in sys.path:  # also when loaded by path (cranebrake cosim)
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+import fmu_packaging  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent
 FMU_SRC = ROOT / "fmu_src"
