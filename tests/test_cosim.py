@@ -295,3 +295,13 @@ def test_time_optimal_and_robust_through_the_fmu(session, shaper, inputs, robust
                                rtol=0, atol=AGREE)
     if shaper == "time-optimal":  # the physical limit: faster than the paper's families
         assert m["stop_time"] < plan_stop(Rig(0.5, 0.9), EStopState(0.27), "steps", 4, cycle_time=h).duration
+
+
+def test_cli_builds_the_fmus_into_a_fresh_folder(tmp_path):
+    """`cranebrake cosim --build-dir NEW` loads build_fmu.py by path and builds first (from any cwd)."""
+    exe = Path(sys.executable).parent / "cranebrake"
+    proc = subprocess.run([str(exe), "cosim", "--build-dir", str(tmp_path / "fresh"), "--json"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert json.loads(proc.stdout)["stop_time"] == pytest.approx(1.58)
+    assert (tmp_path / "fresh" / "CraneBrakePlanner.fmu").is_file()
