@@ -178,6 +178,26 @@ def test_python_without_numpy_and_scipy(chost_setup, tmp_path):
     assert "the FMU needs numpy>=1.26 and scipy>=1.11" in reason and str(bare / "bin" / "python") in reason
 
 
+def _fake_python(tmp_path, version: str, libpython: str) -> Path:
+    """An executable that answers the FMU's configuration query like a Python `version` whose
+    libpython is `libpython` ("" = a static build), without running any Python."""
+    fake = tmp_path / "python3"
+    fields = [version, libpython, "/base", "/prefix", "/prefix", str(fake), "/lib"]
+    fake.write_text("#!/bin/sh\nprintf '" + "\\0".join(fields) + "'\n")
+    fake.chmod(0o755)
+    return fake
+
+
+def test_static_python_is_named(chost_setup, tmp_path):
+    reason = _instantiate_failure(chost_setup, stripped_env(_fake_python(tmp_path, "3.11.7", "")))
+    assert "is not a shared-library build (no libpython)" in reason and str(tmp_path / "python3") in reason
+
+
+def test_too_old_python_is_named(chost_setup, tmp_path):
+    reason = _instantiate_failure(chost_setup, stripped_env(_fake_python(tmp_path, "3.10.12", "/x/libpython3.10.so")))
+    assert "is Python 3.10.12; the FMU needs Python >= 3.11" in reason, reason
+
+
 def test_system_python_without_numpy(chost_setup):
     """PATH=/usr/bin:/bin and no CRANEBRAKE_FMU_PYTHON: the system python3, here without numpy."""
     system = Path("/usr/bin/python3")
