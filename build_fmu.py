@@ -217,7 +217,7 @@ def build_fmu(script: Path, build_dir: Path) -> Path:
         (staged / "modelDescription.xml").write_bytes(model_description(model, slave_class, experiment, guid))
         fmu_packaging.compile_binary(model, guid, staged / "binaries" / "linux64" / f"{model}.so")
         with zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as z:
-            for path in sorted(p for p in staged.rglob("*") if p.is_file() and "__pycache__" not in p.parts):
+            for path in sorted(p for p in staged.rglob("*") if p.is_file()):
                 z.write(path, path.relative_to(staged).as_posix())
             for name, data in extra_fmu_files(model).items():
                 z.writestr(name, data)

@@ -15,6 +15,7 @@ import ast
 import hashlib
 import importlib.util
 import os
+import py_compile
 import shutil
 import subprocess
 import sys
@@ -82,12 +83,19 @@ def bundled_files(script: Path) -> dict[str, Path]:
 
 
 def stage_bundle(script: Path, dest: Path) -> Path:
-    """Copy the bundle of `script` to dest/cranebrake_fmu/; returns that folder."""
+    """Copy the bundle of `script` to dest/cranebrake_fmu/; returns that folder.
+
+    Every module is also compiled for this Python (``__pycache__/*.cpython-3XY.pyc``, checked-hash
+    pycs, PEP 552: valid whatever the file times after unzipping, ignored by other Python versions and
+    when the source changes), so an instance does not compile its bundle again (FMPy extracts every
+    ``simulate_fmu`` into a new folder)."""
     root = dest / PACKAGE
     for name, source in bundled_files(script).items():
         target = root / name
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(source, target)
+        py_compile.compile(str(target), cfile=importlib.util.cache_from_source(str(target)), doraise=True,
+                           invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
     return root
 
 

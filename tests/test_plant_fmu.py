@@ -207,7 +207,11 @@ def test_model_description_metadata(plant_fmu, model_description):
         assert f"resources/cranebrake_fmu/cranebrake/{absent}" not in names, absent
     assert "resources/cranebrake_fmu/CraneBrakePlanner.py" not in names
     assert root.get("version") and root.get("license") == "MIT" and root.get("copyright")
-    assert not any("__pycache__" in n for n in names)
+    # compiled modules: exactly one checked-hash pyc of the build's Python per bundled module
+    cache_tag = sys.implementation.cache_tag
+    sources = {n for n in names if n.endswith(".py")}
+    pycs = {n for n in names if "__pycache__" in n}
+    assert pycs == {f"{Path(n).parent.as_posix()}/__pycache__/{Path(n).stem}.{cache_tag}.pyc" for n in sources}
     assert "numpy" in reqs and "scipy" in reqs
     ubm = {u.get("name"): u.find("BaseUnit").attrib for u in root.find("UnitDefinitions")}
     assert ubm["m/s2"] == {"m": "1", "s": "-2"}
