@@ -1,10 +1,11 @@
 """An FMU's bundled Python code (resources/cranebrake_fmu/__init__.py, copied from fmu_src/bundle_init.py).
 
-The FMU binary loads this package once per instance under a unique module name
+The FMU binary loads this package once per resource folder under a unique module name
 (`_cranebrake_fmu_<model>_<uuid>`, never `cranebrake`), so FMUs of different builds run side by side
 in one interpreter, each with its own code, and an installed `cranebrake` neither shadows nor is
-shadowed by the bundled copy (the glue imports the library relatively: `.cranebrake`). `instantiate`
-imports every bundled module at once: nothing is read from the (possibly deleted) folder afterwards.
+shadowed by the bundled copy (the glue imports the library relatively: `.cranebrake`). `load` imports
+every bundled module at once: nothing is read from the (possibly deleted) folder afterwards. The live
+instances of one folder share the modules; `forget` drops them when the last one is freed.
 """
 from __future__ import annotations
 
@@ -25,14 +26,8 @@ def _import_all() -> None:
             importlib.import_module(".".join((__name__, *parts)))
 
 
-def _forget() -> None:
-    """Drop this package's modules from sys.modules (the instance that loaded them is freed)."""
-    for key in [k for k in sys.modules if k == __name__ or k.startswith(__name__ + ".")]:
-        del sys.modules[key]
-
-
-def instantiate(model: str, instance_name: str, log_address: int, instance_address: int):
-    """The runtime object of one instance of `model` (the class of that name in module `model`)."""
+def load() -> None:
+    """Import every bundled module now: nothing is read from the (possibly deleted) folder afterwards."""
     try:
         _import_all()
     except ImportError as exc:
@@ -40,7 +35,18 @@ def instantiate(model: str, instance_name: str, log_address: int, instance_addre
                           f"Python {sys.version.split()[0]}); install them there (pip install -r "
                           f"resources/requirements.txt) or set CRANEBRAKE_FMU_PYTHON to a python that has "
                           f"them") from None
+
+
+def forget() -> None:
+    """Drop this package's modules from sys.modules (the last instance that used them is freed)."""
+    for key in [k for k in sys.modules if k == __name__ or k.startswith(__name__ + ".")]:
+        del sys.modules[key]
+
+
+def instantiate(model: str, instance_name: str, log_address: int, instance_address: int, on_free):
+    """The runtime object of one instance of `model` (the class of that name in module `model`);
+    `on_free` is called when the instance is freed."""
     from .fmi2_runtime import Runtime
 
     slave_class = getattr(importlib.import_module(f"{__name__}.{model}"), model)
-    return Runtime(slave_class, instance_name, log_address, instance_address, on_free=_forget)
+    return Runtime(slave_class, instance_name, log_address, instance_address, on_free=on_free)

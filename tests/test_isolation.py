@@ -163,3 +163,40 @@ def test_bundled_library_is_the_running_one(fmu_build):
     assert Path(r["installed_file"]).resolve() == (ROOT / "cranebrake" / "plant.py").resolve()
     assert r["same_installed"] and r["before"] == r["after"], (r["before"], r["after"])
     assert r["left"] == []
+
+
+SHARING = r'''
+import json, sys
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+fmu = sys.argv[1]
+md = read_model_description(fmu)
+folders = [extract(fmu), extract(fmu)]
+def packages():
+    return sorted(k for k in sys.modules if k.startswith("_cranebrake_fmu_") and "." not in k)
+def new(folder, name):
+    s = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier="CranePlant", instanceName=name)
+    s.instantiate()
+    return s
+a, b = new(folders[0], "a"), new(folders[0], "b")
+same_folder = packages()
+c = new(folders[1], "c")
+two_folders = packages()
+a.freeInstance()
+after_a = packages()
+b.freeInstance()
+after_b = packages()
+c.freeInstance()
+print(json.dumps(dict(same_folder=same_folder, two_folders=two_folders, after_a=after_a, after_b=after_b,
+                      end=packages())))
+'''
+
+
+def test_instances_of_one_folder_share_its_modules_until_the_last_is_freed(fmu_build, tmp_path):
+    proc = subprocess.run([sys.executable, "-c", SHARING, str(fmu_build / "CranePlant.fmu")],
+                          capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    r = json.loads(proc.stdout)
+    assert len(r["same_folder"]) == 1 and len(r["two_folders"]) == 2
+    assert r["after_a"] == r["two_folders"] and len(r["after_b"]) == 1 and r["end"] == []
+    assert r["after_b"][0] in r["two_folders"] and r["after_b"][0] not in r["same_folder"]

@@ -208,24 +208,44 @@ static int resource_path(const char *uri, char *out, size_t outlen, char *err, s
     return 0;
 }
 
-/* _instantiate(resources, model, instance name, log address, instance address): load
- * resources/cranebrake_fmu under a unique module name and return its runtime object. */
+/* _instantiate(resources, model, instance name, log address, instance address): the runtime object of
+ * a new instance.  resources/cranebrake_fmu is loaded under a unique module name once per resource
+ * folder and shared by that folder's live instances (the same files: the same code); when the last
+ * of them is freed its modules are forgotten. */
 static const char BOOTSTRAP[] =
+    "_loaded = {}\n"
     "def _instantiate(resources, model, *args):\n"
     "    import importlib.util, os, sys, uuid\n"
-    "    root = os.path.join(resources, '" PACKAGE "')\n"
-    "    name = '_cranebrake_fmu_%s_%s' % (model, uuid.uuid4().hex)\n"
-    "    spec = importlib.util.spec_from_file_location(name, os.path.join(root, '__init__.py'),\n"
-    "                                                  submodule_search_locations=[root])\n"
-    "    package = importlib.util.module_from_spec(spec)\n"
-    "    sys.modules[name] = package\n"
+    "    entry = _loaded.get(resources)\n"
+    "    if entry is None:\n"
+    "        root = os.path.join(resources, '" PACKAGE "')\n"
+    "        name = '_cranebrake_fmu_%s_%s' % (model, uuid.uuid4().hex)\n"
+    "        spec = importlib.util.spec_from_file_location(name, os.path.join(root, '__init__.py'),\n"
+    "                                                      submodule_search_locations=[root])\n"
+    "        package = importlib.util.module_from_spec(spec)\n"
+    "        sys.modules[name] = package\n"
+    "        try:\n"
+    "            spec.loader.exec_module(package)\n"
+    "            package.load()\n"
+    "        except BaseException:\n"
+    "            for key in [k for k in sys.modules if k == name or k.startswith(name + '.')]:\n"
+    "                del sys.modules[key]\n"
+    "            raise\n"
+    "        entry = [package, 0]\n"
+    "    def release():\n"
+    "        entry[1] -= 1\n"
+    "        if entry[1] == 0:\n"
+    "            if _loaded.get(resources) is entry:\n"
+    "                del _loaded[resources]\n"
+    "            entry[0].forget()\n"
+    "    entry[1] += 1\n"
     "    try:\n"
-    "        spec.loader.exec_module(package)\n"
-    "        return package.instantiate(model, *args)\n"
+    "        runtime = entry[0].instantiate(model, *args, release)\n"
     "    except BaseException:\n"
-    "        for key in [k for k in sys.modules if k == name or k.startswith(name + '.')]:\n"
-    "            del sys.modules[key]\n"
-    "        raise\n";
+    "        release()\n"
+    "        raise\n"
+    "    _loaded[resources] = entry\n"
+    "    return runtime\n";
 
 static PyObject *bootstrap; /* the _instantiate function, compiled once per library (GIL held) */
 
