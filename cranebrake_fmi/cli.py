@@ -4,7 +4,7 @@ Registered by `cranebrake.cli.build_parser()` through :func:`add_commands` when 
 (it needs fmpy / libcosimpy). Builds the FMUs and the SSP first (build_fmu.py) when the build folder
 lacks them. Exit status: 0 done, 1 the planner found no feasible shaped stop (it fell back to full
 deceleration), 2 invalid arguments (the message names the value), 3 the co-simulation failed (an FMU
-discarded a step; the message carries its log).
+refused a call or a step; the message carries its log).
 """
 from __future__ import annotations
 
