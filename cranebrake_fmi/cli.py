@@ -3,8 +3,8 @@
 Registered by `cranebrake.cli.build_parser()` through :func:`add_commands` when this package imports
 (it needs fmpy / libcosimpy). Builds the FMUs and the SSP first (build_fmu.py) when the build folder
 lacks them. Exit status: 0 done, 1 the requested family fell back (the planner runs another family,
-or full deceleration: see shaper_active), 2 invalid arguments (the message names the value), 3 the co-simulation failed (an FMU
-discarded a step; the message carries its log).
+or full deceleration: see shaper_active), 2 invalid arguments (the message names the value), 3 the
+co-simulation failed (an FMU refused a call or a step; the message carries its log).
 """
 from __future__ import annotations
 

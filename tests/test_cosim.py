@@ -141,8 +141,9 @@ def test_nonlinear_plant_stops_with_small_swing(session):
 
 @pytest.mark.parametrize("params,word", [({"plant.damping": -1.0}, "damping"),
                                          ({"planner.n_inputs": 2}, "n_inputs")])
-def test_failed_step_raises_with_the_fmu_log(session, params, word):
-    with pytest.raises(CosimError, match="Discard") as info:
+def test_bad_parameter_raises_with_the_fmu_log(session, params, word):
+    """The FMU refuses the value (fmi2Error, its log names the parameter and the value)."""
+    with pytest.raises(CosimError, match="fmi2Error during initialisation") as info:
         session.run(Scenario(step=0.01), parameters=params)
     assert word in str(info.value)
     assert session.run(Scenario(step=0.01)).metrics()["residual_swing_amplitude"] <= AT_REST  # still usable
@@ -316,3 +317,13 @@ def test_cli_names_the_family_that_ran_and_exits_1_on_fallback(built, args, acti
     text = cli("--step", "0.01", "--build-dir", str(built), *args)
     assert text.returncode == p.returncode and f"running {active}" in text.stdout
     assert ("FALLBACK" in text.stdout) is (not requested)
+
+
+def test_cli_builds_the_fmus_into_a_fresh_folder(tmp_path):
+    """`cranebrake cosim --build-dir NEW` loads build_fmu.py by path and builds first (from any cwd)."""
+    exe = Path(sys.executable).parent / "cranebrake"
+    proc = subprocess.run([str(exe), "cosim", "--build-dir", str(tmp_path / "fresh"), "--json"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert json.loads(proc.stdout)["stop_time"] == pytest.approx(1.58)
+    assert (tmp_path / "fresh" / "CraneBrakePlanner.fmu").is_file()
