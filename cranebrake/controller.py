@@ -138,8 +138,9 @@ class EStopController:
 
     @property
     def planning(self) -> bool:
-        """True while the shaping plan is being made in the background (the braking stage runs)."""
-        self.poll()
+        """True while the shaping plan is being made in the background (the braking stage runs). The plan
+        is taken over only at the step that needs it, however early it is ready, so every output is the
+        same whatever the worker's timing (determinism across hosts and runs)."""
         return self._request is not None or self._job is not None
 
     @property
@@ -222,8 +223,6 @@ class EStopController:
         tau = t - self.origin
         if tau < 0.0:
             return self._pending
-        if self.plan is None:
-            self.poll()
         # every plan it can be starts with full deceleration for _window: with tracking, as long as the
         # next step (estimated as the last) ends inside it (the speed then follows the plan's exactly)
         ahead = self._last_step if self._tracking else 0.0
@@ -292,11 +291,6 @@ class EStopController:
         result = self._plan_with_fallback(state, cycle, lambda level, msg: messages.append((level, msg)),
                                           job.check)
         return result, messages
-
-    def poll(self) -> None:
-        """Install the background plan if it is ready (never waits)."""
-        if self._job is not None and self._job.done():
-            self._resolve()
 
     def _resolve(self) -> None:
         """Install the plan now: make it here if it was not handed to the worker yet, else wait for it."""

@@ -165,14 +165,8 @@ class CraneBrakePlanner(TableSlave):
     def _braking(self):
         return bool(self._controller and self._controller.braking)
 
-    def _polled(self):
-        """The controller, with a background plan installed if it is ready (never waits), or None."""
-        if self._controller is not None:
-            self._controller.poll()
-        return self._controller
-
     def _feasible(self):
-        c = self._polled()
+        c = self._controller   # its plan is taken over at the step that needs it: no timing dependence
         return bool(c is None or c.feasible)
 
     def _stop_time(self):
@@ -186,7 +180,7 @@ class CraneBrakePlanner(TableSlave):
 
     def _running(self):
         """(code, N) of the family running; the requested one until a plan says otherwise."""
-        c = self._polled()
+        c = self._controller   # its plan is taken over at the step that needs it: no timing dependence
         running = c.running if c else (SHAPERS.get(self.shaper, "steps"), self.n_inputs)
         if running is None:
             return 0, 0
@@ -200,7 +194,7 @@ class CraneBrakePlanner(TableSlave):
         return int(self._running()[1])
 
     def _fallback(self):
-        c = self._polled()
+        c = self._controller   # its plan is taken over at the step that needs it: no timing dependence
         return bool(c and c.fallback)
 
     def terminate(self):

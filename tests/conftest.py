@@ -56,3 +56,14 @@ def check_plan_by_ode(plan, residual_tol=1e-9, speed_tol=1e-9, dt=1e-4, with_fin
 @pytest.fixture
 def ode_check():
     return check_plan_by_ode
+
+
+def fmu_script(model: str, tmp_path: Path):
+    """The module of fmu_src/<model>.py (its VARIABLES, DEFAULT_EXPERIMENT), loaded as the FMU loads it: a
+    staged bundle under a private package name (the glue imports the bundled library relatively)."""
+    if str(ROOT) not in sys.path:
+        sys.path.insert(0, str(ROOT))
+    import fmu_packaging
+
+    bundle = fmu_packaging.stage_bundle(ROOT / "fmu_src" / f"{model}.py", tmp_path / model)
+    return fmu_packaging.load_model(bundle, model)[1]

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from cranebrake import __version__
+from conftest import fmu_script
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ("CranePlant", "CraneBrakePlanner")
@@ -48,7 +49,7 @@ class Tables(HTMLParser):
 
 
 @pytest.mark.parametrize("model", MODELS)
-def test_documentation_folder(fmu_build, model):
+def test_documentation_folder(fmu_build, model, tmp_path):
     with zipfile.ZipFile(fmu_build / f"{model}.fmu") as z:
         names = set(z.namelist())
         index = z.read("documentation/index.html").decode()
@@ -62,7 +63,7 @@ def test_documentation_folder(fmu_build, model):
         assert "pythonfmu" in notice
     for requirement in ("numpy", "scipy"):
         assert requirement in notice.split("Not bundled")[1]
-    script = load(ROOT / "fmu_src" / f"{model}.py", f"_doc_test_{model}")
+    script = fmu_script(model, tmp_path)
     parser = Tables()
     parser.feed(index)
     variables = next(t for t in parser.tables if t[0][0] == "name")

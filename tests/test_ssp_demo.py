@@ -14,6 +14,8 @@ import pytest
 from cranebrake_fmi.cosim import Scenario, run_cosim
 from cranebrake_fmi.fmpy_engine import ssp_default_experiment
 
+from conftest import fmu_script
+
 ROOT = Path(__file__).resolve().parents[1]
 SSV = "{http://ssp-standard.org/SSP1/SystemStructureParameterValues}"
 SSD = "{http://ssp-standard.org/SSP1/SystemStructureDescription}"
@@ -31,19 +33,11 @@ def ssd_bindings(ssp: Path) -> dict:
     return out
 
 
-def fmu_script(model):
-    sys.path.insert(0, str(ROOT / "fmu_src"))
-    spec = importlib.util.spec_from_file_location(f"_ssp_demo_{model}", ROOT / "fmu_src" / f"{model}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def as_value(text: str):
     return {"true": True, "false": False}.get(text, None) if text in ("true", "false") else float(text)
 
 
-def test_defaults_agree_with_cosim(fmu_build):
+def test_defaults_agree_with_cosim(fmu_build, tmp_path):
     ssp = fmu_build / "CraneBrake.ssp"
     experiment = ssp_default_experiment(ssp)
     assert experiment == {"startTime": 0.0, "stopTime": pytest.approx(DEFAULT.n_steps() * DEFAULT.step, abs=1e-12),
@@ -55,7 +49,7 @@ def test_defaults_agree_with_cosim(fmu_build):
     for name, value in expected.items():
         assert as_value(bindings[name]) == value, name
     for model, component in (("CraneBrakePlanner", "planner"), ("CranePlant", "plant")):
-        script = fmu_script(model)
+        script = fmu_script(model, tmp_path)
         assert script.DEFAULT_EXPERIMENT == {"startTime": 0.0, "stopTime": experiment["stopTime"],
                                              "stepSize": experiment["stepSize"]}
         for name, spec in script.VARIABLES.items():
