@@ -234,8 +234,17 @@ def _braking_breaks_limits(rig: Rig, stage: AppliedStage) -> bool:
         return True
     if rig.rear_limit is None:
         return False
-    response = PiecewiseInput(*stage.command(rig.a_max), rig.omega, rig.length, stage.start)
-    return lowest_position(response, rig.period) < -rig.rear_limit
+    return _braking_lowest(rig, stage) < -rig.rear_limit
+
+
+def _braking_lowest(rig: Rig, stage: AppliedStage) -> float:
+    """min of the trolley and payload positions (m) over the applied braking stage; with no braking
+    (t_d = 0: the payload already at rest or moving back) their positions at the e-stop."""
+    breaks, levels = stage.command(rig.a_max)
+    if len(breaks) < 2:
+        start = stage.start
+        return min(start.u, start.u - rig.length * start.z.imag / rig.omega)   # x_p = u - L θ
+    return lowest_position(PiecewiseInput(breaks, levels, rig.omega, rig.length, stage.start), rig.period)
 
 
 def lowest_position(response: PiecewiseInput, period: float) -> float:
@@ -316,8 +325,7 @@ def _rear_limit_broken(rig: Rig, stage: AppliedStage) -> str:
     """Why trolley and payload cannot stay within the rear limit (already broken by the braking), else ''."""
     if rig.rear_limit is None:
         return ""
-    response = PiecewiseInput(*stage.command(rig.a_max), rig.omega, rig.length, stage.start)
-    lowest = lowest_position(response, rig.period)
+    lowest = _braking_lowest(rig, stage)
     if lowest < -rig.rear_limit - REAR_TOL:
         return (f"the braking stage already takes the trolley or payload {-lowest:.6g} m behind the e-stop "
                 f"point, beyond the rear limit R = {rig.rear_limit:g} m")

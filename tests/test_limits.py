@@ -154,3 +154,16 @@ def test_sweep_key_rear_limit_library_only():
         assert r["status"] == "ok", r["error"]
         assert r["trolley_min_position"] >= -r["rear_limit"] - 1e-10
         assert r["payload_min_position"] >= -r["rear_limit"] - 1e-10
+
+
+def test_rear_limit_with_no_braking_stage():
+    """Regression (found by the property tests): with the payload already moving back at the e-stop the
+    braking stage is empty (t_d = 0), and the rear-limit check of the braking must not fail on it."""
+    rig = Rig(6.980784229539644, 1.3717508858684737, v_max=0.5735887913776785, rear_limit=0.7694006873453482)
+    state = EStopState(0.3333333333333333, -0.0497636842326594, 0.050929656349818685)
+    plan = plan_stop(rig, state, "steps", 4, shaping_time=5.037601658569464)
+    assert plan.summary()["braking_time"] == 0.0
+    if plan.feasible:
+        check_plan_by_ode(plan)
+    else:
+        assert plan.reason
