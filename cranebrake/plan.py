@@ -305,6 +305,9 @@ def plan_stop(rig: Rig, state: EStopState, family: str = "steps", inputs: int = 
                        robust=E)
 
 
+FULL_DECELERATION = "full-deceleration"   # the controller's last resort (no shaping family met the limits)
+
+
 def plan_name(family: str, inputs: int, robust: float = 0.0) -> str:
     """The name `plan_stop` gives a plan: proposed-steps-4, proposed-poly-5-robust-0.1, time-optimal."""
     fam = get_family(family)

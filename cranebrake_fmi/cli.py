@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from cranebrake.cli import reversal_text
+from cranebrake.plan import FULL_DECELERATION
 
 from .cosim import ENGINES, PLANNER_FMU, PLANT_FMU, SHAPER_CODES, SSP_FILE, CosimError, Scenario, run_cosim
 
@@ -154,7 +155,7 @@ def _fallback_note(result) -> str:
         return " (the requested family, feasible)"
     s = result.scenario
     asked = f"{s.shaper} N = {s.inputs}" + (f", robust {s.robust:g}" if s.robust else "")
-    what = "no shaping family meets the limits: no swing control" if result.shaper_active == "full-deceleration" \
+    what = "no shaping family meets the limits: no swing control" if result.shaper_active == FULL_DECELERATION \
         else "fell back"
     return f" (FALLBACK: the requested {asked} is infeasible; {what})"
 

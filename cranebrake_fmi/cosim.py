@@ -51,7 +51,7 @@ from typing import Dict, List, Mapping, Optional, Tuple
 import numpy as np
 
 from cranebrake.controller import EStopController, Measurement
-from cranebrake.plan import plan_name
+from cranebrake.plan import FULL_DECELERATION, plan_name
 from cranebrake.rig import Rig, require_finite
 
 __all__ = ["Scenario", "CosimResult", "CosimSession", "CosimError", "run_cosim", "ENGINES",
@@ -73,7 +73,6 @@ METRIC_KEYS = ("engine", "stop_time", "predicted_stop_time", "payload_max_excurs
                "residual_swing_amplitude", "peak_acceleration", "final_trolley_velocity", "plan_feasible",
                "excursion_above_limit", "excursion_within_steps", "excursion_between_steps_unchecked",
                "peak_reverse_speed", "trolley_min_position", "payload_min_position", "shaper_active", "fallback")
-FULL_DECELERATION = "full-deceleration"   # shaper_active's name for code 0
 
 
 DEPRECATED_STOP_TIME = ("Scenario stop_time (the end of the simulation) is deprecated: use sim_end; stop_time "

@@ -56,6 +56,8 @@ import threading
 import time
 from pathlib import Path
 
+from cranebrake.plan import FULL_DECELERATION
+
 # ------------------------------------------------------------------------------------------ columns
 #: The metrics of `cosim --json` (CosimResult.metrics()), in column order (= cosim.METRIC_KEYS).
 METRIC_KEYS = ("engine", "stop_time", "predicted_stop_time", "payload_max_excursion", "safety_limit",
@@ -73,7 +75,6 @@ DEPRECATED_COLUMNS = {"sim_end": "sim_stop_time"}
 TAIL_COLUMNS = ("wall_time_s", "status", "error")
 OK, FALLBACK, NO_SHAPED_STOP, ERROR = "ok", "fallback", "no-shaped-stop", "error"
 STATUSES = (OK, FALLBACK, NO_SHAPED_STOP, ERROR)
-FULL_DECELERATION = "full-deceleration"   # = cosim.FULL_DECELERATION (not imported: see the docstring)
 DEFAULT_BUILD_DIR = "build"
 
 

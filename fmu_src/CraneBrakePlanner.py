@@ -166,8 +166,7 @@ class CraneBrakePlanner(TableSlave):
         return bool(self._controller and self._controller.braking)
 
     def _feasible(self):
-        c = self._controller   # its plan is taken over at the step that needs it: no timing dependence
-        return bool(c is None or c.feasible)
+        return bool(self._controller is None or self._controller.feasible)
 
     def _stop_time(self):
         return float(self._controller.stop_time) if self._controller else 0.0
@@ -180,7 +179,7 @@ class CraneBrakePlanner(TableSlave):
 
     def _running(self):
         """(code, N) of the family running; the requested one until a plan says otherwise."""
-        c = self._controller   # its plan is taken over at the step that needs it: no timing dependence
+        c = self._controller
         running = c.running if c else (SHAPERS.get(self.shaper, "steps"), self.n_inputs)
         if running is None:
             return 0, 0
@@ -194,8 +193,7 @@ class CraneBrakePlanner(TableSlave):
         return int(self._running()[1])
 
     def _fallback(self):
-        c = self._controller   # its plan is taken over at the step that needs it: no timing dependence
-        return bool(c and c.fallback)
+        return bool(self._controller and self._controller.fallback)
 
     def terminate(self):
         if self._controller is not None:
