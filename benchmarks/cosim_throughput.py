@@ -35,13 +35,14 @@ import datetime as _dt
 import json
 import os
 import platform
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+
+from fmu_build import build_fmus
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -64,10 +65,7 @@ def build_trivial(dest: Path) -> dict:
 
 
 def build_real(dest: Path) -> dict:
-    proc = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--build-dir", str(dest), "--no-ssp"],
-                          capture_output=True, text=True)
-    if proc.returncode:
-        sys.exit(proc.stdout + proc.stderr)
+    build_fmus(dest)
     return {"CraneBrakePlanner": dest / "CraneBrakePlanner.fmu", "CranePlant": dest / "CranePlant.fmu"}
 
 

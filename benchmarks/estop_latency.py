@@ -36,6 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
+from fmu_build import build_fmus, percentile
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 STEP = 1e-3
@@ -43,14 +45,6 @@ FAMILIES = {"steps-3": (1, 3), "steps-4": (1, 4), "steps-5": (1, 5), "poly-4": (
             "time-optimal": (3, 3)}
 MAX_STOP = 60.0   # s: a stop longer than this is cut (none is, in these ranges)
 RANGES = {"length": (0.2, 5.0), "speed": (0.05, 1.5), "a_max": (0.2, 2.0)}
-
-
-def build(dest: Path) -> Path:
-    proc = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--build-dir", str(dest), "--no-ssp",
-                           "--no-cross-check"], capture_output=True, text=True)
-    if proc.returncode:
-        sys.exit(proc.stdout + proc.stderr)
-    return dest / "CraneBrakePlanner.fmu"
 
 
 class Planner:
@@ -106,10 +100,6 @@ class Planner:
         return times[0], times[worst], worst
 
 
-def percentile(x, q):
-    return float(np.percentile(np.asarray(x), q))
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rigs", type=int, default=200, help="random rigs per family (default 200)")
@@ -124,7 +114,7 @@ def main(argv=None) -> int:
     started = _dt.datetime.now(_dt.timezone.utc)
     families = {}
     with tempfile.TemporaryDirectory() as tmp:
-        planner = Planner(build(Path(tmp)))
+        planner = Planner(build_fmus(Path(tmp), "--no-cross-check") / "CraneBrakePlanner.fmu")
         planner.estop_point(1, 4, 0.5, 0.27, 0.9)  # warm-up
         bar = tqdm(total=len(FAMILIES) * args.rigs, desc="e-stop points", unit="rig", file=sys.stderr)
         for name, (shaper, n) in FAMILIES.items():

@@ -30,10 +30,11 @@ import platform
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
+
+from fmu_build import build_fmus, percentile
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -43,18 +44,6 @@ ESTOP_AT = 0.05
 FAMILIES = {"steps-3": ("steps", 3), "steps-4": ("steps", 4), "steps-5": ("steps", 5), "poly-4": ("poly", 4),
             "poly-5": ("poly", 5), "time-optimal": ("time-optimal", 3)}
 RANGES = {"length": (0.2, 2.0), "speed": (0.05, 1.5), "a_max": (0.2, 2.0)}
-
-
-def build(dest: Path) -> Path:
-    proc = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--build-dir", str(dest), "--no-ssp",
-                           "--no-cross-check"], capture_output=True, text=True)
-    if proc.returncode:
-        sys.exit(proc.stdout + proc.stderr)
-    return dest
-
-
-def percentile(x, q):
-    return float(np.percentile(np.asarray(x), q)) if len(x) else None
 
 
 def main(argv=None) -> int:
@@ -74,7 +63,7 @@ def main(argv=None) -> int:
     started = _dt.datetime.now(_dt.timezone.utc)
     per = {name: {"estops": 0, "points": 0, "missed": 0, "overruns": 0, "durations": [], "wake": [],
                   "estop_points": [], "worst": [], "fallbacks": 0} for name in names}
-    with tempfile.TemporaryDirectory() as tmp, CosimSession(build(Path(tmp))) as session:
+    with tempfile.TemporaryDirectory() as tmp, CosimSession(build_fmus(Path(tmp), "--no-cross-check")) as session:
         quiet: list = []
         never = Scenario(estop_time=args.baseline + 1.0, stop_time=args.baseline + 2.0)   # after the run's end
         run_ordered(session, never, "plant-first", [STEP] * int(args.baseline / STEP), pace=True, step_times=quiet)

@@ -25,10 +25,11 @@ import json
 import logging
 import os
 import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
+
+from fmu_build import build_fmus
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -41,13 +42,6 @@ TARGET = 1.8
 
 def scenarios():
     return [dict(FIXED, length=L, speed=v) for L in LENGTHS for v in SPEEDS]
-
-
-def build(build_dir: Path) -> None:
-    proc = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--build-dir", str(build_dir),
-                           "--no-ssp"], capture_output=True, text=True)
-    if proc.returncode:
-        sys.exit(proc.stdout + proc.stderr)
 
 
 def time_sweep(n: int, todo, build_dir: str) -> dict:
@@ -93,7 +87,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="cranebrake_bench_") as tmp:
         build_dir = args.build_dir or Path(tmp)
         if args.build_dir is None:
-            build(build_dir)
+            build_fmus(build_dir)
         load_before = os.getloadavg()
         runs = []
         for _ in range(args.repeats):
