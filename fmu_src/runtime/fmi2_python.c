@@ -413,14 +413,21 @@ fmi2Status fmi2SetupExperiment(fmi2Component component, fmi2Boolean toleranceDef
     return status;
 }
 
+/* A state transition without arguments: refused outside `from`, else the Python `method`, and `to` on
+ * success (fmi2OK or fmi2Warning). */
+static fmi2Status transition(Instance *c, const char *function, State from, PyObject *method, State to)
+{
+    fmi2Status status;
+    if (refused(c, function, IN(from), &status)) return status;
+    status = call(c, function, method, "()");
+    if (status <= fmi2Warning) c->state = to;
+    return status;
+}
+
 fmi2Status fmi2EnterInitializationMode(fmi2Component component)
 {
     Instance *c = component;
-    fmi2Status status;
-    if (refused(c, "fmi2EnterInitializationMode", IN(INSTANTIATED), &status)) return status;
-    status = call(c, "fmi2EnterInitializationMode", c->enter, "()");
-    if (status <= fmi2Warning) c->state = INIT_MODE;
-    return status;
+    return transition(c, "fmi2EnterInitializationMode", INSTANTIATED, c ? c->enter : NULL, INIT_MODE);
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component component)
@@ -442,11 +449,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component component)
 fmi2Status fmi2Terminate(fmi2Component component)
 {
     Instance *c = component;
-    fmi2Status status;
-    if (refused(c, "fmi2Terminate", IN(STEP_COMPLETE), &status)) return status;
-    status = call(c, "fmi2Terminate", c->terminate, "()");
-    if (status <= fmi2Warning) c->state = TERMINATED;
-    return status;
+    return transition(c, "fmi2Terminate", STEP_COMPLETE, c ? c->terminate : NULL, TERMINATED);
 }
 
 fmi2Status fmi2Reset(fmi2Component component)
