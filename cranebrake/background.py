@@ -49,9 +49,6 @@ class PlanJob:
         self._error: BaseException | None = None
         self.cancelled = False
 
-    def done(self) -> bool:
-        return self._done.is_set()
-
     def result(self):
         self._done.wait()
         if self._error is not None:
