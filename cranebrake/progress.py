@@ -4,9 +4,13 @@
 shown for work that ends within `after` seconds; after that a ticker thread writes the elapsed time and
 the last T tried every `every` seconds (one updated line on a terminal, one line per tick otherwise),
 so even a long single trial shows that the program is alive.
+
+The environment variable ``CRANEBRAKE_PROGRESS_AFTER`` (seconds, default 1) overrides `after` for the
+command line: 0 shows progress for every plan, a large value silences it.
 """
 from __future__ import annotations
 
+import os
 import sys
 import threading
 import time
@@ -15,7 +19,9 @@ import time
 class Progress:
     """Context manager and callback: ``with Progress("planning") as p: plan_stop(..., progress=p)``."""
 
-    def __init__(self, what: str, stream=None, after: float = 1.0, every: float = 0.5):
+    def __init__(self, what: str, stream=None, after: float | None = None, every: float = 0.5):
+        if after is None:
+            after = _after_from_environment()
         self.what, self.stream, self.after, self.every = what, stream or sys.stderr, after, every
         self.tried, self.last = 0, None
         self.shown = False
@@ -57,3 +63,17 @@ class Progress:
         if self.shown:
             self.stream.write(f"{self.what}: done in {time.perf_counter() - self._t0:.1f} s\n")
             self.stream.flush()
+
+
+def _after_from_environment(default: float = 1.0) -> float:
+    """Seconds of silence before progress shows: ``CRANEBRAKE_PROGRESS_AFTER`` if it is a number ≥ 0."""
+    text = os.environ.get("CRANEBRAKE_PROGRESS_AFTER")
+    if text is None:
+        return default
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"CRANEBRAKE_PROGRESS_AFTER = {text!r} is not a number of seconds") from None
+    if not value >= 0:
+        raise ValueError(f"CRANEBRAKE_PROGRESS_AFTER = {text!r} must be ≥ 0 seconds")
+    return value

@@ -94,8 +94,10 @@ def test_progress_shows_only_for_slow_work():
 
 
 def test_slow_plan_reports_progress_on_stderr_and_keeps_stdout_json():
-    # steps-10 robust to ±30 % of L searches every shaping time up to 20 periods: several seconds here
-    code, out, err = run("plan", *RIG, "--shaper", "steps", "--inputs", "10", "--robust", "0.3", "--json")
+    # steps-10 robust to ±30 % of L searches every shaping time up to 20 periods: about a second, less on a
+    # fast machine, so progress is asked for from the start instead of after the default 1 s of silence
+    env = dict(os.environ, CRANEBRAKE_PROGRESS_AFTER="0")
+    code, out, err = run("plan", *RIG, "--shaper", "steps", "--inputs", "10", "--robust", "0.3", "--json", env=env)
     import json
     assert json.loads(out)["name"] == "proposed-steps-10-robust-0.3"
     lines = err.splitlines()
