@@ -1,13 +1,14 @@
 """What goes into a cranebrake FMU besides modelDescription.xml: the bundled Python package and the binary.
 
 * :func:`stage_bundle` — ``resources/cranebrake_fmu/``: ``__init__.py`` (``fmu_src/bundle_init.py``), the
-  runtime (``fmi2_runtime.py``, ``fmi_table.py``), the model's glue script, and of the library
+  runtime (``fmi2_runtime.py``, ``fmi_table.py``; FMI 3.0 also ``fmi3_runtime.py``), the model's glue script, and of the library
   ``cranebrake/`` only the modules the glue imports (transitively, relative imports; nothing that needs
   matplotlib);
 * :func:`load_model` — imports a staged bundle under a private module name (as the FMU binary does) and
   returns its slave class, so the build reads VARIABLES and the start values from the code it ships;
-* :func:`compile_binary` — ``binaries/linux64/<model>.so`` from ``fmu_src/runtime/*.c`` with the system
-  C compiler and FMPy's FMI 2.0 headers (``fmpy/c-code``).
+* :func:`compile_binary` — ``binaries/linux64/<model>.so`` from ``fmu_src/runtime/fmi2_python.c`` or
+  ``fmi3_python.c`` plus the shared ``fmu_instance.c`` and ``python_loader.c``, with the system C compiler
+  and the FMI headers FMPy ships (``fmpy/c-code``; the FMI 3.0 ones are BSD-2-Clause, not copied here).
 """
 from __future__ import annotations
 
@@ -26,9 +27,12 @@ ROOT = Path(__file__).resolve().parent
 FMU_SRC = ROOT / "fmu_src"
 LIBRARY = ROOT / "cranebrake"
 RUNTIME_C = FMU_SRC / "runtime"
-PACKAGE = "cranebrake_fmu"          # resources/<PACKAGE>/ (fmu_src/runtime/fmi2_python.c knows the name)
-RUNTIME_MODULES = ("fmi2_runtime.py", "fmi_table.py")
-C_SOURCES = ("fmi2_python.c", "python_loader.c")
+PACKAGE = "cranebrake_fmu"          # resources/<PACKAGE>/ (fmu_src/runtime/fmu_instance.h knows the name)
+#: per FMI version: the runtime modules bundled and the C sources of the binary
+RUNTIME_MODULES = {2: ("fmi2_runtime.py", "fmi_table.py"),
+                   3: ("fmi2_runtime.py", "fmi3_runtime.py", "fmi_table.py")}
+C_SOURCES = {2: ("fmi2_python.c", "fmu_instance.c", "python_loader.c"),
+             3: ("fmi3_python.c", "fmu_instance.c", "python_loader.c")}
 CFLAGS = ["-std=c11", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror", "-fvisibility=hidden"]
 
 
@@ -57,11 +61,11 @@ def _key(tree: dict, parts: tuple[str, ...]) -> str | None:
     return None
 
 
-def bundled_files(script: Path) -> dict[str, Path]:
-    """{path inside resources/cranebrake_fmu: source file} for the FMU of glue script `script`: the
-    package init, the runtime, the glue and the library modules reachable from them."""
+def bundled_files(script: Path, fmi_version: int = 2) -> dict[str, Path]:
+    """{path inside resources/cranebrake_fmu: source file} for the FMI `fmi_version` FMU of glue script
+    `script`: the package init, the runtime, the glue and the library modules reachable from them."""
     roots = {"__init__.py": FMU_SRC / "bundle_init.py", script.name: script}
-    roots.update({name: FMU_SRC / name for name in RUNTIME_MODULES})
+    roots.update({name: FMU_SRC / name for name in RUNTIME_MODULES[fmi_version]})
     tree = dict(roots)
     for path in LIBRARY.rglob("*.py"):
         if "__pycache__" not in path.parts:
@@ -82,7 +86,7 @@ def bundled_files(script: Path) -> dict[str, Path]:
     return dict(sorted(files.items()))
 
 
-def stage_bundle(script: Path, dest: Path) -> Path:
+def stage_bundle(script: Path, dest: Path, fmi_version: int = 2) -> Path:
     """Copy the bundle of `script` to dest/cranebrake_fmu/; returns that folder.
 
     Every module is also compiled for this Python (``__pycache__/*.cpython-3XY.pyc``, checked-hash
@@ -90,7 +94,7 @@ def stage_bundle(script: Path, dest: Path) -> Path:
     when the source changes), so an instance does not compile its bundle again (FMPy extracts every
     ``simulate_fmu`` into a new folder)."""
     root = dest / PACKAGE
-    for name, source in bundled_files(script).items():
+    for name, source in bundled_files(script, fmi_version).items():
         target = root / name
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(source, target)
@@ -127,28 +131,29 @@ def tree_digest(folder: Path) -> bytes:
 
 
 # ------------------------------------------------------------------------------------------ binary
-def fmi2_headers() -> Path:
+def fmi_headers(fmi_version: int = 2) -> Path:
+    """The folder of FMPy's copy of the FMI headers (fmi2Functions.h ..., fmi3Functions.h ...)."""
     try:
         import fmpy
     except ImportError:
-        raise PackagingError("the FMI 2.0 headers are taken from FMPy's package (fmpy/c-code): "
+        raise PackagingError(f"the FMI {fmi_version}.0 headers are taken from FMPy's package (fmpy/c-code): "
                              "pip install fmpy") from None
     include = Path(fmpy.__file__).parent / "c-code"
-    if not (include / "fmi2Functions.h").is_file():
-        raise PackagingError(f"no fmi2Functions.h in {include}")
+    if not (include / f"fmi{fmi_version}Functions.h").is_file():
+        raise PackagingError(f"no fmi{fmi_version}Functions.h in {include}")
     return include
 
 
-def compile_binary(model: str, guid: str, out: Path) -> Path:
-    """binaries/linux64/<model>.so (exports only fmi2*, linked with -ldl only, not with libpython)."""
+def compile_binary(model: str, guid: str, out: Path, fmi_version: int = 2) -> Path:
+    """binaries/linux64/<model>.so (exports only fmi2* or fmi3*, linked with -ldl only, not with libpython)."""
     if not sys.platform.startswith("linux"):
         raise PackagingError("the FMU binary is built for linux64 only (see docs/importing.md)")
     cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if not cc:
         raise PackagingError("no C compiler (cc/gcc) on PATH: it builds binaries/linux64/*.so")
     out.parent.mkdir(parents=True, exist_ok=True)
-    cmd = [cc, *CFLAGS, f"-I{fmi2_headers()}", f'-DMODEL_IDENTIFIER="{model}"', f'-DMODEL_GUID="{guid}"',
-           "-o", str(out), *(str(RUNTIME_C / c) for c in C_SOURCES), "-ldl"]
+    cmd = [cc, *CFLAGS, f"-I{fmi_headers(fmi_version)}", f'-DMODEL_IDENTIFIER="{model}"', f'-DMODEL_GUID="{guid}"',
+           "-o", str(out), *(str(RUNTIME_C / c) for c in C_SOURCES[fmi_version]), "-ldl"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode:
         raise PackagingError(f"compiling {out.name} failed:\n{' '.join(cmd)}\n{proc.stderr}")

@@ -43,10 +43,10 @@ def forget() -> None:
         del sys.modules[key]
 
 
-def instantiate(model: str, instance_name: str, log_address: int, instance_address: int, on_free):
-    """The runtime object of one instance of `model` (the class of that name in module `model`);
-    `on_free` is called when the instance is freed."""
-    from .fmi2_runtime import Runtime
-
+def instantiate(model: str, instance_name: str, log_address: int, instance_address: int, on_free,
+                fmi_version: int = 2):
+    """The runtime object of one instance of `model` (the class of that name in module `model`) for FMI
+    version `fmi_version` (fmi2_runtime / fmi3_runtime); `on_free` is called when the instance is freed."""
+    runtime = importlib.import_module(f"{__name__}.fmi{int(fmi_version)}_runtime")
     slave_class = getattr(importlib.import_module(f"{__name__}.{model}"), model)
-    return Runtime(slave_class, instance_name, log_address, instance_address, on_free=on_free)
+    return runtime.Runtime(slave_class, instance_name, log_address, instance_address, on_free=on_free)

@@ -5,150 +5,36 @@
  * binaries/linux64/<MODEL_IDENTIFIER>.so (only the fmi2* functions are exported; linked with -ldl only,
  * python_loader.c finds libpython at run time).
  *
- * This file owns the FMI 2.0 state machine (instantiated -> initialization mode -> step complete ->
- * terminated; error; fatal) and the status contract of docs/importing.md; the model lives in Python:
- * resources/cranebrake_fmu/ is loaded per instance under a unique module name and its runtime object
- * is called with plain integers (kind, value-reference array address, count, value array address) and
- * returns an fmi2Status.  Python logs through log_trampoline().  The GIL is taken per call and never
- * held between calls; the interpreter is never finalised and this library pins itself against
- * dlclose (Python objects hold the address of log_trampoline).
+ * This file maps the FMI 2.0 API onto the version-free instance of fmu_instance.c, which owns the state
+ * machine (instantiated -> initialization mode -> step complete -> terminated; error; fatal), the
+ * status contract of docs/importing.md and the calls into Python (resources/cranebrake_fmu/,
+ * fmi2_runtime.Runtime, called with plain integers: kind, value-reference array address, count, value
+ * array address; it returns an fmi2Status).  What is FMI 2.0 here: the callbacks, fmi2SetupExperiment,
+ * the fmuResourceLocation URI, the status queries and the names in messages.
  */
 #define _GNU_SOURCE
-#include <dlfcn.h>
-#include <math.h>
 #include <stdarg.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/stat.h>
 
 #include "fmi2Functions.h"
-#include "python_loader.h"
+#include "fmu_instance.h"
 
-#ifndef MODEL_IDENTIFIER
-#error "build with -DMODEL_IDENTIFIER=\"<modelIdentifier>\""
-#endif
-#ifndef MODEL_GUID
-#error "build with -DMODEL_GUID=\"<guid>\""
-#endif
-
-#define PACKAGE "cranebrake_fmu" /* resources/<PACKAGE>/__init__.py */
-#define Py_file_input 257
-
-typedef enum { INSTANTIATED, INIT_MODE, STEP_COMPLETE, TERMINATED, ERROR, FATAL } State;
 static const char *const STATE_NAME[] = {"instantiated", "initialization mode", "step complete",
                                          "terminated", "error", "fatal"};
-#define IN(s) (1u << (s))
-#define ANY_BUT_FATAL (IN(INSTANTIATED) | IN(INIT_MODE) | IN(STEP_COMPLETE) | IN(TERMINATED) | IN(ERROR))
-#define READABLE (IN(INIT_MODE) | IN(STEP_COMPLETE) | IN(TERMINATED) | IN(ERROR))
-#define WRITABLE (IN(INSTANTIATED) | IN(INIT_MODE) | IN(STEP_COMPLETE))
-
-/* value kinds, as the Python runtime numbers them */
-enum { REAL, INTEGER, BOOLEAN };
-
-/* log categories declared in modelDescription.xml, in this bit order */
-static const char *const CATEGORY[] = {"logStatusWarning", "logStatusDiscard", "logStatusError",
-                                       "logStatusFatal", "logAll"};
-#define N_CATEGORIES (sizeof CATEGORY / sizeof *CATEGORY)
-#define ALL_CATEGORIES ((1u << N_CATEGORIES) - 1)
 
 typedef struct {
+    Core core;                /* first: a Core * is an Instance * */
     fmi2CallbackFunctions cb;
-    char *name;
-    int logging_on;
-    unsigned categories;      /* enabled categories (bit i = CATEGORY[i]) */
-    State state;
-    double start_time, time;  /* time = last successful communication point */
-    PyObject *runtime;        /* the Python side (fmi2_runtime.Runtime) */
-    PyObject *get, *set, *setup, *enter, *exit, *step, *terminate, *reset, *free;
-    char reason[600];         /* why the instance is in the error/fatal state */
 } Instance;
 
-/* ------------------------------------------------------------------------------------- logging */
-static unsigned category_bit(const char *category)
+static void emit(const Core *core, int status, const char *category, const char *message)
 {
-    for (unsigned i = 0; i < N_CATEGORIES; i++)
-        if (category && strcmp(category, CATEGORY[i]) == 0) return 1u << i;
-    return 0;
-}
-
-/* Errors (status >= fmi2Error) always reach the logger; the rest only with logging on and the
- * category (or logAll) enabled. */
-static void log_text(const Instance *c, fmi2Status status, const char *category, const char *message)
-{
-    if (!c->cb.logger) return;
-    if (status < fmi2Error &&
-        !(c->logging_on && (c->categories & (category_bit(category) | category_bit("logAll")))))
-        return;
-    c->cb.logger(c->cb.componentEnvironment, c->name, status, category, "%s", message);
-}
-
-static void logf_(const Instance *c, fmi2Status status, const char *fmt, ...)
-{
-    char buf[1024];
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(buf, sizeof buf, fmt, ap);
-    va_end(ap);
-    log_text(c, status, status >= fmi2Fatal ? "logStatusFatal" : status >= fmi2Error ? "logStatusError"
-                        : status == fmi2Warning ? "logStatusWarning" : "logAll", buf);
-}
-
-/* Python's log(instance, status, category, message): the address is handed to the runtime. */
-static void log_trampoline(void *instance, int status, const char *category, const char *message)
-{
-    log_text((const Instance *)instance, (fmi2Status)status, category, message ? message : "");
-}
-
-/* ------------------------------------------------------------------------------ calling Python */
-/* Call `method(*args)` (args from Py_BuildValue's format) with the GIL; returns its int status.  A
- * Python exception here means the runtime itself is broken: fmi2Fatal. */
-static fmi2Status call(Instance *c, const char *function, PyObject *method, const char *fmt, ...)
-{
-    PyGILState_STATE gil = py.GILStateEnsure();
-    va_list ap;
-    va_start(ap, fmt);
-    PyObject *args = py.VaBuildValue(fmt, ap);
-    va_end(ap);
-    PyObject *result = args ? py.CallObject(method, args) : NULL;
-    long status = result ? py.LongAsLong(result) : -1;
-    int broken = status < fmi2OK || status > fmi2Pending || py.ErrOccurred();
-    if (broken) {
-        char text[512] = "no exception";
-        if (py.ErrOccurred()) py_error_text(text, sizeof text);
-        snprintf(c->reason, sizeof c->reason, "%s: the embedded Python runtime failed: %s", function, text);
-        status = fmi2Fatal;
-    } else if (status == fmi2Fatal) {      /* the runtime caught an unexpected exception and logged it */
-        snprintf(c->reason, sizeof c->reason, "%s: unexpected exception in the model (see the log)", function);
-    }
-    if (result) py.DecRef(result);
-    if (args) py.DecRef(args);
-    py.GILStateRelease(gil);
-    if (broken) logf_(c, fmi2Fatal, "%s", c->reason);
-    if (status == fmi2Fatal) c->state = FATAL;
-    return (fmi2Status)status;
-}
-
-/* Is `function` allowed now?  If not, log why and return the status to hand back. */
-static int refused(Instance *c, const char *function, unsigned allowed, fmi2Status *status)
-{
-    if (!c) return *status = fmi2Error, 1;
-    if (c->state == FATAL && !(allowed & IN(FATAL))) {
-        logf_(c, fmi2Fatal, "%s: instance %s is unusable after a fatal error (%s)", function, c->name,
-              c->reason);
-        return *status = fmi2Fatal, 1;
-    }
-    if (allowed & IN(c->state)) return 0;
-    char states[200] = "";
-    for (int s = INSTANTIATED; s <= FATAL; s++)
-        if (allowed & IN(s))
-            snprintf(states + strlen(states), sizeof states - strlen(states), "%s%s", *states ? ", " : "",
-                     STATE_NAME[s]);
-    logf_(c, fmi2Error, "%s called in state %s (allowed in: %s)%s%s%s", function, STATE_NAME[c->state],
-          states, c->state == ERROR ? " [error since: " : "", c->state == ERROR ? c->reason : "",
-          c->state == ERROR ? "]" : "");
-    return *status = fmi2Error, 1;
+    const Instance *c = (const Instance *)core;
+    if (c->cb.logger)
+        c->cb.logger(c->cb.componentEnvironment, core->name, (fmi2Status)status, category, "%s", message);
 }
 
 /* ------------------------------------------------------------------------------- instantiation */
@@ -208,89 +94,12 @@ static int resource_path(const char *uri, char *out, size_t outlen, char *err, s
     return 0;
 }
 
-/* _instantiate(resources, model, instance name, log address, instance address): the runtime object of
- * a new instance.  resources/cranebrake_fmu is loaded under a unique module name once per resource
- * folder and shared by that folder's live instances (the same files: the same code); when the last
- * of them is freed its modules are forgotten. */
-static const char BOOTSTRAP[] =
-    "_loaded = {}\n"
-    "def _instantiate(resources, model, *args):\n"
-    "    import importlib.util, os, sys, uuid\n"
-    "    entry = _loaded.get(resources)\n"
-    "    if entry is None:\n"
-    "        root = os.path.join(resources, '" PACKAGE "')\n"
-    "        name = '_cranebrake_fmu_%s_%s' % (model, uuid.uuid4().hex)\n"
-    "        spec = importlib.util.spec_from_file_location(name, os.path.join(root, '__init__.py'),\n"
-    "                                                      submodule_search_locations=[root])\n"
-    "        package = importlib.util.module_from_spec(spec)\n"
-    "        sys.modules[name] = package\n"
-    "        try:\n"
-    "            spec.loader.exec_module(package)\n"
-    "            package.load()\n"
-    "        except BaseException:\n"
-    "            for key in [k for k in sys.modules if k == name or k.startswith(name + '.')]:\n"
-    "                del sys.modules[key]\n"
-    "            raise\n"
-    "        entry = [package, 0]\n"
-    "    def release():\n"
-    "        entry[1] -= 1\n"
-    "        if entry[1] == 0:\n"
-    "            if _loaded.get(resources) is entry:\n"
-    "                del _loaded[resources]\n"
-    "            entry[0].forget()\n"
-    "    entry[1] += 1\n"
-    "    try:\n"
-    "        runtime = entry[0].instantiate(model, *args, release)\n"
-    "    except BaseException:\n"
-    "        release()\n"
-    "        raise\n"
-    "    _loaded[resources] = entry\n"
-    "    return runtime\n";
-
-static PyObject *bootstrap; /* the _instantiate function, compiled once per library (GIL held) */
-
-static PyObject *get_bootstrap(void)
-{
-    if (bootstrap) return bootstrap;
-    PyObject *code = py.CompileString(BOOTSTRAP, "<" MODEL_IDENTIFIER " bootstrap>", Py_file_input);
-    PyObject *globals = code ? py.DictNew() : NULL;
-    PyObject *done = globals ? py.EvalCode(code, globals, globals) : NULL;
-    if (done) {
-        bootstrap = py.DictGetItemString(globals, "_instantiate");   /* borrowed; globals kept alive */
-        py.DecRef(done);
-    }
-    if (code) py.DecRef(code);
-    return bootstrap;
-}
-
-static void pin_self(void)
-{
-    static int pinned;
-    Dl_info info;
-    if (!pinned && dladdr((void *)&fmi2Instantiate, &info) && info.dli_fname)
-        pinned = dlopen(info.dli_fname, RTLD_NOW | RTLD_NODELETE) != NULL;
-}
-
-static void drop_python(Instance *c)
-{
-    PyObject **refs[] = {&c->get, &c->set, &c->setup, &c->enter, &c->exit, &c->step, &c->terminate,
-                         &c->reset, &c->free, &c->runtime};
-    for (size_t i = 0; i < sizeof refs / sizeof *refs; i++)
-        if (*refs[i]) { py.DecRef(*refs[i]); *refs[i] = NULL; }
-}
-
-static void free_instance(Instance *c)
-{
-    free(c->name);
-    free(c);
-}
-
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn)
 {
     (void)visible;
-    char err[2048], path[4096];
+    char err[2048], path[4096], folder[4096];
     if (!instanceName || !*instanceName) {
         instantiate_failed(functions, instanceName, "instanceName is empty");
         return NULL;
@@ -311,54 +120,27 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         instantiate_failed(functions, instanceName, "bad resource location: %s", err);
         return NULL;
     }
-    char init[4200];
-    struct stat st;
-    snprintf(init, sizeof init, "%s/" PACKAGE "/__init__.py", path);
-    if (stat(init, &st) != 0) {
-        instantiate_failed(functions, instanceName, "bad resource location %s: no %s (decoded from %s)",
-                           path, init, fmuResourceLocation);
+    if (check_resources(path, folder, sizeof folder, err, sizeof err)) {
+        instantiate_failed(functions, instanceName, "bad resource location %s: %s (decoded from %s)", path, err,
+                           fmuResourceLocation);
         return NULL;
     }
-    if (py_ensure(err, sizeof err)) {
-        instantiate_failed(functions, instanceName, "no usable Python: %s", err);
-        return NULL;
-    }
-    pin_self();
-
     Instance *c = calloc(1, sizeof *c);
-    if (!c || !(c->name = strdup(instanceName))) {
+    if (!c || !(c->core.name = strdup(instanceName))) {
         if (c) free(c);
         instantiate_failed(functions, instanceName, "out of memory");
         return NULL;
     }
     if (functions) c->cb = *functions;
-    c->logging_on = loggingOn == fmi2True;
-    c->categories = ALL_CATEGORIES;
-    c->state = INSTANTIATED;
-
-    PyGILState_STATE gil = py.GILStateEnsure();
-    PyObject *fn = get_bootstrap();
-    c->runtime = fn ? py.CallFunction(fn, "sssKK", path, MODEL_IDENTIFIER, instanceName,
-                                      (unsigned long long)(uintptr_t)&log_trampoline,
-                                      (unsigned long long)(uintptr_t)c)
-                    : NULL;
-    static const char *const names[] = {"get", "set", "setup_experiment", "enter_initialization_mode",
-                                        "exit_initialization_mode", "do_step", "terminate", "reset",
-                                        "free"};
-    PyObject **slots[] = {&c->get, &c->set, &c->setup, &c->enter, &c->exit, &c->step, &c->terminate,
-                          &c->reset, &c->free};
-    for (size_t i = 0; c->runtime && i < sizeof slots / sizeof *slots; i++)
-        if (!(*slots[i] = py.GetAttrString(c->runtime, names[i]))) break;
-    int ok = c->runtime && c->free && !py.ErrOccurred();
-    if (!ok) {
-        if (py.ErrOccurred()) py_error_text(err, sizeof err);
-        else snprintf(err, sizeof err, "the FMU's Python bootstrap failed");
-        drop_python(c);
-    }
-    py.GILStateRelease(gil);
-    if (!ok) {
+    c->core.emit = emit;
+    c->core.state_names = STATE_NAME;
+    c->core.logging_on = loggingOn == fmi2True;
+    c->core.categories = ALL_CATEGORIES;
+    c->core.state = INSTANTIATED;
+    if (start_runtime(&c->core, folder, 2, err, sizeof err)) {
         instantiate_failed(functions, instanceName, "%s", err);
-        free_instance(c);
+        free(c->core.name);
+        free(c);
         return NULL;
     }
     return c;
@@ -368,11 +150,8 @@ void fmi2FreeInstance(fmi2Component component)
 {
     Instance *c = component;
     if (!c) return;
-    call(c, "fmi2FreeInstance", c->free, "()");    /* forget the bundled modules, even after a fatal error */
-    PyGILState_STATE gil = py.GILStateEnsure();
-    drop_python(c);
-    py.GILStateRelease(gil);
-    free_instance(c);
+    stop_runtime(&c->core, "fmi2FreeInstance");
+    free(c);
 }
 
 /* ------------------------------------------------------------------------------- the rest of the API */
@@ -382,16 +161,16 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 fmi2Status fmi2SetDebugLogging(fmi2Component component, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[])
 {
-    Instance *c = component;
-    fmi2Status status;
-    if (refused(c, "fmi2SetDebugLogging", ANY_BUT_FATAL, &status)) return status;
+    Core *c = component;
+    int status;
+    if (refused(c, "fmi2SetDebugLogging", ANY_BUT_FATAL, &status)) return (fmi2Status)status;
     unsigned mask = nCategories ? 0 : ALL_CATEGORIES;
     for (size_t i = 0; i < nCategories; i++) {
         unsigned bit = categories ? category_bit(categories[i]) : 0;
         if (!bit) {
-            logf_(c, fmi2Error, "fmi2SetDebugLogging: unknown log category %s (declared: logStatusWarning, "
-                  "logStatusDiscard, logStatusError, logStatusFatal, logAll)",
-                  categories && categories[i] ? categories[i] : "(null)");
+            log_format(c, fmi2Error, "fmi2SetDebugLogging: unknown log category %s (declared: logStatusWarning, "
+                       "logStatusDiscard, logStatusError, logStatusFatal, logAll)",
+                       categories && categories[i] ? categories[i] : "(null)");
             return fmi2Error;
         }
         mask |= bit;
@@ -404,119 +183,59 @@ fmi2Status fmi2SetDebugLogging(fmi2Component component, fmi2Boolean loggingOn, s
 fmi2Status fmi2SetupExperiment(fmi2Component component, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
-    Instance *c = component;
-    fmi2Status status;
-    if (refused(c, "fmi2SetupExperiment", IN(INSTANTIATED), &status)) return status;
-    status = call(c, "fmi2SetupExperiment", c->setup, "(iddid)", toleranceDefined == fmi2True, tolerance,
-                  startTime, stopTimeDefined == fmi2True, stopTime);
+    Core *c = component;
+    int status;
+    if (refused(c, "fmi2SetupExperiment", IN(INSTANTIATED), &status)) return (fmi2Status)status;
+    status = call_python(c, "fmi2SetupExperiment", c->setup, "(iddid)", toleranceDefined == fmi2True, tolerance,
+                         startTime, stopTimeDefined == fmi2True, stopTime);
     if (status <= fmi2Warning) c->start_time = c->time = startTime;
-    return status;
-}
-
-/* A state transition without arguments: refused outside `from`, else the Python `method`, and `to` on
- * success (fmi2OK or fmi2Warning). */
-static fmi2Status transition(Instance *c, const char *function, State from, PyObject *method, State to)
-{
-    fmi2Status status;
-    if (refused(c, function, IN(from), &status)) return status;
-    status = call(c, function, method, "()");
-    if (status <= fmi2Warning) c->state = to;
-    return status;
+    return (fmi2Status)status;
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component component)
 {
-    Instance *c = component;
-    return transition(c, "fmi2EnterInitializationMode", INSTANTIATED, c ? c->enter : NULL, INIT_MODE);
+    Core *c = component;
+    return (fmi2Status)transition(c, "fmi2EnterInitializationMode", INSTANTIATED, c ? c->enter : NULL, INIT_MODE);
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component component)
 {
-    Instance *c = component;
-    fmi2Status status;
-    if (refused(c, "fmi2ExitInitializationMode", IN(INIT_MODE), &status)) return status;
-    status = call(c, "fmi2ExitInitializationMode", c->exit, "()");
-    if (status <= fmi2Warning) {
-        c->state = STEP_COMPLETE;
-        c->time = c->start_time;
-    } else if (status == fmi2Error) {
-        c->state = ERROR;      /* the parameters do not make a model: only get, reset, free from here */
-        snprintf(c->reason, sizeof c->reason, "fmi2ExitInitializationMode failed (see the log above)");
-    }
-    return status;
+    return (fmi2Status)exit_initialization(component, "fmi2ExitInitializationMode");
 }
 
 fmi2Status fmi2Terminate(fmi2Component component)
 {
-    Instance *c = component;
-    return transition(c, "fmi2Terminate", STEP_COMPLETE, c ? c->terminate : NULL, TERMINATED);
+    Core *c = component;
+    return (fmi2Status)transition(c, "fmi2Terminate", STEP_MODE, c ? c->terminate : NULL, TERMINATED);
 }
 
 fmi2Status fmi2Reset(fmi2Component component)
 {
-    Instance *c = component;
-    fmi2Status status;
-    if (refused(c, "fmi2Reset", ANY_BUT_FATAL, &status)) return status;
-    status = call(c, "fmi2Reset", c->reset, "()");
-    if (status <= fmi2Warning) {
-        c->state = INSTANTIATED;
-        c->start_time = c->time = 0.0;
-        c->reason[0] = '\0';
-    }
-    return status;
-}
-
-static fmi2Status get_values(Instance *c, const char *function, int kind, const fmi2ValueReference vr[],
-                             size_t nvr, void *value)
-{
-    fmi2Status status;
-    if (refused(c, function, READABLE, &status)) return status;
-    if (nvr == 0) return fmi2OK;
-    if (!vr || !value) {
-        logf_(c, fmi2Error, "%s: NULL value reference or value array for %zu values", function, nvr);
-        return fmi2Error;
-    }
-    return call(c, function, c->get, "(iKnK)", kind, (unsigned long long)(uintptr_t)vr, (Py_ssize_t)nvr,
-                (unsigned long long)(uintptr_t)value);
-}
-
-static fmi2Status set_values(Instance *c, const char *function, int kind, const fmi2ValueReference vr[],
-                             size_t nvr, const void *value)
-{
-    fmi2Status status;
-    if (refused(c, function, WRITABLE, &status)) return status;
-    if (nvr == 0) return fmi2OK;
-    if (!vr || !value) {
-        logf_(c, fmi2Error, "%s: NULL value reference or value array for %zu values", function, nvr);
-        return fmi2Error;
-    }
-    /* the state tells Python what may be set now (initialization: parameters and inputs; steps: inputs) */
-    return call(c, function, c->set, "(iKnKi)", kind, (unsigned long long)(uintptr_t)vr, (Py_ssize_t)nvr,
-                (unsigned long long)(uintptr_t)value, c->state == STEP_COMPLETE);
+    return (fmi2Status)reset_instance(component, "fmi2Reset");
 }
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
-{ return get_values(c, "fmi2GetReal", REAL, vr, nvr, value); }
+{ return (fmi2Status)get_values(c, "fmi2GetReal", KIND_FLOAT64, vr, nvr, value); }
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
-{ return get_values(c, "fmi2GetInteger", INTEGER, vr, nvr, value); }
+{ return (fmi2Status)get_values(c, "fmi2GetInteger", KIND_INT32, vr, nvr, value); }
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
-{ return get_values(c, "fmi2GetBoolean", BOOLEAN, vr, nvr, value); }
+{ return (fmi2Status)get_values(c, "fmi2GetBoolean", KIND_BOOLEAN, vr, nvr, value); }
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
-{ return set_values(c, "fmi2SetReal", REAL, vr, nvr, value); }
+{ return (fmi2Status)set_values(c, "fmi2SetReal", KIND_FLOAT64, vr, nvr, value); }
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
-{ return set_values(c, "fmi2SetInteger", INTEGER, vr, nvr, value); }
+{ return (fmi2Status)set_values(c, "fmi2SetInteger", KIND_INT32, vr, nvr, value); }
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
-{ return set_values(c, "fmi2SetBoolean", BOOLEAN, vr, nvr, value); }
+{ return (fmi2Status)set_values(c, "fmi2SetBoolean", KIND_BOOLEAN, vr, nvr, value); }
 
 /* The FMUs have no String variables: every String value reference is unknown. */
-static fmi2Status no_strings(Instance *c, const char *function, unsigned allowed, const fmi2ValueReference vr[],
+static fmi2Status no_strings(Core *c, const char *function, unsigned allowed, const fmi2ValueReference vr[],
                              size_t nvr)
 {
-    fmi2Status status;
-    if (refused(c, function, allowed, &status)) return status;
+    int status;
+    if (refused(c, function, allowed, &status)) return (fmi2Status)status;
     if (nvr == 0) return fmi2OK;
-    logf_(c, fmi2Error, "%s: value reference %u is not a String variable (" MODEL_IDENTIFIER " has none)",
-          function, vr ? (unsigned)vr[0] : 0u);
+    log_format(c, fmi2Error, "%s: value reference %u is not a String variable (" MODEL_IDENTIFIER " has none)",
+               function, vr ? (unsigned)vr[0] : 0u);
     return fmi2Error;
 }
 
@@ -529,74 +248,66 @@ fmi2Status fmi2DoStep(fmi2Component component, fmi2Real currentCommunicationPoin
                       fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
     (void)noSetFMUStatePriorToCurrentPoint;
-    Instance *c = component;
-    fmi2Status status;
-    if (refused(c, "fmi2DoStep", IN(STEP_COMPLETE), &status)) return status;
-    /* an fmi2Error here (bad step size, a step the planner cannot take) leaves the instance unchanged */
-    status = call(c, "fmi2DoStep", c->step, "(dd)", currentCommunicationPoint, communicationStepSize);
-    if (status <= fmi2Warning) c->time = currentCommunicationPoint + communicationStepSize;
-    return status;
+    return (fmi2Status)do_step(component, "fmi2DoStep", currentCommunicationPoint, communicationStepSize);
 }
 
 /* ---------------------------------------------------------------------- capabilities not declared */
-static fmi2Status unsupported(Instance *c, const char *function, const char *why)
-{
-    fmi2Status status;
-    if (refused(c, function, ANY_BUT_FATAL, &status)) return status;
-    logf_(c, fmi2Error, "%s: not supported (%s)", function, why);
-    return fmi2Error;
-}
-
 #define NO_STATE "modelDescription.xml: canGetAndSetFMUstate=\"false\""
 #define NO_SERIALIZE "modelDescription.xml: canSerializeFMUstate=\"false\""
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
-{ (void)state; return unsupported(c, "fmi2GetFMUstate", NO_STATE); }
+{ (void)state; return (fmi2Status)unsupported(c, "fmi2GetFMUstate", NO_STATE); }
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
-{ (void)state; return unsupported(c, "fmi2SetFMUstate", NO_STATE); }
+{ (void)state; return (fmi2Status)unsupported(c, "fmi2SetFMUstate", NO_STATE); }
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
-{ (void)state; return unsupported(c, "fmi2FreeFMUstate", NO_STATE); }
+{ (void)state; return (fmi2Status)unsupported(c, "fmi2FreeFMUstate", NO_STATE); }
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size)
-{ (void)state; (void)size; return unsupported(c, "fmi2SerializedFMUstateSize", NO_SERIALIZE); }
+{ (void)state; (void)size; return (fmi2Status)unsupported(c, "fmi2SerializedFMUstateSize", NO_SERIALIZE); }
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size)
-{ (void)state; (void)bytes; (void)size; return unsupported(c, "fmi2SerializeFMUstate", NO_SERIALIZE); }
+{ (void)state; (void)bytes; (void)size; return (fmi2Status)unsupported(c, "fmi2SerializeFMUstate", NO_SERIALIZE); }
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state)
-{ (void)bytes; (void)size; (void)state; return unsupported(c, "fmi2DeSerializeFMUstate", NO_SERIALIZE); }
+{
+    (void)bytes; (void)size; (void)state;
+    return (fmi2Status)unsupported(c, "fmi2DeSerializeFMUstate", NO_SERIALIZE);
+}
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown[], size_t nUnknown,
                                         const fmi2ValueReference vKnown[], size_t nKnown,
                                         const fmi2Real dvKnown[], fmi2Real dvUnknown[])
 {
     (void)vUnknown; (void)nUnknown; (void)vKnown; (void)nKnown; (void)dvKnown; (void)dvUnknown;
-    return unsupported(c, "fmi2GetDirectionalDerivative",
-                       "modelDescription.xml: providesDirectionalDerivative=\"false\"");
+    return (fmi2Status)unsupported(c, "fmi2GetDirectionalDerivative",
+                                   "modelDescription.xml: providesDirectionalDerivative=\"false\"");
 }
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                        const fmi2Integer order[], const fmi2Real value[])
 {
     (void)vr; (void)nvr; (void)order; (void)value;
-    return unsupported(c, "fmi2SetRealInputDerivatives", "modelDescription.xml: canInterpolateInputs=\"false\"");
+    return (fmi2Status)unsupported(c, "fmi2SetRealInputDerivatives",
+                                   "modelDescription.xml: canInterpolateInputs=\"false\"");
 }
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                         const fmi2Integer order[], fmi2Real value[])
 {
     (void)vr; (void)nvr; (void)order; (void)value;
-    return unsupported(c, "fmi2GetRealOutputDerivatives", "modelDescription.xml: maxOutputDerivativeOrder=0");
+    return (fmi2Status)unsupported(c, "fmi2GetRealOutputDerivatives",
+                                   "modelDescription.xml: maxOutputDerivativeOrder=0");
 }
 fmi2Status fmi2CancelStep(fmi2Component c)
 {
-    return unsupported(c, "fmi2CancelStep", "fmi2DoStep is synchronous: canRunAsynchronuously=\"false\"");
+    return (fmi2Status)unsupported(c, "fmi2CancelStep",
+                                   "fmi2DoStep is synchronous: canRunAsynchronuously=\"false\"");
 }
 
 /* ---------------------------------------------------------------------------------- status queries */
-#define QUERYABLE (IN(STEP_COMPLETE) | IN(TERMINATED) | IN(ERROR))
+#define QUERYABLE (IN(STEP_MODE) | IN(TERMINATED) | IN(ERROR))
 
 fmi2Status fmi2GetStatus(fmi2Component component, const fmi2StatusKind s, fmi2Status *value)
 {
-    Instance *c = component;
-    fmi2Status status;
-    if (refused(c, "fmi2GetStatus", QUERYABLE, &status)) return status;
+    Core *c = component;
+    int status;
+    if (refused(c, "fmi2GetStatus", QUERYABLE, &status)) return (fmi2Status)status;
     if (s != fmi2DoStepStatus || !value) {
-        logf_(c, fmi2Error, "fmi2GetStatus: status kind %d not available (fmi2DoStep is synchronous)", (int)s);
+        log_format(c, fmi2Error, "fmi2GetStatus: status kind %d not available (fmi2DoStep is synchronous)", (int)s);
         return fmi2Error;
     }
     *value = fmi2OK;     /* no step is pending: the last fmi2DoStep returned its status itself */
@@ -605,12 +316,12 @@ fmi2Status fmi2GetStatus(fmi2Component component, const fmi2StatusKind s, fmi2St
 
 fmi2Status fmi2GetRealStatus(fmi2Component component, const fmi2StatusKind s, fmi2Real *value)
 {
-    Instance *c = component;
-    fmi2Status status;
-    if (refused(c, "fmi2GetRealStatus", QUERYABLE, &status)) return status;
+    Core *c = component;
+    int status;
+    if (refused(c, "fmi2GetRealStatus", QUERYABLE, &status)) return (fmi2Status)status;
     if (s != fmi2LastSuccessfulTime || !value) {
-        logf_(c, fmi2Error, "fmi2GetRealStatus: status kind %d not available (only fmi2LastSuccessfulTime)",
-              (int)s);
+        log_format(c, fmi2Error, "fmi2GetRealStatus: status kind %d not available (only fmi2LastSuccessfulTime)",
+                   (int)s);
         return fmi2Error;
     }
     *value = c->time;
@@ -620,20 +331,21 @@ fmi2Status fmi2GetRealStatus(fmi2Component component, const fmi2StatusKind s, fm
 fmi2Status fmi2GetIntegerStatus(fmi2Component component, const fmi2StatusKind s, fmi2Integer *value)
 {
     (void)value;
-    Instance *c = component;
-    fmi2Status status;
-    if (refused(c, "fmi2GetIntegerStatus", QUERYABLE, &status)) return status;
-    logf_(c, fmi2Error, "fmi2GetIntegerStatus: status kind %d not available", (int)s);
+    Core *c = component;
+    int status;
+    if (refused(c, "fmi2GetIntegerStatus", QUERYABLE, &status)) return (fmi2Status)status;
+    log_format(c, fmi2Error, "fmi2GetIntegerStatus: status kind %d not available", (int)s);
     return fmi2Error;
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component component, const fmi2StatusKind s, fmi2Boolean *value)
 {
-    Instance *c = component;
-    fmi2Status status;
-    if (refused(c, "fmi2GetBooleanStatus", QUERYABLE, &status)) return status;
+    Core *c = component;
+    int status;
+    if (refused(c, "fmi2GetBooleanStatus", QUERYABLE, &status)) return (fmi2Status)status;
     if (s != fmi2Terminated || !value) {
-        logf_(c, fmi2Error, "fmi2GetBooleanStatus: status kind %d not available (only fmi2Terminated)", (int)s);
+        log_format(c, fmi2Error, "fmi2GetBooleanStatus: status kind %d not available (only fmi2Terminated)",
+                   (int)s);
         return fmi2Error;
     }
     *value = fmi2False;  /* the FMUs never ask to end the simulation */
@@ -643,9 +355,9 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component component, const fmi2StatusKind s,
 fmi2Status fmi2GetStringStatus(fmi2Component component, const fmi2StatusKind s, fmi2String *value)
 {
     (void)value;
-    Instance *c = component;
-    fmi2Status status;
-    if (refused(c, "fmi2GetStringStatus", QUERYABLE, &status)) return status;
-    logf_(c, fmi2Error, "fmi2GetStringStatus: status kind %d not available (no asynchronous step)", (int)s);
+    Core *c = component;
+    int status;
+    if (refused(c, "fmi2GetStringStatus", QUERYABLE, &status)) return (fmi2Status)status;
+    log_format(c, fmi2Error, "fmi2GetStringStatus: status kind %d not available (no asynchronous step)", (int)s);
     return fmi2Error;
 }
