@@ -27,8 +27,11 @@ Then ``ssp/SystemStructure.ssd`` + the FMUs it references are packed into
 The SSD is validated against the SSP 1.0 schema shipped with FMPy and its
 connectors are cross-checked against the FMUs' model descriptions.
 
+Every FMU is built twice from the same table and bundle: FMI 2.0 into ``build/`` and FMI 3.0 into
+``build/fmi3/`` (``fmu_src/runtime/fmi3_python.c``, :func:`model_description_fmi3`).
+
 Finally (unless ``--no-cross-check`` or ``--only``) FMI cross-check artefacts
-are written to ``build/cross-check/<Model>/``: ``<Model>.fmu``,
+are written to ``build/cross-check/<Model>/`` (and ``build/fmi3/cross-check/<Model>/``): ``<Model>.fmu``,
 ``<Model>_in.csv`` (input signal), ``<Model>_ref.csv`` (reference outputs,
 from ``fmpy.simulate_fmu``) and ``<Model>_ref.opt`` (StartTime, StopTime,
 StepSize, RelTol); see :func:`write_cross_check`.
@@ -121,6 +124,32 @@ def package_version() -> str:
     return re.search(r'^__version__ = "([^"]+)"', text, re.M).group(1)
 
 
+def _check_variable(name: str, spec: dict, start) -> str:
+    """The variable's description, after checking what both FMI versions need of a table row: a
+    description, a known unit on every Float64, finite bounds, a start value inside them."""
+    desc = spec.get("description")
+    if not desc:
+        raise BuildError(f"{name}: missing description in VARIABLES")
+    if spec["type"] == "Float64" and spec.get("unit") not in UNITS:
+        raise BuildError(f"{name}: unit {spec.get('unit')!r} not in build_fmu.UNITS")
+    for bound in ("min", "max"):
+        value = spec.get(bound)
+        if isinstance(value, float) and not math.isfinite(value):
+            raise BuildError(f"{name}: {bound} must be finite")
+    if spec["type"] in ("Float64", "Int32") and (
+            (spec.get("min") is not None and start < spec["min"]) or
+            (spec.get("max") is not None and start > spec["max"])):
+        raise BuildError(f"{name}: start {start} outside [{spec.get('min')}, {spec.get('max')}]")
+    return desc
+
+
+def _unit_definitions(units_el, used_units) -> None:
+    """<Unit name=...><BaseUnit .../></Unit> per used unit (the same element in FMI 2.0 and 3.0)."""
+    for unit in used_units:
+        u = ET.SubElement(units_el, "Unit", name=unit)
+        ET.SubElement(u, "BaseUnit", {k: str(v) for k, v in UNITS[unit].items()})
+
+
 # ------------------------------------------------------------- modelDescription
 def model_description(model: str, slave_class, experiment: dict, guid: str) -> bytes:
     """modelDescription.xml of `model` from the slave class's VARIABLES table (value reference = position
@@ -149,9 +178,7 @@ def model_description(model: str, slave_class, experiment: dict, guid: str) -> b
     model_vars = ET.SubElement(root, "ModelVariables")
     used_units: list[str] = []
     for vr, (name, spec) in enumerate(table.items()):
-        desc = spec.get("description")
-        if not desc:
-            raise BuildError(f"{name}: missing description in VARIABLES")
+        desc = _check_variable(name, spec, starts[name])
         causality = spec["causality"]
         sv = ET.SubElement(model_vars, "ScalarVariable", name=name, valueReference=str(vr), description=desc,
                            causality=causality)
@@ -165,26 +192,13 @@ def model_description(model: str, slave_class, experiment: dict, guid: str) -> b
         if causality in ("input", "parameter", "output"):
             type_el.set("start", _fmt(starts[name]))
         if spec["type"] == "Float64":
-            unit = spec.get("unit")
-            if unit not in UNITS:
-                raise BuildError(f"{name}: unit {unit!r} not in build_fmu.UNITS")
-            type_el.set("unit", unit)
-            if unit not in used_units:
-                used_units.append(unit)
+            type_el.set("unit", spec["unit"])
+            if spec["unit"] not in used_units:
+                used_units.append(spec["unit"])
         for bound in ("min", "max"):
             if spec.get(bound) is not None:
-                value = spec[bound]
-                if isinstance(value, float) and not math.isfinite(value):
-                    raise BuildError(f"{name}: {bound} must be finite")
-                type_el.set(bound, _fmt(value))
-        start = starts[name]
-        if spec["type"] in ("Float64", "Int32") and (
-                (spec.get("min") is not None and start < spec["min"]) or
-                (spec.get("max") is not None and start > spec["max"])):
-            raise BuildError(f"{name}: start {start} outside [{spec.get('min')}, {spec.get('max')}]")
-    for unit in used_units:
-        u = ET.SubElement(units_el, "Unit", name=unit)
-        ET.SubElement(u, "BaseUnit", {k: str(v) for k, v in UNITS[unit].items()})
+                type_el.set(bound, _fmt(spec[bound]))
+    _unit_definitions(units_el, used_units)
     # Output dependencies from the table (e.g. [] for outputs with no direct feedthrough, which breaks
     # the algebraic loop importers would otherwise assume): indices are 1-based ScalarVariable positions.
     index = {name: i + 1 for i, name in enumerate(table)}
@@ -198,28 +212,99 @@ def model_description(model: str, slave_class, experiment: dict, guid: str) -> b
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
 
 
+def model_description_fmi3(model: str, slave_class, experiment: dict, guid: str) -> bytes:
+    """The FMI 3.0 modelDescription.xml of `model`, from the same table as :func:`model_description`:
+    the same names, value references (table positions), units, ranges, start values and dependencies, with
+    FMI 3.0's element per type (Float64, Int32, Boolean: the table's neutral names), the `instantiationToken`,
+    the co-simulation capabilities fmu_src/runtime/fmi3_python.c implements, and the independent variable
+    `time` FMI 3.0 requires, at the value reference after the table's (fmu_src/fmi3_runtime.py)."""
+    table = slave_class.VARIABLES
+    starts = slave_class().start_values()
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "3.0", "modelName": model, "instantiationToken": guid,
+        "description": getattr(slave_class, "description", model), "author": FMU_AUTHOR,
+        "version": package_version(), "copyright": FMU_COPYRIGHT, "license": FMU_LICENSE,
+        "generationTool": "cranebrake build_fmu.py", "variableNamingConvention": "structured"})
+    ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": model, "needsExecutionTool": "false", "canBeInstantiatedOnlyOncePerProcess": "false",
+        "canGetAndSetFMUState": "false", "canSerializeFMUState": "false", "providesDirectionalDerivatives": "false",
+        "providesAdjointDerivatives": "false", "providesPerElementDependencies": "false",
+        "canHandleVariableCommunicationStepSize": "true", "maxOutputDerivativeOrder": "0",
+        "providesIntermediateUpdate": "false", "mightReturnEarlyFromDoStep": "false",
+        "canReturnEarlyAfterIntermediateUpdate": "false", "hasEventMode": "false",
+        "providesEvaluateDiscreteStates": "false"})
+    units_el = ET.SubElement(root, "UnitDefinitions")
+    categories = ET.SubElement(root, "LogCategories")
+    for name, text in LOG_CATEGORIES.items():
+        ET.SubElement(categories, "Category", name=name, description=text.replace("fmi2", "fmi3"))
+    ET.SubElement(root, "DefaultExperiment", {k: _fmt(float(v)) for k, v in experiment.items()})
+    model_vars = ET.SubElement(root, "ModelVariables")
+    time_vr = len(table)
+    ET.SubElement(model_vars, "Float64", name="time", valueReference=str(time_vr), causality="independent",
+                  variability="continuous", description="Simulation time", unit="s")
+    used_units: list[str] = ["s"]
+    for vr, (name, spec) in enumerate(table.items()):
+        desc = _check_variable(name, spec, starts[name])
+        causality = spec["causality"]
+        var = ET.SubElement(model_vars, spec["type"], name=name, valueReference=str(vr), description=desc,
+                            causality=causality)
+        if spec["type"] == "Boolean" and causality in ("input", "output", "local"):
+            var.set("variability", "discrete")
+        elif spec.get("variability"):
+            var.set("variability", spec["variability"])
+        if causality == "output":
+            var.set("initial", "exact")
+        if spec["type"] == "Float64":
+            var.set("unit", spec["unit"])
+            if spec["unit"] not in used_units:
+                used_units.append(spec["unit"])
+        for bound in ("min", "max"):
+            if spec.get(bound) is not None:
+                var.set(bound, _fmt(spec[bound]))
+        if causality in ("input", "parameter", "output"):
+            var.set("start", _fmt(starts[name]))
+    _unit_definitions(units_el, used_units)
+    vrs = {name: vr for vr, name in enumerate(table)}
+    structure = ET.SubElement(root, "ModelStructure")
+    for name, spec in table.items():
+        if spec["causality"] == "output":
+            output = ET.SubElement(structure, "Output", valueReference=str(vrs[name]))
+            if "dependencies" in spec:       # FMI 3.0: value references, not indices
+                output.set("dependencies", " ".join(str(vrs[d]) for d in spec["dependencies"]))
+    ET.indent(root, space="  ")
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
+
+
+#: per FMI version: the modelDescription writer, the folder under the build directory, the standard's type names
+DESCRIPTIONS = {2: model_description, 3: model_description_fmi3}
+VERSION_DIRS = {2: ".", 3: "fmi3"}
+TYPE_NAMES = {2: FMI2_TYPES, 3: {kind: kind for kind in FMI2_TYPES}}
+
+
 def extra_fmu_files(model: str) -> dict[str, bytes]:
     """{path in the zip: contents} of files added to every FMU besides the model description, the
     binary and resources/cranebrake_fmu/ (the place for e.g. a documentation/ folder)."""
     return {"resources/requirements.txt": ("\n".join(FMU_REQUIREMENTS) + "\n").encode()}
 
 
-def build_fmu(script: Path, build_dir: Path) -> Path:
-    """Build one FMU from ``script`` into ``build_dir``; returns the .fmu path."""
+def build_fmu(script: Path, build_dir: Path, fmi_version: int = 2) -> Path:
+    """Build the FMI `fmi_version` (2 or 3) FMU of ``script`` into ``build_dir``; returns the .fmu path."""
     model = script.stem
     build_dir.mkdir(parents=True, exist_ok=True)
     dest = build_dir / f"{model}.fmu"
+    describe = DESCRIPTIONS[fmi_version]
     with tempfile.TemporaryDirectory(prefix=f"cranebrake_{model}_") as tmp:
         staged = Path(tmp) / "fmu"
-        bundle = fmu_packaging.stage_bundle(script, staged / "resources")
+        bundle = fmu_packaging.stage_bundle(script, staged / "resources", fmi_version)
         slave_class, module = fmu_packaging.load_model(bundle, model)
         experiment = dict(DEFAULT_EXPERIMENT)
         experiment.update(getattr(module, "DEFAULT_EXPERIMENT", {}) or {})
-        draft = model_description(model, slave_class, experiment, guid="")
+        draft = describe(model, slave_class, experiment, guid="")
         guid = fmu_packaging.content_guid(draft, fmu_packaging.tree_digest(bundle),
                                           *(p.read_bytes() for p in sorted(fmu_packaging.RUNTIME_C.glob("*.[ch]"))))
-        (staged / "modelDescription.xml").write_bytes(model_description(model, slave_class, experiment, guid))
-        fmu_packaging.compile_binary(model, guid, staged / "binaries" / "linux64" / f"{model}.so")
+        (staged / "modelDescription.xml").write_bytes(describe(model, slave_class, experiment, guid))
+        platform = fmu_packaging.PLATFORM_DIRS[fmi_version]
+        fmu_packaging.compile_binary(model, guid, staged / "binaries" / platform / f"{model}.so", fmi_version)
         with zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as z:
             for path in sorted(p for p in staged.rglob("*") if p.is_file()):
                 z.write(path, path.relative_to(staged).as_posix())
@@ -227,7 +312,9 @@ def build_fmu(script: Path, build_dir: Path) -> Path:
                 z.writestr(name, data)
     # documentation/index.html and documentation/licenses/, generated from the variable table
     from cranebrake_fmi.fmu_docs import add_documentation
-    add_documentation(dest, module.VARIABLES, experiment, package_version(), type_names=FMI2_TYPES)
+    licences = {f"fmi{fmi_version}-headers": fmu_packaging.header_licence(fmi_version)} if fmi_version == 3 else {}
+    add_documentation(dest, module.VARIABLES, experiment, package_version(), type_names=TYPE_NAMES[fmi_version],
+                      fmi_version=fmi_version, licences=licences)
     return dest
 
 
@@ -398,12 +485,16 @@ def record_closed_loop(plant_fmu: Path, planner_fmu: Path, options: dict = CROSS
 
 
 def _names(fmu: Path, causality: str, vtype: str | None = None) -> list[str]:
-    return [name for name, (c, t) in _fmu_variables(fmu).items()
-            if c == causality and (vtype is None or t == vtype)]
+    """The names of the FMU's variables of `causality` (and type `vtype`), FMI 2.0 or 3.0."""
+    from fmpy import read_model_description
+
+    return [v.name for v in read_model_description(str(fmu)).modelVariables
+            if v.causality == causality and (vtype is None or v.type == vtype)]
 
 
 def write_cross_check(build_dir: Path, options: dict = CROSS_CHECK_OPTIONS) -> list[Path]:
-    """Write ``build_dir/cross-check/<Model>/`` for CranePlant and CraneBrakePlanner.
+    """Write ``build_dir/cross-check/<Model>/`` for CranePlant and CraneBrakePlanner, and
+    ``build_dir/fmi3/cross-check/<Model>/`` for their FMI 3.0 variants when built (same inputs).
 
     Inputs are the signals each FMU saw in the default closed loop
     (:func:`record_closed_loop`), sampled at every communication point, so
@@ -422,20 +513,33 @@ def write_cross_check(build_dir: Path, options: dict = CROSS_CHECK_OPTIONS) -> l
     at 1.001 s from the predicted state), which is the documented latency of a
     get-before-set master.
     """
-    from fmpy import simulate_fmu
-    from fmpy.util import read_csv
-
     plant_fmu, planner_fmu = build_dir / "CranePlant.fmu", build_dir / "CraneBrakePlanner.fmu"
     missing = [f.name for f in (plant_fmu, planner_fmu) if not f.exists()]
     if missing:
         print(f"cross-check not written: missing {', '.join(missing)} in {build_dir}")
         return []
     rec = record_closed_loop(plant_fmu, planner_fmu, options)
+    written = write_references(build_dir, rec, options)
+    fmi3 = build_dir / VERSION_DIRS[3]
+    if all((fmi3 / f.name).exists() for f in (plant_fmu, planner_fmu)):
+        # the FMI 3.0 pair runs the same closed loop to 1e-12 (tests/test_fmi3.py): its references are
+        # recorded from the same inputs, so the two versions' files can be compared sample by sample
+        written += write_references(fmi3, rec, options)
+    return written
+
+
+def write_references(folder: Path, rec: dict, options: dict = CROSS_CHECK_OPTIONS) -> list[Path]:
+    """``folder/cross-check/<Model>/`` of the FMUs in ``folder`` (FMI 2.0 or 3.0) from the closed-loop
+    recording ``rec``: the FMU, ``_in.csv``, ``_ref.opt`` and ``_ref.csv`` (see :func:`write_cross_check`)."""
+    from fmpy import simulate_fmu
+    from fmpy.util import read_csv
+
     inputs = {"CranePlant": {"a_trolley": rec["a_trolley"]},
               "CraneBrakePlanner": {name: rec[name] for name in PLANNER_INPUTS}}
     written = []
-    for model, fmu in (("CranePlant", plant_fmu), ("CraneBrakePlanner", planner_fmu)):
-        out = build_dir / CROSS_CHECK_DIR / model
+    for model in ("CranePlant", "CraneBrakePlanner"):
+        fmu = folder / f"{model}.fmu"
+        out = folder / CROSS_CHECK_DIR / model
         out.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(fmu, out / fmu.name)
         write_cross_check_csv(out / f"{model}_in.csv", rec["time"], inputs[model],
@@ -478,14 +582,15 @@ def main(argv=None) -> int:
         if not script.exists():
             print(f"skip {name}: {script} does not exist")
             continue
-        fmu = build_fmu(script, build_dir)
-        print(f"built {fmu}")
-        if args.validate:
-            problems = validate_fmu(fmu)
-            for p in problems:
-                print(f"  {fmu.name}: {p}")
-            if problems:
-                status = 1
+        for version, folder in VERSION_DIRS.items():
+            fmu = build_fmu(script, build_dir / folder, fmi_version=version)
+            print(f"built {fmu}")
+            if args.validate:
+                problems = validate_fmu(fmu)
+                for p in problems:
+                    print(f"  {fmu}: {p}")
+                if problems:
+                    status = 1
     if not args.no_ssp:
         ssp = pack_ssp(build_dir)
         if ssp is not None:

@@ -33,6 +33,8 @@ RUNTIME_MODULES = {2: ("fmi2_runtime.py", "fmi_table.py"),
                    3: ("fmi2_runtime.py", "fmi3_runtime.py", "fmi_table.py")}
 C_SOURCES = {2: ("fmi2_python.c", "fmu_instance.c", "python_loader.c"),
              3: ("fmi3_python.c", "fmu_instance.c", "python_loader.c")}
+#: per FMI version: the binaries/ folder of this platform (FMI 3.0 names platforms <arch>-<os>)
+PLATFORM_DIRS = {2: "linux64", 3: "x86_64-linux"}
 CFLAGS = ["-std=c11", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror", "-fvisibility=hidden"]
 
 
@@ -144,10 +146,26 @@ def fmi_headers(fmi_version: int = 2) -> Path:
     return include
 
 
+def header_licence(fmi_version: int) -> str:
+    """The licence notice of the FMI headers the binary is compiled with (BSD-2-Clause: a binary must
+    reproduce it in its documentation), as the header states it."""
+    text = (fmi_headers(fmi_version) / f"fmi{fmi_version}Functions.h").read_text()
+    start = text.find("Copyright (C)")
+    rule = "-" * 20
+    end = text.find(rule, text.find(rule, start) + len(rule)) if start >= 0 else -1
+    if start < 0 or end < 0 or "BSD" not in text[start:end]:
+        raise PackagingError(f"no BSD licence notice found in fmi{fmi_version}Functions.h")
+    notice = text[start:text.index("\n", end)]
+    return (f"The FMU binary is compiled with the FMI {fmi_version}.0 C headers (fmi{fmi_version}Functions.h, "
+            f"fmi{fmi_version}FunctionTypes.h, fmi{fmi_version}PlatformTypes.h, as shipped with FMPy); their "
+            f"licence:\n\n" + "\n".join(line.strip() for line in notice.splitlines()) + "\n")
+
+
 def compile_binary(model: str, guid: str, out: Path, fmi_version: int = 2) -> Path:
-    """binaries/linux64/<model>.so (exports only fmi2* or fmi3*, linked with -ldl only, not with libpython)."""
+    """binaries/<PLATFORM_DIRS[fmi_version]>/<model>.so (exports only fmi2* or fmi3*, linked with -ldl only,
+    not with libpython)."""
     if not sys.platform.startswith("linux"):
-        raise PackagingError("the FMU binary is built for linux64 only (see docs/importing.md)")
+        raise PackagingError("the FMU binary is built for Linux x86-64 only (see docs/importing.md)")
     cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if not cc:
         raise PackagingError("no C compiler (cc/gcc) on PATH: it builds binaries/linux64/*.so")

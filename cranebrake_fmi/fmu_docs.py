@@ -127,10 +127,11 @@ def _table(header, rows, raw_columns=()) -> str:
 
 
 def index_html(model: str, description: str, table: Mapping[str, Mapping], experiment: Mapping, version: str,
-               type_names: Mapping[str, str] | None = None) -> str:
-    """documentation/index.html of one FMU."""
+               type_names: Mapping[str, str] | None = None, fmi_version: int = 2) -> str:
+    """documentation/index.html of one FMU (of FMI version `fmi_version`: 2 or 3)."""
     status = _load_status_module()
     rows = variable_rows(table, type_names)
+    fmi = f"fmi{fmi_version}"
     step = experiment.get("stepSize")
     inputs = [n for n, s in table.items() if s["causality"] == "input"]
     outputs = [n for n, s in table.items() if s["causality"] == "output"]
@@ -140,7 +141,7 @@ def index_html(model: str, description: str, table: Mapping[str, Mapping], exper
         "<!DOCTYPE html>", '<html lang="en">', "<head>", '<meta charset="utf-8">',
         f"<title>{html.escape(model)} {html.escape(version)}</title>", f"<style>{_STYLE}</style>", "</head>", "<body>",
         f"<h1>{html.escape(model)}</h1>",
-        f"<p>{html.escape(description)}. FMI 2.0 co-simulation FMU, cranebrake {html.escape(version)}. SI units; "
+        f"<p>{html.escape(description)}. FMI {fmi_version}.0 co-simulation FMU, cranebrake {html.escape(version)}. SI units; "
         "x forward in the direction of travel. Licence: MIT (<a href=\"licenses/LICENSE.txt\">licenses/LICENSE.txt</a>; "
         "what the FMU bundles: <a href=\"licenses/NOTICE.txt\">licenses/NOTICE.txt</a>).</p>",
         "<p>Method: A. Al-Fadhli, K. Alghanim, E. Khorshid, &ldquo;A shaped input emergency braking with safety "
@@ -149,7 +150,10 @@ def index_html(model: str, description: str, table: Mapping[str, Mapping], exper
         "repository.</p>",
         "<h2>Variables</h2>",
         f"<p>Inputs: {', '.join(inputs) or 'none'}. Outputs: {', '.join(outputs)}. Parameters (fixed, set before "
-        f"initialization and checked at fmi2ExitInitializationMode): {', '.join(parameters)}.</p>",
+        f"initialization and checked at {fmi}ExitInitializationMode): {', '.join(parameters)}.</p>"
+        + (f"<p>The independent variable <code>time</code> (Float64, s, value reference {len(table)}: after the "
+           "table's) is the one FMI 3.0 requires: read-only, the last successful communication point.</p>"
+           if fmi_version == 3 else ""),
         _table(("name", "causality", "variability", "type", "unit", "range", "default", "meaning"), rows,
                raw_columns=(5,)),
         MODEL_NOTES.get(model, ""),
@@ -159,18 +163,19 @@ def index_html(model: str, description: str, table: Mapping[str, Mapping], exper
         + (f", communication step size {_number(float(step))} s ({float(step) * 1e3:g} ms). The plan depends on the "
            "step: use a fixed step; the planner plans on it." if step else ".") + "</p>",
         "<h2>Status codes</h2>",
-        _table(status.HEADER, status.STATUS_CODES),
-        "<ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in status.STATUS_NOTES) + "</ul>",
+        _table(status.HEADER, status.status_codes(fmi_version)),
+        "<ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in status.status_notes(fmi_version)) + "</ul>",
         "<h2>How to import</h2>",
         "<ul>",
         "<li>The FMU embeds CPython: the host needs " + html.escape(requirements) + " in the Python the FMU runs in "
         "(<code>resources/requirements.txt</code>; not bundled). Binaries: linux64 and win64.</li>",
-        "<li>Load it as an FMI 2.0 co-simulation FMU with a fixed communication step, set the parameters before "
-        "fmi2ExitInitializationMode, then at every communication point set the inputs, read the outputs and call "
-        "fmi2DoStep.</li>",
+        f"<li>Load it as an FMI {fmi_version}.0 co-simulation FMU with a fixed communication step, set the parameters "
+        f"before {fmi}ExitInitializationMode, then at every communication point set the inputs, read the outputs and "
+        f"call {fmi}DoStep.</li>",
         "<li>The closed loop: plant <code>v_trolley</code>, <code>theta</code>, <code>dtheta</code> &rarr; planner "
         "inputs of the same names; planner <code>a_cmd</code> &rarr; plant <code>a_trolley</code>. "
-        "<code>CraneBrake.ssp</code> wires both FMUs and demonstrates the e-stop with no overrides.</li>",
+        "<code>CraneBrake.ssp</code> wires both FMUs" + (" (its FMI 2.0 variants)" if fmi_version != 2 else "")
+        + " and demonstrates the e-stop with no overrides.</li>",
         "<li>With FMPy: <code>fmpy.simulate_fmu(\"" + html.escape(model) + ".fmu\", step_size=" +
         (_number(float(step)) if step else "0.001") + ", output_interval=" + (_number(float(step)) if step else "0.001")
         + ")</code> (for co-simulation FMPy's communication step is <code>output_interval</code>). The SSP in "
@@ -201,11 +206,11 @@ def license_file_name(component: str) -> str:
 
 def documentation_files(model: str, description: str, table: Mapping[str, Mapping], experiment: Mapping, *,
                         version: str, bundled: Mapping[str, str] | None = None,
-                        type_names: Mapping[str, str] | None = None) -> dict[str, bytes]:
+                        type_names: Mapping[str, str] | None = None, fmi_version: int = 2) -> dict[str, bytes]:
     """{path inside the FMU: bytes}: documentation/index.html, documentation/licenses/LICENSE.txt (ours),
     NOTICE.txt and one <component>-LICENSE.txt per third-party component in `bundled` ({name: licence text})."""
     bundled = dict(bundled or {})
-    files = {INDEX: index_html(model, description, table, experiment, version, type_names).encode(),
+    files = {INDEX: index_html(model, description, table, experiment, version, type_names, fmi_version).encode(),
              LICENSES + "LICENSE.txt": LICENSE_FILE.read_bytes(),
              LICENSES + "NOTICE.txt": notice_text(model, version, bundled).encode()}
     for name, text in bundled.items():
@@ -229,9 +234,11 @@ def third_party_in(names) -> dict[str, str]:
 
 
 def add_documentation(fmu, table: Mapping[str, Mapping], experiment: Mapping, version: str,
-                      type_names: Mapping[str, str] | None = None) -> list[str]:
+                      type_names: Mapping[str, str] | None = None, fmi_version: int = 2,
+                      licences: Mapping[str, str] | None = None) -> list[str]:
     """Add documentation/ to a built FMU (zip), from its modelDescription and the script's tables
-    (`type_names`: the FMU standard's name of each neutral type)."""
+    (`type_names`: the FMU standard's name of each neutral type; `licences`: {component: licence text} of
+    third-party code built into the FMU besides what its zip entries show, e.g. the FMI headers)."""
     import zipfile
     from xml.etree import ElementTree as ET
 
@@ -240,7 +247,8 @@ def add_documentation(fmu, table: Mapping[str, Mapping], experiment: Mapping, ve
         root = ET.fromstring(z.read("modelDescription.xml"))
     model = root.find("CoSimulation").get("modelIdentifier")
     files = documentation_files(model, root.get("description") or model, table, experiment, version=version,
-                                bundled=third_party_in(names), type_names=type_names)
+                                bundled={**third_party_in(names), **(licences or {})}, type_names=type_names,
+                                fmi_version=fmi_version)
     stale = [n for n in files if n in names]
     if stale:
         raise RuntimeError(f"{fmu} already has {', '.join(stale)}")
