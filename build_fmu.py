@@ -143,11 +143,51 @@ def _check_variable(name: str, spec: dict, start) -> str:
     return desc
 
 
-def _unit_definitions(units_el, used_units) -> None:
-    """<Unit name=...><BaseUnit .../></Unit> per used unit (the same element in FMI 2.0 and 3.0)."""
+def _variable_attributes(spec: dict, start) -> tuple[dict, dict]:
+    """The attributes both FMI versions write for one table row: (variability, initial) and (start, unit,
+    min, max); FMI 2.0 puts the second on the type element, FMI 3.0 all on the variable."""
+    causality = spec["causality"]
+    kind = {}
+    if spec["type"] == "Boolean" and causality in ("input", "output", "local"):
+        kind["variability"] = "discrete"
+    elif spec.get("variability"):
+        kind["variability"] = spec["variability"]
+    if causality == "output":
+        kind["initial"] = "exact"
+    value = {"start": _fmt(start)} if causality in ("input", "parameter", "output") else {}
+    if spec["type"] == "Float64":
+        value["unit"] = spec["unit"]
+    value.update({bound: _fmt(spec[bound]) for bound in ("min", "max") if spec.get(bound) is not None})
+    return kind, value
+
+
+def _unit_definitions(units_el, table: dict, extra=()) -> None:
+    """<Unit name=...><BaseUnit .../></Unit> per unit the table uses, in order (the same element in FMI 2.0
+    and 3.0), after the `extra` units."""
+    used_units = dict.fromkeys([*extra, *(spec["unit"] for spec in table.values() if spec["type"] == "Float64")])
     for unit in used_units:
         u = ET.SubElement(units_el, "Unit", name=unit)
         ET.SubElement(u, "BaseUnit", {k: str(v) for k, v in UNITS[unit].items()})
+
+
+def _description_head(model: str, slave_class, experiment: dict, version: str, token: dict,
+                      co_simulation: dict):
+    """<fmiModelDescription> with its <CoSimulation>, <UnitDefinitions> (returned, filled later),
+    <LogCategories> and <DefaultExperiment>: what both versions write but for the version, the token
+    attribute (guid / instantiationToken) and the capabilities."""
+    fmi = f"fmi{version[0]}"
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": version, "modelName": model, **token,
+        "description": getattr(slave_class, "description", model), "author": FMU_AUTHOR,
+        "version": package_version(), "copyright": FMU_COPYRIGHT, "license": FMU_LICENSE,
+        "generationTool": "cranebrake build_fmu.py", "variableNamingConvention": "structured"})
+    ET.SubElement(root, "CoSimulation", {"modelIdentifier": model, **co_simulation})
+    units_el = ET.SubElement(root, "UnitDefinitions")
+    categories = ET.SubElement(root, "LogCategories")
+    for name, text in LOG_CATEGORIES.items():
+        ET.SubElement(categories, "Category", name=name, description=text.replace("fmi2", fmi))
+    ET.SubElement(root, "DefaultExperiment", {k: _fmt(float(v)) for k, v in experiment.items()})
+    return root, units_el
 
 
 # ------------------------------------------------------------- modelDescription
@@ -158,47 +198,21 @@ def model_description(model: str, slave_class, experiment: dict, guid: str) -> b
     dependencies where the table declares them."""
     table = slave_class.VARIABLES
     starts = slave_class().start_values()
-    root = ET.Element("fmiModelDescription", {
-        "fmiVersion": "2.0", "modelName": model, "guid": guid,
-        "description": getattr(slave_class, "description", model), "author": FMU_AUTHOR,
-        "version": package_version(), "copyright": FMU_COPYRIGHT, "license": FMU_LICENSE,
-        "generationTool": "cranebrake build_fmu.py", "variableNamingConvention": "structured"})
-    ET.SubElement(root, "CoSimulation", {
-        "modelIdentifier": model, "needsExecutionTool": "false",
+    root, units_el = _description_head(model, slave_class, experiment, "2.0", {"guid": guid}, {
+        "needsExecutionTool": "false",
         "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
         "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false",
         "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "true",
         "canGetAndSetFMUstate": "false", "canSerializeFMUstate": "false",
         "providesDirectionalDerivative": "false"})
-    units_el = ET.SubElement(root, "UnitDefinitions")
-    categories = ET.SubElement(root, "LogCategories")
-    for name, text in LOG_CATEGORIES.items():
-        ET.SubElement(categories, "Category", name=name, description=text)
-    ET.SubElement(root, "DefaultExperiment", {k: _fmt(float(v)) for k, v in experiment.items()})
     model_vars = ET.SubElement(root, "ModelVariables")
-    used_units: list[str] = []
     for vr, (name, spec) in enumerate(table.items()):
         desc = _check_variable(name, spec, starts[name])
-        causality = spec["causality"]
+        kind, value = _variable_attributes(spec, starts[name])
         sv = ET.SubElement(model_vars, "ScalarVariable", name=name, valueReference=str(vr), description=desc,
-                           causality=causality)
-        if spec["type"] == "Boolean" and causality in ("input", "output", "local"):
-            sv.set("variability", "discrete")
-        elif spec.get("variability"):
-            sv.set("variability", spec["variability"])
-        if causality == "output":
-            sv.set("initial", "exact")
-        type_el = ET.SubElement(sv, FMI2_TYPES[spec["type"]])
-        if causality in ("input", "parameter", "output"):
-            type_el.set("start", _fmt(starts[name]))
-        if spec["type"] == "Float64":
-            type_el.set("unit", spec["unit"])
-            if spec["unit"] not in used_units:
-                used_units.append(spec["unit"])
-        for bound in ("min", "max"):
-            if spec.get(bound) is not None:
-                type_el.set(bound, _fmt(spec[bound]))
-    _unit_definitions(units_el, used_units)
+                           causality=spec["causality"], **kind)
+        ET.SubElement(sv, FMI2_TYPES[spec["type"]], value)
+    _unit_definitions(units_el, table)
     # Output dependencies from the table (e.g. [] for outputs with no direct feedthrough, which breaks
     # the algebraic loop importers would otherwise assume): indices are 1-based ScalarVariable positions.
     index = {name: i + 1 for i, name in enumerate(table)}
@@ -220,50 +234,24 @@ def model_description_fmi3(model: str, slave_class, experiment: dict, guid: str)
     `time` FMI 3.0 requires, at the value reference after the table's (fmu_src/fmi3_runtime.py)."""
     table = slave_class.VARIABLES
     starts = slave_class().start_values()
-    root = ET.Element("fmiModelDescription", {
-        "fmiVersion": "3.0", "modelName": model, "instantiationToken": guid,
-        "description": getattr(slave_class, "description", model), "author": FMU_AUTHOR,
-        "version": package_version(), "copyright": FMU_COPYRIGHT, "license": FMU_LICENSE,
-        "generationTool": "cranebrake build_fmu.py", "variableNamingConvention": "structured"})
-    ET.SubElement(root, "CoSimulation", {
-        "modelIdentifier": model, "needsExecutionTool": "false", "canBeInstantiatedOnlyOncePerProcess": "false",
+    root, units_el = _description_head(model, slave_class, experiment, "3.0", {"instantiationToken": guid}, {
+        "needsExecutionTool": "false", "canBeInstantiatedOnlyOncePerProcess": "false",
         "canGetAndSetFMUState": "false", "canSerializeFMUState": "false", "providesDirectionalDerivatives": "false",
         "providesAdjointDerivatives": "false", "providesPerElementDependencies": "false",
         "canHandleVariableCommunicationStepSize": "true", "maxOutputDerivativeOrder": "0",
         "providesIntermediateUpdate": "false", "mightReturnEarlyFromDoStep": "false",
         "canReturnEarlyAfterIntermediateUpdate": "false", "hasEventMode": "false",
         "providesEvaluateDiscreteStates": "false"})
-    units_el = ET.SubElement(root, "UnitDefinitions")
-    categories = ET.SubElement(root, "LogCategories")
-    for name, text in LOG_CATEGORIES.items():
-        ET.SubElement(categories, "Category", name=name, description=text.replace("fmi2", "fmi3"))
-    ET.SubElement(root, "DefaultExperiment", {k: _fmt(float(v)) for k, v in experiment.items()})
     model_vars = ET.SubElement(root, "ModelVariables")
     time_vr = len(table)
     ET.SubElement(model_vars, "Float64", name="time", valueReference=str(time_vr), causality="independent",
                   variability="continuous", description="Simulation time", unit="s")
-    used_units: list[str] = ["s"]
     for vr, (name, spec) in enumerate(table.items()):
         desc = _check_variable(name, spec, starts[name])
-        causality = spec["causality"]
-        var = ET.SubElement(model_vars, spec["type"], name=name, valueReference=str(vr), description=desc,
-                            causality=causality)
-        if spec["type"] == "Boolean" and causality in ("input", "output", "local"):
-            var.set("variability", "discrete")
-        elif spec.get("variability"):
-            var.set("variability", spec["variability"])
-        if causality == "output":
-            var.set("initial", "exact")
-        if spec["type"] == "Float64":
-            var.set("unit", spec["unit"])
-            if spec["unit"] not in used_units:
-                used_units.append(spec["unit"])
-        for bound in ("min", "max"):
-            if spec.get(bound) is not None:
-                var.set(bound, _fmt(spec[bound]))
-        if causality in ("input", "parameter", "output"):
-            var.set("start", _fmt(starts[name]))
-    _unit_definitions(units_el, used_units)
+        kind, value = _variable_attributes(spec, starts[name])
+        ET.SubElement(model_vars, spec["type"], name=name, valueReference=str(vr), description=desc,
+                      causality=spec["causality"], **kind, **value)
+    _unit_definitions(units_el, table, extra=("s",))
     vrs = {name: vr for vr, name in enumerate(table)}
     structure = ET.SubElement(root, "ModelStructure")
     for name, spec in table.items():

@@ -17,6 +17,8 @@ import pytest
 
 pytest.importorskip("fmpy")
 
+from test_fmi_status import _check, _error  # noqa: E402 - one {status, messages, levels} record, one check
+
 ROOT = Path(__file__).resolve().parents[1]
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
 NAN, INF = float("nan"), float("inf")
@@ -53,14 +55,6 @@ class Fmu3:
 
     def since(self, n):
         return self.messages[n:]
-
-
-def _check(fmu, what, *call, **kwargs):
-    """{status, messages, levels} of one call."""
-    n = len(fmu.messages)
-    status, value = fmu.call(*call, **kwargs)
-    return dict(what=what, status=status, value=value, messages=[m for _, _, m in fmu.since(n)],
-                levels=[s for s, _, _ in fmu.since(n)])
 
 
 def _raw(fmu, what, fname, *args):
@@ -241,14 +235,6 @@ def status(fmu_build, tmp_path_factory) -> dict:
     r = json.loads(out.read_text())
     r["stderr"] = proc.stderr
     return r
-
-
-def _error(r, *words):
-    assert r["status"] == ERROR, r
-    assert r["levels"] and all(level == ERROR for level in r["levels"]), r
-    text = " | ".join(r["messages"])
-    for w in words:
-        assert w in text, (w, text)
 
 
 def test_success(status):

@@ -52,10 +52,10 @@ class Fmu:
         return self.messages[n:]
 
 
-def _check(fmu, what, *call):
-    """{status, messages} of one call."""
+def _check(fmu, what, *call, **kwargs):
+    """{status, messages} of one call (tests/test_fmi3_status.py uses it too)."""
     n = len(fmu.messages)
-    status, value = fmu.call(*call)
+    status, value = fmu.call(*call, **kwargs)
     return dict(what=what, status=status, value=value, messages=[m for _, _, m in fmu.since(n)],
                 levels=[s for s, _, _ in fmu.since(n)])
 

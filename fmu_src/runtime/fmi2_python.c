@@ -161,23 +161,8 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 fmi2Status fmi2SetDebugLogging(fmi2Component component, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[])
 {
-    Core *c = component;
-    int status;
-    if (refused(c, "fmi2SetDebugLogging", ANY_BUT_FATAL, &status)) return (fmi2Status)status;
-    unsigned mask = nCategories ? 0 : ALL_CATEGORIES;
-    for (size_t i = 0; i < nCategories; i++) {
-        unsigned bit = categories ? category_bit(categories[i]) : 0;
-        if (!bit) {
-            log_format(c, fmi2Error, "fmi2SetDebugLogging: unknown log category %s (declared: logStatusWarning, "
-                       "logStatusDiscard, logStatusError, logStatusFatal, logAll)",
-                       categories && categories[i] ? categories[i] : "(null)");
-            return fmi2Error;
-        }
-        mask |= bit;
-    }
-    c->logging_on = loggingOn == fmi2True;
-    c->categories = mask;
-    return fmi2OK;
+    return (fmi2Status)set_debug_logging(component, "fmi2SetDebugLogging", loggingOn == fmi2True, nCategories,
+                                         categories);
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component component, fmi2Boolean toleranceDefined, fmi2Real tolerance,

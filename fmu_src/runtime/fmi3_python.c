@@ -162,23 +162,7 @@ const char *fmi3GetVersion(void) { return fmi3Version; }
 fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
                                const fmi3String categories[])
 {
-    Core *c = instance;
-    int status;
-    if (refused(c, "fmi3SetDebugLogging", ANY_BUT_FATAL, &status)) return (fmi3Status)status;
-    unsigned mask = nCategories ? 0 : ALL_CATEGORIES;
-    for (size_t i = 0; i < nCategories; i++) {
-        unsigned bit = categories ? category_bit(categories[i]) : 0;
-        if (!bit) {
-            log_format(c, fmi3Error, "fmi3SetDebugLogging: unknown log category %s (declared: logStatusWarning, "
-                       "logStatusDiscard, logStatusError, logStatusFatal, logAll)",
-                       categories && categories[i] ? categories[i] : "(null)");
-            return fmi3Error;
-        }
-        mask |= bit;
-    }
-    c->logging_on = loggingOn;
-    c->categories = mask;
-    return fmi3OK;
+    return (fmi3Status)set_debug_logging(instance, "fmi3SetDebugLogging", loggingOn, nCategories, categories);
 }
 
 /* FMI 3.0 sets the experiment up here (FMI 2.0: fmi2SetupExperiment), then enters initialization. */

@@ -47,6 +47,26 @@ void log_format(const Core *c, int status, const char *fmt, ...)
                         : status == STATUS_WARNING ? "logStatusWarning" : "logAll", buf);
 }
 
+int set_debug_logging(Core *c, const char *function, int logging_on, size_t n, const char *const categories[])
+{
+    int status;
+    if (refused(c, function, ANY_BUT_FATAL, &status)) return status;
+    unsigned mask = n ? 0 : ALL_CATEGORIES;
+    for (size_t i = 0; i < n; i++) {
+        unsigned bit = categories ? category_bit(categories[i]) : 0;
+        if (!bit) {
+            log_format(c, STATUS_ERROR, "%s: unknown log category %s (declared: logStatusWarning, "
+                       "logStatusDiscard, logStatusError, logStatusFatal, logAll)", function,
+                       categories && categories[i] ? categories[i] : "(null)");
+            return STATUS_ERROR;
+        }
+        mask |= bit;
+    }
+    c->logging_on = logging_on;
+    c->categories = mask;
+    return STATUS_OK;
+}
+
 /* Python's log(instance, status, category, message): the address is handed to the runtime. */
 static void log_trampoline(void *instance, int status, const char *category, const char *message)
 {
@@ -230,15 +250,21 @@ void stop_runtime(Core *c, const char *function)
 }
 
 /* ------------------------------------------------------------------------------------ values */
+/* Refused in the state, nothing to do, or NULL arrays?  Then 1 and the status to return. */
+static int no_call(Core *c, const char *function, unsigned allowed, const unsigned vr[], size_t n,
+                   const void *value, int *status)
+{
+    if (refused(c, function, allowed, status)) return 1;
+    if (n == 0) return *status = STATUS_OK, 1;
+    if (vr && value) return 0;
+    log_format(c, STATUS_ERROR, "%s: NULL value reference or value array for %zu values", function, n);
+    return *status = STATUS_ERROR, 1;
+}
+
 int get_values(Core *c, const char *function, int kind, const unsigned vr[], size_t n, void *value)
 {
     int status;
-    if (refused(c, function, READABLE, &status)) return status;
-    if (n == 0) return STATUS_OK;
-    if (!vr || !value) {
-        log_format(c, STATUS_ERROR, "%s: NULL value reference or value array for %zu values", function, n);
-        return STATUS_ERROR;
-    }
+    if (no_call(c, function, READABLE, vr, n, value, &status)) return status;
     return call_python(c, function, c->get, "(iKnK)", kind, (unsigned long long)(uintptr_t)vr, (Py_ssize_t)n,
                        (unsigned long long)(uintptr_t)value);
 }
@@ -246,12 +272,7 @@ int get_values(Core *c, const char *function, int kind, const unsigned vr[], siz
 int set_values(Core *c, const char *function, int kind, const unsigned vr[], size_t n, const void *value)
 {
     int status;
-    if (refused(c, function, WRITABLE, &status)) return status;
-    if (n == 0) return STATUS_OK;
-    if (!vr || !value) {
-        log_format(c, STATUS_ERROR, "%s: NULL value reference or value array for %zu values", function, n);
-        return STATUS_ERROR;
-    }
+    if (no_call(c, function, WRITABLE, vr, n, value, &status)) return status;
     /* the state tells Python what may be set now (initialization: parameters and inputs; steps: inputs) */
     return call_python(c, function, c->set, "(iKnKi)", kind, (unsigned long long)(uintptr_t)vr, (Py_ssize_t)n,
                        (unsigned long long)(uintptr_t)value, c->state == STEP_MODE);

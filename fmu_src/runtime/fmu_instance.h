@@ -60,6 +60,9 @@ extern const unsigned N_LOG_CATEGORIES;
 unsigned category_bit(const char *category);
 
 void log_text(const Core *c, int status, const char *category, const char *message);
+
+/* SetDebugLogging: logging on/off and the enabled categories (none given: all); an unknown one: Error. */
+int set_debug_logging(Core *c, const char *function, int logging_on, size_t n, const char *const categories[]);
 void log_format(const Core *c, int status, const char *fmt, ...) __attribute__((format(printf, 3, 4)));
 
 /* Call `method(*args)` (Py_BuildValue format) with the GIL; its status (a Python failure: Fatal). */
