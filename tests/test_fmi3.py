@@ -195,3 +195,83 @@ def test_documentation_and_licences(fmu_build, model):
     for case, returns, logged in status.status_codes(3):
         assert f"<td>{html.escape(case)}</td><td>{html.escape(returns)}</td>" in index, case
     assert "resources/requirements.txt" in names
+
+
+# ------------------------------------------------------------------------------- a plain-C FMI 3.0 host
+@pytest.fixture(scope="module")
+def c_hosts(fmu_build, tmp_path_factory):
+    """tests/chost/chost.c (FMI 2.0) and chost3.c (FMI 3.0), compiled, with the FMUs unzipped."""
+    import shutil
+
+    cc = shutil.which("gcc") or shutil.which("cc")
+    if cc is None:
+        pytest.skip("no C compiler")
+    from fmpy import __file__ as fmpy_init
+
+    tmp = tmp_path_factory.mktemp("c_hosts")
+    include = Path(fmpy_init).parent / "c-code"
+    hosts = {}
+    for version, source, folder in ((2, "chost.c", fmu_build), (3, "chost3.c", fmu_build / "fmi3")):
+        exe = tmp / source[:-2]
+        proc = subprocess.run([cc, "-std=c11", "-O2", "-Wall", "-Wextra", "-Werror", f"-I{include}", "-o", str(exe),
+                               str(ROOT / "tests" / "chost" / source), "-ldl", "-lm"],
+                              capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 0, proc.stderr
+        dirs = []
+        for model in MODELS:
+            d = tmp / f"fmi{version}" / model
+            with zipfile.ZipFile(folder / f"{model}.fmu") as z:
+                z.extractall(d)
+            dirs.append(str(d))
+        hosts[version] = [str(exe), *dirs]
+    return hosts
+
+
+def _stripped_env() -> dict:
+    import sys
+
+    return {"PATH": "/usr/bin:/bin", "CRANEBRAKE_FMU_PYTHON": sys.executable}
+
+
+def test_c_host_fmi3_prints_what_the_fmi2_host_prints(c_hosts):
+    """The same scenario through the FMI 3.0 C API (dlopen, fmi3InstantiateCoSimulation, nValues, C bool,
+    fmi3DoStep's out arguments checked every step) and the FMI 2.0 one: byte-identical output (%.17g)."""
+    out = {}
+    for version, (exe, plant, planner) in c_hosts.items():
+        proc = subprocess.run([exe, plant, planner], capture_output=True, text=True, env=_stripped_env(),
+                              timeout=600)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        out[version] = proc.stdout
+    assert out[3] == out[2]
+    lines = out[3].splitlines()
+    assert len(lines) == 1 + 4001 + 7 and "# plan_feasible=1" in lines
+    assert float(next(line for line in lines if line.startswith("# stop_time=")).split("=")[1]) > 1.5
+
+
+@pytest.mark.long
+def test_c_host_fmi3_under_valgrind(c_hosts, tmp_path):
+    """memcheck over one short FMI 3.0 run (make test-long, first shard): no invalid read/write/free, the
+    run exits 0 (CPython's allocator noise suppressed by tests/chost/python.supp)."""
+    import re
+    import shutil
+
+    from test_chost import _first_shard, _record
+
+    if not _first_shard():
+        pytest.skip("runs in the first shard of make test-long only")
+    valgrind = shutil.which("valgrind")
+    if valgrind is None:
+        pytest.skip("valgrind not installed")
+    exe, plant, planner = c_hosts[3]
+    log = tmp_path / "valgrind.log"
+    proc = subprocess.run([valgrind, f"--log-file={log}", "--num-callers=40",
+                           f"--suppressions={ROOT / 'tests' / 'chost' / 'python.supp'}", exe, "--t-stop", "0.2",
+                           "--t-estop", "0.1", plant, planner], capture_output=True, text=True,
+                          env=_stripped_env(), timeout=3600)
+    text = log.read_text()
+    invalid = re.findall(r"Invalid (?:read|write|free)", text)
+    summary = next((line.split("ERROR SUMMARY:")[1].strip() for line in text.splitlines()
+                    if "ERROR SUMMARY" in line), "?")
+    _record("valgrind_fmi3", dict(exit=proc.returncode, error_summary=summary, invalid_accesses=len(invalid)))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert invalid == [], summary

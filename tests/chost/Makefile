@@ -4,6 +4,7 @@
 #   make -C tests/chost run        # unzip ../../build/*.fmu and run the default scenario
 #   make -C tests/chost runs N=50  # N short runs (0.2 s simulated), each its own process: all must exit 0
 #   make -C tests/chost valgrind   # one short run under valgrind (memcheck)
+#   make -C tests/chost run3 / valgrind3   # the same with chost3.c, the FMI 3.0 host, on ../../build/fmi3/*.fmu
 #
 # Every run has a stripped environment: PATH=/usr/bin:/bin and CRANEBRAKE_FMU_PYTHON only (no
 # LD_PRELOAD, PYTHONHOME, PYTHONPATH); the FMUs find their Python from that.
@@ -21,12 +22,29 @@ FMUS = $(UNZIP_DIR)/CranePlant $(UNZIP_DIR)/CraneBrakePlanner
 STRIPPED = env -i PATH=/usr/bin:/bin CRANEBRAKE_FMU_PYTHON=$(PYTHON)
 SHORT = --t-stop 0.2 --t-estop 0.1
 
-.PHONY: all run runs valgrind unzip clean
+.PHONY: all run runs valgrind unzip clean run3 valgrind3 unzip3
 
-all: chost
+all: chost chost3
 
 chost: chost.c
 	$(CC) $(CFLAGS) -I$(FMI2_INCLUDE) -o $@ chost.c -ldl -lm
+
+chost3: chost3.c
+	$(CC) $(CFLAGS) -I$(FMI2_INCLUDE) -o $@ chost3.c -ldl -lm
+
+FMUS3 = $(UNZIP_DIR)/fmi3/CranePlant $(UNZIP_DIR)/fmi3/CraneBrakePlanner
+
+unzip3:
+	rm -rf $(UNZIP_DIR)/fmi3 && mkdir -p $(FMUS3)
+	cd $(UNZIP_DIR)/fmi3/CranePlant && unzip -q $(BUILD)/fmi3/CranePlant.fmu
+	cd $(UNZIP_DIR)/fmi3/CraneBrakePlanner && unzip -q $(BUILD)/fmi3/CraneBrakePlanner.fmu
+
+run3: chost3 unzip3
+	$(STRIPPED) ./chost3 $(FMUS3)
+
+valgrind3: chost3 unzip3
+	$(STRIPPED) valgrind --error-exitcode=0 --num-callers=40 --suppressions=$(CURDIR)/python.supp \
+	  ./chost3 $(SHORT) $(FMUS3) > /dev/null
 
 unzip:
 	rm -rf $(UNZIP_DIR) && mkdir -p $(UNZIP_DIR)/CranePlant $(UNZIP_DIR)/CraneBrakePlanner
@@ -44,4 +62,4 @@ valgrind: chost unzip
 	  ./chost $(SHORT) $(FMUS) > /dev/null
 
 clean:
-	rm -rf chost $(UNZIP_DIR)
+	rm -rf chost chost3 $(UNZIP_DIR)
