@@ -557,6 +557,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-ssp", action="store_true", help="do not pack the SSP")
     ap.add_argument("--no-cross-check", action="store_true",
                     help="do not write the FMI cross-check artefacts (build/cross-check/)")
+    ap.add_argument("--fmi", action="append", type=int, choices=sorted(VERSION_DIRS), metavar="VERSION",
+                    help="build only this FMI version (2: build dir, 3: build dir/fmi3); repeatable; default: both")
     ap.add_argument("--validate", action="store_true",
                     help="run fmpy validation on every FMU (non-zero exit on problems)")
     args = ap.parse_args(argv)
@@ -571,6 +573,8 @@ def main(argv=None) -> int:
             print(f"skip {name}: {script} does not exist")
             continue
         for version, folder in VERSION_DIRS.items():
+            if args.fmi and version not in args.fmi:
+                continue
             fmu = build_fmu(script, build_dir / folder, fmi_version=version)
             print(f"built {fmu}")
             if args.validate:

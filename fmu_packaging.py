@@ -1,13 +1,13 @@
 """What goes into a cranebrake FMU besides modelDescription.xml: the bundled Python package and the binary.
 
 * :func:`stage_bundle` — ``resources/cranebrake_fmu/``: ``__init__.py`` (``fmu_src/bundle_init.py``), the
-  runtime (``fmi2_runtime.py``, ``fmi_table.py``; FMI 3.0 also ``fmi3_runtime.py``), the model's glue script, and of the library
-  ``cranebrake/`` only the modules the glue imports (transitively, relative imports; nothing that needs
+  runtime (``fmi2_runtime.py``, ``fmi_table.py``; FMI 3.0 also ``fmi3_runtime.py``), the model's glue
+  script, and of the library ``cranebrake/`` only the modules the glue imports (transitively, relative imports; nothing that needs
   matplotlib);
 * :func:`load_model` — imports a staged bundle under a private module name (as the FMU binary does) and
   returns its slave class, so the build reads VARIABLES and the start values from the code it ships;
-* :func:`compile_binary` — ``binaries/linux64/<model>.so`` from ``fmu_src/runtime/fmi2_python.c`` or
-  ``fmi3_python.c`` plus the shared ``fmu_instance.c`` and ``python_loader.c``, with the system C compiler
+* :func:`compile_binary` — ``binaries/linux64/<model>.so`` (FMI 3.0: ``binaries/x86_64-linux/``) from
+  ``fmu_src/runtime/fmi2_python.c`` or ``fmi3_python.c`` plus the shared ``fmu_instance.c`` and ``python_loader.c``, with the system C compiler
   and the FMI headers FMPy ships (``fmpy/c-code``; the FMI 3.0 ones are BSD-2-Clause, not copied here).
 """
 from __future__ import annotations
@@ -168,7 +168,7 @@ def compile_binary(model: str, guid: str, out: Path, fmi_version: int = 2) -> Pa
         raise PackagingError("the FMU binary is built for Linux x86-64 only (see docs/importing.md)")
     cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if not cc:
-        raise PackagingError("no C compiler (cc/gcc) on PATH: it builds binaries/linux64/*.so")
+        raise PackagingError("no C compiler (cc/gcc) on PATH: it builds the FMU binaries (binaries/*/*.so)")
     out.parent.mkdir(parents=True, exist_ok=True)
     cmd = [cc, *CFLAGS, f"-I{fmi_headers(fmi_version)}", f'-DMODEL_IDENTIFIER="{model}"', f'-DMODEL_GUID="{guid}"',
            "-o", str(out), *(str(RUNTIME_C / c) for c in C_SOURCES[fmi_version]), "-ldl"]
