@@ -2,13 +2,14 @@
 
 * :func:`stage_bundle` — ``resources/cranebrake_fmu/``: ``__init__.py`` (``fmu_src/bundle_init.py``), the
   runtime (``fmi2_runtime.py``, ``fmi_table.py``; FMI 3.0 also ``fmi3_runtime.py``), the model's glue
-  script, and of the library ``cranebrake/`` only the modules the glue imports (transitively, relative imports; nothing that needs
-  matplotlib);
+  script, and of the library ``cranebrake/`` only the modules the glue imports (transitively, relative
+  imports; nothing that needs matplotlib);
 * :func:`load_model` — imports a staged bundle under a private module name (as the FMU binary does) and
   returns its slave class, so the build reads VARIABLES and the start values from the code it ships;
 * :func:`compile_binary` — ``binaries/linux64/<model>.so`` (FMI 3.0: ``binaries/x86_64-linux/``) from
-  ``fmu_src/runtime/fmi2_python.c`` or ``fmi3_python.c`` plus the shared ``fmu_instance.c`` and ``python_loader.c``, with the system C compiler
-  and the FMI headers FMPy ships (``fmpy/c-code``; the FMI 3.0 ones are BSD-2-Clause, not copied here).
+  ``fmu_src/runtime/fmi2_python.c`` or ``fmi3_python.c`` plus the shared ``fmu_instance.c`` and
+  ``python_loader.c``, with the system C compiler and the FMI headers FMPy ships (``fmpy/c-code``; the
+  FMI 3.0 ones are BSD-2-Clause, not copied here).
 """
 from __future__ import annotations
 
