@@ -300,7 +300,7 @@ def build_fmu(script: Path, build_dir: Path, fmi_version: int = 2) -> Path:
                 z.writestr(name, data)
     # documentation/index.html and documentation/licenses/, generated from the variable table
     from cranebrake_fmi.fmu_docs import add_documentation
-    licences = {f"fmi{fmi_version}-headers": fmu_packaging.header_licence(fmi_version)} if fmi_version == 3 else {}
+    licences = {f"fmi{fmi_version}-headers": fmu_packaging.header_licence(fmi_version)}
     add_documentation(dest, module.VARIABLES, experiment, package_version(), type_names=TYPE_NAMES[fmi_version],
                       fmi_version=fmi_version, licences=licences)
     return dest

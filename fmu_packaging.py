@@ -157,8 +157,9 @@ def header_licence(fmi_version: int) -> str:
     if start < 0 or end < 0 or "BSD" not in text[start:end]:
         raise PackagingError(f"no BSD licence notice found in fmi{fmi_version}Functions.h")
     notice = text[start:text.index("\n", end)]
+    platform_header = {2: "fmi2TypesPlatform.h", 3: "fmi3PlatformTypes.h"}[fmi_version]
     return (f"The FMU binary is compiled with the FMI {fmi_version}.0 C headers (fmi{fmi_version}Functions.h, "
-            f"fmi{fmi_version}FunctionTypes.h, fmi{fmi_version}PlatformTypes.h, as shipped with FMPy); their "
+            f"fmi{fmi_version}FunctionTypes.h, {platform_header}, as shipped with FMPy); their "
             f"licence:\n\n" + "\n".join(line.strip() for line in notice.splitlines()) + "\n")
 
 

@@ -168,7 +168,8 @@ def index_html(model: str, description: str, table: Mapping[str, Mapping], exper
         "<h2>How to import</h2>",
         "<ul>",
         "<li>The FMU embeds CPython: the host needs " + html.escape(requirements) + " in the Python the FMU runs in "
-        "(<code>resources/requirements.txt</code>; not bundled). Binaries: linux64 and win64.</li>",
+        "(<code>resources/requirements.txt</code>; not bundled). Binaries: " + ("linux64" if fmi_version == 2 else "x86_64-linux")
+        + " only.</li>",
         f"<li>Load it as an FMI {fmi_version}.0 co-simulation FMU with a fixed communication step, set the parameters "
         f"before {fmi}ExitInitializationMode, then at every communication point set the inputs, read the outputs and "
         f"call {fmi}DoStep.</li>",
@@ -218,27 +219,12 @@ def documentation_files(model: str, description: str, table: Mapping[str, Mappin
     return files
 
 
-def third_party_in(names) -> dict[str, str]:
-    """{component: licence text} of the third-party code among the zip entry `names`: today pythonfmu's
-    runtime (resources/pythonfmu/ and the binaries compiled from its C++ wrapper)."""
-    if not any(n.startswith("resources/pythonfmu/") for n in names):
-        return {}
-    from importlib.metadata import distribution
-
-    dist = distribution("pythonfmu")
-    for candidate in ("licenses/LICENSE", "LICENSE", "LICENSE.txt"):
-        text = dist.read_text(candidate)
-        if text:
-            return {f"pythonfmu-{dist.version}": text}
-    raise RuntimeError("the FMU bundles pythonfmu but its licence file was not found in its distribution")
-
-
 def add_documentation(fmu, table: Mapping[str, Mapping], experiment: Mapping, version: str,
                       type_names: Mapping[str, str] | None = None, fmi_version: int = 2,
                       licences: Mapping[str, str] | None = None) -> list[str]:
     """Add documentation/ to a built FMU (zip), from its modelDescription and the script's tables
     (`type_names`: the FMU standard's name of each neutral type; `licences`: {component: licence text} of
-    third-party code built into the FMU besides what its zip entries show, e.g. the FMI headers)."""
+    the third-party code built into the FMU: the FMI headers its binary is compiled with)."""
     import zipfile
     from xml.etree import ElementTree as ET
 
@@ -247,7 +233,7 @@ def add_documentation(fmu, table: Mapping[str, Mapping], experiment: Mapping, ve
         root = ET.fromstring(z.read("modelDescription.xml"))
     model = root.find("CoSimulation").get("modelIdentifier")
     files = documentation_files(model, root.get("description") or model, table, experiment, version=version,
-                                bundled={**third_party_in(names), **(licences or {})}, type_names=type_names,
+                                bundled=dict(licences or {}), type_names=type_names,
                                 fmi_version=fmi_version)
     stale = [n for n in files if n in names]
     if stale:

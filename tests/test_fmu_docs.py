@@ -57,10 +57,12 @@ def test_documentation_folder(fmu_build, model, tmp_path):
         notice = z.read("documentation/licenses/NOTICE.txt").decode()
         licences = {n for n in names if n.startswith("documentation/licenses/")}
     assert ours == (ROOT / "LICENSE").read_bytes() and b"MIT License" in ours
-    # every bundled third-party component has its licence file, and the host requirements are named as such
-    if any(n.startswith("resources/pythonfmu/") for n in names):
-        assert any("pythonfmu" in n and n.endswith("-LICENSE.txt") for n in licences)
-        assert "pythonfmu" in notice
+    # the FMI 2.0 headers the binary is compiled with (BSD-2-Clause) have their notice, and the host
+    # requirements are named as such
+    headers = zipfile.ZipFile(fmu_build / f"{model}.fmu").read("documentation/licenses/fmi2-headers-LICENSE.txt").decode()
+    assert "documentation/licenses/fmi2-headers-LICENSE.txt" in licences
+    assert "2-Clause BSD License" in headers and "fmi2TypesPlatform.h" in headers
+    assert "fmi2-headers" in notice.split("Not bundled")[0]
     for requirement in ("numpy", "scipy"):
         assert requirement in notice.split("Not bundled")[1]
     script = fmu_script(model, tmp_path)
