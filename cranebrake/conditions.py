@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .families import Basis
+from .bases import Basis
 from .response import PlantState, swing_moments
 from .rig import Rig
 

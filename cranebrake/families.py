@@ -1,102 +1,29 @@
-"""The table of shaping families (paper eqs. 3 and 18; method.md §4).
+"""The table of shaping families (paper eqs. 3 and 18; method.md §4, §7): one entry per family.
 
-Each family maps (shaping time T, number of inputs N, optional cycle time h) to a `Basis`: N basis
-functions on [0, T], each piecewise polynomial on common breaks. The shaping-stage command is
-u''(t_d + s) = Σ_j p_j b_j(s); every condition and limit is linear in p. Adding a family is adding one
-short function and one row in `FAMILIES` (the model is Klipper's shaper_defs.py).
+A new family is one entry in `FAMILIES` plus its solver: a basis (bases.py; the LP of feasibility.py
+solves it) or a solver of its own (time-optimal: optimal.py). Each entry carries the integer `code` the
+planner FMU's `shaper` parameter and `shaper_active` output use; `FULL_DECELERATION_CODE` (0) is the
+fallback with no swing control. The table sits above its solvers: nothing below imports it.
 """
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-from typing import Callable
+from .bases import POLY, STEPS, Basis, Family, equal_steps, polynomial, snap_to_grid
+from .optimal import shortest_time_optimal
+from .schema import QUANTITIES, check
 
-import numpy as np
+__all__ = ["FAMILIES", "FAMILY_CODES", "FULL_DECELERATION_CODE", "MAX_INPUTS", "Basis", "Family", "check_inputs",
+           "equal_steps", "family_of_code", "get_family", "polynomial", "snap_to_grid"]
 
-
-@dataclass(frozen=True)
-class Basis:
-    """Breaks 0 = s_0 < ... < s_M = T and columns[j, m, k]: coefficient of (s - s_m)^k in b_j on segment m."""
-
-    breaks: np.ndarray
-    columns: np.ndarray
-
-    @property
-    def size(self) -> int:
-        return self.columns.shape[0]
-
-    @property
-    def piecewise_constant(self) -> bool:
-        return self.columns.shape[2] == 1
-
-    def values(self, s: np.ndarray) -> np.ndarray:
-        """b_j(s) for every j: shape (len(s), N); s = T takes the last segment's end value."""
-        s = np.asarray(s, float)
-        m = np.clip(np.searchsorted(self.breaks, s, side="right") - 1, 0, len(self.breaks) - 2)
-        tau = s - self.breaks[m]
-        powers = tau[:, None] ** np.arange(self.columns.shape[2])
-        return np.einsum("jik,ik->ij", self.columns[:, m, :], powers)
-
-    def command(self, p: np.ndarray) -> np.ndarray:
-        """Segment coefficients (M, K) of Σ_j p_j b_j."""
-        n, segments, order = self.columns.shape
-        return (np.asarray(p, float) @ self.columns.reshape(n, -1)).reshape(segments, order)
-
-
-def equal_steps(T: float, n: int, cycle: float | None = None) -> Basis:
-    """Eq. 3: N steps of equal length T/N; b_j = 1 on the j-th step. On a cycle grid T/N is a whole
-    number of cycles already, so the sampled family is the same."""
-    breaks = np.linspace(0.0, T, n + 1)
-    return Basis(breaks, np.eye(n)[:, :, None])
-
-
-def polynomial(T: float, n: int, cycle: float | None = None) -> Basis:
-    """Eq. 18: u'' = Σ_k c_k s^{k-1}, s = t - t_d, degree N-1. Internally b_j = (s/T)^j so that every
-    p_j is an acceleration (m/s²); `inputs_from` turns p into the c_k of eq. 18. With a cycle time h
-    the command is held at its value at each cycle start: one constant segment per cycle."""
-    if cycle is None:
-        columns = np.zeros((n, 1, n))
-        for j in range(n):
-            columns[j, 0, j] = T ** -j
-        return Basis(np.array([0.0, T]), columns)
-    cycles = int(round(T / cycle))
-    breaks = np.arange(cycles + 1) * cycle
-    sigma = breaks[:-1] / T
-    return Basis(breaks, (sigma[None, :] ** np.arange(n)[:, None])[:, :, None])
-
-
-@dataclass(frozen=True)
-class Family:
-    """A shaping family: its basis, the grid its shaping time lives on, and how inputs are reported."""
-
-    name: str
-    summary: str
-    basis: Callable[[float, int, float | None], Basis] | None
-    time_unit: Callable[[int, float], float]
-    inputs_from: Callable[[np.ndarray, float], list[float]]
-    solver: Callable | None = None  # a family that is not linear in its inputs brings its own solver
-
-    @property
-    def uses_inputs(self) -> bool:
-        return self.solver is None
-
-
-def _time_optimal(problem, t_max: float, progress=None):
-    from .optimal import shortest_time_optimal  # optimal.py builds on feasibility.py, which imports this table
-
-    return shortest_time_optimal(problem, t_max, progress)
-
-
-FAMILIES: dict[str, Family] = {
-    "steps": Family("steps", "N equal acceleration steps (eqs. 3-17)", equal_steps,
-                    time_unit=lambda n, h: n * h,
-                    inputs_from=lambda p, T: [float(x) for x in p]),
-    "poly": Family("poly", "polynomial of degree N-1 in s = t - t_d (eqs. 18-25)", polynomial,
-                   time_unit=lambda n, h: h,
-                   inputs_from=lambda p, T: [float(x) * T ** -j for j, x in enumerate(p)]),
-    "time-optimal": Family("time-optimal", "bang-bang, the shortest stop within X (method.md §7); N is ignored",
-                           None, time_unit=lambda n, h: h, inputs_from=lambda p, T: [], solver=_time_optimal),
-}
+FAMILIES: dict[str, Family] = {f.name: f for f in (
+    STEPS,
+    POLY,
+    Family("time-optimal", 3, "bang-bang, the shortest stop within X (method.md §7); N is ignored",
+           None, time_unit=lambda n, h: h, inputs_from=lambda p, T: [], solver=shortest_time_optimal),
+)}
+FAMILY_CODES: dict[str, int] = {f.name: f.code for f in FAMILIES.values()}   # the FMU's `shaper` codes
+FULL_DECELERATION_CODE = 0      # shaper_active when no shaping family met the limits
+assert len(set(FAMILY_CODES.values()) | {FULL_DECELERATION_CODE}) == len(FAMILIES) + 1, "family codes collide"
+MAX_INPUTS = int(QUANTITIES["inputs"].range.high)
 
 
 def get_family(name: str) -> Family:
@@ -106,22 +33,16 @@ def get_family(name: str) -> Family:
     return FAMILIES[name]
 
 
-def snap_to_grid(T: float, unit: float) -> float:
-    """The multiple of `unit` nearest to T (at least one unit)."""
-    return max(1, int(round(T / unit))) * unit
-
-
-MAX_INPUTS = 64
+def family_of_code(code: int) -> Family:
+    """The family whose FMU code is `code`, or ValueError naming it."""
+    for family in FAMILIES.values():
+        if family.code == code:
+            return family
+    raise ValueError(f"unknown shaping family code {code!r}; known: "
+                     + ", ".join(f"{c} = {n}" for n, c in FAMILY_CODES.items()))
 
 
 def check_inputs(n: int) -> int:
-    """N as int, or ValueError naming it unless it is an integer ≥ 3 (three end conditions)."""
-    try:
-        whole = not isinstance(n, bool) and math.isfinite(float(n)) and float(n).is_integer()
-    except (TypeError, ValueError, OverflowError):
-        whole = False
-    if not whole:
-        raise ValueError(f"inputs must be an integer ≥ 3, got {n!r}")
-    if not 3 <= int(n) <= MAX_INPUTS:
-        raise ValueError(f"inputs must be within 3..{MAX_INPUTS} (three end conditions), got {n!r}")
-    return int(n)
+    """N as int, or ValueError naming it unless it is an integer within the schema's range (≥ 3: three end
+    conditions)."""
+    return check("inputs", n)

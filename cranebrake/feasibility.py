@@ -18,7 +18,7 @@ from scipy.optimize import brentq, linprog
 
 from . import dense_lp, extrema
 from .conditions import condition_matrix, condition_rhs
-from .families import Basis, Family, snap_to_grid
+from .bases import Basis, Family, snap_to_grid
 from .reachable import shortest_time_bound
 from .response import PiecewiseInput, PlantState, unit_responses
 from .rig import Rig

@@ -20,7 +20,7 @@ import numpy as np
 from scipy.optimize import root
 
 from . import extrema
-from .families import FAMILIES, Basis
+from .bases import STEPS, Basis
 from .feasibility import ACCEL_MARGIN, ShapingProblem, Shaping, rear_overshoot
 from .response import PiecewiseInput
 
@@ -89,7 +89,7 @@ def _exact_from_guess(problem: ShapingProblem, guess: Shaping) -> Shaping | None
 
 def shortest_time_optimal(problem: ShapingProblem, t_max: float, progress=None) -> Shaping:
     """The time-optimal shaping stage of `problem` (continuous, or sampled when problem.cycle is set)."""
-    fine = ShapingProblem(problem.rig, problem.start, problem.limit, FAMILIES["steps"], GUESS_STEPS, None,
+    fine = ShapingProblem(problem.rig, problem.start, problem.limit, STEPS, GUESS_STEPS, None,
                           problem.robust)
     guess = fine.shortest(t_max, progress)
     if not guess.feasible:
@@ -165,7 +165,7 @@ def _sampled(problem: ShapingProblem, t_guess: float, t_max: float) -> Shaping:
     last = min(first + MAX_EXTRA_CYCLES, int(t_max / h))
     trial = None
     for M in range(first, last + 1):
-        cycles = ShapingProblem(problem.rig, problem.start, problem.limit, FAMILIES["steps"], M, None,
+        cycles = ShapingProblem(problem.rig, problem.start, problem.limit, STEPS, M, None,
                                 problem.robust)
         trial = cycles.solve(M * h)
         if trial.feasible:

@@ -22,9 +22,9 @@ from .families import check_inputs, get_family, snap_to_grid
 from .feasibility import ShapingProblem
 from .robust import check_tolerance, robust_band
 from .response import PiecewiseInput, PlantState
-from .rig import EStopState, Rig, require_positive
+from .rig import EStopState, Rig
+from .schema import DEFAULT_MAX_PERIODS, check, check_duration
 
-DEFAULT_MAX_PERIODS = 20  # --max-shaping-time default: 20 swing periods
 AT_REST_TOL = 1e-9        # rad and m/s: residual swing and final trolley speed of a stop that ends at rest
 REAR_TOL = 1e-10          # m: allowed pass of the rear limit by rounding
 
@@ -261,10 +261,10 @@ def plan_stop(rig: Rig, state: EStopState, family: str = "steps", inputs: int = 
     fam = get_family(family)
     n = check_inputs(inputs) if fam.uses_inputs else 0
     E = check_tolerance(robust)
-    h = None if cycle_time is None else require_positive("cycle time", cycle_time)
+    h = None if cycle_time is None else check("cycle_time", cycle_time, "cycle time")
     t_max = rig.period * DEFAULT_MAX_PERIODS if max_shaping_time is None else \
-        require_positive("max shaping time", max_shaping_time)
-    T_given = None if shaping_time is None else require_positive("shaping time", shaping_time)
+        check_duration("max_shaping_time", max_shaping_time, rig.period, "max shaping time")
+    T_given = None if shaping_time is None else check_duration("shaping_time", shaping_time, rig.period, "shaping time")
     direction = state.travel_direction(rig.length)
     name = plan_name(fam.name, n, E)
     if state.is_at_rest():

@@ -8,48 +8,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-STANDARD_GRAVITY = 9.81  # m/s², the paper's value
+from .schema import STANDARD_GRAVITY, check, check_optional, require_finite, require_positive
 
-
-def require_finite(name: str, value: float) -> float:
-    """Return `value` as float, or raise ValueError naming it when it is NaN or infinite."""
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(number):
-        raise ValueError(f"{name} must be finite, got {number!r}")
-    return number
-
-
-def require_positive(name: str, value: float, upper: float = math.inf) -> float:
-    """Return `value` as float, or raise ValueError naming it unless it is finite, > 0 and ≤ upper."""
-    number = require_finite(name, value)
-    if number <= 0.0:
-        raise ValueError(f"{name} must be > 0, got {number!r}")
-    if number > upper:
-        raise ValueError(f"{name} must be at most {upper:g}, got {number!r}")
-    return number
-
-
-def require_non_negative(name: str, value: float, upper: float = math.inf) -> float:
-    """Return `value` as float, or raise ValueError naming it unless it is finite, ≥ 0 and ≤ upper."""
-    number = require_finite(name, value)
-    if not 0.0 <= number <= upper:
-        raise ValueError(f"{name} must be within [0, {upper:g}], got {number!r}")
-    return number
-
-
-def require_within(name: str, value: float, bound: float) -> float:
-    """Return `value` as float, or raise ValueError naming it unless it is finite and |value| ≤ bound."""
-    number = require_finite(name, value)
-    if abs(number) > bound:
-        raise ValueError(f"{name} must be within ±{bound:g}, got {number!r}")
-    return number
-
-
-# Physical ranges beyond which an input is a mistake, not a crane (and numerics would overflow).
-MAX_LENGTH, MAX_ACCEL, MAX_GRAVITY, MAX_SPEED, MAX_RATE = 1e4, 1e3, 1e3, 1e3, 1e3
+__all__ = ["Rig", "EStopState", "STANDARD_GRAVITY", "require_finite", "require_positive"]
 
 
 @dataclass(frozen=True)
@@ -64,13 +25,10 @@ class Rig:
     rear_limit: float | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "length", require_positive("length", self.length, MAX_LENGTH))
-        object.__setattr__(self, "a_max", require_positive("a_max", self.a_max, MAX_ACCEL))
-        object.__setattr__(self, "gravity", require_positive("gravity", self.gravity, MAX_GRAVITY))
-        if self.v_max is not None:
-            object.__setattr__(self, "v_max", require_positive("v_max", self.v_max, MAX_SPEED))
-        if self.rear_limit is not None:
-            object.__setattr__(self, "rear_limit", require_non_negative("rear limit", self.rear_limit, MAX_LENGTH))
+        for name in ("length", "a_max", "gravity"):       # ranges: cranebrake/schema.py
+            object.__setattr__(self, name, check(name, getattr(self, name)))
+        for name in ("v_max", "rear_limit"):               # None = no limit
+            object.__setattr__(self, name, check_optional(name, getattr(self, name)))
 
     @property
     def omega(self) -> float:
@@ -95,11 +53,9 @@ class EStopState:
     rate: float = 0.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "speed", require_within("speed", self.speed, MAX_SPEED))
-        object.__setattr__(self, "angle", require_finite("initial angle", self.angle))
-        object.__setattr__(self, "rate", require_within("initial rate", self.rate, MAX_RATE))
-        if abs(self.angle) >= math.pi / 2:
-            raise ValueError(f"initial angle must be within ±π/2 rad, got {self.angle!r}")
+        object.__setattr__(self, "speed", check("speed", self.speed))
+        object.__setattr__(self, "angle", check("angle", self.angle, "initial angle"))
+        object.__setattr__(self, "rate", check("rate", self.rate, "initial rate"))
 
     def travel_direction(self, length: float) -> int:
         """+1 or -1: the sign of the trolley speed; at standstill the sign of the payload's motion or offset."""

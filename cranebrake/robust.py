@@ -17,9 +17,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .conditions import complex_times_real, swing_moments_of
-from .families import Basis
+from .bases import Basis
 from .response import PlantState
-from .rig import Rig, require_finite
+from .rig import Rig
+from .schema import check
 
 RESIDUAL_FRACTION = 0.05   # residual ≤ 5 % of the swing amplitude at t_d
 SAMPLES = 41               # lengths sampled across the band in the LP
@@ -28,11 +29,8 @@ DIRECTIONS = np.exp(-1j * np.pi / 4 * np.arange(8))
 
 
 def check_tolerance(tolerance: float) -> float:
-    """E as float in [0, 0.5), or ValueError naming it."""
-    e = require_finite("robust tolerance", tolerance)
-    if not 0.0 <= e < 0.5:
-        raise ValueError(f"robust tolerance must be within [0, 0.5), got {tolerance!r}")
-    return e
+    """E as float within the schema's range of `robust`, or ValueError naming it."""
+    return check("robust", tolerance, "robust tolerance")
 
 
 @dataclass(frozen=True)
