@@ -15,11 +15,9 @@ from .baselines import all_baselines
 from .families import FAMILIES
 from .plan import DEFAULT_MAX_PERIODS, plan_stop
 from .progress import Progress
-from .rig import EStopState, Rig, STANDARD_GRAVITY
+from .rig import EStopState, Rig
+from .schema import MAX_SEARCH_PERIODS, QUANTITIES, check, flag_help, speed_limit_from
 from .singular import singular_times
-
-MAX_CYCLE_TIME = 1.0          # s, the planner FMU's declared cycle_time range (0, 1]
-MAX_SEARCH_PERIODS = 100      # --max-shaping-time, --shaping-time, singular-times --max-time: swing periods
 
 
 class UsageError(Exception):
@@ -52,16 +50,40 @@ def out_of_range(option: str, value, allowed: str) -> UsageError:
     return UsageError(f"cranebrake: {option} {value!r} is out of range: {allowed}")
 
 
+def add_flag(p, name: str, extra: str = "", fmu: bool = False, **kwargs):
+    """The option of the schema quantity `name`: its flag, type and help (meaning, unit, range) from
+    cranebrake/schema.py; `kwargs` (default, required, ...) as for add_argument."""
+    q = QUANTITIES[name]
+    kind = {"Float64": float, "Int32": int, "String": str}[q.type]
+    return p.add_argument(q.flag, type=kind, help=flag_help(name, extra, fmu).replace("%", "%%"), **kwargs)
+
+
+def check_flags(args, names, fmu: bool = False) -> None:
+    """Exit 2 naming the option and its value when a value is outside its schema range (`fmu`: the FMU's)."""
+    for name in names:
+        q = QUANTITIES[name]
+        value = getattr(args, q.flag.lstrip("-").replace("-", "_"), None)
+        if name == "v_max":
+            value = speed_limit_from(value)
+        if value is None:
+            continue
+        try:
+            check(name, value, fmu=fmu)
+        except ValueError:
+            raise out_of_range(q.flag, value, q.range_text(fmu)) from None
+
+
+RIG_FLAGS = ("length", "speed", "a_max", "gravity", "v_max", "rear_limit")
+
+
 def _rig_args(p, with_vmax=True):
-    p.add_argument("--length", type=float, required=True, help="cable length L [m]")
-    p.add_argument("--speed", type=float, required=True, help="trolley speed at the e-stop v_c [m/s]")
-    p.add_argument("--accel", type=float, required=True, help="acceleration limit a_max [m/s²]")
-    p.add_argument("--gravity", type=float, default=STANDARD_GRAVITY, help="g [m/s²] (default 9.81)")
+    add_flag(p, "length", required=True)
+    add_flag(p, "speed", required=True)
+    add_flag(p, "a_max", required=True)
+    add_flag(p, "gravity", default=QUANTITIES["gravity"].default)
     if with_vmax:
-        p.add_argument("--vmax", type=float, default=None,
-                       help="trolley speed limit [m/s], in both stages (default: none)")
-        p.add_argument("--rear-limit", type=float, default=None, metavar="R",
-                       help="keep trolley and payload within R m behind the trolley's e-stop position (default: none)")
+        add_flag(p, "v_max", default=None)
+        add_flag(p, "rear_limit", default=None, metavar="R")
 
 
 def build_parser() -> Parser:
@@ -73,18 +95,14 @@ def build_parser() -> Parser:
     p = sub.add_parser("plan", help="plan an emergency stop and verify its limits",
                        description="Braking stage (eq. 11) then the shortest feasible shaping stage.")
     _rig_args(p)
-    p.add_argument("--shaper", choices=list(FAMILIES), default="steps",
-                   help="shaping family (default steps; time-optimal ignores --inputs)")
-    p.add_argument("--inputs", type=int, default=4, help="number of inputs N ≥ 3 (default 4)")
-    p.add_argument("--shaping-time", type=float, default=None, help="fixed shaping duration T [s] (default: shortest)")
-    p.add_argument("--max-shaping-time", type=float, default=None,
-                   help="longest T searched [s] (default 20 swing periods)")
-    p.add_argument("--cycle-time", type=float, default=None,
-                   help=f"controller cycle h [s], 0 < h ≤ {MAX_CYCLE_TIME:g}: plan on its grid (default: none, continuous)")
-    p.add_argument("--robust", type=float, default=0.0, metavar="E",
-                   help="keep the residual swing ≤ 5%% of the swing at t_d for cable lengths L(1 ± E) (default 0)")
-    p.add_argument("--initial-angle", type=float, default=0.0, help="swing angle θ0 at the e-stop [rad]")
-    p.add_argument("--initial-rate", type=float, default=0.0, help="swing rate θ0' at the e-stop [rad/s]")
+    add_flag(p, "family", "; time-optimal ignores --inputs", choices=list(FAMILIES), default="steps")
+    add_flag(p, "inputs", default=QUANTITIES["inputs"].default)
+    add_flag(p, "shaping_time", default=None, extra=" (default: the shortest feasible)")
+    add_flag(p, "max_shaping_time", default=None, extra=f" (default {QUANTITIES['max_shaping_time'].default})")
+    add_flag(p, "cycle_time", default=None)
+    add_flag(p, "robust", default=QUANTITIES["robust"].default, metavar="E")
+    add_flag(p, "angle", default=QUANTITIES["angle"].default)
+    add_flag(p, "rate", default=QUANTITIES["rate"].default)
     p.add_argument("--plot", metavar="FILE.png", help="write acceleration, velocity, swing and position plots")
     p.add_argument("--csv", metavar="FILE", help="write the stop for a PLC or drive: time, acceleration, velocity, "
                    "position, theta, dtheta, payload_position (SI, from the e-stop); with --cycle-time one row "
@@ -101,8 +119,8 @@ def build_parser() -> Parser:
 
     s = sub.add_parser("singular-times", help="shaping durations where the N = 3 conditions are singular",
                        description="Roots of eq. 17 (steps) or eq. 25 (poly), T being the shaping duration.")
-    s.add_argument("--length", type=float, required=True, help="cable length L [m]")
-    s.add_argument("--gravity", type=float, default=STANDARD_GRAVITY, help="g [m/s²] (default 9.81)")
+    add_flag(s, "length", required=True)
+    add_flag(s, "gravity", default=QUANTITIES["gravity"].default)
     s.add_argument("--shaper", choices=["steps", "poly"], default="steps", help="shaping family")
     s.add_argument("--inputs", type=int, default=3, help="must be 3")
     s.add_argument("--max-time", type=float, required=True,
@@ -125,7 +143,9 @@ def build_parser() -> Parser:
 
 
 def _rig(args) -> Rig:
-    return Rig(args.length, args.accel, args.gravity, getattr(args, "vmax", None), getattr(args, "rear_limit", None))
+    check_flags(args, RIG_FLAGS)
+    return Rig(args.length, args.accel, args.gravity, speed_limit_from(getattr(args, "vmax", None)),
+               getattr(args, "rear_limit", None))
 
 
 def json_safe(value):
@@ -146,8 +166,7 @@ def emit_json(obj) -> None:
 
 def _check_plan_ranges(args, rig: Rig) -> None:
     """Options whose value no plan can use: exit 2 naming them (instead of an infeasibility report)."""
-    if args.cycle_time is not None and not 0.0 < args.cycle_time <= MAX_CYCLE_TIME:
-        raise out_of_range("--cycle-time", args.cycle_time, f"0 < h ≤ {MAX_CYCLE_TIME:g} s")
+    check_flags(args, ("family", "inputs", "cycle_time", "robust", "angle", "rate"))
     longest = MAX_SEARCH_PERIODS * rig.period
     for option, value in (("--shaping-time", args.shaping_time), ("--max-shaping-time", args.max_shaping_time)):
         if value is not None and not 0.0 < value <= longest:

@@ -75,8 +75,13 @@ class BrakingPlan:
     # -- the command -------------------------------------------------------------------------------
     @cached_property
     def duration(self) -> float:
-        """Time from the e-stop to the end of the command (s)."""
+        """Time from the e-stop to the end of the command (s); `stop_time` is its schema name."""
         return float(self.response.breaks[-1])
+
+    @property
+    def stop_time(self) -> float:
+        """Time from the e-stop to rest (s): the name the JSON, the FMU and cosim use (= `duration`)."""
+        return self.duration
 
     @cached_property
     def segments(self) -> list[Segment]:
@@ -169,14 +174,16 @@ class BrakingPlan:
             "braking_time": None if stage is None else stage.duration_applied,
             "safety_limit": self.safety_limit,
             "shaping_time": self.shaping_time if ok else None,
-            "total_time": metric(self.duration),
+            "stop_time": metric(self.duration),
+            "total_time": metric(self.duration),      # deprecated alias of stop_time
             "cycle_time": self.cycle_time,
             "robust_tolerance": self.robust,
             "note": self.note or None,
             "payload_max_excursion": metric(self.payload_max_excursion),
             "trolley_max_position": metric(self.trolley_max_position),
             "trolley_final_position": metric(self.trolley_final_position),
-            "final_velocity": metric(self.final_velocity),
+            "final_trolley_velocity": metric(self.final_velocity),
+            "final_velocity": metric(self.final_velocity),   # deprecated alias of final_trolley_velocity
             "residual_swing_amplitude": metric(self.residual_swing_amplitude),
             "peak_acceleration": metric(self.peak_acceleration),
             "peak_speed": metric(self.peak_speed),

@@ -105,14 +105,14 @@ class Quantity:
     def display_unit(self) -> str:
         return DISPLAY_UNITS.get(self.unit, self.unit)
 
-    def range_text(self, fmu: bool = False) -> str:
+    def range_text(self, fmu: bool = False, unit: bool = True) -> str:
         r = self.fmu_range if fmu and self.fmu_range is not None else self.range
         if self.type == "Boolean":
             return "true / false"
         if self.type == "String":
             return " | ".join(self.choices)
         text = r.text(integer=self.type == "Int32")
-        return text + ("" if self.unit in ("", "1") or r.label else f" {self.unit}")
+        return text + ("" if not unit or self.unit in ("", "1") or r.label else f" {self.display_unit}")
 
 
 PERIODS = Range(0.0, math.inf, low_open=True, label=f"(0, {MAX_SEARCH_PERIODS} swing periods]")
@@ -324,11 +324,14 @@ def speed_limit_from(value):
     return None if value is None or (isinstance(value, (int, float)) and value == 0.0) else value
 
 
-def flag_help(name: str, extra: str = "") -> str:
-    """The --help text of a quantity's flag: meaning [unit], range and how "none" is written."""
+def flag_help(name: str, extra: str = "", fmu: bool = False) -> str:
+    """The --help text of a quantity's flag: meaning [unit], range (`fmu`: the FMU's, with its reason) and
+    how "none" is written."""
     q = QUANTITIES[name]
     unit = f" [{q.display_unit}]" if q.display_unit != "-" else ""
-    rng = "" if q.type in ("Boolean", "String") else f"; {q.range_text()}"
+    rng = "" if q.type in ("Boolean", "String") else f"; {q.range_text(fmu, unit=False)}"
+    if fmu and q.fmu_range is not None and q.fmu_reason and q.type == "Int32":
+        rng += " (the planner FMU's range)"
     none = f"; {q.none}" if q.none else ""
     return f"{q.meaning}{unit}{rng}{none}{extra}"
 
