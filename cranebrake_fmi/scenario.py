@@ -1,0 +1,176 @@
+"""One e-stop experiment: :class:`Scenario` (its parameters, their validation, and the FMU parameter
+names they map to) and the default horizon.
+
+Default horizon (``Scenario.sim_end=None``): e-stop time + the predicted e-stop-to-rest time + the one
+step of latency when the plan starts one step late + 1 s (:data:`SETTLE_TIME`) to watch the payload
+settle, rounded up to a whole number of steps.
+"""
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import InitVar, asdict, dataclass
+from functools import lru_cache
+from typing import Dict, Optional
+
+import numpy as np
+
+from cranebrake.controller import EStopController, Measurement
+from cranebrake.rig import Rig, require_finite
+
+__all__ = ["Scenario", "SHAPER_CODES", "SETTLE_TIME", "MAX_STEPS", "predicted_stop_time"]
+
+SHAPER_CODES = {"steps": 1, "poly": 2, "time-optimal": 3}
+SETTLE_TIME = 1.0          # s watched after the predicted rest (default horizon)
+MAX_STEPS = 10_000_000     # refuse absurd horizons
+
+
+DEPRECATED_STOP_TIME = ("Scenario stop_time (the end of the simulation) is deprecated: use sim_end; stop_time "
+                        "means the time from the e-stop to rest")
+
+
+def _within(name: str, value, lo: float, hi: float, unit: str, lo_open: bool = False) -> float:
+    number = require_finite(name, value)
+    if (number <= lo if lo_open else number < lo) or number > hi:
+        bracket = "(" if lo_open else "["
+        raise ValueError(f"{name} must be within {bracket}{lo:g}, {hi:g}] {unit}, got {number!r}")
+    return number
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One e-stop experiment. The trolley cruises at ``speed`` (payload at rest, x = 0 at t = 0, no
+    operator command) until the e-stop at ``estop_time``; then the planner brings it to rest.
+
+    SI units: length L (m), speed (m/s, either sign), accel a_max (m/s²), gravity (m/s²), vmax (m/s,
+    0 = no speed limit), shaper ``"steps"``/``"poly"``/``"time-optimal"``, inputs N (3..12), estop_time (s), step (the
+    communication step = the planner's cycle, s), sim_end (the end of the simulation, s; None = default
+    horizon, see the module docstring; rounded up to a whole number of steps; ``stop_time=`` is its
+    deprecated alias for one release: stop_time means e-stop to rest everywhere else), nonlinear (nonlinear pendulum plant), robust
+    (tolerated relative cable-length error E of the plan, the planner's robust_tolerance).
+    Invalid values raise ValueError naming the value. Ranges are the FMUs' declared ranges.
+    """
+
+    length: float = 0.5
+    speed: float = 0.27
+    accel: float = 0.9
+    gravity: float = 9.81
+    vmax: float = 0.0
+    shaper: str = "steps"
+    inputs: int = 4
+    estop_time: float = 1.0
+    step: float = 0.001
+    sim_end: Optional[float] = None
+    nonlinear: bool = False
+    robust: float = 0.0
+    rear_limit: Optional[float] = None
+    stop_time: InitVar[Optional[float]] = None   # deprecated alias of sim_end (one release)
+
+    def __post_init__(self, stop_time: Optional[float] = None) -> None:
+        put = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
+        if stop_time is not None:
+            warnings.warn(DEPRECATED_STOP_TIME, DeprecationWarning, stacklevel=3)
+            if self.sim_end is not None and self.sim_end != stop_time:
+                raise ValueError(f"sim_end {self.sim_end!r} and its deprecated alias stop_time {stop_time!r} differ")
+            put("sim_end", stop_time)
+        put("length", _within("length", self.length, 1e-3, 1e3, "m"))
+        put("speed", _within("speed", self.speed, -1e3, 1e3, "m/s"))
+        put("accel", _within("accel", self.accel, 1e-6, 1e3, "m/s²"))
+        put("gravity", _within("gravity", self.gravity, 1e-3, 1e3, "m/s²"))
+        put("vmax", _within("vmax", self.vmax, 0.0, 1e3, "m/s (0 = no limit)"))
+        if self.shaper not in SHAPER_CODES:
+            raise ValueError(f"shaper must be one of {', '.join(SHAPER_CODES)}, got {self.shaper!r}")
+        if isinstance(self.inputs, bool) or not isinstance(self.inputs, (int, np.integer)) \
+                or not 3 <= self.inputs <= 12:
+            raise ValueError(f"inputs must be an integer within 3..12, got {self.inputs!r}")
+        put("inputs", int(self.inputs))
+        put("step", _within("step", self.step, 0.0, 1.0, "s", lo_open=True))
+        if self.step < 1e-6:
+            raise ValueError(f"step must be at least 1e-06 s, got {self.step!r}")
+        put("estop_time", _within("estop_time", self.estop_time, 0.0, 1e6, "s"))
+        if self.sim_end is not None:
+            put("sim_end", require_finite("sim_end", self.sim_end))
+            if not self.sim_end > self.estop_time:
+                raise ValueError(f"sim_end must be > estop_time ({self.estop_time!r} s), "
+                                 f"got {self.sim_end!r}")
+            self._check_steps(self.sim_end)
+        if not isinstance(self.nonlinear, (bool, np.bool_)):
+            raise ValueError(f"nonlinear must be a bool, got {self.nonlinear!r}")
+        put("nonlinear", bool(self.nonlinear))
+        put("robust", _within("robust", self.robust, 0.0, 0.49, "(relative cable-length error)"))
+        if self.rear_limit is not None:
+            put("rear_limit", _within("rear_limit", self.rear_limit, 0.0, 1e3, "m (None = no limit)"))
+
+    def _check_steps(self, horizon: float) -> int:
+        n = int(math.ceil(horizon / self.step - 1e-9))
+        if n > MAX_STEPS:
+            raise ValueError(f"sim_end {horizon!r} s / step {self.step!r} s gives {n} steps "
+                             f"(at most {MAX_STEPS})")
+        return max(n, 1)
+
+    # -- derived ---------------------------------------------------------------------------------
+    def rig(self) -> Rig:
+        return Rig(self.length, self.accel, self.gravity, self.vmax or None, self.rear_limit)
+
+    @property
+    def omega(self) -> float:
+        return math.sqrt(self.gravity / self.length)
+
+    @property
+    def estop_index(self) -> int:
+        """Index of the first communication point t_k = k·h at or after ``estop_time``."""
+        return int(math.ceil(self.estop_time / self.step - 1e-9))
+
+    def n_steps(self, latency_steps: int = 0, predicted: Optional[float] = None) -> int:
+        """Number of communication steps of the run (see the module docstring for the default);
+        ``predicted``: the e-stop-to-rest time to use for the default horizon (None: this host's
+        :func:`predicted_stop_time`)."""
+        if self.sim_end is not None:
+            return self._check_steps(self.sim_end)
+        if predicted is None:
+            predicted = predicted_stop_time(self)
+        horizon = self.estop_index * self.step + predicted + latency_steps * self.step + SETTLE_TIME
+        return self._check_steps(horizon)
+
+    def planner_parameters(self, scheduled_estop: bool = False) -> Dict[str, object]:
+        """Every planner FMU parameter (and input start value) for this scenario."""
+        return {"L": self.length, "g": self.gravity, "a_max": self.accel, "v_max": self.vmax,
+                "shaper": SHAPER_CODES[self.shaper], "n_inputs": self.inputs, "cycle_time": 0.0,
+                "e_stop_time": self.estop_time if scheduled_estop else -1.0, "robust_tolerance": self.robust,
+                "e_stop": False, "a_ref": 0.0, "rear_limit": -1.0 if self.rear_limit is None else self.rear_limit}
+
+    def plant_parameters(self) -> Dict[str, object]:
+        """Every plant FMU parameter (and input start value) for this scenario."""
+        return {"L": self.length, "g": self.gravity, "x0": 0.0, "v0": self.speed, "theta0": 0.0,
+                "dtheta0": 0.0, "nonlinear": self.nonlinear, "damping": 0.0, "a_trolley": 0.0}
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def _deprecated_stop_time(self) -> Optional[float]:
+    """Deprecated: the end of the simulation, now :attr:`Scenario.sim_end`."""
+    warnings.warn(DEPRECATED_STOP_TIME, DeprecationWarning, stacklevel=2)
+    return self.sim_end
+
+
+Scenario.stop_time = property(_deprecated_stop_time)   # read access of the old name, for one release
+
+
+@lru_cache(maxsize=256)
+def _predicted(length, accel, gravity, vmax, speed, shaper, inputs, step, robust, rear_limit=None) -> float:
+    controller = EStopController(Rig(length, accel, gravity, vmax or None, rear_limit), shaper, inputs,
+                                 cycle_time=step, log=lambda *_: None, robust=robust)
+    e_stop = Measurement(True, 0.0, speed, 0.0, 0.0)
+    controller.command(0.0, e_stop)   # latches at t = 0 (the cycle is given)
+    controller.step(0.0, step, e_stop)
+    return float(controller.stop_time)
+
+
+def predicted_stop_time(scenario: Scenario) -> float:
+    """Predicted e-stop-to-rest time (s) of the plan the planner FMU makes for this scenario
+    (the state at the e-stop is cruise: v = speed, θ = θ' = 0, linear and nonlinear plant alike)."""
+    s = scenario
+    return _predicted(s.length, s.accel, s.gravity, s.vmax, s.speed, s.shaper, s.inputs, s.step, s.robust,
+                      s.rear_limit)
+
