@@ -279,7 +279,7 @@ def check(name: str, value, label: str | None = None, fmu: bool = False):
     q = QUANTITIES[name]
     label = label or name
     if q.type == "Boolean":
-        if not isinstance(value, bool) and type(value).__name__ != "bool_":
+        if not isinstance(value, bool) and type(value).__name__ not in ("bool_", "bool"):
             raise ValueError(f"{label} must be a bool, got {value!r}")
         return bool(value)
     if q.type == "String":
@@ -295,8 +295,8 @@ def check(name: str, value, label: str | None = None, fmu: bool = False):
         if not whole:
             raise ValueError(f"{label} must be an integer within {r.text(True)}, got {value!r}")
         if not r.contains(int(value)):
-            raise ValueError(f"{label} must be within {r.text(True)}{(' (' + q.note + ')') if q.note else ''}, "
-                             f"got {value!r}")
+            why = f" (the planner FMU's range)" if fmu and q.fmu_range is not None else f" ({q.note})" if q.note else ""
+            raise ValueError(f"{label} must be within {r.text(True)}{why}, got {value!r}")
         return int(value)
     number = require_finite(label, value)
     if not r.contains(number):

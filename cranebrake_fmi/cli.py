@@ -16,6 +16,8 @@ import sys
 from pathlib import Path
 
 from cranebrake.cli import reversal_text
+from cranebrake.cli import add_flag
+from cranebrake.schema import QUANTITIES, flag_help
 from cranebrake.plan import FULL_DECELERATION
 
 from .cosim import ENGINES, PLANNER_FMU, PLANT_FMU, SHAPER_CODES, SSP_FILE, CosimError, Scenario, run_cosim
@@ -36,29 +38,20 @@ def add_commands(sub, rig_args=None) -> None:
                     "the SSP in FMPy's simulate_ssp (e-stop scheduled by the planner's e_stop_time).",
         epilog="Exit status: 0 done, 1 the requested family fell back (another family or full deceleration "
                "ran: see shaper_active), 2 invalid arguments, 3 co-simulation failed.")
-    p.add_argument("--length", type=float, default=d.length, help=f"cable length L [m] (default {d.length:g})")
-    p.add_argument("--speed", type=float, default=d.speed,
-                   help=f"trolley speed at the e-stop [m/s] (default {d.speed:g})")
-    p.add_argument("--accel", type=float, default=d.accel,
-                   help=f"acceleration limit a_max [m/s²] (default {d.accel:g})")
-    p.add_argument("--gravity", type=float, default=d.gravity, help=f"g [m/s²] (default {d.gravity:g})")
-    p.add_argument("--vmax", type=float, default=d.vmax, help="trolley speed limit [m/s] (default 0 = none)")
-    p.add_argument("--rear-limit", type=float, default=d.rear_limit, metavar="R",
-                   help="keep trolley and payload within R m behind the trolley's e-stop position (default: none)")
-    p.add_argument("--shaper", choices=tuple(SHAPER_CODES), default=d.shaper, help="shaping family (default steps)")
-    p.add_argument("--robust", type=float, default=d.robust, metavar="E",
-                   help="tolerated relative cable-length error of the plan (default 0)")
-    p.add_argument("--inputs", type=int, default=d.inputs, help=f"number of inputs N, 3..12 (default {d.inputs})")
-    p.add_argument("--estop-time", type=float, default=d.estop_time,
-                   help=f"time of the e-stop [s] (default {d.estop_time:g})")
-    p.add_argument("--step", type=float, default=d.step,
-                   help=f"communication step = controller cycle [s] (default {d.step:g})")
-    p.add_argument("--sim-end", type=float, default=None,
-                   help="end of the simulation [s] (default: e-stop + predicted stop + 1 s)")
+    for name in ("length", "speed", "a_max", "gravity"):          # flags, help and ranges: cranebrake/schema.py
+        add_flag(p, name, default=getattr(d, QUANTITIES[name].toml))
+    add_flag(p, "v_max", default=d.vmax)
+    add_flag(p, "rear_limit", default=d.rear_limit, metavar="R")
+    add_flag(p, "family", choices=tuple(SHAPER_CODES), default=d.shaper)
+    add_flag(p, "robust", default=d.robust, metavar="E")
+    add_flag(p, "inputs", default=d.inputs, fmu=True)
+    add_flag(p, "estop_time", default=d.estop_time)
+    add_flag(p, "step", default=d.step)
+    add_flag(p, "sim_end", default=None)
     p.add_argument("--stop-time", dest="deprecated_stop_time", type=float, default=None, metavar="SIM_END",
                    help="deprecated alias of --sim-end, for one release (default: none); stop_time in the JSON "
                         "is the time from the e-stop to rest")
-    p.add_argument("--nonlinear", action="store_true", help="nonlinear pendulum plant (default linear)")
+    p.add_argument("--nonlinear", action="store_true", help=flag_help("nonlinear") + " (default linear)")
     p.add_argument("--engine", choices=ENGINES, default="fmpy", help="co-simulation master (default fmpy)")
     p.add_argument("--build-dir", default="build", help="folder of the FMUs and the SSP (default build)")
     p.add_argument("--json", action="store_true", help="print only the metrics JSON object on stdout")

@@ -16,11 +16,15 @@ from typing import Dict, Optional
 import numpy as np
 
 from cranebrake.controller import EStopController, Measurement
-from cranebrake.rig import Rig, require_finite
+from cranebrake.families import FAMILIES, FAMILY_CODES
+from cranebrake.rig import Rig
+from cranebrake.schema import QUANTITIES, check, check_optional, require_finite
 
-__all__ = ["Scenario", "SHAPER_CODES", "SETTLE_TIME", "MAX_STEPS", "predicted_stop_time"]
+__all__ = ["Scenario", "SCENARIO_KEYS", "SHAPER_CODES", "SETTLE_TIME", "MAX_STEPS", "predicted_stop_time"]
 
-SHAPER_CODES = {"steps": 1, "poly": 2, "time-optimal": 3}
+SHAPER_CODES = FAMILY_CODES   # the planner FMU's `shaper` codes, from the family table
+#: Scenario field (= TOML key, sweep column) -> its quantity in cranebrake/schema.py
+SCENARIO_KEYS = {q.toml: q.name for q in QUANTITIES.values() if q.toml}
 SETTLE_TIME = 1.0          # s watched after the predicted rest (default horizon)
 MAX_STEPS = 10_000_000     # refuse absurd horizons
 
@@ -29,26 +33,20 @@ DEPRECATED_STOP_TIME = ("Scenario stop_time (the end of the simulation) is depre
                         "means the time from the e-stop to rest")
 
 
-def _within(name: str, value, lo: float, hi: float, unit: str, lo_open: bool = False) -> float:
-    number = require_finite(name, value)
-    if (number <= lo if lo_open else number < lo) or number > hi:
-        bracket = "(" if lo_open else "["
-        raise ValueError(f"{name} must be within {bracket}{lo:g}, {hi:g}] {unit}, got {number!r}")
-    return number
-
-
 @dataclass(frozen=True)
 class Scenario:
     """One e-stop experiment. The trolley cruises at ``speed`` (payload at rest, x = 0 at t = 0, no
     operator command) until the e-stop at ``estop_time``; then the planner brings it to rest.
 
     SI units: length L (m), speed (m/s, either sign), accel a_max (m/s²), gravity (m/s²), vmax (m/s,
-    0 = no speed limit), shaper ``"steps"``/``"poly"``/``"time-optimal"``, inputs N (3..12), estop_time (s), step (the
+    0 = no speed limit), shaper (a family of cranebrake/families.py), inputs N (3..12, the planner FMU's
+    range), estop_time (s), step (the
     communication step = the planner's cycle, s), sim_end (the end of the simulation, s; None = default
     horizon, see the module docstring; rounded up to a whole number of steps; ``stop_time=`` is its
     deprecated alias for one release: stop_time means e-stop to rest everywhere else), nonlinear (nonlinear pendulum plant), robust
     (tolerated relative cable-length error E of the plan, the planner's robust_tolerance).
-    Invalid values raise ValueError naming the value. Ranges are the FMUs' declared ranges.
+    Invalid values raise ValueError naming the value. Every range is the schema's (cranebrake/schema.py,
+    docs/reference.md; the quantity of each field: SCENARIO_KEYS), inputs the planner FMU's.
     """
 
     length: float = 0.5
@@ -73,33 +71,26 @@ class Scenario:
             if self.sim_end is not None and self.sim_end != stop_time:
                 raise ValueError(f"sim_end {self.sim_end!r} and its deprecated alias stop_time {stop_time!r} differ")
             put("sim_end", stop_time)
-        put("length", _within("length", self.length, 1e-3, 1e3, "m"))
-        put("speed", _within("speed", self.speed, -1e3, 1e3, "m/s"))
-        put("accel", _within("accel", self.accel, 1e-6, 1e3, "m/s²"))
-        put("gravity", _within("gravity", self.gravity, 1e-3, 1e3, "m/s²"))
-        put("vmax", _within("vmax", self.vmax, 0.0, 1e3, "m/s (0 = no limit)"))
-        if self.shaper not in SHAPER_CODES:
-            raise ValueError(f"shaper must be one of {', '.join(SHAPER_CODES)}, got {self.shaper!r}")
-        if isinstance(self.inputs, bool) or not isinstance(self.inputs, (int, np.integer)) \
-                or not 3 <= self.inputs <= 12:
-            raise ValueError(f"inputs must be an integer within 3..12, got {self.inputs!r}")
-        put("inputs", int(self.inputs))
-        put("step", _within("step", self.step, 0.0, 1.0, "s", lo_open=True))
-        if self.step < 1e-6:
-            raise ValueError(f"step must be at least 1e-06 s, got {self.step!r}")
-        put("estop_time", _within("estop_time", self.estop_time, 0.0, 1e6, "s"))
+        for key in ("length", "speed", "accel", "gravity", "step", "estop_time", "nonlinear", "robust"):
+            put(key, check(SCENARIO_KEYS[key], getattr(self, key), key))
+        vmax = require_finite("vmax", self.vmax)
+        if vmax != 0.0 and not QUANTITIES["v_max"].range.contains(vmax):
+            raise ValueError(f"vmax must be within [0, {QUANTITIES['v_max'].range.high:g}] m/s (0 = no limit), "
+                             f"got {vmax!r}")
+        put("vmax", vmax)
+        if not isinstance(self.shaper, str) or self.shaper not in FAMILIES:
+            raise ValueError(f"shaper must be one of {', '.join(FAMILIES)}, got {self.shaper!r}")
+        if isinstance(self.inputs, bool) or not isinstance(self.inputs, (int, np.integer)):
+            raise ValueError(f"inputs must be an integer within {QUANTITIES['inputs'].fmu_range.text(True)}, "
+                             f"got {self.inputs!r}")
+        put("inputs", check("inputs", self.inputs, fmu=True))
         if self.sim_end is not None:
             put("sim_end", require_finite("sim_end", self.sim_end))
             if not self.sim_end > self.estop_time:
                 raise ValueError(f"sim_end must be > estop_time ({self.estop_time!r} s), "
                                  f"got {self.sim_end!r}")
             self._check_steps(self.sim_end)
-        if not isinstance(self.nonlinear, (bool, np.bool_)):
-            raise ValueError(f"nonlinear must be a bool, got {self.nonlinear!r}")
-        put("nonlinear", bool(self.nonlinear))
-        put("robust", _within("robust", self.robust, 0.0, 0.49, "(relative cable-length error)"))
-        if self.rear_limit is not None:
-            put("rear_limit", _within("rear_limit", self.rear_limit, 0.0, 1e3, "m (None = no limit)"))
+        put("rear_limit", check_optional("rear_limit", self.rear_limit))
 
     def _check_steps(self, horizon: float) -> int:
         n = int(math.ceil(horizon / self.step - 1e-9))
