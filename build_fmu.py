@@ -89,6 +89,9 @@ UNITS = {
     "1": {},  # dimensionless
 }
 
+#: The FMI 2.0 type of each neutral type of the VARIABLES tables (fmu_src/fmi_table.KINDS).
+FMI2_TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean"}
+
 DEFAULT_EXPERIMENT = {"startTime": 0.0, "stopTime": 10.0, "stepSize": 0.001}
 
 SSP_NAME = "CraneBrake.ssp"
@@ -158,10 +161,10 @@ def model_description(model: str, slave_class, experiment: dict, guid: str) -> b
             sv.set("variability", spec["variability"])
         if causality == "output":
             sv.set("initial", "exact")
-        type_el = ET.SubElement(sv, spec["type"])
+        type_el = ET.SubElement(sv, FMI2_TYPES[spec["type"]])
         if causality in ("input", "parameter", "output"):
             type_el.set("start", _fmt(starts[name]))
-        if spec["type"] == "Real":
+        if spec["type"] == "Float64":
             unit = spec.get("unit")
             if unit not in UNITS:
                 raise BuildError(f"{name}: unit {unit!r} not in build_fmu.UNITS")
@@ -175,7 +178,7 @@ def model_description(model: str, slave_class, experiment: dict, guid: str) -> b
                     raise BuildError(f"{name}: {bound} must be finite")
                 type_el.set(bound, _fmt(value))
         start = starts[name]
-        if spec["type"] in ("Real", "Integer") and (
+        if spec["type"] in ("Float64", "Int32") and (
                 (spec.get("min") is not None and start < spec["min"]) or
                 (spec.get("max") is not None and start > spec["max"])):
             raise BuildError(f"{name}: start {start} outside [{spec.get('min')}, {spec.get('max')}]")
@@ -224,7 +227,7 @@ def build_fmu(script: Path, build_dir: Path) -> Path:
                 z.writestr(name, data)
     # documentation/index.html and documentation/licenses/, generated from the variable table
     from cranebrake_fmi.fmu_docs import add_documentation
-    add_documentation(dest, module.VARIABLES, experiment, package_version())
+    add_documentation(dest, module.VARIABLES, experiment, package_version(), type_names=FMI2_TYPES)
     return dest
 
 

@@ -104,12 +104,15 @@ def _range(spec: Mapping) -> str:
     return f"[{'-&infin;' if lo is None else _number(lo)}, {'&infin;' if hi is None else _number(hi)}]"
 
 
-def variable_rows(table: Mapping[str, Mapping]) -> list[tuple[str, ...]]:
-    """(name, causality, variability, type, unit, range, default, meaning) per variable, in table order."""
+def variable_rows(table: Mapping[str, Mapping], type_names: Mapping[str, str] | None = None) -> list[tuple[str, ...]]:
+    """(name, causality, variability, type, unit, range, default, meaning) per variable, in table order; the
+    type as `type_names` maps the table's neutral type (Float64, Int32, Boolean) to the FMU's standard."""
+    type_names = type_names or {}
     rows = []
     for name, spec in table.items():
         default = _number(spec["start"]) if "start" in spec else "-"
-        rows.append((name, spec["causality"], spec.get("variability", "-"), spec["type"], spec.get("unit", "-"),
+        rows.append((name, spec["causality"], spec.get("variability", "-"), type_names.get(spec["type"], spec["type"]),
+                     spec.get("unit", "-"),
                      _range(spec), default, spec["description"]))
     return rows
 
@@ -123,10 +126,11 @@ def _table(header, rows, raw_columns=()) -> str:
     return "\n".join(out)
 
 
-def index_html(model: str, description: str, table: Mapping[str, Mapping], experiment: Mapping, version: str) -> str:
+def index_html(model: str, description: str, table: Mapping[str, Mapping], experiment: Mapping, version: str,
+               type_names: Mapping[str, str] | None = None) -> str:
     """documentation/index.html of one FMU."""
     status = _load_status_module()
-    rows = variable_rows(table)
+    rows = variable_rows(table, type_names)
     step = experiment.get("stepSize")
     inputs = [n for n, s in table.items() if s["causality"] == "input"]
     outputs = [n for n, s in table.items() if s["causality"] == "output"]
@@ -196,11 +200,12 @@ def license_file_name(component: str) -> str:
 
 
 def documentation_files(model: str, description: str, table: Mapping[str, Mapping], experiment: Mapping, *,
-                        version: str, bundled: Mapping[str, str] | None = None) -> dict[str, bytes]:
+                        version: str, bundled: Mapping[str, str] | None = None,
+                        type_names: Mapping[str, str] | None = None) -> dict[str, bytes]:
     """{path inside the FMU: bytes}: documentation/index.html, documentation/licenses/LICENSE.txt (ours),
     NOTICE.txt and one <component>-LICENSE.txt per third-party component in `bundled` ({name: licence text})."""
     bundled = dict(bundled or {})
-    files = {INDEX: index_html(model, description, table, experiment, version).encode(),
+    files = {INDEX: index_html(model, description, table, experiment, version, type_names).encode(),
              LICENSES + "LICENSE.txt": LICENSE_FILE.read_bytes(),
              LICENSES + "NOTICE.txt": notice_text(model, version, bundled).encode()}
     for name, text in bundled.items():
@@ -223,8 +228,10 @@ def third_party_in(names) -> dict[str, str]:
     raise RuntimeError("the FMU bundles pythonfmu but its licence file was not found in its distribution")
 
 
-def add_documentation(fmu, table: Mapping[str, Mapping], experiment: Mapping, version: str) -> list[str]:
-    """Add documentation/ to a built FMU (zip), from its modelDescription and the script's tables."""
+def add_documentation(fmu, table: Mapping[str, Mapping], experiment: Mapping, version: str,
+                      type_names: Mapping[str, str] | None = None) -> list[str]:
+    """Add documentation/ to a built FMU (zip), from its modelDescription and the script's tables
+    (`type_names`: the FMU standard's name of each neutral type)."""
     import zipfile
     from xml.etree import ElementTree as ET
 
@@ -233,7 +240,7 @@ def add_documentation(fmu, table: Mapping[str, Mapping], experiment: Mapping, ve
         root = ET.fromstring(z.read("modelDescription.xml"))
     model = root.find("CoSimulation").get("modelIdentifier")
     files = documentation_files(model, root.get("description") or model, table, experiment, version=version,
-                                bundled=third_party_in(names))
+                                bundled=third_party_in(names), type_names=type_names)
     stale = [n for n in files if n in names]
     if stale:
         raise RuntimeError(f"{fmu} already has {', '.join(stale)}")

@@ -19,39 +19,39 @@ import math
 from .cranebrake.plant import CranePlantModel
 from .fmi_table import TableSlave
 
-# name -> spec.  Keys: type (Real/Integer/Boolean), causality, variability,
-# initial (optional), start (inputs/parameters), unit (every Real), min/max
+# name -> spec.  Keys: type (Float64/Int32/Boolean), causality, variability,
+# initial (optional), start (inputs/parameters), unit (every Float64), min/max
 # (optional), description.  Order = value-reference order.
 VARIABLES = {
     "a_trolley": dict(
-        type="Real", causality="input", variability="continuous", start=0.0, unit="m/s2",
+        type="Float64", causality="input", variability="continuous", start=0.0, unit="m/s2",
         description="Trolley acceleration command, held constant over each communication step",
     ),
     "L": dict(
-        type="Real", causality="parameter", variability="fixed", start=0.5, unit="m",
+        type="Float64", causality="parameter", variability="fixed", start=0.5, unit="m",
         min=1e-3, max=1e3,
         description="Rope length from trolley pivot to payload centre of mass (> 0)",
     ),
     "g": dict(
-        type="Real", causality="parameter", variability="fixed", start=9.81, unit="m/s2",
+        type="Float64", causality="parameter", variability="fixed", start=9.81, unit="m/s2",
         min=1e-3, max=1e3,
         description="Gravitational acceleration (> 0)",
     ),
     "x0": dict(
-        type="Real", causality="parameter", variability="fixed", start=0.0, unit="m",
+        type="Float64", causality="parameter", variability="fixed", start=0.0, unit="m",
         description="Initial trolley position",
     ),
     "v0": dict(
-        type="Real", causality="parameter", variability="fixed", start=0.27, unit="m/s",
+        type="Float64", causality="parameter", variability="fixed", start=0.27, unit="m/s",
         description="Initial trolley velocity (positive = direction of travel)",
     ),
     "theta0": dict(
-        type="Real", causality="parameter", variability="fixed", start=0.0, unit="rad",
+        type="Float64", causality="parameter", variability="fixed", start=0.0, unit="rad",
         min=-math.pi / 2, max=math.pi / 2,
         description="Initial rope angle from the vertical (positive = payload behind trolley)",
     ),
     "dtheta0": dict(
-        type="Real", causality="parameter", variability="fixed", start=0.0, unit="rad/s",
+        type="Float64", causality="parameter", variability="fixed", start=0.0, unit="rad/s",
         description="Initial rope angular rate",
     ),
     "nonlinear": dict(
@@ -60,32 +60,32 @@ VARIABLES = {
                     "true: nonlinear pendulum (DOP853, rtol 1e-12)",
     ),
     "damping": dict(
-        type="Real", causality="parameter", variability="fixed", start=0.0, unit="1/s",
+        type="Float64", causality="parameter", variability="fixed", start=0.0, unit="1/s",
         min=0.0,
         description="Viscous rope damping c in theta'' = ... - c*theta' (>= 0)",
     ),
     "x_trolley": dict(
-        type="Real", causality="output", dependencies=[], variability="continuous", initial="exact", unit="m",
+        type="Float64", causality="output", dependencies=[], variability="continuous", initial="exact", unit="m",
         description="Trolley position",
     ),
     "v_trolley": dict(
-        type="Real", causality="output", dependencies=[], variability="continuous", initial="exact", unit="m/s",
+        type="Float64", causality="output", dependencies=[], variability="continuous", initial="exact", unit="m/s",
         description="Trolley velocity",
     ),
     "theta": dict(
-        type="Real", causality="output", dependencies=[], variability="continuous", initial="exact", unit="rad",
+        type="Float64", causality="output", dependencies=[], variability="continuous", initial="exact", unit="rad",
         description="Rope angle from the vertical (positive = payload behind trolley)",
     ),
     "dtheta": dict(
-        type="Real", causality="output", dependencies=[], variability="continuous", initial="exact", unit="rad/s",
+        type="Float64", causality="output", dependencies=[], variability="continuous", initial="exact", unit="rad/s",
         description="Rope angular rate",
     ),
     "x_payload": dict(
-        type="Real", causality="output", dependencies=[], variability="continuous", initial="exact", unit="m",
+        type="Float64", causality="output", dependencies=[], variability="continuous", initial="exact", unit="m",
         description="Payload horizontal position: x - L*theta (linear) or x - L*sin(theta)",
     ),
     "v_payload": dict(
-        type="Real", causality="output", dependencies=[], variability="continuous", initial="exact", unit="m/s",
+        type="Float64", causality="output", dependencies=[], variability="continuous", initial="exact", unit="m/s",
         description="Payload horizontal velocity: v - L*dtheta (linear) or v - L*dtheta*cos(theta)",
     ),
 }

@@ -17,7 +17,7 @@ from __future__ import annotations
 import ctypes
 import math
 
-from .fmi_table import KINDS     # the value kinds in the order the C side numbers them
+KINDS = ("Real", "Integer", "Boolean")   # the FMI 2.0 names of fmi_table.KINDS, numbered as the C side does
 
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
 _CTYPES = (ctypes.c_double, ctypes.c_int, ctypes.c_int)     # fmi2Real, fmi2Integer, fmi2Boolean

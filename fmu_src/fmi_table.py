@@ -1,7 +1,8 @@
 """The FMU slave built from a variable table (bundled into each FMU; no FMI imports, no FMI version).
 
-Each FMU glue module declares `VARIABLES = {name: spec}` (type, causality, variability, initial, start,
-unit, min, max, description; outputs may name a `getter` method: direct feedthrough) — the one place
+Each FMU glue module declares `VARIABLES = {name: spec}` (type: Float64, Int32 or Boolean, the neutral
+names the fmi2/fmi3 runtimes map to their standard; causality, variability, initial, start, unit, min, max,
+description; outputs may name a `getter` method: direct feedthrough) — the one place
 its interface is written. Value references are the table's positions (0, 1, ...). `build_fmu.py` reads
 the same table to write modelDescription.xml; `fmi2_runtime.Runtime` dispatches the importer's calls
 through `fmi_tables()`.
@@ -18,7 +19,7 @@ from __future__ import annotations
 
 import math
 
-KINDS = ("Real", "Integer", "Boolean")
+KINDS = ("Float64", "Int32", "Boolean")     # the neutral value types; fmi2/fmi3 runtimes map them
 _LEVELS = {"info": 0, "warning": 1, "error": 3}
 
 
@@ -36,7 +37,7 @@ class TableSlave:
 
     # -- the tables the runtime dispatches through ---------------------------------------------------
     def fmi_tables(self) -> tuple[list, list]:
-        """Per kind (Real, Integer, Boolean): {value reference: (name, getter or None)} for reading and
+        """Per kind (Float64, Int32, Boolean): {value reference: (name, getter or None)} for reading and
         {value reference: (name, check(value, running) -> problem or None)} for writing."""
         readers = [{} for _ in KINDS]
         writers = [{} for _ in KINDS]
@@ -102,7 +103,7 @@ def _value_problem(name: str, spec: dict, value) -> str | None:
     if spec["type"] == "Boolean":
         return None
     what = f"{spec['causality']} {name} = {value!r}"
-    if spec["type"] == "Real" and not math.isfinite(value):
+    if spec["type"] == "Float64" and not math.isfinite(value):
         return f"{what} is not finite"
     lo, hi = spec.get("min"), spec.get("max")
     if (lo is not None and value < lo) or (hi is not None and value > hi):
@@ -118,7 +119,7 @@ def _checker(name: str, spec: dict):
     lo = spec.get("min", -math.inf)
     hi = spec.get("max", math.inf)
     lo, hi = (-math.inf if lo is None else lo), (math.inf if hi is None else hi)
-    real = spec["type"] == "Real"
+    real = spec["type"] == "Float64"
 
     def refused(value):
         return f"{_value_problem(name, spec, value)}: value not taken"

@@ -72,9 +72,10 @@ def test_documentation_folder(fmu_build, model, tmp_path):
     assert list(documented) == list(script.VARIABLES)
     for name, spec in script.VARIABLES.items():
         row = documented[name]
-        assert row[1] == spec["causality"] and row[3] == spec["type"] and row[4] == spec.get("unit", "-")
+        fmi2_type = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean"}[spec["type"]]
+        assert row[1] == spec["causality"] and row[3] == fmi2_type and row[4] == spec.get("unit", "-")
         assert row[7] == " ".join(spec["description"].split())
-        if "start" in spec and spec["type"] == "Real":
+        if "start" in spec and spec["type"] == "Float64":
             assert float(row[6]) == spec["start"]
         for bound in ("min", "max"):
             if bound in spec:
