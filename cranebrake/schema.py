@@ -137,7 +137,8 @@ _Q = [
              flag="--vmax", toml="vmax", json="speed_limit", csv="vmax", fmu="Planner.v_max",
              note="a limit of 0 cannot be met by a moving trolley, so 0 means no limit wherever None "
                   "cannot be written: `plan --vmax 0` now plans without a limit, as cosim always did"),
-    Quantity("rear_limit", "m", "trolley and payload stay within R behind the trolley's e-stop position",
+    Quantity("rear_limit", "m", "rear limit R: trolley and payload stay within R behind the trolley's position "
+             "at the plan start (the e-stop), in both stages",
              range=Range(0.0, 1e3), default=None, none="absent = no limit", fmu_none="< 0 = no limit",
              python="Rig.rear_limit", flag="--rear-limit", toml="rear_limit", json="rear_limit", csv="rear_limit",
              fmu="Planner.rear_limit", fmu_range=Range(-math.inf, 1e3),
@@ -264,8 +265,11 @@ _Q = [
              python="BrakingPlan.feasible, EStopController.feasible", json="feasible (plan), plan_feasible (cosim)",
              csv="plan_feasible (sweep)", fmu="Planner.plan_feasible"),
     Quantity("shaper_active", "", "the plan that runs (FMU: the family's code; 0 = full deceleration)",
-             python="EStopController.running", json="shaper_active (its plan name)", csv="shaper_active (sweep)",
-             fmu="Planner.shaper_active, Planner.n_inputs_active"),
+             type="Int32", python="EStopController.running", json="shaper_active (its plan name)", csv="shaper_active (sweep)",
+             fmu="Planner.shaper_active"),
+    Quantity("inputs_active", "1", "N of the running shaping family (0 for time-optimal and full "
+             "deceleration, which take no N)", type="Int32", python="EStopController.running",
+             json="shaper_active (in its plan name)", fmu="Planner.n_inputs_active"),
     Quantity("fallback", "", "whether the plan that runs is not the requested one", type="Boolean",
              python="EStopController.fallback", json="fallback", csv="fallback (sweep)", fmu="Planner.fallback"),
 ]
@@ -336,16 +340,19 @@ def flag_help(name: str, extra: str = "", fmu: bool = False) -> str:
     return f"{q.meaning}{unit}{rng}{none}{extra}"
 
 
-def fmu_fields(name: str, description: str = "", start=None) -> dict:
-    """unit, min, max, start and description of an FMU variable of the quantity `name` (its FMU range)."""
+def fmu_fields(name: str, description: str = "", **overrides) -> dict:
+    """type, unit, min, max, start and description of an FMU variable of the quantity `name` (its FMU
+    range; how the FMU writes "none" appended to the description); `overrides` replace or add keys (e.g.
+    start, or start=None for a variable whose start the slave publishes)."""
     q = QUANTITIES[name]
     r = q.fmu_range if q.fmu_range is not None else q.range
-    out = {}
+    out = {"type": q.type}
     if q.type == "Float64":
         out["unit"] = q.unit
     if q.type in ("Float64", "Int32"):
         out.update(r.fmu_bounds)
-    out["start"] = q.default if start is None else start
+    out["start"] = q.default
     text = description or q.meaning[0].upper() + q.meaning[1:]
     out["description"] = text + (f" ({q.fmu_none})" if q.fmu_none else "")
-    return out
+    out.update(overrides)
+    return {k: v for k, v in out.items() if v is not None}

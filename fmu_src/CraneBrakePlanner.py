@@ -22,79 +22,58 @@ from __future__ import annotations
 
 from .cranebrake.background import threads_safe_here
 from .cranebrake.controller import EStopController, Measurement
+from .cranebrake.families import FAMILIES, FAMILY_CODES, FULL_DECELERATION_CODE, family_of_code
 from .cranebrake.rig import Rig
+from .cranebrake.schema import fmu_fields
 from .fmi_table import TableSlave
 
-SHAPERS = {1: "steps", 2: "poly", 3: "time-optimal"}
+_CODES = ", ".join(f"{f.code} = {f.name}" for f in FAMILIES.values())
+_NO_N = ", ".join(f.name for f in FAMILIES.values() if not f.uses_inputs)
+FIXED, DISCRETE_OUT = dict(causality="parameter", variability="fixed"), dict(
+    causality="output", variability="discrete", initial="exact")
 
+# name -> spec; type, unit, min, max, start and description come from the schema (cranebrake/schema.py),
+# the quantity of each variable named here. Order = value-reference order: append, never reorder.
 VARIABLES = {
-    "e_stop": dict(type="Boolean", causality="input", variability="discrete", start=False,
-                   description="Emergency stop request; latches at the first communication point where it is true"),
-    "a_ref": dict(type="Float64", causality="input", variability="continuous", start=0.0, unit="m/s2",
-                  description="Operator/drive acceleration command, passed through (clipped to a_max) until the e-stop"),
-    "v_trolley": dict(type="Float64", causality="input", variability="continuous", start=0.0, unit="m/s",
-                      description="Measured trolley velocity"),
-    "theta": dict(type="Float64", causality="input", variability="continuous", start=0.0, unit="rad",
-                  description="Measured swing angle (positive: payload behind the trolley, x_p = x - L*theta)"),
-    "dtheta": dict(type="Float64", causality="input", variability="continuous", start=0.0, unit="rad/s",
-                   description="Measured swing rate"),
-    "L": dict(type="Float64", causality="parameter", variability="fixed", start=0.5, unit="m", min=1e-3, max=1e3,
-              description="Cable length (> 0)"),
-    "g": dict(type="Float64", causality="parameter", variability="fixed", start=9.81, unit="m/s2", min=1e-3, max=1e3,
-              description="Gravitational acceleration (> 0)"),
-    "a_max": dict(type="Float64", causality="parameter", variability="fixed", start=0.9, unit="m/s2", min=1e-6,
-                  max=1e3, description="Trolley acceleration limit (> 0); the command never exceeds it"),
-    "v_max": dict(type="Float64", causality="parameter", variability="fixed", start=0.0, unit="m/s", min=0.0,
-                  max=1e3, description="Trolley speed limit during the stop (>= 0; 0 = no limit)"),
-    "shaper": dict(type="Int32", causality="parameter", variability="fixed", start=1, min=1, max=3,
-                   description="Shaping family: 1 = equal steps (eqs. 3-17), 2 = polynomial (eqs. 18-25), "
-                               "3 = time-optimal (bang-bang, the physical limit; n_inputs ignored)"),
-    "n_inputs": dict(type="Int32", causality="parameter", variability="fixed", start=4, min=3, max=12,
-                     description="Number of shaping inputs N (steps or polynomial coefficients), 3..12"),
-    "cycle_time": dict(type="Float64", causality="parameter", variability="fixed", start=0.0, unit="s", min=0.0,
-                       max=1.0, description="Controller cycle for the plan grid (>= 0; 0 = the communication "
-                                            "step size seen at the e-stop)"),
-    "robust_tolerance": dict(type="Float64", causality="parameter", variability="fixed", start=0.0, unit="1",
-                             min=0.0, max=0.49, description="Relative cable-length error E the stop tolerates: "
-                             "residual swing <= 5 % of the swing at the end of braking for L(1 +- E); 0 = exact L"),
-    "e_stop_time": dict(type="Float64", causality="parameter", variability="fixed", start=-1.0, unit="s",
-                        description="Scheduled e-stop for test benches whose inputs cannot change at run time "
-                                    "(e.g. an SSP in FMPy): the e-stop is requested from this time on; < 0 = none"),
-    "a_cmd": dict(type="Float64", causality="output", variability="continuous", initial="exact", start=0.0,
-                  unit="m/s2", getter="_a_cmd",
-                  description="Trolley acceleration command, to be held until the next communication point"),
-    "braking": dict(type="Boolean", causality="output", variability="discrete", initial="exact", start=False,
-                    getter="_braking", description="True from the e-stop until trolley and payload are at rest"),
-    "plan_feasible": dict(type="Boolean", causality="output", variability="discrete", initial="exact",
-                          start=True, getter="_feasible",
-                          description="False when the requested shaping family (shaper, n_inputs, "
-                                      "robust_tolerance) cannot meet the limits (see shaper_active)"),
-    "stop_time": dict(type="Float64", causality="output", variability="discrete", initial="exact", start=0.0,
-                      unit="s", getter="_stop_time", description="Predicted time from the e-stop to rest (0 until the "
-                      "shaping plan is ready: it is made during the braking stage)"),
-    "safety_limit": dict(type="Float64", causality="output", variability="discrete", initial="exact", start=0.0,
-                         unit="m", getter="_safety_limit",
-                         description="Safety limit X: payload's farthest point, relative to the trolley at the plan start"),
-    "residual_swing": dict(type="Float64", causality="output", variability="discrete", initial="exact", start=0.0,
-                           unit="rad", getter="_residual",
-                           description="Measured swing amplitude when the plan ended (how well it stopped)"),
-    "rear_limit": dict(type="Float64", causality="parameter", variability="fixed", start=-1.0, unit="m", max=1e3,
-                       description="Rear limit R: trolley and payload stay within R behind the trolley's position "
-                                   "at the plan start, in both stages (>= 0; < 0 = none)"),
+    "e_stop": dict(causality="input", variability="discrete", **fmu_fields("e_stop")),
+    "a_ref": dict(causality="input", variability="continuous", **fmu_fields("a_ref")),
+    "v_trolley": dict(causality="input", variability="continuous", **fmu_fields("v_trolley", "Measured trolley velocity")),
+    "theta": dict(causality="input", variability="continuous",
+                  **fmu_fields("theta", "Measured swing angle (positive: payload behind the trolley, x_p = x - L*theta)")),
+    "dtheta": dict(causality="input", variability="continuous", **fmu_fields("dtheta", "Measured swing rate")),
+    "L": dict(**FIXED, **fmu_fields("length")),
+    "g": dict(**FIXED, **fmu_fields("gravity")),
+    "a_max": dict(**FIXED, **fmu_fields("a_max")),
+    "v_max": dict(**FIXED, **fmu_fields("v_max", start=0.0)),
+    "shaper": dict(**FIXED, type="Int32", start=FAMILY_CODES["steps"], min=min(FAMILY_CODES.values()),
+                   max=max(FAMILY_CODES.values()), description=f"Shaping family (cranebrake/families.py): {_CODES}; "
+                                                               f"{_NO_N} ignores n_inputs"),
+    "n_inputs": dict(**FIXED, **fmu_fields("inputs")),
+    "cycle_time": dict(**FIXED, **fmu_fields("cycle_time", start=0.0)),
+    "robust_tolerance": dict(**FIXED, **fmu_fields("robust")),
+    "e_stop_time": dict(**FIXED, **fmu_fields("estop_time", "Scheduled e-stop for test benches whose inputs cannot "
+                                              "change at run time (e.g. an SSP in FMPy): the e-stop is requested "
+                                              "from this time on; < 0 = none", start=-1.0)),
+    "a_cmd": dict(causality="output", variability="continuous", initial="exact", getter="_a_cmd", **fmu_fields("a_cmd")),
+    "braking": dict(**DISCRETE_OUT, getter="_braking", **fmu_fields("braking")),
+    "plan_feasible": dict(**DISCRETE_OUT, getter="_feasible", **fmu_fields(
+        "plan_feasible", "False when the requested shaping family (shaper, n_inputs, robust_tolerance) cannot "
+                         "meet the limits (see shaper_active)", start=True)),
+    "stop_time": dict(**DISCRETE_OUT, getter="_stop_time", **fmu_fields(
+        "stop_time", "Predicted time from the e-stop to rest (0 until the shaping plan is ready: it is made "
+                     "during the braking stage)", start=0.0)),
+    "safety_limit": dict(**DISCRETE_OUT, getter="_safety_limit", **fmu_fields("safety_limit", start=0.0)),
+    "residual_swing": dict(**DISCRETE_OUT, getter="_residual", **fmu_fields(
+        "residual_swing_amplitude", "Measured swing amplitude when the plan ended (how well it stopped)", start=0.0)),
+    "rear_limit": dict(**FIXED, **fmu_fields("rear_limit", start=-1.0)),
     # appended after the original outputs: every earlier value reference stays
-    "shaper_active": dict(type="Int32", causality="output", variability="discrete", initial="exact", start=1,
-                          getter="_shaper_active",
-                          description="Shaping family actually running, codes as shaper (1 steps, 2 poly, "
-                                      "3 time-optimal); 0 = the full-deceleration fallback (no swing control)"),
-    "fallback": dict(type="Boolean", causality="output", variability="discrete", initial="exact", start=False,
-                     getter="_fallback",
-                     description="True when the requested family was infeasible and another plan runs"),
-    "n_inputs_active": dict(type="Int32", causality="output", variability="discrete", initial="exact",
-                            start=4, getter="_n_inputs_active",
-                            description="N of the running shaping family (0 for time-optimal and full "
-                                        "deceleration, which take no N)"),
+    "shaper_active": dict(**DISCRETE_OUT, getter="_shaper_active", **fmu_fields(
+        "shaper_active", f"Shaping family actually running, codes as shaper; {FULL_DECELERATION_CODE} = the "
+                         "full-deceleration fallback (no swing control)", start=FAMILY_CODES["steps"])),
+    "fallback": dict(**DISCRETE_OUT, getter="_fallback", **fmu_fields(
+        "fallback", "True when the requested family was infeasible and another plan runs", start=False)),
+    "n_inputs_active": dict(**DISCRETE_OUT, getter="_n_inputs_active", **fmu_fields("inputs_active", start=4)),
 }
-CODES = {name: code for code, name in SHAPERS.items()}
 # = `cranebrake cosim`'s default run and the SSP's: e-stop at 1 s, predicted rest 1.58 s later, 1 s to watch
 DEFAULT_EXPERIMENT = dict(startTime=0.0, stopTime=3.58, stepSize=0.001)
 
@@ -113,14 +92,14 @@ class CraneBrakePlanner(TableSlave):
         self._now = float(start_time)
 
     def exit_initialization_mode(self):
-        # Declared [min, max] of every parameter (L, g, a_max > 0; v_max >= 0; shaper 1..3; n_inputs 3..12;
-        # cycle_time in [0, 1]; rear_limit <= 1e3, < 0 = none) and finiteness; then the library's own validation.
+        # Declared [min, max] of every parameter (the schema's FMU ranges) and finiteness; then the library's
+        # own validation (the open ends: v_max 0 and rear_limit < 0 are "none").
         problem = self.invalid_parameter()
         if problem is None:
             try:
                 rig = Rig(self.L, self.a_max, self.g, None if self.v_max == 0 else self.v_max,
                           None if self.rear_limit < 0 else self.rear_limit)
-                self._controller = EStopController(rig, SHAPERS[self.shaper], self.n_inputs,
+                self._controller = EStopController(rig, family_of_code(self.shaper).name, self.n_inputs,
                                                    self.cycle_time or None, log=self.report,
                                                    robust=self.robust_tolerance,
                                                    background=threads_safe_here())
@@ -180,11 +159,11 @@ class CraneBrakePlanner(TableSlave):
     def _running(self):
         """(code, N) of the family running; the requested one until a plan says otherwise."""
         c = self._controller
-        running = c.running if c else (SHAPERS.get(self.shaper, "steps"), self.n_inputs)
+        running = c.running if c else (family_of_code(self.shaper).name, self.n_inputs)
         if running is None:
-            return 0, 0
-        family, n = running
-        return CODES[family], (n if family in ("steps", "poly") else 0)
+            return FULL_DECELERATION_CODE, 0
+        family = FAMILIES[running[0]]
+        return family.code, (running[1] if family.uses_inputs else 0)
 
     def _shaper_active(self):
         return int(self._running()[0])

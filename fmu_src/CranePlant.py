@@ -17,77 +17,36 @@ from __future__ import annotations
 import math
 
 from .cranebrake.plant import CranePlantModel
+from .cranebrake.schema import fmu_fields
 from .fmi_table import TableSlave
 
-# name -> spec.  Keys: type (Float64/Int32/Boolean), causality, variability,
-# initial (optional), start (inputs/parameters), unit (every Float64), min/max
-# (optional), description.  Order = value-reference order.
+FIXED = dict(causality="parameter", variability="fixed")
+OUTPUT = dict(causality="output", dependencies=[], variability="continuous", initial="exact")
+
+# name -> spec.  Keys: type (Float64/Int32/Boolean), causality, variability, initial (optional), start
+# (inputs/parameters), unit (every Float64), min/max (optional), description; type, unit, min, max, start and
+# description come from the schema (cranebrake/schema.py), the quantity of each variable named here.
+# Order = value-reference order.
 VARIABLES = {
-    "a_trolley": dict(
-        type="Float64", causality="input", variability="continuous", start=0.0, unit="m/s2",
-        description="Trolley acceleration command, held constant over each communication step",
-    ),
-    "L": dict(
-        type="Float64", causality="parameter", variability="fixed", start=0.5, unit="m",
-        min=1e-3, max=1e3,
-        description="Rope length from trolley pivot to payload centre of mass (> 0)",
-    ),
-    "g": dict(
-        type="Float64", causality="parameter", variability="fixed", start=9.81, unit="m/s2",
-        min=1e-3, max=1e3,
-        description="Gravitational acceleration (> 0)",
-    ),
-    "x0": dict(
-        type="Float64", causality="parameter", variability="fixed", start=0.0, unit="m",
-        description="Initial trolley position",
-    ),
-    "v0": dict(
-        type="Float64", causality="parameter", variability="fixed", start=0.27, unit="m/s",
-        description="Initial trolley velocity (positive = direction of travel)",
-    ),
-    "theta0": dict(
-        type="Float64", causality="parameter", variability="fixed", start=0.0, unit="rad",
-        min=-math.pi / 2, max=math.pi / 2,
-        description="Initial rope angle from the vertical (positive = payload behind trolley)",
-    ),
-    "dtheta0": dict(
-        type="Float64", causality="parameter", variability="fixed", start=0.0, unit="rad/s",
-        description="Initial rope angular rate",
-    ),
-    "nonlinear": dict(
-        type="Boolean", causality="parameter", variability="fixed", start=False,
-        description="false: linearised pendulum (exact matrix-exponential step); "
-                    "true: nonlinear pendulum (DOP853, rtol 1e-12)",
-    ),
-    "damping": dict(
-        type="Float64", causality="parameter", variability="fixed", start=0.0, unit="1/s",
-        min=0.0,
-        description="Viscous rope damping c in theta'' = ... - c*theta' (>= 0)",
-    ),
-    "x_trolley": dict(
-        type="Float64", causality="output", dependencies=[], variability="continuous", initial="exact", unit="m",
-        description="Trolley position",
-    ),
-    "v_trolley": dict(
-        type="Float64", causality="output", dependencies=[], variability="continuous", initial="exact", unit="m/s",
-        description="Trolley velocity",
-    ),
-    "theta": dict(
-        type="Float64", causality="output", dependencies=[], variability="continuous", initial="exact", unit="rad",
-        description="Rope angle from the vertical (positive = payload behind trolley)",
-    ),
-    "dtheta": dict(
-        type="Float64", causality="output", dependencies=[], variability="continuous", initial="exact", unit="rad/s",
-        description="Rope angular rate",
-    ),
-    "x_payload": dict(
-        type="Float64", causality="output", dependencies=[], variability="continuous", initial="exact", unit="m",
-        description="Payload horizontal position: x - L*theta (linear) or x - L*sin(theta)",
-    ),
-    "v_payload": dict(
-        type="Float64", causality="output", dependencies=[], variability="continuous", initial="exact", unit="m/s",
-        description="Payload horizontal velocity: v - L*dtheta (linear) or v - L*dtheta*cos(theta)",
-    ),
+    "a_trolley": dict(causality="input", variability="continuous", **fmu_fields(
+        "a_cmd", "Trolley acceleration command, held constant over each communication step")),
+    "L": dict(**FIXED, **fmu_fields("length")),
+    "g": dict(**FIXED, **fmu_fields("gravity")),
+    "x0": dict(**FIXED, **fmu_fields("x0")),
+    "v0": dict(**FIXED, **fmu_fields("v0")),
+    "theta0": dict(**FIXED, **fmu_fields("theta0")),
+    "dtheta0": dict(**FIXED, **fmu_fields("dtheta0")),
+    "nonlinear": dict(**FIXED, **fmu_fields("nonlinear", "false: linearised pendulum (exact matrix-exponential "
+                                            "step); true: nonlinear pendulum (DOP853, rtol 1e-12)")),
+    "damping": dict(**FIXED, **fmu_fields("damping")),
+    # outputs: their start values are the slave's initial state (published in __init__)
+    "x_trolley": dict(**OUTPUT, **fmu_fields("x_trolley", "Trolley position", start=None)),
+    "v_trolley": dict(**OUTPUT, **fmu_fields("v_trolley", "Trolley velocity", start=None)),
+    "theta": dict(**OUTPUT, **fmu_fields("theta", "Rope angle from the vertical (positive = payload behind trolley)",
+                                         start=None)),
+    "dtheta": dict(**OUTPUT, **fmu_fields("dtheta", "Rope angular rate", start=None)),
+    "x_payload": dict(**OUTPUT, **fmu_fields("x_payload", start=None)),
+    "v_payload": dict(**OUTPUT, **fmu_fields("v_payload", start=None)),
 }
 
 #: Read by build_fmu.py for <DefaultExperiment>.
