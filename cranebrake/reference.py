@@ -1,0 +1,115 @@
+"""docs/reference.md, generated from the schema (cranebrake/schema.py) and the family table (families.py).
+
+`.venv/bin/python docs/scripts/reference.py` writes it; tests/test_schema.py checks the committed file is
+what this module renders.
+"""
+from __future__ import annotations
+
+from .families import FAMILIES, FULL_DECELERATION_CODE
+from .schema import DEFAULT_MAX_PERIODS, MAX_SEARCH_PERIODS, QUANTITIES, Quantity
+
+GROUPS = (
+    ("The rig", ("length", "gravity", "a_max", "v_max", "rear_limit")),
+    ("The state at the e-stop", ("speed", "angle", "rate")),
+    ("The plan options", ("family", "inputs", "shaping_time", "max_shaping_time", "cycle_time", "robust")),
+    ("The co-simulation", ("estop_time", "step", "sim_end", "nonlinear")),
+    ("The plant FMU only", ("x0", "v0", "theta0", "dtheta0", "damping")),
+    ("The signals between planner and plant", ("e_stop", "a_ref", "a_cmd", "v_trolley", "x_trolley", "theta",
+                                               "dtheta", "x_payload", "v_payload", "braking")),
+    ("What a stop reports", ("stop_time", "safety_limit", "payload_max_excursion", "residual_swing_amplitude",
+                             "peak_acceleration", "final_trolley_velocity", "peak_reverse_speed",
+                             "trolley_min_position", "payload_min_position", "plan_feasible", "shaper_active",
+                             "inputs_active", "fallback")),
+)
+
+DEPRECATED = (
+    ("`cosim --stop-time`, TOML `stop_time`, sweep column `sim_stop_time`", "`--sim-end`, `sim_end`",
+     "stop_time means the time from the e-stop to rest everywhere else"),
+    ("plan JSON `total_time`", "`stop_time`", "the name cosim, compare, the sweep and the FMU use; both keys are "
+                                             "emitted"),
+    ("plan JSON `final_velocity`", "`final_trolley_velocity`", "the cosim and sweep name; both keys are emitted"),
+    ("Python `BrakingPlan.duration`", "`BrakingPlan.stop_time`", "the same number; `duration` stays"),
+)
+
+KEPT = (
+    "`--accel` / TOML `accel` / FMU `a_max` are the quantity `a_max` (Python `Rig.a_max`).",
+    "`--vmax` / TOML `vmax` / FMU `v_max` / plan JSON `speed_limit` are the quantity `v_max`.",
+    "`--shaper` / TOML `shaper` are the family (Python `plan_stop(family=)`); the FMU takes its integer code "
+    "`shaper`.",
+    "`--inputs` / TOML `inputs` are N; the FMU calls it `n_inputs`.",
+    "FMU `L` and `g` are `length` and `gravity`; FMU `robust_tolerance` (and the plan JSON key) is `robust`.",
+)
+
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|") if text else "-"
+
+
+def _code(text: str) -> str:
+    if not text:
+        return "-"
+    return ", ".join(f"`{part.strip()}`" if " " not in part.strip() else part.strip()
+                     for part in text.split(", ")).replace("|", "\\|")
+
+
+def _default(q: Quantity) -> str:
+    if q.default is None:
+        return q.none or "-"
+    return f"{q.default}" if not isinstance(q.default, bool) else str(q.default).lower()
+
+
+def _row(q: Quantity) -> str:
+    fmu_range = q.range_text(fmu=True) if q.fmu_range is not None else ""
+    rng = "-" if q.type == "String" and not q.choices else q.range_text()
+    if q.type == "String":
+        rng = " \\| ".join(FAMILIES)
+    cells = [f"`{q.name}`", _cell(q.meaning), q.display_unit, rng + (f"; FMU {fmu_range}" if fmu_range else ""),
+             _cell(_default(q)), _code(q.flag), _code(q.toml), _code(q.json), _code(q.csv), _code(q.fmu),
+             _code(q.python)]
+    return "| " + " | ".join(cells) + " |"
+
+
+def render() -> str:
+    """The whole of docs/reference.md."""
+    out = ["# Reference: every quantity, its range and where it appears", "",
+           "Generated from `cranebrake/schema.py` and `cranebrake/families.py` by `docs/scripts/reference.py`; "
+           "do not edit (tests/test_schema.py checks it is up to date).", "",
+           "One quantity has one definition: its name (the Python attribute and JSON key where it can be), unit "
+           "(SI; FMI spelling in the FMUs), range, default and meaning. `cranebrake.schema.check(name, value)` is "
+           "the one validation (a ValueError naming the parameter and the value): `Rig`, `EStopState`, "
+           "`plan_stop`, `Scenario` (so the TOML keys), the command-line flags and the FMU tables (their "
+           "min/max, checked when set and at initialization) all use it. Ranges: `[a, b]` closed, `(a, b)` "
+           "open ends; integers `a..b`.", ""]
+    head = ("| quantity | meaning | unit | range | default | flag | TOML key | JSON key | CSV column | FMU variable "
+            "| Python |")
+    for title, names in GROUPS:
+        out += [f"## {title}", "", head, "|" + "---|" * 11]
+        out += [_row(QUANTITIES[n]) for n in names]
+        out.append("")
+    out += ["## Why the ranges are what they are", "",
+            "Before this table the same quantity had different ranges in different layers (the length > 0 in "
+            "`plan`, [0.001, 1000] in `cosim`, up to 1e4 m in `rig.py`; inputs 3..64 in plan, 3..12 in cosim; "
+            "`plan --vmax 0` an error while cosim's 0 meant no limit). Each quantity now has one range; every "
+            "value valid in both layers before keeps its result. Where the FMU has another range, it is for "
+            "the reason given.", ""]
+    for q in QUANTITIES.values():
+        lines = [part for part in (q.note, f"FMU: {q.fmu_reason}" if q.fmu_reason else "") if part]
+        if lines:
+            out.append(f"- `{q.name}`: " + "; ".join(lines) + ".")
+    out += ["", f"- Shaping times (`--shaping-time`, `--max-shaping-time`, `singular-times --max-time`) are at "
+                f"most {MAX_SEARCH_PERIODS} swing periods of the rig; the longest searched by default is "
+                f"{DEFAULT_MAX_PERIODS} periods.", ""]
+    out += ["## The shaping families", "",
+            "A new family is one entry in `FAMILIES` (cranebrake/families.py) plus its solver; its `code` is the "
+            "planner FMU's `shaper` value and `shaper_active` output (never renumbered).", "",
+            "| family | FMU code | takes N | what it is |", "|---|---|---|---|"]
+    out += [f"| `{f.name}` | {f.code} | {'yes' if f.uses_inputs else 'no'} | {f.summary} |" for f in FAMILIES.values()]
+    out += [f"| full deceleration (fallback) | {FULL_DECELERATION_CODE} | no | shaper_active only: no shaping "
+            "family met the limits, no swing control |", ""]
+    out += ["## Published names kept, and what they mean", "",
+            "Flags, JSON keys, TOML keys, CSV columns and FMU variable names are contracts: where a layer's "
+            "name differs from the quantity's, it is kept and mapped here rather than renamed.", ""]
+    out += [f"- {line}" for line in KEPT]
+    out += ["", "## Deprecated aliases", "", "| old name | use | why |", "|---|---|---|"]
+    out += [f"| {old} | {new} | {why} |" for old, new, why in DEPRECATED]
+    return "\n".join(out) + "\n"
