@@ -70,7 +70,7 @@ def check_flags(args, names, fmu: bool = False) -> None:
         try:
             check(name, value, fmu=fmu)
         except ValueError:
-            raise out_of_range(q.flag, value, q.range_text(fmu)) from None
+            raise out_of_range(q.flag, value, f"{q.range_text(fmu)} ({name.replace('_', ' ')})") from None
 
 
 RIG_FLAGS = ("length", "speed", "a_max", "gravity", "v_max", "rear_limit")
