@@ -51,7 +51,7 @@ from typing import Dict
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .rig import require_finite
+from .schema import check, require_finite
 
 __all__ = ["CranePlantModel", "OUTPUT_NAMES", "linear_system_matrix", "matrix_exponential"]
 
@@ -129,9 +129,9 @@ def linear_system_matrix(L: float, g: float, damping: float = 0.0) -> np.ndarray
 class CranePlantModel:
     """Trolley + pendulum state ``(x, v, theta, theta')`` advanced in ZOH steps.
 
-    Parameters are validated on construction (``ValueError`` naming the
-    offending value): all must be finite, ``L > 0``, ``g > 0``,
-    ``damping >= 0``.
+    Parameters are validated on construction through the schema
+    (cranebrake/schema.py; ``ValueError`` naming the offending value): L and g
+    in [1e-3, 1e3], damping >= 0, theta0 within ±π/2, all finite.
     """
 
     def __init__(
@@ -145,20 +145,11 @@ class CranePlantModel:
         nonlinear: bool = False,
         damping: float = 0.0,
     ):
-        self.L = require_finite("L", L)
-        self.g = require_finite("g", g)
-        self.damping = require_finite("damping", damping)
-        if self.L <= 0.0:
-            raise ValueError(f"L must be > 0 (rope length in m), got {self.L!r}")
-        if self.g <= 0.0:
-            raise ValueError(f"g must be > 0 (gravity in m/s2), got {self.g!r}")
-        if self.damping < 0.0:
-            raise ValueError(f"damping must be >= 0 (1/s), got {self.damping!r}")
+        self.L = check("length", L, "L")            # ranges: cranebrake/schema.py
+        self.g = check("gravity", g, "g")
+        self.damping = check("damping", damping)
         self.nonlinear = bool(nonlinear)
-        state = [
-            require_finite(n, v)
-            for n, v in (("x0", x0), ("v0", v0), ("theta0", theta0), ("dtheta0", dtheta0))
-        ]
+        state = [check(n, v) for n, v in (("x0", x0), ("v0", v0), ("theta0", theta0), ("dtheta0", dtheta0))]
         self._set_state(*state)
         self.time = 0.0
         self._M = linear_system_matrix(self.L, self.g, self.damping)
