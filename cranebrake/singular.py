@@ -11,7 +11,8 @@ from scipy.optimize import brentq
 
 from .conditions import singular_measure
 from .families import get_family
-from .rig import Rig, require_positive
+from .rig import Rig
+from .schema import check_duration
 
 
 def singular_times(rig: Rig, family: str, max_time: float, inputs: int = 3, per_period: int = 200) -> list[float]:
@@ -19,7 +20,7 @@ def singular_times(rig: Rig, family: str, max_time: float, inputs: int = 3, per_
     fam = get_family(family)
     if inputs != 3:
         raise ValueError(f"singular times are defined for N = 3 (a square system), got inputs = {inputs!r}")
-    max_time = require_positive("max time", max_time)
+    max_time = check_duration("max_shaping_time", max_time, rig.period, "max time")
     det = lambda T: singular_measure(fam.basis(T, 3, None), rig)
     grid = np.linspace(max_time / (per_period * max_time / rig.period + 1), max_time,
                        int(per_period * max_time / rig.period) + 2)

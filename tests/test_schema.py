@@ -22,18 +22,20 @@ ROOT = Path(__file__).resolve().parents[1]
 RIG = ["--length", "0.5", "--speed", "0.27", "--accel", "0.9"]
 #: quantity -> planner FMU parameter
 FMU_NAMES = {"length": "L", "gravity": "g", "a_max": "a_max", "v_max": "v_max", "rear_limit": "rear_limit",
-             "robust": "robust_tolerance", "inputs": "n_inputs"}
-EDGED = ("length", "gravity", "a_max", "v_max", "rear_limit", "robust", "inputs", "speed", "step", "estop_time")
+             "robust": "robust_tolerance", "inputs": "n_inputs", "cycle_time": "cycle_time",
+             "estop_time": "e_stop_time"}
+EDGED = ("length", "gravity", "a_max", "v_max", "rear_limit", "robust", "inputs", "cycle_time", "speed", "angle",
+         "rate", "step", "estop_time")
 
 
 def edges(q: schema.Quantity, fmu: bool = False) -> list:
-    """Each finite end of the range and the nearest value beyond it (the end itself for an open end)."""
+    """Each finite end of the range and the nearest values on either side of it."""
     r = q.fmu_range if fmu and q.fmu_range is not None else q.range
     values = []
-    for end, outward in ((r.low, -math.inf), (r.high, math.inf)):
+    for end in (r.low, r.high):
         if math.isfinite(end):
-            values += [int(end), int(end) + (1 if outward > 0 else -1)] if q.type == "Int32" else \
-                [end, math.nextafter(end, outward)]
+            values += [int(end) - 1, int(end), int(end) + 1] if q.type == "Int32" else \
+                [math.nextafter(end, -math.inf), end, math.nextafter(end, math.inf)]
     return values
 
 
