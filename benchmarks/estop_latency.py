@@ -36,13 +36,15 @@ from pathlib import Path
 
 import numpy as np
 
+from cranebrake.families import FAMILY_CODES
 from fmu_build import build_fmus, percentile
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 STEP = 1e-3
-FAMILIES = {"steps-3": (1, 3), "steps-4": (1, 4), "steps-5": (1, 5), "poly-4": (2, 4), "poly-5": (2, 5),
-            "time-optimal": (3, 3)}
+FAMILIES = {name: (FAMILY_CODES[family], n) for name, family, n in (    # (the FMU's shaper code, n_inputs)
+    ("steps-3", "steps", 3), ("steps-4", "steps", 4), ("steps-5", "steps", 5), ("poly-4", "poly", 4),
+    ("poly-5", "poly", 5), ("time-optimal", "time-optimal", 3))}
 MAX_STOP = 60.0   # s: a stop longer than this is cut (none is, in these ranges)
 RANGES = {"length": (0.2, 5.0), "speed": (0.05, 1.5), "a_max": (0.2, 2.0)}
 
