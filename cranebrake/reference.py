@@ -60,9 +60,7 @@ def _default(q: Quantity) -> str:
 
 def _row(q: Quantity) -> str:
     fmu_range = q.range_text(fmu=True) if q.fmu_range is not None else ""
-    rng = "-" if q.type == "String" and not q.choices else q.range_text()
-    if q.type == "String":
-        rng = " \\| ".join(FAMILIES)
+    rng = " \\| ".join(FAMILIES) if q.name == "family" else q.range_text()
     cells = [f"`{q.name}`", _cell(q.meaning), q.display_unit, rng + (f"; FMU {fmu_range}" if fmu_range else ""),
              _cell(_default(q)), _code(q.flag), _code(q.toml), _code(q.json), _code(q.csv), _code(q.fmu),
              _code(q.python)]

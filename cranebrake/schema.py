@@ -14,7 +14,7 @@ says why. This module imports nothing from the package: everything else builds o
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 MAX_SEARCH_PERIODS = 100   # longest shaping time accepted: swing periods (a longer one is a mistake, not a plan)
 DEFAULT_MAX_PERIODS = 20   # the longest shaping time searched by default: swing periods
@@ -65,7 +65,9 @@ class Range:
             return f"{self.low:g}..{self.high:g}"
         lo = "-inf" if self.low == -math.inf else f"{self.low:g}"
         hi = "inf" if self.high == math.inf else f"{self.high:g}"
-        return f"{'(' if self.low_open or self.low == -math.inf else '['}{lo}, {hi}{')' if self.high_open or self.high == math.inf else ']'}"
+        left = "(" if self.low_open or self.low == -math.inf else "["
+        right = ")" if self.high_open or self.high == math.inf else "]"
+        return f"{left}{lo}, {hi}{right}"
 
     @property
     def fmu_bounds(self) -> dict:
@@ -79,7 +81,7 @@ ANY = Range()
 @dataclass(frozen=True)
 class Quantity:
     """One quantity: its name, unit (FMI spelling), type, range, default and meaning, and where it appears
-    ("" = not there). `aliases` are deprecated names that still work (flag or key)."""
+    ("" = not there). A String quantity's values are checked by its own table (the family: families.py)."""
 
     name: str
     unit: str
@@ -95,11 +97,9 @@ class Quantity:
     json: str = ""
     csv: str = ""
     fmu: str = ""                    # Planner.NAME / Plant.NAME
-    aliases: tuple = ()
     fmu_range: Range | None = None
     fmu_reason: str = ""
     note: str = ""                   # why the range is what it is
-    choices: tuple = field(default=())
 
     @property
     def display_unit(self) -> str:
@@ -110,7 +110,7 @@ class Quantity:
         if self.type == "Boolean":
             return "true / false"
         if self.type == "String":
-            return " | ".join(self.choices)
+            return "a name"
         text = r.text(integer=self.type == "Int32")
         return text + ("" if not unit or self.unit in ("", "1") or r.label else f" {self.display_unit}")
 
@@ -132,7 +132,8 @@ _Q = [
              fmu="Planner.a_max",
              note="the FMUs' published range (the library had (0, 1e3]); --accel and the TOML key accel "
                   "are published names, kept (documented mapping, no rename)"),
-    Quantity("v_max", "m/s", "trolley speed limit during the stop, in both stages", range=Range(0.0, 1e3, low_open=True),
+    Quantity("v_max", "m/s", "trolley speed limit during the stop, in both stages",
+             range=Range(0.0, 1e3, low_open=True),
              default=None, none="0 = no limit", fmu_none="0 = no limit", python="Rig.v_max",
              flag="--vmax", toml="vmax", json="speed_limit", csv="vmax", fmu="Planner.v_max",
              note="a limit of 0 cannot be met by a moving trolley, so 0 means no limit wherever None "
@@ -174,7 +175,8 @@ _Q = [
     Quantity("max_shaping_time", "s", "longest shaping time searched", range=PERIODS,
              default=f"{DEFAULT_MAX_PERIODS} swing periods", python="plan_stop(max_shaping_time=)",
              flag="--max-shaping-time"),
-    Quantity("cycle_time", "s", "controller cycle h: the plan is made on its grid", range=Range(0.0, 1.0, low_open=True),
+    Quantity("cycle_time", "s", "controller cycle h: the plan is made on its grid",
+             range=Range(0.0, 1.0, low_open=True),
              default=None, none="absent = continuous", fmu_none="0 = the communication step size seen at the e-stop",
              python="plan_stop(cycle_time=), BrakingPlan.cycle_time", flag="--cycle-time", json="cycle_time",
              fmu="Planner.cycle_time", fmu_range=Range(0.0, 1.0),
@@ -195,7 +197,7 @@ _Q = [
              note="the planner's cycle range (0, 1], at least 1 µs so a horizon has a bounded number of steps"),
     Quantity("sim_end", "s", "end of the simulation (after estop_time)", range=Range(0.0, math.inf, True),
              default=None, none="absent = e-stop + predicted stop + 1 s", python="Scenario.sim_end",
-             flag="--sim-end", toml="sim_end", csv="sim_end", aliases=("--stop-time", "stop_time", "sim_stop_time")),
+             flag="--sim-end", toml="sim_end", csv="sim_end"),
     Quantity("nonlinear", "", "nonlinear pendulum plant (else linearised)", type="Boolean", default=False,
              python="Scenario.nonlinear", flag="--nonlinear", toml="nonlinear", csv="nonlinear",
              fmu="Plant.nonlinear"),
@@ -265,7 +267,8 @@ _Q = [
              python="BrakingPlan.feasible, EStopController.feasible", json="feasible (plan), plan_feasible (cosim)",
              csv="plan_feasible (sweep)", fmu="Planner.plan_feasible"),
     Quantity("shaper_active", "", "the plan that runs (FMU: the family's code; 0 = full deceleration)",
-             type="Int32", python="EStopController.running", json="shaper_active (its plan name)", csv="shaper_active (sweep)",
+             type="Int32", python="EStopController.running", json="shaper_active (its plan name)",
+             csv="shaper_active (sweep)",
              fmu="Planner.shaper_active"),
     Quantity("inputs_active", "1", "N of the running shaping family (0 for time-optimal and full "
              "deceleration, which take no N)", type="Int32", python="EStopController.running",
@@ -279,7 +282,7 @@ QUANTITIES: dict[str, Quantity] = {q.name: q for q in _Q}
 def check(name: str, value, label: str | None = None, fmu: bool = False):
     """`value` of the quantity `name` converted (float, int, str, bool), or ValueError naming `label`
     (default: the name) and the value: not a number, not finite, not an integer, outside the range
-    (the FMU's range with `fmu=True`), or not one of the choices."""
+    (the FMU's range with `fmu=True`), or not a bool / a name."""
     q = QUANTITIES[name]
     label = label or name
     if q.type == "Boolean":
@@ -287,8 +290,8 @@ def check(name: str, value, label: str | None = None, fmu: bool = False):
             raise ValueError(f"{label} must be a bool, got {value!r}")
         return bool(value)
     if q.type == "String":
-        if not isinstance(value, str) or (q.choices and value not in q.choices):
-            raise ValueError(f"{label} must be one of {', '.join(q.choices)}, got {value!r}")
+        if not isinstance(value, str):
+            raise ValueError(f"{label} must be a name, got {value!r}")
         return value
     r = q.fmu_range if fmu and q.fmu_range is not None else q.range
     if q.type == "Int32":

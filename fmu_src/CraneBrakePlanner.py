@@ -37,9 +37,11 @@ FIXED, DISCRETE_OUT = dict(causality="parameter", variability="fixed"), dict(
 VARIABLES = {
     "e_stop": dict(causality="input", variability="discrete", **fmu_fields("e_stop")),
     "a_ref": dict(causality="input", variability="continuous", **fmu_fields("a_ref")),
-    "v_trolley": dict(causality="input", variability="continuous", **fmu_fields("v_trolley", "Measured trolley velocity")),
+    "v_trolley": dict(causality="input", variability="continuous",
+                      **fmu_fields("v_trolley", "Measured trolley velocity")),
     "theta": dict(causality="input", variability="continuous",
-                  **fmu_fields("theta", "Measured swing angle (positive: payload behind the trolley, x_p = x - L*theta)")),
+                  **fmu_fields("theta", "Measured swing angle (positive: payload behind the trolley, "
+                                        "x_p = x - L*theta)")),
     "dtheta": dict(causality="input", variability="continuous", **fmu_fields("dtheta", "Measured swing rate")),
     "L": dict(**FIXED, **fmu_fields("length")),
     "g": dict(**FIXED, **fmu_fields("gravity")),
@@ -54,7 +56,8 @@ VARIABLES = {
     "e_stop_time": dict(**FIXED, **fmu_fields("estop_time", "Scheduled e-stop for test benches whose inputs cannot "
                                               "change at run time (e.g. an SSP in FMPy): the e-stop is requested "
                                               "from this time on; < 0 = none", start=-1.0)),
-    "a_cmd": dict(causality="output", variability="continuous", initial="exact", getter="_a_cmd", **fmu_fields("a_cmd")),
+    "a_cmd": dict(causality="output", variability="continuous", initial="exact", getter="_a_cmd",
+                  **fmu_fields("a_cmd")),
     "braking": dict(**DISCRETE_OUT, getter="_braking", **fmu_fields("braking")),
     "plan_feasible": dict(**DISCRETE_OUT, getter="_feasible", **fmu_fields(
         "plan_feasible", "False when the requested shaping family (shaper, n_inputs, robust_tolerance) cannot "
