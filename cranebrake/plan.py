@@ -22,9 +22,9 @@ from .families import check_inputs, get_family, snap_to_grid
 from .feasibility import ShapingProblem
 from .robust import check_tolerance, robust_band
 from .response import PiecewiseInput, PlantState
-from .rig import EStopState, Rig, require_positive
+from .rig import EStopState, Rig
+from .schema import DEFAULT_MAX_PERIODS, check, check_duration
 
-DEFAULT_MAX_PERIODS = 20  # --max-shaping-time default: 20 swing periods
 AT_REST_TOL = 1e-9        # rad and m/s: residual swing and final trolley speed of a stop that ends at rest
 REAR_TOL = 1e-10          # m: allowed pass of the rear limit by rounding
 
@@ -75,8 +75,13 @@ class BrakingPlan:
     # -- the command -------------------------------------------------------------------------------
     @cached_property
     def duration(self) -> float:
-        """Time from the e-stop to the end of the command (s)."""
+        """Time from the e-stop to the end of the command (s); `stop_time` is its schema name."""
         return float(self.response.breaks[-1])
+
+    @property
+    def stop_time(self) -> float:
+        """Time from the e-stop to rest (s): the name the JSON, the FMU and cosim use (= `duration`)."""
+        return self.duration
 
     @cached_property
     def segments(self) -> list[Segment]:
@@ -169,14 +174,16 @@ class BrakingPlan:
             "braking_time": None if stage is None else stage.duration_applied,
             "safety_limit": self.safety_limit,
             "shaping_time": self.shaping_time if ok else None,
-            "total_time": metric(self.duration),
+            "stop_time": metric(self.duration),
+            "total_time": metric(self.duration),      # deprecated alias of stop_time
             "cycle_time": self.cycle_time,
             "robust_tolerance": self.robust,
             "note": self.note or None,
             "payload_max_excursion": metric(self.payload_max_excursion),
             "trolley_max_position": metric(self.trolley_max_position),
             "trolley_final_position": metric(self.trolley_final_position),
-            "final_velocity": metric(self.final_velocity),
+            "final_trolley_velocity": metric(self.final_velocity),
+            "final_velocity": metric(self.final_velocity),   # deprecated alias of final_trolley_velocity
             "residual_swing_amplitude": metric(self.residual_swing_amplitude),
             "peak_acceleration": metric(self.peak_acceleration),
             "peak_speed": metric(self.peak_speed),
@@ -261,10 +268,10 @@ def plan_stop(rig: Rig, state: EStopState, family: str = "steps", inputs: int = 
     fam = get_family(family)
     n = check_inputs(inputs) if fam.uses_inputs else 0
     E = check_tolerance(robust)
-    h = None if cycle_time is None else require_positive("cycle time", cycle_time)
+    h = None if cycle_time is None else check("cycle_time", cycle_time, "cycle time")
     t_max = rig.period * DEFAULT_MAX_PERIODS if max_shaping_time is None else \
-        require_positive("max shaping time", max_shaping_time)
-    T_given = None if shaping_time is None else require_positive("shaping time", shaping_time)
+        check_duration("max_shaping_time", max_shaping_time, rig.period, "max shaping time")
+    T_given = None if shaping_time is None else check_duration("shaping_time", shaping_time, rig.period, "shaping time")
     direction = state.travel_direction(rig.length)
     name = plan_name(fam.name, n, E)
     if state.is_at_rest():
