@@ -26,13 +26,20 @@ What ``fmpy.ssp.simulation.simulate_ssp`` does (read from its source):
 from __future__ import annotations
 
 import os
+import time
+from pathlib import Path
 from typing import Dict, Mapping, Optional
 
 import numpy as np
 from fmpy.ssp.simulation import simulate_ssp
 from fmpy.ssp.ssd import Parameter, ParameterSet, find_components, read_ssd
 
-__all__ = ["run_ssp_fmpy", "parameter_set_from_ssd", "ssp_default_experiment"]
+from .hosting import CosimError
+from .master import SSP_FILE, horizon_steps, qualified_values, ssp_path
+from .results import CosimResult, from_columns
+from .scenario import Scenario
+
+__all__ = ["run_ssp_fmpy", "parameter_set_from_ssd", "ssp_default_experiment", "FmpySspEngine", "ENGINE"]
 
 
 def _typed(ptype: str, value):
@@ -120,3 +127,38 @@ def run_ssp_fmpy(
     # too many (e.g. stop 0.1, step 0.01 -> 11 steps); keep the n requested.
     n = int(round(stop_time / step))
     return result[:n]
+
+
+class FmpySspEngine:
+    """The ``fmpy-ssp`` engine: the packed SSP with FMPy's ``simulate_ssp`` (:func:`run_ssp_fmpy`). Its
+    inputs cannot change at run time, so the e-stop is always scheduled (``estop="parameter"``). Also a
+    Jacobi master; the rows start at t = h (FMPy records no t = 0 row)."""
+
+    name = "fmpy-ssp"
+    estop_modes = ("parameter",)
+    files = (SSP_FILE,)
+
+    def run(self, scenario: Scenario, build_dir, estop: str, parameters=None) -> CosimResult:
+        from fmpy.fmi1 import FMICallException
+
+        t0 = time.perf_counter()
+        ssp = ssp_path(build_dir)
+        if estop != "parameter":
+            raise ValueError("engine fmpy-ssp cannot change inputs at run time: estop must be 'parameter', "
+                             f"got {estop!r}")
+        n = horizon_steps(scenario, build_dir, parameters)
+        try:
+            res = run_ssp_fmpy(ssp, step=scenario.step, stop_time=n * scenario.step,
+                               initial_values=qualified_values(scenario, True, parameters))
+        except FMICallException as exc:
+            raise CosimError(f"FMPy simulate_ssp: {exc} (simulate_ssp does not pass on the FMU's log)") from exc
+        cols = {name: res[name] for name in res.dtype.names}
+        # simulate_ssp accumulates `time += step`; put the rows back on the exact grid t_k = k·h, k = 1..n
+        grid = np.arange(1, len(res) + 1) * scenario.step
+        if len(res) != n or np.max(np.abs(cols["time"] - grid)) > 1e-6 * scenario.step:
+            raise CosimError(f"FMPy simulate_ssp returned {len(res)} rows off the {n}-step grid")
+        cols["time"] = grid
+        return from_columns(scenario, "fmpy-ssp", "parameter", cols, t0)
+
+
+ENGINE = FmpySspEngine()

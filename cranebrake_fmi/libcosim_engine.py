@@ -52,6 +52,7 @@ import gc
 import math
 import os
 import tempfile
+import time
 from ctypes import POINTER, c_char_p
 from pathlib import Path
 from typing import Callable, Dict, Iterable, Mapping, Optional, Sequence, Tuple
@@ -67,7 +68,13 @@ from libcosimpy.CosimObserver import CosimObserver
 from libcosimpy.CosimSlave import CosimLocalSlave
 from libcosimpy._internal import get_last_error_message, libcosimc, wrap_function
 
-__all__ = ["run_ssp_libcosim", "run_fmus_libcosim", "build_execution_from_fmus", "LibcosimError"]
+from .hosting import CosimError
+from .master import SSP_FILE, horizon_steps, qualified_values, ssp_path
+from .results import RECORDED, CosimResult, from_columns
+from .scenario import Scenario
+
+__all__ = ["run_ssp_libcosim", "run_fmus_libcosim", "build_execution_from_fmus", "LibcosimError",
+           "LibcosimEngine", "ENGINE"]
 
 _NS = 1e9  # libcosim time unit: ns
 
@@ -408,3 +415,33 @@ def run_ssp_libcosim(
 
     return _run(make, step, stop_time, initial_values=initial_values, events=all_events,
                 record=record)
+
+
+# ----------------------------------------------------------------- the engine
+class LibcosimEngine:
+    """The ``libcosim`` engine: the packed SSP (``build/CraneBrake.ssp``) with libcosim's fixed-step
+    master, every SSD parameter binding overridden by the scenario's values. libcosim is a Jacobi
+    master: it reads ``a_cmd`` right after the step that ends at t_e, before the e-stop input is set,
+    so over [t_e, t_e + h) the plant still gets the pre-e-stop command and the planner's plan starts at
+    t_e + h (``estop="input"``, the default; the default horizon is one step longer). With
+    ``estop="parameter"`` the planner's ``e_stop_time`` parameter schedules the e-stop instead."""
+
+    name = "libcosim"
+    estop_modes = ("input", "parameter")
+    files = (SSP_FILE,)
+
+    def run(self, scenario: Scenario, build_dir, estop: str, parameters=None) -> CosimResult:
+        t0 = time.perf_counter()
+        ssp = ssp_path(build_dir)
+        scheduled = estop == "parameter"
+        n = horizon_steps(scenario, build_dir, parameters, latency_steps=0 if scheduled else 1)
+        try:
+            cols = run_ssp_libcosim(ssp, step=scenario.step, stop_time=n * scenario.step,
+                                    initial_values=qualified_values(scenario, scheduled, parameters),
+                                    e_stop_time=None if scheduled else scenario.estop_time, record=RECORDED)
+        except LibcosimError as exc:
+            raise CosimError(f"libcosim: {exc}") from exc
+        return from_columns(scenario, "libcosim", estop, cols, t0)
+
+
+ENGINE = LibcosimEngine()

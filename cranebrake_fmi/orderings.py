@@ -25,7 +25,9 @@ from typing import List, Optional, Sequence
 
 import numpy as np
 
-from .cosim import PLANNER_SUMMARY, PLANT_OUTPUTS, CosimResult, CosimSession, Scenario, active_name
+from .master import CosimSession
+from .results import PLANNER_SUMMARY, PLANT_OUTPUTS, CosimResult, active_name
+from .scenario import Scenario
 
 ORDERINGS = ("plant-first", "planner-first", "jacobi")
 PATTERNS = ("fixed", "random", "switch")

@@ -1,0 +1,107 @@
+"""The engine registry: which master runs a :class:`~cranebrake_fmi.scenario.Scenario`.
+
+An engine implements :class:`Engine`: ``run(scenario, build_dir, estop, parameters)`` returns a
+:class:`~cranebrake_fmi.results.CosimResult`; an engine that loads its FMUs once for many runs also has
+``open(build_dir)``, a session with ``run(scenario, parameters, estop)``. Registered:
+
+- ``fmpy``: our master (:mod:`cranebrake_fmi.master`);
+- ``libcosim``: the packed SSP with libcosim's fixed-step master (:mod:`cranebrake_fmi.libcosim_engine`);
+- ``fmpy-ssp``: the same SSP with FMPy's ``simulate_ssp`` (:mod:`cranebrake_fmi.fmpy_engine`).
+
+Engine modules are imported when first used (libcosimpy and FMPy's SSP reader load only then); none of
+them imports this registry.
+"""
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+from typing import Mapping, Optional, Protocol, Tuple
+
+from .master import ESTOP_MODES
+from .results import CosimResult
+from .scenario import Scenario
+
+__all__ = ["Engine", "ENGINES", "engine_named", "open_session", "run_cosim", "EngineSession"]
+
+_REGISTRY = {"fmpy": ("cranebrake_fmi.master", "FMPY"),
+             "libcosim": ("cranebrake_fmi.libcosim_engine", "ENGINE"),
+             "fmpy-ssp": ("cranebrake_fmi.fmpy_engine", "ENGINE")}
+ENGINES = tuple(_REGISTRY)
+
+
+class Engine(Protocol):
+    """A co-simulation master for the planner + plant pair."""
+
+    name: str
+    estop_modes: Tuple[str, ...]   # how it can give the e-stop ("input", "parameter"); the first is the default
+    files: Tuple[str, ...]         # what it needs in the build folder
+
+    def run(self, scenario: Scenario, build_dir: Path, estop: str,
+            parameters: Optional[Mapping[str, object]] = None) -> CosimResult:
+        """Run ``scenario``; ``parameters`` ({"plant.damping": 0.1}) override FMU variables after its values."""
+
+
+def engine_named(name: str) -> Engine:
+    """The registered engine called ``name``."""
+    if name not in _REGISTRY:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {name!r}")
+    module, attribute = _REGISTRY[name]
+    return getattr(importlib.import_module(module), attribute)
+
+
+def _missing(eng: Engine, build_dir: Path) -> None:
+    missing = [f for f in eng.files if not (build_dir / f).exists()]
+    if missing:
+        raise FileNotFoundError(f"{', '.join(missing)} not found in {build_dir} (build with build_fmu.py)")
+
+
+def run_cosim(scenario: Scenario, engine: str = "fmpy", build_dir="build", *,
+              estop: Optional[str] = None, parameters: Optional[Mapping[str, object]] = None) -> CosimResult:
+    """Run one scenario with ``engine`` (``fmpy`` = our master, ``libcosim``, ``fmpy-ssp``).
+
+    ``estop``: ``"input"`` (the planner's e_stop input; default for fmpy and libcosim) or
+    ``"parameter"`` (the planner's e_stop_time parameter; the only choice for fmpy-ssp). For many
+    scenarios use one session (:func:`open_session`; for fmpy loading costs about a second).
+    ``parameters`` ({"plant.damping": 0.1}) override FMU variables after the scenario's values.
+    """
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+    eng = engine_named(engine)
+    if estop is None:
+        estop = eng.estop_modes[0]
+    if estop not in ESTOP_MODES:
+        raise ValueError(f"estop must be one of {', '.join(ESTOP_MODES)}, got {estop!r}")
+    return eng.run(scenario, Path(build_dir), estop, parameters)
+
+
+class EngineSession:
+    """The session interface (``run``, ``close``, ``with``) of an engine that loads its FMUs for every run."""
+
+    def __init__(self, eng: Engine, build_dir):
+        self.engine, self._engine, self.build_dir = eng.name, eng, Path(build_dir)
+        _missing(eng, self.build_dir)
+        self._closed = False
+
+    def run(self, scenario: Scenario, parameters: Optional[Mapping[str, object]] = None,
+            estop: Optional[str] = None) -> CosimResult:
+        if self._closed:
+            raise RuntimeError("session is closed")
+        return run_cosim(scenario, self.engine, self.build_dir, estop=estop, parameters=parameters)
+
+    def close(self) -> None:
+        self._closed = True
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def open_session(build_dir="build", engine: str = "fmpy"):
+    """A session of ``engine`` on the FMUs in ``build_dir``: for ``fmpy`` our
+    :class:`~cranebrake_fmi.master.CosimSession` (FMUs loaded once, :meth:`start` for stepwise runs),
+    for the SSP engines an :class:`EngineSession`."""
+    eng = engine_named(engine)
+    opener = getattr(eng, "open", None)
+    return opener(build_dir) if opener is not None else EngineSession(eng, build_dir)

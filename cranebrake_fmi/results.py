@@ -1,0 +1,261 @@
+"""Results and metrics of a co-simulation: :class:`CosimResult` (the time series on the communication
+grid and the planner's outputs at the end), its metrics (the JSON object of ``cranebrake cosim --json``,
+built by :func:`metric_dict`, the one builder of that object), CSV and plot; :func:`from_columns` makes
+a result from an external master's recorded columns.
+"""
+from __future__ import annotations
+
+import csv
+import math
+import time as _time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Dict, List, Mapping, Optional, Tuple
+
+import numpy as np
+
+from cranebrake.plan import FULL_DECELERATION, plan_name
+
+from .scenario import SHAPER_CODES, Scenario
+
+__all__ = ["CosimResult", "METRIC_KEYS", "SERIES", "PLANT_OUTPUTS", "PLANNER_SUMMARY", "active_name",
+           "metric_dict", "from_columns"]
+
+SERIES = ("t", "a_cmd", "x_trolley", "v_trolley", "theta", "dtheta", "x_payload", "v_payload",
+          "braking", "e_stop")
+PLANT_OUTPUTS = ("x_trolley", "v_trolley", "theta", "dtheta", "x_payload", "v_payload")
+PLANNER_SUMMARY = ("stop_time", "safety_limit", "residual_swing")
+METRIC_KEYS = ("engine", "stop_time", "predicted_stop_time", "payload_max_excursion", "safety_limit",
+               "residual_swing_amplitude", "peak_acceleration", "final_trolley_velocity", "plan_feasible",
+               "excursion_above_limit", "excursion_within_steps", "excursion_between_steps_unchecked",
+               "peak_reverse_speed", "trolley_min_position", "payload_min_position", "shaper_active", "fallback")
+
+def active_name(code: int, n_inputs: int, fallback: bool, scenario: Scenario) -> str:
+    """The running family's plan name from the planner outputs shaper_active / n_inputs_active /
+    fallback: e.g. proposed-steps-5, time-optimal, or full-deceleration (code 0). Only the requested
+    plan carries the scenario's robustness (every fallback plan is planned without)."""
+    if code == 0:
+        return FULL_DECELERATION
+    family = {c: name for name, c in SHAPER_CODES.items()}[code]
+    return plan_name(family, n_inputs, 0.0 if fallback else scenario.robust)
+
+
+def metric_dict(**values) -> dict:
+    """The metrics object (``cosim --json``, a sweep row's metric columns) in :data:`METRIC_KEYS` order;
+    every key must be given, and no other (a new metric is added here and in METRIC_KEYS once)."""
+    missing, unknown = set(METRIC_KEYS) - values.keys(), values.keys() - set(METRIC_KEYS)
+    if missing or unknown:
+        raise ValueError(f"metrics: missing {sorted(missing)}, unknown {sorted(unknown)}")
+    return {key: values[key] for key in METRIC_KEYS}
+
+
+# ------------------------------------------------------------------------------------------- result
+@dataclass
+class CosimResult:
+    """Time series on the communication grid (value at t_k; ``a_cmd[k]`` is held over [t_k, t_k+1))
+    plus the planner's discrete outputs at the end of the run.
+
+    Positions are in the plant's x axis (x = 0 at t = 0). ``braking`` is the planner output read at
+    t_k; ``e_stop`` what the master requested (t_k >= estop_time).
+    """
+
+    scenario: Scenario
+    engine: str
+    estop: str
+    t: np.ndarray
+    a_cmd: np.ndarray
+    x_trolley: np.ndarray
+    v_trolley: np.ndarray
+    theta: np.ndarray
+    dtheta: np.ndarray
+    x_payload: np.ndarray
+    v_payload: np.ndarray
+    braking: np.ndarray
+    e_stop: np.ndarray
+    plan_feasible: bool = True
+    predicted_stop_time: float = 0.0          # planner output stop_time (e-stop seen -> rest)
+    planner_safety_limit: float = 0.0         # planner output, plant axis, rel. to the trolley at the plan start
+    planner_residual_swing: float = 0.0       # planner output (see README: sampled one step before the end)
+    shaper_active: Optional[str] = None       # name of the family running at the end (planner outputs
+    fallback: bool = False                    # shaper_active, n_inputs_active, fallback; see active_name)
+    wall_time: float = 0.0
+    log: List[Tuple[str, int, str, str]] = field(default_factory=list)
+
+    # -- indices ---------------------------------------------------------------------------------
+    @property
+    def direction(self) -> int:
+        return -1 if self.scenario.speed < 0 else 1
+
+    @property
+    def estop_index(self) -> int:
+        """First row at or after the e-stop (the communication point where the e-stop is requested)."""
+        k = int(np.searchsorted(self.t, self.scenario.estop_time - 1e-9 * self.scenario.step))
+        if k >= len(self.t):
+            raise ValueError("the run ends before the e-stop")
+        return k
+
+    @property
+    def plan_start_index(self) -> int:
+        """First row at or after the e-stop where the planner reports braking (the plan's first command);
+        the e-stop row itself when there was nothing to stop."""
+        k_e = self.estop_index
+        hits = np.flatnonzero(self.braking[k_e:])
+        return k_e + int(hits[0]) if len(hits) else k_e
+
+    @property
+    def rest_index(self) -> Optional[int]:
+        """First row after the plan start where braking is false again; None if still braking at the end."""
+        k0 = self.plan_start_index
+        if not self.braking[k0]:
+            return k0
+        off = np.flatnonzero(~self.braking[k0:])
+        return k0 + int(off[0]) if len(off) else None
+
+    @property
+    def safety_limit_position(self) -> float:
+        """The safety limit as an absolute position: trolley position at the plan start + X (for the
+        Gauss-Seidel master that is the payload position at the e-stop + X)."""
+        return float(self.x_trolley[self.plan_start_index] + self.planner_safety_limit)
+
+    # -- metrics ---------------------------------------------------------------------------------
+    def metrics(self) -> dict:
+        """The JSON object of ``cranebrake cosim --json``.
+
+        Distances are measured in the direction of travel. ``stop_time``: measured, from the e-stop
+        (the communication point where it is requested) until braking goes false (None if still
+        braking at the end). ``payload_max_excursion``: max payload position after the e-stop minus the
+        payload position at the e-stop. ``safety_limit``: the planner's X, relative to the trolley at
+        the plan start (= the payload at the e-stop for the Gauss-Seidel master; one step of travel,
+        v·h, further for libcosim with the e-stop as an input). ``residual_swing_amplitude``:
+        sqrt(θ² + (θ'/ω)²) at the end (rad). ``peak_acceleration``: max |a_cmd| from the e-stop on.
+        ``predicted_stop_time``: the planner's stop_time output.
+        """
+        from .excursion import above_limit, payload_excursion
+
+        k_e = self.estop_index
+        d = self.direction
+        rest = self.rest_index
+        w = self.scenario.omega
+        excursion = payload_excursion(self)
+        limit = float(d * self.planner_safety_limit)
+        return metric_dict(
+            engine=self.engine,
+            stop_time=None if rest is None else float(self.t[rest] - self.t[k_e]),
+            predicted_stop_time=float(self.predicted_stop_time),
+            payload_max_excursion=excursion["payload_max_excursion"],
+            safety_limit=limit,
+            residual_swing_amplitude=float(math.hypot(self.theta[-1], self.dtheta[-1] / w)),
+            peak_acceleration=float(np.max(np.abs(self.a_cmd[k_e:]))),
+            final_trolley_velocity=float(self.v_trolley[-1]),
+            plan_feasible=bool(self.plan_feasible),
+            excursion_above_limit=above_limit(excursion["payload_max_excursion"], limit),
+            excursion_within_steps=excursion["excursion_within_steps"],
+            excursion_between_steps_unchecked=excursion["excursion_between_steps_unchecked"],
+            **self.reversal(),
+            shaper_active=self.shaper_active,
+            fallback=bool(self.fallback),
+        )
+
+    @property
+    def trolley_final_position(self) -> float:
+        """Trolley position at the end of the run relative to its e-stop position, direction of travel (m)."""
+        return float(self.direction * (self.x_trolley[-1] - self.x_trolley[self.estop_index]))
+
+    def reversal(self) -> dict:
+        """How far the stop reverses, from the e-stop on, in the direction of travel: the fastest backward
+        trolley speed (m/s, ≥ 0) and the rearmost trolley and payload positions relative to the trolley
+        at the e-stop (m, negative = behind it), on the communication grid."""
+        k_e, d = self.estop_index, self.direction
+        origin = self.x_trolley[k_e]
+        return {"peak_reverse_speed": float(max(0.0, np.max(-d * self.v_trolley[k_e:]))),
+                "trolley_min_position": float(np.min(d * (self.x_trolley[k_e:] - origin))),
+                "payload_min_position": float(np.min(d * (self.x_payload[k_e:] - origin)))}
+
+    def series(self) -> Dict[str, np.ndarray]:
+        return {name: getattr(self, name) for name in SERIES}
+
+    def to_csv(self, path) -> None:
+        """Write the time series (one row per communication point, full precision)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        cols = self.series()
+        with open(path, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(SERIES)
+            for k in range(len(self.t)):
+                w.writerow([int(cols[n][k]) if n in ("braking", "e_stop") else repr(float(cols[n][k]))
+                            for n in SERIES])
+
+    def plot(self, path) -> None:
+        """Command, trolley and payload positions with the safety limit, swing angle (matplotlib Agg)."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        s, m = self.scenario, self.metrics()
+        t_e = self.t[self.estop_index]
+        fig, ax = plt.subplots(3, 1, sharex=True, figsize=(8, 8))
+        fig.suptitle(f"co-simulation ({self.engine}): L = {s.length:g} m, v = {s.speed:g} m/s, "
+                     f"a_max = {s.accel:g} m/s², {s.shaper} N = {s.inputs}, h = {s.step * 1e3:g} ms")
+        ax[0].plot(self.t, self.a_cmd, drawstyle="steps-post", label="a_cmd")
+        for sign in (1, -1):
+            ax[0].axhline(sign * s.accel, color="r", ls=":", lw=1, label="±a_max" if sign > 0 else None)
+        ax[0].set_ylabel("command [m/s²]")
+        ax[0].legend(loc="upper right")
+        ax[1].plot(self.t, self.x_trolley, label="trolley")
+        ax[1].plot(self.t, self.x_payload, label="payload")
+        ax[1].axhline(self.safety_limit_position, color="r", ls="--", lw=1,
+                      label=f"safety limit (X = {m['safety_limit']:.4f} m)")
+        if s.rear_limit is not None:
+            rear = self.x_trolley[self.plan_start_index] - self.direction * s.rear_limit
+            ax[1].axhline(rear, color="m", ls="--", lw=1, label=f"rear limit (R = {s.rear_limit:g} m)")
+        ax[1].set_ylabel("position [m]")
+        ax[1].legend(loc="lower right")
+        from cranebrake.plots import SWING_PER_RAD, SWING_UNIT
+
+        ax[2].plot(self.t, self.theta * SWING_PER_RAD)
+        ax[2].set_ylabel(f"swing θ [{SWING_UNIT}]")
+        ax[2].set_xlabel("time [s]")
+        rest = self.rest_index
+        for a in ax:
+            a.grid(alpha=0.3)
+            a.axvline(t_e, color="0.5", lw=0.8)
+            if rest is not None:
+                a.axvline(self.t[rest], color="0.5", lw=0.8, ls="--")
+        ax[2].text(0.01, 0.04, f"e-stop {t_e:g} s, stop {m['stop_time']:.4g} s, residual "
+                   f"{m['residual_swing_amplitude'] * SWING_PER_RAD:.2e} {SWING_UNIT}", transform=ax[2].transAxes,
+                   fontsize=8)
+        fig.tight_layout()
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+
+
+#: The columns an external master records for :func:`from_columns` ("component.variable").
+RECORDED = ("planner.a_cmd", "planner.braking", "planner.plan_feasible", "planner.stop_time",
+            "planner.safety_limit", "planner.residual_swing", "planner.shaper_active", "planner.fallback",
+            "planner.n_inputs_active", *(f"plant.{v}" for v in PLANT_OUTPUTS))
+
+
+def from_columns(scenario: Scenario, engine: str, estop: str, cols: Mapping[str, np.ndarray],
+                 t0: float) -> CosimResult:
+    """The result of an external master (libcosim, FMPy's simulate_ssp) from its recorded columns
+    ("time" and :data:`RECORDED`); ``t0``: ``time.perf_counter()`` at the start of the run."""
+    t = np.asarray(cols["time"], float)
+    h = scenario.step
+    get = lambda name: np.asarray(cols[name], float).copy()  # noqa: E731
+    fallback = bool(np.asarray(cols["planner.fallback"])[-1])
+    last = lambda name: float(np.asarray(cols[name])[-1]) if name in cols else math.nan  # noqa: E731
+    return CosimResult(
+        scenario, engine, estop, t, get("planner.a_cmd"), *(get(f"plant.{v}") for v in PLANT_OUTPUTS),
+        braking=np.asarray(cols["planner.braking"], bool).copy(),
+        e_stop=t >= scenario.estop_time - 1e-9 * h,
+        plan_feasible=bool(np.asarray(cols["planner.plan_feasible"])[-1]),
+        predicted_stop_time=last("planner.stop_time"),
+        planner_safety_limit=last("planner.safety_limit"),
+        planner_residual_swing=last("planner.residual_swing"),  # not an SSD connector: NaN in fmpy-ssp
+        shaper_active=active_name(int(np.asarray(cols["planner.shaper_active"])[-1]),
+                                  int(np.asarray(cols["planner.n_inputs_active"])[-1]), fallback, scenario),
+        fallback=fallback, wall_time=_time.perf_counter() - t0)
