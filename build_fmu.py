@@ -340,58 +340,40 @@ def write_ref_opt(path: Path, options: dict) -> None:
 
 def record_closed_loop(plant_fmu: Path, planner_fmu: Path, options: dict = CROSS_CHECK_OPTIONS,
                        e_stop_time: float = CROSS_CHECK_E_STOP_TIME) -> dict:
-    """Run the default e-stop scenario with FMPy (``FMU2Slave``), FMU default parameters.
+    """Run the default e-stop scenario with our master (``cranebrake_fmi.master.GaussSeidel`` on FMPy's
+    ``FMU2Slave``), FMU default parameters.
 
     Master order at every communication point t_k = StartTime + k*StepSize:
-    get plant outputs -> set planner inputs (e_stop = t_k >= e_stop_time,
-    a_ref = 0) -> get planner a_cmd -> set plant a_trolley -> doStep planner,
-    doStep plant (step t_{k+1} - t_k, as fmpy.simulate_fmu computes it).
+    get plant outputs -> set planner inputs (e_stop = t_k >= e_stop_time; a_ref
+    keeps its start value 0) -> get planner a_cmd -> set plant a_trolley ->
+    doStep planner, doStep plant (step t_{k+1} - t_k, as fmpy.simulate_fmu computes it).
     Returns ``{"time": [...], <planner input>: [...], "a_trolley": [...]}``,
     i.e. exactly what each FMU saw at every communication point.
     """
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
+    from cranebrake_fmi.hosting import HostedFmu
+    from cranebrake_fmi.master import Clock, GaussSeidel, first_point, initialise
 
-    slaves, unzipped = [], []
+    t0, t1, h = options["StartTime"], options["StopTime"], options["StepSize"]
+    fmus = []
     try:
         for fmu, name in ((plant_fmu, "plant"), (planner_fmu, "planner")):
-            md = read_model_description(str(fmu))
-            unzipped.append(extract(str(fmu)))
-            slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped[-1],
-                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
-            slaves.append((slave, {v.name: v.valueReference for v in md.modelVariables}))
-        (plant, pv), (planner, cv) = slaves
-        t0, t1, h = options["StartTime"], options["StopTime"], options["StepSize"]
-        for slave, _ in slaves:
-            slave.instantiate()
-            slave.setupExperiment(startTime=t0, stopTime=t1)
-            slave.enterInitializationMode()
-            slave.exitInitializationMode()
-        plant_out = [pv[n] for n in ("v_trolley", "theta", "dtheta")]
-        planner_in = [cv[n] for n in PLANNER_INPUTS[1:]]
-        rec = {k: [] for k in ["time", *PLANNER_INPUTS, "a_trolley"]}
+            fmus.append(HostedFmu(fmu, name, logging=False))
+        plant, planner = fmus
+        initialise(fmus, {}, t0, t1)
         n = int(round((t1 - t0) / h))
-        for k in range(n + 1):
-            t = t0 + k * h
-            v, theta, dtheta = plant.getReal(plant_out)
-            e_stop = t >= e_stop_time
-            planner.setBoolean([cv["e_stop"]], [e_stop])
-            planner.setReal(planner_in, [0.0, v, theta, dtheta])
-            (a_cmd,) = planner.getReal([cv["a_cmd"]])
-            plant.setReal([pv["a_trolley"]], [a_cmd])
-            for key, value in zip(rec, (t, e_stop, 0.0, v, theta, dtheta, a_cmd)):
-                rec[key].append(value)
-            if k < n:
-                step = (t0 + (k + 1) * h) - t
-                planner.doStep(t, step)
-                plant.doStep(t, step)
-        for slave, _ in slaves:
-            slave.terminate()
-            slave.freeInstance()
-        return rec
+        clock = Clock(h, t0, accumulate=False, grid_steps=True)
+        k_e = first_point(lambda k: t0 + k * h >= e_stop_time)
+        loop = GaussSeidel(planner, plant, clock, n, k_e)
+        loop.advance()
+        rows, _ = loop.series()
+        for fmu in fmus:
+            fmu.slave.terminate()
+        return {"time": clock.times[:n + 1], "e_stop": [k >= k_e for k in range(n + 1)], "a_ref": [0.0] * (n + 1),
+                "v_trolley": rows[:, 2].tolist(), "theta": rows[:, 3].tolist(), "dtheta": rows[:, 4].tolist(),
+                "a_trolley": rows[:, 0].tolist()}
     finally:
-        for d in unzipped:
-            shutil.rmtree(d, ignore_errors=True)
+        for fmu in fmus:
+            fmu.close()
 
 
 def _names(fmu: Path, causality: str, vtype: str | None = None) -> list[str]:

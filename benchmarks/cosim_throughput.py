@@ -8,7 +8,9 @@ Three timings of the same number of communication steps (default 5000 steps of 1
                 (FMUs loaded once; instantiate, initialise, step, record, metrics each run);
   bare trivial  the plainest FMPy master loop (FMU2Slave; set inputs, doStep, get outputs, store in a
                 preallocated array) over two trivial pythonfmu FMUs with the same interface shape
-                (benchmarks/trivial_fmus/, built into a temporary folder);
+                (benchmarks/trivial_fmus/, built into a temporary folder). `Bare` is a deliberately
+                bare, independent baseline: it does not use our master (cranebrake_fmi.master), so it
+                measures what a plain FMPy loop costs, not a copy of ours;
   bare real     the same bare loop over our two real FMUs (a diagnostic: it separates the master's
                 own cost, ours / bare real, from the work inside the FMUs; bare real / bare trivial
                 is what the FMUs' own per-step work and the plan cost).
@@ -16,7 +18,8 @@ Three timings of the same number of communication steps (default 5000 steps of 1
 Both masters make the same FMI calls per communication point (get 6 plant outputs, set e_stop,
 set 3 measurements, get a_cmd, get braking, set a_trolley, doStep planner, doStep plant); the bare
 loop through FMU2Slave's convenience methods (a ctypes array and a list per call), ours on
-preallocated buffers (see cranebrake_fmi.cosim._Run.advance).
+preallocated buffers (see cranebrake_fmi.master.GaussSeidel, the one loop of cosim, the cross-check
+recording and the C-host twin).
 
 cosim_throughput_ratio = ours / bare trivial over the full run, the plan included (target ≥ 0.7).
 Each timing is the best of --repeats runs after one warm-up run. Also recorded: our run split at
@@ -70,7 +73,8 @@ def build_real(dest: Path) -> dict:
 
 
 class Bare:
-    """The plainest FMPy co-simulation master for a controller FMU and a plant FMU."""
+    """The plainest FMPy co-simulation master for a controller FMU and a plant FMU: the benchmark's
+    deliberately bare baseline, kept independent of our master on purpose."""
 
     def __init__(self, controller: Path, plant: Path, ctrl_params: dict, plant_params: dict):
         from fmpy import extract, read_model_description
@@ -99,7 +103,7 @@ class Bare:
             fmus.append(fmu)
         ctrl, plant = fmus
         cvr, pvr = self.parts[0]["vr"], self.parts[1]["vr"]
-        # the same FMI calls per communication point as cranebrake_fmi.cosim's master (Gauss-Seidel):
+        # the same FMI calls per communication point as cranebrake_fmi.master.GaussSeidel:
         # get plant outputs, set e_stop + 3 measurements, get a_cmd and braking, set a_trolley, 2 doSteps
         c_in = [cvr[n] for n in CTRL_IN]
         c_estop, c_out, c_braking = [cvr["e_stop"]], [cvr["a_cmd"]], [cvr["braking"]]

@@ -42,7 +42,7 @@ from .hosting import (FAILED, CosimError, HostedFmu, LogMessage, claim_logger, l
 from .results import PLANNER_SUMMARY, PLANT_OUTPUTS, CosimResult, active_name
 from .scenario import MAX_STEPS, Scenario
 
-__all__ = ["GaussSeidel", "Clock", "CosimSession", "FmpyEngine", "fmu_values", "qualified_values", "first_point",
+__all__ = ["GaussSeidel", "Clock", "CosimSession", "initialise", "FmpyEngine", "fmu_values", "qualified_values", "first_point",
            "planner_stop_time", "horizon_steps", "PLANNER_FMU", "PLANT_FMU", "SSP_FILE", "ESTOP_MODES",
            "MEASUREMENTS"]
 
@@ -214,6 +214,22 @@ class GaussSeidel:
         return self.rows[:self.k], self.braking[:self.k] != 0
 
 
+def initialise(fmus, values: Mapping[str, Mapping[str, object]], start: float = 0.0,
+               stop: Optional[float] = None, track: Callable[[HostedFmu], None] = lambda fmu: None) -> None:
+    """Each FMU (restarted if it ran before): setupExperiment, ``values[fmu.name]``,
+    enterInitializationMode; then each: exitInitializationMode. ``track`` is told the FMU in hand."""
+    for fmu in fmus:
+        track(fmu)
+        fmu.restart()
+        fmu.used = True
+        fmu.slave.setupExperiment(startTime=start, stopTime=stop)
+        fmu.set(values.get(fmu.name, {}))
+        fmu.slave.enterInitializationMode()
+    for fmu in fmus:
+        track(fmu)
+        fmu.slave.exitInitializationMode()
+
+
 # ------------------------------------------------------------------------------------ the session
 def fmu_values(scenario: Scenario, scheduled: bool,
                parameters: Optional[Mapping[str, object]] = None) -> Dict[str, Dict[str, object]]:
@@ -252,16 +268,8 @@ class _Run:
         values = fmu_values(scenario, estop == "parameter", parameters)
         self._fmu = None
         try:
-            for fmu in (session.planner, session.plant):
-                self._fmu = fmu
-                fmu.restart()
-                fmu.used = True
-                fmu.slave.setupExperiment(startTime=0.0, stopTime=None if n is None else n * h)
-                fmu.set(values[fmu.name])
-                fmu.slave.enterInitializationMode()
-            for fmu in (session.planner, session.plant):
-                self._fmu = fmu
-                fmu.slave.exitInitializationMode()
+            initialise((session.planner, session.plant), values, 0.0, None if n is None else n * h,
+                       track=lambda fmu: setattr(self, "_fmu", fmu))
         except FMICallException as exc:
             self._fail(exc, "initialisation")
         k_e = first_point(lambda k: k * h >= scenario.estop_time - 1e-9 * h, scenario.estop_index)

@@ -2,11 +2,12 @@
 
     python tests/chost/fmpy_master.py PLANT.fmu PLANNER.fmu [--t-stop 4] [--step 0.001] [--t-estop 1]
 
-Loads both FMUs with ``fmpy.fmi2.FMU2Slave`` (in this Python process, so libpython is already
-there), sets plant L = 0.5, v0 = 0.27 and planner L = 0.5, a_max = 0.9 in initialization mode,
-and at every communication point t_k = k*h (k = 0..N): get plant outputs -> set planner inputs
-(e_stop = t_k >= t_estop, a_ref = 0, v_trolley, theta, dtheta) -> get a_cmd, braking -> set plant
-a_trolley -> doStep(planner, t_k, h), doStep(plant, t_k, h) (k < N).
+Loads both FMUs with FMPy's ``FMU2Slave`` (in this Python process, so libpython is already there), sets
+plant L = 0.5, v0 = 0.27 and planner L = 0.5, a_max = 0.9 before initialization mode, and runs our
+master (``cranebrake_fmi.master.GaussSeidel``) with chost's clock: at every communication point
+t_k = k*h (k = 0..N): get plant outputs -> set planner inputs (e_stop = t_k >= t_estop, v_trolley,
+theta, dtheta; a_ref keeps its start value 0) -> get a_cmd, braking -> set plant a_trolley ->
+doStep(planner, t_k, h), doStep(plant, t_k, h) (k < N).
 
 Prints the CSV ``t,a_cmd,x_trolley,v_trolley,theta,dtheta,x_payload,braking`` and the same
 ``# key=value`` summary lines as chost (reals as repr(), which round-trips like %.17g).
@@ -14,73 +15,45 @@ Prints the CSV ``t,a_cmd,x_trolley,v_trolley,theta,dtheta,x_payload,braking`` an
 from __future__ import annotations
 
 import argparse
-import math
-import shutil
 import sys
 
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
+import numpy as np
+
+from cranebrake_fmi.hosting import HostedFmu
+from cranebrake_fmi.master import Clock, GaussSeidel, first_point, initialise
 
 COLUMNS = ("t", "a_cmd", "x_trolley", "v_trolley", "theta", "dtheta", "x_payload", "braking")
-
-
-def _slave(fmu: str, name: str):
-    md = read_model_description(fmu)
-    unzipdir = extract(fmu)
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
-                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
-    return slave, {v.name: v.valueReference for v in md.modelVariables}, unzipdir
+PARAMETERS = {"plant": {"L": 0.5, "v0": 0.27}, "planner": {"L": 0.5, "a_max": 0.9}}
 
 
 def run(plant_fmu: str, planner_fmu: str, t_stop: float = 4.0, h: float = 1e-3, t_estop: float = 1.0):
     """Return (rows, summary) of the default scenario."""
-    plant, pv, d1 = _slave(plant_fmu, "plant")
-    planner, cv, d2 = _slave(planner_fmu, "planner")
+    fmus = []
     try:
-        for s in (plant, planner):
-            s.instantiate()
-            s.setupExperiment(startTime=0.0, stopTime=t_stop)
-        for s in (plant, planner):
-            s.enterInitializationMode()
-        plant.setReal([pv["L"], pv["v0"]], [0.5, 0.27])
-        planner.setReal([cv["L"], cv["a_max"]], [0.5, 0.9])
-        for s in (plant, planner):
-            s.exitInitializationMode()
-
-        outs = [pv[n] for n in ("x_trolley", "v_trolley", "theta", "dtheta", "x_payload")]
-        ins = [cv[n] for n in ("a_ref", "v_trolley", "theta", "dtheta")]
+        for fmu, name in ((plant_fmu, "plant"), (planner_fmu, "planner")):
+            fmus.append(HostedFmu(fmu, name, logging=False))
+        plant, planner = fmus
+        initialise(fmus, PARAMETERS, 0.0, t_stop)
         n = round(t_stop / h)
-        rows = []
-        max_xp, t_max_xp, x_at_estop = -math.inf, 0.0, math.nan
-        for k in range(n + 1):
-            t = k * h
-            x, v, theta, dtheta, xp = plant.getReal(outs)
-            e_stop = t >= t_estop
-            planner.setBoolean([cv["e_stop"]], [e_stop])
-            planner.setReal(ins, [0.0, v, theta, dtheta])
-            (a_cmd,) = planner.getReal([cv["a_cmd"]])
-            (braking,) = planner.getBoolean([cv["braking"]])
-            plant.setReal([pv["a_trolley"]], [a_cmd])
-            rows.append((t, a_cmd, x, v, theta, dtheta, xp, int(bool(braking))))
-            if e_stop and math.isnan(x_at_estop):
-                x_at_estop = x
-            if xp > max_xp:
-                max_xp, t_max_xp = xp, t
-            if k < n:
-                planner.doStep(t, h)
-                plant.doStep(t, h)
-        safety, stop, residual = planner.getReal([cv[n] for n in ("safety_limit", "stop_time", "residual_swing")])
-        (feasible,) = planner.getBoolean([cv["plan_feasible"]])
-        summary = {"max_x_payload": max_xp, "t_max_x_payload": t_max_xp,
+        loop = GaussSeidel(planner, plant, Clock(h, accumulate=False), n, first_point(lambda k: k * h >= t_estop))
+        loop.advance()
+        out, braking = loop.series()
+        t = np.arange(n + 1) * h
+        rows = [(t[k], *out[k, :6], int(braking[k])) for k in range(n + 1)]
+        k_max = int(np.argmax(out[:, 5]))                     # the first largest payload position
+        max_xp, x_at_estop = float(out[k_max, 5]), float(out[loop.k_e, 1])
+        safety, stop, residual = planner.slave.getReal([planner.vr(v) for v in
+                                                        ("safety_limit", "stop_time", "residual_swing")])
+        (feasible,) = planner.slave.getBoolean([planner.vr("plan_feasible")])
+        summary = {"max_x_payload": max_xp, "t_max_x_payload": float(t[k_max]),
                    "payload_excursion": max_xp - x_at_estop, "safety_limit": safety,
                    "stop_time": stop, "residual_swing": residual, "plan_feasible": int(bool(feasible))}
-        for s in (planner, plant):
-            s.terminate()
-            s.freeInstance()
+        for fmu in (planner, plant):
+            fmu.slave.terminate()
         return rows, summary
     finally:
-        shutil.rmtree(d1, ignore_errors=True)
-        shutil.rmtree(d2, ignore_errors=True)
+        for fmu in fmus:
+            fmu.close()
 
 
 def main(argv=None) -> int:
