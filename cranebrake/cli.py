@@ -1,4 +1,5 @@
-"""The `cranebrake` command line: plan, compare, singular-times (and, with the FMU extras, cosim, sweep).
+"""The `cranebrake` command line: plan, compare, singular-times (and, with the FMU extras, cosim, sweep,
+which the FMI layer adds through the entry point group ``cranebrake.commands``).
 
 With --json, stdout holds only the JSON object; warnings and progress go to stderr. Exit status:
 0 feasible / done, 1 the limits cannot be met, 2 invalid arguments.
@@ -6,13 +7,12 @@ With --json, stdout holds only the JSON object; warnings and progress go to stde
 from __future__ import annotations
 
 import argparse
-import json
-import math
 import sys
 
 from . import __version__
 from .baselines import all_baselines
 from .families import FAMILIES
+from .output import emit_json, json_safe  # noqa: F401 (json_safe: re-exported)
 from .plan import DEFAULT_MAX_PERIODS, plan_stop
 from .progress import Progress
 from .rig import EStopState, Rig, STANDARD_GRAVITY
@@ -109,39 +109,31 @@ def build_parser() -> Parser:
                    help=f"largest shaping duration [s], at most {MAX_SEARCH_PERIODS} swing periods")
     s.add_argument("--json", action="store_true", help='print {"singular_times": [...]}')
     s.set_defaults(run=cmd_singular)
-    try:
-        from cranebrake_fmi.cli import add_commands
-    except ImportError:
-        pass
-    else:
+    for add_commands in command_plugins():
         add_commands(sub, _rig_args)
-    try:
-        from cranebrake_fmi.sweep import add_sweep_command
-    except ImportError:
-        pass
-    else:
-        add_sweep_command(sub)
     return parser
+
+
+COMMANDS_GROUP = "cranebrake.commands"
+
+
+def command_plugins():
+    """The functions ``(subparsers, rig_args)`` that add other packages' commands (the FMI layer's cosim
+    and sweep): the entry points of group ``cranebrake.commands``, by name; one whose package cannot
+    be imported (its extras not installed) is skipped. The library names none of them."""
+    from importlib.metadata import entry_points
+
+    plugins = []
+    for point in sorted(entry_points(group=COMMANDS_GROUP), key=lambda p: p.name):
+        try:
+            plugins.append(point.load())
+        except ImportError:
+            continue
+    return plugins
 
 
 def _rig(args) -> Rig:
     return Rig(args.length, args.accel, args.gravity, getattr(args, "vmax", None), getattr(args, "rear_limit", None))
-
-
-def json_safe(value):
-    """JSON-safe: non-finite floats become null."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: json_safe(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [json_safe(v) for v in value]
-    return value
-
-
-def emit_json(obj) -> None:
-    """The one JSON object on stdout (non-finite numbers as null)."""
-    print(json.dumps(json_safe(obj)))
 
 
 def _check_plan_ranges(args, rig: Rig) -> None:

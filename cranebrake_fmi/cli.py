@@ -1,32 +1,37 @@
 """`cranebrake cosim`: co-simulate the default (or a given) e-stop with the FMUs.
 
-Registered by `cranebrake.cli.build_parser()` through :func:`add_commands` when this package imports
-(it needs fmpy / libcosimpy). Builds the FMUs and the SSP first (build_fmu.py) when the build folder
+Registered, with `sweep`, by :func:`add_commands`, the entry point (group ``cranebrake.commands``) through
+which `cranebrake.cli.build_parser()` composes the FMI layer's commands with the library's: the library
+names no FMI module. Builds the FMUs and the SSP first (build_fmu.py) when the build folder
 lacks them. Exit status: 0 done, 1 the requested family fell back (the planner runs another family,
 or full deceleration: see shaper_active), 2 invalid arguments (the message names the value), 3 the
 co-simulation failed (an FMU refused a call or a step; the message carries its log).
 """
 from __future__ import annotations
 
-import contextlib
-import importlib.util
-import json
-import math
 import sys
-from pathlib import Path
 
 from cranebrake.cli import reversal_text
+from cranebrake.output import emit_json
 from cranebrake.plan import FULL_DECELERATION
 
-from .cosim import ENGINES, PLANNER_FMU, PLANT_FMU, SHAPER_CODES, SSP_FILE, CosimError, Scenario, run_cosim
+from .engines import ENGINES, ensure_built, run_cosim
+from .hosting import CosimError
+from .scenario import SHAPER_CODES, Scenario
+from .sweep import add_sweep_command
 
 DEFAULTS = Scenario()
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def add_commands(sub, rig_args=None) -> None:
-    """Add the `cosim` subcommand to the `cranebrake` subparsers (`rig_args` is not used: the rig
-    arguments of `plan` are required, here they have the default scenario's values)."""
+    """Add the `cosim` and `sweep` subcommands to the `cranebrake` subparsers (`rig_args` is not used:
+    the rig arguments of `plan` are required, here they have the default scenario's values)."""
+    add_cosim_command(sub)
+    add_sweep_command(sub)
+
+
+def add_cosim_command(sub) -> None:
+    """Add the `cosim` subcommand."""
     d = DEFAULTS
     p = sub.add_parser(
         "cosim", help="co-simulate an e-stop: planner FMU + crane plant FMU",
@@ -54,7 +59,7 @@ def add_commands(sub, rig_args=None) -> None:
     p.add_argument("--step", type=float, default=d.step,
                    help=f"communication step = controller cycle [s] (default {d.step:g})")
     p.add_argument("--sim-end", type=float, default=None,
-                   help="end of the simulation [s] (default: e-stop + predicted stop + 1 s)")
+                   help="end of the simulation [s] (default: e-stop + the planner FMU's stop_time output + 1 s)")
     p.add_argument("--stop-time", dest="deprecated_stop_time", type=float, default=None, metavar="SIM_END",
                    help="deprecated alias of --sim-end, for one release (default: none); stop_time in the JSON "
                         "is the time from the e-stop to rest")
@@ -83,36 +88,6 @@ def _scenario(args) -> Scenario:
                     vmax=args.vmax, shaper=args.shaper, inputs=args.inputs, estop_time=args.estop_time,
                     step=args.step, sim_end=_sim_end(args), nonlinear=args.nonlinear, robust=args.robust,
                     rear_limit=args.rear_limit)
-
-
-def ensure_built(build_dir, engine: str = "fmpy") -> None:
-    """Build the FMUs (and the SSP) with build_fmu.main when `build_dir` lacks what `engine` needs.
-    Its progress goes to stderr, so that stdout stays clean for --json."""
-    build_dir = Path(build_dir)
-    needed = [PLANNER_FMU, PLANT_FMU] + ([] if engine == "fmpy" else [SSP_FILE])
-    if all((build_dir / f).exists() for f in needed):
-        return
-    script = ROOT / "build_fmu.py"
-    if not script.exists():
-        raise CosimError(f"{build_dir} lacks {', '.join(f for f in needed if not (build_dir / f).exists())} "
-                         f"and build_fmu.py is not at {script}")
-    spec = importlib.util.spec_from_file_location("_cranebrake_build_fmu", script)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    print(f"building the FMUs into {build_dir} ...", file=sys.stderr)
-    with contextlib.redirect_stdout(sys.stderr):
-        status = module.main(["--build-dir", str(build_dir)])
-    missing = [f for f in needed if not (build_dir / f).exists()]
-    if status or missing:
-        raise CosimError(f"build_fmu.py failed (status {status}); missing: {', '.join(missing) or 'none'}")
-
-
-def _json_safe(obj):
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    return obj
 
 
 def summary_text(result, plot=None, csv=None) -> str:
@@ -173,7 +148,7 @@ def cmd_cosim(args) -> int:
     if args.csv:
         result.to_csv(args.csv)
     if args.json:
-        print(json.dumps(_json_safe(result.metrics())))
+        emit_json(result.metrics())
     else:
         print(summary_text(result, args.plot, args.csv))
     return 1 if result.fallback else 0

@@ -1,6 +1,6 @@
 """Results and metrics of a co-simulation: :class:`CosimResult` (the time series on the communication
 grid and the planner's outputs at the end), its metrics (the JSON object of ``cranebrake cosim --json``,
-built by :func:`metric_dict`, the one builder of that object), CSV and plot; :func:`from_columns` makes
+built by :func:`cranebrake_fmi.metrics.metric_dict`), CSV and plot; :func:`from_columns` makes
 a result from an external master's recorded columns.
 """
 from __future__ import annotations
@@ -16,6 +16,7 @@ import numpy as np
 
 from cranebrake.plan import FULL_DECELERATION, plan_name
 
+from .metrics import METRIC_KEYS, metric_dict  # noqa: F401 (METRIC_KEYS re-exported)
 from .scenario import SHAPER_CODES, Scenario
 
 __all__ = ["CosimResult", "METRIC_KEYS", "SERIES", "PLANT_OUTPUTS", "PLANNER_SUMMARY", "active_name",
@@ -25,10 +26,6 @@ SERIES = ("t", "a_cmd", "x_trolley", "v_trolley", "theta", "dtheta", "x_payload"
           "braking", "e_stop")
 PLANT_OUTPUTS = ("x_trolley", "v_trolley", "theta", "dtheta", "x_payload", "v_payload")
 PLANNER_SUMMARY = ("stop_time", "safety_limit", "residual_swing")
-METRIC_KEYS = ("engine", "stop_time", "predicted_stop_time", "payload_max_excursion", "safety_limit",
-               "residual_swing_amplitude", "peak_acceleration", "final_trolley_velocity", "plan_feasible",
-               "excursion_above_limit", "excursion_within_steps", "excursion_between_steps_unchecked",
-               "peak_reverse_speed", "trolley_min_position", "payload_min_position", "shaper_active", "fallback")
 
 def active_name(code: int, n_inputs: int, fallback: bool, scenario: Scenario) -> str:
     """The running family's plan name from the planner outputs shaper_active / n_inputs_active /
@@ -38,15 +35,6 @@ def active_name(code: int, n_inputs: int, fallback: bool, scenario: Scenario) ->
         return FULL_DECELERATION
     family = {c: name for name, c in SHAPER_CODES.items()}[code]
     return plan_name(family, n_inputs, 0.0 if fallback else scenario.robust)
-
-
-def metric_dict(**values) -> dict:
-    """The metrics object (``cosim --json``, a sweep row's metric columns) in :data:`METRIC_KEYS` order;
-    every key must be given, and no other (a new metric is added here and in METRIC_KEYS once)."""
-    missing, unknown = set(METRIC_KEYS) - values.keys(), values.keys() - set(METRIC_KEYS)
-    if missing or unknown:
-        raise ValueError(f"metrics: missing {sorted(missing)}, unknown {sorted(unknown)}")
-    return {key: values[key] for key in METRIC_KEYS}
 
 
 # ------------------------------------------------------------------------------------------- result

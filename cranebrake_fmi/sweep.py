@@ -48,7 +48,6 @@ import argparse
 import contextlib
 import dataclasses
 import itertools
-import math
 import os
 import signal
 import sys
@@ -56,14 +55,12 @@ import threading
 import time
 from pathlib import Path
 
+from cranebrake.output import emit_json, json_safe
 from cranebrake.plan import FULL_DECELERATION
 
+from .metrics import METRIC_KEYS, metric_dict
+
 # ------------------------------------------------------------------------------------------ columns
-#: The metrics of `cosim --json` (CosimResult.metrics()), in column order (= cosim.METRIC_KEYS).
-METRIC_KEYS = ("engine", "stop_time", "predicted_stop_time", "payload_max_excursion", "safety_limit",
-               "residual_swing_amplitude", "peak_acceleration", "final_trolley_velocity", "plan_feasible",
-               "excursion_above_limit", "excursion_within_steps", "excursion_between_steps_unchecked",
-               "peak_reverse_speed", "trolley_min_position", "payload_min_position", "shaper_active", "fallback")
 FLAG_KEYS = ("plan_feasible", "excursion_above_limit", "excursion_within_steps", "excursion_between_steps_unchecked",
              "fallback")
 #: Scenario fields whose name is also a metric's get a column name of their own.
@@ -79,7 +76,7 @@ DEFAULT_BUILD_DIR = "build"
 
 
 def _scenario_class():
-    from cranebrake_fmi.cosim import Scenario
+    from .scenario import Scenario
     return Scenario
 
 
@@ -219,8 +216,8 @@ def _session(build_dir: str, engine: str):
     key = (os.path.abspath(build_dir), engine)
     session = _SESSIONS.get(key)
     if session is None:
-        from cranebrake_fmi.cosim import CosimSession
-        session = CosimSession(build_dir=key[0], engine=engine)
+        from .engines import open_session
+        session = open_session(build_dir=key[0], engine=engine)
         _SESSIONS[key] = session
     return session
 
@@ -234,12 +231,6 @@ def _drop_session(build_dir: str, engine: str) -> None:
             pass
 
 
-def _finite_or_none(value):
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
 def _row(values: dict, metrics: dict | None, wall: float, status: str, error: str) -> dict:
     fields = scenario_fields()
     row = {}
@@ -249,10 +240,10 @@ def _row(values: dict, metrics: dict | None, wall: float, status: str, error: st
             row[DEPRECATED_COLUMNS[name]] = row[column_name(name)]
     metrics = metrics or {}
     for key in METRIC_KEYS:
-        row[key] = _finite_or_none(metrics.get(key))
+        row[key] = json_safe(metrics.get(key))
     for key, value in metrics.items():  # metrics added to cosim --json later still get a column
         if key not in row:
-            row[key] = _finite_or_none(value)
+            row[key] = json_safe(value)
     row.update(wall_time_s=wall, status=status, error=error)
     return row
 
@@ -270,26 +261,26 @@ def library_metrics(scenario) -> dict:
                      cycle_time=scenario.step)
     ok = plan.feasible
     value = (lambda f: float(f())) if ok else (lambda f: None)
-    return {
-        "stop_time": value(lambda: plan.duration),
-        "payload_max_excursion": value(lambda: plan.payload_max_excursion),
-        "safety_limit": plan.safety_limit,
-        "residual_swing_amplitude": value(lambda: plan.residual_swing_amplitude),
-        "peak_acceleration": value(lambda: plan.peak_acceleration),
-        "final_trolley_velocity": value(lambda: plan.final_velocity),
-        "engine": "library",
-        "plan_feasible": bool(ok),
-        "predicted_stop_time": value(lambda: plan.duration),
+    return metric_dict(
+        engine="library",
+        stop_time=value(lambda: plan.duration),
+        predicted_stop_time=value(lambda: plan.duration),
+        payload_max_excursion=value(lambda: plan.payload_max_excursion),
+        safety_limit=plan.safety_limit,
+        residual_swing_amplitude=value(lambda: plan.residual_swing_amplitude),
+        peak_acceleration=value(lambda: plan.peak_acceleration),
+        final_trolley_velocity=value(lambda: plan.final_velocity),
+        plan_feasible=bool(ok),
         # the plan's exact closed form: its excursion is exact, between cycle points too
-        "excursion_above_limit": bool(ok and plan.payload_max_excursion > plan.safety_limit + 1e-9),
-        "excursion_within_steps": bool(ok),
-        "excursion_between_steps_unchecked": False,
-        "peak_reverse_speed": value(lambda: plan.peak_reverse_speed),
-        "trolley_min_position": value(lambda: plan.trolley_min_position),
-        "payload_min_position": value(lambda: plan.payload_min_position),
-        "shaper_active": plan.name if ok else None,
-        "fallback": False,
-    }
+        excursion_above_limit=bool(ok and plan.payload_max_excursion > plan.safety_limit + 1e-9),
+        excursion_within_steps=bool(ok),
+        excursion_between_steps_unchecked=False,
+        peak_reverse_speed=value(lambda: plan.peak_reverse_speed),
+        trolley_min_position=value(lambda: plan.trolley_min_position),
+        payload_min_position=value(lambda: plan.payload_min_position),
+        shaper_active=plan.name if ok else None,
+        fallback=False,
+    )
 
 
 def row_status(metrics: dict) -> str:
@@ -314,7 +305,7 @@ def run_scenario(values: dict, build_dir: str = DEFAULT_BUILD_DIR, library_only:
         else:
             metrics = _session(build_dir, engine).run(scenario).metrics()
     except Exception as exc:  # noqa: BLE001 - a failed scenario is a row, not a lost sweep
-        from cranebrake_fmi.cosim import CosimError
+        from .hosting import CosimError
         if not library_only and not isinstance(exc, (ValueError, CosimError)):
             # CosimSession stays usable after a CosimError (the next run resets the instances);
             # after anything unexpected start the next scenario on a fresh session
@@ -417,7 +408,7 @@ def run_sweep(scenarios: list[dict], *, workers: int | None = None, scheduler: s
     n_workers = 0
     build_dir = os.path.abspath(build_dir)
     if not library_only:
-        from cranebrake_fmi.cosim import PLANNER_FMU, PLANT_FMU
+        from .master import PLANNER_FMU, PLANT_FMU
         missing = [f for f in (PLANNER_FMU, PLANT_FMU) if not os.path.exists(os.path.join(build_dir, f))]
         if missing:
             bar.close()
@@ -598,12 +589,8 @@ def cmd_sweep(args) -> int:
     scenarios = expand(fixed, axes)
     try:
         if not args.library_only:
-            try:
-                from .cli import ensure_built
-            except ImportError:  # pragma: no cover - the cosim CLI module is optional here
-                ensure_built = None
-            if ensure_built is not None:
-                ensure_built(args.build_dir)  # like `cosim`: build the FMUs when the folder lacks them
+            from .engines import ensure_built
+            ensure_built(args.build_dir)  # like `cosim`: build the FMUs when the folder lacks them
         result = run_sweep(scenarios, workers=args.workers, scheduler=args.scheduler, build_dir=args.build_dir,
                            library_only=args.library_only, progress=not args.no_progress)
     except (RuntimeError, FileNotFoundError, OSError) as exc:  # CosimError is a RuntimeError
@@ -625,7 +612,6 @@ def cmd_sweep(args) -> int:
                "out": str(out) if out else None, "plots": [str(p) for p in plots]}
     if args.json:
         summary["rows"] = result.rows
-        from cranebrake.cli import emit_json
         emit_json(summary)
     else:
         print(_text(summary, result.rows, show_rows=out is None))

@@ -1,0 +1,127 @@
+"""The import graph: no import circles in cranebrake/ and cranebrake_fmi/, the library imports nothing of
+the FMI layer, and our master does not ask the host's library for the horizon.
+
+A static check of every import statement, the ones inside functions too (a lazy import still makes a
+circle, it only hides it at import time), read with `ast` from the source files.
+"""
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("cranebrake", "cranebrake_fmi")
+# A circle inside the library that issue 14's schema item takes apart ("the family table sits above its
+# solvers"); listed here so that this test guards everything else meanwhile. Delete the entry once gone.
+KNOWN_CIRCLES = [{"cranebrake.conditions", "cranebrake.families", "cranebrake.optimal", "cranebrake.feasibility"}]
+
+
+def _modules() -> dict:
+    out = {}
+    for package in PACKAGES:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            parts = path.relative_to(ROOT).with_suffix("").parts
+            name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+            out[name] = path
+    return out
+
+
+def import_graph() -> dict:
+    """{module: set of the project modules it imports}, relative imports resolved."""
+    modules = _modules()
+    graph = {}
+    for name, path in modules.items():
+        package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+        edges = set()
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Import):
+                targets = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    anchor = package.split(".")[:len(package.split(".")) - node.level + 1]
+                    base = ".".join(anchor + ([base] if base else []))
+                # `from p import m` imports the submodule p.m; `from p import name` imports p
+                targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in modules else base for a in node.names]
+            else:
+                continue
+            edges.update(t for t in targets if t in modules and t != name)
+        graph[name] = edges
+    return graph
+
+
+def circles(graph: dict) -> list:
+    """The strongly connected components with more than one module (Tarjan)."""
+    index, low, stack, on_stack, found = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = set()
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.add(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(component)
+
+    for v in graph:
+        if v not in index:
+            visit(v)
+    return found
+
+
+def test_the_checker_finds_a_circle():
+    assert circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [{"a", "b", "c"}]
+    assert circles({"a": {"b"}, "b": set()}) == []
+
+
+def test_the_graph_sees_lazy_and_relative_imports():
+    graph = import_graph()
+    assert "cranebrake_fmi.master" in graph["cranebrake_fmi.engines"]          # from .master import ...
+    assert "cranebrake_fmi.engines" in graph["cranebrake_fmi.sweep"]           # inside a function
+
+
+def test_no_import_circles():
+    found = [c for c in circles(import_graph()) if c not in KNOWN_CIRCLES]
+    assert not found, f"import circles: {found}"
+
+
+def test_the_library_does_not_import_the_fmi_layer():
+    graph = import_graph()
+    offenders = {m: sorted(e for e in edges if e.startswith("cranebrake_fmi"))
+                 for m, edges in graph.items() if m.split(".")[0] == "cranebrake"}
+    assert not {m: e for m, e in offenders.items() if e}
+
+
+@pytest.mark.parametrize("module", ["cranebrake_fmi.master", "cranebrake_fmi.hosting", "cranebrake_fmi.engines",
+                                    "cranebrake_fmi.libcosim_engine", "cranebrake_fmi.fmpy_engine"])
+def test_the_masters_do_not_import_the_planner(module):
+    """The horizon comes from the planner FMU's outputs: no master module reaches the library's planner
+    (its controller, plan, families), directly or through the modules it imports (the scenario's
+    `predicted_stop_time`, a check for tests, is not called by any master)."""
+    graph = import_graph()
+    seen, todo = set(), [module]
+    while todo:
+        m = todo.pop()
+        if m in seen:
+            continue
+        seen.add(m)
+        todo.extend(e for e in graph[m] if e.startswith("cranebrake_fmi") and e != "cranebrake_fmi.scenario")
+    planners = {"cranebrake.controller", "cranebrake.plan", "cranebrake.families", "cranebrake.background"}
+    reached = {m: sorted(graph[m] & planners) for m in seen}
+    # results.py names the running plan from the planner's outputs (cranebrake.plan.plan_name): a name, not a plan
+    reached.pop("cranebrake_fmi.results", None)
+    assert not {m: p for m, p in reached.items() if p}, reached
