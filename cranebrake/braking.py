@@ -79,7 +79,7 @@ def decelerated(rig: Rig, start: PlantState, t: np.ndarray):
 def braking_stage(rig: Rig, state: EStopState) -> BrakingStage:
     """Full deceleration from `state` (already in the travel frame) to the farthest point (eq. 11)."""
     a, w, L = rig.a_max, rig.omega, rig.length
-    start = PlantState(0.0, state.speed, complex(state.rate, w * state.angle))
+    start = PlantState.at_estop(state, w)
     if state.angle == 0.0 and state.rate == 0.0:
         if state.speed <= 0.0:
             return BrakingStage(0.0, 0.0, 0.0, start, start)

@@ -240,8 +240,7 @@ class EStopController:
         state = EStopState(m.v_trolley, m.theta, m.dtheta)
         if origin > seen:
             w, L = self.rig.omega, self.rig.length
-            ahead = PiecewiseInput([seen, origin], [[pending]], w, L,
-                                   PlantState(0.0, m.v_trolley, complex(m.dtheta, w * m.theta))).end
+            ahead = PiecewiseInput([seen, origin], [[pending]], w, L, PlantState.at_estop(state, w)).end
             state = EStopState(ahead.v, ahead.z.imag / w, ahead.z.real)
         cycle = self.cycle_time or h
         self._latched_at, self.origin, self._pending = seen, origin, pending or 0.0

@@ -65,7 +65,7 @@ class BrakingPlan:
         self.stage, self.shaping_time, self.inputs = stage, shaping_time, list(inputs)
         self.feasible, self.reason, self.cycle_time = feasible, reason, cycle_time
         travel = state.in_travel_frame(direction)
-        start = PlantState(0.0, travel.speed, complex(travel.rate, rig.omega * travel.angle))
+        start = PlantState.at_estop(travel, rig.omega)
         breaks = np.asarray(breaks, float)
         if len(breaks) < 2:  # nothing to do: an empty command
             breaks, coefficients = np.array([0.0, 0.0]), np.zeros((1, 1))

@@ -54,6 +54,12 @@ class PlantState:
     v: float = 0.0
     z: complex = 0j
 
+    @classmethod
+    def at_estop(cls, state, omega: float) -> "PlantState":
+        """The plant state of an e-stop state (:class:`cranebrake.rig.EStopState`: speed, swing angle θ,
+        rate θ') with the trolley at u = 0: v = speed, z = θ' + i ω θ. The one conversion between them."""
+        return cls(0.0, state.speed, complex(state.rate, omega * state.angle))
+
 
 @dataclass(frozen=True)
 class Response:
