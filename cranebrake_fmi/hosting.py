@@ -51,22 +51,23 @@ def load_slave(fmu_path, instance: str, unzipdir: Optional[str] = None):
 
 
 # ------------------------------------------------------------------------------------- the logger
-_SINKS: Dict[int, list] = {}
+_SINKS: Dict[int, Tuple[list, bool]] = {}
 _DISPATCHER = None
 _NEXT_ID = [1]
 
 
 def _dispatch(env, instance, status, category, message):
-    sink = _SINKS.get(env or 0)
+    sink, with_instance = _SINKS.get(env or 0, (None, True))
     if sink is not None:
-        sink.append((instance.decode(errors="replace") if instance else "", int(status),
-                     category.decode(errors="replace") if category else "",
-                     message.decode(errors="replace") if message else ""))
+        entry = (int(status), category.decode(errors="replace") if category else "",
+                 message.decode(errors="replace") if message else "")
+        sink.append(((instance.decode(errors="replace") if instance else ""), *entry) if with_instance else entry)
 
 
-def log_callbacks(sink: list):
-    """(fmi2CallbackFunctions, id) whose FMU messages go to ``sink``. Keep the struct alive as long as
-    any instance made with it (they keep a pointer to it); :func:`release_log` ``(id)`` when done."""
+def log_callbacks(sink: list, with_instance: bool = True):
+    """(fmi2CallbackFunctions, id) whose FMU messages go to ``sink``, as :data:`LogMessage` tuples
+    (without the instance name: ``(status, category, message)``). Keep the struct alive as long as any
+    instance made with it (they keep a pointer to it); :func:`release_log` ``(id)`` when done."""
     global _DISPATCHER
     from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                            fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, calloc, free)
@@ -81,7 +82,7 @@ def log_callbacks(sink: list):
     callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
     callbacks.componentEnvironment = c_void_p(ident)
     claim_logger(callbacks)
-    _SINKS[ident] = sink
+    _SINKS[ident] = (sink, with_instance)
     return callbacks, ident
 
 

@@ -119,37 +119,13 @@ CASES = _cases()
 # =============================================================================== the worker (subprocess)
 class Sinks:
     """FMPy's logger proxy forwards to ONE process-global Python callback (the latest addLoggerProxy), so
-    one dispatcher routes messages by componentEnvironment to the instance that logged them."""
-
-    def __init__(self):
-        from fmpy.fmi2 import fmi2CallbackLoggerTYPE
-
-        self.sinks: dict[int, list] = {}
-        self.next = 1
-        self.callback = fmi2CallbackLoggerTYPE(self._dispatch)  # kept alive for the process
-
-    def _dispatch(self, env, instance, status, category, message):
-        sink = self.sinks.get(env or 0)
-        if sink is not None:
-            sink.append((int(status), category.decode(errors="replace") if category else "",
-                         message.decode(errors="replace") if message else ""))
+    the one dispatcher of cranebrake_fmi.hosting routes messages by componentEnvironment to the instance
+    that logged them, as (status, category, message)."""
 
     def callbacks(self, sink: list):
-        from ctypes import byref, c_void_p
+        from cranebrake_fmi.hosting import log_callbacks
 
-        from fmpy.fmi2 import (calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, free)
-        from fmpy.logging import addLoggerProxy
-
-        cb = fmi2CallbackFunctions()
-        cb.logger = self.callback
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        cb.componentEnvironment = c_void_p(self.next)
-        self.sinks[self.next] = sink
-        self.next += 1
-        addLoggerProxy(byref(cb))
-        return cb
+        return log_callbacks(sink, with_instance=False)[0]
 
 
 class Instance:

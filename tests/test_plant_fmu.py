@@ -10,7 +10,6 @@ import subprocess
 import sys
 import textwrap
 import zipfile
-from ctypes import byref
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
@@ -22,16 +21,9 @@ fmpy = pytest.importorskip("fmpy")
 
 from fmpy import extract, read_model_description  # noqa: E402
 from fmpy.fmi1 import FMICallException  # noqa: E402
-from fmpy.fmi2 import (  # noqa: E402
-    FMU2Slave,
-    calloc,
-    fmi2CallbackAllocateMemoryTYPE,
-    fmi2CallbackFreeMemoryTYPE,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
-    fmi2Error,
-    free,
-)
+from fmpy.fmi2 import FMU2Slave, fmi2Error  # noqa: E402
+
+from cranebrake_fmi.hosting import log_callbacks  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 OUTPUTS = ("x_trolley", "v_trolley", "theta", "dtheta", "x_payload", "v_payload")
@@ -68,18 +60,8 @@ class Instance:
         self.md = md
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
         self.messages: list[tuple[int, str, str]] = []
-
-        def logger(_component, _instance, status, category, message):
-            self.messages.append((status, category.decode(), message.decode()))
-
-        # Keep the ctypes callback alive as long as the instance.
-        self._cb = cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(logger)
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        from fmpy.logging import addLoggerProxy
-
-        addLoggerProxy(byref(cb))
+        # the one logger dispatcher (cranebrake_fmi.hosting); keep the callbacks alive as long as the instance
+        self._cb = cb = log_callbacks(self.messages, with_instance=False)[0]
         self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=str(unzipdir),
                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         self.fmu.instantiate(callbacks=cb, loggingOn=logging_on)
