@@ -18,12 +18,13 @@ from __future__ import annotations
 
 import shutil
 import tempfile
-from ctypes import CFUNCTYPE, byref, c_double, c_int, c_size_t, c_uint, c_void_p
+from ctypes import CFUNCTYPE, addressof, byref, c_bool, c_double, c_int, c_size_t, c_uint, c_void_p, sizeof
 from functools import partial
 from pathlib import Path
 from typing import Dict, List, Mapping, Optional, Tuple
 
-__all__ = ["CosimError", "load_slave", "log_callbacks", "claim_logger", "release_log", "HostedFmu", "Fmi2Calls", "refs",
+__all__ = ["CosimError", "load_slave", "log_callbacks", "claim_logger", "release_log", "HostedFmu", "Fmi2Calls",
+           "Fmi3Calls", "refs",
            "status_name", "LogMessage"]
 
 LogMessage = Tuple[str, int, str, str]   # (instance, status, category, message)
@@ -39,14 +40,17 @@ def status_name(status: int) -> str:
 
 def load_slave(fmu_path, instance: str, unzipdir: Optional[str] = None):
     """(slave, model description, unzip folder) of ``fmu_path``: extracted into ``unzipdir`` (default: a
-    new temporary folder; the caller removes it), FMPy's ``FMU2Slave`` loaded, not yet instantiated."""
+    new temporary folder; the caller removes it), FMPy's ``FMU2Slave`` (``FMU3Slave`` for an FMI 3.0
+    FMU) loaded, not yet instantiated."""
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi3 import FMU3Slave
 
     md = read_model_description(str(fmu_path), validate=False)
     folder = extract(str(fmu_path), unzipdir=unzipdir or tempfile.mkdtemp(prefix=f"cranebrake_{instance}_"))
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
-                      instanceName=instance)
+    kind = FMU3Slave if md.fmiVersion.startswith("3") else FMU2Slave
+    slave = kind(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
+                 instanceName=instance)
     return slave, md, folder
 
 
@@ -103,21 +107,52 @@ def release_log(ident: Optional[int]) -> None:
 
 
 # ------------------------------------------------------------------------------ one hosted instance
-class HostedFmu:
-    """One extracted FMU instance on FMPy's FMU2Slave, addressed by variable name; ``callbacks`` from
-    :func:`log_callbacks` (None: FMPy's default, which prints; with ``logging`` False the FMU logs
-    nothing)."""
+_SETTERS = {"Real": "setReal", "Integer": "setInteger", "Enumeration": "setInteger", "Boolean": "setBoolean",
+            "Float64": "setFloat64", "Int32": "setInt32"}
+_GETTERS = {name: "g" + setter[1:] for name, setter in _SETTERS.items()}
+_CAST = {"Real": float, "Float64": float, "Integer": int, "Enumeration": int, "Int32": int, "Boolean": bool}
 
-    def __init__(self, fmu_path: Path, instance: str, callbacks=None, logging: bool = True):
+
+class HostedFmu:
+    """One extracted FMU instance on FMPy's FMU2Slave (FMU3Slave for FMI 3.0), addressed by variable name.
+    ``callbacks`` from :func:`log_callbacks` (FMI 2.0; None: FMPy's default, which prints), ``log`` a sink
+    for an FMI 3.0 FMU's messages (None: FMPy's default); with ``logging`` False the FMU logs nothing."""
+
+    def __init__(self, fmu_path: Path, instance: str, callbacks=None, logging: bool = True,
+                 log: Optional[list] = None):
         self.name, self.path, self._callbacks, self._logging = instance, fmu_path, callbacks, logging
         self.slave, md, self.unzipdir = load_slave(fmu_path, instance)
+        self.fmi3 = md.fmiVersion.startswith("3")
+        self._log3 = None if log is None else (
+            lambda env, status, category, message: log.append(
+                (instance, int(status), (category or b"").decode(errors="replace"),
+                 (message or b"").decode(errors="replace"))))
         self.vars = {v.name: (v.valueReference, v.type) for v in md.modelVariables}
-        self.slave.instantiate(callbacks=callbacks, loggingOn=logging)
+        self._instantiate()
         self.used = False
 
-    def calls(self) -> "Fmi2Calls":
+    def _instantiate(self) -> None:
+        if self.fmi3:
+            self.slave.instantiate(loggingOn=self._logging, logMessage=self._log3)
+        else:
+            self.slave.instantiate(callbacks=self._callbacks, loggingOn=self._logging)
+
+    def calls(self):
         """The per-step calls on this instance as it is now (a restart may make a new instance)."""
-        return Fmi2Calls(self.slave)
+        return (Fmi3Calls if self.fmi3 else Fmi2Calls)(self.slave)
+
+    def begin_initialisation(self, start: float = 0.0, stop: Optional[float] = None) -> None:
+        """Into initialization mode: fmi2SetupExperiment + fmi2EnterInitializationMode, or
+        fmi3EnterInitializationMode."""
+        if self.fmi3:
+            self.slave.enterInitializationMode(startTime=start, stopTime=stop)
+        else:
+            self.slave.setupExperiment(startTime=start, stopTime=stop)
+            self.slave.enterInitializationMode()
+
+    def get(self, names) -> list:
+        """The values of the variables ``names`` (any types, in that order)."""
+        return [getattr(self.slave, _GETTERS[self.vars[name][1]])([self.vr(name)])[0] for name in names]
 
     def vr(self, name: str) -> int:
         try:
@@ -135,14 +170,9 @@ class HostedFmu:
             refs_.append(vr)
             vals.append(value)
         for vtype, (refs_, vals) in groups.items():
-            if vtype == "Real":
-                self.slave.setReal(refs_, [float(v) for v in vals])
-            elif vtype in ("Integer", "Enumeration"):
-                self.slave.setInteger(refs_, [int(v) for v in vals])
-            elif vtype == "Boolean":
-                self.slave.setBoolean(refs_, [bool(v) for v in vals])
-            else:
+            if vtype not in _SETTERS:
                 raise ValueError(f"{self.name}: cannot set {vtype} variables")
+            getattr(self.slave, _SETTERS[vtype])(refs_, [_CAST[vtype](v) for v in vals])
 
     def restart(self) -> None:
         """Back to the instantiated state: fmi2Reset (the FMU re-creates its slave object, so every
@@ -155,15 +185,18 @@ class HostedFmu:
             self.slave.reset()
         except FMICallException:
             try:
-                self.slave.fmi2FreeInstance(self.slave.component)
+                self._free()
             finally:
-                self.slave.instantiate(callbacks=self._callbacks, loggingOn=self._logging)
+                self._instantiate()
         self.used = False
+
+    def _free(self) -> None:
+        (self.slave.fmi3FreeInstance if self.fmi3 else self.slave.fmi2FreeInstance)(self.slave.component)
 
     def close(self) -> None:
         """Free the instance, unload the binary, remove the extracted folder."""
         try:
-            self.slave.fmi2FreeInstance(self.slave.component)
+            self._free()
             self.slave.freeLibrary()
         finally:
             shutil.rmtree(self.unzipdir, ignore_errors=True)
@@ -194,6 +227,32 @@ class Fmi2Calls:
             setattr(self, attr, partial(self._ARRAY((self.NAMES[attr], dll)), component))
         step = partial(self._STEP((self.NAMES["do_step"], dll)), component)
         self.do_step = lambda t, h: step(t, h, 1)   # noSetFMUStatePriorToCurrentPoint = fmi2True
+
+
+class Fmi3Calls:
+    """:class:`Fmi2Calls` for an FMI 3.0 instance (FMPy's FMU3Slave): fmi3GetFloat64 / fmi3SetFloat64 /
+    fmi3GetBoolean / fmi3SetBoolean (fmi3Boolean is a C bool) / fmi3DoStep, with the same arguments."""
+
+    _ARRAY = CFUNCTYPE(c_int, c_void_p, c_void_p, c_size_t, c_void_p, c_size_t)
+    _STEP = CFUNCTYPE(c_int, c_void_p, c_double, c_double, c_bool, c_void_p, c_void_p, c_void_p, c_void_p)
+    BOOLEAN = "u1"
+    NAMES = {"get_real": "fmi3GetFloat64", "set_real": "fmi3SetFloat64", "get_boolean": "fmi3GetBoolean",
+             "set_boolean": "fmi3SetBoolean", "do_step": "fmi3DoStep"}
+
+    def __init__(self, slave):
+        instance, dll = slave.component, slave.dll
+        for attr in ("get_real", "set_real", "get_boolean", "set_boolean"):
+            setattr(self, attr, self._bound(self._ARRAY((self.NAMES[attr], dll)), instance))
+        step = self._STEP((self.NAMES["do_step"], dll))
+        self._flags = (c_bool * 3)()          # eventHandlingNeeded, terminateSimulation, earlyReturn
+        self._last = c_double()               # lastSuccessfulTime
+        flags = [addressof(self._flags) + i * sizeof(c_bool) for i in range(3)]
+        last = addressof(self._last)
+        self.do_step = lambda t, h: step(instance, t, h, True, *flags, last)
+
+    @staticmethod
+    def _bound(function, instance):
+        return lambda vrs, n, values: function(instance, vrs, n, values, n)
 
 
 FAILED = 1   # a status above fmi2Warning / fmi3Warning is a failed call

@@ -118,8 +118,8 @@ class GaussSeidel:
         self._reserve(n if n is not None else estop_index + _FIRST_CAPACITY)
         self._y = refs([plant.vr(v) for v in PLANT_OUTPUTS])
         self._u = refs([planner.vr(v) for v in MEASUREMENTS])
-        self._e, self._a, self._b, self._stop = (refs([planner.vr(v)]) for v in
-                                                 ("e_stop", "a_cmd", "braking", "stop_time"))
+        self._e, self._a, self._b = (refs([planner.vr(v)]) for v in ("e_stop", "a_cmd", "braking"))
+        self._stop = refs([planner.vr("stop_time")]) if n is None else None
         self._at = refs([plant.vr("a_trolley")])
         self._on = np.ones(1, dtype=self.braking.dtype)
         self._off = np.zeros(1, dtype=self.braking.dtype)
@@ -175,32 +175,32 @@ class GaussSeidel:
                 row = row0 + k * stride
                 # plant outputs -> rows[k, 1:7]
                 if (st := pt_get_real(y_vr, 6, row + 8)) > FAILED:
-                    self._failed_call(plant, "fmi2GetReal", st)
+                    self._failed_call(plant, ct.NAMES["get_real"], st)
                 if set_estop and (st := pl_set_bool(vr_e, 1, on if k >= k_e else off)) > FAILED:
-                    self._failed_call(planner, "fmi2SetBoolean", st)
+                    self._failed_call(planner, cp.NAMES["set_boolean"], st)
                 # v_trolley, theta, dtheta = rows[k, 2:5] -> planner
                 if (st := pl_set_real(u_vr, 3, row + 16)) > FAILED:
-                    self._failed_call(planner, "fmi2SetReal", st)
+                    self._failed_call(planner, cp.NAMES["set_real"], st)
                 # a_cmd -> rows[k, 0]; braking -> braking[k]
                 if (st := pl_get_real(vr_a, 1, row)) > FAILED:
-                    self._failed_call(planner, "fmi2GetReal", st)
+                    self._failed_call(planner, cp.NAMES["get_real"], st)
                 if (st := pl_get_bool(vr_b, 1, b0 + k * bstride)) > FAILED:
-                    self._failed_call(planner, "fmi2GetBoolean", st)
+                    self._failed_call(planner, cp.NAMES["get_boolean"], st)
                 if watch and k >= k_e:
                     if (st := pl_get_real(stop_vr, 1, stop_at)) > FAILED:
-                        self._failed_call(planner, "fmi2GetReal", st)
+                        self._failed_call(planner, cp.NAMES["get_real"], st)
                     if self._stop_time[0] > 0.0 or not braking[k]:
                         n = self.n = max(self._horizon(float(self._stop_time[0])), k)
                         end = min(end, n)
                         watch = False
                 if n is None or k < n:
                     if (st := pt_set_real(vr_at, 1, row)) > FAILED:       # a_trolley = rows[k, 0]
-                        self._failed_call(plant, "fmi2SetReal", st)
+                        self._failed_call(plant, ct.NAMES["set_real"], st)
                     t, h = times[k], steps[k]
                     if (st := pl_step(t, h)) > FAILED:
-                        self._failed_call(planner, "fmi2DoStep", st)
+                        self._failed_call(planner, cp.NAMES["do_step"], st)
                     if (st := pt_step(t, h)) > FAILED:
-                        self._failed_call(plant, "fmi2DoStep", st)
+                        self._failed_call(plant, ct.NAMES["do_step"], st)
                 k += 1
         finally:
             self.k = k
@@ -216,15 +216,15 @@ class GaussSeidel:
 
 def initialise(fmus, values: Mapping[str, Mapping[str, object]], start: float = 0.0,
                stop: Optional[float] = None, track: Callable[[HostedFmu], None] = lambda fmu: None) -> None:
-    """Each FMU (restarted if it ran before): setupExperiment, ``values[fmu.name]``,
-    enterInitializationMode; then each: exitInitializationMode. ``track`` is told the FMU in hand."""
+    """Each FMU (restarted if it ran before): into initialization mode (FMI 2.0: setupExperiment,
+    enterInitializationMode), ``values[fmu.name]``; then each: exitInitializationMode. ``track`` is told
+    the FMU in hand."""
     for fmu in fmus:
         track(fmu)
         fmu.restart()
         fmu.used = True
-        fmu.slave.setupExperiment(startTime=start, stopTime=stop)
+        fmu.begin_initialisation(start, stop)
         fmu.set(values.get(fmu.name, {}))
-        fmu.slave.enterInitializationMode()
     for fmu in fmus:
         track(fmu)
         fmu.slave.exitInitializationMode()
@@ -325,9 +325,9 @@ class _Run:
         pl = self.session.planner
         self._fmu = pl
         try:
-            stop_time, limit, residual = pl.slave.getReal([pl.vr(v) for v in PLANNER_SUMMARY])
-            feasible, fallback = map(bool, pl.slave.getBoolean([pl.vr("plan_feasible"), pl.vr("fallback")]))
-            code, n_active = pl.slave.getInteger([pl.vr("shaper_active"), pl.vr("n_inputs_active")])
+            stop_time, limit, residual, feasible, fallback, code, n_active = pl.get(
+                (*PLANNER_SUMMARY, "plan_feasible", "fallback", "shaper_active", "n_inputs_active"))
+            feasible, fallback = bool(feasible), bool(fallback)
             for fmu in (self.session.planner, self.session.plant):
                 self._fmu = fmu
                 fmu.slave.terminate()
