@@ -1,9 +1,18 @@
-"""FMI-side helpers for cranebrake (kept out of the pure-numpy ``cranebrake`` library).
+"""FMI-side helpers for cranebrake (kept out of the pure-numpy ``cranebrake`` library), one job a module.
 
+* :mod:`cranebrake_fmi.cosim` -- the front: every public name of the co-simulation, re-exported.
+* :mod:`cranebrake_fmi.scenario` -- one e-stop experiment (:class:`Scenario`) and its FMU parameter names.
+* :mod:`cranebrake_fmi.hosting` -- FMU loading on FMPy (FMI 2.0 and 3.0), the one logger callback, the
+  per-step calls.
+* :mod:`cranebrake_fmi.master` -- our master: the one Gauss-Seidel loop and :class:`CosimSession`.
+* :mod:`cranebrake_fmi.results` / :mod:`cranebrake_fmi.metrics` -- results, metrics, CSV, plot.
+* :mod:`cranebrake_fmi.engines` -- the engine registry (``fmpy``, ``libcosim``, ``fmpy-ssp``).
 * :mod:`cranebrake_fmi.libcosim_engine` -- run the CraneBrake SSP (or any SSP /
   set of FMUs) with libcosim through ``libcosimpy``.
 * :mod:`cranebrake_fmi.fmpy_engine` -- run the same SSP with FMPy's
   ``simulate_ssp``, applying the SSD parameter bindings FMPy itself ignores.
+* :mod:`cranebrake_fmi.cli`, :mod:`cranebrake_fmi.sweep` -- the ``cosim`` and ``sweep`` commands, which
+  ``cranebrake`` composes through the entry point group ``cranebrake.commands``.
 
 The FMUs themselves are built by ``build_fmu.py`` from ``fmu_src/``.
 """

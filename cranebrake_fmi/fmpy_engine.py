@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import os
 import time
-from pathlib import Path
 from typing import Dict, Mapping, Optional
 
 import numpy as np
@@ -35,7 +34,7 @@ from fmpy.ssp.simulation import simulate_ssp
 from fmpy.ssp.ssd import Parameter, ParameterSet, find_components, read_ssd
 
 from .hosting import CosimError
-from .master import SSP_FILE, horizon_steps, qualified_values, ssp_path
+from .master import SSP_FILE, horizon_steps, qualified_values, packed_ssp
 from .results import CosimResult, from_columns
 from .scenario import Scenario
 
@@ -142,7 +141,7 @@ class FmpySspEngine:
         from fmpy.fmi1 import FMICallException
 
         t0 = time.perf_counter()
-        ssp = ssp_path(build_dir)
+        ssp = packed_ssp(build_dir)
         if estop != "parameter":
             raise ValueError("engine fmpy-ssp cannot change inputs at run time: estop must be 'parameter', "
                              f"got {estop!r}")

@@ -21,7 +21,7 @@ import tempfile
 from ctypes import CFUNCTYPE, addressof, byref, c_bool, c_double, c_int, c_size_t, c_uint, c_void_p, sizeof
 from functools import partial
 from pathlib import Path
-from typing import Dict, List, Mapping, Optional, Tuple
+from typing import Dict, Mapping, Optional, Tuple
 
 __all__ = ["CosimError", "load_slave", "log_callbacks", "claim_logger", "release_log", "HostedFmu", "Fmi2Calls",
            "Fmi3Calls", "refs",

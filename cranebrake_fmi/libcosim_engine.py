@@ -69,7 +69,7 @@ from libcosimpy.CosimSlave import CosimLocalSlave
 from libcosimpy._internal import get_last_error_message, libcosimc, wrap_function
 
 from .hosting import CosimError
-from .master import SSP_FILE, horizon_steps, qualified_values, ssp_path
+from .master import SSP_FILE, horizon_steps, qualified_values, packed_ssp
 from .results import RECORDED, CosimResult, from_columns
 from .scenario import Scenario
 
@@ -432,7 +432,7 @@ class LibcosimEngine:
 
     def run(self, scenario: Scenario, build_dir, estop: str, parameters=None) -> CosimResult:
         t0 = time.perf_counter()
-        ssp = ssp_path(build_dir)
+        ssp = packed_ssp(build_dir)
         scheduled = estop == "parameter"
         n = horizon_steps(scenario, build_dir, parameters, latency_steps=0 if scheduled else 1)
         try:

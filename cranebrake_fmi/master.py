@@ -54,7 +54,7 @@ MEASUREMENTS = ("v_trolley", "theta", "dtheta")   # plant outputs the planner me
 _FIRST_CAPACITY = 4096                            # points allocated before the horizon is known
 
 
-def ssp_path(build_dir) -> Path:
+def packed_ssp(build_dir) -> Path:
     """The packed SSP in ``build_dir`` (FileNotFoundError if it is not there)."""
     ssp = Path(build_dir) / SSP_FILE
     if not ssp.exists():
