@@ -131,8 +131,6 @@ class GaussSeidel:
 
     def _reserve(self, last: int) -> None:
         """Room for the points 0..last (the buffers are the FMUs' targets: re-read their addresses)."""
-        if last > MAX_STEPS:
-            raise CosimError(f"the planner published no stop_time within {MAX_STEPS} steps (no horizon)")
         if last + 1 > len(self.rows):
             rows = np.zeros((last + 1, self.rows.shape[1]))
             braking = np.zeros(last + 1, dtype=self.braking.dtype)
@@ -206,8 +204,10 @@ class GaussSeidel:
             self.k = k
         if self.n is not None:
             self._reserve(self.n)                          # the horizon may lie beyond the first buffers
-        elif k >= len(self.rows):
-            self._reserve(2 * len(self.rows) - 1)
+        elif k >= len(self.rows):                          # no horizon yet: twice the room
+            if k > MAX_STEPS:
+                raise CosimError(f"the planner published no stop_time within {MAX_STEPS} steps (no horizon)")
+            self._reserve(min(2 * len(self.rows) - 1, MAX_STEPS))
 
     def series(self):
         """(rows, braking) of the points done (views)."""
