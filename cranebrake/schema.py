@@ -196,7 +196,7 @@ _Q = [
              default=0.001, python="Scenario.step", flag="--step", toml="step", csv="step",
              note="the planner's cycle range (0, 1], at least 1 µs so a horizon has a bounded number of steps"),
     Quantity("sim_end", "s", "end of the simulation (after estop_time)", range=Range(0.0, math.inf, True),
-             default=None, none="absent = e-stop + predicted stop + 1 s", python="Scenario.sim_end",
+             default=None, none="absent = e-stop + the planner FMU's stop_time output + 1 s", python="Scenario.sim_end",
              flag="--sim-end", toml="sim_end", csv="sim_end"),
     Quantity("nonlinear", "", "nonlinear pendulum plant (else linearised)", type="Boolean", default=False,
              python="Scenario.nonlinear", flag="--nonlinear", toml="nonlinear", csv="nonlinear",
