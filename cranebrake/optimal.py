@@ -9,23 +9,29 @@ fine-step LP (steps family, many inputs), so the root found is the optimum's, no
 If the bang-bang optimum would pass X the state constraint binds (boundary arcs): then the fine-step
 LP plan is returned and the plan says it is within one fine step of, not exactly, the optimum.
 
-With a cycle time h the command is constant per cycle: the fewest cycles M for which the LP over M
-one-cycle steps is feasible (monotone in M: a stopped crane stays stopped) is the sampled optimum.
+With a cycle time h the command is constant per cycle. Without robustness the M cycles follow the
+continuous optimum's levels (the exact bang-bang, or the fine-step LP optimum when X, v_max or the rear
+limit binds), stretched to M h, with the cycles near each change of level free for a small LP under every
+limit; the fewest such M is returned (within a few cycles of the continuous stop, tests/test_limits.py).
+Robust: the fewest cycles M for which the LP over M one-cycle steps is feasible (monotone in M: a stopped
+crane stays stopped).
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
-from scipy.optimize import root
+from scipy.optimize import linprog, root
 
 from . import extrema
+from .conditions import condition_matrix, condition_rhs
 from .families import FAMILIES, Basis
 from .feasibility import ACCEL_MARGIN, ShapingProblem, Shaping, rear_overshoot
 from .response import PiecewiseInput
 
 GUESS_STEPS = 40      # inputs of the fine-step LP that seeds the bang-bang solve
-MAX_EXTRA_CYCLES = 64
+MAX_EXTRA_CYCLES = 64  # sampled: cycles tried beyond the first count (floor of the reference's T / h)
+FIXED_FIRST_ROUNDS = 8  # sampled: LP rounds of the free cycles (round 0 without the limit rows)
 
 
 def switch_times(s1: float, gap: float, k: int, period: float) -> np.ndarray:
@@ -97,8 +103,8 @@ def shortest_time_optimal(problem: ShapingProblem, t_max: float, progress=None) 
                        guess.reason.replace(f"steps, N = {GUESS_STEPS}", "time-optimal"))
     exact = None if problem.robust else _exact_from_guess(problem, guess)
     if problem.cycle:  # the sampled optimum is no shorter than the continuous one
-        if exact is not None:
-            return _sampled_near(problem, exact, t_max)
+        if exact is not None or not problem.robust:  # from the fine-step optimum when a limit binds
+            return _sampled_near(problem, exact or guess, t_max)
         return _sampled(problem, guess.T - 2 * guess.T / GUESS_STEPS, t_max)
     if exact is not None:
         return exact
@@ -107,20 +113,27 @@ def shortest_time_optimal(problem: ShapingProblem, t_max: float, progress=None) 
     return Shaping(guess.T, guess.basis, guess.p, guess.peak, True, "", note=note)
 
 
-def _sampled_near(problem: ShapingProblem, exact: Shaping, t_max: float, free_near: int = 2) -> Shaping:
-    """Sampled optimum from the continuous one: M cycles follow its ±a pattern (stretched to M h), the
-    cycles within `free_near` of a switch and the last ones are free; the end conditions on the free
-    cycles are a small LP (min peak); the fewest M whose solution meets every limit is returned."""
+def _sampled_near(problem: ShapingProblem, reference: Shaping, t_max: float, free_near: int = 2) -> Shaping:
+    """Sampled optimum from a continuous reference (the exact bang-bang, or the fine-step LP optimum when
+    a limit binds): M cycles follow its levels (stretched to M h; ±a where it is bang-bang), the cycles
+    within `free_near` of a change of level and the last ones are free; the free cycles are a small LP
+    (`_fixed_first`: min peak under the end conditions and every limit); the fewest M from
+    floor(T_ref / h) whose solution meets every limit, trying at most MAX_EXTRA_CYCLES more."""
     h, a = problem.cycle, problem.rig.a_max * (1.0 - ACCEL_MARGIN)
-    switches = exact.basis.breaks[1:-1]
-    sigma = np.sign(exact.basis.columns[0, 0, 0])
-    M = max(1, math.floor(exact.T / h - 1e-9))
-    while M * h <= t_max * (1 + 1e-12):
+    breaks = reference.basis.breaks
+    levels = reference.basis.command(reference.p)[:, 0]
+    changes = np.nonzero(np.abs(np.diff(levels)) > 1e-9 * problem.rig.a_max)[0]
+    switches, kept = breaks[1 + changes], levels[np.append(changes, len(levels) - 1)]
+    fixed_levels = np.where(np.abs(kept) >= a, np.sign(kept) * a, kept)   # bang-bang arcs at ±a (1 - margin)
+    first = max(1, math.floor(reference.T / h - 1e-9))
+    last = min(first + MAX_EXTRA_CYCLES, int(t_max / h * (1 + 1e-12)))
+    trial = None
+    for M in range(first, last + 1):
         T = M * h
-        mids = (np.arange(M) + 0.5) * h * exact.T / T
-        pattern = sigma * a * (-1.0) ** np.searchsorted(switches, mids)
+        mids = (np.arange(M) + 0.5) * h * reference.T / T
+        pattern = fixed_levels[np.searchsorted(switches, mids)]
         near = np.zeros(M, bool)
-        for s in np.append(switches * T / exact.T, T):
+        for s in np.append(switches * T / reference.T, T):
             j = int(min(M - 1, s // h))
             near[max(0, j - free_near): j + free_near + 1] = True
         free = np.nonzero(near)[0]
@@ -131,31 +144,54 @@ def _sampled_near(problem: ShapingProblem, exact: Shaping, t_max: float, free_ne
         trial = _fixed_first(problem, basis, T)
         if trial.feasible:
             return trial
-        M += 1
     return Shaping(math.nan, None, None, math.inf, False,
-                   f"no whole number of {h:g} s cycles up to {t_max:.4g} s meets every limit")
+                   f"no whole number of {h:g} s cycles from {first * h:.4g} to {last * h:.4g} s meets every limit"
+                   + (f" ({trial.reason})" if trial is not None else ""))
 
 
 def _fixed_first(problem: ShapingProblem, basis: Basis, T: float) -> Shaping:
-    """Column 0 of `basis` with weight 1, the other columns free: min peak subject to the end conditions."""
-    from scipy.optimize import linprog
-
-    from .conditions import condition_matrix, condition_rhs
+    """Column 0 of `basis` with weight 1, the other columns (one cycle each) free: min peak of the free
+    cycles subject to the end conditions. When that breaks a position, speed, rear or band limit, the
+    limits become rows too (`ShapingProblem._limit_rows`: positions 48 times per swing period, u' at the
+    ends of the free cycles, where a change of sign of u'' can put its extrema, and both at the
+    violations the exact check finds) and the LP is solved again (up to
+    FIXED_FIRST_ROUNDS); a peak above a_max is final (more rows only raise it)."""
     A = condition_matrix(basis, problem.rig)
     b = condition_rhs(problem.start, problem.rig) - A[:, 0]
     n = basis.size - 1
-    cost = np.zeros(n + 1)
-    cost[-1] = 1.0
+    cost = np.eye(1, n + 1, n)[0]
     eye = np.eye(n)
-    res = linprog(cost, A_ub=np.vstack((np.hstack((eye, -np.ones((n, 1)))), np.hstack((-eye, -np.ones((n, 1)))))),
-                  b_ub=np.zeros(2 * n), A_eq=np.hstack((A[:, 1:], np.zeros((3, 1)))), b_eq=b,
-                  bounds=[(None, None)] * n + [(0.0, None)], method="highs")
-    if res.status != 0:
-        return Shaping(T, basis, None, math.inf, False, "end conditions unreachable on the free cycles")
-    p = res.x[:n]
-    p = p + A[:, 1:].T @ np.linalg.lstsq(A[:, 1:] @ A[:, 1:].T, b - A[:, 1:] @ p, rcond=None)[0]
-    weights = np.concatenate(([1.0], p))
-    return problem._judge(T, basis, weights, problem._check(basis, weights))
+    peak_rows = np.vstack((np.hstack((eye, -np.ones((n, 1)))), np.hstack((-eye, -np.ones((n, 1))))))
+    A_eq = np.hstack((A[:, 1:], np.zeros((3, 1))))
+    G, g = peak_rows, np.zeros(2 * n)
+    pos_t = np.zeros(0)
+    band = problem.robust.rows(basis) if problem.robust is not None else None
+    for _ in range(FIXED_FIRST_ROUNDS):
+        res = linprog(cost, A_ub=G, b_ub=g, A_eq=A_eq, b_eq=b, bounds=[(None, None)] * n + [(0.0, None)],
+                      method="highs")
+        if res.status != 0:
+            why = "end conditions unreachable on the free cycles" + (" within the limits" if len(pos_t) else "")
+            return Shaping(T, basis, None, math.inf, False, why)
+        p = res.x[:n]
+        p = p + A[:, 1:].T @ np.linalg.lstsq(A[:, 1:] @ A[:, 1:].T, b - A[:, 1:] @ p, rcond=None)[0]
+        weights = np.concatenate(([1.0], p))
+        check = problem._check(basis, weights)
+        trial = problem._judge(T, basis, weights, check)
+        if trial.feasible or check.peak > problem.rig.a_max * (1.0 - ACCEL_MARGIN):
+            return trial
+        if not len(pos_t):  # positions 48 per period; u' (piecewise linear) at the free cycles' ends
+            free = np.nonzero(basis.columns[1:, :, 0].any(axis=0))[0]
+            pos_t = np.union1d(np.linspace(0.0, T, int(math.ceil(48 * T / problem.rig.period)) + 1)[1:],
+                               basis.breaks[np.union1d(free, free + 1)])
+        pos_t = np.union1d(pos_t, np.clip(np.append(check.t_beyond, [check.t_overshoot, check.t_speed,
+                                                                     check.t_rear]), 0.0, T))
+        limits = [blk for blk in problem._limit_rows(basis, pos_t, np.zeros(0), band)
+                  if not blk.name.startswith("peak")]
+        G_all = np.vstack([blk.G for blk in limits])
+        h_all = np.concatenate([blk.h for blk in limits])
+        G = np.vstack((peak_rows, np.hstack((G_all[:, 1:n + 1], np.zeros((len(h_all), 1))))))
+        g = np.concatenate((np.zeros(2 * n), h_all - G_all[:, 0]))
+    return trial
 
 
 def _sampled(problem: ShapingProblem, t_guess: float, t_max: float) -> Shaping:

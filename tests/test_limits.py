@@ -112,14 +112,31 @@ def test_rear_limit_holds_by_ode_in_every_family(family, n, robust, cycle):
     assert free.trolley_min_position < -0.1 - 1e-3  # without the limit the trolley goes farther back
 
 
-# time-optimal is left out: its sampled stage under a speed limit is a known open defect (no cycle count is
-# found, and after the dense-LP merge the search runs for minutes); see the issue 12 closing note
-@pytest.mark.parametrize("family,n", [("steps", 4), ("poly", 4)])
+@pytest.mark.parametrize("family,n", [("steps", 4), ("poly", 4), ("time-optimal", 3)])
 def test_speed_limit_with_a_cycle_time(family, n):
     plan = plan_stop(Rig(2.0, 0.9, v_max=0.27), EStopState(0.27), family, n, cycle_time=0.005)
     assert plan.feasible, plan.reason
     assert plan.stage.levels and all(b % 0.005 < 1e-9 or 0.005 - b % 0.005 < 1e-9 for b in plan.stage.breaks)
-    check_plan_by_ode(plan)
+    check_plan_by_ode(plan)   # |u'| <= v_max on the 0.1 ms grid among the rest
+
+
+@pytest.mark.parametrize("length,speed,limits,h", [(2.0, 0.27, dict(v_max=0.27), 0.001),
+                                                   (0.5, 0.27, dict(v_max=0.3), 0.005),
+                                                   (1.0, 0.27, dict(v_max=0.27), 0.01),
+                                                   (2.0, 1.0, dict(v_max=1.0), 0.005),
+                                                   (10.0, 0.27, dict(rear_limit=0.1), 0.005)])
+def test_sampled_time_optimal_under_the_limits(length, speed, limits, h):
+    """The sampled time-optimal stop under v_max (or a rear limit) follows the fine-step LP optimum on the
+    cycle grid (optimal._sampled_near): feasible, verified by the ODE (|u'| <= v_max, u and x_p >= -R on a
+    0.1 ms grid), and no more than a few cycles longer than the continuous stop."""
+    rig = Rig(length, 0.9, **limits)
+    sampled = plan_stop(rig, EStopState(speed), "time-optimal", cycle_time=h)
+    assert sampled.feasible, sampled.reason
+    check_plan_by_ode(sampled)
+    if rig.v_max is not None:
+        assert sampled.peak_speed <= rig.v_max * (1 + 1e-12)
+    continuous = plan_stop(rig, EStopState(speed), "time-optimal")
+    assert continuous.duration - h - 1e-9 <= sampled.duration <= continuous.duration + 4 * h + 1e-9
 
 
 def test_impossible_rear_limit_is_reported_with_a_reason():
