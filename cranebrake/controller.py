@@ -42,7 +42,8 @@ from typing import NamedTuple
 
 from . import background as _background
 from .baselines import torb
-from .plan import BrakingPlan, apply_braking, plan_stop
+from .impossible_stop import shaped_stop_impossible
+from .plan import DEFAULT_MAX_PERIODS, REAR_TOL, BrakingPlan, apply_braking, plan_name, plan_stop
 from .response import PiecewiseInput, PlantState
 from .rig import EStopState, Rig
 
@@ -383,23 +384,74 @@ class EStopController:
 
     def _plan_with_fallback(self, state: EStopState, cycle: float | None, log, check=None):
         """(plan, requested family feasible, running (family, N) or None): the requested plan; else the
-        same without robustness, more steps, poly, the time-optimal stop; else full deceleration."""
+        same without robustness, more steps, poly, the time-optimal stop; else full deceleration.
+
+        Bounded: with a rear limit an LP dual certificate (impossible_stop.py, one LP) first checks whether
+        any shaped stop exists; when none does, no family is searched. The fallback families together try
+        at most FALLBACK_TRIALS shaping times (counted through plan_stop's progress), then give up."""
         n = self.inputs
         wanted = (self.family, n, self.robust)
         candidates = [wanted] + [c for c in [(self.family, n, 0.0), ("steps", max(n, 5), 0.0), ("steps", 8, 0.0),
                                              ("poly", max(n, 5), 0.0), ("time-optimal", 3, 0.0)] if c != wanted]
         self._limit_plan = None
+        impossible = None if self.rig.rear_limit is None else shaped_stop_impossible(
+            self.rig, state, cycle, self.rig.period * DEFAULT_MAX_PERIODS, plan_name(self.family, n, self.robust))
+        if impossible is not None:
+            self._limit_plan = impossible   # the braking stage and X, still known
+            log("warning", f"{impossible.name} infeasible, no family searched: {impossible.reason}")
+            return self._full_deceleration(state, log, "no shaped stop exists")
+        trials = _TrialBudget(FALLBACK_TRIALS, check)
         for family, count, robust in dict.fromkeys(candidates):
             if check:
                 check()
-            plan = plan_stop(self.rig, state, family, count, cycle_time=cycle, robust=robust, progress=check)
+            requested = (family, count, robust) == wanted
+            try:
+                plan = plan_stop(self.rig, state, family, count, cycle_time=cycle, robust=robust,
+                                 progress=check if requested else trials)
+            except _OutOfTrials:
+                log("warning", f"the fallback families tried {FALLBACK_TRIALS} shaping times without meeting "
+                    f"the limits; stopped at {plan_name(family, count, robust)}")
+                break
             if plan.safety_limit is not None:
                 self._limit_plan = plan     # an infeasible plan still has its braking stage and X
             if plan.feasible:
-                if (family, count, robust) != wanted:
+                if not requested:
                     log("warning", f"the requested {self.family} plan (N = {n}, robust {self.robust:g}) is "
                         f"infeasible here; fell back to {plan.name}")
-                return plan, (family, count, robust) == wanted, (family, count)
+                return plan, requested, (family, count)
             log("warning", f"{plan.name} infeasible: {plan.reason}")
-        log("error", "no shaping family meets the limits: full deceleration until the trolley stands")
-        return torb(self.rig, state), False, None
+        return self._full_deceleration(state, log, "no shaping family meets the limits")
+
+    def _full_deceleration(self, state: EStopState, log, why: str):
+        """The last resort, with what it does to the limits (it has no swing control)."""
+        plan = torb(self.rig, state)
+        rear = self.rig.rear_limit
+        lowest = min(plan.trolley_min_position, plan.payload_min_position)
+        held = "" if rear is None else (
+            f"; it keeps trolley and payload within the rear limit R = {rear:g} m" if lowest >= -rear - REAR_TOL
+            else f"; the payload swings {-lowest:.3g} m behind the e-stop point, beyond the rear limit "
+                 f"R = {rear:g} m")
+        log("error", f"{why}: full deceleration until the trolley stands{held}")
+        return plan, False, None
+
+
+FALLBACK_TRIALS = 640  # shaping times the fallback families may try together (one default scan: 20 periods × 32)
+
+
+class _OutOfTrials(Exception):
+    """The fallback chain's budget of shaping times is spent."""
+
+
+class _TrialBudget:
+    """plan_stop's `progress` for the fallback families: counts shaping times tried, raises _OutOfTrials
+    beyond the budget (after `check`, the background job's cancellation point)."""
+
+    def __init__(self, budget: int, check=None):
+        self.left, self.check = budget, check
+
+    def __call__(self, *_):
+        if self.check:
+            self.check()
+        self.left -= 1
+        if self.left < 0:
+            raise _OutOfTrials

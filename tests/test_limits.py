@@ -184,3 +184,83 @@ def test_rear_limit_with_no_braking_stage():
         check_plan_by_ode(plan)
     else:
         assert plan.reason
+
+
+def _count_solves(monkeypatch):
+    """Count the shaping LP solves (ShapingProblem.solve) from here on: the work a plan does."""
+    from cranebrake import feasibility
+    solves = []
+    original = feasibility.ShapingProblem.solve
+    monkeypatch.setattr(feasibility.ShapingProblem, "solve", lambda self, *a, **k: solves.append(1) or
+                        original(self, *a, **k))
+    return solves
+
+
+def test_impossible_rear_limit_ends_the_fallback_chain_at_once(monkeypatch):
+    """Issue 12: L = 1 m, R = 0.1 m, 10 ms cycle took the planner FMU minutes (every family's shortest-T
+    search up to 20 periods). The LP dual certificate proves no shaped stop exists, so no family is searched
+    (zero shaping LP solves), and the controller runs full deceleration, saying why and what it does to R."""
+    from cranebrake.controller import EStopController, Measurement
+    solves = _count_solves(monkeypatch)
+    messages = []
+    ctl = EStopController(Rig(1.0, 0.9, rear_limit=0.1), "steps", 4, cycle_time=0.01,
+                          log=lambda level, msg: messages.append((level, msg)))
+    ctl.command(0.0, Measurement(True, 0.0, 0.27, 0.0, 0.0))
+    assert (ctl.plan.name, ctl.feasible, ctl.fallback, ctl.running) == ("torb", False, True, None)
+    assert solves == []
+    text = " ".join(msg for _, msg in messages)
+    assert "proposed-steps-4 infeasible, no family searched" in text and "LP dual certificate" in text
+    assert "no shaped stop exists: full deceleration until the trolley stands" in text
+    assert "within the rear limit R = 0.1 m" in text   # what full deceleration does to R (it holds it here)
+    torb = ctl.plan
+    assert min(torb.trolley_min_position, torb.payload_min_position) >= -0.1
+    assert ctl.safety_limit == plan_stop(Rig(1.0, 0.9, rear_limit=0.1), EStopState(0.27), "steps", 4,
+                                         cycle_time=0.01, max_shaping_time=0.5).safety_limit
+
+
+def test_the_fallback_families_share_a_budget_of_shaping_times(monkeypatch):
+    """Without a proof, the fallback families together try at most FALLBACK_TRIALS shaping times, then the
+    chain stops with that reason (here the budget is cut to 0: steps-5, which would succeed, runs out at its
+    first shaping time)."""
+    from cranebrake import controller
+    monkeypatch.setattr(controller, "FALLBACK_TRIALS", 0)
+    tried = []
+    count = controller._TrialBudget.__call__
+    monkeypatch.setattr(controller._TrialBudget, "__call__", lambda self, *a: tried.append(1) or count(self, *a))
+    messages = []
+    ctl = controller.EStopController(Rig(1.2, 0.5), "poly", 3, cycle_time=0.01,
+                                     log=lambda level, msg: messages.append((level, msg)))
+    ctl.command(0.0, controller.Measurement(True, 0.0, 0.5, 0.0, 0.0))
+    assert (ctl.plan.name, ctl.feasible, ctl.running) == ("torb", False, None)
+    assert len(tried) == 1   # the first shaping time past the budget ends the chain
+    assert any("the fallback families tried 0 shaping times without meeting the limits; stopped at proposed-steps-5" in msg for _, msg in messages)
+
+
+@pytest.mark.parametrize("length,rear,speed,family", [(10.0, 0.1, 0.27, "steps"), (5.0, 0.1, 0.27, "time-optimal"),
+                                                      (2.0, 0.0, 0.27, "time-optimal"), (0.5, 1.0, 0.27, "steps")])
+def test_the_certificate_never_rules_out_a_stop_that_exists(length, rear, speed, family):
+    """Soundness at rigs where a family does meet the rear limit (docs/results.md): no proof claimed."""
+    from cranebrake.impossible_stop import shaped_stop_impossible
+    rig = Rig(length, 0.9, rear_limit=rear)
+    plan = plan_stop(rig, EStopState(speed), family, 4)
+    assert plan.feasible, plan.reason
+    check_plan_by_ode(plan)
+    assert shaped_stop_impossible(rig, EStopState(speed), None, 20 * rig.period, "x") is None
+
+
+def test_certificate_rows_are_the_closed_form_response():
+    """The certificate's LP rows (cell integrals of the kernels) reproduce u, x_p and u' of a random
+    piecewise-constant input from a swinging start, as the closed-form response gives them."""
+    from cranebrake.impossible_stop import _rows
+    rig = Rig(1.0, 0.9, rear_limit=0.1, v_max=0.5)
+    start = PlantState(0.02, -0.1, complex(0.3, -0.2))
+    edges = np.linspace(0.0, 3.0, 31)
+    s = edges[1:]
+    q = np.random.default_rng(1).uniform(-0.9, 0.9, 30)
+    G, c, _ = _rows(rig, start, 0.2, edges, s)
+    r = PiecewiseInput(edges, q[:, None], rig.omega, rig.length, start).at(s)
+    n = len(s)
+    np.testing.assert_allclose(G[:n] @ q, r.position - (0.2 - c[:n]), atol=1e-12)   # c = X - u_free
+    np.testing.assert_allclose(G[n:2 * n] @ q, r.payload_position - (0.2 - c[n:2 * n]), atol=1e-12)
+    np.testing.assert_allclose(-G[2 * n:3 * n] @ q, r.position - (c[2 * n:3 * n] - 0.1), atol=1e-12)
+    np.testing.assert_allclose(G[4 * n:5 * n] @ q, r.velocity - start.v, atol=1e-12)
