@@ -17,6 +17,7 @@ from scipy.optimize import linprog
 
 from cranebrake import EStopState, Rig, extrema, plan_stop
 from cranebrake.cli import main
+from cranebrake.plan import lowest_position
 from cranebrake.response import PiecewiseInput, PlantState
 
 from conftest import check_plan_by_ode
@@ -24,17 +25,18 @@ from conftest import check_plan_by_ode
 
 def least_excursion_lp(rig: Rig, speed: float, horizon: float, steps: int = 240, points: int = 960):
     """min over piecewise-constant u'' (`steps` equal steps on [0, horizon]) of max x_p on a grid of
-    `points`, with |u''| ≤ a_max and |u'| ≤ v_max at every step end (u' is piecewise linear, so exactly):
-    an independent check. Returns (the LP's grid maximum, the LP's input as a PiecewiseInput)."""
+    `points`, with |u''| ≤ a_max, |u'| ≤ v_max at every step end (u' is piecewise linear, so exactly) and
+    u, x_p ≥ -R on the grid: an independent check. Returns (the LP's grid maximum, the LP's input as a PiecewiseInput)."""
     w, L = rig.omega, rig.length
     breaks = np.linspace(0.0, horizon, steps + 1)
     t = np.linspace(0.0, horizon, points + 1)
     free = PiecewiseInput(breaks, np.zeros((steps, 1)), w, L, PlantState(0.0, speed, 0j)).at(t)
-    G = np.empty((len(t), steps))
+    G, U = np.empty((len(t), steps)), np.empty((len(t), steps))
     for k in range(steps):
         column = np.zeros((steps, 1))
         column[k] = 1.0
-        G[:, k] = PiecewiseInput(breaks, column, w, L).at(t).payload_position
+        unit = PiecewiseInput(breaks, column, w, L).at(t)
+        G[:, k], U[:, k] = unit.payload_position, unit.position
     dt = horizon / steps
     V = np.tril(np.ones((steps, steps))) * dt  # u' at step ends = speed + V @ levels
     rows = [np.hstack((G, -np.ones((len(t), 1))))]
@@ -42,6 +44,9 @@ def least_excursion_lp(rig: Rig, speed: float, horizon: float, steps: int = 240,
     if rig.v_max is not None:
         rows += [np.hstack((V, np.zeros((steps, 1)))), np.hstack((-V, np.zeros((steps, 1))))]
         rhs += [np.full(steps, rig.v_max - speed), np.full(steps, rig.v_max + speed)]
+    if rig.rear_limit is not None:  # -x_p <= R and -u <= R on the grid
+        rows += [np.hstack((-G, np.zeros((len(t), 1)))), np.hstack((-U, np.zeros((len(t), 1))))]
+        rhs += [rig.rear_limit + free.payload_position, rig.rear_limit + free.position]
     cost = np.zeros(steps + 1)
     cost[-1] = 1.0
     res = linprog(cost, A_ub=np.vstack(rows), b_ub=np.concatenate(rhs),
@@ -66,6 +71,22 @@ def test_speed_limited_braking_is_least_excursion(length, speed, v_max):
     true_lp = extrema.max_position(optimum, rig.period, "payload")[0]  # the LP input's exact excursion
     assert true_lp >= X - 1e-12, (true_lp, X)   # nothing admissible does better than X
     assert lp <= X * (1 + 2e-3), (lp, X)        # and the LP gets there (to its discretisation)
+
+
+@pytest.mark.parametrize("length,speed,rear", [(10.0, 0.27, 0.1), (2.0, 0.27, 0.0), (5.0, 0.27, 0.1)])
+def test_rear_limited_braking_is_least_excursion_to_the_lp_grid(length, speed, rear):
+    """The arrested braking (docs/limits.md, not proven least) against the same LP with the rear rows on its
+    grid: the LP finds no smaller excursion than X beyond its discretisation (measured: relative gap of the
+    grid optimum -1.9e-6 .. +3.5e-5; the LP input's exact excursion is above X at all three rigs, while it
+    passes -R between grid points by up to 2.6e-6 m, so this is a check to the grid, not a proof)."""
+    rig = Rig(length, 0.9, rear_limit=rear)
+    plan = plan_stop(rig, EStopState(speed), "steps", 4, shaping_time=rig.period)
+    X = plan.safety_limit
+    assert plan.stage.levels, "the rear limit arrests the braking here"
+    lp, optimum = least_excursion_lp(rig, speed, horizon=plan.stage.duration + 0.5 * rig.period)
+    assert lp >= X * (1 - 1e-5), (lp, X)
+    assert extrema.max_position(optimum, rig.period, "payload")[0] >= X - 1e-9
+    assert lowest_position(optimum, rig.period) >= -rear - 1e-5   # the LP input holds R to its grid
 
 
 def test_limits_that_do_not_bind_keep_the_paper_braking():
