@@ -285,3 +285,27 @@ def test_certificate_rows_are_the_closed_form_response():
     np.testing.assert_allclose(G[n:2 * n] @ q, r.payload_position - (0.2 - c[n:2 * n]), atol=1e-12)
     np.testing.assert_allclose(-G[2 * n:3 * n] @ q, r.position - (c[2 * n:3 * n] - 0.1), atol=1e-12)
     np.testing.assert_allclose(G[4 * n:5 * n] @ q, r.velocity - start.v, atol=1e-12)
+
+
+def test_the_certificate_is_sound_on_random_limited_stops():
+    """Property: whenever a family finds a stop with shaping time T ≤ H (random rigs, v_max and rear limits
+    of tests/test_properties.py), the certificate over the horizon H claims no proof."""
+    from hypothesis import given, settings
+
+    from cranebrake.impossible_stop import shaped_stop_impossible
+    from test_properties import DEFAULT, limited_stops
+
+    checked = []
+
+    @settings(DEFAULT, max_examples=25)
+    @given(limited_stops())
+    def sound(case):
+        rig, state, family, n = case
+        horizon = 3 * rig.period
+        plan = plan_stop(rig, state, family, n, max_shaping_time=horizon)
+        if plan.feasible and rig.rear_limit is not None:
+            assert shaped_stop_impossible(rig, state, None, horizon, plan.name) is None, plan.summary()
+            checked.append(plan.name)
+
+    sound()
+    assert len(checked) >= 5, checked   # the property was exercised, not skipped
