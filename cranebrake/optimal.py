@@ -19,6 +19,7 @@ crane stays stopped).
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 from scipy.optimize import linprog, root
@@ -103,8 +104,12 @@ def shortest_time_optimal(problem: ShapingProblem, t_max: float, progress=None) 
                        guess.reason.replace(f"steps, N = {GUESS_STEPS}", "time-optimal"))
     exact = None if problem.robust else _exact_from_guess(problem, guess)
     if problem.cycle:  # the sampled optimum is no shorter than the continuous one
-        if exact is not None or not problem.robust:  # from the fine-step optimum when a limit binds
-            return _sampled_near(problem, exact or guess, t_max)
+        if exact is not None:
+            return _sampled_near(problem, exact, t_max)
+        if not problem.robust:  # a limit binds: follow the fine-step optimum
+            sampled = _sampled_near(problem, guess, t_max)
+            return replace(sampled, note="a limit binds: whole cycles following the fine-step LP optimum "
+                           "(not proven the fewest)") if sampled.feasible else sampled
         return _sampled(problem, guess.T - 2 * guess.T / GUESS_STEPS, t_max)
     if exact is not None:
         return exact
