@@ -10,21 +10,28 @@ e-stop) costs nothing at the e-stop itself. The GIL: while a plan is in flight e
 default switch interval (5 ms) would let the worker keep it for up to 5 ms per request. So while any
 job is in flight the switch interval is lowered to FAST_SWITCH_INTERVAL and restored afterwards.
 
-Shutdown: the thread is stopped by an atexit handler (jobs still queued or running are cancelled), so
-no daemon thread is left blocked on a lock that interpreter finalization frees — in an FMU whose
-embedding runtime calls Py_Finalize (pythonfmu does, when its library is unloaded or the process
-exits) such a thread can wake on freed memory and corrupt the heap. A later job starts it again.
+Lifetime: the thread runs while some controller holds it (`hold` at initialization, `release` when
+the instance is terminated or freed: the last release stops it), so an FMU whose bundled modules are
+loaded and forgotten again leaves no idle thread behind. Stopping cancels what is queued or running
+and waits for it (`stop`), and so does a controller's `close` for its own job: a job stops at its next
+`check()` (plan_stop calls it for every shaping time it tries, the fallback chain between families).
 
-Where not to use it (`threads_safe_here`): in an interpreter started by an FMU runtime inside a
-non-Python host (tests/chost with pythonfmu 0.7), plans made on this thread left the heap corrupted:
-glibc aborts the host at exit ("free(): corrupted unsorted chunks", found by OpenBLAS's and
-libgfortran's finalizers) in about half the runs, while pure-Python, numpy-BLAS-only and HiGHS-only
-jobs on the same thread were clean in every run; the cause was not found. There the FMU plans
-synchronously, as before issue 11.
+Why nothing may still run when the process exits: the C host's exit() runs the shared libraries'
+finalizers (OpenBLAS frees its buffers and joins its threads) while the interpreter, never finalized
+by our FMU runtime, keeps running the worker: a plan inside numpy's dgemm then segfaults (tests/chost,
+host exiting mid-plan, 2 of 60 runs before this was done; gdb: the worker in scipy_cblas_dgemm64_,
+the main thread in OpenBLAS's gotoblas_quit under _dl_fini). So: fmi2Terminate and fmi2FreeInstance
+cancel and wait for the instance's plan (controller.close), and for a host that exits without freeing,
+the FMU runtime runs Python's exit functions at exit() (fmu_src/runtime/fmi2_python.c), where the
+atexit handler below stops the thread. In a Python host, the interpreter's own exit does the same.
+
+`enabled()`: whether an FMU plans in the background; CRANEBRAKE_PLAN_IN_BACKGROUND=0 makes it plan
+synchronously in the calls (as before issue 11), e.g. to compare the two.
 """
 from __future__ import annotations
 
 import atexit
+import os
 import queue
 import sys
 import threading
@@ -33,6 +40,8 @@ import time
 FAST_SWITCH_INTERVAL = 5e-5   # s, while a plan is in flight (CPython's default is 5e-3 s)
 START_DELAY = 5e-4            # s: a job starts this long after it is handed over, so that the rest of
                               # the host's e-stop step (e.g. the plant's doStep) need not wait for the GIL
+STOP_TIMEOUT = 10.0           # s: the longest close/stop wait for a cancelled job to reach its next check()
+ENVIRONMENT = "CRANEBRAKE_PLAN_IN_BACKGROUND"
 
 
 class Cancelled(Exception):
@@ -59,9 +68,13 @@ class PlanJob:
         """Nobody will read the result: the job stops at its next `check()` (or does not start)."""
         self.cancelled = True
 
+    def wait(self, timeout: float | None = None) -> bool:
+        """Wait until the job has finished (or was dropped unstarted); False if `timeout` s passed first."""
+        return self._done.wait(timeout)
+
     def check(self, *_):
         """Called by the job itself at safe points (e.g. as plan_stop's `progress`): stop if cancelled."""
-        if self.cancelled or WORKER.stopping:
+        if self.cancelled:
             raise Cancelled
 
     def _run(self) -> None:
@@ -76,58 +89,79 @@ class PlanJob:
 
 class _Worker:
     def __init__(self):
-        self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._lock = threading.Lock()
-        self._in_flight = 0
+        self._in_flight: set[PlanJob] = set()    # submitted and not finished
         self._saved_interval = None
         self._thread: threading.Thread | None = None
-        self.stopping = False
+        self._queue: queue.SimpleQueue | None = None   # the current thread's (each thread has its own)
+        self._holders = 0
+
+    def _ensure_thread(self) -> None:
+        """(lock held) A running thread with its own queue."""
+        if self._thread is None or not self._thread.is_alive():
+            self._queue = queue.SimpleQueue()
+            self._thread = threading.Thread(target=self._loop, args=(self._queue,), name="cranebrake-planner",
+                                            daemon=True)
+            self._thread.start()
 
     def submit(self, fn) -> PlanJob:
         job = PlanJob(fn)
         with self._lock:
-            if self._in_flight == 0:
+            if not self._in_flight:
                 self._saved_interval = sys.getswitchinterval()
                 sys.setswitchinterval(min(FAST_SWITCH_INTERVAL, self._saved_interval))
-            self._in_flight += 1
-            if self._thread is None or not self._thread.is_alive():
-                self._thread = threading.Thread(target=self._loop, name="cranebrake-planner", daemon=True)
-                self._thread.start()
-        self._queue.put(job)
+            self._in_flight.add(job)
+            self._ensure_thread()
+            self._queue.put(job)
         return job
 
-    def start(self) -> None:
-        """Start the thread now (at initialization), so the first e-stop does not pay for it."""
+    def hold(self) -> None:
+        """A controller will use the thread: start it now (at initialization), so the first e-stop does
+        not pay for it."""
         with self._lock:
-            if self._thread is None or not self._thread.is_alive():
-                self._thread = threading.Thread(target=self._loop, name="cranebrake-planner", daemon=True)
-                self._thread.start()
+            self._holders += 1
+            self._ensure_thread()
 
-    def stop(self, timeout: float = 10.0) -> None:
-        """End the thread: cancel what is queued or running, wait for it (at most `timeout` s)."""
+    def release(self) -> None:
+        """A controller is done with the thread; the last one stops it."""
         with self._lock:
-            thread, self._thread = self._thread, None
+            self._holders = max(0, self._holders - 1)
+            last = self._holders == 0
+        if last:
+            self.stop()
+
+    @property
+    def alive(self) -> bool:
+        thread = self._thread
+        return thread is not None and thread.is_alive()
+
+    def stop(self, timeout: float = STOP_TIMEOUT) -> bool:
+        """End the thread: cancel what is queued or running, wait for it (at most `timeout` s). True if
+        no thread is left running."""
+        with self._lock:
+            thread, jobs, self._thread = self._thread, self._queue, None
+            for job in self._in_flight:
+                job.cancel()
+            if thread is not None:
+                jobs.put(None)
         if thread is None or not thread.is_alive():
-            return
-        self.stopping = True
-        try:
-            self._queue.put(None)
-            thread.join(timeout)
-        finally:
-            self.stopping = False
+            return True
+        thread.join(timeout)
+        return not thread.is_alive()
 
-    def _loop(self) -> None:
+    def _loop(self, jobs: queue.SimpleQueue) -> None:
         while True:
-            job = self._queue.get()
+            job = jobs.get()
             if job is None:
                 return
-            time.sleep(START_DELAY)
+            if not job.cancelled:
+                time.sleep(START_DELAY)
             try:
                 job._run()
             finally:
                 with self._lock:
-                    self._in_flight -= 1
-                    if self._in_flight == 0 and self._saved_interval is not None:
+                    self._in_flight.discard(job)
+                    if not self._in_flight and self._saved_interval is not None:
                         sys.setswitchinterval(self._saved_interval)
                         self._saved_interval = None
 
@@ -136,10 +170,9 @@ WORKER = _Worker()
 atexit.register(WORKER.stop)
 
 
-def threads_safe_here() -> bool:
-    """False in an interpreter started by an embedding runtime (sys.orig_argv is empty: no Python
-    command line, e.g. a C host that loaded a pythonfmu FMU): see the module docstring."""
-    return bool(getattr(sys, "orig_argv", None))
+def enabled() -> bool:
+    """Whether FMUs plan in the background: yes unless CRANEBRAKE_PLAN_IN_BACKGROUND is "0"."""
+    return os.environ.get(ENVIRONMENT, "1").strip() != "0"
 
 
 def submit(fn) -> PlanJob:

@@ -125,11 +125,13 @@ class EStopController:
     _braking_step: float | None = field(default=None, repr=False)
     _tracking: bool = field(default=False, repr=False)
     _largest_step: float = field(default=0.0, repr=False)
+    _holds_worker: bool = field(default=False, repr=False)
 
     def __post_init__(self):
         self.running = (self.family, self.inputs)
         if self.background:
-            _background.WORKER.start()
+            _background.WORKER.hold()
+            self._holds_worker = True
 
     # -- outputs -----------------------------------------------------------------------------------
     @property
@@ -201,10 +203,18 @@ class EStopController:
             self._submit()
 
     def close(self) -> None:
-        """Drop a plan still in the making (the instance is going away)."""
-        if self._job is not None:
-            self._job.cancel()
-        self._job = self._request = None
+        """The instance is going away (terminate, free): cancel a plan still in the making and wait until
+        the worker has let go of it (at most background.STOP_TIMEOUT s; the plan stops at its next check),
+        then release the worker (the last controller to do so stops the thread). Nothing of this
+        controller runs on the worker afterwards, so the host may exit at once. Idempotent."""
+        job, self._job, self._request = self._job, None, None
+        if job is not None:
+            job.cancel()
+            if not job.wait(_background.STOP_TIMEOUT):
+                self.log("warning", f"the cancelled plan is still running after {_background.STOP_TIMEOUT:g} s")
+        if self._holds_worker:
+            self._holds_worker = False
+            _background.WORKER.release()
 
     # -- internals ---------------------------------------------------------------------------------
     def _observe(self, m: Measurement) -> None:
@@ -230,6 +240,8 @@ class EStopController:
             return self._full_brake
         if self.plan is None:
             self._resolve()
+            if self.plan is None:   # closed (terminated) while the plan was in the making: nothing to command
+                return 0.0
         if self._tracking and m is not None:
             return self._tracked(tau, m)
         eps = 1e-9 * (self.plan.cycle_time or 1e-3)

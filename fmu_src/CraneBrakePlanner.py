@@ -9,9 +9,9 @@ Real time: the controller runs with `background=True`: at the e-stop `a_cmd` is 
 braking stage, eq. 11, in closed form) and the shaping stage is planned on a worker thread inside
 this process while the trolley brakes; the first call that needs the plan waits for it, so results
 equal the synchronous plan's. Each FMI call holds the GIL only for its own work (the runtime takes
-the GIL per call), so the worker plans between the host's calls. Only in a Python host: in an
-interpreter the FMU runtime started itself (a C host) the plan is made in the calls, as before
-(`cranebrake.background.threads_safe_here`).
+the GIL per call), so the worker plans between the host's calls. fmi2Terminate and fmi2FreeInstance
+cancel a plan still in the making and wait for the worker to let go of it (`free`), so the host may
+exit right after (CRANEBRAKE_PLAN_IN_BACKGROUND=0: plan in the calls, as before issue 11).
 
 Errors (the status contract of docs/importing.md): NaN/inf or out-of-[min, max] values are refused when
 set; `exit_initialization_mode` raises ValueError (-> fmi2Error) for a parameter set the library
@@ -20,7 +20,7 @@ measurement (theta outside +-pi/2) or a step the plan cannot be realised over.
 """
 from __future__ import annotations
 
-from .cranebrake.background import threads_safe_here
+from .cranebrake import background
 from .cranebrake.controller import EStopController, Measurement
 from .cranebrake.rig import Rig
 from .fmi_table import TableSlave
@@ -123,14 +123,13 @@ class CraneBrakePlanner(TableSlave):
                 self._controller = EStopController(rig, SHAPERS[self.shaper], self.n_inputs,
                                                    self.cycle_time or None, log=self.report,
                                                    robust=self.robust_tolerance,
-                                                   background=threads_safe_here())
+                                                   background=background.enabled())
             except ValueError as exc:
                 problem = str(exc)
             else:
                 if not self._controller.background:
-                    self.report("info", "planning in the foreground: this interpreter was started by the FMU "
-                                "runtime (no Python host), where background plans are not used (see "
-                                "cranebrake/background.py)")
+                    self.report("info", f"planning in the foreground ({background.ENVIRONMENT}=0): the "
+                                "e-stop step makes the plan")
         if problem:
             self._controller = None
             raise ValueError(f"invalid parameter: {problem}")
@@ -196,5 +195,9 @@ class CraneBrakePlanner(TableSlave):
         return bool(self._controller and self._controller.fallback)
 
     def terminate(self):
+        self.free()
+
+    def free(self):
+        """Cancel a plan still in the making and wait for it (the host may exit next); idempotent."""
         if self._controller is not None:
             self._controller.close()

@@ -165,11 +165,16 @@ class Runtime:
         return self._guard("Terminate", self.slave.terminate)
 
     def reset(self) -> int:
-        """Back to the start values: a new slave object."""
-        return self._guard("Reset", self._new_slave)
+        """Back to the start values: the old slave freed, a new slave object."""
+        def renew():
+            self.slave.free()
+            self._new_slave()
+        return self._guard("Reset", renew)
 
     def free(self) -> int:
-        """The instance is gone: forget the bundled modules (`on_free`)."""
+        """The instance is gone: free the slave (it stops what it runs beside the calls), then forget
+        the bundled modules (`on_free`), the latter even if the former failed."""
+        status = self._guard("FreeInstance", self.slave.free)
         if self._on_free is not None:
-            return self._guard("FreeInstance", self._on_free)
-        return OK
+            status = max(status, self._guard("FreeInstance", self._on_free))
+        return status

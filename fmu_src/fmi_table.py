@@ -12,7 +12,7 @@ changes nothing; any other exception means the glue is broken. Values are checke
 (finite, declared [min, max]); outputs keep their last valid values.
 
 Subclasses override `setup_experiment`, `enter_initialization_mode`, `exit_initialization_mode`,
-`do_step` and `terminate` as needed, and log through `report(level, message)`.
+`do_step`, `terminate` and `free` as needed, and log through `report(level, message)`.
 """
 from __future__ import annotations
 
@@ -67,6 +67,10 @@ class TableSlave:
 
     def terminate(self):
         pass
+
+    def free(self):
+        """The instance is going away (FMI free, or reset to a new slave): stop anything it runs beside
+        the calls (the planner's background plan). Called by every FMI runtime; no FMI version here."""
 
     # -- helpers for the glue ----------------------------------------------------------------------------
     def report(self, level: str, message: str) -> None:

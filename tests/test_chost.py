@@ -4,9 +4,13 @@ The C host runs with a stripped environment (`env -i PATH=/usr/bin:/bin CRANEBRA
 venv's python>`: no LD_PRELOAD, PYTHONHOME, PYTHONPATH) and the FMUs find their Python themselves. The C
 host and tests/chost/fmpy_master.py run the default e-stop scenario with the same master order; every
 value at every communication point must agree to 1e-12 (in practice they are bit-identical: the same
-Python code computes them, only the host differs). Then: many consecutive short runs, each a process
-that instantiates, initializes, steps, terminates, frees, dlcloses and exits (all must exit 0), and
-the instantiate failures a user with the wrong Python sees (on stderr, with logging off).
+Python code computes them, only the host differs), and bit for bit equal to the same host with the
+plan made synchronously in the e-stop step (CRANEBRAKE_PLAN_IN_BACKGROUND=0), the C host planning on
+the FMU's background thread otherwise. Then: many consecutive short runs, each a process that
+instantiates, initializes, steps, terminates, frees, dlcloses and exits while the slowest family's plan
+is still being made on the worker (all must exit 0), the same for a host that exits without
+terminating or freeing, and the instantiate failures a user with the wrong Python sees (on stderr,
+with logging off).
 
 `make test-long` (marker `long`, first shard only) runs 1000 short runs and one under valgrind, and
 writes the counts to build/chost-long.json.
@@ -32,7 +36,11 @@ CHOST = ROOT / "tests" / "chost"
 MODELS = ("CranePlant", "CraneBrakePlanner")
 TOL = 1e-12
 SHORT = ("--t-stop", "0.2", "--t-estop", "0.1")
+# the host leaves 20 ms after the e-stop: the time-optimal plan (~0.2 s at the default rig) is still in
+# the making on the FMU's worker thread when fmi2Terminate/fmi2FreeInstance/exit come
+MID_PLAN = ("--t-stop", "0.12", "--t-estop", "0.1", "--shaper", "3")
 RUNS = 50
+EXIT_RUNS = 20
 LONG_RUNS = 1000
 
 if not sys.platform.startswith("linux"):
@@ -116,6 +124,25 @@ def test_chost_equals_fmpy(chost_result, fmpy_result):
         assert abs(summary[key] - ref_summary[key]) <= TOL, key
 
 
+@pytest.mark.parametrize("family", [(), ("--shaper", "3")], ids=["steps-4", "time-optimal"])
+def test_background_plan_equals_the_synchronous_plan_bit_for_bit(chost_setup, chost_result, family):
+    """The C host gets the plan from the FMU's worker thread (the e-stop step only brakes) and exactly
+    the trajectory of the plan made in the e-stop step (CRANEBRAKE_PLAN_IN_BACKGROUND=0)."""
+    _, exe, dirs = chost_setup
+    runs = {}
+    for mode in ("1", "0"):
+        if mode == "1" and not family:
+            runs[mode] = chost_result[0]
+            continue
+        proc = _run_chost(exe, dirs, {**stripped_env(), "CRANEBRAKE_PLAN_IN_BACKGROUND": mode}, "--logging", "1",
+                          *family)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        runs[mode] = proc
+    assert "shaping stage in the background" in runs["1"].stderr
+    assert "planning in the foreground" in runs["0"].stderr and "in the background" not in runs["0"].stderr
+    assert runs["1"].stdout == runs["0"].stdout
+
+
 def test_chost_scenario_is_the_default_stop(chost_result):
     """Sanity of what the C host saw: same-step reaction at 1 s, stop to rest, payload never beyond X."""
     proc, (rows, summary) = chost_result
@@ -143,11 +170,22 @@ def test_first_python3_on_path_is_used(chost_setup, chost_result):
 
 
 def test_consecutive_short_runs_exit_cleanly(chost_setup):
-    """RUNS processes, each: instantiate both FMUs, initialize, 0.2 s of steps with an e-stop at 0.1 s,
-    terminate, free, dlclose, exit. Every one must exit 0 (the old wrapper crashed in ~4 % at exit)."""
+    """RUNS processes, each: instantiate both FMUs, initialize, 0.12 s of steps with an e-stop at 0.1 s,
+    terminate, free, dlclose, exit while the time-optimal plan runs on the worker. Every one must exit 0
+    (the old wrapper crashed in ~4 % at exit; with the plan on the worker and no wait at free, 2 of 60
+    segfaulted in numpy's dgemm while OpenBLAS's finalizer ran)."""
     _, exe, dirs = chost_setup
-    proc = _run_chost(exe, dirs, stripped_env(), "--runs", str(RUNS), *SHORT, timeout=3600)
+    proc = _run_chost(exe, dirs, stripped_env(), "--runs", str(RUNS), *MID_PLAN, timeout=3600)
     assert proc.stdout.strip() == f"runs={RUNS} exit0={RUNS} failed=0", proc.stdout + proc.stderr[-3000:]
+
+
+def test_a_host_that_exits_mid_plan_without_freeing_exits_cleanly(chost_setup):
+    """EXIT_RUNS processes that call exit(0) right after the loop (no fmi2Terminate, no fmi2FreeInstance,
+    no dlclose) while the plan runs: the runtime stops the worker at exit (Python's exit functions)."""
+    _, exe, dirs = chost_setup
+    proc = _run_chost(exe, dirs, stripped_env(), "--runs", str(EXIT_RUNS), *MID_PLAN, "--end", "exit",
+                      timeout=3600)
+    assert proc.stdout.strip() == f"runs={EXIT_RUNS} exit0={EXIT_RUNS} failed=0", proc.stdout + proc.stderr[-3000:]
 
 
 # --------------------------------------------------------------------- the Python the user points at
@@ -226,7 +264,7 @@ def test_thousand_short_runs(chost_setup):
     if not _first_shard():
         pytest.skip("runs in the first shard of make test-long only")
     _, exe, dirs = chost_setup
-    proc = _run_chost(exe, dirs, stripped_env(), "--runs", str(LONG_RUNS), *SHORT, timeout=4 * 3600)
+    proc = _run_chost(exe, dirs, stripped_env(), "--runs", str(LONG_RUNS), *MID_PLAN, timeout=4 * 3600)
     _record("short_runs", dict(stdout=proc.stdout.strip(), failures=proc.stderr.splitlines()[:20]))
     assert proc.stdout.strip() == f"runs={LONG_RUNS} exit0={LONG_RUNS} failed=0", proc.stderr[-3000:]
 
@@ -242,7 +280,7 @@ def test_valgrind_no_invalid_access_in_the_fmu_binaries(chost_setup, tmp_path):
         pytest.skip("valgrind not installed")
     _, exe, dirs = chost_setup
     log = tmp_path / "valgrind.log"
-    proc = _run_chost(exe, dirs, stripped_env(), *SHORT, timeout=3600,
+    proc = _run_chost(exe, dirs, stripped_env(), *MID_PLAN, timeout=3600,
                       wrapper=(valgrind, f"--log-file={log}", "--num-callers=40",
                                f"--suppressions={CHOST / 'python.supp'}"))
     text = log.read_text()

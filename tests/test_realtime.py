@@ -184,3 +184,91 @@ def test_exceptions_in_the_background_reach_the_caller():
     job = background.submit(lambda job: math.sqrt(-1))
     with pytest.raises(ValueError):
         job.result()
+
+
+def _slow_plan(calls: list, rounds: int = 400, pause: float = 0.005):
+    """A plan_stop stand-in that takes rounds × pause s and calls `progress` each round (a checkpoint)."""
+    from cranebrake.plan import plan_stop
+
+    def plan(*args, progress=None, **kwargs):
+        for _ in range(rounds):
+            calls.append(1)
+            time.sleep(pause)
+            if progress:
+                progress(0.0)
+        return plan_stop(*args, progress=progress, **kwargs)
+    return plan
+
+
+def test_close_cancels_a_running_plan_and_waits_for_it(monkeypatch):
+    """fmi2Terminate/fmi2FreeInstance (close) must not return while the worker still runs the plan (a
+    C host exits next: a plan inside BLAS while the libraries' finalizers run crashes it)."""
+    calls = []
+    monkeypatch.setattr(controller_module, "plan_stop", _slow_plan(calls))
+    ctl = EStopController(Rig(0.5, 0.9), "steps", 4, log=lambda *_: None, background=True)
+    m = Measurement(True, 0.0, 0.27, 0.0, 0.0)
+    ctl.step(0.0, 1e-3, m)
+    job = ctl._job
+    while not calls:            # the plan has started on the worker
+        time.sleep(1e-3)
+    ctl.close()
+    assert job.wait(0)          # finished when close returned: nothing of it runs any more
+    with pytest.raises(background.Cancelled):
+        job.result()
+    n = len(calls)
+    time.sleep(0.05)
+    assert len(calls) == n < 400   # stopped at a checkpoint, long before the plan's end
+    ctl.close()                    # idempotent
+
+
+def test_the_last_release_stops_the_thread_and_hold_starts_it_again():
+    worker = background._Worker()
+    worker.hold()
+    worker.hold()
+    assert worker.alive
+    worker.release()
+    assert worker.alive          # one holder left
+    worker.release()
+    assert not worker.alive      # no idle thread left behind (an FMU's modules may be forgotten next)
+    worker.hold()
+    assert worker.alive and worker.submit(lambda job: 7).result() == 7
+    assert worker.stop() and not worker.alive
+
+
+def test_stop_cancels_queued_and_running_jobs():
+    worker = background._Worker()
+    started = threading.Event()
+
+    def long_job(job):
+        started.set()
+        while True:
+            job.check()
+            time.sleep(1e-3)
+
+    running = worker.submit(long_job)
+    queued = worker.submit(lambda job: 1)
+    started.wait(5)
+    assert worker.stop(timeout=5) and not worker.alive
+    for job in (running, queued):
+        assert job.wait(0)
+        with pytest.raises(background.Cancelled):
+            job.result()
+
+
+def test_a_closed_controller_reads_zero_for_a_plan_it_dropped(monkeypatch):
+    """Outputs may be read after fmi2Terminate: with the plan dropped mid-making, a_cmd past the window is 0."""
+    monkeypatch.setattr(controller_module, "plan_stop", _slow_plan([], rounds=100))
+    ctl = EStopController(Rig(0.5, 0.9), "steps", 4, log=lambda *_: None, background=True)
+    m = Measurement(True, 0.0, 0.27, 0.0, 0.0)
+    ctl.step(0.0, 1e-3, m)
+    ctl.close()
+    assert ctl.command(0.5, m) == 0.0 and ctl.stop_time == 0.0
+
+
+@pytest.mark.parametrize("value, expected", [(None, True), ("1", True), ("0", False), (" 0 ", False)])
+def test_background_planning_can_be_switched_off(monkeypatch, value, expected):
+    if value is None:
+        monkeypatch.delenv(background.ENVIRONMENT, raising=False)
+    else:
+        monkeypatch.setenv(background.ENVIRONMENT, value)
+    assert background.enabled() is expected

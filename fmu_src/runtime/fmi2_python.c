@@ -11,7 +11,9 @@
  * is called with plain integers (kind, value-reference array address, count, value array address) and
  * returns an fmi2Status.  Python logs through log_trampoline().  The GIL is taken per call and never
  * held between calls; the interpreter is never finalised and this library pins itself against
- * dlclose (Python objects hold the address of log_trampoline).
+ * dlclose (Python objects hold the address of log_trampoline).  When this library started the
+ * interpreter, exit() first runs Python's exit functions (atexit_python): a Python thread still
+ * running when the process's libraries run their finalizers crashes the host.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -263,12 +265,37 @@ static PyObject *get_bootstrap(void)
     return bootstrap;
 }
 
+/* At exit() of a process whose interpreter this runtime started (no Python host, so nobody finalizes
+ * it): run Python's exit functions (atexit), as Py_Finalize would do first.  The planner's background
+ * thread is stopped there (cranebrake/background.py), before the shared libraries' finalizers run
+ * (OpenBLAS frees its buffers under a plan still inside numpy's dgemm: a segfault at exit otherwise). */
+static void atexit_python(void)
+{
+    if (!py.IsInitialized()) return;
+    PyGILState_STATE gil = py.GILStateEnsure();
+    PyObject *code = py.CompileString("import atexit\natexit._run_exitfuncs()\n",
+                                      "<" MODEL_IDENTIFIER " at exit>", Py_file_input);
+    PyObject *globals = code ? py.DictNew() : NULL;
+    PyObject *done = globals ? py.EvalCode(code, globals, globals) : NULL;
+    if (!done && py.ErrOccurred()) {
+        char text[512];
+        py_error_text(text, sizeof text);
+        fprintf(stderr, "%s: Python's exit functions failed at exit: %s\n", MODEL_IDENTIFIER, text);
+    }
+    if (done) py.DecRef(done);
+    if (globals) py.DecRef(globals);
+    if (code) py.DecRef(code);
+    py.GILStateRelease(gil);
+}
+
 static void pin_self(void)
 {
-    static int pinned;
+    static int pinned, at_exit;
     Dl_info info;
     if (!pinned && dladdr((void *)&fmi2Instantiate, &info) && info.dli_fname)
         pinned = dlopen(info.dli_fname, RTLD_NOW | RTLD_NODELETE) != NULL;
+    /* only in a library that stays loaded (the handler must exist at exit) */
+    if (pinned && !at_exit && py_started_here()) at_exit = atexit(atexit_python) == 0;
 }
 
 static void drop_python(Instance *c)

@@ -22,7 +22,7 @@ PyApi py;
 #define Py_file_input 257 /* Include/compile.h, part of the stable ABI */
 
 static pthread_mutex_t lock = PTHREAD_MUTEX_INITIALIZER;
-static int ready;
+static int ready, started;
 
 /* Printed by the queried interpreter, NUL separated: version, libpython, base_prefix, prefix,
  * exec_prefix, executable, then every sys.path entry. */
@@ -227,6 +227,7 @@ static int start_interpreter(char *err, size_t errlen)
         if (globals) py.DecRef(globals);
         py.EvalSaveThread();           /* release the GIL: every FMI call takes it */
         if (!ok) { free(query); return -1; }
+        started = 1;
     }
     free(query);
     return 0;
@@ -242,6 +243,14 @@ int py_ensure(char *err, size_t errlen)
         else rc = start_interpreter(err, errlen);
         ready = rc == 0;
     }
+    pthread_mutex_unlock(&lock);
+    return rc;
+}
+
+int py_started_here(void)
+{
+    pthread_mutex_lock(&lock);
+    int rc = started;
     pthread_mutex_unlock(&lock);
     return rc;
 }

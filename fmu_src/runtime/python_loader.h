@@ -56,4 +56,7 @@ int py_ensure(char *err, size_t errlen);
 /* The pending Python exception as "Type: message" into out (cleared afterwards); GIL held. */
 void py_error_text(char *out, size_t outlen);
 
+/* 1 if py_ensure() started the interpreter (no Python host): nobody else will finalize it. */
+int py_started_here(void);
+
 #endif

@@ -2,7 +2,7 @@
 #
 #   make -C tests/chost            # build ./chost
 #   make -C tests/chost run        # unzip ../../build/*.fmu and run the default scenario
-#   make -C tests/chost runs N=50  # N short runs (0.2 s simulated), each its own process: all must exit 0
+#   make -C tests/chost runs N=50  # N short runs (0.12 s simulated, exit mid-plan), each its own process: all must exit 0
 #   make -C tests/chost valgrind   # one short run under valgrind (memcheck)
 #
 # Every run has a stripped environment: PATH=/usr/bin:/bin and CRANEBRAKE_FMU_PYTHON only (no
@@ -19,7 +19,7 @@ UNZIP_DIR ?= $(CURDIR)/fmus
 N ?= 50
 FMUS = $(UNZIP_DIR)/CranePlant $(UNZIP_DIR)/CraneBrakePlanner
 STRIPPED = env -i PATH=/usr/bin:/bin CRANEBRAKE_FMU_PYTHON=$(PYTHON)
-SHORT = --t-stop 0.2 --t-estop 0.1
+SHORT = --t-stop 0.12 --t-estop 0.1 --shaper 3   # exits while the time-optimal plan is being made
 
 .PHONY: all run runs valgrind unzip clean
 

@@ -3,10 +3,11 @@
  *
  * Loads CranePlant and CraneBrakePlanner from their *unzipped* FMU folders with
  * dlopen/dlsym (FMI 2.0 C API, standard headers fmi2FunctionTypes.h /
- * fmi2TypesPlatform.h) and co-simulates the default e-stop scenario:
+ * fmi2TypesPlatform.h) and co-simulates an e-stop scenario, by default:
  *
  *   plant:   L = 0.5, v0 = 0.27 (all other parameters at their start values)
  *   planner: L = 0.5, a_max = 0.9 (steps shaper, N = 4, cycle_time = 0 -> step size)
+ *   (--length, --speed, --a-max, --shaper, --inputs change them)
  *   e-stop requested at t >= t_estop (default 1 s), step h (default 1 ms), stop t_stop (default 4 s)
  *
  * Master order at every communication point t_k = k*h (k = 0..N, N = round(t_stop/h)):
@@ -27,7 +28,17 @@
  * docs/importing.md), so this host needs no LD_PRELOAD, PYTHONHOME or PYTHONPATH.  After the run every
  * instance is freed and both libraries are dlclose'd before exit (the FMUs must survive that).
  *
- * Usage: chost [--logging 0|1] [--t-stop S] [--step H] [--t-estop S] [--runs N] PLANT_DIR PLANNER_DIR
+ * Usage: chost [--logging 0|1] [--t-stop S] [--step H] [--t-estop S] [--shaper K] [--inputs N]
+ *              [--length L] [--speed V] [--a-max A] [--realtime 0|1] [--timing FILE] [--end free|exit]
+ *              [--runs N] PLANT_DIR PLANNER_DIR
+ *   --shaper K, --inputs N: the planner's shaper (1 steps, 2 poly, 3 time-optimal) and n_inputs (1, 4);
+ *   --length, --speed, --a-max: the rig (plant and planner L, plant v0, planner a_max; 0.5, 0.27, 0.9);
+ *   --realtime 1: each communication point starts at its wall-clock tick (start + k*h, CLOCK_MONOTONIC),
+ *             prints "# missed_deadlines=M" (points that ended after the next tick);
+ *   --timing FILE: per communication point k,t,planner_s,point_s: the wall time of the planner's calls
+ *             (set inputs, get a_cmd and braking, doStep) and of all the point's FMI calls (both FMUs);
+ *   --end exit: exit(0) right after the loop, without fmi2Terminate/fmi2FreeInstance/dlclose (a host
+ *             that just leaves; default free: terminate, free, dlclose, return from main);
  *   --runs N: run the scenario N times, each in its own process (this program again, stdout discarded),
  *             one after the other; prints "runs=N exit0=K failed=F" and the first failures' statuses.
  * Exit status: 0 ok, 1 FMI error, 2 usage/loading error.
@@ -44,6 +55,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "fmi2FunctionTypes.h"
 
@@ -217,6 +229,25 @@ static void set_r(const Fmu *m, const char *name, double v)
     check(m, m->set_real(m->c, &vr, 1, &v), "fmi2SetReal");
 }
 
+static void set_i(const Fmu *m, const char *name, int v)
+{
+    fmi2ValueReference vr = vr_of(m, name);
+    check(m, m->set_integer(m->c, &vr, 1, &v), "fmi2SetInteger");
+}
+
+static double now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static void sleep_until(double when)
+{
+    struct timespec ts = {(time_t)when, (long)((when - floor(when)) * 1e9)};
+    while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, NULL) != 0) {}
+}
+
 /* --runs N: this program again, N times, one process after the other; 0 iff every run exited 0. */
 static int run_many(long runs, char **argv, int runs_index)
 {
@@ -255,6 +286,9 @@ int main(int argc, char **argv)
     int runs_index = 0;
     int logging_on = 0;
     double t_stop = 4.0, h = 1e-3, t_estop = 1.0;
+    int shaper = 1, n_inputs = 4, free_at_end = 1, realtime = 0;
+    double length = 0.5, speed = 0.27, a_max = 0.9;
+    const char *timing = NULL;
     int i = 1;
     for (; i < argc && strncmp(argv[i], "--", 2) == 0; i += 2) {
         if (i + 1 >= argc) die(2, "option %s needs a value", argv[i]);
@@ -263,10 +297,23 @@ int main(int argc, char **argv)
         else if (strcmp(argv[i], "--t-stop") == 0) t_stop = atof(argv[i + 1]);
         else if (strcmp(argv[i], "--step") == 0) h = atof(argv[i + 1]);
         else if (strcmp(argv[i], "--t-estop") == 0) t_estop = atof(argv[i + 1]);
+        else if (strcmp(argv[i], "--shaper") == 0) shaper = atoi(argv[i + 1]);
+        else if (strcmp(argv[i], "--inputs") == 0) n_inputs = atoi(argv[i + 1]);
+        else if (strcmp(argv[i], "--length") == 0) length = atof(argv[i + 1]);
+        else if (strcmp(argv[i], "--speed") == 0) speed = atof(argv[i + 1]);
+        else if (strcmp(argv[i], "--a-max") == 0) a_max = atof(argv[i + 1]);
+        else if (strcmp(argv[i], "--realtime") == 0) realtime = atoi(argv[i + 1]) != 0;
+        else if (strcmp(argv[i], "--timing") == 0) timing = argv[i + 1];
+        else if (strcmp(argv[i], "--end") == 0) {
+            if (strcmp(argv[i + 1], "free") && strcmp(argv[i + 1], "exit")) die(2, "--end free|exit");
+            free_at_end = strcmp(argv[i + 1], "free") == 0;
+        }
         else die(2, "unknown option %s", argv[i]);
     }
     if (argc - i != 2)
-        die(2, "usage: chost [--logging 0|1] [--t-stop S] [--step H] [--t-estop S] [--runs N] PLANT_DIR PLANNER_DIR");
+        die(2, "usage: chost [--logging 0|1] [--t-stop S] [--step H] [--t-estop S] [--shaper K] [--inputs N] "
+            "[--length L] [--speed V] [--a-max A] [--realtime 0|1] [--timing FILE] [--end free|exit] [--runs N] "
+            "PLANT_DIR PLANNER_DIR");
     if (!(h > 0.0) || !(t_stop > 0.0)) die(2, "step and t-stop must be > 0");
     if (runs_index) {
         if (runs < 1) die(2, "--runs needs a count >= 1");
@@ -281,10 +328,12 @@ int main(int argc, char **argv)
     instantiate(&planner, "planner", 0.0, t_stop, logging_on);
     check(&plant, plant.enter_init(plant.c), "fmi2EnterInitializationMode");
     check(&planner, planner.enter_init(planner.c), "fmi2EnterInitializationMode");
-    set_r(&plant, "L", 0.5);
-    set_r(&plant, "v0", 0.27);
-    set_r(&planner, "L", 0.5);
-    set_r(&planner, "a_max", 0.9);
+    set_r(&plant, "L", length);
+    set_r(&plant, "v0", speed);
+    set_r(&planner, "L", length);
+    set_r(&planner, "a_max", a_max);
+    set_i(&planner, "shaper", shaper);
+    set_i(&planner, "n_inputs", n_inputs);
     check(&plant, plant.exit_init(plant.c), "fmi2ExitInitializationMode");
     check(&planner, planner.exit_init(planner.c), "fmi2ExitInitializationMode");
 
@@ -303,27 +352,52 @@ int main(int argc, char **argv)
 
     const long n = lround(t_stop / h);
     double max_xp = -INFINITY, t_max_xp = 0.0, x_at_estop = NAN;
+    double *point_s = calloc((size_t)n + 1, sizeof *point_s), *planner_s = calloc((size_t)n + 1, sizeof *planner_s);
+    if (!point_s || !planner_s) die(2, "out of memory");
+    long missed = 0;
+    const double start = now();
     printf("t,a_cmd,x_trolley,v_trolley,theta,dtheta,x_payload,braking\n");
     for (long k = 0; k <= n; k++) {
         const double t = (double)k * h;
         double y[5], u[4], a_cmd;
         fmi2Boolean e_stop = t >= t_estop, braking;
+        if (realtime) sleep_until(start + (double)k * h);
+        const double t0 = now();
         check(&plant, plant.get_real(plant.c, plant_out, 5, y), "fmi2GetReal");
+        const double t1 = now();
         u[0] = 0.0; u[1] = y[1]; u[2] = y[2]; u[3] = y[3];
         check(&planner, planner.set_boolean(planner.c, &pl_estop, 1, &e_stop), "fmi2SetBoolean");
         check(&planner, planner.set_real(planner.c, pl_in, 4, u), "fmi2SetReal");
         check(&planner, planner.get_real(planner.c, &pl_cmd, 1, &a_cmd), "fmi2GetReal");
         check(&planner, planner.get_boolean(planner.c, &pl_braking, 1, &braking), "fmi2GetBoolean");
+        const double t2 = now();
         check(&plant, plant.set_real(plant.c, &plant_in, 1, &a_cmd), "fmi2SetReal");
+        const double t3 = now();
         printf("%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%d\n", t, a_cmd, y[0], y[1], y[2], y[3], y[4],
                braking ? 1 : 0);
         if (e_stop && isnan(x_at_estop)) x_at_estop = y[0];
         if (y[4] > max_xp) { max_xp = y[4]; t_max_xp = t; }
+        double t4 = now(), t5 = t4, t6 = t4;
         if (k < n) {
             check(&planner, planner.do_step(planner.c, t, h, fmi2True), "fmi2DoStep");
+            t5 = now();
             check(&plant, plant.do_step(plant.c, t, h, fmi2True), "fmi2DoStep");
+            t6 = now();
         }
+        planner_s[k] = (t2 - t1) + (t5 - t4);
+        point_s[k] = (t3 - t0) + (t6 - t4);
+        if (realtime && t6 > start + (double)(k + 1) * h) missed++;
     }
+    if (timing) {
+        FILE *f = fopen(timing, "w");
+        if (!f) die(2, "cannot write %s", timing);
+        fprintf(f, "k,t,planner_s,point_s\n");
+        for (long k = 0; k <= n; k++) fprintf(f, "%ld,%.17g,%.9e,%.9e\n", k, (double)k * h, planner_s[k], point_s[k]);
+        fclose(f);
+    }
+    if (realtime) printf("# missed_deadlines=%ld\n", missed);
+    free(point_s);
+    free(planner_s);
     double info[3];
     fmi2Boolean feasible;
     check(&planner, planner.get_real(planner.c, pl_info, 3, info), "fmi2GetReal");
@@ -336,6 +410,7 @@ int main(int argc, char **argv)
     printf("# residual_swing=%.17g\n", info[2]);
     printf("# plan_feasible=%d\n", feasible ? 1 : 0);
     fflush(stdout);
+    if (!free_at_end) exit(0);   /* --end exit: a host that leaves without terminating or freeing */
 
     check(&planner, planner.terminate(planner.c), "fmi2Terminate");
     check(&plant, plant.terminate(plant.c), "fmi2Terminate");
