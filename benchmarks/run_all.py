@@ -9,11 +9,15 @@ Runs, each in its own process, writing its own JSON under benchmarks/results/:
                                                       the worst point during the stop)
   realtime_loop    benchmarks/realtime_loop.py     -> realtime_loop.json    (1 ms loop paced to wall-clock
                                                       ticks, 100 e-stops: missed deadlines)
+  chost_latency    benchmarks/chost_latency.py     -> chost_latency.json    (the same in the plain-C host
+                                                      tests/chost, timed from C)
 then collects the headline numbers into summary.json:
   cosim_throughput_ratio, sweep_speedup_2_workers, plan_latency_p99_s ({family: p99 s}),
   estop_latency_s ({family: {p50_s, p99_s, worst_point_p99_s, worst_point_max_s}}: the planner FMU's
   e-stop point and its slowest point during the stop), realtime_loop ({missed_deadlines, overruns,
-  points, per family: missed, overruns, point p99/max; baseline_no_estop}), targets,
+  points, per family: missed, overruns, point p99/max; baseline_no_estop}), chost_latency ({family:
+  every point p99/max, e-stop point max, with the plan in the e-stop step max, points above 1 ms,
+  missed deadlines, terminate+free mid-plan max}: the C host), targets,
   whether each is met, and where every number came from. A benchmark that is skipped (--skip) or
   fails leaves its previous JSON in use if there is one (NAME.json, else the newest archived
   NAME.*.json; "sources" names the file and its date), else null.
@@ -33,7 +37,8 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
-BENCHMARKS = ("plan_latency", "cosim_throughput", "sweep_scaling", "estop_latency", "realtime_loop")
+BENCHMARKS = ("plan_latency", "cosim_throughput", "sweep_scaling", "estop_latency", "realtime_loop",
+              "chost_latency")
 TARGETS = {"cosim_throughput_ratio": 0.7, "sweep_speedup_2_workers": 1.8}
 
 
@@ -67,6 +72,7 @@ def summarize(runs: dict) -> dict:
     scaling, scaling_src = _load("sweep_scaling")
     estop, estop_src = _load("estop_latency")
     realtime, realtime_src = _load("realtime_loop")
+    chost, chost_src = _load("chost_latency")
     p99 = None
     if latency:
         p99 = {name: fam.get("p99_s") for name, fam in latency.get("families", {}).items()}
@@ -83,6 +89,14 @@ def summarize(runs: dict) -> dict:
             "families": {name: {k: fam.get(k) for k in ("estops", "missed_deadlines", "overruns", "point_p99_s",
                                                         "point_max_s", "estop_point_max_s")}
                          for name, fam in realtime.get("families", {}).items()}} if realtime else None,
+        "chost_latency": {name: {"every_point_p99_s": fam["every_point"]["p99_s"],
+                                 "every_point_max_s": fam["every_point"]["max_s"],
+                                 "estop_point_max_s": fam["estop_point"]["max_s"],
+                                 "estop_point_synchronous_max_s": fam["estop_point_synchronous"]["max_s"],
+                                 "points_above_1ms": fam["every_point"]["above_1ms"], "points": fam["points"],
+                                 "missed_deadlines": fam["missed_deadlines"],
+                                 "terminate_free_mid_plan_max_s": fam["terminate_free_mid_plan"]["max_s"]}
+                          for name, fam in chost.get("families", {}).items()} if chost else None,
         "plan_latency_groups": {g: {k: v.get(k) for k in ("p99_s", "p99_target_s", "pooled_p99_meets_target",
                                                          "every_family_p99_meets_target")}
                                 for g, v in latency.get("groups", {}).items()} if latency else None,
@@ -98,7 +112,8 @@ def summarize(runs: dict) -> dict:
         "targets": TARGETS,
         "meets_targets": {},
         "sources": {"plan_latency": latency_src, "cosim_throughput": throughput_src,
-                    "sweep_scaling": scaling_src, "estop_latency": estop_src, "realtime_loop": realtime_src},
+                    "sweep_scaling": scaling_src, "estop_latency": estop_src, "realtime_loop": realtime_src,
+                    "chost_latency": chost_src},
         "runs": runs,
         "logical_cpus": os.cpu_count(),
         "load_average_at_summary": list(os.getloadavg()),
@@ -141,6 +156,10 @@ def main(argv=None) -> int:
     if rt:
         print(f"real-time 1 ms loop: {rt['missed_deadlines']} missed deadlines ({rt['overruns']} overruns) in "
               f"{rt['points']} points over {rt['estops']} e-stops")
+    for name, v in (summary["chost_latency"] or {}).items():
+        print(f"C host 1 ms loop {name:22s} every point p99 {fmt(v['every_point_p99_s'])} s  max "
+              f"{fmt(v['every_point_max_s'])} s  e-stop point max {fmt(v['estop_point_max_s'])} s (plan in it: "
+              f"{fmt(v['estop_point_synchronous_max_s'])} s)")
     if summary["plan_latency_p99_s"] is None:
         print("plan latency: benchmarks/results/plan_latency.json not found")
     print(f"wrote {out}")

@@ -37,6 +37,8 @@
  *             prints "# missed_deadlines=M" (points that ended after the next tick);
  *   --timing FILE: per communication point k,t,planner_s,point_s: the wall time of the planner's calls
  *             (set inputs, get a_cmd and braking, doStep) and of all the point's FMI calls (both FMUs);
+ *             with --end free also prints "# terminate_free_s=S", the wall time of both FMUs' fmi2Terminate
+ *             and fmi2FreeInstance;
  *   --end exit: exit(0) right after the loop, without fmi2Terminate/fmi2FreeInstance/dlclose (a host
  *             that just leaves; default free: terminate, free, dlclose, return from main);
  *   --runs N: run the scenario N times, each in its own process (this program again, stdout discarded),
@@ -412,10 +414,12 @@ int main(int argc, char **argv)
     fflush(stdout);
     if (!free_at_end) exit(0);   /* --end exit: a host that leaves without terminating or freeing */
 
+    const double end0 = now();
     check(&planner, planner.terminate(planner.c), "fmi2Terminate");
     check(&plant, plant.terminate(plant.c), "fmi2Terminate");
     planner.free_instance(planner.c);
     plant.free_instance(plant.c);
+    if (timing) printf("# terminate_free_s=%.9e\n", now() - end0);   /* a plan in flight is cancelled and waited for */
     if (dlclose(planner.lib) || dlclose(plant.lib)) die(2, "dlclose failed: %s", dlerror());
     free(planner.xml);
     free(plant.xml);
