@@ -14,7 +14,8 @@ braking stage starts at once), else the run fails.
 Since issue 11 the FMU plans the shaping stage on a background thread while the braking stage runs:
 the e-stop point no longer plans (unless t_d = 0), and the loop here runs as fast as it can, so the
 point that first needs the plan waits for the rest of it: "worst point during the stop" is that wait
-(a real-time host, which gives the planner the braking stage's wall time, is benchmarks/realtime_loop.py).
+(a real-time host, which gives the planner the braking stage's wall time, is benchmarks/realtime_loop.py;
+the same in a plain-C host, timed from C, benchmarks/chost_latency.py).
 
   .venv/bin/python benchmarks/estop_latency.py [--rigs 200] [--out benchmarks/results/estop_latency.json]
 
