@@ -6,7 +6,9 @@
  * logging (errors always, the rest when logging is on and its category enabled), calling the Python
  * runtime (resources/cranebrake_fmu, loaded per resource folder under a unique module name by the
  * bootstrap below; fmi2_runtime.Runtime / fmi3_runtime.Runtime on the Python side) with the GIL taken
- * per call, and pinning the library against dlclose.  Status numbers are those fmi2Status and
+ * per call, pinning the library against dlclose, and (when it started the interpreter) running Python's
+ * exit functions at exit(), so the planner's background thread stops before the process's libraries
+ * are finalized under it.  Status numbers are those fmi2Status and
  * fmi3Status share (OK 0, Warning 1, Discard 2, Error 3, Fatal 4); value kinds are the neutral types of
  * fmu_src/fmi_table.py (Float64 0, Int32 1, Boolean 2).
  */
