@@ -11,7 +11,7 @@ feasible set of T is not an interval (the singular times of eqs. 17, 25 cut it).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.optimize import brentq, linprog
@@ -51,6 +51,7 @@ class Check:
     t_beyond: np.ndarray  # times of every local maximum of x_p or u beyond X
     rear_over: float = 0.0   # m: how far trolley or payload pass the rear limit (≤ 0: held)
     t_rear: float = 0.0
+    peaks: tuple = ()        # (x, t) of every candidate maximum of x_p and u (extrema.position_peaks)
 
 
 @dataclass(frozen=True)
@@ -108,6 +109,7 @@ class Shaping:
     feasible: bool
     reason: str = ""
     note: str = ""
+    margin: float = math.inf  # the margin LP's exact value at p (`margin=True` solves; math.inf otherwise)
 
 
 class ShapingProblem:
@@ -119,23 +121,27 @@ class ShapingProblem:
         self.family, self.n, self.cycle = family, n, cycle
         self.robust = robust  # a robust.RobustBand, or None
         self._hints = (np.zeros(0), np.zeros(0))  # shaping-time fractions worth constraining (warm start)
-        self._lp_bases = {}  # recent LPs' optimal bases, by T, as (limits, time fractions) of their rows
+        self._lp_bases = {}  # recent LPs' optimal bases, by (margin LP?, T), as (limits, time fractions) of their rows
+        self.margin_scale = 1.0 / rig.omega ** 2  # s²: metres of position limit per m/s² of margin (margin LP)
+        self._a_eff = rig.a_max * (1.0 - ACCEL_MARGIN)
         self._relaxed = (None,)  # (T, p, peak, why) of the last relaxed LP, reused by a full solve at that T
 
     # -- one shaping time ---------------------------------------------------------------------------
-    def solve(self, T: float, relaxed: bool = False, decide: bool = False) -> Shaping:
+    def solve(self, T: float, relaxed: bool = False, decide: bool = False, margin: bool = False) -> Shaping:
         """The inputs with the smallest peak |u''| that meet the end conditions and position limits at T.
 
         `relaxed` imposes the limits on the initial grid only: one LP, a necessary condition (used to skip
         shaping times quickly in the scan). `decide` stops the exchange as soon as feasibility is certain
         and the peak known well enough for the shortest-time search (`_decided`); the inputs then meet
-        every limit but their peak may not be the smallest."""
+        every limit but their peak may not be the smallest. `margin` solves the margin LP instead (`_lp`):
+        its value g(T) (Shaping.margin) is continuous in T and ≤ a_max (1 - ACCEL_MARGIN) exactly where T is
+        feasible, so the shortest-time search can use a root finder on it (`_bisect`)."""
         basis = self.family.basis(T, self.n, self.cycle)
         A = condition_matrix(basis, self.rig)
         b = condition_rhs(self.start, self.rig)
         if self.n == 3 and self.robust is None:
             return self._direct(T, basis, A, b)
-        return self._linear_program(T, basis, A, b, rounds=1 if relaxed else 12, decide=decide)
+        return self._linear_program(T, basis, A, b, rounds=1 if relaxed else 12, decide=decide, margin=margin)
 
     def _direct(self, T, basis, A, b) -> Shaping:
         if abs(np.linalg.det(A)) < 1e-13 * np.prod(np.linalg.norm(A, axis=0)):
@@ -143,7 +149,7 @@ class ShapingProblem:
         p = np.linalg.solve(A, b)
         return self._judge(T, basis, p, self._check(basis, p))
 
-    def _linear_program(self, T, basis, A, b, rounds: int, decide: bool = False) -> Shaping:
+    def _linear_program(self, T, basis, A, b, rounds: int, decide: bool = False, margin: bool = False) -> Shaping:
         pos_t, acc_t, exact_acc = self._initial_grids(T, basis)
         pos_t = np.union1d(pos_t, self._hints[0] * T)
         if not exact_acc:  # (exact rows, one per constant piece: more times would only repeat them)
@@ -151,11 +157,13 @@ class ShapingProblem:
         spacing = T / ACC_INTERVALS
         band = self.robust.rows(basis) if self.robust is not None else None
         relaxed, self._relaxed = self._relaxed, (None,)
+        a_eff = self.rig.a_max * (1.0 - ACCEL_MARGIN)
+        shift = self.margin_scale if margin else 0.0
         for exchange_round in range(rounds):
-            if exchange_round == 0 and relaxed[0] == T:  # the scan's relaxed LP at this T: the same first LP
+            if exchange_round == 0 and relaxed[0] == T and not margin:  # the scan's relaxed LP at this T
                 p, lp_peak, failure = relaxed[1:]
             else:
-                p, lp_peak, failure = self._lp(basis, A, b, pos_t, acc_t, band)
+                p, lp_peak, failure = self._lp(basis, A, b, pos_t, acc_t, band, shift)
             if p is None:
                 return Shaping(T, basis, None, math.inf, False, failure)
             if rounds == 1:
@@ -163,12 +171,14 @@ class ShapingProblem:
                 ok = lp_peak <= self.rig.a_max * (1.0 - ACCEL_MARGIN)
                 return Shaping(T, basis, p, lp_peak, ok, "" if ok else f"peak acceleration {lp_peak:.4g} m/s² "
                                f"exceeds a_max = {self.rig.a_max:g} m/s² on the grid")
-            check = self._check(basis, p)
-            if decide and self._decided(T, basis, p, check, lp_peak):
+            lift = shift * (lp_peak - a_eff)  # the margin LP's limits are X + lift (s/T)², -R - lift (s/T)²
+            check = self._check(basis, p, lift / T ** 2)
+            if decide and self._decided(T, basis, p, check, lp_peak, shift):
                 break
             accel_ok = exact_acc or check.peak <= lp_peak * (1 + EXCHANGE_TOL) + 1e-13
-            if accel_ok and check.overshoot <= POSITION_TOL and check.speed_over <= 1e-12 \
-                    and check.rear_over <= POSITION_TOL:
+            over, rear_over = (check.overshoot, check.rear_over) if not margin else \
+                _moved_overshoots(check, self.limit, lift / T ** 2)
+            if accel_ok and over <= POSITION_TOL and check.speed_over <= 1e-12 and rear_over <= POSITION_TOL:
                 break
             if check.rear_over > POSITION_TOL:
                 pos_t = np.union1d(pos_t, [check.t_rear])
@@ -181,7 +191,8 @@ class ShapingProblem:
                 acc_t = np.union1d(acc_t, np.clip(near.ravel(), 0.0, T))
         # the extra points found here are good starting points at nearby shaping times (warm start)
         self._hints = (pos_t[-64:] / T, np.append(check.t_accel_extrema, acc_t[-32:]) / T)
-        return self._judge(T, basis, p, check)
+        judged = self._judge(T, basis, p, check)
+        return replace(judged, margin=self._margin(check, shift, T)) if margin else judged
 
     def _initial_grids(self, T: float, basis: Basis):
         """Where the LP first imposes the limits: positions at 48 points per swing period (on every segment,
@@ -199,19 +210,37 @@ class ShapingProblem:
             return pos_t, basis.breaks[:-1], True
         return pos_t, np.linspace(0.0, T, ACC_INTERVALS + 1), False
 
-    def _decided(self, T, basis, p, check: "Check", lp_peak: float) -> bool:
-        """Feasibility at T is certain and the peak known to 10 % of its distance from a_max: the LP's
-        peak (a lower bound of the smallest) exceeds a_max, or the exact check of p meets every limit."""
+    def _decided(self, T, basis, p, check: "Check", lp_peak: float, shift: float = 0.0) -> bool:
+        """Feasibility at T is certain and the LP's value (the peak; the margin with `shift`) known to 10 %
+        of its distance from a_max: the LP's value (a lower bound of the exact one) exceeds a_max, or the
+        exact check of p meets every limit."""
         a_eff = self.rig.a_max * (1.0 - ACCEL_MARGIN)
-        gap = check.peak - lp_peak  # the smallest peak lies in [lp_peak, check.peak]
+        exact = self._margin(check, shift, T)
+        gap = exact - lp_peak  # the exact value lies in [lp_peak, exact]
         if lp_peak > a_eff:
             return gap <= 0.1 * (lp_peak - a_eff)
-        return self._judge(T, basis, p, check).feasible and gap <= 0.1 * (a_eff - check.peak)
+        return self._judge(T, basis, p, check).feasible and gap <= 0.1 * (a_eff - exact)
 
-    def _limit_rows(self, basis: Basis, pos_t, acc_t, band) -> list[LimitRows]:
+    def _margin(self, check: "Check", shift: float, T: float) -> float:
+        """The margin LP's objective at the checked inputs: the smallest t with |u''| ≤ t, the candidate
+        maxima within X + POSITION_TOL + shift (t - a_eff) (s/T)² and the rearmost point within
+        -R - POSITION_TOL - shift (t - a_eff) (s/T)² (so that it changes sign where `_judge` does);
+        the peak when shift = 0. (Points at s < T/64, where x_p ≈ X whatever the inputs, do not count.)"""
+        if not shift:
+            return check.peak
+        early = T / 64  # (x - X) / s² near s = 0 is rounding over almost nothing
+        ratios = [(x - self.limit - POSITION_TOL) / (shift * (t / T) ** 2) for x, t in check.peaks if t > early]
+        if self.rig.rear_limit is not None and check.t_rear > early:
+            ratios.append((check.rear_over - POSITION_TOL) / (shift * (check.t_rear / T) ** 2))
+        return max([check.peak] + [self._a_eff + r for r in ratios])
+
+    def _limit_rows(self, basis: Basis, pos_t, acc_t, band, shift: float = 0.0) -> list[LimitRows]:
         """Every limit of the shaping LP in the unknowns [p, t], as named blocks of rows G [p, t] ≤ h — the
         one place the LP's rows are assembled (a new limit is a new block): |u''(s_i)| ≤ t at `acc_t`,
         x_p(s_i) ≤ X and u(s_i) ≤ X at `pos_t`, the robust band, |u'(s_i)| ≤ v_max, and t ≥ 0.
+        With `shift` > 0 (the margin LP) the position limits move with t: x ≤ X + shift (t - a_eff) (s/T)²,
+        and -x ≤ R + shift (t - a_eff) (s/T)² for the rear limit: continuous in T and t, and no move at s = 0,
+        where x_p = X whatever the inputs.
         Positions and speeds are the free response from the start state plus the basis functions' responses
         from rest (superposition, `unit_responses`)."""
         rig, n, T = self.rig, basis.size, float(basis.breaks[-1])
@@ -223,14 +252,16 @@ class ShapingProblem:
         acc = basis.values(acc_t)
         keys_acc, keys_pos = acc_t / T, pos_t / T
 
-        def rows(G, last=0.0):  # [G, last]: the peak t enters only the |u''| rows
+        def rows(G, last=0.0):  # [G, last]: the peak t enters the |u''| rows (and the shifted positions)
             return np.column_stack((G, np.full(len(G), last)))
 
+        shift = shift * keys_pos ** 2  # per position row; the margin LP's rows: G p - shift t ≤ h + lift
+        lift = -shift * self._a_eff
         blocks = [LimitRows("peak+", rows(acc, -1.0), np.zeros(len(acc_t)), keys_acc),
                   LimitRows("peak-", rows(-acc, -1.0), np.zeros(len(acc_t)), keys_acc),
-                  LimitRows("payload", rows(position - rig.length * theta),
-                            self.limit - (free_u - rig.length * free_theta), keys_pos),
-                  LimitRows("trolley", rows(position), self.limit - free_u, keys_pos)]
+                  LimitRows("payload", rows(position - rig.length * theta, -shift),
+                            self.limit - (free_u - rig.length * free_theta) + lift, keys_pos),
+                  LimitRows("trolley", rows(position, -shift), self.limit - free_u + lift, keys_pos)]
         if band is not None:  # robust rows: |residual| bounded over the length band
             blocks.append(LimitRows("band", rows(band[0]), band[1], np.arange(len(band[1]), dtype=float)))
         if rig.v_max is not None:
@@ -238,26 +269,30 @@ class ShapingProblem:
                        LimitRows("speed-", rows(-velocity), np.full(len(pos_t), rig.v_max + start.v), keys_pos)]
         if rig.rear_limit is not None:
             blocks += _rear_rows(rig.rear_limit, rows(position - rig.length * theta), free_u - rig.length * free_theta,
-                                 rows(position), free_u, keys_pos)
+                                 rows(position), free_u, keys_pos, shift, lift)
         blocks.append(LimitRows("peak >= 0", -np.eye(1, n + 1, n), np.zeros(1), np.zeros(1)))
         return blocks
 
-    def _lp(self, basis: Basis, A, b, pos_t, acc_t, band):
+    def _lp(self, basis: Basis, A, b, pos_t, acc_t, band, shift: float = 0.0):
         """min t s.t. A p = b and the `_limit_rows` → (p, t, why): the dense dual simplex, warm-started from
-        the previous LP's basis (rows matched by limit and time fraction); scipy's HiGHS when it fails."""
+        the previous LP's basis (rows matched by limit and time fraction); scipy's HiGHS when it fails.
+        With `shift` > 0 this is the margin LP: the position limits move by shift (t - a_eff), so t is
+        continuous in T, always finite without other limits, and ≤ a_eff exactly when the LP at a_eff is
+        feasible."""
         n = basis.size
-        blocks = self._limit_rows(basis, pos_t, acc_t, band)
+        blocks = self._limit_rows(basis, pos_t, acc_t, band, shift)
         G, h = np.vstack([blk.G for blk in blocks]), np.concatenate([blk.h for blk in blocks])
         cost = np.eye(1, n + 1, n)[0]
         A_eq = np.hstack((A, np.zeros((3, 1))))
         T = float(basis.breaks[-1])
-        recent = sorted(self._lp_bases, key=lambda t: abs(t - T))  # warm start: the nearest shaping times first
-        candidates = (rows for rows in (_match_rows(blocks, self._lp_bases[t]) for t in recent) if rows)  # lazily
+        mode = bool(shift)  # the margin LP's bases warm-start margin LPs only
+        recent = sorted((t for m, t in self._lp_bases if m == mode), key=lambda t: abs(t - T))  # nearest T first
+        candidates = (rows for rows in (_match_rows(blocks, self._lp_bases[mode, t]) for t in recent) if rows)
         sol = dense_lp.solve(cost, G, h, A_eq, b, bases=candidates) if n <= DENSE_MAX_INPUTS else None
         if sol is not None and sol.status == dense_lp.OPTIMAL:
             keys = _row_keys(blocks, sol.basis)
             if keys:
-                self._lp_bases[T] = keys
+                self._lp_bases[mode, T] = keys
                 while len(self._lp_bases) > WARM_BASES:
                     del self._lp_bases[next(iter(self._lp_bases))]  # the oldest
             x = sol.x
@@ -279,14 +314,15 @@ class ShapingProblem:
         return ("no inputs keep the trolley and payload within the safety limit"
                 + (" and the residual swing within the length band" if band is not None else ""))
 
-    def _check(self, basis: Basis, p) -> "Check":
-        """The exact extrema of the shaping stage under inputs p, against the limits."""
+    def _check(self, basis: Basis, p, lift: float = 0.0) -> "Check":
+        """The exact extrema of the shaping stage under inputs p, against the limits; `t_beyond` lists the
+        local maxima beyond X + lift s² (the margin LP's moved limit)."""
         response = PiecewiseInput(basis.breaks, basis.command(p), self.rig.omega, self.rig.length, self.start)
         peak, t_peak, t_extrema = extrema.peak_and_extrema_of_acceleration(response)
         (xp, t_xp), payload = extrema.position_peaks(response, self.rig.period, "payload")
         (xu, t_xu), trolley = extrema.position_peaks(response, self.rig.period, "trolley")
         over, t_over = (xp, t_xp) if xp >= xu else (xu, t_xu)
-        beyond = np.array([t for x, t in payload + trolley if x > self.limit + POSITION_TOL])
+        beyond = np.array([t for x, t in payload + trolley if x > self.limit + lift * t * t + POSITION_TOL])
         speed_over, t_speed = 0.0, 0.0
         if self.rig.v_max is not None:
             speed, t_speed = extrema.peak_speed(response)
@@ -294,7 +330,7 @@ class ShapingProblem:
         band = self.robust.worst_ratio(basis, p) if self.robust is not None else 0.0
         rear_over, t_rear = rear_overshoot(self.rig, response)
         return Check(peak, t_peak, over - self.limit, t_over, speed_over, t_speed, band,
-                     np.append(t_extrema, t_peak), beyond, rear_over, t_rear)
+                     np.append(t_extrema, t_peak), beyond, rear_over, t_rear, tuple(payload + trolley))
 
     def _judge(self, T, basis, p, check: "Check") -> Shaping:
         a = self.rig.a_max
@@ -375,8 +411,10 @@ class ShapingProblem:
 
     def _bisect(self, lo_trial: Shaping, hi_trial: Shaping, unit: float | None) -> Shaping:
         """The feasibility boundary inside (lo, hi] (an infeasible and a feasible trial): integer bisection
-        on a cycle grid, else Brent's method on peak(T) - a_max (the peak is continuous where only the
-        acceleration limit binds; a trial that breaks another limit counts as too short)."""
+        on a cycle grid, else Brent's method on the margin g(T) - a_eff (`solve(margin=True)`), which is
+        continuous in T also where the safety limit binds and changes sign exactly at the boundary (the
+        plain peak jumps there). The margin trial at the shortest feasible T found is returned: its inputs
+        meet every limit (exact check), and near the boundary they are close to the smallest-peak ones."""
         best, lo = hi_trial, lo_trial.T
         if unit:
             k_lo, k_hi = int(round(lo / unit)), int(round(hi_trial.T / unit))
@@ -388,41 +426,45 @@ class ShapingProblem:
         a_eff = self.rig.a_max * (1.0 - ACCEL_MARGIN)
         known = {}
 
-        def value(trial: Shaping) -> float:
-            if trial.feasible or trial.reason.startswith("peak acceleration"):
-                return trial.peak - a_eff
-            return a_eff
-
-        def excess(T: float) -> float:
+        def excess(T: float) -> float:  # g(T) - a_eff, its sign that of the exact verdict (≤ 0 ⟺ feasible)
             nonlocal best
             if T not in known:
-                trial = self.solve(T, decide=True)
+                trial = self.solve(T, decide=True, margin=True)
                 if trial.feasible and trial.T < best.T:
                     best = trial
-                known[T] = value(trial)
+                value = trial.margin - a_eff if math.isfinite(trial.margin) else a_eff
+                known[T] = min(value, -1e-300) if trial.feasible else max(value, 1e-300)
             return known[T]
 
-        # the scan's trials decide both ends already (a relaxed LP's peak is a lower bound of the smallest)
-        f_lo = known[lo] = value(lo_trial)
-        f_hi = known[hi_trial.T] = value(hi_trial)
-        if f_lo > 0.0 >= f_hi:
-            brentq(excess, lo, hi_trial.T, xtol=SHAPING_TIME_TOL, rtol=1e-12, maxiter=200)
-            return best
-        hi = best.T  # no usable sign change (a warm-started re-solve moved an end): plain bisection
-        while hi - lo > SHAPING_TIME_TOL * max(1.0, hi):
-            mid = 0.5 * (lo + hi)
-            if excess(mid) <= 0.0:  # ⟺ feasible
-                hi = mid
-            else:
-                lo = mid
+        hi = hi_trial.T
+        if excess(lo) > 0.0 >= excess(hi):
+            brentq(excess, lo, hi, xtol=SHAPING_TIME_TOL, rtol=1e-12, maxiter=200)
+        else:  # no usable sign change (rounding at an end): plain bisection
+            hi = best.T
+            while hi - lo > SHAPING_TIME_TOL * max(1.0, hi):
+                mid = 0.5 * (lo + hi)
+                if excess(mid) <= 0.0:  # ⟺ feasible
+                    hi = mid
+                else:
+                    lo = mid
         return best
 
 
-def _rear_rows(rear: float, payload_rows, free_payload, trolley_rows, free_trolley, keys) -> list[LimitRows]:
+def _moved_overshoots(check: Check, limit: float, lift: float) -> tuple[float, float]:
+    """How far the candidate maxima pass X + lift s², and the rearmost point -R - lift s² (the margin LP's
+    limits; `Check.overshoot`, `Check.rear_over` for lift = 0)."""
+    over = max([x - limit - lift * t * t for x, t in check.peaks], default=-math.inf)
+    return over, check.rear_over - lift * check.t_rear ** 2
+
+
+def _rear_rows(rear: float, payload_rows, free_payload, trolley_rows, free_trolley, keys, shift=0.0,
+               lift=0.0) -> list[LimitRows]:
     """LP rows of the rear limit: -x_p(s_i) ≤ R and -u(s_i) ≤ R on the position grid (`payload_rows`,
-    `trolley_rows`: the [p, t] rows of x_p and u; `free_*`: their free responses)."""
-    return [LimitRows("rear payload", -payload_rows, rear + free_payload, keys),
-            LimitRows("rear trolley", -trolley_rows, rear + free_trolley, keys)]
+    `trolley_rows`: the [p, t] rows of x_p and u, t-column 0; `free_*`: their free responses); the margin
+    LP's (shift > 0): -x - shift t ≤ R + lift."""
+    moved = np.outer(np.broadcast_to(shift, len(keys)), np.eye(1, payload_rows.shape[1], payload_rows.shape[1] - 1))
+    return [LimitRows("rear payload", -payload_rows - moved, rear + free_payload + lift, keys),
+            LimitRows("rear trolley", -trolley_rows - moved, rear + free_trolley + lift, keys)]
 
 
 def rear_overshoot(rig: Rig, response: PiecewiseInput) -> tuple[float, float]:
