@@ -19,6 +19,14 @@ Targets: closed-form p99 ≤ 1 ms (issue 2); shortest-time p99 ≤ 20 ms (issue 
 
   .venv/bin/python benchmarks/plan_latency.py [--rigs 1000] [--out benchmarks/results/plan_latency.json]
                                               [--families closed-form,shortest | FAMILY,...] [--jobs 1]
+                                              [--baseline REV [--chunk 50]]
+
+With --baseline REV (a git revision, e.g. HEAD~3 or main) the same rigs are also timed on REV's cranebrake/
+(exported with `git archive` into a temporary directory), in the same run: two worker processes, one per
+code version, take turns on chunks of --chunk rigs (the order alternating per chunk), so that both see the
+same machine state; only one of them runs at a time. The JSON then holds "baseline" (REV's statistics
+per family) and "ratios" (this code / REV for p50, p99 and max, wall and CPU time), and, per family,
+"max_shaping_time_change_s" and the counts of changed feasibility between the two versions.
 
 With --jobs > 1 the (family, rig) calls are spread over worker processes (one call at a time per
 process); each call is still timed on its own, but concurrent processes share caches and memory
@@ -66,6 +74,9 @@ def parse_args(argv=None):
     p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
     p.add_argument("--warmup", type=int, default=3, help="warm-up rigs per family (default 3)")
     p.add_argument("--slowest", type=int, default=5, help="slowest cases kept per family (default 5)")
+    p.add_argument("--baseline", default=None,
+                   help="git revision to time on the same rigs in the same run, alternating chunks (default none)")
+    p.add_argument("--chunk", type=int, default=50, help="rigs per chunk with --baseline (default 50)")
     args = p.parse_args(argv)
     chosen = []
     for item in (s.strip() for s in args.families.split(",") if s.strip()):
@@ -76,8 +87,10 @@ def parse_args(argv=None):
             if name not in chosen:
                 chosen.append(name)
     args.family_names = chosen
-    if args.rigs < 1 or args.jobs < 1:
-        p.error("--rigs and --jobs must be ≥ 1")
+    if args.rigs < 1 or args.jobs < 1 or args.chunk < 1:
+        p.error("--rigs, --jobs and --chunk must be ≥ 1")
+    if args.baseline is not None and args.jobs != 1:
+        p.error("--baseline runs one process at a time; it needs --jobs 1")
     return args
 
 
@@ -89,7 +102,7 @@ def make_rigs(n: int, seed: int):
 
 
 def time_one(task):
-    """(family name, rig index, (L, v, a)) -> (name, index, wall s, feasible, reason, process CPU s)."""
+    """(family name, rig index, (L, v, a)) -> (name, index, wall s, feasible, reason, process CPU s, shaping T)."""
     from cranebrake import EStopState, Rig, plan_stop
     name, index, (length, speed, a_max) = task
     family, n, fixed = FAMILIES[name]
@@ -98,7 +111,50 @@ def time_one(task):
     c0, t0 = time.process_time(), time.perf_counter()
     plan = plan_stop(rig, state, family, n, shaping_time=T)
     dt, dc = time.perf_counter() - t0, time.process_time() - c0
-    return name, index, dt, bool(plan.feasible), plan.reason or "", dc
+    shaping = plan.shaping_time if plan.feasible else None
+    return name, index, dt, bool(plan.feasible), plan.reason or "", dc, shaping
+
+
+def time_chunk(tasks):
+    return [time_one(task) for task in tasks]
+
+
+def _baseline_init(source_dir, names, rigs_per_family, seed):
+    """Worker of the baseline code: its cranebrake/ first on sys.path, then the same warm-up."""
+    sys.path.insert(0, source_dir)
+    import cranebrake
+    if not Path(cranebrake.__file__).resolve().is_relative_to(Path(source_dir).resolve()):
+        raise RuntimeError(f"baseline worker imported {cranebrake.__file__}, not the copy in {source_dir}")
+    warm_up(names, rigs_per_family, seed)
+
+
+def export_revision(rev: str, into: Path) -> str:
+    """`git archive` of REV's cranebrake/ into the directory `into`; returns the full commit hash."""
+    commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--verify", rev + "^{commit}"],
+                            capture_output=True, text=True)
+    if commit.returncode != 0:
+        raise SystemExit(f"--baseline: unknown git revision {rev!r}: {commit.stderr.strip()}")
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", commit.stdout.strip(), "cranebrake"],
+                             capture_output=True, check=True)
+    subprocess.run(["tar", "-x", "-C", str(into)], input=archive.stdout, check=True)
+    return commit.stdout.strip()
+
+
+def run_with_baseline(args, tasks, bar, into: Path):
+    """(results of this code, results of the baseline), timed in alternating chunks by two processes."""
+    import multiprocessing as mp
+    ctx = mp.get_context("spawn")
+    names, per_chunk = args.family_names, args.chunk * len(args.family_names)
+    chunks = [tasks[i:i + per_chunk] for i in range(0, len(tasks), per_chunk)]
+    mine, theirs = [], []
+    with ctx.Pool(1, initializer=_worker_init, initargs=(names, args.warmup, args.seed)) as current, \
+            ctx.Pool(1, initializer=_baseline_init, initargs=(str(into), names, args.warmup, args.seed)) as base:
+        for k, chunk in enumerate(chunks):
+            order = [(current, mine), (base, theirs)]
+            for pool, out in (order if k % 2 == 0 else order[::-1]):
+                out += pool.apply(time_chunk, (chunk,))
+                bar.update(len(chunk))
+    return mine, theirs
 
 
 def warm_up(names, rigs_per_family: int, seed: int):
@@ -178,6 +234,48 @@ def stats(times, feasible, cpu=None) -> dict:
     }
 
 
+def family_stats(names, results, rigs, slowest: int) -> dict:
+    """Per family: the latency statistics, slowest cases, infeasible reasons and raw timings."""
+    out = {}
+    by_name = {name: [r for r in results if r[0] == name] for name in names}
+    for name, rows in by_name.items():
+        family, n, fixed = FAMILIES[name]
+        entry = stats([r[2] for r in rows], [r[3] for r in rows], [r[5] for r in rows])
+        entry.update(family=family, inputs=n,
+                     shaping_time=f"{SHAPING_PERIODS} swing periods" if fixed else "shortest feasible")
+        slow = sorted(rows, key=lambda r: -r[2])[:slowest]
+        entry["slowest"] = [{"rig_index": r[1], "length": rigs[r[1]][0], "speed": rigs[r[1]][1],
+                             "a_max": rigs[r[1]][2], "seconds": r[2], "cpu_seconds": r[5], "feasible": r[3],
+                             "reason": r[4] or None} for r in slow]
+        reasons = {}
+        for r in rows:
+            if not r[3]:
+                key = re.sub(r"[-+]?\d[\d.e+-]*", "#", r[4])
+                reasons[key] = reasons.get(key, 0) + 1
+        entry["infeasible_reasons"] = dict(sorted(reasons.items(), key=lambda kv: -kv[1]))
+        ordered = sorted(rows, key=lambda r: r[1])
+        entry["raw"] = {"rig_index": [r[1] for r in ordered], "wall_s": [r[2] for r in ordered],
+                        "cpu_s": [r[5] for r in ordered], "feasible": [r[3] for r in ordered],
+                        "shaping_time_s": [r[6] for r in ordered]}
+        out[name] = entry
+    return out
+
+
+def compare(out: dict, base: dict) -> dict:
+    """This code / baseline per family (latency ratios) and how the results moved."""
+    ratios = {}
+    for name, e in out.items():
+        b = base[name]
+        mine, theirs = e["raw"]["shaping_time_s"], b["raw"]["shaping_time_s"]
+        moved = [abs(x - y) for x, y in zip(mine, theirs) if x is not None and y is not None]
+        ratios[name] = {**{k: e[k] / b[k] for k in ("p50_s", "p99_s", "max_s", "cpu_p50_s", "cpu_p99_s")},
+                        "max_shaping_time_change_s": max(moved, default=0.0),
+                        "shaping_time_changes_above_1e-10_s": sum(d > 1e-10 for d in moved),
+                        "feasible_here_only": sum(x is not None and y is None for x, y in zip(mine, theirs)),
+                        "feasible_in_baseline_only": sum(x is None and y is not None for x, y in zip(mine, theirs))}
+    return ratios
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
     if args.jobs > 1:  # keep each worker single-threaded so that jobs do not oversubscribe the cores
@@ -192,9 +290,15 @@ def main(argv=None) -> int:
     code_start = git_state()  # before the first import of cranebrake: the code the timings are of
     started = _dt.datetime.now(_dt.timezone.utc)
     wall0 = time.perf_counter()
-    results = []
-    bar = tqdm(total=len(tasks), desc="plan_stop", unit="plan", file=sys.stderr, smoothing=0.05)
-    if args.jobs == 1:
+    results, baseline = [], None
+    bar = tqdm(total=len(tasks) * (2 if args.baseline else 1), desc="plan_stop", unit="plan", file=sys.stderr,
+               smoothing=0.05)
+    if args.baseline:
+        import tempfile
+        with tempfile.TemporaryDirectory(prefix="plan_latency_baseline_") as tmp:
+            baseline_commit = export_revision(args.baseline, Path(tmp))
+            results, baseline_results = run_with_baseline(args, tasks, bar, Path(tmp))
+    elif args.jobs == 1:
         warm_up(names, args.warmup, args.seed)
         for task in tasks:
             results.append(time_one(task))
@@ -209,27 +313,12 @@ def main(argv=None) -> int:
     bar.close()
     wall = time.perf_counter() - wall0
 
-    out = {}
+    out = family_stats(names, results, rigs, args.slowest)
     by_name = {name: [r for r in results if r[0] == name] for name in names}
-    for name, rows in by_name.items():
-        family, n, fixed = FAMILIES[name]
-        entry = stats([r[2] for r in rows], [r[3] for r in rows], [r[5] for r in rows])
-        entry.update(family=family, inputs=n,
-                     shaping_time=f"{SHAPING_PERIODS} swing periods" if fixed else "shortest feasible")
-        slow = sorted(rows, key=lambda r: -r[2])[: args.slowest]
-        entry["slowest"] = [{"rig_index": r[1], "length": rigs[r[1]][0], "speed": rigs[r[1]][1],
-                             "a_max": rigs[r[1]][2], "seconds": r[2], "cpu_seconds": r[5], "feasible": r[3],
-                             "reason": r[4] or None} for r in slow]
-        reasons = {}
-        for r in rows:
-            if not r[3]:
-                key = re.sub(r"[-+]?\d[\d.e+-]*", "#", r[4])
-                reasons[key] = reasons.get(key, 0) + 1
-        entry["infeasible_reasons"] = dict(sorted(reasons.items(), key=lambda kv: -kv[1]))
-        ordered = sorted(rows, key=lambda r: r[1])
-        entry["raw"] = {"rig_index": [r[1] for r in ordered], "wall_s": [r[2] for r in ordered],
-                        "cpu_s": [r[5] for r in ordered], "feasible": [r[3] for r in ordered]}
-        out[name] = entry
+    if args.baseline:
+        base = family_stats(names, baseline_results, rigs, args.slowest)
+        baseline = {"revision": args.baseline, "commit": baseline_commit, "families": base,
+                    "ratios": compare(out, base)}
     groups = {}
     for group, target in GROUPS.items():
         rows = [r for name in names if name.startswith(group + ":") for r in by_name[name]]
@@ -257,12 +346,21 @@ def main(argv=None) -> int:
         "wall_time_s": wall,
         "date": started.isoformat(timespec="seconds"),
         "command": " ".join([Path(sys.executable).name, *sys.argv]),
+        **({"baseline": baseline} if baseline else {}),
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(document, indent=2) + "\n")
     for name, e in out.items():
         print(f"{name:22s} p50 {e['p50_s'] * 1e3:9.3f} ms  p99 {e['p99_s'] * 1e3:9.3f} ms  "
               f"max {e['max_s'] * 1e3:9.3f} ms  cpu p99 {e['cpu_p99_s'] * 1e3:9.3f} ms  feasible {e['feasible_fraction']:.3f}  n {e['n']}")
+    if baseline:
+        print(f"baseline {args.baseline} ({baseline['commit'][:7]}):")
+        for name, e in baseline["families"].items():
+            q = baseline["ratios"][name]
+            print(f"{name:22s} p50 {e['p50_s'] * 1e3:9.3f} ms  p99 {e['p99_s'] * 1e3:9.3f} ms  "
+                  f"max {e['max_s'] * 1e3:9.3f} ms  cpu p99 {e['cpu_p99_s'] * 1e3:9.3f} ms  | this/baseline: "
+                  f"p50 {q['p50_s']:.2f} p99 {q['p99_s']:.2f} cpu p50 {q['cpu_p50_s']:.2f} cpu p99 "
+                  f"{q['cpu_p99_s']:.2f}; max |ΔT| {q['max_shaping_time_change_s']:.2g} s")
     for group, g in groups.items():
         print(f"{group:22s} pooled p99 {g['p99_s'] * 1e3:.3f} ms (target {g['p99_target_s'] * 1e3:g} ms): "
               f"{'meets' if g['pooled_p99_meets_target'] else 'MISSES'}; every family: "

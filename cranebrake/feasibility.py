@@ -219,6 +219,8 @@ class ShapingProblem:
         gap = exact - lp_peak  # the exact value lies in [lp_peak, exact]
         if lp_peak > a_eff:
             return gap <= 0.1 * (lp_peak - a_eff)
+        if shift and exact - lp_peak <= 2 * EXCHANGE_TOL * a_eff and exact - a_eff <= EXCHANGE_TOL * a_eff:
+            return True  # a margin trial with both bounds within the exchange's tolerance of a_eff: p decides
         return self._judge(T, basis, p, check).feasible and gap <= 0.1 * (a_eff - exact)
 
     def _margin(self, check: "Check", shift: float, T: float) -> float:
@@ -396,8 +398,8 @@ class ShapingProblem:
         previous, tried, min_peak, breaches = None, 0, math.inf, 0
         while T <= end:
             trial = self.solve(T, relaxed=True)
-            if trial.feasible:
-                trial = self.solve(T, decide=True)
+            if trial.feasible:  # after an infeasible point the bracket's end: the margin for `_bisect`
+                trial = self.solve(T, decide=True, margin=previous is not None)
             if progress:
                 progress(T)
             if trial.feasible:
@@ -437,6 +439,12 @@ class ShapingProblem:
             return known[T]
 
         hi = hi_trial.T
+        if math.isfinite(hi_trial.margin):  # the scan's margin trial at hi
+            known[hi] = min(hi_trial.margin - a_eff, -1e-300)
+        if math.isfinite(lo_trial.margin):  # an infeasible margin trial of the scan
+            known[lo] = max(lo_trial.margin - a_eff, 1e-300)
+        elif math.isfinite(lo_trial.peak) and lo_trial.peak > a_eff:  # the scan's relaxed peak: ≥ g(lo) > a_eff,
+            known[lo] = lo_trial.peak - a_eff                      # equal where the positions do not bind
         if excess(lo) > 0.0 >= excess(hi):
             brentq(excess, lo, hi, xtol=SHAPING_TIME_TOL, rtol=1e-12, maxiter=200)
         else:  # no usable sign change (rounding at an end): plain bisection
