@@ -5,8 +5,11 @@ For a fixed shaping time T every limit is linear in the family's inputs p:
 N = 3 is solved directly from the 3×3 conditions (eqs. 16, 24); N > 3 is a linear program (dense_lp.py; HiGHS as fallback)
 that minimises the peak |u''| (the free inputs of eqs. 14-15, 23). Limits are imposed on a grid and the
 solution is checked against the exact extrema; points that violate are added and the LP re-solved.
-The shortest feasible T is found by scanning upward and bisecting inside the first bracket, since the
-feasible set of T is not an interval (the singular times of eqs. 17, 25 cut it).
+The shortest feasible T is found by scanning upward and closing the first infeasible → feasible bracket,
+since the feasible set of T is not an interval (the singular times of eqs. 17, 25 cut it). The bracket is
+closed by Brent's method on the margin LP's value g(T) - a_eff (`solve(margin=True)`): g is the smallest t
+with |u''| ≤ t and the position limits moved to X + (t - a_eff)(s/T)²/w², so it is continuous in T also
+where the safety limit binds (the smallest peak jumps there) and crosses a_eff exactly at the boundary.
 """
 from __future__ import annotations
 
