@@ -143,14 +143,18 @@ class ShapingProblem:
         A = condition_matrix(basis, self.rig)
         b = condition_rhs(self.start, self.rig)
         if self.n == 3 and self.robust is None:
-            return self._direct(T, basis, A, b)
+            return self._direct(T, basis, A, b, margin)
         return self._linear_program(T, basis, A, b, rounds=1 if relaxed else 12, decide=decide, margin=margin)
 
-    def _direct(self, T, basis, A, b) -> Shaping:
+    def _direct(self, T, basis, A, b, margin: bool = False) -> Shaping:
+        """N = 3: the one p that meets the end conditions, checked; with `margin` also its margin (p being
+        the only candidate, the margin LP's value over the exact limits)."""
         if abs(np.linalg.det(A)) < 1e-13 * np.prod(np.linalg.norm(A, axis=0)):
             return Shaping(T, basis, None, math.inf, False, f"the 3×3 end conditions are singular at T = {T:.6g} s")
         p = np.linalg.solve(A, b)
-        return self._judge(T, basis, p, self._check(basis, p))
+        check = self._check(basis, p)
+        judged = self._judge(T, basis, p, check)
+        return replace(judged, margin=self._margin(check, self.margin_scale, T)) if margin else judged
 
     def _linear_program(self, T, basis, A, b, rounds: int, decide: bool = False, margin: bool = False) -> Shaping:
         pos_t, acc_t, exact_acc = self._initial_grids(T, basis)
@@ -290,9 +294,9 @@ class ShapingProblem:
         cost = np.eye(1, n + 1, n)[0]
         A_eq = np.hstack((A, np.zeros((3, 1))))
         T = float(basis.breaks[-1])
-        mode = bool(shift)  # the margin LP's bases warm-start margin LPs only
-        recent = sorted((t for m, t in self._lp_bases if m == mode), key=lambda t: abs(t - T))  # nearest T first
-        candidates = (rows for rows in (_match_rows(blocks, self._lp_bases[mode, t]) for t in recent) if rows)
+        mode = bool(shift)  # warm start: the same kind of LP first, then the nearest shaping times
+        recent = sorted((k for k in self._lp_bases if k[0] == mode), key=lambda key: abs(key[1] - T))
+        candidates = (rows for rows in (_match_rows(blocks, self._lp_bases[key]) for key in recent) if rows)
         sol = dense_lp.solve(cost, G, h, A_eq, b, bases=candidates) if n <= DENSE_MAX_INPUTS else None
         if sol is not None and sol.status == dense_lp.OPTIMAL:
             keys = _row_keys(blocks, sol.basis)
@@ -401,8 +405,8 @@ class ShapingProblem:
         previous, tried, min_peak, breaches = None, 0, math.inf, 0
         while T <= end:
             trial = self.solve(T, relaxed=True)
-            if trial.feasible:  # after an infeasible point the bracket's end: the margin for `_bisect`
-                trial = self.solve(T, decide=True, margin=previous is not None)
+            if trial.feasible:
+                trial = self.solve(T, decide=True)
             if progress:
                 progress(T)
             if trial.feasible:
@@ -419,45 +423,58 @@ class ShapingProblem:
         on a cycle grid, else Brent's method on the margin g(T) - a_eff (`solve(margin=True)`), which is
         continuous in T also where the safety limit binds and changes sign exactly at the boundary (the
         plain peak jumps there). The margin trial at the shortest feasible T found is returned: its inputs
-        meet every limit (exact check), and near the boundary they are close to the smallest-peak ones."""
-        best, lo = hi_trial, lo_trial.T
+        meet every limit (exact check), and near the boundary they are close to the smallest-peak ones.
+        Should the margin trials not confirm the bracket's ends, Brent's method runs on the plain peak."""
         if unit:
-            k_lo, k_hi = int(round(lo / unit)), int(round(hi_trial.T / unit))
+            best, k_lo, k_hi = hi_trial, int(round(lo_trial.T / unit)), int(round(hi_trial.T / unit))
             while k_hi - k_lo > 1:
                 mid = (k_lo + k_hi) // 2
                 trial = self.solve(mid * unit, decide=True)
                 k_lo, k_hi, best = (k_lo, mid, trial) if trial.feasible else (mid, k_hi, best)
             return best
-        a_eff = self.rig.a_max * (1.0 - ACCEL_MARGIN)
-        known = {}
+        return self._root(lo_trial, hi_trial, margin=True) or self._root(lo_trial, hi_trial, margin=False)
 
-        def excess(T: float) -> float:  # g(T) - a_eff, its sign that of the exact verdict (≤ 0 ⟺ feasible)
+    def _root(self, lo_trial: Shaping, hi_trial: Shaping, margin: bool) -> Shaping | None:
+        """Brent's method on the margin (`margin`) or on the plain peak - a_eff (a trial that breaks another
+        limit counts as a_eff: too short) between the scan's trials; plain bisection when the plain peak
+        shows no sign change at the ends; None when the margin trials do not confirm the ends."""
+        a_eff = self._a_eff
+        best, known = hi_trial, {}
+
+        def value(trial: Shaping) -> float:  # its sign that of the exact verdict (≤ 0 ⟺ feasible)
+            if margin:
+                v = trial.margin - a_eff if math.isfinite(trial.margin) else a_eff
+                return min(v, -1e-300) if trial.feasible else max(v, 1e-300)
+            if trial.feasible or trial.reason.startswith("peak acceleration"):
+                return trial.peak - a_eff
+            return a_eff
+
+        def excess(T: float) -> float:
             nonlocal best
             if T not in known:
-                trial = self.solve(T, decide=True, margin=True)
+                trial = self.solve(T, decide=True, margin=margin)
                 if trial.feasible and trial.T < best.T:
                     best = trial
-                value = trial.margin - a_eff if math.isfinite(trial.margin) else a_eff
-                known[T] = min(value, -1e-300) if trial.feasible else max(value, 1e-300)
+                known[T] = value(trial)
             return known[T]
 
-        hi = hi_trial.T
-        if math.isfinite(hi_trial.margin):  # the scan's margin trial at hi
-            known[hi] = min(hi_trial.margin - a_eff, -1e-300)
-        if math.isfinite(lo_trial.margin):  # an infeasible margin trial of the scan
-            known[lo] = max(lo_trial.margin - a_eff, 1e-300)
-        elif math.isfinite(lo_trial.peak) and lo_trial.peak > a_eff:  # the scan's relaxed peak: ≥ g(lo) > a_eff,
-            known[lo] = lo_trial.peak - a_eff                      # equal where the positions do not bind
+        lo, hi = lo_trial.T, hi_trial.T
+        if not margin:  # the scan's trials decide both ends already (a relaxed peak is a lower bound)
+            known[lo], known[hi] = value(lo_trial), value(hi_trial)
+        elif math.isfinite(lo_trial.peak) and lo_trial.peak > a_eff and not lo_trial.feasible:
+            known[lo] = lo_trial.peak - a_eff  # the scan's relaxed peak: ≥ g(lo), equal where positions do not bind
         if excess(lo) > 0.0 >= excess(hi):
             brentq(excess, lo, hi, xtol=SHAPING_TIME_TOL, rtol=1e-12, maxiter=200)
-        else:  # no usable sign change (rounding at an end): plain bisection
-            hi = best.T
-            while hi - lo > SHAPING_TIME_TOL * max(1.0, hi):
-                mid = 0.5 * (lo + hi)
-                if excess(mid) <= 0.0:  # ⟺ feasible
-                    hi = mid
-                else:
-                    lo = mid
+            return best
+        if margin:
+            return None
+        hi = best.T  # no usable sign change (a warm-started re-solve moved an end): plain bisection
+        while hi - lo > SHAPING_TIME_TOL * max(1.0, hi):
+            mid = 0.5 * (lo + hi)
+            if excess(mid) <= 0.0:  # ⟺ feasible
+                hi = mid
+            else:
+                lo = mid
         return best
 
 
