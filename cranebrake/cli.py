@@ -50,19 +50,38 @@ def out_of_range(option: str, value, allowed: str) -> UsageError:
     return UsageError(f"cranebrake: {option} {value!r} is out of range: {allowed}")
 
 
+class _StoreTyped(argparse._StoreAction):
+    """Store the value, and remember which spelling the user typed (the primary flag or a deprecated
+    alias) in ``args.flags_typed[dest]``, so a range error names it."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        typed = dict(getattr(namespace, "flags_typed", None) or {})
+        typed[self.dest] = option_string
+        namespace.flags_typed = typed
+        super().__call__(parser, namespace, values, option_string)
+
+
 def add_flag(p, name: str, extra: str = "", fmu: bool = False, **kwargs):
-    """The option of the schema quantity `name`: its flag, type and help (meaning, unit, range) from
-    cranebrake/schema.py; `kwargs` (default, required, ...) as for add_argument."""
+    """The option of the schema quantity `name`: its flag and deprecated aliases (one option, dest the
+    published spelling: `Quantity.dest`), type and help (meaning, unit, range) from cranebrake/schema.py;
+    `kwargs` (default, required, ...) as for add_argument."""
     q = QUANTITIES[name]
     kind = {"Float64": float, "Int32": int, "String": str}[q.type]
-    return p.add_argument(q.flag, type=kind, help=flag_help(name, extra, fmu).replace("%", "%%"), **kwargs)
+    if q.flag_aliases:
+        kwargs.setdefault("dest", q.dest)
+        kwargs.setdefault("action", _StoreTyped)
+        if "choices" not in kwargs:
+            kwargs.setdefault("metavar", q.flag.lstrip("-").replace("-", "_").upper())
+    return p.add_argument(q.flag, *q.flag_aliases, type=kind, help=flag_help(name, extra, fmu).replace("%", "%%"),
+                          **kwargs)
 
 
 def check_flags(args, names, fmu: bool = False) -> None:
-    """Exit 2 naming the option and its value when a value is outside its schema range (`fmu`: the FMU's)."""
+    """Exit 2 naming the option (the spelling typed) and its value when a value is outside its schema
+    range (`fmu`: the FMU's)."""
     for name in names:
         q = QUANTITIES[name]
-        value = getattr(args, q.flag.lstrip("-").replace("-", "_"), None)
+        value = getattr(args, q.dest, None)
         if name == "v_max":
             value = speed_limit_from(value)
         if value is None:
@@ -70,7 +89,8 @@ def check_flags(args, names, fmu: bool = False) -> None:
         try:
             check(name, value, fmu=fmu)
         except ValueError:
-            raise out_of_range(q.flag, value, f"{q.range_text(fmu)} ({name.replace('_', ' ')})") from None
+            flag = (getattr(args, "flags_typed", None) or {}).get(q.dest) or q.flag
+            raise out_of_range(flag, value, f"{q.range_text(fmu)} ({name.replace('_', ' ')})") from None
 
 
 RIG_FLAGS = ("length", "speed", "a_max", "gravity", "v_max", "rear_limit")
@@ -121,7 +141,7 @@ def build_parser() -> Parser:
                        description="Roots of eq. 17 (steps) or eq. 25 (poly), T being the shaping duration.")
     add_flag(s, "length", required=True)
     add_flag(s, "gravity", default=QUANTITIES["gravity"].default)
-    s.add_argument("--shaper", choices=["steps", "poly"], default="steps", help="shaping family")
+    add_flag(s, "family", choices=["steps", "poly"], default="steps")
     s.add_argument("--inputs", type=int, default=3, help="must be 3")
     s.add_argument("--max-time", type=float, required=True,
                    help=f"largest shaping duration [s], at most {MAX_SEARCH_PERIODS} swing periods")

@@ -190,7 +190,8 @@ class BrakingPlan:
             "peak_reverse_speed": metric(self.peak_reverse_speed),
             "trolley_min_position": metric(self.trolley_min_position),
             "payload_min_position": metric(self.payload_min_position),
-            "speed_limit": self.rig.v_max,
+            "v_max": self.rig.v_max,
+            "speed_limit": self.rig.v_max,                   # deprecated alias of v_max
             "rear_limit": self.rig.rear_limit,
             "peak_jerk": metric(self.jerk[0]),
             "max_acceleration_jump": metric(self.jerk[1]),

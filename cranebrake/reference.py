@@ -22,23 +22,39 @@ GROUPS = (
                              "inputs_active", "fallback")),
 )
 
+RENAMED_WHY = "the quantity's name (one name everywhere, issue 14); the old spelling is the same option, still accepted"
+
 DEPRECATED = (
     ("`cosim --stop-time`, TOML `stop_time`, sweep column `sim_stop_time`", "`--sim-end`, `sim_end`",
      "stop_time means the time from the e-stop to rest everywhere else"),
     ("plan JSON `total_time`", "`stop_time`", "the name cosim, compare, the sweep and the FMU use; both keys are "
                                              "emitted"),
     ("plan JSON `final_velocity`", "`final_trolley_velocity`", "the cosim and sweep name; both keys are emitted"),
+    ("plan JSON `speed_limit`", "`v_max`", "the quantity's name; both keys are emitted"),
     ("Python `BrakingPlan.duration`", "`BrakingPlan.stop_time`", "the same number; `duration` stays"),
 )
 
 KEPT = (
-    "`--accel` / TOML `accel` / FMU `a_max` are the quantity `a_max` (Python `Rig.a_max`).",
-    "`--vmax` / TOML `vmax` / FMU `v_max` / plan JSON `speed_limit` are the quantity `v_max`.",
-    "`--shaper` / TOML `shaper` are the family (Python `plan_stop(family=)`); the FMU takes its integer code "
-    "`shaper`.",
+    "Sweep CSV/parquet columns `accel`, `vmax`, `shaper` (the `Scenario` fields) are the quantities `a_max`, "
+    "`v_max`, `family`: columns are a contract, so they keep the published spelling (the TOML keys `a_max`, "
+    "`v_max`, `family` and their deprecated aliases all land in them).",
+    "Python `Scenario.accel`, `Scenario.vmax`, `Scenario.shaper` are `a_max`, `v_max`, `family` (the fields "
+    "of the published sweep columns).",
+    "FMU `a_max` and `v_max` are the quantities' names; FMU `shaper` is the family's integer code.",
     "`--inputs` / TOML `inputs` are N; the FMU calls it `n_inputs`.",
     "FMU `L` and `g` are `length` and `gravity`; FMU `robust_tolerance` (and the plan JSON key) is `robust`.",
+    "FMU variable names are contracts and never change: the FMU column of the tables maps them.",
 )
+
+
+def alias_rows() -> list[tuple[str, str, str]]:
+    """(old, use, why) of every deprecated flag and TOML key in the schema."""
+    rows = []
+    for q in QUANTITIES.values():
+        rows += [(f"`{old}`", f"`{q.flag}`", RENAMED_WHY) for old in q.flag_aliases]
+        rows += [(f"TOML `{old}`", f"`{q.toml}`", RENAMED_WHY + "; both in one table: exit 2 naming both")
+                 for old in q.toml_aliases]
+    return rows
 
 
 def _cell(text: str) -> str:
@@ -106,8 +122,9 @@ def render() -> str:
             "family met the limits, no swing control |", ""]
     out += ["## Published names kept, and what they mean", "",
             "Flags, JSON keys, TOML keys, CSV columns and FMU variable names are contracts: where a layer's "
-            "name differs from the quantity's, it is kept and mapped here rather than renamed.", ""]
+            "name differs from the quantity's and renaming would break a contract, it is kept and mapped here; "
+            "where a flag, key or JSON key was renamed, the old name is a deprecated alias (below).", ""]
     out += [f"- {line}" for line in KEPT]
     out += ["", "## Deprecated aliases", "", "| old name | use | why |", "|---|---|---|"]
-    out += [f"| {old} | {new} | {why} |" for old, new, why in DEPRECATED]
+    out += [f"| {old} | {new} | {why} |" for old, new, why in [*alias_rows(), *DEPRECATED]]
     return "\n".join(out) + "\n"

@@ -93,13 +93,26 @@ class Quantity:
     fmu_none: str = ""               # ... and in the FMU
     python: str = ""
     flag: str = ""
+    flag_aliases: tuple = ()         # deprecated flags of the same option (published before the rename)
     toml: str = ""
+    toml_aliases: tuple = ()         # deprecated TOML keys; the first is the Scenario field and sweep column
     json: str = ""
     csv: str = ""
     fmu: str = ""                    # Planner.NAME / Plant.NAME
     fmu_range: Range | None = None
     fmu_reason: str = ""
     note: str = ""                   # why the range is what it is
+
+    @property
+    def dest(self) -> str:
+        """The argparse attribute of the flag: the published (oldest) spelling, which the code reads."""
+        flag = self.flag_aliases[0] if self.flag_aliases else self.flag
+        return flag.lstrip("-").replace("-", "_")
+
+    @property
+    def scenario_field(self) -> str:
+        """The `Scenario` field (= sweep column, a contract) of the TOML key: the published spelling."""
+        return self.toml_aliases[0] if self.toml_aliases else self.toml
 
     @property
     def display_unit(self) -> str:
@@ -128,16 +141,16 @@ _Q = [
              python="Rig.gravity", flag="--gravity", toml="gravity", csv="gravity", fmu="Planner.g, Plant.g",
              note="the FMUs' published range (the library had (0, 1e3])"),
     Quantity("a_max", "m/s2", "trolley acceleration limit: the command never exceeds it, braking uses all of it",
-             range=Range(1e-6, 1e3), default=0.9, python="Rig.a_max", flag="--accel", toml="accel", csv="accel",
-             fmu="Planner.a_max",
-             note="the FMUs' published range (the library had (0, 1e3]); --accel and the TOML key accel "
-                  "are published names, kept (documented mapping, no rename)"),
+             range=Range(1e-6, 1e3), default=0.9, python="Rig.a_max", flag="--a-max",
+             flag_aliases=("--accel",), toml="a_max", toml_aliases=("accel",), csv="accel", fmu="Planner.a_max",
+             note="the FMUs' published range (the library had (0, 1e3])"),
     Quantity("v_max", "m/s", "trolley speed limit during the stop, in both stages",
              range=Range(0.0, 1e3, low_open=True),
              default=None, none="0 = no limit", fmu_none="0 = no limit", python="Rig.v_max",
-             flag="--vmax", toml="vmax", json="speed_limit", csv="vmax", fmu="Planner.v_max",
+             flag="--v-max", flag_aliases=("--vmax",), toml="v_max", toml_aliases=("vmax",),
+             json="v_max (plan: also speed_limit; deprecated)", csv="vmax", fmu="Planner.v_max",
              note="a limit of 0 cannot be met by a moving trolley, so 0 means no limit wherever None "
-                  "cannot be written: `plan --vmax 0` now plans without a limit, as cosim always did"),
+                  "cannot be written: `plan --v-max 0` plans without a limit, as cosim always did"),
     Quantity("rear_limit", "m", "rear limit R: trolley and payload stay within R behind the trolley's position "
              "at the plan start (the e-stop), in both stages",
              range=Range(0.0, 1e3), default=None, none="absent = no limit", fmu_none="< 0 = no limit",
@@ -156,10 +169,10 @@ _Q = [
              python="EStopState.rate", flag="--initial-rate", fmu="Plant.dtheta0, Planner.dtheta (measured)"),
     # -- the plan options ------------------------------------------------------------------------------
     Quantity("family", "", "shaping family (cranebrake/families.py; the FMU takes its integer code)",
-             type="String", default="steps", python="plan_stop(family=), Scenario.shaper", flag="--shaper",
-             toml="shaper", csv="shaper", fmu="Planner.shaper (code)", json="name (in the plan name)",
-             note="--shaper and the TOML key shaper are published names, kept; the FMU code is the family "
-                  "table's `code`"),
+             type="String", default="steps", python="plan_stop(family=), Scenario.shaper", flag="--family",
+             flag_aliases=("--shaper",), toml="family", toml_aliases=("shaper",), csv="shaper",
+             fmu="Planner.shaper (code)", json="name (in the plan name)",
+             note="the FMU code is the family table's `code`"),
     Quantity("inputs", "1", "number of shaping inputs N (steps, or polynomial coefficients)", type="Int32",
              range=Range(3, 64), default=4, python="plan_stop(inputs=), Scenario.inputs", flag="--inputs",
              toml="inputs", csv="inputs", json="inputs (their values)", fmu="Planner.n_inputs",
@@ -340,7 +353,8 @@ def flag_help(name: str, extra: str = "", fmu: bool = False) -> str:
     if fmu and q.fmu_range is not None and q.fmu_reason and q.type == "Int32":
         rng += " (the planner FMU's range)"
     none = f"; {q.none}" if q.none else ""
-    return f"{q.meaning}{unit}{rng}{none}{extra}"
+    alias = "".join(f"; deprecated alias: {a}" for a in q.flag_aliases)
+    return f"{q.meaning}{unit}{rng}{none}{extra}{alias}"
 
 
 def fmu_fields(name: str, description: str = "", **overrides) -> dict:

@@ -43,7 +43,7 @@ def add_cosim_command(sub) -> None:
         epilog="Exit status: 0 done, 1 the requested family fell back (another family or full deceleration "
                "ran: see shaper_active), 2 invalid arguments, 3 co-simulation failed.")
     for name in ("length", "speed", "a_max", "gravity"):          # flags, help and ranges: cranebrake/schema.py
-        add_flag(p, name, default=getattr(d, QUANTITIES[name].toml))
+        add_flag(p, name, default=getattr(d, QUANTITIES[name].scenario_field))
     add_flag(p, "v_max", default=d.vmax)
     add_flag(p, "rear_limit", default=d.rear_limit, metavar="R")
     add_flag(p, "family", choices=tuple(SHAPER_CODES), default=d.shaper)

@@ -20,11 +20,14 @@ from cranebrake.families import FAMILIES, FAMILY_CODES
 from cranebrake.rig import Rig
 from cranebrake.schema import QUANTITIES, check, check_optional, require_finite
 
-__all__ = ["Scenario", "SCENARIO_KEYS", "SHAPER_CODES", "SETTLE_TIME", "MAX_STEPS", "predicted_stop_time"]
+__all__ = ["Scenario", "SCENARIO_KEYS", "TOML_KEYS", "scenario_keys", "SHAPER_CODES", "SETTLE_TIME", "MAX_STEPS", "predicted_stop_time"]
 
 SHAPER_CODES = FAMILY_CODES   # the planner FMU's `shaper` codes, from the family table
-#: Scenario field (= TOML key, sweep column) -> its quantity in cranebrake/schema.py
-SCENARIO_KEYS = {q.toml: q.name for q in QUANTITIES.values() if q.toml}
+#: Scenario field (= its published TOML key, sweep column) -> its quantity in cranebrake/schema.py
+SCENARIO_KEYS = {q.scenario_field: q.name for q in QUANTITIES.values() if q.toml}
+#: Every TOML key -> the Scenario field it sets: the quantity's name (a_max, v_max, family) and the
+#: published spelling it renamed (accel, vmax, shaper: deprecated aliases, still accepted, the field's name)
+TOML_KEYS = {key: q.scenario_field for q in QUANTITIES.values() if q.toml for key in (q.toml, *q.toml_aliases)}
 SETTLE_TIME = 1.0          # s watched after the predicted rest (default horizon)
 MAX_STEPS = 10_000_000     # refuse absurd horizons
 
@@ -137,6 +140,20 @@ class Scenario:
 
     def as_dict(self) -> dict:
         return asdict(self)
+
+
+def scenario_keys(table: dict, where: str = "scenario") -> dict:
+    """`table` (TOML key -> value) with every key under its Scenario field: a_max -> accel, v_max -> vmax,
+    family -> shaper (TOML_KEYS); other keys unchanged. ValueError naming both when a table spells one
+    quantity twice (e.g. a_max and its deprecated alias accel)."""
+    out, spelled = {}, {}
+    for key, value in table.items():
+        field = TOML_KEYS.get(key, key)
+        if field in out:
+            raise ValueError(f"{where} has both {spelled[field]} and {key}, two spellings of "
+                             f"{SCENARIO_KEYS.get(field, field)} (use {QUANTITIES[SCENARIO_KEYS[field]].toml})")
+        out[field], spelled[field] = value, key
+    return out
 
 
 def _deprecated_stop_time(self) -> Optional[float]:

@@ -3,16 +3,18 @@
 The config (TOML, read with tomllib):
 
     [scenario]            # fixed values for every scenario
-    accel = 0.9
+    a_max = 0.9
     sim_end = 8.0
     [sweep]               # lists; their cartesian product is run
     length = [0.3, 0.5, 1.0]
     speed = [0.2, 0.4]
-    shaper = ["steps", "poly"]
+    family = ["steps", "poly"]
 
-Keys are the field names of `cranebrake_fmi.cosim.Scenario` (length, speed, accel, gravity, vmax,
-shaper, inputs, estop_time, step, sim_end, nonlinear, robust, rear_limit); anything else is a ValueError
-naming it. ``stop_time`` for the end of the simulation is a deprecated alias of ``sim_end`` (one release; a
+Keys are the quantities' names (docs/reference.md): length, speed, a_max, gravity, v_max, family, inputs,
+estop_time, step, sim_end, nonlinear, robust, rear_limit; the field names of `cranebrake_fmi.scenario.Scenario`
+accel, vmax and shaper are deprecated aliases of a_max, v_max and family, still accepted (one table with
+both spellings of a quantity is a ValueError naming both); anything else is a ValueError naming it. The
+columns keep the field names (accel, vmax, shaper: a contract). ``stop_time`` for the end of the simulation is a deprecated alias of ``sim_end`` (one release; a
 warning on stderr): ``stop_time`` means the time from the e-stop to rest, as in every output.
 
 Execution: a Dask ``LocalCluster(n_workers=N, threads_per_worker=1, processes=True)`` or an existing
@@ -157,8 +159,12 @@ def parse_config(doc: dict, where: str = "sweep config") -> tuple[dict, dict]:
 
 
 def _renamed(table: dict, name: str, where: str) -> dict:
-    """The table with deprecated keys under their new names (a warning on stderr for each)."""
-    out = dict(table)
+    """The table with every key under its Scenario field (a_max -> accel, v_max -> vmax, family -> shaper;
+    two spellings of one quantity: ValueError) and deprecated keys under their new names (a warning on
+    stderr for each)."""
+    from .scenario import scenario_keys
+
+    out = scenario_keys(table, f"{where}: [{name}]")
     for old, new in DEPRECATED_KEYS.items():
         if old in out:
             if new in out:
