@@ -52,10 +52,12 @@ def out_of_range(option: str, value, allowed: str) -> UsageError:
 
 class _StoreTyped(argparse._StoreAction):
     """Store the value, and remember which spelling the user typed (the primary flag or a deprecated
-    alias) in ``args.flags_typed[dest]``, so a range error names it."""
+    alias) in ``args.flags_typed[dest]``, so a range error names it; both spellings: exit 2 naming both."""
 
     def __call__(self, parser, namespace, values, option_string=None):
         typed = dict(getattr(namespace, "flags_typed", None) or {})
+        if typed.get(self.dest, option_string) != option_string:
+            parser.error(f"{typed[self.dest]} and {option_string} are two spellings of one option: give one")
         typed[self.dest] = option_string
         namespace.flags_typed = typed
         super().__call__(parser, namespace, values, option_string)

@@ -1,8 +1,10 @@
 """Every parameter and reported quantity of cranebrake, defined once (issue 14, item 1).
 
 Each `Quantity` says its one name, unit, type, range (open or closed ends), default, meaning, and where it
-appears: Python attribute, command-line flag, TOML key (= `Scenario` field), JSON key, CSV column, FMU
-variable. `check(name, value)` is the one validation: it returns the value converted (float, int, str,
+appears: Python attribute, command-line flag, TOML key, JSON key, CSV column, FMU variable. The flag and
+TOML key are the quantity's name; where a published spelling differed (--accel, --vmax, --shaper; TOML
+accel, vmax, shaper) it is a deprecated alias (`flag_aliases`, `toml_aliases`) of the same option, and
+stays the argparse attribute (`dest`) and the `Scenario` field / sweep column (`scenario_field`). `check(name, value)` is the one validation: it returns the value converted (float, int, str,
 bool) or raises ValueError naming the parameter and the value. The command lines build their flags and help
 from here (`flag_help`), the FMU variable tables take unit, min, max, start and description from here
 (`fmu_fields`), and `docs/reference.md` is generated from `QUANTITIES` (`cranebrake reference`).

@@ -48,6 +48,8 @@ class Scenario:
     horizon, see the module docstring; rounded up to a whole number of steps; ``stop_time=`` is its
     deprecated alias for one release: stop_time means e-stop to rest everywhere else), nonlinear (nonlinear pendulum plant), robust
     (tolerated relative cable-length error E of the plan, the planner's robust_tolerance).
+    The fields keep the published spellings accel, vmax, shaper (the sweep columns, a contract) of the
+    quantities a_max, v_max, family; a TOML table may use either (:func:`scenario_keys`).
     Invalid values raise ValueError naming the value. Every range is the schema's (cranebrake/schema.py,
     docs/reference.md; the quantity of each field: SCENARIO_KEYS), inputs the planner FMU's.
     """

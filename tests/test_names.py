@@ -98,6 +98,13 @@ def test_a_range_error_names_the_flag_typed(capsys, typed):
     assert code == 2 and f"{typed} -2.0 is out of range" in err
 
 
+def test_both_flag_spellings_exit_2(capsys):
+    code = cli.main(["plan", "--length", "0.5", "--speed", "0.27", "--a-max", "0.9", "--accel", "0.9"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--a-max and --accel" in err
+    assert cli.main(["plan", "--length", "0.5", "--speed", "0.27", "--accel", "0.9", "--accel", "0.9", "--json"]) == 0
+
+
 def config(scenario: dict, swept: dict) -> dict:
     return {"scenario": scenario, "sweep": swept}
 
