@@ -19,7 +19,7 @@ from cranebrake_fmi.scenario import SCENARIO_KEYS, SHAPER_CODES, Scenario
 from cranebrake_fmi.sweep import expand, parse_config
 
 ROOT = Path(__file__).resolve().parents[1]
-RIG = ["--length", "0.5", "--speed", "0.27", "--accel", "0.9"]
+RIG = ["--length", "0.5", "--speed", "0.27", "--a-max", "0.9"]
 #: quantity -> planner FMU parameter
 FMU_NAMES = {"length": "L", "gravity": "g", "a_max": "a_max", "v_max": "v_max", "rear_limit": "rear_limit",
              "robust": "robust_tolerance", "inputs": "n_inputs", "cycle_time": "cycle_time",
