@@ -131,6 +131,12 @@ class _Worker:
             self.stop()
 
     @property
+    def busy(self) -> bool:
+        """Whether a job is queued or running (the switch interval is lowered while it is)."""
+        with self._lock:
+            return bool(self._in_flight)
+
+    @property
     def alive(self) -> bool:
         thread = self._thread
         return thread is not None and thread.is_alive()

@@ -155,6 +155,11 @@ def test_nothing_to_brake_first_plans_synchronously(speed, theta0, dtheta0):
 
 
 def test_switch_interval_is_lowered_while_planning_and_restored():
+    for _ in range(3000):   # a plan an earlier test dropped may still be running (its interval is lowered)
+        if not background.WORKER.busy:
+            break
+        time.sleep(0.01)
+    assert not background.WORKER.busy
     before = sys.getswitchinterval()
     job = background.submit(lambda job: sys.getswitchinterval())
     inside = job.result()
