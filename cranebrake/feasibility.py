@@ -410,7 +410,7 @@ class ShapingProblem:
             if progress:
                 progress(T)
             if trial.feasible:
-                return (trial if previous is None else self._bisect(previous, trial, unit)), None
+                return (trial if previous is None else self._bisect(previous, trial, unit, progress)), None
             tried += 1
             min_peak = min(min_peak, trial.peak)
             breaches += "safety limit" in trial.reason
@@ -418,26 +418,31 @@ class ShapingProblem:
             T += step
         return None, [tried, min_peak, breaches]
 
-    def _bisect(self, lo_trial: Shaping, hi_trial: Shaping, unit: float | None) -> Shaping:
+    def _bisect(self, lo_trial: Shaping, hi_trial: Shaping, unit: float | None, progress=None) -> Shaping:
         """The feasibility boundary inside (lo, hi] (an infeasible and a feasible trial): integer bisection
         on a cycle grid, else Brent's method on the margin g(T) - a_eff (`solve(margin=True)`), which is
         continuous in T also where the safety limit binds and changes sign exactly at the boundary (the
         plain peak jumps there). The margin trial at the shortest feasible T found is returned: its inputs
         meet every limit (exact check), and near the boundary they are close to the smallest-peak ones.
-        Should the margin trials not confirm the bracket's ends, Brent's method runs on the plain peak."""
+        Should the margin trials not confirm the bracket's ends, Brent's method runs on the plain peak.
+        `progress` (plan_stop's, the cancellation checkpoint) is called with every shaping time tried."""
         if unit:
             best, k_lo, k_hi = hi_trial, int(round(lo_trial.T / unit)), int(round(hi_trial.T / unit))
             while k_hi - k_lo > 1:
                 mid = (k_lo + k_hi) // 2
                 trial = self.solve(mid * unit, decide=True)
+                if progress:
+                    progress(mid * unit)
                 k_lo, k_hi, best = (k_lo, mid, trial) if trial.feasible else (mid, k_hi, best)
             return best
-        return self._root(lo_trial, hi_trial, margin=True) or self._root(lo_trial, hi_trial, margin=False)
+        return (self._root(lo_trial, hi_trial, True, progress)
+                or self._root(lo_trial, hi_trial, False, progress))
 
-    def _root(self, lo_trial: Shaping, hi_trial: Shaping, margin: bool) -> Shaping | None:
+    def _root(self, lo_trial: Shaping, hi_trial: Shaping, margin: bool, progress=None) -> Shaping | None:
         """Brent's method on the margin (`margin`) or on the plain peak - a_eff (a trial that breaks another
         limit counts as a_eff: too short) between the scan's trials; plain bisection when the plain peak
-        shows no sign change at the ends; None when the margin trials do not confirm the ends."""
+        shows no sign change at the ends; None when the margin trials do not confirm the ends. `progress` is
+        called with every shaping time solved (Brent's `excess`, the bisection)."""
         a_eff = self._a_eff
         best, known = hi_trial, {}
 
@@ -453,6 +458,8 @@ class ShapingProblem:
             nonlocal best
             if T not in known:
                 trial = self.solve(T, decide=True, margin=margin)
+                if progress:
+                    progress(T)
                 if trial.feasible and trial.T < best.T:
                     best = trial
                 known[T] = value(trial)

@@ -95,7 +95,9 @@ def _exact_from_guess(problem: ShapingProblem, guess: Shaping) -> Shaping | None
 
 
 def shortest_time_optimal(problem: ShapingProblem, t_max: float, progress=None) -> Shaping:
-    """The time-optimal shaping stage of `problem` (continuous, or sampled when problem.cycle is set)."""
+    """The time-optimal shaping stage of `problem` (continuous, or sampled when problem.cycle is set).
+    `progress` (plan_stop's, the cancellation checkpoint) is called with every shaping time tried: the
+    fine-step search's and each whole-cycle count's."""
     fine = ShapingProblem(problem.rig, problem.start, problem.limit, STEPS, GUESS_STEPS, None,
                           problem.robust)
     guess = fine.shortest(t_max, progress)
@@ -105,12 +107,12 @@ def shortest_time_optimal(problem: ShapingProblem, t_max: float, progress=None) 
     exact = None if problem.robust else _exact_from_guess(problem, guess)
     if problem.cycle:  # the sampled optimum is no shorter than the continuous one
         if exact is not None:
-            return _sampled_near(problem, exact, t_max)
+            return _sampled_near(problem, exact, t_max, progress=progress)
         if not problem.robust:  # a limit binds: follow the fine-step optimum
-            sampled = _sampled_near(problem, guess, t_max)
+            sampled = _sampled_near(problem, guess, t_max, progress=progress)
             return replace(sampled, note="a limit binds: whole cycles following the fine-step LP optimum "
                            "(not proven the fewest)") if sampled.feasible else sampled
-        return _sampled(problem, guess.T - 2 * guess.T / GUESS_STEPS, t_max)
+        return _sampled(problem, guess.T - 2 * guess.T / GUESS_STEPS, t_max, progress)
     if exact is not None:
         return exact
     note = ("robust end conditions: fine-step LP optimum" if problem.robust else
@@ -118,7 +120,8 @@ def shortest_time_optimal(problem: ShapingProblem, t_max: float, progress=None) 
     return Shaping(guess.T, guess.basis, guess.p, guess.peak, True, "", note=note)
 
 
-def _sampled_near(problem: ShapingProblem, reference: Shaping, t_max: float, free_near: int = 2) -> Shaping:
+def _sampled_near(problem: ShapingProblem, reference: Shaping, t_max: float, free_near: int = 2,
+                  progress=None) -> Shaping:
     """Sampled optimum from a continuous reference (the exact bang-bang, or the fine-step LP optimum when
     a limit binds): M cycles follow its levels (stretched to M h; ±a where it is bang-bang), the cycles
     within `free_near` of a change of level and the last ones are free; the free cycles are a small LP
@@ -147,6 +150,8 @@ def _sampled_near(problem: ShapingProblem, reference: Shaping, t_max: float, fre
         columns[1 + np.arange(len(free)), free, 0] = 1.0
         basis = Basis(np.arange(M + 1) * h, columns)
         trial = _fixed_first(problem, basis, T)
+        if progress:
+            progress(T)
         if trial.feasible:
             return trial
     return Shaping(math.nan, None, None, math.inf, False,
@@ -199,7 +204,7 @@ def _fixed_first(problem: ShapingProblem, basis: Basis, T: float) -> Shaping:
     return trial
 
 
-def _sampled(problem: ShapingProblem, t_guess: float, t_max: float) -> Shaping:
+def _sampled(problem: ShapingProblem, t_guess: float, t_max: float, progress=None) -> Shaping:
     """Fewest whole cycles M such that M one-cycle steps meet every limit."""
     h = problem.cycle
     first = max(1, math.floor(t_guess / h - 1e-9))
@@ -209,6 +214,8 @@ def _sampled(problem: ShapingProblem, t_guess: float, t_max: float) -> Shaping:
         cycles = ShapingProblem(problem.rig, problem.start, problem.limit, STEPS, M, None,
                                 problem.robust)
         trial = cycles.solve(M * h)
+        if progress:
+            progress(M * h)
         if trial.feasible:
             return trial
     return Shaping(math.nan, None, None, math.inf, False,

@@ -19,9 +19,12 @@ import pytest
 
 from cranebrake import background
 from cranebrake import controller as controller_module
+from cranebrake import optimal
 from cranebrake.controller import EStopController, Measurement
+from cranebrake.feasibility import ShapingProblem
+from cranebrake.plan import plan_stop
 from cranebrake.plant import CranePlantModel
-from cranebrake.rig import Rig
+from cranebrake.rig import EStopState, Rig
 
 
 def closed_loop(background_plan, rig, family, n, steps, *, speed, theta0=0.0, dtheta0=0.0, estop_at=0.2,
@@ -188,7 +191,6 @@ def test_exceptions_in_the_background_reach_the_caller():
 
 def _slow_plan(calls: list, rounds: int = 400, pause: float = 0.005):
     """A plan_stop stand-in that takes rounds × pause s and calls `progress` each round (a checkpoint)."""
-    from cranebrake.plan import plan_stop
 
     def plan(*args, progress=None, **kwargs):
         for _ in range(rounds):
@@ -272,3 +274,42 @@ def test_background_planning_can_be_switched_off(monkeypatch, value, expected):
     else:
         monkeypatch.setenv(background.ENVIRONMENT, value)
     assert background.enabled() is expected
+
+
+
+def _cancel_on_entry(job_box, function):
+    def wrapped(*args, **kwargs):
+        job_box[0].cancel()
+        return function(*args, **kwargs)
+    return wrapped
+
+
+def _count_after_cancel(job_box, counted, function):
+    def wrapped(*args, **kwargs):
+        if job_box[0].cancelled:
+            counted.append(1)
+        return function(*args, **kwargs)
+    return wrapped
+
+
+@pytest.mark.parametrize("rig, family, n, cycle, robust, entered, trial", [
+    (Rig(1.0, 0.9), "poly", 5, None, 0.0, (ShapingProblem, "_bisect"), (ShapingProblem, "solve")),   # Brent
+    (Rig(1.0, 0.9), "steps", 4, 0.01, 0.0, (ShapingProblem, "_bisect"), (ShapingProblem, "solve")),  # cycle grid
+    (Rig(1.0, 0.9), "time-optimal", 3, 0.01, 0.0, (optimal, "_sampled_near"), (optimal, "_fixed_first")),
+    (Rig(1.0, 0.9), "time-optimal", 3, 0.01, 0.1, (optimal, "_sampled"), (ShapingProblem, "solve"))],
+    ids=["brent", "cycle-bisection", "sampled-optimum", "robust-sampled-optimum"])
+def test_a_plan_cancelled_inside_the_search_stops_at_the_next_trial(monkeypatch, rig, family, n, cycle, robust,
+                                                                    entered, trial):
+    """A cancel that arrives as the bisection (Brent's method, or integer bisection on the cycle grid) or the
+    time-optimal refinement starts takes effect at the next checkpoint: after exactly one more trial, not at
+    the end of the search (counted in trials, not wall time; before the checkpoints the search ran on and
+    the plan was made)."""
+    job_box, counted = [None], []
+    monkeypatch.setattr(*entered, _cancel_on_entry(job_box, getattr(*entered)))
+    monkeypatch.setattr(*trial, _count_after_cancel(job_box, counted, getattr(*trial)))
+    job_box[0] = background.PlanJob(lambda job: plan_stop(rig, EStopState(0.27), family, n, cycle_time=cycle,
+                                                           robust=robust, progress=job.check))
+    job_box[0]._run()
+    with pytest.raises(background.Cancelled):
+        job_box[0].result()
+    assert len(counted) == 1
