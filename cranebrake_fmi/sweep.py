@@ -434,6 +434,7 @@ def run_sweep(scenarios: list[dict], *, workers: int | None = None, scheduler: s
                          window or max(2, 2 * n_workers))
     except KeyboardInterrupt:
         interrupted = True
+        _quiet_shutdown_logs()
     finally:
         bar.close()
         if own:
@@ -456,8 +457,10 @@ def _connect(workers, scheduler):
         # one is taken (another cluster), saying so in a UserWarning: not the sweep's business
         warnings.filterwarnings("ignore", message="Port .* is already in use", category=UserWarning)
         with _sigint_ignored():  # the worker processes inherit it: Ctrl-C reaches only this process
+            # CRITICAL: a scenario's failure is its row's status and error; what the workers would log
+            # besides is their heartbeat failing while a Ctrl-C shuts the scheduler down before them
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                                   silence_logs=logging.ERROR)
+                                   silence_logs=logging.CRITICAL)
     return Client(cluster), cluster
 
 
@@ -477,6 +480,15 @@ def _sigint_ignored():
         yield
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+def _quiet_shutdown_logs():
+    """After a Ctrl-C the sweep says so in one line: the client's and the event loop's complaints about
+    connections closing under them (distributed, tornado, asyncio loggers) are not shown."""
+    import logging
+
+    for name in ("distributed", "tornado", "asyncio"):
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
 
 
 def _shutdown(client, cluster):
