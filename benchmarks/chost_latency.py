@@ -25,7 +25,6 @@ import argparse
 import datetime as _dt
 import json
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -34,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu_build import build_fmus, percentile
+from fmu_build import build_fmus, percentile, run_record
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -137,7 +136,6 @@ def main(argv=None) -> int:
                 "estop_point_synchronous": stats(sync_estop),
                 "terminate_free_mid_plan": stats(end_mid_plan),
             }
-    head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True)
     doc = {
         "families": families,
         "host": "tests/chost/chost.c (plain C, FMI 2.0 via dlopen; env -i PATH=/usr/bin:/bin "
@@ -150,12 +148,7 @@ def main(argv=None) -> int:
                     "terminate_free_mid_plan = fmi2Terminate + fmi2FreeInstance of both FMUs when the host "
                     "ends EXIT_AFTER s after the e-stop (the cancelled plan is waited for)",
         "step_size_s": STEP, "estop_at_s": ESTOP_AT, "rigs": rigs, "seed": args.seed, "rig_ranges": RANGES,
-        "git_commit": head.stdout.strip() or None,
-        "machine": {"platform": platform.platform(), "logical_cpus": os.cpu_count(),
-                    "python": platform.python_version()},
-        "load_average_before": load_before,
-        "load_average_after": list(os.getloadavg()),
-        "date": started.isoformat(timespec="seconds"),
+        **run_record(started, load_before),
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(doc, indent=1))

@@ -28,8 +28,6 @@ import argparse
 import datetime as _dt
 import json
 import os
-import platform
-import subprocess
 import sys
 import tempfile
 import time
@@ -38,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from cranebrake.families import FAMILY_CODES
-from fmu_build import build_fmus, percentile
+from fmu_build import build_fmus, percentile, run_record
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -142,7 +140,6 @@ def main(argv=None) -> int:
                                         for i in slow_stop],
             }
         bar.close()
-    head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True)
     doc = {
         "families": families,
         "step_size_s": STEP,
@@ -153,12 +150,7 @@ def main(argv=None) -> int:
                     "and braking, doStep, through FMPy's FMU2Slave, as fast as possible (p50_s/p99_s/max_s: "
                     "the e-stop point; worst_point_*: the slowest point of each stop, the wait for the "
                     "background plan)",
-        "git_commit": head.stdout.strip() or None,
-        "machine": {"platform": platform.platform(), "logical_cpus": os.cpu_count(),
-                    "python": platform.python_version()},
-        "load_average_before": load_before,
-        "load_average_after": list(os.getloadavg()),
-        "date": started.isoformat(timespec="seconds"),
+        **run_record(started, load_before),
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(doc, indent=1))

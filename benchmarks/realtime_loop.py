@@ -26,15 +26,13 @@ import argparse
 import datetime as _dt
 import json
 import os
-import platform
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from fmu_build import build_fmus, percentile
+from fmu_build import build_fmus, percentile, run_record
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -114,7 +112,6 @@ def main(argv=None) -> int:
             "estop_point_p99_s": percentile(f["estop_points"], 99), "estop_point_max_s": max(f["estop_points"]),
             "worst_points": sorted(f["worst"], key=lambda w: -w["seconds"])[:3],
         }
-    head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True)
     doc = {
         "families": families,
         "baseline_no_estop": baseline,
@@ -128,12 +125,7 @@ def main(argv=None) -> int:
         "measured": "plant-first Gauss-Seidel through FMPy's FMU2Slave, each point started at its wall-clock "
                     "tick; a deadline is missed when the point's calls end after the next tick",
         "switch_interval_s": sys.getswitchinterval(),
-        "git_commit": head.stdout.strip() or None,
-        "machine": {"platform": platform.platform(), "logical_cpus": os.cpu_count(),
-                    "python": platform.python_version()},
-        "load_average_before": load_before,
-        "load_average_after": list(os.getloadavg()),
-        "date": started.isoformat(timespec="seconds"),
+        **run_record(started, load_before),
         "wall_time_s": (_dt.datetime.now(_dt.timezone.utc) - started).total_seconds(),
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
