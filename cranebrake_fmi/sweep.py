@@ -434,7 +434,8 @@ def run_sweep(scenarios: list[dict], *, workers: int | None = None, scheduler: s
                          window or max(2, 2 * n_workers))
     except KeyboardInterrupt:
         interrupted = True
-        _quiet_shutdown_logs()
+        if own:   # only the cluster the sweep shuts down; a caller's client and logging stay as they are
+            _quiet_shutdown_logs()
     finally:
         bar.close()
         if own:
