@@ -437,10 +437,10 @@ class EStopController:
         """The last resort, with what it does to the limits (it has no swing control)."""
         plan = torb(self.rig, state)
         rear = self.rig.rear_limit
-        lowest = min(plan.trolley_min_position, plan.payload_min_position)
+        lowest, which = min((plan.trolley_min_position, "trolley"), (plan.payload_min_position, "payload"))
         held = "" if rear is None else (
             f"; it keeps trolley and payload within the rear limit R = {rear:g} m" if lowest >= -rear - REAR_TOL
-            else f"; the payload swings {-lowest:.3g} m behind the e-stop point, beyond the rear limit "
+            else f"; the {which} reaches {-lowest:.3g} m behind the e-stop point, beyond the rear limit "
                  f"R = {rear:g} m")
         log("error", f"{why}: full deceleration until the trolley stands{held}")
         return plan, False, None
