@@ -197,7 +197,7 @@ class ShapingProblem:
             if not exact_acc:
                 acc_t = np.union1d(acc_t, np.clip(near.ravel(), 0.0, T))
         # the extra points found here are good starting points at nearby shaping times (warm start)
-        self._hints = (pos_t[-64:] / T, np.append(check.t_accel_extrema, acc_t[-32:]) / T)
+        self._hints = (pos_t[-64:] / T, _near(acc_t, check.t_accel_extrema, T / ACC_INTERVALS) / T)
         judged = self._judge(T, basis, p, check)
         return replace(judged, margin=self._margin(check, shift, T)) if margin else judged
 
@@ -483,6 +483,15 @@ class ShapingProblem:
             else:
                 lo = mid
         return best
+
+
+def _near(times, centres, width: float) -> np.ndarray:
+    """The `times` within `width` of any of `centres`, with the centres."""
+    times, centres = np.asarray(times), np.asarray(centres)
+    if not len(centres):
+        return centres
+    close = (np.abs(times[:, None] - centres[None, :]) <= width).any(axis=1)
+    return np.union1d(times[close], centres)
 
 
 def _moved_overshoots(check: Check, limit: float, lift: float) -> tuple[float, float]:
