@@ -1,18 +1,23 @@
-"""A dense dual simplex for the shaping stage's small linear programs (a few columns, a few hundred rows).
+"""A dense simplex solver for the shaping stage's small linear programs (a few columns, a few hundred rows).
 
     min c·x  subject to  G x ≤ h,  A x = b
 
 The equalities are eliminated first: x = x0 + Q y with Q an orthonormal basis of A's null space. The
-inequality LP in y (d = dim y unknowns) is solved by the dual simplex method on a basis of d rows: the
-vertex y_B = G_B⁻¹ h_B and the multipliers λ = -G_B⁻ᵀ c stay dual feasible (λ ≥ 0) throughout, and each
-pivot brings in the row the vertex violates most. A cold start uses box rows ±y_k ≤ BIG, their signs
-chosen so that the start is dual feasible; a warm start uses the basis of a previous, similar LP when it
-is still dual feasible (the shortest-T search solves many LPs that differ little). Rows are scaled to
-unit norm, so one absolute tolerance means one distance in y.
+inequality LP in y (d = dim y unknowns) is solved on a basis of d rows B: the vertex y_B = G_B⁻¹ h_B, the
+multipliers λ = -G_B⁻ᵀ c. Optimal means primal feasible (G y ≤ h) and dual feasible (λ ≥ 0).
 
-The caller gets OPTIMAL with x and the basis, INFEASIBLE with a Farkas certificate met by a margin above
-the tolerance, or FAILED (singular or box-bound basis, too many pivots): then it should use a general
-solver (feasibility.py falls back to scipy's HiGHS).
+- The dual simplex keeps λ ≥ 0 and brings in the row the vertex violates most until none is violated.
+  A cold start uses box rows ±y_k ≤ BIG, their signs chosen so that λ ≥ 0.
+- A warm start uses the basis of a previous, similar LP (the shortest-T search solves many LPs that differ
+  little). When its λ is not ≥ 0 any more, the cost is shifted so that it is (c' = -G_Bᵀ max(λ, ε)), the
+  dual simplex runs on c', and the primal simplex then returns to the true cost from that primal feasible
+  vertex, each pivot leaving the row with the most negative multiplier. Near the old optimum both
+  phases take a few pivots where a cold start takes about 2d.
+
+Rows are scaled to unit norm, so one absolute tolerance means one distance in y. The caller gets OPTIMAL
+with x and the basis, INFEASIBLE with a Farkas certificate met by a margin above the tolerance, or FAILED
+(singular or box-bound basis, unbounded, too many pivots): then it should use a general solver
+(feasibility.py falls back to scipy's HiGHS).
 """
 from __future__ import annotations
 
@@ -22,7 +27,10 @@ import numpy as np
 
 OPTIMAL, INFEASIBLE, FAILED = 0, 2, 4
 FEASIBILITY_TOL = 1e-10  # a row counts as met when G_r y - h_r ≤ this (rows scaled to unit norm)
+DUAL_TOL = 1e-12         # relative: a multiplier counts as ≥ 0 above -this × max(1, max |λ|)
 PIVOT_TOL = 1e-12        # entries of the pivot row below this do not count in the ratio test
+COST_SHIFT = 1e-7        # relative: a warm basis's negative multipliers are shifted up to this × max(1, max |λ|)
+SHIFTED_PIVOTS = 50      # a shifted warm start gets this + 4 d pivots before a cold start takes over
 BOX = 1e7                # the cold start's box, relative to the largest |h_r|
 MAX_INVERSE = 1e10       # a basis whose inverse has a larger entry counts as singular
 REFACTOR = 32            # pivots between fresh inversions of the basis
@@ -38,9 +46,53 @@ class Solution:
     pivots: int
 
 
+class _Vertex:
+    """The basis rows B (−1 − k: box row k), G_B, h_B, G_B⁻¹, the vertex y and the multipliers λ of a cost."""
+
+    def __init__(self, B, Gs, hs, box_sign, big):
+        self.Gs, self.hs, self.box_sign, self.big = Gs, hs, box_sign, big
+        d = Gs.shape[1]
+        self.B = list(B)
+        rows = np.array(self.B)
+        box = np.nonzero(rows < 0)[0]
+        self.GB, self.hB = Gs[np.maximum(rows, 0)], hs[np.maximum(rows, 0)]
+        self.GB[box] = 0.0
+        self.GB[box, -1 - rows[box]] = box_sign[-1 - rows[box]]
+        self.hB[box] = big
+        self.inverse, self.fresh, self.pivots = None, False, 0
+        self.y = self.lam = None
+
+
+    def refresh(self, cost) -> bool:
+        """Invert G_B afresh and recompute y and λ; False when G_B is singular."""
+        self.inverse, self.fresh = _inverse(self.GB), True
+        if self.inverse is None:
+            return False
+        self.y, self.lam = self.inverse @ self.hB, -(cost @ self.inverse)
+        return True
+
+    def replace(self, i: int, r: int, alpha: np.ndarray) -> None:
+        """Row r of G enters at position i (alpha = G_r G_B⁻¹): G_B⁻¹ by Sherman-Morrison, λ exactly, y so
+        that the new row holds with equality."""
+        theta = self.lam[i] / alpha[i]
+        column = self.inverse[:, i] / alpha[i]
+        change = alpha.copy()
+        change[i] -= 1.0
+        self.inverse -= np.multiply.outer(column, change)
+        self.lam -= theta * alpha
+        self.lam[i] = theta
+        self.y += (self.hs[r] - self.Gs[r] @ self.y) * column
+        self.B[i] = r
+        self.GB[i], self.hB[i] = self.Gs[r], self.hs[r]  # (a box row never enters)
+        self.fresh, self.pivots = False, self.pivots + 1
+        if not np.isfinite(self.inverse).all():
+            self.inverse = _inverse(self.GB)
+
+
 def solve(c, G, h, A=None, b=None, bases=(), max_pivots: int | None = None) -> Solution:
-    """min c·x s.t. G x ≤ h and A x = b (dense); the first of `bases` (each a list of rows of G) that is
-    nonsingular and dual feasible warm-starts the dual simplex, else it starts cold."""
+    """min c·x s.t. G x ≤ h and A x = b (dense). The first of `bases` (each a list of rows of G) that is
+    nonsingular and dual feasible warm-starts the dual simplex; failing that, the first nonsingular one
+    with a shifted cost; else it starts cold."""
     c, G, h = np.asarray(c, float), np.asarray(G, float), np.asarray(h, float)
     m, n = G.shape
     reduced = _eliminate(c, G, h, A, b)
@@ -59,76 +111,118 @@ def solve(c, G, h, A=None, b=None, bases=(), max_pivots: int | None = None) -> S
         return Solution(OPTIMAL if ok else INFEASIBLE, x0 if ok else None, (), 0)
     big = BOX * (1.0 + float(np.abs(hs).max(initial=0.0)))
     box_sign = np.where(cy > 0.0, -1.0, 1.0)  # row box_sign_k e_k: multiplier |c_k| ≥ 0
+    limit = max_pivots if max_pivots is not None else 50 + 10 * (m + d)
 
-    def rows_of(B):
-        GB, hB = np.empty((d, d)), np.empty(d)
-        for i, r in enumerate(B):
-            if r >= 0:
-                GB[i], hB[i] = Gs[r], hs[r]
-            else:
-                GB[i], hB[i] = 0.0, big
-                GB[i, -1 - r] = box_sign[-1 - r]
-        return GB, hB
+    vertex, cost = _warm_start(bases, Gs, hs, box_sign, big, cy, flat)
+    status, spent = FAILED, 0
+    if vertex is not None:
+        budget = limit if cost is cy else min(limit, SHIFTED_PIVOTS + 4 * d)  # then a cold start is cheaper
+        status = _dual_simplex(vertex, cost, budget)
+        if status == OPTIMAL and cost is not cy:  # back to the true cost from the shifted one's optimum
+            status = _primal_simplex(vertex, cy, budget)
+            if status == OPTIMAL:  # (confirms primal feasibility with a fresh inverse)
+                status = _dual_simplex(vertex, cy, budget)
+        if status != OPTIMAL and cost is not cy:  # the shifted start stalled: start cold
+            vertex, spent = None, vertex.pivots
+    if vertex is None:
+        vertex = _Vertex([-1 - k for k in range(d)], Gs, hs, box_sign, big)
+        if not vertex.refresh(cy):
+            return Solution(FAILED, None, tuple(vertex.B), spent)
+        status = _dual_simplex(vertex, cy, limit)
+    if status == OPTIMAL and min(vertex.B) < 0:  # a box row still binds: unbounded, or an unpinned face
+        status = FAILED
+    return Solution(status, x0 + Q @ vertex.y if status == OPTIMAL else None, tuple(vertex.B),
+                    spent + vertex.pivots)
 
-    B, inverse = None, None
-    for candidate in bases:  # warm start
+
+def _warm_start(bases, Gs, hs, box_sign, big, cy, flat):
+    """(vertex, cost) from the first nonsingular candidate basis: the true cost when its multipliers are
+    ≥ 0, else the cost shifted so that they are; (None, None) when no candidate is usable."""
+    m, d = Gs.shape
+    for candidate in bases:
         B = _warm_basis(candidate, m, d, flat)
         if B is None:
             continue
-        GB, hB = rows_of(B)
-        inverse = _inverse(GB)
-        lam = None if inverse is None else -(cy @ inverse)  # G_Bᵀ λ = -c
-        if lam is not None and lam.min() >= -1e-12 * max(1.0, float(np.abs(lam).max())):
-            break
-        B = None  # singular, or no longer dual feasible
-    if B is None:
-        B = [-1 - k for k in range(d)]
-        GB, hB = rows_of(B)
-        inverse = _inverse(GB)
-    limit = max_pivots if max_pivots is not None else 50 + 10 * (m + d)
-    fresh = True  # `inverse` computed directly, not by updates
-    for pivot in range(limit + 1):
-        if pivot % REFACTOR == REFACTOR - 1:  # the rank-one updates below drift: start afresh now and then
-            inverse, fresh = _inverse(GB), True
-        if inverse is None:
-            return Solution(FAILED, None, tuple(B), pivot)
-        lam = -(cy @ inverse)
-        y = inverse @ hB
-        violation = Gs @ y - hs
+        vertex = _Vertex(B, Gs, hs, box_sign, big)
+        if not vertex.refresh(cy):
+            continue
+        if _dual_feasible(vertex.lam):
+            return vertex, cy
+        lam = vertex.lam
+        vertex.lam = np.maximum(lam, COST_SHIFT * max(1.0, float(np.abs(lam).max())))
+        return vertex, -(vertex.lam @ vertex.GB)
+    return None, None
+
+
+def _dual_feasible(lam) -> bool:
+    return lam.min() >= -DUAL_TOL * max(1.0, float(np.abs(lam).max()))
+
+
+def _dual_simplex(vertex: _Vertex, cost, limit: int) -> int:
+    """Dual simplex pivots from a dual feasible basis until no row is violated (OPTIMAL), a violated row
+    cannot enter (INFEASIBLE: the ray 1 on r, -alpha on B keeps Gᵀλ = -c, λ ≥ 0 and raises the dual
+    objective without bound), or the basis turns singular or the pivots run out (FAILED)."""
+    Gs, hs = vertex.Gs, vertex.hs
+    while vertex.pivots <= limit:
+        if vertex.pivots % REFACTOR == REFACTOR - 1 and not vertex.fresh:  # the updates drift: start afresh
+            if not vertex.refresh(cost):
+                return FAILED
+        violation = Gs @ vertex.y - hs
+        violation[[r for r in vertex.B if r >= 0]] = -np.inf  # basis rows hold, to the rounding of G_B⁻¹
         r = int(np.argmax(violation))
         if violation[r] <= FEASIBILITY_TOL:
-            if not fresh:  # confirm the optimum with a fresh inverse
-                inverse, fresh = _inverse(GB), True
-                if inverse is None:
-                    return Solution(FAILED, None, tuple(B), pivot)
-                y = inverse @ hB
-                violation = Gs @ y - hs
-                r = int(np.argmax(violation))
-                lam = -(cy @ inverse)
-        if violation[r] <= FEASIBILITY_TOL:
-            if min(B) < 0:  # a box row still binds: unbounded, or a face the rows do not pin down
-                return Solution(FAILED, None, tuple(B), pivot)
-            return Solution(OPTIMAL, x0 + Q @ y, tuple(B), pivot)
-        alpha = Gs[r] @ inverse  # Gs[r] = Σ_i alpha_i GB_i
+            if vertex.fresh:
+                return OPTIMAL
+            if not vertex.refresh(cost):  # confirm the optimum with a fresh inverse
+                return FAILED
+            continue
+        alpha = Gs[r] @ vertex.inverse  # Gs[r] = Σ_i alpha_i GB_i
         candidates = np.nonzero(alpha > PIVOT_TOL)[0]
         if len(candidates) == 0:
-            # Farkas: the ray (1 on r, -alpha on B) keeps G^T λ = -c, λ ≥ 0 and raises the dual objective
-            # by the violation, without bound
-            return Solution(INFEASIBLE, None, tuple(B), pivot)
-        ratios = np.maximum(lam[candidates], 0.0) / alpha[candidates]
-        best = ratios.min()
-        ties = candidates[ratios <= best + 1e-14 * max(1.0, best)]
-        leave = int(ties[np.argmax(alpha[ties])])  # among ties, the largest pivot (numerically safest)
-        B[leave] = r
-        GB[leave], hB[leave] = Gs[r], hs[r]
-        # row `leave` of G_B replaced: Sherman-Morrison, (alpha - e_leave) = (new row - old row) G_B⁻¹
-        change = alpha.copy()
-        change[leave] -= 1.0
-        inverse = inverse - np.outer(inverse[:, leave], change) / alpha[leave]
-        fresh = False
-        if not np.isfinite(inverse).all():
-            inverse = _inverse(GB)
-    return Solution(FAILED, None, tuple(B), limit)
+            return INFEASIBLE
+        lam = np.maximum(vertex.lam[candidates], 0.0)
+        leave = int(candidates[_harris(lam, alpha[candidates], DUAL_TOL * max(1.0, float(lam.max())))])
+        vertex.lam[leave] = max(vertex.lam[leave], 0.0)
+        vertex.replace(leave, r, alpha)
+        if vertex.inverse is None:
+            return FAILED
+    return FAILED
+
+
+def _primal_simplex(vertex: _Vertex, cost, limit: int) -> int:
+    """Primal simplex pivots from a primal feasible vertex until λ ≥ 0 (OPTIMAL): the row with the most
+    negative multiplier leaves along the edge y + θ w (G_B w = -e_i, which lowers c·y by -λ_i per unit θ),
+    and the first row that the edge meets enters. FAILED when no row bounds the edge, the basis turns
+    singular or the pivots run out."""
+    Gs, hs = vertex.Gs, vertex.hs
+    if not vertex.refresh(cost):
+        return FAILED
+    while vertex.pivots <= limit:
+        if vertex.pivots % REFACTOR == REFACTOR - 1 and not vertex.fresh:
+            if not vertex.refresh(cost):
+                return FAILED
+        i = int(np.argmin(vertex.lam))
+        if _dual_feasible(vertex.lam):
+            return OPTIMAL
+        w = -vertex.inverse[:, i]
+        rise = Gs @ w
+        slack = np.maximum(hs - Gs @ vertex.y, 0.0)
+        candidates = np.nonzero(rise > PIVOT_TOL * max(1.0, float(np.abs(w).max())))[0]
+        if len(candidates) == 0:
+            return FAILED
+        r = int(candidates[_harris(slack[candidates], rise[candidates], FEASIBILITY_TOL)])
+        vertex.replace(i, r, Gs[r] @ vertex.inverse)
+        if vertex.inverse is None:
+            return FAILED
+    return FAILED
+
+
+def _harris(room, rate, tol: float) -> int:
+    """Harris's ratio test: the index with the largest rate among those whose ratio room/rate is within the
+    smallest ratio with `tol` more room (the largest pivot, so that no tiny one blows up the inverse)."""
+    bound = ((room + tol) / rate).min()
+    eligible = np.nonzero(room / rate <= bound)[0]
+    return int(eligible[np.argmax(rate[eligible])])
 
 
 def _inverse(GB):
