@@ -32,7 +32,10 @@ SCAN_PER_PERIOD = 32      # shaping times tried per swing period in the scan
 LP_PIECES = 128           # up to this many constant pieces, |u''| is imposed on every one from the start
 ACC_INTERVALS = 64        # else |u''| starts on a uniform grid of this many intervals (the exchange adds more)
 EXCHANGE_TOL = 1e-8       # relative: the exchange stops once the exact peak is this close to the LP's
-SHAPING_TIME_TOL = 1e-10  # s: the shortest shaping time is located to this
+SHAPING_TIME_TOL = 1e-10  # s: the shortest shaping time is located to this (by default)
+POSITION_ROWS = ("payload", "trolley", "rear payload", "rear trolley")  # the rows the margin LP moves
+HINT_LEVELS = 6           # warm start: levels of points kept around each extremum the exchange converged to
+BINDING_FRACTION = 1e-3   # warm start: a position peak within this × a_max/w² of its limit counts as binding
 WARM_BASES = 4            # optimal LP bases kept for warm starts (the nearest T's is tried first)
 # the LPs are tiny (N + 1 columns, a few hundred rows): presolve costs more than it saves
 DENSE_MAX_INPUTS = 64    # the dense dual simplex for the tiny LPs; HiGHS for wider ones (whole-cycle plans)
@@ -112,15 +115,17 @@ class Shaping:
     feasible: bool
     reason: str = ""
     note: str = ""
-    margin: float = math.inf  # the margin LP's exact value at p (`margin=True` solves; math.inf otherwise)
+    margin: float = math.inf  # the margin LP's exact value at p (`margin=True` solves); a relaxed solve's LP
+    # value when no position row is active (then the margin LP's on the same rows); math.inf otherwise
 
 
 class ShapingProblem:
     """The limits of one e-stop: rig, state at the start of shaping, safety limit X, family and N."""
 
     def __init__(self, rig: Rig, start: PlantState, limit: float, family: Family, n: int,
-                 cycle: float | None = None, robust=None):
+                 cycle: float | None = None, robust=None, time_tol: float = SHAPING_TIME_TOL):
         self.rig, self.start, self.limit = rig, start, limit
+        self.time_tol = time_tol  # s: `shortest` locates the feasibility boundary to this
         self.family, self.n, self.cycle = family, n, cycle
         self.robust = robust  # a robust.RobustBand, or None
         self._hints = (np.zeros(0), np.zeros(0))  # shaping-time fractions worth constraining (warm start)
@@ -128,6 +133,7 @@ class ShapingProblem:
         self.margin_scale = 1.0 / rig.omega ** 2  # s²: metres of position limit per m/s² of margin (margin LP)
         self._a_eff = rig.a_max * (1.0 - ACCEL_MARGIN)
         self._relaxed = (None,)  # (T, p, peak, why) of the last relaxed LP, reused by a full solve at that T
+        self._active = ()  # (limit names, keys) of the last optimal dense LP's basis rows
 
     # -- one shaping time ---------------------------------------------------------------------------
     def solve(self, T: float, relaxed: bool = False, decide: bool = False, margin: bool = False) -> Shaping:
@@ -157,8 +163,8 @@ class ShapingProblem:
         return replace(judged, margin=self._margin(check, self.margin_scale, T)) if margin else judged
 
     def _linear_program(self, T, basis, A, b, rounds: int, decide: bool = False, margin: bool = False) -> Shaping:
-        pos_t, acc_t, exact_acc = self._initial_grids(T, basis)
-        pos_t = np.union1d(pos_t, self._hints[0] * T)
+        grid_pos, grid_acc, exact_acc = self._initial_grids(T, basis)
+        pos_t, acc_t = np.union1d(grid_pos, self._hints[0] * T), grid_acc
         if not exact_acc:  # (exact rows, one per constant piece: more times would only repeat them)
             acc_t = np.union1d(acc_t, self._hints[1] * T)
         spacing = T / ACC_INTERVALS
@@ -176,8 +182,11 @@ class ShapingProblem:
             if rounds == 1:
                 self._relaxed = (T, p, lp_peak, failure)
                 ok = lp_peak <= self.rig.a_max * (1.0 - ACCEL_MARGIN)
+                # no position row active: moving those limits (the margin LP) leaves this optimum as it is
+                moved = not self._active or any(name in POSITION_ROWS for name in self._active[0])
                 return Shaping(T, basis, p, lp_peak, ok, "" if ok else f"peak acceleration {lp_peak:.4g} m/s² "
-                               f"exceeds a_max = {self.rig.a_max:g} m/s² on the grid")
+                               f"exceeds a_max = {self.rig.a_max:g} m/s² on the grid",
+                               margin=math.inf if moved or not ok and not math.isfinite(lp_peak) else lp_peak)
             lift = shift * (lp_peak - a_eff)  # the margin LP's limits are X + lift (s/T)², -R - lift (s/T)²
             check = self._check(basis, p, lift / T ** 2)
             if decide and self._decided(T, basis, p, check, lp_peak, shift):
@@ -196,10 +205,27 @@ class ShapingProblem:
             near = check.t_accel_extrema[:, None] + spacing * np.arange(-2, 3)
             if not exact_acc:
                 acc_t = np.union1d(acc_t, np.clip(near.ravel(), 0.0, T))
-        # the extra points found here are good starting points at nearby shaping times (warm start)
-        self._hints = (pos_t[-64:] / T, _near(acc_t, check.t_accel_extrema, T / ACC_INTERVALS) / T)
+        # what the exchange converged to starts the LP at nearby shaping times (the warm start): the
+        # times of the last LP's active rows (so that its basis is found again) and of the extrema
+        names, keys = self._active or ((), np.zeros(0))
+        active = np.array([k for name, k in zip(names, keys) if name not in ("peak >= 0", "band")])
+        accel = np.array([name.startswith("peak") for name in names if name not in ("peak >= 0", "band")], bool)
+        self._hints = (np.union1d(active[~accel] if len(active) else active, self._binding_times(check) / T),
+                       np.union1d(active[accel] if len(active) else active,
+                                  _cluster(check.t_accel_extrema, T / ACC_INTERVALS, T) / T))
         judged = self._judge(T, basis, p, check)
         return replace(judged, margin=self._margin(check, shift, T)) if margin else judged
+
+    def _binding_times(self, check: "Check") -> np.ndarray:
+        """Times where a position or speed limit binds or is passed: candidate maxima within
+        BINDING_FRACTION a_max/w² of X (or past it), and the rearmost point and the speed peak likewise."""
+        length_tol = BINDING_FRACTION * self.rig.a_max / self.rig.omega ** 2
+        times = [t for x, t in check.peaks if x >= self.limit - length_tol]
+        if self.rig.rear_limit is not None and check.rear_over >= -length_tol:
+            times.append(check.t_rear)
+        if self.rig.v_max is not None and check.speed_over >= -length_tol * self.rig.omega:
+            times.append(check.t_speed)
+        return np.array(times)
 
     def _initial_grids(self, T: float, basis: Basis):
         """Where the LP first imposes the limits: positions at 48 points per swing period (on every segment,
@@ -288,18 +314,18 @@ class ShapingProblem:
         With `shift` > 0 this is the margin LP: the position limits move by shift (t - a_eff), so t is
         continuous in T, always finite without other limits, and ≤ a_eff exactly when the LP at a_eff is
         feasible."""
-        n = basis.size
+        n, self._active = basis.size, ()
         blocks = self._limit_rows(basis, pos_t, acc_t, band, shift)
         G, h = np.vstack([blk.G for blk in blocks]), np.concatenate([blk.h for blk in blocks])
         cost = np.eye(1, n + 1, n)[0]
         A_eq = np.hstack((A, np.zeros((3, 1))))
         T = float(basis.breaks[-1])
-        mode = bool(shift)  # warm start: the same kind of LP first, then the nearest shaping times
-        recent = sorted((k for k in self._lp_bases if k[0] == mode), key=lambda key: abs(key[1] - T))
+        mode = bool(shift)  # warm start: the same kind of LP first (then the other), the nearest T first
+        recent = sorted(self._lp_bases, key=lambda key: (key[0] != mode, abs(key[1] - T)))
         candidates = (rows for rows in (_match_rows(blocks, self._lp_bases[key]) for key in recent) if rows)
         sol = dense_lp.solve(cost, G, h, A_eq, b, bases=candidates) if n <= DENSE_MAX_INPUTS else None
         if sol is not None and sol.status == dense_lp.OPTIMAL:
-            keys = _row_keys(blocks, sol.basis)
+            keys = self._active = _row_keys(blocks, sol.basis)
             if keys:
                 self._lp_bases[mode, T] = keys
                 while len(self._lp_bases) > WARM_BASES:
@@ -439,16 +465,19 @@ class ShapingProblem:
                 or self._root(lo_trial, hi_trial, False, progress))
 
     def _root(self, lo_trial: Shaping, hi_trial: Shaping, margin: bool, progress=None) -> Shaping | None:
-        """Brent's method on the margin (`margin`) or on the plain peak - a_eff (a trial that breaks another
+        """Brent's method on the margin (`margin`; as a_eff^-1/2 - g^-1/2, nearly linear in T) or on the plain peak - a_eff (a trial that breaks another
         limit counts as a_eff: too short) between the scan's trials; plain bisection when the plain peak
         shows no sign change at the ends; None when the margin trials do not confirm the ends. `progress` is
         called with every shaping time solved (Brent's `excess`, the bisection)."""
         a_eff = self._a_eff
         best, known = hi_trial, {}
 
+        def scaled(g: float) -> float:  # a_eff^-1/2 - g^-1/2: about linear in T (a peak scales as 1/T²)
+            return a_eff ** -0.5 - max(g, 1e-300) ** -0.5
+
         def value(trial: Shaping) -> float:  # its sign that of the exact verdict (≤ 0 ⟺ feasible)
             if margin:
-                v = trial.margin - a_eff if math.isfinite(trial.margin) else a_eff
+                v = scaled(trial.margin)
                 return min(v, -1e-300) if trial.feasible else max(v, 1e-300)
             if trial.feasible or trial.reason.startswith("peak acceleration"):
                 return trial.peak - a_eff
@@ -468,15 +497,16 @@ class ShapingProblem:
         lo, hi = lo_trial.T, hi_trial.T
         if not margin:  # the scan's trials decide both ends already (a relaxed peak is a lower bound)
             known[lo], known[hi] = value(lo_trial), value(hi_trial)
-        elif math.isfinite(lo_trial.peak) and lo_trial.peak > a_eff and not lo_trial.feasible:
-            known[lo] = lo_trial.peak - a_eff  # the scan's relaxed peak: ≥ g(lo), equal where positions do not bind
+        elif math.isfinite(lo_trial.margin) and lo_trial.margin > a_eff and not lo_trial.feasible:
+            known[lo] = scaled(lo_trial.margin)  # the scan's relaxed LP had no position row active: its value
+            # is the margin LP's on the initial grid (a lower bound of g(lo), equal where the grid suffices)
         if excess(lo) > 0.0 >= excess(hi):
-            brentq(excess, lo, hi, xtol=SHAPING_TIME_TOL, rtol=1e-12, maxiter=200)
+            brentq(excess, lo, hi, xtol=self.time_tol, rtol=1e-12, maxiter=200)
             return best
         if margin:
             return None
         hi = best.T  # no usable sign change (a warm-started re-solve moved an end): plain bisection
-        while hi - lo > SHAPING_TIME_TOL * max(1.0, hi):
+        while hi - lo > self.time_tol * max(1.0, hi):
             mid = 0.5 * (lo + hi)
             if excess(mid) <= 0.0:  # ⟺ feasible
                 hi = mid
@@ -485,13 +515,14 @@ class ShapingProblem:
         return best
 
 
-def _near(times, centres, width: float) -> np.ndarray:
-    """The `times` within `width` of any of `centres`, with the centres."""
-    times, centres = np.asarray(times), np.asarray(centres)
-    if not len(centres):
-        return centres
-    close = (np.abs(times[:, None] - centres[None, :]) <= width).any(axis=1)
-    return np.union1d(times[close], centres)
+def _cluster(centres, spacing: float, T: float) -> np.ndarray:
+    """Points around each centre at spacings that shrink 4× per level from spacing/4 (HINT_LEVELS levels,
+    ±1, ±2 each), as the exchange adds them round by round, within [0, T]: an LP with these rows keeps a
+    smooth extremum that moves a little (with T) within rounding of the limit, where one row at the
+    extremum would let it slip aside."""
+    offsets = (spacing * 4.0 ** -np.arange(1, HINT_LEVELS + 1))[:, None] * np.array([-2.0, -1.0, 1.0, 2.0])
+    points = np.asarray(centres, float)[:, None] + np.append(0.0, offsets.ravel())[None, :]
+    return np.unique(np.clip(points.ravel(), 0.0, T))
 
 
 def _moved_overshoots(check: Check, limit: float, lift: float) -> tuple[float, float]:

@@ -31,6 +31,8 @@ from .feasibility import ACCEL_MARGIN, ShapingProblem, Shaping, rear_overshoot
 from .response import PiecewiseInput
 
 GUESS_STEPS = 40      # inputs of the fine-step LP that seeds the bang-bang solve
+GUESS_TIME_TOL = 1e-6  # s: the fine-step search's tolerance; Newton then finds the exact switches, and where
+                       # a limit binds the fine-step plan is within one fine step (T/40) of the optimum anyway
 MAX_EXTRA_CYCLES = 64  # sampled: cycles tried beyond the first count (floor of the reference's T / h)
 FIXED_FIRST_ROUNDS = 8  # sampled: LP rounds of the free cycles (round 0 without the limit rows)
 
@@ -65,7 +67,7 @@ def _bang_bang_basis(breaks, levels) -> Basis:
 
 def _exact_from_guess(problem: ShapingProblem, guess: Shaping) -> Shaping | None:
     """Newton on the bang-bang end conditions from the switches of the fine-step LP solution."""
-    levels = guess.p / problem.rig.a_max
+    levels = guess.p / np.abs(guess.p).max()  # (±1 on its bang-bang steps: the peak is a_max only at the boundary)
     dt = guess.T / len(levels)
     signs = np.sign(levels)
     sw = []
@@ -99,7 +101,7 @@ def shortest_time_optimal(problem: ShapingProblem, t_max: float, progress=None) 
     `progress` (plan_stop's, the cancellation checkpoint) is called with every shaping time tried: the
     fine-step search's and each whole-cycle count's."""
     fine = ShapingProblem(problem.rig, problem.start, problem.limit, STEPS, GUESS_STEPS, None,
-                          problem.robust)
+                          problem.robust, time_tol=GUESS_TIME_TOL)
     guess = fine.shortest(t_max, progress)
     if not guess.feasible:
         return Shaping(math.nan, None, None, math.inf, False,
