@@ -26,10 +26,12 @@ from dataclasses import dataclass
 import numpy as np
 
 OPTIMAL, INFEASIBLE, FAILED = 0, 2, 4
-FEASIBILITY_TOL = 1e-10  # a row counts as met when G_r y - h_r ≤ this (rows scaled to unit norm)
+FEASIBILITY_TOL = 1e-10  # a row counts as met when G_r y - h_r ≤ this (rows scaled to unit norm) ...
+ROUNDING = 1e-14         # ... + this × max |y|: the rounding of G_r y at a far vertex (a cold start's box corner)
 DUAL_TOL = 1e-12         # relative: a multiplier counts as ≥ 0 above -this × max(1, max |λ|)
 PIVOT_TOL = 1e-12        # entries of the pivot row below this do not count in the ratio test
 COST_SHIFT = 1e-7        # relative: a warm basis's negative multipliers are shifted up to this × max(1, max |λ|)
+GOLDEN = 0.6180339887498949  # spreads the shifted multipliers (distinct, deterministic)
 SHIFTED_PIVOTS = 50      # a shifted warm start gets this + 4 d pivots before a cold start takes over
 BOX = 1e7                # the cold start's box, relative to the largest |h_r|
 MAX_INVERSE = 1e10       # a basis whose inverse has a larger entry counts as singular
@@ -113,22 +115,24 @@ def solve(c, G, h, A=None, b=None, bases=(), max_pivots: int | None = None) -> S
     box_sign = np.where(cy > 0.0, -1.0, 1.0)  # row box_sign_k e_k: multiplier |c_k| ≥ 0
     limit = max_pivots if max_pivots is not None else 50 + 10 * (m + d)
 
-    vertex, cost = _warm_start(bases, Gs, hs, box_sign, big, cy, flat)
     status, spent = FAILED, 0
-    if vertex is not None:
-        budget = limit if cost is cy else min(limit, SHIFTED_PIVOTS + 4 * d)  # then a cold start is cheaper
+    warm = _warm_start(bases, Gs, hs, box_sign, big, cy, flat)
+    for vertex in ([warm] if warm is not None else []) + [None]:
+        if vertex is None:
+            vertex, budget = _Vertex([-1 - k for k in range(d)], Gs, hs, box_sign, big), limit
+            if not vertex.refresh(cy):
+                return Solution(FAILED, None, tuple(vertex.B), spent)
+        else:
+            budget = min(limit, SHIFTED_PIVOTS + 4 * d)  # then a cold start is cheaper
+        cost = _shifted_cost(vertex, cy)
         status = _dual_simplex(vertex, cost, budget)
         if status == OPTIMAL and cost is not cy:  # back to the true cost from the shifted one's optimum
             status = _primal_simplex(vertex, cy, budget)
             if status == OPTIMAL:  # (confirms primal feasibility with a fresh inverse)
                 status = _dual_simplex(vertex, cy, budget)
-        if status != OPTIMAL and cost is not cy:  # the shifted start stalled: start cold
-            vertex, spent = None, vertex.pivots
-    if vertex is None:
-        vertex = _Vertex([-1 - k for k in range(d)], Gs, hs, box_sign, big)
-        if not vertex.refresh(cy):
-            return Solution(FAILED, None, tuple(vertex.B), spent)
-        status = _dual_simplex(vertex, cy, limit)
+        if status != FAILED:
+            break
+        spent, vertex.pivots = spent + vertex.pivots, 0
     if status == OPTIMAL and min(vertex.B) < 0:  # a box row still binds: unbounded, or an unpinned face
         status = FAILED
     return Solution(status, x0 + Q @ vertex.y if status == OPTIMAL else None, tuple(vertex.B),
@@ -136,22 +140,34 @@ def solve(c, G, h, A=None, b=None, bases=(), max_pivots: int | None = None) -> S
 
 
 def _warm_start(bases, Gs, hs, box_sign, big, cy, flat):
-    """(vertex, cost) from the first nonsingular candidate basis: the true cost when its multipliers are
-    ≥ 0, else the cost shifted so that they are; (None, None) when no candidate is usable."""
+    """The vertex of the first nonsingular candidate basis, or None."""
     m, d = Gs.shape
     for candidate in bases:
         B = _warm_basis(candidate, m, d, flat)
         if B is None:
             continue
         vertex = _Vertex(B, Gs, hs, box_sign, big)
-        if not vertex.refresh(cy):
-            continue
-        if _dual_feasible(vertex.lam):
-            return vertex, cy
-        lam = vertex.lam
-        vertex.lam = np.maximum(lam, COST_SHIFT * max(1.0, float(np.abs(lam).max())))
-        return vertex, -(vertex.lam @ vertex.GB)
-    return None, None
+        if vertex.refresh(cy):
+            return vertex
+    return None
+
+
+def _shifted_cost(vertex: _Vertex, cy):
+    """cy when the start's multipliers are all above COST_SHIFT × max(1, max |λ|); else the cost c' =
+    -G_Bᵀ λ' for which they are: the small, zero or negative ones raised to distinct values in (1, 2) ×
+    that floor (dual degeneracy, where the dual simplex can cycle, and a warm basis that is no longer
+    dual feasible). The primal simplex returns to cy from the shifted optimum."""
+    lam = vertex.lam
+    floor = COST_SHIFT * max(1.0, float(np.abs(lam).max()))
+    if lam.min() > floor:
+        return cy
+    vertex.lam = np.where(lam > floor, lam, _spread(len(lam), floor))
+    return -(vertex.lam @ vertex.GB)
+
+
+def _spread(k: int, floor: float) -> np.ndarray:
+    """k distinct values in [1, 2) × floor (deterministic)."""
+    return floor * (1.0 + (np.arange(k) * GOLDEN) % 1.0)
 
 
 def _dual_feasible(lam) -> bool:
@@ -170,7 +186,7 @@ def _dual_simplex(vertex: _Vertex, cost, limit: int) -> int:
         violation = Gs @ vertex.y - hs
         violation[[r for r in vertex.B if r >= 0]] = -np.inf  # basis rows hold, to the rounding of G_B⁻¹
         r = int(np.argmax(violation))
-        if violation[r] <= FEASIBILITY_TOL:
+        if violation[r] <= FEASIBILITY_TOL + ROUNDING * np.abs(vertex.y).max():
             if vertex.fresh:
                 return OPTIMAL
             if not vertex.refresh(cost):  # confirm the optimum with a fresh inverse
@@ -192,8 +208,8 @@ def _dual_simplex(vertex: _Vertex, cost, limit: int) -> int:
 def _primal_simplex(vertex: _Vertex, cost, limit: int) -> int:
     """Primal simplex pivots from a primal feasible vertex until λ ≥ 0 (OPTIMAL): the row with the most
     negative multiplier leaves along the edge y + θ w (G_B w = -e_i, which lowers c·y by -λ_i per unit θ),
-    and the first row that the edge meets enters. FAILED when no row bounds the edge, the basis turns
-    singular or the pivots run out."""
+    and the first row that the edge meets enters; then box rows with λ ≈ 0 leave likewise. FAILED when
+    no row bounds the edge, the basis turns singular or the pivots run out."""
     Gs, hs = vertex.Gs, vertex.hs
     if not vertex.refresh(cost):
         return FAILED
@@ -203,7 +219,12 @@ def _primal_simplex(vertex: _Vertex, cost, limit: int) -> int:
                 return FAILED
         i = int(np.argmin(vertex.lam))
         if _dual_feasible(vertex.lam):
-            return OPTIMAL
+            # a box row (the cold start's) left with λ ≈ 0 is driven out along its edge, at no cost
+            boxed = [k for k, r in enumerate(vertex.B) if r < 0 and vertex.lam[k] <= COST_SHIFT * max(
+                1.0, float(np.abs(vertex.lam).max()))]
+            if not boxed:
+                return OPTIMAL
+            i = boxed[0]
         w = -vertex.inverse[:, i]
         rise = Gs @ w
         slack = np.maximum(hs - Gs @ vertex.y, 0.0)
