@@ -13,6 +13,8 @@ from cranebrake.reachable import shortest_time_bound
 from cranebrake.response import PiecewiseInput, PlantState, unit_responses
 from cranebrake.rig import EStopState, Rig
 
+from conftest import check_plan_by_ode
+
 
 def peak_lp(rng, n, m_acc, m_pos):
     """A random LP shaped like the shaping stage's: min t s.t. |B p| ≤ t, P p ≤ h, A p = b (3 rows), t ≥ 0."""
@@ -92,6 +94,44 @@ def test_shaping_falls_back_to_highs_when_the_dense_solver_fails(monkeypatch):
     fallback = plan_stop(rig, state, "poly", 4, shaping_time=2.0)
     assert fallback.feasible == expected.feasible
     assert fallback.inputs == pytest.approx(expected.inputs, rel=1e-6, abs=1e-9)
+
+
+# (family, N, L, v, a_max) of benchmarks/plan_latency.py rigs: 352, where a cold start's zero multipliers
+# made the dual simplex cycle (1961 pivots, then HiGHS); 336, where two nearly parallel rows of the point
+# clusters let a basis row re-enter forever; 31, where every trial near the root re-ran 5-6 exchange rounds
+SEARCH_CASES = [("time-optimal", 0, 0.6462904171784325, 1.3695486606067178, 0.8497251852432672, 60),
+                ("poly", 5, 0.3190710797933621, 0.9465198559306889, 1.4905566983684522, 30),
+                ("poly", 5, 3.3889814678592223, 0.15402321852428233, 1.5720441919368562, 30)]
+
+
+@pytest.mark.parametrize("family, n, length, speed, a_max, most_lps", SEARCH_CASES, ids=["cycling", "re-entry", "rounds"])
+def test_shortest_searches_stay_in_the_dense_solver(monkeypatch, family, n, length, speed, a_max, most_lps):
+    """The whole shortest-T search: no dense LP fails over to HiGHS or takes more than 300 pivots (a cold start
+    takes about 2-3 d, d = 38 here at most), the LP count stays small (warm starts with the last active rows
+    and the extrema clusters), and the stop is verified by ODE."""
+    solves, outcomes = dense_lp.solve, []
+
+    def counted(*args, **kwargs):
+        solution = solves(*args, **kwargs)
+        outcomes.append((solution.status, solution.pivots))
+        return solution
+
+    monkeypatch.setattr(dense_lp, "solve", counted)
+    plan = plan_stop(Rig(length, a_max), EStopState(speed), family, n)
+    assert plan.feasible
+    assert len(outcomes) <= most_lps, outcomes
+    assert all(status != dense_lp.FAILED and pivots <= 300 for status, pivots in outcomes), outcomes
+    check_plan_by_ode(plan)
+
+
+def test_time_optimal_seed_found_loosely_still_gives_the_exact_bang_bang():
+    """The fine-step seed is located to optimal.GUESS_TIME_TOL only: its steps then sit just under a_max, and
+    the switches are read relative to its own peak (rig 401, where reading them against a_max lost the
+    exact bang-bang and fell back to the 1.4 ms longer fine-step plan)."""
+    plan = plan_stop(Rig(1.6796282313515578, 0.9805757330170759), EStopState(1.3993436052110713), "time-optimal", 0)
+    assert plan.feasible and plan.note == ""
+    assert plan.shaping_time == pytest.approx(1.7407405501722706, abs=1e-9)
+    check_plan_by_ode(plan)
 
 
 @pytest.mark.parametrize("basis", [equal_steps(2.3, 5), polynomial(1.7, 5), polynomial(1.7, 4, cycle=0.01)])
