@@ -61,9 +61,10 @@ class _Vertex:
         self.GB[box] = 0.0
         self.GB[box, -1 - rows[box]] = box_sign[-1 - rows[box]]
         self.hB[box] = big
+        self.in_basis = np.zeros(len(hs), bool)
+        self.in_basis[rows[rows >= 0]] = True
         self.inverse, self.fresh, self.pivots = None, False, 0
         self.y = self.lam = None
-
 
     def refresh(self, cost) -> bool:
         """Invert G_B afresh and recompute y and λ; False when G_B is singular."""
@@ -84,11 +85,13 @@ class _Vertex:
         self.lam -= theta * alpha
         self.lam[i] = theta
         self.y += (self.hs[r] - self.Gs[r] @ self.y) * column
-        self.B[i] = r
+        if self.B[i] >= 0:
+            self.in_basis[self.B[i]] = False
+        self.B[i], self.in_basis[r] = r, True
         self.GB[i], self.hB[i] = self.Gs[r], self.hs[r]  # (a box row never enters)
         self.fresh, self.pivots = False, self.pivots + 1
-        if not np.isfinite(self.inverse).all():
-            self.inverse = _inverse(self.GB)
+        if not np.isfinite(column).all():  # (then the caller fails over)
+            self.inverse = None
 
 
 def solve(c, G, h, A=None, b=None, bases=(), max_pivots: int | None = None) -> Solution:
@@ -183,9 +186,10 @@ def _dual_simplex(vertex: _Vertex, cost, limit: int) -> int:
         if vertex.pivots % REFACTOR == REFACTOR - 1 and not vertex.fresh:  # the updates drift: start afresh
             if not vertex.refresh(cost):
                 return FAILED
-        violation = Gs @ vertex.y - hs
-        violation[[r for r in vertex.B if r >= 0]] = -np.inf  # basis rows hold, to the rounding of G_B⁻¹
-        r = int(np.argmax(violation))
+        violation = Gs @ vertex.y
+        violation -= hs
+        violation[vertex.in_basis] = -np.inf  # basis rows hold, to the rounding of G_B⁻¹
+        r = int(violation.argmax())
         if violation[r] <= FEASIBILITY_TOL + ROUNDING * np.abs(vertex.y).max():
             if vertex.fresh:
                 return OPTIMAL
@@ -193,11 +197,11 @@ def _dual_simplex(vertex: _Vertex, cost, limit: int) -> int:
                 return FAILED
             continue
         alpha = Gs[r] @ vertex.inverse  # Gs[r] = Σ_i alpha_i GB_i
-        candidates = np.nonzero(alpha > PIVOT_TOL)[0]
+        candidates = np.flatnonzero(alpha > PIVOT_TOL)
         if len(candidates) == 0:
             return INFEASIBLE
         lam = np.maximum(vertex.lam[candidates], 0.0)
-        leave = int(candidates[_harris(lam, alpha[candidates], DUAL_TOL * max(1.0, float(lam.max())))])
+        leave = int(candidates[_harris(lam, alpha[candidates], DUAL_TOL * max(1.0, lam.max()))])
         vertex.lam[leave] = max(vertex.lam[leave], 0.0)
         vertex.replace(leave, r, alpha)
         if vertex.inverse is None:
@@ -228,7 +232,7 @@ def _primal_simplex(vertex: _Vertex, cost, limit: int) -> int:
         w = -vertex.inverse[:, i]
         rise = Gs @ w
         slack = np.maximum(hs - Gs @ vertex.y, 0.0)
-        candidates = np.nonzero(rise > PIVOT_TOL * max(1.0, float(np.abs(w).max())))[0]
+        candidates = np.flatnonzero(rise > PIVOT_TOL * max(1.0, np.abs(w).max()))
         if len(candidates) == 0:
             return FAILED
         r = int(candidates[_harris(slack[candidates], rise[candidates], FEASIBILITY_TOL)])
@@ -242,8 +246,8 @@ def _harris(room, rate, tol: float) -> int:
     """Harris's ratio test: the index with the largest rate among those whose ratio room/rate is within the
     smallest ratio with `tol` more room (the largest pivot, so that no tiny one blows up the inverse)."""
     bound = ((room + tol) / rate).min()
-    eligible = np.nonzero(room / rate <= bound)[0]
-    return int(eligible[np.argmax(rate[eligible])])
+    eligible = np.flatnonzero(room / rate <= bound)
+    return int(eligible[rate[eligible].argmax()])
 
 
 def _inverse(GB):

@@ -29,6 +29,7 @@ from .rig import Rig
 POSITION_TOL = 1e-10      # m: allowed overshoot of X by rounding
 ACCEL_MARGIN = 1e-9       # relative: feasibility asks peak ≤ a_max (1 - margin)
 SCAN_PER_PERIOD = 32      # shaping times tried per swing period in the scan
+SKIP_FACTOR = 2.0         # a monotone problem's scan passes over a grid point while the relaxed peak is above this × a_max
 LP_PIECES = 128           # up to this many constant pieces, |u''| is imposed on every one from the start
 ACC_INTERVALS = 64        # else |u''| starts on a uniform grid of this many intervals (the exchange adds more)
 EXCHANGE_TOL = 1e-8       # relative: the exchange stops once the exact peak is this close to the LP's
@@ -123,9 +124,12 @@ class ShapingProblem:
     """The limits of one e-stop: rig, state at the start of shaping, safety limit X, family and N."""
 
     def __init__(self, rig: Rig, start: PlantState, limit: float, family: Family, n: int,
-                 cycle: float | None = None, robust=None, time_tol: float = SHAPING_TIME_TOL):
+                 cycle: float | None = None, robust=None, time_tol: float = SHAPING_TIME_TOL,
+                 monotone: bool = False):
         self.rig, self.start, self.limit = rig, start, limit
         self.time_tol = time_tol  # s: `shortest` locates the feasibility boundary to this
+        self.monotone = monotone  # feasible at T ⇒ feasible beyond (as for the continuous time-optimal stage: a
+        # stop extended by rest is a stop): the scan may pass over grid points far from feasible
         self.family, self.n, self.cycle = family, n, cycle
         self.robust = robust  # a robust.RobustBand, or None
         self._hints = (np.zeros(0), np.zeros(0))  # shaping-time fractions worth constraining (warm start)
@@ -407,7 +411,10 @@ class ShapingProblem:
         unreachable = self.reachable_bound() * (1.0 - 1e-9)
         while T + step < unreachable and T + step <= end:
             T += step
-        found, counts = self._scan(T, end, step, unit, progress)
+        found, counts = self._scan(T, end, step, unit, progress, skip=self.monotone)
+        if found is None and self.monotone:  # count every grid point (and should monotony fail, find it)
+            self._hints, self._lp_bases = (np.zeros(0), np.zeros(0)), {}
+            found, counts = self._scan(T, end, step, unit, progress)
         if found is not None:
             return found
         if T > first:  # count the skipped points as the full scan would have (from a fresh warm start)
@@ -425,24 +432,41 @@ class ShapingProblem:
         """No T below this lets any |u''| ≤ a_max reach rest (reachable.py; no other limit considered)."""
         return shortest_time_bound(-self.start.v, -self.rig.length * self.start.z, self.rig.a_max, self.rig.omega)
 
-    def _scan(self, T: float, end: float, step: float, unit, progress):
+    def _scan(self, T: float, end: float, step: float, unit, progress, skip: bool = False):
         """Scan T, T + step, ... while ≤ `end`: (the shortest feasible Shaping or None, [tried, min peak,
-        breaches of the safety limit] over the infeasible points)."""
+        breaches of the safety limit] over the infeasible points). With `skip` (a monotone problem) a grid
+        point is passed over while the relaxed peak exceeds SKIP_FACTOR a_max, and tried after all when
+        the next one is feasible, so the first feasible grid point is the same as without skipping."""
         previous, tried, min_peak, breaches = None, 0, math.inf, 0
+        passed = None  # the grid point passed over since `previous`
         while T <= end:
-            trial = self.solve(T, relaxed=True)
-            if trial.feasible:
-                trial = self.solve(T, decide=True)
-            if progress:
-                progress(T)
+            trial = self._scan_trial(T, progress)
+            if trial.feasible and passed is not None:
+                back = self._scan_trial(passed, progress)
+                if back.feasible:
+                    trial = back
+                else:
+                    tried, min_peak, breaches = tried + 1, min(min_peak, back.peak), breaches + ("safety limit" in back.reason)
+                    previous = back
             if trial.feasible:
                 return (trial if previous is None else self._bisect(previous, trial, unit, progress)), None
             tried += 1
             min_peak = min(min_peak, trial.peak)
             breaches += "safety limit" in trial.reason
             previous = trial
-            T += step
+            far = skip and trial.peak > SKIP_FACTOR * self.rig.a_max and T + 2 * step <= end
+            passed = T + step if far else None
+            T += 2 * step if far else step
         return None, [tried, min_peak, breaches]
+
+    def _scan_trial(self, T: float, progress) -> Shaping:
+        """One scan point: the relaxed LP, and where that passes, the exchange until feasibility is certain."""
+        trial = self.solve(T, relaxed=True)
+        if trial.feasible:
+            trial = self.solve(T, decide=True)
+        if progress:
+            progress(T)
+        return trial
 
     def _bisect(self, lo_trial: Shaping, hi_trial: Shaping, unit: float | None, progress=None) -> Shaping:
         """The feasibility boundary inside (lo, hi] (an infeasible and a feasible trial): integer bisection

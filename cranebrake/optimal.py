@@ -32,7 +32,9 @@ from .response import PiecewiseInput
 
 GUESS_STEPS = 40      # inputs of the fine-step LP that seeds the bang-bang solve
 GUESS_TIME_TOL = 1e-6  # s: the fine-step search's tolerance; Newton then finds the exact switches, and where
-                       # a limit binds the fine-step plan is within one fine step (T/40) of the optimum anyway
+                       # a limit binds the fine-step plan is within one fine step (T/40) of the optimum anyway.
+                       # Its scan may pass over grid points far from feasible (monotone: the time-optimal
+                       # stage's feasible shaping times are [T*, ∞), a stop extended by rest being a stop)
 MAX_EXTRA_CYCLES = 64  # sampled: cycles tried beyond the first count (floor of the reference's T / h)
 FIXED_FIRST_ROUNDS = 8  # sampled: LP rounds of the free cycles (round 0 without the limit rows)
 
@@ -101,7 +103,7 @@ def shortest_time_optimal(problem: ShapingProblem, t_max: float, progress=None) 
     `progress` (plan_stop's, the cancellation checkpoint) is called with every shaping time tried: the
     fine-step search's and each whole-cycle count's."""
     fine = ShapingProblem(problem.rig, problem.start, problem.limit, STEPS, GUESS_STEPS, None,
-                          problem.robust, time_tol=GUESS_TIME_TOL)
+                          problem.robust, time_tol=GUESS_TIME_TOL, monotone=True)
     guess = fine.shortest(t_max, progress)
     if not guess.feasible:
         return Shaping(math.nan, None, None, math.inf, False,
