@@ -171,7 +171,7 @@ class ShapingProblem:
         pos_t, acc_t = np.union1d(grid_pos, self._hints[0] * T), grid_acc
         if not exact_acc:  # (exact rows, one per constant piece: more times would only repeat them)
             acc_t = np.union1d(acc_t, self._hints[1] * T)
-        spacing = T / ACC_INTERVALS
+        spacing, pos_spacing = T / ACC_INTERVALS, self.rig.period / 48
         band = self.robust.rows(basis) if self.robust is not None else None
         relaxed, self._relaxed = self._relaxed, (None,)
         a_eff = self.rig.a_max * (1.0 - ACCEL_MARGIN)
@@ -200,12 +200,14 @@ class ShapingProblem:
                 _moved_overshoots(check, self.limit, lift / T ** 2)
             if accel_ok and over <= POSITION_TOL and check.speed_over <= 1e-12 and rear_over <= POSITION_TOL:
                 break
-            if check.rear_over > POSITION_TOL:
-                pos_t = np.union1d(pos_t, [check.t_rear])
-            # every local maximum of x_p or u beyond X, with the worst overshoot and the speed peak
-            pos_t = np.union1d(pos_t, np.append(check.t_beyond, [check.t_overshoot, check.t_speed]))
-            # exchange step: every local extremum of u'', with a local grid that shrinks 4x per round
-            spacing /= 4
+            # exchange step: every local maximum of x_p or u beyond X, with the speed peak and the rearmost
+            # point; around the worst of them a local grid that shrinks 4x per round (a smooth maximum
+            # otherwise slips aside by half its distance per round)
+            spacing, pos_spacing = spacing / 4, pos_spacing / 4
+            worst = [check.t_overshoot] + ([check.t_rear] if check.rear_over > POSITION_TOL else [])
+            pos_t = np.union1d(pos_t, np.concatenate((check.t_beyond, [check.t_speed], np.clip(
+                (np.array(worst)[:, None] + pos_spacing * np.arange(-2, 3)).ravel(), 0.0, T))))
+            # and every local extremum of u'', with a local grid that shrinks 4x per round
             near = check.t_accel_extrema[:, None] + spacing * np.arange(-2, 3)
             if not exact_acc:
                 acc_t = np.union1d(acc_t, np.clip(near.ravel(), 0.0, T))
