@@ -29,7 +29,7 @@ from .rig import Rig
 POSITION_TOL = 1e-10      # m: allowed overshoot of X by rounding
 ACCEL_MARGIN = 1e-9       # relative: feasibility asks peak ≤ a_max (1 - margin)
 SCAN_PER_PERIOD = 32      # shaping times tried per swing period in the scan
-SKIP_FACTOR = 2.0         # a monotone problem's scan passes over a grid point while the relaxed peak is above this × a_max
+SKIP_FACTOR = 2.0         # a monotone scan passes over a grid point while the relaxed peak exceeds this × a_max
 LP_PIECES = 128           # up to this many constant pieces, |u''| is imposed on every one from the start
 ACC_INTERVALS = 64        # else |u''| starts on a uniform grid of this many intervals (the exchange adds more)
 EXCHANGE_TOL = 1e-8       # relative: the exchange stops once the exact peak is this close to the LP's
@@ -190,7 +190,7 @@ class ShapingProblem:
                 moved = not self._active or any(name in POSITION_ROWS for name in self._active[0])
                 return Shaping(T, basis, p, lp_peak, ok, "" if ok else f"peak acceleration {lp_peak:.4g} m/s² "
                                f"exceeds a_max = {self.rig.a_max:g} m/s² on the grid",
-                               margin=math.inf if moved or not ok and not math.isfinite(lp_peak) else lp_peak)
+                               margin=math.inf if moved else lp_peak)
             lift = shift * (lp_peak - a_eff)  # the margin LP's limits are X + lift (s/T)², -R - lift (s/T)²
             check = self._check(basis, p, lift / T ** 2)
             if decide and self._decided(T, basis, p, check, lp_peak, shift):
@@ -201,24 +201,25 @@ class ShapingProblem:
             if accel_ok and over <= POSITION_TOL and check.speed_over <= 1e-12 and rear_over <= POSITION_TOL:
                 break
             # exchange step: every local maximum of x_p or u beyond X, with the speed peak and the rearmost
-            # point; around the worst of them a local grid that shrinks 4x per round (a smooth maximum
-            # otherwise slips aside by half its distance per round)
+            # point; for the dense solver's LPs, around the worst of them a local grid that shrinks 4x per
+            # round (a smooth maximum otherwise slips aside by half its distance per round; the wide
+            # whole-cycle LPs go to HiGHS, where every extra round costs seconds)
             spacing, pos_spacing = spacing / 4, pos_spacing / 4
             worst = [check.t_overshoot] + ([check.t_rear] if check.rear_over > POSITION_TOL else [])
+            offsets = pos_spacing * np.arange(-2, 3) if basis.size <= DENSE_MAX_INPUTS else np.zeros(1)
             pos_t = np.union1d(pos_t, np.concatenate((check.t_beyond, [check.t_speed], np.clip(
-                (np.array(worst)[:, None] + pos_spacing * np.arange(-2, 3)).ravel(), 0.0, T))))
+                (np.array(worst)[:, None] + offsets).ravel(), 0.0, T))))
             # and every local extremum of u'', with a local grid that shrinks 4x per round
             near = check.t_accel_extrema[:, None] + spacing * np.arange(-2, 3)
             if not exact_acc:
                 acc_t = np.union1d(acc_t, np.clip(near.ravel(), 0.0, T))
         # what the exchange converged to starts the LP at nearby shaping times (the warm start): the
         # times of the last LP's active rows (so that its basis is found again) and of the extrema
-        names, keys = self._active or ((), np.zeros(0))
-        active = np.array([k for name, k in zip(names, keys) if name not in ("peak >= 0", "band")])
-        accel = np.array([name.startswith("peak") for name in names if name not in ("peak >= 0", "band")], bool)
-        self._hints = (np.union1d(active[~accel] if len(active) else active, self._binding_times(check) / T),
-                       np.union1d(active[accel] if len(active) else active,
-                                  _cluster(check.t_accel_extrema, T / ACC_INTERVALS, T) / T))
+        active = [(name, key) for name, key in zip(*(self._active or ((), ()))) if name not in ("peak >= 0", "band")]
+        accel_keys = [key for name, key in active if name.startswith("peak")]
+        other_keys = [key for name, key in active if not name.startswith("peak")]
+        self._hints = (np.union1d(other_keys, self._binding_times(check) / T),
+                       np.union1d(accel_keys, _cluster(check.t_accel_extrema, T / ACC_INTERVALS, T) / T))
         judged = self._judge(T, basis, p, check)
         return replace(judged, margin=self._margin(check, shift, T)) if margin else judged
 
@@ -448,8 +449,8 @@ class ShapingProblem:
                 if back.feasible:
                     trial = back
                 else:
-                    tried, min_peak, breaches = tried + 1, min(min_peak, back.peak), breaches + ("safety limit" in back.reason)
-                    previous = back
+                    tried, min_peak = tried + 1, min(min_peak, back.peak)
+                    breaches, previous = breaches + ("safety limit" in back.reason), back
             if trial.feasible:
                 return (trial if previous is None else self._bisect(previous, trial, unit, progress)), None
             tried += 1
@@ -491,8 +492,9 @@ class ShapingProblem:
                 or self._root(lo_trial, hi_trial, False, progress))
 
     def _root(self, lo_trial: Shaping, hi_trial: Shaping, margin: bool, progress=None) -> Shaping | None:
-        """Brent's method on the margin (`margin`; as a_eff^-1/2 - g^-1/2, nearly linear in T) or on the plain peak - a_eff (a trial that breaks another
-        limit counts as a_eff: too short) between the scan's trials; plain bisection when the plain peak
+        """Brent's method on the margin (`margin`; as a_eff^-1/2 - g^-1/2, nearly linear in T) or on the plain
+        peak - a_eff (a trial that breaks another limit counts as a_eff: too short) between the scan's
+        trials; plain bisection when the plain peak
         shows no sign change at the ends; None when the margin trials do not confirm the ends. `progress` is
         called with every shaping time solved (Brent's `excess`, the bisection)."""
         a_eff = self._a_eff
