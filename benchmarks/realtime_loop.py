@@ -63,7 +63,7 @@ def main(argv=None) -> int:
                   "estop_points": [], "worst": [], "fallbacks": 0} for name in names}
     with tempfile.TemporaryDirectory() as tmp, CosimSession(build_fmus(Path(tmp), "--no-cross-check")) as session:
         quiet: list = []
-        never = Scenario(estop_time=args.baseline + 1.0, stop_time=args.baseline + 2.0)   # after the run's end
+        never = Scenario(estop_time=args.baseline + 1.0, sim_end=args.baseline + 2.0)   # after the run's end
         run_ordered(session, never, "plant-first", [STEP] * int(args.baseline / STEP), pace=True, step_times=quiet)
         baseline = {"points": len(quiet), "missed_deadlines": int(sum(e > STEP for _, e in quiet)),
                     "overruns": int(sum(d > STEP for d, _ in quiet)),
