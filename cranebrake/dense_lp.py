@@ -9,10 +9,12 @@ multipliers λ = -G_B⁻ᵀ c. Optimal means primal feasible (G y ≤ h) and dua
 - The dual simplex keeps λ ≥ 0 and brings in the row the vertex violates most until none is violated.
   A cold start uses box rows ±y_k ≤ BIG, their signs chosen so that λ ≥ 0.
 - A warm start uses the basis of a previous, similar LP (the shortest-T search solves many LPs that differ
-  little). When its λ is not ≥ 0 any more, the cost is shifted so that it is (c' = -G_Bᵀ max(λ, ε)), the
-  dual simplex runs on c', and the primal simplex then returns to the true cost from that primal feasible
-  vertex, each pivot leaving the row with the most negative multiplier. Near the old optimum both
-  phases take a few pivots where a cold start takes about 2d.
+  little). When its λ is not all positive any more, the cost is shifted so that it is (c' = -G_Bᵀ λ', the
+  small, zero and negative multipliers raised to distinct small values), the dual simplex runs on c', and
+  the primal simplex then returns to the true cost from that primal feasible vertex, each pivot leaving
+  the row with the most negative multiplier. Near the old optimum both phases take a few pivots where a
+  cold start takes about 2d. A cold start's zero multipliers (box rows where c has no component, dual
+  degeneracy, where the dual simplex can cycle) are shifted the same way.
 
 Rows are scaled to unit norm, so one absolute tolerance means one distance in y. The caller gets OPTIMAL
 with x and the basis, INFEASIBLE with a Farkas certificate met by a margin above the tolerance, or FAILED
@@ -95,9 +97,9 @@ class _Vertex:
 
 
 def solve(c, G, h, A=None, b=None, bases=(), max_pivots: int | None = None) -> Solution:
-    """min c·x s.t. G x ≤ h and A x = b (dense). The first of `bases` (each a list of rows of G) that is
-    nonsingular and dual feasible warm-starts the dual simplex; failing that, the first nonsingular one
-    with a shifted cost; else it starts cold."""
+    """min c·x s.t. G x ≤ h and A x = b (dense). The first nonsingular one of `bases` (each a list of rows
+    of G) warm-starts the dual simplex, with a shifted cost where its multipliers are not all positive;
+    else, or when that start stalls (SHIFTED_PIVOTS + 4 d pivots), it starts cold."""
     c, G, h = np.asarray(c, float), np.asarray(G, float), np.asarray(h, float)
     m, n = G.shape
     reduced = _eliminate(c, G, h, A, b)
@@ -276,8 +278,8 @@ def _eliminate(c, G, h, A, b):
 
 
 def _warm_basis(basis, m, d, flat):
-    """The given basis when it names d distinct, non-flat rows of G (its conditioning and dual
-    feasibility are checked at the first pivot)."""
+    """The given basis when it names d distinct, non-flat rows of G (the caller checks that it is
+    nonsingular)."""
     if basis is None or len(basis) != d:
         return None
     B = [int(r) for r in basis]
