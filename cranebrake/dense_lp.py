@@ -32,7 +32,7 @@ FEASIBILITY_TOL = 1e-10  # a row counts as met when G_r y - h_r ≤ this (rows s
 ROUNDING = 1e-14         # ... + this × max |y|: the rounding of G_r y at a far vertex (a cold start's box corner)
 DUAL_TOL = 1e-12         # relative: a multiplier counts as ≥ 0 above -this × max(1, max |λ|)
 PIVOT_TOL = 1e-12        # entries of the pivot row below this do not count in the ratio test
-COST_SHIFT = 1e-7        # relative: a warm basis's negative multipliers are shifted up to this × max(1, max |λ|)
+COST_SHIFT = 1e-7        # relative: multipliers below this × max(1, max |λ|) are shifted up (`_shifted_cost`)
 GOLDEN = 0.6180339887498949  # spreads the shifted multipliers (distinct, deterministic)
 SHIFTED_PIVOTS = 50      # a shifted warm start gets this + 4 d pivots before a cold start takes over
 BOX = 1e7                # the cold start's box, relative to the largest |h_r|
@@ -55,7 +55,6 @@ class _Vertex:
 
     def __init__(self, B, Gs, hs, box_sign, big):
         self.Gs, self.hs, self.box_sign, self.big = Gs, hs, box_sign, big
-        d = Gs.shape[1]
         self.B = list(B)
         rows = np.array(self.B)
         box = np.nonzero(rows < 0)[0]
@@ -75,6 +74,10 @@ class _Vertex:
             return False
         self.y, self.lam = self.inverse @ self.hB, -(cost @ self.inverse)
         return True
+
+    def keep_fresh(self, cost) -> bool:
+        """Refresh every REFACTOR pivots (the rank-one updates drift); False when G_B turned singular."""
+        return self.fresh or self.pivots % REFACTOR != REFACTOR - 1 or self.refresh(cost)
 
     def replace(self, i: int, r: int, alpha: np.ndarray) -> None:
         """Row r of G enters at position i (alpha = G_r G_B⁻¹): G_B⁻¹ by Sherman-Morrison, λ exactly, y so
@@ -163,11 +166,16 @@ def _shifted_cost(vertex: _Vertex, cy):
     that floor (dual degeneracy, where the dual simplex can cycle, and a warm basis that is no longer
     dual feasible). The primal simplex returns to cy from the shifted optimum."""
     lam = vertex.lam
-    floor = COST_SHIFT * max(1.0, float(np.abs(lam).max()))
+    floor = _shift_floor(lam)
     if lam.min() > floor:
         return cy
     vertex.lam = np.where(lam > floor, lam, _spread(len(lam), floor))
     return -(vertex.lam @ vertex.GB)
+
+
+def _shift_floor(lam) -> float:
+    """Multipliers at or below this count as too small to start from (and a box row's as none)."""
+    return COST_SHIFT * max(1.0, float(np.abs(lam).max()))
 
 
 def _spread(k: int, floor: float) -> np.ndarray:
@@ -185,9 +193,8 @@ def _dual_simplex(vertex: _Vertex, cost, limit: int) -> int:
     objective without bound), or the basis turns singular or the pivots run out (FAILED)."""
     Gs, hs = vertex.Gs, vertex.hs
     while vertex.pivots <= limit:
-        if vertex.pivots % REFACTOR == REFACTOR - 1 and not vertex.fresh:  # the updates drift: start afresh
-            if not vertex.refresh(cost):
-                return FAILED
+        if not vertex.keep_fresh(cost):
+            return FAILED
         violation = Gs @ vertex.y
         violation -= hs
         violation[vertex.in_basis] = -np.inf  # basis rows hold, to the rounding of G_B⁻¹
@@ -220,14 +227,13 @@ def _primal_simplex(vertex: _Vertex, cost, limit: int) -> int:
     if not vertex.refresh(cost):
         return FAILED
     while vertex.pivots <= limit:
-        if vertex.pivots % REFACTOR == REFACTOR - 1 and not vertex.fresh:
-            if not vertex.refresh(cost):
-                return FAILED
+        if not vertex.keep_fresh(cost):
+            return FAILED
         i = int(np.argmin(vertex.lam))
         if _dual_feasible(vertex.lam):
             # a box row (the cold start's) left with λ ≈ 0 is driven out along its edge, at no cost
-            boxed = [k for k, r in enumerate(vertex.B) if r < 0 and vertex.lam[k] <= COST_SHIFT * max(
-                1.0, float(np.abs(vertex.lam).max()))]
+            floor = _shift_floor(vertex.lam)
+            boxed = [k for k, r in enumerate(vertex.B) if r < 0 and vertex.lam[k] <= floor]
             if not boxed:
                 return OPTIMAL
             i = boxed[0]

@@ -442,6 +442,12 @@ class ShapingProblem:
         the next one is feasible, so the first feasible grid point is the same as without skipping."""
         previous, tried, min_peak, breaches = None, 0, math.inf, 0
         passed = None  # the grid point passed over since `previous`
+
+        def infeasible(trial: Shaping) -> None:
+            nonlocal previous, tried, min_peak, breaches
+            previous, tried, min_peak = trial, tried + 1, min(min_peak, trial.peak)
+            breaches += "safety limit" in trial.reason
+
         while T <= end:
             trial = self._scan_trial(T, progress)
             if trial.feasible and passed is not None:
@@ -449,14 +455,10 @@ class ShapingProblem:
                 if back.feasible:
                     trial = back
                 else:
-                    tried, min_peak = tried + 1, min(min_peak, back.peak)
-                    breaches, previous = breaches + ("safety limit" in back.reason), back
+                    infeasible(back)
             if trial.feasible:
                 return (trial if previous is None else self._bisect(previous, trial, unit, progress)), None
-            tried += 1
-            min_peak = min(min_peak, trial.peak)
-            breaches += "safety limit" in trial.reason
-            previous = trial
+            infeasible(trial)
             far = skip and trial.peak > SKIP_FACTOR * self.rig.a_max and T + 2 * step <= end
             passed = T + step if far else None
             T += 2 * step if far else step
