@@ -20,7 +20,7 @@ from cranebrake.families import FAMILIES, FAMILY_CODES
 from cranebrake.rig import Rig
 from cranebrake.schema import QUANTITIES, check, check_optional, require_finite
 
-__all__ = ["Scenario", "SCENARIO_KEYS", "TOML_KEYS", "scenario_keys", "SHAPER_CODES", "SETTLE_TIME", "MAX_STEPS", "predicted_stop_time"]
+__all__ = ["Scenario", "SCENARIO_KEYS", "TOML_KEYS", "scenario_keys", "check_field", "primary_key", "SHAPER_CODES", "SETTLE_TIME", "MAX_STEPS", "predicted_stop_time"]
 
 SHAPER_CODES = FAMILY_CODES   # the planner FMU's `shaper` codes, from the family table
 #: Scenario field (= its published TOML key, sweep column) -> its quantity in cranebrake/schema.py
@@ -76,26 +76,13 @@ class Scenario:
             if self.sim_end is not None and self.sim_end != stop_time:
                 raise ValueError(f"sim_end {self.sim_end!r} and its deprecated alias stop_time {stop_time!r} differ")
             put("sim_end", stop_time)
-        for key in ("length", "speed", "accel", "gravity", "step", "estop_time", "nonlinear", "robust"):
-            put(key, check(SCENARIO_KEYS[key], getattr(self, key), key))
-        vmax = require_finite("vmax", self.vmax)
-        if vmax != 0.0 and not QUANTITIES["v_max"].range.contains(vmax):
-            raise ValueError(f"vmax must be within [0, {QUANTITIES['v_max'].range.high:g}] m/s (0 = no limit), "
-                             f"got {vmax!r}")
-        put("vmax", vmax)
-        if not isinstance(self.shaper, str) or self.shaper not in FAMILIES:
-            raise ValueError(f"shaper must be one of {', '.join(FAMILIES)}, got {self.shaper!r}")
-        if isinstance(self.inputs, bool) or not isinstance(self.inputs, (int, np.integer)):
-            raise ValueError(f"inputs must be an integer within {QUANTITIES['inputs'].fmu_range.text(True)}, "
-                             f"got {self.inputs!r}")
-        put("inputs", check("inputs", self.inputs, fmu=True))
+        for key in FIELD_ORDER:
+            put(key, check_field(key, getattr(self, key)))
         if self.sim_end is not None:
-            put("sim_end", require_finite("sim_end", self.sim_end))
             if not self.sim_end > self.estop_time:
                 raise ValueError(f"sim_end must be > estop_time ({self.estop_time!r} s), "
                                  f"got {self.sim_end!r}")
             self._check_steps(self.sim_end)
-        put("rear_limit", check_optional("rear_limit", self.rear_limit))
 
     def _check_steps(self, horizon: float) -> int:
         n = int(math.ceil(horizon / self.step - 1e-9))
@@ -156,6 +143,44 @@ def scenario_keys(table: dict, where: str = "scenario") -> dict:
                              f"{SCENARIO_KEYS.get(field, field)} (use {QUANTITIES[SCENARIO_KEYS[field]].toml})")
         out[field], spelled[field] = value, key
     return out
+
+
+def primary_key(field: str) -> str:
+    """The TOML key of a Scenario field under its quantity's name (accel -> a_max, vmax -> v_max,
+    shaper -> family; the others are their own)."""
+    return QUANTITIES[SCENARIO_KEYS[field]].toml
+
+
+#: The Scenario fields in the order they are checked (the first invalid one is reported).
+FIELD_ORDER = ("length", "speed", "accel", "gravity", "step", "estop_time", "nonlinear", "robust", "vmax",
+               "shaper", "inputs", "sim_end", "rear_limit")
+
+
+def check_field(field: str, value, label: str | None = None):
+    """`value` of the Scenario field `field` converted, or ValueError naming `label` (default: the field)
+    and the value. The checks of one field alone; Scenario adds those between fields (sim_end > estop_time,
+    the number of steps)."""
+    label = label or field
+    if field == "vmax":
+        vmax = require_finite(label, value)
+        if vmax != 0.0 and not QUANTITIES["v_max"].range.contains(vmax):
+            raise ValueError(f"{label} must be within [0, {QUANTITIES['v_max'].range.high:g}] m/s (0 = no limit), "
+                             f"got {vmax!r}")
+        return vmax
+    if field == "shaper":
+        if not isinstance(value, str) or value not in FAMILIES:
+            raise ValueError(f"{label} must be one of {', '.join(FAMILIES)}, got {value!r}")
+        return value
+    if field == "inputs":
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            raise ValueError(f"{label} must be an integer within {QUANTITIES['inputs'].fmu_range.text(True)}, "
+                             f"got {value!r}")
+        return check("inputs", value, label, fmu=True)
+    if field == "sim_end":
+        return None if value is None else require_finite(label, value)
+    if field == "rear_limit":
+        return check_optional("rear_limit", value, label)
+    return check(SCENARIO_KEYS[field], value, label)
 
 
 def _deprecated_stop_time(self) -> Optional[float]:

@@ -13,9 +13,11 @@ The config (TOML, read with tomllib):
 Keys are the quantities' names (docs/reference.md): length, speed, a_max, gravity, v_max, family, inputs,
 estop_time, step, sim_end, nonlinear, robust, rear_limit; the field names of `cranebrake_fmi.scenario.Scenario`
 accel, vmax and shaper are deprecated aliases of a_max, v_max and family, still accepted (one table with
-both spellings of a quantity is a ValueError naming both); anything else is a ValueError naming it. The
-columns keep the field names (accel, vmax, shaper: a contract). ``stop_time`` for the end of the simulation is a deprecated alias of ``sim_end`` (one release; a
-warning on stderr): ``stop_time`` means the time from the e-stop to rest, as in every output.
+both spellings of a quantity is a ValueError naming both); anything else is a ValueError naming it and
+the known names close to it (under the quantities' names). The columns keep the field names (accel,
+vmax, shaper: a contract). ``stop_time`` for the end of the simulation is a deprecated alias of
+``sim_end`` (one release; a warning on stderr): ``stop_time`` means the time from the e-stop to rest,
+as in every output.
 
 Execution: a Dask ``LocalCluster(n_workers=N, threads_per_worker=1, processes=True)`` or an existing
 scheduler (``--scheduler tcp://HOST:PORT``; its workers need this package installed and the FMUs at
@@ -34,9 +36,14 @@ every metric of ``cosim --json`` under its JSON name, then
 ``wall_time_s`` (time of this scenario on its worker), ``status`` and ``error`` (the message, empty
 unless status is "error"). ``status``: "ok" (the requested family ran), "fallback" (it was infeasible
 and another shaping family ran), "no-shaped-stop" (no shaping family met the limits: full deceleration,
-swing left; with --library-only: the requested family is infeasible) or "error". A scenario that fails
-— invalid values, a failed co-simulation, a worker that died — is an error row; the sweep goes on.
-The summary counts each status; the exit status counts only errors.
+swing left; with --library-only: the requested family is infeasible) or "error".
+
+The config is validated whole before anything runs (no FMU build, no cluster): every key, every fixed
+value and every value of every list gets the check a `Scenario` gives that field, and every combination
+the checks between fields (sim_end > estop_time, the number of steps). A bad one is exit 2 naming the key
+as written and the value; no table or plot is written. A scenario that fails when it runs — a failed
+co-simulation, a default horizon of too many steps, a worker that died — is an error row; the sweep goes
+on. The summary counts each status; the exit status counts only errors.
 
 ``--library-only`` plans each scenario with `cranebrake.plan_stop` (cycle_time = step, cruise
 state at the e-stop) instead of co-simulating: same columns, metrics from the plan, engine "library".
@@ -125,6 +132,10 @@ def load_config(path) -> tuple[dict, dict]:
 
 
 def parse_config(doc: dict, where: str = "sweep config") -> tuple[dict, dict]:
+    """({fixed field: value}, {swept field: [values]}), keys under their Scenario fields, of a config
+    validated whole: every key known, every fixed value and every value of every list checked as a
+    Scenario checks that field, and every combination a valid Scenario. ValueError naming the key (as
+    written) and the value."""
     unknown_tables = sorted(set(doc) - {"scenario", "sweep"})
     if unknown_tables:
         raise ValueError(f"{where}: unknown table(s) {', '.join(map(repr, unknown_tables))} "
@@ -133,29 +144,77 @@ def parse_config(doc: dict, where: str = "sweep config") -> tuple[dict, dict]:
     for name, table in (("scenario", fixed), ("sweep", axes)):
         if not isinstance(table, dict):
             raise ValueError(f"{where}: [{name}] must be a table")
+    spelled = {_field(k): k for table in (fixed, axes) for k in table}   # field -> the key as written
     fixed, axes = _renamed(fixed, "scenario", where), _renamed(axes, "sweep", where)
     known = scenario_fields()
-    unknown = sorted(k for k in [*fixed, *axes] if k not in known)
+    unknown = [k for k in [*fixed, *axes] if k not in known]
     if unknown:
-        raise ValueError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; "
-                         f"known: {', '.join(known)}")
+        from .scenario import primary_key
+
+        raise ValueError(f"{where}: unknown key(s) {', '.join(repr(k) + _hint(k) for k in sorted(unknown))}; "
+                         f"known: {', '.join(map(primary_key, known))}")
     both = sorted(set(fixed) & set(axes))
     if both:
         raise ValueError(f"{where}: key(s) {', '.join(map(repr, both))} in both [scenario] and [sweep]")
     for key, values in axes.items():
         if not isinstance(values, list) or not values:
-            raise ValueError(f"{where}: [sweep] {key} must be a non-empty list, got {values!r}")
+            raise ValueError(f"{where}: [sweep] {spelled[key]} must be a non-empty list, got {values!r}")
         for v in values:
             if isinstance(v, (list, dict)):
-                raise ValueError(f"{where}: [sweep] {key} holds a non-scalar value {v!r}")
+                raise ValueError(f"{where}: [sweep] {spelled[key]} holds a non-scalar value {v!r}")
     for key, v in fixed.items():
         if isinstance(v, (list, dict)):
-            raise ValueError(f"{where}: [scenario] {key} must be a scalar (lists go in [sweep]), got {v!r}")
-        check_type(f"{where}: [scenario] {key}", key, v, known[key])
+            raise ValueError(f"{where}: [scenario] {spelled[key]} must be a scalar (lists go in [sweep]), "
+                             f"got {v!r}")
+        check_value(f"{where}: [scenario]", spelled[key], key, v)
     for key, values in axes.items():
         for v in values:
-            check_type(f"{where}: [sweep] {key}", key, v, known[key])
+            check_value(f"{where}: [sweep]", spelled[key], key, v)
+    _check_combinations(fixed, axes, spelled, where)
     return dict(fixed), dict(axes)
+
+
+def _field(key: str) -> str:
+    """The Scenario field a TOML key sets (an unknown key: itself)."""
+    from .scenario import TOML_KEYS
+
+    key = DEPRECATED_KEYS.get(key, key)
+    return TOML_KEYS.get(key, key)
+
+
+def _hint(key: str) -> str:
+    """' (did you mean a_max?)' for a key close to a known spelling (deprecated ones included), under
+    the quantity's name; '' when none is close."""
+    import difflib
+
+    from .scenario import TOML_KEYS, primary_key
+
+    close = difflib.get_close_matches(key, [*TOML_KEYS, *DEPRECATED_KEYS], n=3, cutoff=0.6)
+    names = list(dict.fromkeys(primary_key(_field(c)) for c in close))
+    return f" (did you mean {' or '.join(names)}?)" if names else ""
+
+
+def check_value(where: str, key: str, field: str, value) -> None:
+    """ValueError naming `where` (the table), the key as written and the value unless a TOML value is of
+    the field's type and passes the Scenario's check of that field (range, family, ...)."""
+    from .scenario import check_field
+
+    default = scenario_fields()[field]
+    check_type(f"{where} {key}", key, value, default)
+    check_field(field, _coerce(field, value, default), f"{where} {key}")
+
+
+def _check_combinations(fixed: dict, axes: dict, spelled: dict, where: str) -> None:
+    """ValueError naming the swept keys and values of the first combination that is not a valid
+    Scenario (the checks between fields, e.g. sim_end > estop_time)."""
+    scenario = _scenario_class()
+    for values in expand(fixed, axes):
+        try:
+            scenario(**values)
+        except ValueError as exc:
+            swept = ", ".join(f"{spelled[k]} = {values[k]!r}" for k in axes)
+            raise ValueError(f"{where}: " + (f"the scenario with {swept}: " if swept else "[scenario]: ")
+                             + str(exc)) from None
 
 
 def _renamed(table: dict, name: str, where: str) -> dict:
@@ -177,8 +236,7 @@ def _renamed(table: dict, name: str, where: str) -> dict:
 
 def check_type(where: str, key: str, value, default) -> None:
     """ValueError (exit 2) naming the key and the value when a TOML value has the wrong type for the field
-    (a number for the float fields, an integer for inputs, a string for shaper, a boolean for nonlinear).
-    Values of the right type but out of range are the scenario's business: an error row."""
+    (a number for the float fields, an integer for inputs, a string for shaper, a boolean for nonlinear)."""
     if isinstance(default, bool):
         ok, kind = isinstance(value, bool), "a boolean"
     elif isinstance(default, int):

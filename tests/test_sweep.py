@@ -1,5 +1,6 @@
-"""`cranebrake sweep`: config expansion, a 24-scenario co-simulated sweep on 2 Dask workers (equal to
-single `run_cosim` runs, bad scenarios as error rows), --library-only, --scheduler, Ctrl-C, output."""
+"""`cranebrake sweep`: config expansion, a 20-scenario co-simulated sweep on 2 Dask workers (equal to
+single `run_cosim` runs), bad scenarios as error rows, --library-only, --scheduler, Ctrl-C, output.
+(A config with a bad value never runs: tests/test_sweep_config.py.)"""
 from __future__ import annotations
 
 import json
@@ -21,7 +22,7 @@ from cranebrake_fmi import sweep  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# 6 lengths (one invalid) x 2 speeds x 2 shapers = 24 scenarios, 4 of them invalid; 10 ms steps and
+# 5 lengths x 2 speeds x 2 shapers = 20 scenarios; 10 ms steps and
 # a 3 s run keep each co-simulation short (the longest stop here, L = 1.2 m, is about 2.4 s).
 CONFIG = """
 [scenario]
@@ -32,11 +33,11 @@ step = 0.01
 sim_end = 3.0
 
 [sweep]
-length = [-1.0, 0.3, 0.5, 0.7, 0.9, 1.2]
+length = [0.3, 0.5, 0.7, 0.9, 1.2]
 speed = [0.2, 0.4]
 shaper = ["steps", "poly"]
 """
-N_SCENARIOS, N_BAD = 24, 4
+N_SCENARIOS = 20
 METRIC_KEYS = ("stop_time", "payload_max_excursion", "safety_limit", "residual_swing_amplitude",
                "peak_acceleration", "final_trolley_velocity", "engine", "plan_feasible",
                "predicted_stop_time")
@@ -92,7 +93,7 @@ def test_expand_is_the_cartesian_product(config):
     rows = sweep.expand(fixed, axes)
     assert len(rows) == N_SCENARIOS
     assert rows[0] == dict(accel=0.9, inputs=4, estop_time=0.1, step=0.01, sim_end=3.0,
-                           length=-1.0, speed=0.2, shaper="steps")
+                           length=0.3, speed=0.2, shaper="steps")
     assert rows[1]["shaper"] == "poly" and rows[2]["speed"] == 0.4  # last key fastest
     assert len({tuple(sorted(r.items())) for r in rows}) == N_SCENARIOS
 
@@ -150,35 +151,44 @@ def test_columns():
 # ------------------------------------------------------------------------------ co-simulated sweep
 def test_sweep_table_is_complete(cosim_sweep):
     code, summary, rows, _ = cosim_sweep
-    assert code == 1  # some scenarios are error rows
+    assert code == 0
     assert summary["scenarios"] == summary["finished"] == N_SCENARIOS
-    assert summary["errors"] == N_BAD and summary["ok"] == N_SCENARIOS - N_BAD
+    assert summary["errors"] == 0 and summary["ok"] == N_SCENARIOS
     assert not summary["interrupted"] and summary["workers"] == 2
     assert len(rows) == N_SCENARIOS
     assert list(rows[0]) == sweep.columns()
     combos = [(r["length"], r["speed"], r["shaper"]) for r in rows]
     assert len(set(combos)) == N_SCENARIOS  # one row per scenario, in sweep order
-    assert combos[0] == (-1.0, 0.2, "steps") and combos[-1] == (1.2, 0.4, "poly")
+    assert combos[0] == (0.3, 0.2, "steps") and combos[-1] == (1.2, 0.4, "poly")
 
 
-def test_bad_scenarios_are_error_rows_and_the_rest_complete(cosim_sweep):
+def test_every_scenario_completes(cosim_sweep):
     _, summary, rows, _ = cosim_sweep
     for r in rows:
-        if r["length"] < 0:
-            assert r["status"] == "error" and "length" in r["error"]
-            assert all(r[k] is None for k in METRIC_KEYS)
-        else:
-            assert r["status"] == "ok" and not r["error"], r["error"]
-            assert r["engine"] == "fmpy" and r["plan_feasible"] is True
-            assert r["wall_time_s"] > 0
-            assert r["residual_swing_amplitude"] < 1e-3
-            assert r["payload_max_excursion"] <= r["safety_limit"] + 1e-6
-            assert abs(r["final_trolley_velocity"]) < 1e-6
-            assert r["sim_end"] == r["sim_stop_time"] == 3.0 and r["step"] == 0.01
+        assert r["status"] == "ok" and not r["error"], r["error"]
+        assert r["engine"] == "fmpy" and r["plan_feasible"] is True
+        assert r["wall_time_s"] > 0
+        assert r["residual_swing_amplitude"] < 1e-3
+        assert r["payload_max_excursion"] <= r["safety_limit"] + 1e-6
+        assert abs(r["final_trolley_velocity"]) < 1e-6
+        assert r["sim_end"] == r["sim_stop_time"] == 3.0 and r["step"] == 0.01
     assert [r["status"] for r in summary["rows"]] == [r["status"] for r in rows]
 
 
-@pytest.mark.parametrize("index", [4, 14, 23])
+def test_bad_scenarios_are_error_rows_on_the_workers(cluster, fmus):
+    """run_sweep (the API, no config check) takes scenarios as they come: a bad one is an error row made
+    on a worker, and the others run."""
+    from distributed import Client
+    todo = [dict(length=-1.0, speed=0.2, estop_time=0.1, step=0.01, sim_end=3.0),
+            dict(length=0.5, speed=0.2, estop_time=0.1, step=0.01, sim_end=3.0)]
+    with Client(cluster.scheduler_address) as client:
+        rows = sweep.run_sweep(todo, client=client, build_dir=str(fmus), progress=False).rows
+    assert rows[0]["status"] == "error" and "length" in rows[0]["error"] and rows[0]["length"] == -1.0
+    assert all(rows[0][k] is None for k in METRIC_KEYS)
+    assert rows[1]["status"] == "ok" and rows[1]["engine"] == "fmpy" and not rows[1]["error"]
+
+
+@pytest.mark.parametrize("index", [0, 10, 19])
 def test_rows_equal_single_run_cosim(cosim_sweep, fmus, index):
     _, summary, rows, _ = cosim_sweep
     row = rows[index]
@@ -204,16 +214,13 @@ def test_library_only_on_a_scheduler(cluster, config, tmp_path, capsys):
     out = tmp_path / "lib.parquet"
     code = sweep.main([str(config), "--library-only", "--scheduler", cluster.scheduler_address,
                        "--out", str(out), "--json", "--no-progress"])
-    assert code == 1
+    assert code == 0
     summary = json.loads(capsys.readouterr().out)
     rows = sweep.read_table(out)
     assert len(rows) == N_SCENARIOS and list(rows[0]) == sweep.columns()
-    assert summary["library_only"] and summary["errors"] == N_BAD
+    assert summary["library_only"] and summary["errors"] == 0
     for r in rows:
-        if r["length"] < 0:
-            assert r["status"] == "error" and "length" in r["error"]
-        else:
-            assert r["status"] == "ok" and r["engine"] == "library" and r["plan_feasible"] is True
+        assert r["status"] == "ok" and r["engine"] == "library" and r["plan_feasible"] is True
     for r in rows[4::5]:  # a few rows against the library called directly
         plan = plan_stop(Rig(r["length"], r["accel"], r["gravity"]), EStopState(r["speed"]), r["shaper"],
                          r["inputs"], cycle_time=r["step"])
@@ -257,7 +264,7 @@ def test_ctrl_c_keeps_and_writes_what_finished(cluster, config, tmp_path, monkey
     summary = json.loads(capsys.readouterr().out)
     assert summary["interrupted"] and summary["finished"] == 5 and summary["scenarios"] == N_SCENARIOS
     rows = sweep.read_table(out)
-    assert len(rows) == 5 and all(r["status"] in ("ok", "error") for r in rows)
+    assert len(rows) == 5 and all(r["status"] == "ok" for r in rows)
     # the cluster is still usable: nothing of the interrupted sweep is left running on it
     from distributed import Client
     with Client(cluster.scheduler_address) as client:
