@@ -532,6 +532,15 @@ def write_references(folder: Path, rec: dict, options: dict = CROSS_CHECK_OPTION
 
 # ------------------------------------------------------------------------- main
 def main(argv=None) -> int:
+    """Build; a missing tool or a failed step ends in one line on stderr and status 2, no traceback."""
+    try:
+        return _main(argv)
+    except (BuildError, fmu_packaging.PackagingError) as exc:
+        print(f"build_fmu.py: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--build-dir", type=Path, default=DEFAULT_BUILD_DIR)
     ap.add_argument("--only", action="append", metavar="NAME",

@@ -18,6 +18,7 @@ import hashlib
 import importlib.util
 import os
 import py_compile
+import shlex
 import shutil
 import subprocess
 import sys
@@ -163,16 +164,32 @@ def header_licence(fmi_version: int) -> str:
             f"licence:\n\n" + "\n".join(line.strip() for line in notice.splitlines()) + "\n")
 
 
+INSTALL_CC = "install one (Debian/Ubuntu: apt install gcc; RHEL/Fedora: dnf install gcc) or set CC"
+
+
+def c_compiler() -> list[str]:
+    """The C compiler command: $CC (split like a shell word list), else cc or gcc on PATH."""
+    given = os.environ.get("CC", "").strip()
+    if given:
+        cmd = shlex.split(given)
+        if not shutil.which(cmd[0]):
+            raise PackagingError(f"CC={given}: {cmd[0]} is not an executable command; the C compiler builds "
+                                 f"the FMU binaries: {INSTALL_CC} to one that is")
+        return cmd
+    found = shutil.which("cc") or shutil.which("gcc")
+    if not found:
+        raise PackagingError(f"no C compiler (cc or gcc) on PATH: it builds the FMU binaries; {INSTALL_CC}")
+    return [found]
+
+
 def compile_binary(model: str, guid: str, out: Path, fmi_version: int = 2) -> Path:
     """binaries/<PLATFORM_DIRS[fmi_version]>/<model>.so (exports only fmi2* or fmi3*, linked with -ldl only,
     not with libpython)."""
     if not sys.platform.startswith("linux"):
         raise PackagingError("the FMU binary is built for Linux x86-64 only (see docs/importing.md)")
-    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
-    if not cc:
-        raise PackagingError("no C compiler (cc/gcc) on PATH: it builds the FMU binaries (binaries/*/*.so)")
+    cc = c_compiler()
     out.parent.mkdir(parents=True, exist_ok=True)
-    cmd = [cc, *CFLAGS, f"-I{fmi_headers(fmi_version)}", f'-DMODEL_IDENTIFIER="{model}"', f'-DMODEL_GUID="{guid}"',
+    cmd = [*cc, *CFLAGS, f"-I{fmi_headers(fmi_version)}", f'-DMODEL_IDENTIFIER="{model}"', f'-DMODEL_GUID="{guid}"',
            "-o", str(out), *(str(RUNTIME_C / c) for c in C_SOURCES[fmi_version]), "-ldl"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode:

@@ -10,10 +10,30 @@ instances of one folder share the modules; `forget` drops them when the last one
 from __future__ import annotations
 
 import importlib
+import os
+import re
 import sys
+import sysconfig
 from pathlib import Path
 
-REQUIREMENTS = "numpy>=1.26 and scipy>=1.11"
+#: What the FMU needs of the Python it runs in and does not bundle (pyproject's numpy and scipy pins).
+REQUIREMENTS = ("numpy>=1.26", "scipy>=1.11")
+
+
+def _version(text: str) -> tuple[int, ...]:
+    """The leading release numbers of a version string: "1.26.4" -> (1, 26, 4), "2.1.0rc1" -> (2, 1, 0)."""
+    match = re.match(r"\d+(?:\.\d+)*", text)
+    return tuple(int(n) for n in match.group().split(".")) if match else ()
+
+
+def _check_requirements() -> None:
+    """ImportError naming the first of REQUIREMENTS that is missing or older than required."""
+    for requirement in REQUIREMENTS:
+        name, least = requirement.split(">=")
+        module = importlib.import_module(name)
+        version = getattr(module, "__version__", "")
+        if _version(version) < _version(least):
+            raise ImportError(f"{name} {version} is older than {least}")
 
 
 def _import_all() -> None:
@@ -26,15 +46,50 @@ def _import_all() -> None:
             importlib.import_module(".".join((__name__, *parts)))
 
 
+def native_host() -> bool:
+    """True when an FMU runtime started this interpreter (a host that is not Python: the C runtime's
+    configuration step marks it), False in a Python host (FMPy, libcosimpy, ...)."""
+    return bool(getattr(sys, "_cranebrake_fmu_embedded", False))
+
+
+def _externally_managed() -> bool:
+    """pip refuses to install into this Python (PEP 668: a distribution's Python outside a venv)."""
+    stdlib = sysconfig.get_path("stdlib")
+    return sys.prefix == sys.base_prefix and bool(stdlib) and os.path.isfile(os.path.join(stdlib, "EXTERNALLY-MANAGED"))
+
+
+def requirements_advice(native: bool) -> str:
+    """What the FMU needs and the fix that works in this host: `native` (the FMU runtime embedded this
+    Python in a host that is not Python) or not (the FMU runs in the host's own Python)."""
+    python = sys.executable or "python3"
+    packages = " ".join(f"'{r}'" for r in REQUIREMENTS)
+    venv = f"{python} -m venv DIR && DIR/bin/python -m pip install {packages}"
+    needs = " and ".join(REQUIREMENTS)
+    version = sys.version.split()[0]
+    in_venv = sys.prefix != sys.base_prefix
+    if native:
+        found = ("named by CRANEBRAKE_FMU_PYTHON" if os.environ.get("CRANEBRAKE_FMU_PYTHON")
+                 else "the first python3 on PATH, CRANEBRAKE_FMU_PYTHON not set")
+        head = f"the FMU needs {needs} in the Python it embeds: {python} (Python {version}, {found})"
+        if in_venv:
+            return f"{head}; install them into that venv: {python} -m pip install {packages}"
+        return (f"{head}; make a venv that has them and name its python in CRANEBRAKE_FMU_PYTHON: {venv}; "
+                "then CRANEBRAKE_FMU_PYTHON=DIR/bin/python (Debian/Ubuntu: apt install python3-venv first)")
+    head = f"the FMU runs in this process's Python, {python} (Python {version}), which needs {needs}"
+    if in_venv or not _externally_managed():
+        return f"{head}; install them there: {python} -m pip install {packages}"
+    return (f"{head}; pip does not install into this Python (PEP 668, externally managed) and the "
+            f"distribution's packages may be older: run the host from a venv that has them: {venv} "
+            "(plus the host's own packages, e.g. fmpy)")
+
+
 def load() -> None:
     """Import every bundled module now: nothing is read from the (possibly deleted) folder afterwards."""
     try:
+        _check_requirements()
         _import_all()
     except ImportError as exc:
-        raise ImportError(f"{exc}: the FMU needs {REQUIREMENTS} in the Python it runs in ({sys.executable}, "
-                          f"Python {sys.version.split()[0]}); install them there (pip install -r "
-                          f"resources/requirements.txt) or set CRANEBRAKE_FMU_PYTHON to a python that has "
-                          f"them") from None
+        raise ImportError(f"{exc}: {requirements_advice(native_host())}") from None
 
 
 def forget() -> None:

@@ -67,3 +67,16 @@ def fmu_script(model: str, tmp_path: Path):
 
     bundle = fmu_packaging.stage_bundle(ROOT / "fmu_src" / f"{model}.py", tmp_path / model)
     return fmu_packaging.load_model(bundle, model)[1]
+
+
+def fmu_pins() -> tuple[str, ...]:
+    """pyproject's numpy and scipy requirements ("numpy>=1.26", "scipy>=1.11"): what the FMUs need of
+    their Python, and what their messages and documentation must state."""
+    import tomllib
+    deps = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
+    return tuple(d.replace(" ", "") for d in deps if d.split(">")[0].strip() in ("numpy", "scipy"))
+
+
+def pip_line(python) -> str:
+    """`python -m pip install 'numpy>=...' 'scipy>=...'` as the FMUs' messages give it."""
+    return f"{python} -m pip install " + " ".join(f"'{pin}'" for pin in fmu_pins())

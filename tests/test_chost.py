@@ -29,6 +29,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import fmu_pins, pip_line
+
 fmpy = pytest.importorskip("fmpy")
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -211,9 +213,13 @@ def test_python_without_numpy_and_scipy(chost_setup, tmp_path):
     bare = tmp_path / "bare"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(bare)], check=True, timeout=120)
     # a venv of this venv's base: its site-packages has no numpy/scipy
-    reason = _instantiate_failure(chost_setup, stripped_env(bare / "bin" / "python"))
+    python = bare / "bin" / "python"
+    reason = _instantiate_failure(chost_setup, stripped_env(python))
     assert "No module named 'numpy'" in reason or "No module named 'scipy'" in reason, reason
-    assert "the FMU needs numpy>=1.26 and scipy>=1.11" in reason and str(bare / "bin" / "python") in reason
+    assert f"the FMU needs {' and '.join(fmu_pins())} in the Python it embeds: {python}" in reason, reason
+    # a venv named by CRANEBRAKE_FMU_PYTHON: the fix is to install into it (not a file inside the zip)
+    assert "named by CRANEBRAKE_FMU_PYTHON" in reason and f"install them into that venv: {pip_line(python)}" in reason
+    assert "requirements.txt" not in reason
 
 
 def _fake_python(tmp_path, version: str, libpython: str) -> Path:
@@ -243,7 +249,11 @@ def test_system_python_without_numpy(chost_setup):
                                              capture_output=True).returncode == 0:
         pytest.skip("needs a /usr/bin/python3 without numpy/scipy")
     reason = _instantiate_failure(chost_setup, stripped_env(None))
-    assert "the FMU needs numpy>=1.26 and scipy>=1.11" in reason and "/usr/bin/python3" in reason, reason
+    assert f"the FMU needs {' and '.join(fmu_pins())} in the Python it embeds: /usr/bin/python3" in reason, reason
+    # not a venv (pip may refuse it, PEP 668): a venv with the packages, named in CRANEBRAKE_FMU_PYTHON
+    assert "the first python3 on PATH, CRANEBRAKE_FMU_PYTHON not set" in reason
+    assert f"/usr/bin/python3 -m venv DIR && {pip_line('DIR/bin/python')}" in reason
+    assert "CRANEBRAKE_FMU_PYTHON=DIR/bin/python" in reason and "requirements.txt" not in reason
 
 
 # -------------------------------------------------------------------------------- make test-long

@@ -200,3 +200,40 @@ def test_instances_of_one_folder_share_its_modules_until_the_last_is_freed(fmu_b
     assert len(r["same_folder"]) == 1 and len(r["two_folders"]) == 2
     assert r["after_a"] == r["two_folders"] and len(r["after_b"]) == 1 and r["end"] == []
     assert r["after_b"][0] in r["two_folders"] and r["after_b"][0] not in r["same_folder"]
+
+
+BLOCK_AND_INSTANTIATE = r'''
+import sys
+class Block:                      # this host's Python "has no scipy"
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] == "scipy":
+            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+sys.meta_path.insert(0, Block())
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+folder = extract(sys.argv[1])
+md = read_model_description(folder)
+slave = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName="p")
+try:
+    slave.instantiate(loggingOn=False)
+except Exception as exc:
+    print(exc)
+    sys.exit(0)
+sys.exit("instantiated without scipy")
+'''
+
+
+def test_missing_scipy_in_a_python_host_names_that_python(isolation_python, fmu_build):
+    """FMPy's process lacks scipy: the message names that interpreter and a pip line for it, not
+    CRANEBRAKE_FMU_PYTHON (no effect in a Python host) nor a file inside the zip."""
+    from conftest import fmu_pins, pip_line
+
+    proc = subprocess.run([str(isolation_python), "-c", BLOCK_AND_INSTANTIATE, str(fmu_build / "CranePlant.fmu")],
+                          capture_output=True, text=True, timeout=600, cwd=fmu_build)
+    assert proc.returncode == 0, proc.stdout + proc.stderr[-3000:]
+    message = proc.stdout
+    assert "No module named 'scipy'" in message, message
+    assert (f"the FMU runs in this process's Python, {isolation_python} (Python {sys.version.split()[0]}), which "
+            f"needs {' and '.join(fmu_pins())}; install them there: {pip_line(isolation_python)}") in message, message
+    assert "CRANEBRAKE_FMU_PYTHON" not in message and "requirements.txt" not in message

@@ -40,12 +40,15 @@ static const char QUERY[] =
     "     sys.executable] + sys.path\n"
     "sys.stdout.buffer.write(b'\\0'.join(os.fsencode(x) for x in f))\n";
 
-/* Run in the new interpreter with `_query` = the bytes above: take over the queried configuration. */
+/* Run in the new interpreter with `_query` = the bytes above: take over the queried configuration, and
+ * mark the interpreter as one an FMU runtime started (the bundle's error messages tell the fix for a
+ * host that is not Python: fmu_src/bundle_init.py). */
 static const char CONFIGURE[] =
     "import os, sys\n"
     "_f = [os.fsdecode(x) for x in _query.split(b'\\0')]\n"
     "sys.prefix, sys.exec_prefix, sys.executable = _f[3], _f[4], _f[5]\n"
-    "sys.path[:] = _f[6:]\n";
+    "sys.path[:] = _f[6:]\n"
+    "sys._cranebrake_fmu_embedded = True\n";
 
 static int fail(char *err, size_t errlen, const char *fmt, ...)
 {

@@ -6,8 +6,9 @@
  * starts one: $CRANEBRAKE_FMU_PYTHON, else the first python3 on PATH, is asked (one child process, no
  * shell) for its libpython, base prefix, prefix, executable and sys.path; that libpython is dlopen'ed
  * RTLD_GLOBAL (numpy's extension modules resolve Py* through the global namespace), initialised
- * without signal handlers and given the queried sys.path/sys.prefix/sys.executable; the GIL is then
- * released.  The interpreter is never finalised.
+ * without signal handlers and given the queried sys.path/sys.prefix/sys.executable (and
+ * sys._cranebrake_fmu_embedded = True: a host that is not Python); the GIL is then released.  The
+ * interpreter is never finalised.
  */
 #ifndef CRANEBRAKE_PYTHON_LOADER_H
 #define CRANEBRAKE_PYTHON_LOADER_H
