@@ -3,19 +3,24 @@
 :func:`documentation_files` returns ``{path inside the FMU: bytes}``; ``build_fmu.py`` adds them to the
 zip. Everything is generated: the variable table from the FMU script's ``VARIABLES`` (causality, type,
 unit, range, default, meaning), the default experiment from its ``DEFAULT_EXPERIMENT``, the status codes
-from ``fmu_src/fmi_status.py`` (the contract docs/importing.md shows too), the licence from ``LICENSE``.
+from ``fmu_src/fmi_status.py`` (the contract docs/importing.md shows too), the licence from ``LICENSE``,
+"Where it runs" from the bundle's requirements (``fmu_src/bundle_init.py``), the runtime's minimum Python
+(``fmu_src/runtime/python_loader.c``) and the glibc symbol versions of the FMU's own binary.
 The prose per model (e-stop semantics, timing per master pattern) is in :data:`MODEL_NOTES`.
 """
 from __future__ import annotations
 
 import html
 import importlib.util
+import re
 from pathlib import Path
 from typing import Mapping
 
 ROOT = Path(__file__).resolve().parents[1]
 LICENSE_FILE = ROOT / "LICENSE"
 STATUS_MODULE = ROOT / "fmu_src" / "fmi_status.py"
+BUNDLE_INIT = ROOT / "fmu_src" / "bundle_init.py"          # REQUIREMENTS: what the bundle checks at load
+PYTHON_LOADER = ROOT / "fmu_src" / "runtime" / "python_loader.c"   # MIN_MAJOR, MIN_MINOR
 INDEX = "documentation/index.html"
 LICENSES = "documentation/licenses/"
 
@@ -82,11 +87,103 @@ _STYLE = ("body{font-family:sans-serif;max-width:60em;margin:2em auto;line-heigh
           "vertical-align:top;text-align:left}th{background:#eee}code{background:#f4f4f4}")
 
 
-def _load_status_module():
-    spec = importlib.util.spec_from_file_location("_cranebrake_fmi_status", STATUS_MODULE)
+def _load(path: Path, name: str):
+    spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def _load_status_module():
+    return _load(STATUS_MODULE, "_cranebrake_fmi_status")
+
+
+def python_requirements() -> tuple[str, ...]:
+    """The packages the FMU needs in its Python, as its bundle checks them ("numpy>=1.26", ...)."""
+    return tuple(_load(BUNDLE_INIT, "_cranebrake_fmu_bundle_init").REQUIREMENTS)
+
+
+def minimum_python() -> str:
+    """The oldest Python the FMU runtime accepts ("3.11"), from fmu_src/runtime/python_loader.c."""
+    text = PYTHON_LOADER.read_text()
+    major, minor = (re.search(rf"#define {n} (\d+)", text).group(1) for n in ("MIN_MAJOR", "MIN_MINOR"))
+    return f"{major}.{minor}"
+
+
+def required_glibc(binary: bytes) -> str | None:
+    """The newest glibc symbol version an ELF binary needs ("2.34"), None if it names none."""
+    versions = {tuple(map(int, m)) for m in re.findall(rb"GLIBC_(\d+)\.(\d+)", binary)}
+    return ".".join(map(str, max(versions))) if versions else None
+
+
+#: glibc of common Linux distributions (their release notes), for the platform paragraph
+DISTRIBUTION_GLIBC = (("RHEL 8", "2.28"), ("Ubuntu 20.04", "2.31"), ("RHEL 9", "2.34"),
+                      ("Ubuntu 22.04", "2.35"), ("Debian 12", "2.36"))
+
+
+def _platform_section(model: str, fmi_version: int, glibc: str | None) -> str:
+    """Where the FMU runs and the Python it needs: enough to load it in any host."""
+    platform = "linux64" if fmi_version == 2 else "x86_64-linux"
+    needs = " and ".join(python_requirements())
+    pip = " ".join(f"'{r}'" for r in python_requirements())
+    least = minimum_python()
+    if glibc:
+        key = tuple(map(int, glibc.split(".")))
+        ok = [d for d, v in DISTRIBUTION_GLIBC if tuple(map(int, v.split("."))) >= key]
+        too_old = [f"{d} ({v})" for d, v in DISTRIBUTION_GLIBC if tuple(map(int, v.split("."))) < key]
+        libc = (f"glibc {glibc} or later (the newest symbol version the binary needs), e.g. {', '.join(ok)}"
+                + (f"; not {', '.join(too_old)}, whose loader refuses the binary" if too_old else "")
+                + ". For an older system build the FMU there (<code>build_fmu.py</code> compiles against "
+                "the system's glibc; not tested)")
+    else:
+        libc = "the glibc the binary was linked against (<code>objdump -T</code> lists its symbol versions)"
+    thread = ("" if model != "CraneBrakePlanner" else
+              "<h3>The planning thread</h3><p>In every host the planner starts one daemon thread in the host "
+              "process (<code>cranebrake-planner</code>, at initialization) and plans the shaping stage there while "
+              "the trolley brakes; the commands are the same as without it. <code>" + f"fmi{fmi_version}" +
+              "Terminate</code>, <code>" + f"fmi{fmi_version}" + "FreeInstance</code> and <code>" +
+              f"fmi{fmi_version}" + "Reset</code> cancel a plan still in the making and return when the thread "
+              "has let go of it; the last instance to go stops the thread, and a native host that exits without "
+              "freeing is safe too. <code>CRANEBRAKE_PLAN_IN_BACKGROUND=0</code> in the environment: no thread, "
+              "the e-stop step makes the plan. Details: <code>docs/realtime.md</code>.</p>")
+    return f"""
+<h2>Where it runs</h2>
+<ul>
+<li>Linux x86-64 only (<code>binaries/{platform}/{html.escape(model)}.so</code>), with {libc}.</li>
+<li>The binary embeds CPython {least} or later, built as a shared library (a <code>libpython3.x.so</code>: Debian's
+and Ubuntu's <code>python3</code> with their <code>libpython3.x</code> package, which a bare <code>python3</code> does
+not install; conda; pyenv with <code>PYTHON_CONFIGURE_OPTS=--enable-shared</code>), with
+{html.escape(needs)} (not bundled; the rest of the Python code is, in <code>resources/cranebrake_fmu/</code>). The
+binary is not linked against libpython.</li>
+</ul>
+<h3>Which Python it runs in</h3>
+<table>
+<tr><th>host</th><th>the Python</th><th>what to do</th></tr>
+<tr><td>a Python process (FMPy, libcosimpy, OMSimulator's Python API, MATLAB with an in-process
+<code>pyenv</code>)</td><td>the host's own interpreter (it too must be CPython {least} or later)</td><td>install the packages
+into the host's Python: <code>PYTHON -m pip install {html.escape(pip)}</code>, or run the host from a venv that has
+them; <code>CRANEBRAKE_FMU_PYTHON</code> has no effect</td></tr>
+<tr><td>a native process (a C host, Simulink, Dymola, OMSimulator, libcosim's <code>cosim</code>)</td><td>the
+executable named by <code>CRANEBRAKE_FMU_PYTHON</code> (a path; a name without <code>/</code> is looked up on
+<code>PATH</code>), else the first <code>python3</code> on <code>PATH</code> (<code>/usr/bin:/bin</code> when
+<code>PATH</code> is unset)</td><td>make a venv with the packages and name its python in
+<code>CRANEBRAKE_FMU_PYTHON</code> before starting the host (below)</td></tr>
+</table>
+<p>In a native host the FMU runs that executable once, at the first instantiation in the process (a child
+process, no shell), for its version, its libpython, <code>sys.prefix</code> and <code>sys.path</code> (so a venv's
+site-packages is used), loads that libpython into the process and starts it without signal handlers; the
+interpreter then stays for the life of the process and serves every later instance of any of our FMUs. No
+<code>LD_PRELOAD</code>, <code>PYTHONHOME</code> or <code>PYTHONPATH</code> is needed. A venv that works, made
+from a Python as above (on Debian 12 pip into the system Python is refused, PEP 668, and its <code>python3-numpy</code> /
+<code>python3-scipy</code> are older than required):</p>
+<pre>
+python3 -m venv $HOME/cranebrake-fmu        # Debian/Ubuntu: apt install python3-venv first
+$HOME/cranebrake-fmu/bin/python -m pip install {html.escape(pip)}
+export CRANEBRAKE_FMU_PYTHON=$HOME/cranebrake-fmu/bin/python   # then start the native host
+</pre>
+<p>When the Python is wrong, <code>fmi{fmi_version}Instantiate</code> returns NULL and says why, and what to do in
+that host, through the logger callback and on stderr.</p>
+{thread}"""
 
 
 def _number(value) -> str:
@@ -127,8 +224,9 @@ def _table(header, rows, raw_columns=()) -> str:
 
 
 def index_html(model: str, description: str, table: Mapping[str, Mapping], experiment: Mapping, version: str,
-               type_names: Mapping[str, str] | None = None, fmi_version: int = 2) -> str:
-    """documentation/index.html of one FMU (of FMI version `fmi_version`: 2 or 3)."""
+               type_names: Mapping[str, str] | None = None, fmi_version: int = 2, glibc: str | None = None) -> str:
+    """documentation/index.html of one FMU (of FMI version `fmi_version`: 2 or 3; `glibc`: the newest glibc
+    version its binary needs)."""
     status = _load_status_module()
     rows = variable_rows(table, type_names)
     fmi = f"fmi{fmi_version}"
@@ -136,7 +234,7 @@ def index_html(model: str, description: str, table: Mapping[str, Mapping], exper
     inputs = [n for n, s in table.items() if s["causality"] == "input"]
     outputs = [n for n, s in table.items() if s["causality"] == "output"]
     parameters = [n for n, s in table.items() if s["causality"] == "parameter"]
-    requirements = ", ".join(name for name, _ in HOST_REQUIREMENTS)
+    requirements = f"CPython {minimum_python()} or later with " + " and ".join(python_requirements())
     parts = [
         "<!DOCTYPE html>", '<html lang="en">', "<head>", '<meta charset="utf-8">',
         f"<title>{html.escape(model)} {html.escape(version)}</title>", f"<style>{_STYLE}</style>", "</head>", "<body>",
@@ -165,11 +263,10 @@ def index_html(model: str, description: str, table: Mapping[str, Mapping], exper
         "<h2>Status codes</h2>",
         _table(status.HEADER, status.status_codes(fmi_version)),
         "<ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in status.status_notes(fmi_version)) + "</ul>",
+        _platform_section(model, fmi_version, glibc),
         "<h2>How to import</h2>",
         "<ul>",
-        "<li>The FMU embeds CPython: the host needs " + html.escape(requirements) + " in the Python the FMU runs in "
-        "(<code>resources/requirements.txt</code>; not bundled). Binaries: " + ("linux64" if fmi_version == 2 else "x86_64-linux")
-        + " only.</li>",
+        "<li>First the Python the FMU runs in (above): " + html.escape(requirements) + ".</li>",
         f"<li>Load it as an FMI {fmi_version}.0 co-simulation FMU with a fixed communication step, set the parameters "
         f"before {fmi}ExitInitializationMode, then at every communication point set the inputs, read the outputs and "
         f"call {fmi}DoStep.</li>",
@@ -207,11 +304,13 @@ def license_file_name(component: str) -> str:
 
 def documentation_files(model: str, description: str, table: Mapping[str, Mapping], experiment: Mapping, *,
                         version: str, bundled: Mapping[str, str] | None = None,
-                        type_names: Mapping[str, str] | None = None, fmi_version: int = 2) -> dict[str, bytes]:
+                        type_names: Mapping[str, str] | None = None, fmi_version: int = 2,
+                        glibc: str | None = None) -> dict[str, bytes]:
     """{path inside the FMU: bytes}: documentation/index.html, documentation/licenses/LICENSE.txt (ours),
     NOTICE.txt and one <component>-LICENSE.txt per third-party component in `bundled` ({name: licence text})."""
     bundled = dict(bundled or {})
-    files = {INDEX: index_html(model, description, table, experiment, version, type_names, fmi_version).encode(),
+    files = {INDEX: index_html(model, description, table, experiment, version, type_names, fmi_version,
+                               glibc).encode(),
              LICENSES + "LICENSE.txt": LICENSE_FILE.read_bytes(),
              LICENSES + "NOTICE.txt": notice_text(model, version, bundled).encode()}
     for name, text in bundled.items():
@@ -231,10 +330,13 @@ def add_documentation(fmu, table: Mapping[str, Mapping], experiment: Mapping, ve
     with zipfile.ZipFile(fmu) as z:
         names = z.namelist()
         root = ET.fromstring(z.read("modelDescription.xml"))
+        binaries = [z.read(n) for n in names if n.startswith("binaries/") and n.endswith(".so")]
     model = root.find("CoSimulation").get("modelIdentifier")
+    glibc = max((v for v in map(required_glibc, binaries) if v), key=lambda v: tuple(map(int, v.split("."))),
+                default=None)
     files = documentation_files(model, root.get("description") or model, table, experiment, version=version,
                                 bundled=dict(licences or {}), type_names=type_names,
-                                fmi_version=fmi_version)
+                                fmi_version=fmi_version, glibc=glibc)
     stale = [n for n in files if n in names]
     if stale:
         raise RuntimeError(f"{fmu} already has {', '.join(stale)}")

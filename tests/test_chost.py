@@ -171,6 +171,14 @@ def test_first_python3_on_path_is_used(chost_setup, chost_result):
     assert proc.stdout == chost_result[0].stdout
 
 
+def test_a_name_in_cranebrake_fmu_python_is_looked_up_on_path(chost_setup):
+    """CRANEBRAKE_FMU_PYTHON without a "/" is a command name, found on PATH (as the FMU's page says)."""
+    _, exe, dirs = chost_setup
+    venv_bin = Path(sys.executable).parent
+    proc = _run_chost(exe, dirs, stripped_env(Path(sys.executable).name, f"{venv_bin}:/usr/bin:/bin"), *SHORT)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+
+
 def test_consecutive_short_runs_exit_cleanly(chost_setup):
     """RUNS processes, each: instantiate both FMUs, initialize, 0.12 s of steps with an e-stop at 0.1 s,
     terminate, free, dlclose, exit while the time-optimal plan runs on the worker. Every one must exit 0
@@ -235,6 +243,14 @@ def _fake_python(tmp_path, version: str, libpython: str) -> Path:
 def test_static_python_is_named(chost_setup, tmp_path):
     reason = _instantiate_failure(chost_setup, stripped_env(_fake_python(tmp_path, "3.11.7", "")))
     assert "is not a shared-library build (no libpython)" in reason and str(tmp_path / "python3") in reason
+
+
+def test_shared_python_without_its_libpython_is_named(chost_setup, tmp_path):
+    """Debian's python3 is a shared build, but libpython3.11 is a package of its own: say to install it."""
+    lib = "/usr/lib/x86_64-linux-gnu/libpython3.11.so.1.0"
+    reason = _instantiate_failure(chost_setup, stripped_env(_fake_python(tmp_path, "3.11.2", "!" + lib)))
+    assert f"is a shared-library build but its libpython {lib} is not installed" in reason, reason
+    assert "apt install libpython3.11" in reason
 
 
 def test_too_old_python_is_named(chost_setup, tmp_path):

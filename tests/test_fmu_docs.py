@@ -1,6 +1,9 @@
 """Each FMU documents itself: documentation/index.html generated from its VARIABLES table and
 documentation/licenses/ with our licence and the notices of everything bundled (issue 13 items 1, 3)."""
 import importlib.util
+import re
+import shutil
+import subprocess
 import sys
 import zipfile
 from html.parser import HTMLParser
@@ -9,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from cranebrake import __version__
-from conftest import fmu_script
+from conftest import fmu_pins, fmu_script, pip_line
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ("CranePlant", "CraneBrakePlanner")
@@ -88,7 +91,78 @@ def test_documentation_folder(fmu_build, model, tmp_path):
     assert f"cranebrake {__version__}" in index
     step = script.DEFAULT_EXPERIMENT["stepSize"]
     assert f"communication step size {step:g} s" in index
-    assert "How to import" in index and "requirements.txt" in index
+    assert "How to import" in index and "requirements.txt" not in index   # a file inside the zip: no advice
     if model == "CraneBrakePlanner":
         assert "E-stop semantics" in index and "Timing per master pattern" in index
         assert "Jacobi" in index and "Gauss-Seidel" in index
+
+
+def _text(page: str) -> str:
+    """The page's text, tags dropped, whitespace collapsed."""
+    class Text(HTMLParser):
+        parts = []
+
+        def handle_data(self, data):
+            self.parts.append(data)
+    parser = Text(convert_charrefs=True)
+    parser.parts = []
+    parser.feed(page)
+    return " ".join("".join(parser.parts).split())
+
+
+def _objdump_glibc(binary: Path) -> str | None:
+    """The newest GLIBC_x.y symbol version `objdump -T` lists for the binary (None without objdump)."""
+    objdump = shutil.which("objdump")
+    if objdump is None:
+        return None
+    out = subprocess.run([objdump, "-T", str(binary)], capture_output=True, text=True, check=True).stdout
+    return max(re.findall(r"GLIBC_(\d+\.\d+)", out), key=lambda v: tuple(map(int, v.split("."))))
+
+
+@pytest.mark.parametrize("folder, platform", [("", "linux64"), ("fmi3", "x86_64-linux")])
+@pytest.mark.parametrize("model", MODELS)
+def test_page_is_enough_to_host_the_fmu(fmu_build, model, folder, platform, tmp_path):
+    """documentation/index.html states where the FMU runs and the Python it needs as the build and the
+    runtime have them: the binary's glibc, pyproject's Python and numpy/scipy versions, how the Python is
+    found in Python and native hosts, a venv recipe with those pins, and (the planner) its thread."""
+    fmu = fmu_build / folder / f"{model}.fmu"
+    with zipfile.ZipFile(fmu) as z:
+        text = _text(z.read("documentation/index.html").decode())
+        z.extract(f"binaries/{platform}/{model}.so", tmp_path)
+    binary = tmp_path / "binaries" / platform / f"{model}.so"
+    fmu_docs = load(ROOT / "cranebrake_fmi" / "fmu_docs.py", "_doc_test_fmu_docs")
+    glibc = fmu_docs.required_glibc(binary.read_bytes())
+    measured = _objdump_glibc(binary)
+    if measured is not None:
+        assert glibc == measured
+    assert f"Linux x86-64 only (binaries/{platform}/{model}.so), with glibc {glibc} or later" in text
+    newer = lambda v: tuple(map(int, v.split("."))) >= tuple(map(int, glibc.split(".")))  # noqa: E731
+    ok = ", ".join(d for d, v in fmu_docs.DISTRIBUTION_GLIBC if newer(v))
+    too_old = ", ".join(f"{d} ({v})" for d, v in fmu_docs.DISTRIBUTION_GLIBC if not newer(v))
+    assert f"e.g. {ok}" + (f"; not {too_old}, whose loader refuses the binary" if too_old else ".") in text
+    with open(ROOT / "pyproject.toml", "rb") as f:
+        import tomllib
+        least = tomllib.load(f)["project"]["requires-python"].removeprefix(">=")
+    assert f"embeds CPython {least} or later, built as a shared library" in text
+    assert f"with {' and '.join(fmu_pins())} (not bundled" in text
+    assert "CRANEBRAKE_FMU_PYTHON has no effect" in text                      # the Python host's row
+    assert ("the executable named by CRANEBRAKE_FMU_PYTHON (a path; a name without / is looked up on PATH), "
+            "else the first python3 on PATH (/usr/bin:/bin when PATH is unset)") in text
+    assert f"PYTHON -m pip install {' '.join(repr(p) for p in fmu_pins())}" in text
+    assert f"{pip_line('$HOME/cranebrake-fmu/bin/python')} export CRANEBRAKE_FMU_PYTHON=$HOME/cranebrake-fmu/bin/python" in text
+    assert ("cranebrake-planner" in text and "CRANEBRAKE_PLAN_IN_BACKGROUND=0" in text) == (model == "CraneBrakePlanner")
+
+
+def test_importing_md_says_what_the_fmus_need(fmu_build, tmp_path):
+    """docs/importing.md states the glibc the built binaries need and pyproject's pins in its venv recipe,
+    and sends the reader to the FMU's own page."""
+    fmu_docs = load(ROOT / "cranebrake_fmi" / "fmu_docs.py", "_doc_test_fmu_docs")
+    needed = set()
+    for folder, platform in (("", "linux64"), ("fmi3", "x86_64-linux")):
+        for model in MODELS:
+            with zipfile.ZipFile(fmu_build / folder / f"{model}.fmu") as z:
+                needed.add(fmu_docs.required_glibc(z.read(f"binaries/{platform}/{model}.so")))
+    text = " ".join((ROOT / "docs" / "importing.md").read_text().split())
+    assert len(needed) == 1 and f"**Linux x86-64, glibc {needed.pop()} or later**" in text
+    assert pip_line("$HOME/cranebrake-fmu/bin/python") in text
+    assert "documentation/index.html`, \"Where it runs\"" in text and "requirements.txt >" not in text

@@ -25,7 +25,8 @@ static pthread_mutex_t lock = PTHREAD_MUTEX_INITIALIZER;
 static int ready, started;
 
 /* Printed by the queried interpreter, NUL separated: version, libpython, base_prefix, prefix,
- * exec_prefix, executable, then every sys.path entry. */
+ * exec_prefix, executable, then every sys.path entry.  libpython is "" for a static build and
+ * "!<path>" for a shared build whose library is not installed (Debian's python3 without libpython3.X). */
 static const char QUERY[] =
     "import os, sys, sysconfig\n"
     "v = sysconfig.get_config_var\n"
@@ -36,6 +37,8 @@ static const char QUERY[] =
     "        if n and os.path.isfile(p):\n"
     "            lib = p\n"
     "            break\n"
+    "        if n and not lib:\n"
+    "            lib = '!' + p\n"
     "f = ['%d.%d.%d' % sys.version_info[:3], lib, sys.base_prefix, sys.prefix, sys.exec_prefix,\n"
     "     sys.executable] + sys.path\n"
     "sys.stdout.buffer.write(b'\\0'.join(os.fsencode(x) for x in f))\n";
@@ -192,6 +195,13 @@ static int start_interpreter(char *err, size_t errlen)
     if (major != MIN_MAJOR || minor < MIN_MINOR) {
         fail(err, errlen, "%s is Python %s; the FMU needs Python >= %d.%d with numpy and scipy "
              "(set CRANEBRAKE_FMU_PYTHON)", python, field[0], MIN_MAJOR, MIN_MINOR);
+        free(query);
+        return -1;
+    }
+    if (*field[1] == '!') {
+        fail(err, errlen, "%s (Python %s) is a shared-library build but its libpython %s is not installed: "
+             "install it (Debian/Ubuntu: apt install libpython%d.%d) or name another Python in "
+             "CRANEBRAKE_FMU_PYTHON", python, field[0], field[1] + 1, major, minor);
         free(query);
         return -1;
     }
