@@ -57,3 +57,17 @@ def test_licence_and_method_are_in_the_repository():
                  "`e_stop_time`", "`--length`", "`--gravity`", "`--accel`", "`--vmax`", "`--speed`", "`--inputs`",
                  "`--shaping-time`", "`--max-shaping-time`", "`--cycle-time`", "`--robust`", "`--initial-angle`"):
         assert name in method.split("## 8. Parameters")[1], name
+
+
+def test_readme_starts_with_what_it_needs():
+    """Right after the two commands: the platform, pyproject's Python and numpy/scipy pins, the C compiler,
+    and the pointer to docs/importing.md (before the first section)."""
+    top = " ".join((ROOT / "README.md").read_text().split("\n## ")[0].split())
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert top.index("make test") < top.index("**Needs** Linux x86-64")
+    assert f"Python {project['requires-python'].removeprefix('>=')} or later" in top
+    for dep in project["dependencies"]:
+        name, least = dep.replace(" ", "").split(">=")
+        if name in ("numpy", "scipy"):
+            assert f"{name} ≥ {least}" in top, name
+    assert "a C compiler" in top and "[docs/importing.md](docs/importing.md)" in top

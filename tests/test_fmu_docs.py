@@ -163,6 +163,9 @@ def test_importing_md_says_what_the_fmus_need(fmu_build, tmp_path):
             with zipfile.ZipFile(fmu_build / folder / f"{model}.fmu") as z:
                 needed.add(fmu_docs.required_glibc(z.read(f"binaries/{platform}/{model}.so")))
     text = " ".join((ROOT / "docs" / "importing.md").read_text().split())
-    assert len(needed) == 1 and f"**Linux x86-64, glibc {needed.pop()} or later**" in text
+    glibc = needed.pop()
+    assert not needed and f"**Linux x86-64, glibc {glibc} or later**" in text
+    readme_top = (ROOT / "README.md").read_text().split("\n## ")[0]
+    assert f"Linux x86-64 with glibc {glibc} or later" in " ".join(readme_top.split())
     assert pip_line("$HOME/cranebrake-fmu/bin/python") in text
     assert "documentation/index.html`, \"Where it runs\"" in text and "requirements.txt >" not in text
