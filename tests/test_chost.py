@@ -29,6 +29,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import fmu_pins, pip_line
+
 fmpy = pytest.importorskip("fmpy")
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -169,6 +171,14 @@ def test_first_python3_on_path_is_used(chost_setup, chost_result):
     assert proc.stdout == chost_result[0].stdout
 
 
+def test_a_name_in_cranebrake_fmu_python_is_looked_up_on_path(chost_setup):
+    """CRANEBRAKE_FMU_PYTHON without a "/" is a command name, found on PATH (as the FMU's page says)."""
+    _, exe, dirs = chost_setup
+    venv_bin = Path(sys.executable).parent
+    proc = _run_chost(exe, dirs, stripped_env(Path(sys.executable).name, f"{venv_bin}:/usr/bin:/bin"), *SHORT)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+
+
 def test_consecutive_short_runs_exit_cleanly(chost_setup):
     """RUNS processes, each: instantiate both FMUs, initialize, 0.12 s of steps with an e-stop at 0.1 s,
     terminate, free, dlclose, exit while the time-optimal plan runs on the worker. Every one must exit 0
@@ -211,9 +221,13 @@ def test_python_without_numpy_and_scipy(chost_setup, tmp_path):
     bare = tmp_path / "bare"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(bare)], check=True, timeout=120)
     # a venv of this venv's base: its site-packages has no numpy/scipy
-    reason = _instantiate_failure(chost_setup, stripped_env(bare / "bin" / "python"))
+    python = bare / "bin" / "python"
+    reason = _instantiate_failure(chost_setup, stripped_env(python))
     assert "No module named 'numpy'" in reason or "No module named 'scipy'" in reason, reason
-    assert "the FMU needs numpy>=1.26 and scipy>=1.11" in reason and str(bare / "bin" / "python") in reason
+    assert f"the FMU needs {' and '.join(fmu_pins())} in the Python it embeds: {python}" in reason, reason
+    # a venv named by CRANEBRAKE_FMU_PYTHON: the fix is to install into it (not a file inside the zip)
+    assert "named by CRANEBRAKE_FMU_PYTHON" in reason and f"install them into that venv: {pip_line(python)}" in reason
+    assert "requirements.txt" not in reason
 
 
 def _fake_python(tmp_path, version: str, libpython: str) -> Path:
@@ -231,6 +245,14 @@ def test_static_python_is_named(chost_setup, tmp_path):
     assert "is not a shared-library build (no libpython)" in reason and str(tmp_path / "python3") in reason
 
 
+def test_shared_python_without_its_libpython_is_named(chost_setup, tmp_path):
+    """Debian's python3 is a shared build, but libpython3.11 is a package of its own: say to install it."""
+    lib = "/usr/lib/x86_64-linux-gnu/libpython3.11.so.1.0"
+    reason = _instantiate_failure(chost_setup, stripped_env(_fake_python(tmp_path, "3.11.2", "!" + lib)))
+    assert f"is a shared-library build but its libpython {lib} is not installed" in reason, reason
+    assert "apt install libpython3.11" in reason
+
+
 def test_too_old_python_is_named(chost_setup, tmp_path):
     reason = _instantiate_failure(chost_setup, stripped_env(_fake_python(tmp_path, "3.10.12", "/x/libpython3.10.so")))
     assert "is Python 3.10.12; the FMU needs Python >= 3.11" in reason, reason
@@ -243,7 +265,11 @@ def test_system_python_without_numpy(chost_setup):
                                              capture_output=True).returncode == 0:
         pytest.skip("needs a /usr/bin/python3 without numpy/scipy")
     reason = _instantiate_failure(chost_setup, stripped_env(None))
-    assert "the FMU needs numpy>=1.26 and scipy>=1.11" in reason and "/usr/bin/python3" in reason, reason
+    assert f"the FMU needs {' and '.join(fmu_pins())} in the Python it embeds: /usr/bin/python3" in reason, reason
+    # not a venv (pip may refuse it, PEP 668): a venv with the packages, named in CRANEBRAKE_FMU_PYTHON
+    assert "the first python3 on PATH, CRANEBRAKE_FMU_PYTHON not set" in reason
+    assert f"/usr/bin/python3 -m venv DIR && {pip_line('DIR/bin/python')}" in reason
+    assert "CRANEBRAKE_FMU_PYTHON=DIR/bin/python" in reason and "requirements.txt" not in reason
 
 
 # -------------------------------------------------------------------------------- make test-long
