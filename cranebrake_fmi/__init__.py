@@ -13,8 +13,9 @@
   ``simulate_ssp``, applying the SSD parameter bindings FMPy itself ignores.
 * :mod:`cranebrake_fmi.cli`, :mod:`cranebrake_fmi.sweep` -- the ``cosim`` and ``sweep`` commands, which
   ``cranebrake`` composes through the entry point group ``cranebrake.commands``.
-
-The FMUs themselves are built by ``build_fmu.py`` from ``fmu_src/``.
+* :mod:`cranebrake_fmi.fmu_build` -- the FMU build (``build_fmu.py`` is its command line), from the package
+  data ``fmu_src/`` (the FMUs' sources) and ``ssp/``; :mod:`cranebrake_fmi.fmu_docs` the FMUs' documentation,
+  :mod:`cranebrake_fmi.fmi_status` their status-code contract.
 """
 
 __all__ = ["libcosim_engine", "fmpy_engine"]

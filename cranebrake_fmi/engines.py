@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import contextlib
 import importlib
-import importlib.util
 import sys
 from pathlib import Path
 from typing import Mapping, Optional, Protocol, Tuple
@@ -112,22 +111,17 @@ def open_session(build_dir="build", engine: str = "fmpy"):
 
 
 def ensure_built(build_dir, engine: str = "fmpy") -> None:
-    """Build the FMUs (and the SSP) with build_fmu.main when ``build_dir`` lacks what ``engine`` needs.
-    Its progress goes to stderr, so that stdout stays clean for --json."""
+    """Build the FMUs (and the SSP) with :func:`cranebrake_fmi.fmu_build.build.main` when ``build_dir`` lacks
+    what ``engine`` needs. Its progress goes to stderr, so that stdout stays clean for --json."""
     build_dir = Path(build_dir)
     needed = list(dict.fromkeys((PLANNER_FMU, PLANT_FMU, *engine_named(engine).files)))
     if all((build_dir / f).exists() for f in needed):
         return
-    script = Path(__file__).resolve().parents[1] / "build_fmu.py"
-    if not script.exists():
-        raise CosimError(f"{build_dir} lacks {', '.join(f for f in needed if not (build_dir / f).exists())} "
-                         f"and build_fmu.py is not at {script}")
-    spec = importlib.util.spec_from_file_location("_cranebrake_build_fmu", script)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    from .fmu_build.build import main as build
+
     print(f"building the FMUs into {build_dir} ...", file=sys.stderr)
     with contextlib.redirect_stdout(sys.stderr):
-        status = module.main(["--build-dir", str(build_dir)])
+        status = build(["--build-dir", str(build_dir)])
     missing = [f for f in needed if not (build_dir / f).exists()]
     if status or missing:
-        raise CosimError(f"build_fmu.py failed (status {status}); missing: {', '.join(missing) or 'none'}")
+        raise CosimError(f"the FMU build failed (status {status}); missing: {', '.join(missing) or 'none'}")

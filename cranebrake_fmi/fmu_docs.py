@@ -3,24 +3,23 @@
 :func:`documentation_files` returns ``{path inside the FMU: bytes}``; ``build_fmu.py`` adds them to the
 zip. Everything is generated: the variable table from the FMU script's ``VARIABLES`` (causality, type,
 unit, range, default, meaning), the default experiment from its ``DEFAULT_EXPERIMENT``, the status codes
-from ``fmu_src/fmi_status.py`` (the contract docs/importing.md shows too), the licence from ``LICENSE``,
-"Where it runs" from the bundle's requirements (``fmu_src/bundle_init.py``), the runtime's minimum Python
-(``fmu_src/runtime/python_loader.c``) and the glibc symbol versions of the FMU's own binary.
+from :mod:`cranebrake_fmi.fmi_status` (the contract docs/importing.md shows too), the licence from the
+distribution's ``LICENSE``, "Where it runs" from the bundle's requirements (``fmu_src/bundle_init.py``, read,
+not imported), the runtime's minimum Python (``fmu_src/runtime/python_loader.c``) and the glibc symbol versions of the FMU's own binary.
 The prose per model (e-stop semantics, timing per master pattern) is in :data:`MODEL_NOTES`.
 """
 from __future__ import annotations
 
+import ast
 import html
-import importlib.util
 import re
-from pathlib import Path
 from typing import Mapping
 
-ROOT = Path(__file__).resolve().parents[1]
-LICENSE_FILE = ROOT / "LICENSE"
-STATUS_MODULE = ROOT / "fmu_src" / "fmi_status.py"
-BUNDLE_INIT = ROOT / "fmu_src" / "bundle_init.py"          # REQUIREMENTS: what the bundle checks at load
-PYTHON_LOADER = ROOT / "fmu_src" / "runtime" / "python_loader.c"   # MIN_MAJOR, MIN_MINOR
+from . import fmi_status
+from .fmu_build.sources import FMU_SRC, license_bytes
+
+BUNDLE_INIT = FMU_SRC / "bundle_init.py"          # REQUIREMENTS: what the bundle checks at load
+PYTHON_LOADER = FMU_SRC / "runtime" / "python_loader.c"   # MIN_MAJOR, MIN_MINOR
 INDEX = "documentation/index.html"
 LICENSES = "documentation/licenses/"
 
@@ -87,20 +86,13 @@ _STYLE = ("body{font-family:sans-serif;max-width:60em;margin:2em auto;line-heigh
           "vertical-align:top;text-align:left}th{background:#eee}code{background:#f4f4f4}")
 
 
-def _load(path: Path, name: str):
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def _load_status_module():
-    return _load(STATUS_MODULE, "_cranebrake_fmi_status")
-
-
 def python_requirements() -> tuple[str, ...]:
-    """The packages the FMU needs in its Python, as its bundle checks them ("numpy>=1.26", ...)."""
-    return tuple(_load(BUNDLE_INIT, "_cranebrake_fmu_bundle_init").REQUIREMENTS)
+    """The packages the FMU needs in its Python, as its bundle checks them ("numpy>=1.26", ...): the literal
+    ``REQUIREMENTS`` of fmu_src/bundle_init.py."""
+    for node in ast.parse(BUNDLE_INIT.read_text(), str(BUNDLE_INIT)).body:
+        if isinstance(node, ast.Assign) and [getattr(t, "id", None) for t in node.targets] == ["REQUIREMENTS"]:
+            return tuple(ast.literal_eval(node.value))
+    raise ValueError(f"{BUNDLE_INIT}: no REQUIREMENTS = (...) literal")
 
 
 def minimum_python() -> str:
@@ -227,7 +219,6 @@ def index_html(model: str, description: str, table: Mapping[str, Mapping], exper
                type_names: Mapping[str, str] | None = None, fmi_version: int = 2, glibc: str | None = None) -> str:
     """documentation/index.html of one FMU (of FMI version `fmi_version`: 2 or 3; `glibc`: the newest glibc
     version its binary needs)."""
-    status = _load_status_module()
     rows = variable_rows(table, type_names)
     fmi = f"fmi{fmi_version}"
     step = experiment.get("stepSize")
@@ -261,8 +252,8 @@ def index_html(model: str, description: str, table: Mapping[str, Mapping], exper
         + (f", communication step size {_number(float(step))} s ({float(step) * 1e3:g} ms). The plan depends on the "
            "step: use a fixed step; the planner plans on it." if step else ".") + "</p>",
         "<h2>Status codes</h2>",
-        _table(status.HEADER, status.status_codes(fmi_version)),
-        "<ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in status.status_notes(fmi_version)) + "</ul>",
+        _table(fmi_status.HEADER, fmi_status.status_codes(fmi_version)),
+        "<ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in fmi_status.status_notes(fmi_version)) + "</ul>",
         _platform_section(model, fmi_version, glibc),
         "<h2>How to import</h2>",
         "<ul>",
@@ -311,7 +302,7 @@ def documentation_files(model: str, description: str, table: Mapping[str, Mappin
     bundled = dict(bundled or {})
     files = {INDEX: index_html(model, description, table, experiment, version, type_names, fmi_version,
                                glibc).encode(),
-             LICENSES + "LICENSE.txt": LICENSE_FILE.read_bytes(),
+             LICENSES + "LICENSE.txt": license_bytes(),
              LICENSES + "NOTICE.txt": notice_text(model, version, bundled).encode()}
     for name, text in bundled.items():
         files[LICENSES + license_file_name(name)] = text.encode()

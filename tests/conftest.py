@@ -59,14 +59,13 @@ def ode_check():
 
 
 def fmu_script(model: str, tmp_path: Path):
-    """The module of fmu_src/<model>.py (its VARIABLES, DEFAULT_EXPERIMENT), loaded as the FMU loads it: a
+    """The module of cranebrake_fmi/fmu_src/<model>.py (its VARIABLES, DEFAULT_EXPERIMENT), loaded as the FMU loads it: a
     staged bundle under a private package name (the glue imports the bundled library relatively)."""
-    if str(ROOT) not in sys.path:
-        sys.path.insert(0, str(ROOT))
-    import fmu_packaging
+    from cranebrake_fmi.fmu_build import packaging
+    from cranebrake_fmi.fmu_build.sources import FMU_SRC
 
-    bundle = fmu_packaging.stage_bundle(ROOT / "fmu_src" / f"{model}.py", tmp_path / model)
-    return fmu_packaging.load_model(bundle, model)[1]
+    bundle = packaging.stage_bundle(FMU_SRC / f"{model}.py", tmp_path / model)
+    return packaging.load_model(bundle, model)[1]
 
 
 def fmu_pins() -> tuple[str, ...]:

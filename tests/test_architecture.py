@@ -1,5 +1,6 @@
 """The import graph: no import circles in cranebrake/ and cranebrake_fmi/, the library imports nothing of
-the FMI layer, and our master does not ask the host's library for the horizon.
+the FMI layer, our master does not ask the host's library for the horizon, and no module loads code by file
+path (an installed package needs no checkout).
 
 A static check of every import statement, the ones inside functions too (a lazy import still makes a
 circle, it only hides it at import time), read with `ast` from the source files.
@@ -18,10 +19,18 @@ PACKAGES = ("cranebrake", "cranebrake_fmi")
 KNOWN_CIRCLES: list[set] = []
 
 
+def _importable(path: Path) -> bool:
+    """A module of its package: every folder from the package root down has an __init__.py (not package data
+    such as cranebrake_fmi/fmu_src/, the FMUs' sources, which run inside the FMU)."""
+    return all((folder / "__init__.py").is_file() for folder in path.parents if folder != ROOT and ROOT in folder.parents)
+
+
 def _modules() -> dict:
     out = {}
     for package in PACKAGES:
         for path in sorted((ROOT / package).rglob("*.py")):
+            if not _importable(path):
+                continue
             parts = path.relative_to(ROOT).with_suffix("").parts
             name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
             out[name] = path
@@ -125,3 +134,44 @@ def test_the_masters_do_not_import_the_planner(module):
     # results.py names the running plan from the planner's outputs (cranebrake.plan.plan_name): a name, not a plan
     reached.pop("cranebrake_fmi.results", None)
     assert not {m: p for m, p in reached.items() if p}, reached
+
+
+#: calls that load code from a file path, and the one module function allowed to: the FMU build imports the
+#: bundle it has just staged into a temporary folder under a private name, as the FMU binary does
+BY_PATH_LOADS = {"spec_from_file_location", "SourceFileLoader", "SourcelessFileLoader", "run_path", "load_source"}
+ALLOWED_BY_PATH = {("cranebrake_fmi.fmu_build.packaging", "load_model", "spec_from_file_location")}
+
+
+def by_path_loads() -> set:
+    """{(module, enclosing function, what)}: by-path loads, sys.path edits and uses of __file__ in the packages."""
+    found = set()
+    for name, path in _modules().items():
+        todo = [(ast.parse(path.read_text(), str(path)), "<module>")]
+        while todo:
+            node, where = todo.pop()
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                where = node.name                     # the innermost enclosing function
+            word = node.attr if isinstance(node, ast.Attribute) else node.id if isinstance(node, ast.Name) else None
+            if word in BY_PATH_LOADS or word == "__file__":
+                found.add((name, where, word))
+            if isinstance(node, ast.Attribute) and word == "path" and getattr(node.value, "id", None) == "sys":
+                found.add((name, where, "sys.path"))
+            todo.extend((child, where) for child in ast.iter_child_nodes(node))
+    return found
+
+
+def test_the_by_path_checker_sees_the_build_loading_its_staged_bundle():
+    assert ALLOWED_BY_PATH <= by_path_loads()
+
+
+def test_no_module_loads_code_by_file_path():
+    """No module loads another by path, edits sys.path or locates files through __file__: package data is found
+    with importlib.resources, the library with importlib.util.find_spec (cranebrake_fmi.fmu_build.sources)."""
+    assert by_path_loads() - ALLOWED_BY_PATH == set()
+
+
+def test_package_data_is_not_a_module():
+    """The FMUs' sources are data of cranebrake_fmi (their relative imports resolve inside the FMU's bundle)."""
+    modules = _modules()
+    assert "cranebrake_fmi.fmu_build.packaging" in modules
+    assert not any(m.startswith("cranebrake_fmi.fmu_src") for m in modules)

@@ -320,7 +320,7 @@ def test_cli_names_the_family_that_ran_and_exits_1_on_fallback(built, args, acti
 
 
 def test_cli_builds_the_fmus_into_a_fresh_folder(tmp_path):
-    """`cranebrake cosim --build-dir NEW` loads build_fmu.py by path and builds first (from any cwd)."""
+    """`cranebrake cosim --build-dir NEW` builds first (cranebrake_fmi.fmu_build) (from any cwd)."""
     exe = Path(sys.executable).parent / "cranebrake"
     proc = subprocess.run([str(exe), "cosim", "--build-dir", str(tmp_path / "fresh"), "--json"], cwd=tmp_path,
                           capture_output=True, text=True, timeout=900)

@@ -1,9 +1,7 @@
 """libcosim / FMPy engines on the CranePlant FMU (and the full SSP once the planner exists)."""
 from __future__ import annotations
 
-import sys
 import zipfile
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,9 +11,8 @@ pytest.importorskip("libcosimpy")
 
 from cranebrake.plant import CranePlantModel  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-import build_fmu  # noqa: E402
+from cranebrake_fmi.fmu_build.sources import FMU_SRC, SSD_PATH  # noqa: E402
+from cranebrake_fmi.fmu_build.ssp import check_ssd  # noqa: E402
 
 PLANT_ONLY_SSD = """<?xml version="1.0" encoding="UTF-8"?>
 <ssd:SystemStructureDescription
@@ -73,7 +70,7 @@ def model_run(a_seq, h, **kw):
 
 def test_repo_ssd_is_valid_ssp10(built):
     out, _ = built
-    sources = build_fmu.check_ssd(build_fmu.SSD_PATH, out)
+    sources = check_ssd(SSD_PATH, out)
     assert sources == ["resources/CraneBrakePlanner.fmu", "resources/CranePlant.fmu"]
 
 
@@ -135,7 +132,7 @@ def test_full_ssp_both_engines(built):
     """Plumbing of the planner+plant SSP in both engines (not planner quality)."""
     out, _ = built
     ssp = out / "CraneBrake.ssp"
-    if not (ROOT / "fmu_src" / "CraneBrakePlanner.py").exists():
+    if not (FMU_SRC / "CraneBrakePlanner.py").exists():
         pytest.skip("fmu_src/CraneBrakePlanner.py not written yet")
     assert ssp.exists()
     from cranebrake_fmi.fmpy_engine import run_ssp_fmpy

@@ -7,7 +7,6 @@ reproduce its _ref.csv.  The tests also pin down how FMPy applies the inputs (at
 """
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -17,9 +16,7 @@ pytest.importorskip("fmpy")
 from fmpy import read_model_description, simulate_fmu  # noqa: E402
 from fmpy.util import read_csv, read_ref_opt_file  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-import build_fmu  # noqa: E402
+from cranebrake_fmi.fmu_build.cross_check import CROSS_CHECK_DIR, CROSS_CHECK_E_STOP_TIME, CROSS_CHECK_OPTIONS  # noqa: E402
 
 MODELS = ("CranePlant", "CraneBrakePlanner")
 TOL = 1e-12
@@ -44,12 +41,12 @@ def _rerun(folder: Path, model: str):
 
 @pytest.mark.parametrize("model", MODELS)
 def test_artefacts_follow_the_cross_check_layout(cross_check, model):
-    folder = cross_check / build_fmu.CROSS_CHECK_DIR / model
+    folder = cross_check / CROSS_CHECK_DIR / model
     names = sorted(p.name for p in folder.iterdir())
     assert names == sorted([f"{model}.fmu", f"{model}_in.csv", f"{model}_ref.csv", f"{model}_ref.opt"])
     assert (folder / f"{model}.fmu").read_bytes() == (cross_check / f"{model}.fmu").read_bytes()
     opts = read_ref_opt_file(str(folder / f"{model}_ref.opt"))
-    assert opts == build_fmu.CROSS_CHECK_OPTIONS
+    assert opts == CROSS_CHECK_OPTIONS
     fmu = folder / f"{model}.fmu"
     inputs, outputs = _variables(fmu, "input"), _variables(fmu, "output")
     signals, ref = read_csv(folder / f"{model}_in.csv"), read_csv(folder / f"{model}_ref.csv")
@@ -65,7 +62,7 @@ def test_artefacts_follow_the_cross_check_layout(cross_check, model):
 
 @pytest.mark.parametrize("model", MODELS)
 def test_simulate_fmu_reproduces_the_reference(cross_check, model):
-    folder = cross_check / build_fmu.CROSS_CHECK_DIR / model
+    folder = cross_check / CROSS_CHECK_DIR / model
     ref = read_csv(folder / f"{model}_ref.csv")
     _, _, result = _rerun(folder, model)
     assert len(result) == len(ref)
@@ -80,7 +77,7 @@ def test_plant_inputs_are_held_over_each_step(cross_check):
     driven by the same zero-order-held samples (so no interpolation inside a step, no shift)."""
     from cranebrake.plant import CranePlantModel
 
-    folder = cross_check / build_fmu.CROSS_CHECK_DIR / "CranePlant"
+    folder = cross_check / CROSS_CHECK_DIR / "CranePlant"
     signals, ref = read_csv(folder / "CranePlant_in.csv"), read_csv(folder / "CranePlant_ref.csv")
     md = read_model_description(str(folder / "CranePlant.fmu"))
     start = {v.name: v.start for v in md.modelVariables if v.causality == "parameter"}
@@ -99,14 +96,14 @@ def test_plant_inputs_are_held_over_each_step(cross_check):
 
 def test_signals_are_one_closed_loop(cross_check):
     """The planner's measured inputs are the plant's reference outputs (same closed loop, same grid)."""
-    cc = cross_check / build_fmu.CROSS_CHECK_DIR
+    cc = cross_check / CROSS_CHECK_DIR
     planner_in = read_csv(cc / "CraneBrakePlanner" / "CraneBrakePlanner_in.csv")
     plant_ref = read_csv(cc / "CranePlant" / "CranePlant_ref.csv")
     for name in ("v_trolley", "theta", "dtheta"):
         assert np.abs(planner_in[name] - plant_ref[name]).max() <= TOL, name
     e_stop = planner_in["e_stop"]
     assert set(np.unique(e_stop)) == {0.0, 1.0}
-    assert planner_in["time"][np.argmax(e_stop)] == build_fmu.CROSS_CHECK_E_STOP_TIME
+    assert planner_in["time"][np.argmax(e_stop)] == CROSS_CHECK_E_STOP_TIME
 
 
 def test_simulate_fmu_samples_a_cmd_before_setting_the_next_inputs(cross_check):
@@ -117,10 +114,10 @@ def test_simulate_fmu_samples_a_cmd_before_setting_the_next_inputs(cross_check):
     0 (the getter saw e_stop = false) and braking shows from t_e + h: a get-before-set importer sees
     the e-stop one step later. Importers must therefore use FMPy's order to match _ref.csv.
     """
-    cc = cross_check / build_fmu.CROSS_CHECK_DIR
+    cc = cross_check / CROSS_CHECK_DIR
     closed_loop_cmd = read_csv(cc / "CranePlant" / "CranePlant_in.csv")["a_trolley"]
     ref = read_csv(cc / "CraneBrakePlanner" / "CraneBrakePlanner_ref.csv")
-    k = int(np.flatnonzero(ref["time"] == build_fmu.CROSS_CHECK_E_STOP_TIME)[0])
+    k = int(np.flatnonzero(ref["time"] == CROSS_CHECK_E_STOP_TIME)[0])
     assert closed_loop_cmd[k] == pytest.approx(-0.9)
     assert np.all(ref["a_cmd"][:k + 1] == 0.0) and np.all(ref["braking"][:k + 1] == 0.0)
     assert ref["a_cmd"][k + 1] == pytest.approx(-0.9) and ref["braking"][k + 1] == 1.0
@@ -131,7 +128,7 @@ def test_simulate_fmu_samples_a_cmd_before_setting_the_next_inputs(cross_check):
 def test_default_simulate_fmu_would_coarsen_the_step(cross_check):
     """Why the re-run passes output_interval: FMPy ignores step_size for co-simulation and, from the
     DefaultExperiment step, doubles the communication step until there are at most 1000 steps."""
-    folder = cross_check / build_fmu.CROSS_CHECK_DIR / "CranePlant"
+    folder = cross_check / CROSS_CHECK_DIR / "CranePlant"
     opts = read_ref_opt_file(str(folder / "CranePlant_ref.opt"))
     signals = read_csv(folder / "CranePlant_in.csv")
     result = simulate_fmu(str(folder / "CranePlant.fmu"), stop_time=opts["StopTime"],

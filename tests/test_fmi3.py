@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import csv
 import html
-import importlib.util
 import json
 import subprocess
 import zipfile
@@ -189,9 +188,7 @@ def test_documentation_and_licences(fmu_build, model):
     assert "fmi2" not in index
     for kind in ("Float64", "Boolean"):
         assert f"<td>{kind}</td>" in index
-    spec = importlib.util.spec_from_file_location("_status_doc3", ROOT / "fmu_src" / "fmi_status.py")
-    status = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(status)
+    from cranebrake_fmi import fmi_status as status
     for case, returns, logged in status.status_codes(3):
         assert f"<td>{html.escape(case)}</td><td>{html.escape(returns)}</td>" in index, case
     assert "resources/requirements.txt" in names

@@ -1,13 +1,12 @@
 """The status-code contract of the FMI 3.0 FMUs (build/fmi3/), row by row, as tests/test_fmi_status.py
 checks it for FMI 2.0: through FMPy's low-level FMI 3 API (fmpy.fmi3.FMU3Slave) and raw calls into the
 binaries, every instance created with loggingOn = false (errors must reach the logger anyway). The rows
-are `fmu_src/fmi_status.status_codes(3)`: each of them is one this file checks (ROWS).
+are `cranebrake_fmi/fmi_status.status_codes(3)`: each of them is one this file checks (ROWS).
 
 The calls run in a worker subprocess (this file as a script) that writes one JSON record.
 """
 from __future__ import annotations
 
-import importlib.util
 import json
 import subprocess
 import sys
@@ -353,9 +352,7 @@ ROWS = {
 
 
 def test_every_fmi3_status_row_is_checked():
-    spec = importlib.util.spec_from_file_location("_status3", ROOT / "fmu_src" / "fmi_status.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    from cranebrake_fmi import fmi_status as module
     rows = module.status_codes(3)
     assert len(rows) == len(ROWS)
     for case, returns, _ in rows:

@@ -1,10 +1,8 @@
 """Each FMU documents itself: documentation/index.html generated from its VARIABLES table and
 documentation/licenses/ with our licence and the notices of everything bundled (issue 13 items 1, 3)."""
-import importlib.util
 import re
 import shutil
 import subprocess
-import sys
 import zipfile
 from html.parser import HTMLParser
 from pathlib import Path
@@ -12,18 +10,12 @@ from pathlib import Path
 import pytest
 
 from cranebrake import __version__
+from cranebrake_fmi import fmi_status as status
+from cranebrake_fmi import fmu_docs
 from conftest import fmu_pins, fmu_script, pip_line
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ("CranePlant", "CraneBrakePlanner")
-
-
-def load(path: Path, name: str):
-    sys.path.insert(0, str(path.parent))
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 class Tables(HTMLParser):
@@ -85,7 +77,6 @@ def test_documentation_folder(fmu_build, model, tmp_path):
         for bound in ("min", "max"):
             if bound in spec:
                 assert f"{spec[bound]:.10g}" in row[5]
-    status = load(ROOT / "fmu_src" / "fmi_status.py", "_doc_test_status")
     codes = next(t for t in parser.tables if t[0] == list(status.HEADER))
     assert [tuple(r) for r in codes[1:]] == [tuple(" ".join(c.split()) for c in row) for row in status.STATUS_CODES]
     assert f"cranebrake {__version__}" in index
@@ -130,7 +121,6 @@ def test_page_is_enough_to_host_the_fmu(fmu_build, model, folder, platform, tmp_
         text = _text(z.read("documentation/index.html").decode())
         z.extract(f"binaries/{platform}/{model}.so", tmp_path)
     binary = tmp_path / "binaries" / platform / f"{model}.so"
-    fmu_docs = load(ROOT / "cranebrake_fmi" / "fmu_docs.py", "_doc_test_fmu_docs")
     glibc = fmu_docs.required_glibc(binary.read_bytes())
     measured = _objdump_glibc(binary)
     if measured is not None:
@@ -156,7 +146,6 @@ def test_page_is_enough_to_host_the_fmu(fmu_build, model, folder, platform, tmp_
 def test_importing_md_says_what_the_fmus_need(fmu_build, tmp_path):
     """docs/importing.md states the glibc the built binaries need and pyproject's pins in its venv recipe,
     and sends the reader to the FMU's own page."""
-    fmu_docs = load(ROOT / "cranebrake_fmi" / "fmu_docs.py", "_doc_test_fmu_docs")
     needed = set()
     for folder, platform in (("", "linux64"), ("fmi3", "x86_64-linux")):
         for model in MODELS:

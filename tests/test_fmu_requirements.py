@@ -1,29 +1,27 @@
 """What an FMU's bundle checks of the Python it runs in, and the fix its message gives per host
-(fmu_src/bundle_init.py); the messages in real hosts: tests/test_chost.py (native) and
+(cranebrake_fmi/fmu_src/bundle_init.py); the messages in real hosts: tests/test_chost.py (native) and
 tests/test_isolation.py (FMPy)."""
 import importlib.util
 import sys
 import types
-from pathlib import Path
 
 import pytest
 
 from conftest import fmu_pins, pip_line
-
-ROOT = Path(__file__).resolve().parents[1]
+from cranebrake_fmi.fmu_build.build import FMU_REQUIREMENTS
+from cranebrake_fmi.fmu_build.sources import FMU_SRC
 
 
 @pytest.fixture
 def bundle():
-    spec = importlib.util.spec_from_file_location("_test_bundle_init", ROOT / "fmu_src" / "bundle_init.py")
+    spec = importlib.util.spec_from_file_location("_test_bundle_init", FMU_SRC / "bundle_init.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
 
 
 def test_requirements_are_pyprojects(bundle):
-    import build_fmu
-    assert bundle.REQUIREMENTS == fmu_pins() == tuple(build_fmu.FMU_REQUIREMENTS)
+    assert bundle.REQUIREMENTS == fmu_pins() == tuple(FMU_REQUIREMENTS)
 
 
 @pytest.mark.parametrize("text, expected", [("1.26.4", (1, 26, 4)), ("2.1.0rc1", (2, 1, 0)),
@@ -80,7 +78,7 @@ def test_native_host(bundle, monkeypatch, tmp_path):
 
 
 def test_native_host_is_told_apart(bundle, monkeypatch):
-    """The C runtime marks an interpreter it started (fmu_src/runtime/python_loader.c); a Python host's is not."""
+    """The C runtime marks an interpreter it started (cranebrake_fmi/fmu_src/runtime/python_loader.c); a Python host's is not."""
     assert bundle.native_host() is False
     monkeypatch.setattr(sys, "_cranebrake_fmu_embedded", True, raising=False)
     assert bundle.native_host() is True

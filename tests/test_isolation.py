@@ -85,10 +85,10 @@ def test_simulate_fmu_rounds_in_one_process(isolation_python, fmu_build):
 def other_plant(tmp_path_factory) -> Path:
     """CranePlant.fmu from a copy of the tree whose glue reports x_trolley + 1 m (a detectable difference)."""
     tree = tmp_path_factory.mktemp("other_tree")
-    for item in ("build_fmu.py", "fmu_packaging.py", "pyproject.toml", "cranebrake", "fmu_src", "ssp"):
+    for item in ("build_fmu.py", "pyproject.toml", "cranebrake", "cranebrake_fmi"):
         src = ROOT / item
         (shutil.copytree if src.is_dir() else shutil.copyfile)(src, tree / item)
-    glue = tree / "fmu_src" / "CranePlant.py"
+    glue = tree / "cranebrake_fmi" / "fmu_src" / "CranePlant.py"
     text = glue.read_text()
     marker = "         self.v_payload) = model.output_values()\n"
     assert marker in text

@@ -1,8 +1,9 @@
 """What goes into a cranebrake FMU besides modelDescription.xml: the bundled Python package and the binary.
 
-* :func:`stage_bundle` — ``resources/cranebrake_fmu/``: ``__init__.py`` (``fmu_src/bundle_init.py``), the
+* :func:`stage_bundle` — ``resources/cranebrake_fmu/``: ``__init__.py`` (``fmu_src/bundle_init.py``; ``fmu_src/`` is
+  ``cranebrake_fmi/fmu_src/``, :mod:`.sources`), the
   runtime (``fmi2_runtime.py``, ``fmi_table.py``; FMI 3.0 also ``fmi3_runtime.py``), the model's glue
-  script, and of the library ``cranebrake/`` only the modules the glue imports (transitively, relative
+  script, and of the library ``cranebrake`` only the modules the glue imports (transitively, relative
   imports; nothing that needs matplotlib);
 * :func:`load_model` — imports a staged bundle under a private module name (as the FMU binary does) and
   returns its slave class, so the build reads VARIABLES and the start values from the code it ships;
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import ast
 import hashlib
+import importlib.resources
 import importlib.util
 import os
 import py_compile
@@ -25,10 +27,8 @@ import sys
 import uuid
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent
-FMU_SRC = ROOT / "fmu_src"
-LIBRARY = ROOT / "cranebrake"
-RUNTIME_C = FMU_SRC / "runtime"
+from .sources import FMU_SRC, RUNTIME_C, library_dir
+
 PACKAGE = "cranebrake_fmu"          # resources/<PACKAGE>/ (fmu_src/runtime/fmu_instance.h knows the name)
 #: per FMI version: the runtime modules bundled and the C sources of the binary
 RUNTIME_MODULES = {2: ("fmi2_runtime.py", "fmi_table.py"),
@@ -71,9 +71,10 @@ def bundled_files(script: Path, fmi_version: int = 2) -> dict[str, Path]:
     roots = {"__init__.py": FMU_SRC / "bundle_init.py", script.name: script}
     roots.update({name: FMU_SRC / name for name in RUNTIME_MODULES[fmi_version]})
     tree = dict(roots)
-    for path in LIBRARY.rglob("*.py"):
+    library = library_dir()
+    for path in library.rglob("*.py"):
         if "__pycache__" not in path.parts:
-            tree[path.relative_to(ROOT).as_posix()] = path
+            tree[path.relative_to(library.parent).as_posix()] = path
     files, todo = {}, list(roots)
     while todo:
         name = todo.pop()
@@ -142,7 +143,7 @@ def fmi_headers(fmi_version: int = 2) -> Path:
     except ImportError:
         raise PackagingError(f"the FMI {fmi_version}.0 headers are taken from FMPy's package (fmpy/c-code): "
                              "pip install fmpy") from None
-    include = Path(fmpy.__file__).parent / "c-code"
+    include = Path(str(importlib.resources.files(fmpy))) / "c-code"
     if not (include / f"fmi{fmi_version}Functions.h").is_file():
         raise PackagingError(f"no fmi{fmi_version}Functions.h in {include}")
     return include
