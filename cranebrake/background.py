@@ -22,7 +22,7 @@ by our FMU runtime, keeps running the worker: a plan inside numpy's dgemm then s
 host exiting mid-plan, 2 of 60 runs before this was done; gdb: the worker in scipy_cblas_dgemm64_,
 the main thread in OpenBLAS's gotoblas_quit under _dl_fini). So: fmi2Terminate and fmi2FreeInstance
 cancel and wait for the instance's plan (controller.close), and for a host that exits without freeing,
-the FMU runtime runs Python's exit functions at exit() (cranebrake_fmi/fmu_src/runtime/fmi2_python.c), where the
+the FMU runtime runs Python's exit functions at exit() (fmu_src/runtime/fmi2_python.c), where the
 atexit handler below stops the thread. In a Python host, the interpreter's own exit does the same.
 
 `enabled()`: whether an FMU plans in the background; CRANEBRAKE_PLAN_IN_BACKGROUND=0 makes it plan

@@ -1,6 +1,6 @@
 """Overhead-crane plant (trolley + pendulum payload) for simulation and FMU export.
 
-Pure numpy/scipy: this module has no FMI imports; ``cranebrake_fmi/fmu_src/CranePlant.py``
+Pure numpy/scipy: this module has no FMI imports; ``fmu_src/CranePlant.py``
 wraps it as an FMI 2.0 co-simulation FMU.
 
 Conventions (SI units, x forward in the direction of travel):

@@ -1,13 +1,12 @@
 """The installed package stands alone: a non-editable `pip install` of a copy of the project into a fresh venv,
 then `cranebrake cosim --json` in an empty folder builds the FMUs from the package's own data (no checkout on
 any path) into that folder's build/ and runs: the same result as this (editable) install's run on the FMUs
-built from the checkout, and the same FMUs.
+built from the checkout, and the same FMUs, byte for byte.
 """
 from __future__ import annotations
 
 import json
 import os
-import re
 import shutil
 import subprocess
 import sys
@@ -73,18 +72,12 @@ def test_cosim_in_an_empty_folder_builds_and_runs(installed_run, fmu_build):
     assert result == json.loads(editable.stdout)
 
 
-def _guid_free(description: bytes) -> bytes:
-    return re.sub(rb'(guid|instantiationToken)="[^"]*"', rb'\1=""', description)
-
-
 @pytest.mark.parametrize("model", MODELS)
 def test_the_installed_package_builds_the_checkouts_fmus(installed_run, fmu_build, model):
-    """Same members, same modelDescription.xml (but the GUID, a hash of the code that includes each build's
-    bytecode) and the same bytes in every member but the bytecode, the GUID-carrying binary and the description."""
+    """The build is reproducible: the same members with the same bytes (description, GUID, bytecode, binary)."""
     folder, proc = installed_run
     assert proc.returncode == 0, proc.stderr[-3000:]
     ours, theirs = zipfile.ZipFile(folder / "build" / model), zipfile.ZipFile(fmu_build / model)
     assert ours.namelist() == theirs.namelist()
-    assert _guid_free(ours.read("modelDescription.xml")) == _guid_free(theirs.read("modelDescription.xml"))
-    differ = [n for n in ours.namelist() if ours.read(n) != theirs.read(n)]
-    assert all(n.endswith((".pyc", ".so", "modelDescription.xml")) for n in differ), differ
+    assert ours.read("modelDescription.xml") == theirs.read("modelDescription.xml")
+    assert [n for n in ours.namelist() if ours.read(n) != theirs.read(n)] == []

@@ -97,14 +97,16 @@ def stage_bundle(script: Path, dest: Path, fmi_version: int = 2) -> Path:
     Every module is also compiled for this Python (``__pycache__/*.cpython-3XY.pyc``, checked-hash
     pycs, PEP 552: valid whatever the file times after unzipping, ignored by other Python versions and
     when the source changes), so an instance does not compile its bundle again (FMPy extracts every
-    ``simulate_fmu`` into a new folder)."""
+    ``simulate_fmu`` into a new folder). The file name compiled in is the bundle's (``cranebrake_fmu/...``), not
+    the staging folder's, so two builds of the same code are byte-identical, GUID and binary too; the import
+    system puts the extracted file's path back when it loads the pyc."""
     root = dest / PACKAGE
     for name, source in bundled_files(script, fmi_version).items():
         target = root / name
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(source, target)
-        py_compile.compile(str(target), cfile=importlib.util.cache_from_source(str(target)), doraise=True,
-                           invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
+        py_compile.compile(str(target), cfile=importlib.util.cache_from_source(str(target)), dfile=f"{PACKAGE}/{name}",
+                           doraise=True, invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
     return root
 
 
