@@ -7,7 +7,7 @@ For each scenario (plant and planner parameters, step h, stop time, e-stop time)
 (BUILD_DIR/*.fmu: 2.0, BUILD_DIR/fmi3/*.fmu: 3.0):
 
 * ``loop``: a Gauss-Seidel master through FMPy's low-level API (fmpy.fmi2.FMU2Slave / fmpy.fmi3.FMU3Slave),
-  the order of build_fmu.record_closed_loop (an independent baseline of it, written for both versions):
+  the order of cranebrake_fmi.fmu_build.cross_check.record_closed_loop (an independent baseline of it, written for both versions):
   plant outputs -> planner inputs (e_stop = t >= e_stop_time, a_ref = 0) -> planner outputs -> plant
   a_trolley -> doStep planner, doStep plant; every output of both FMUs recorded at every point;
 * ``simulate``: ``fmpy.simulate_fmu`` of each FMU alone with the scenario's parameters as start values

@@ -1,7 +1,8 @@
 """What goes into a cranebrake FMU besides modelDescription.xml: the bundled Python package and the binary.
 
-* :func:`stage_bundle` — ``resources/cranebrake_fmu/``: ``__init__.py`` (``fmu_src/bundle_init.py``; ``fmu_src/`` is
-  ``cranebrake_fmi/fmu_src/``, :mod:`.sources`), the
+``fmu_src/`` is ``cranebrake_fmi/fmu_src/`` (package data, :mod:`.sources`).
+
+* :func:`stage_bundle` — ``resources/cranebrake_fmu/``: ``__init__.py`` (``fmu_src/bundle_init.py``), the
   runtime (``fmi2_runtime.py``, ``fmi_table.py``; FMI 3.0 also ``fmi3_runtime.py``), the model's glue
   script, and of the library ``cranebrake`` only the modules the glue imports (transitively, relative
   imports; nothing that needs matplotlib);
