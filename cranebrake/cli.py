@@ -303,7 +303,19 @@ def cmd_compare(args) -> int:
                       f"{r['peak_reverse_speed']:14.4f} {max(0.0, -min(r['trolley_min_position'], r['payload_min_position'])) + 0.0:9.4f}")
             else:
                 print(f"{r['name']:30s} infeasible: {r['reason']}")
+        print(compare_footer(rows, args.plot))
     return 0
+
+
+def compare_footer(rows: list[dict], plot: str | None) -> str:
+    """The lines under the compare table: the safety limit X (the same braking stage for every planned
+    stop) and where the plot went."""
+    limit = next((r["safety_limit"] for r in rows if r["safety_limit"] is not None), None)
+    lines = [f"safety limit X = {limit:.6f} m (payload's farthest point)" if limit is not None
+             else "safety limit X: none (no braking stage)"]
+    if plot:
+        lines.append(f"plot written to {plot}")
+    return "\n".join(lines)
 
 
 def cmd_singular(args) -> int:

@@ -174,51 +174,17 @@ class CosimResult:
                 w.writerow([int(cols[n][k]) if n in ("braking", "e_stop") else repr(float(cols[n][k]))
                             for n in SERIES])
 
+    def figure(self):
+        """Command, positions with the safety limit X, swing angle: see :mod:`cranebrake_fmi.cosim_plot`."""
+        from .cosim_plot import cosim_figure
+
+        return cosim_figure(self)
+
     def plot(self, path) -> None:
-        """Command, trolley and payload positions with the safety limit, swing angle (matplotlib Agg)."""
-        import matplotlib
+        """Write :meth:`figure` to `path` (PNG)."""
+        from cranebrake.plots import save_figure
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        s, m = self.scenario, self.metrics()
-        t_e = self.t[self.estop_index]
-        fig, ax = plt.subplots(3, 1, sharex=True, figsize=(8, 8))
-        fig.suptitle(f"co-simulation ({self.engine}): L = {s.length:g} m, v = {s.speed:g} m/s, "
-                     f"a_max = {s.accel:g} m/s², {s.shaper} N = {s.inputs}, h = {s.step * 1e3:g} ms")
-        ax[0].plot(self.t, self.a_cmd, drawstyle="steps-post", label="a_cmd")
-        for sign in (1, -1):
-            ax[0].axhline(sign * s.accel, color="r", ls=":", lw=1, label="±a_max" if sign > 0 else None)
-        ax[0].set_ylabel("command [m/s²]")
-        ax[0].legend(loc="upper right")
-        ax[1].plot(self.t, self.x_trolley, label="trolley")
-        ax[1].plot(self.t, self.x_payload, label="payload")
-        ax[1].axhline(self.safety_limit_position, color="r", ls="--", lw=1,
-                      label=f"safety limit (X = {m['safety_limit']:.4f} m)")
-        if s.rear_limit is not None:
-            rear = self.x_trolley[self.plan_start_index] - self.direction * s.rear_limit
-            ax[1].axhline(rear, color="m", ls="--", lw=1, label=f"rear limit (R = {s.rear_limit:g} m)")
-        ax[1].set_ylabel("position [m]")
-        ax[1].legend(loc="lower right")
-        from cranebrake.plots import SWING_PER_RAD, SWING_UNIT
-
-        ax[2].plot(self.t, self.theta * SWING_PER_RAD)
-        ax[2].set_ylabel(f"swing θ [{SWING_UNIT}]")
-        ax[2].set_xlabel("time [s]")
-        rest = self.rest_index
-        for a in ax:
-            a.grid(alpha=0.3)
-            a.axvline(t_e, color="0.5", lw=0.8)
-            if rest is not None:
-                a.axvline(self.t[rest], color="0.5", lw=0.8, ls="--")
-        ax[2].text(0.01, 0.04, f"e-stop {t_e:g} s, stop {m['stop_time']:.4g} s, residual "
-                   f"{m['residual_swing_amplitude'] * SWING_PER_RAD:.2e} {SWING_UNIT}", transform=ax[2].transAxes,
-                   fontsize=8)
-        fig.tight_layout()
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
+        save_figure(self.figure(), path, dpi=120)
 
 
 #: The columns an external master records for :func:`from_columns` ("component.variable").
