@@ -42,8 +42,8 @@ from typing import NamedTuple
 
 from . import background as _background
 from .baselines import torb
-from .impossible_stop import shaped_stop_impossible
-from .plan import DEFAULT_MAX_PERIODS, REAR_TOL, BrakingPlan, apply_braking, plan_name, plan_stop
+from .plan import (DEFAULT_MAX_PERIODS, REAR_TOL, BrakingPlan, apply_braking, plan_name, plan_stop,
+                   shaped_stop_impossible)
 from .response import PiecewiseInput, PlantState
 from .rig import EStopState, Rig
 

@@ -16,11 +16,13 @@ up to T (a stop that ends sooner stays at rest, which meets the same rows and en
 λ, ν are the multipliers of the phase-1 LP over piecewise-constant u'' (min the largest violation σ);
 ∫|F| is bounded from above exactly (F is smooth between the s_r, with a known Lipschitz constant), so
 the proof holds for every continuous input, not just the LP's. Used by the controller's fallback chain
-(controller.py) to skip the families' shortest-T searches when no shaped stop exists.
+(controller.py) to skip the families' shortest-T searches when no shaped stop exists, and by plan_stop's
+searches under a rear limit (search_budget.py) to end a search for a stop that does not exist.
 """
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 from scipy.optimize import linprog
@@ -110,6 +112,7 @@ def _abs_integral_bound(lam, nu, kinds, s, edges, w) -> float:
     return float(np.sum(d * (ends + lipschitz[:, None] * d / 2)))
 
 
+@lru_cache(maxsize=16)   # plan_stop and the controller's fallback chain ask it of one e-stop
 def no_shaped_stop(rig: Rig, start: PlantState, limit: float, horizon: float) -> str:
     """The reason no shaping stage of any family, up to `horizon`, meets the limits, if proven; else ''."""
     value, violation = certificate(rig, start, limit, horizon)
@@ -122,23 +125,3 @@ def no_shaped_stop(rig: Rig, start: PlantState, limit: float, horizon: float) ->
             f"{held} (proven by an LP dual certificate; the best piecewise-constant input still misses a "
             f"limit by {violation:.3g})")
 
-
-def shaped_stop_impossible(rig: Rig, state, cycle: float | None, horizon: float, name: str):
-    """For the e-stop `state` (an EStopState): when no shaped stop exists after the braking stage that
-    plan_stop applies on `cycle` (the same for every family), the infeasible plan `name` with that
-    braking (its X) and the proof as its reason; None when not proven, or when plan_stop refuses the
-    e-stop itself (at rest, or a braking that already breaks a limit: its own answer is quick)."""
-    from .plan import BrakingPlan, _rear_limit_broken, _speed_limit_broken, apply_braking
-
-    if state.is_at_rest():
-        return None
-    direction = state.travel_direction(rig.length)
-    travel = state.in_travel_frame(direction)
-    stage = apply_braking(rig, travel, cycle)
-    if _speed_limit_broken(rig, travel, stage) or _rear_limit_broken(rig, stage):
-        return None
-    why = no_shaped_stop(rig, stage.end, stage.safety_limit, horizon)
-    if not why:
-        return None
-    return BrakingPlan(name, rig, state, direction, *stage.command(rig.a_max), stage=stage, feasible=False,
-                       reason=why, cycle_time=cycle, shaping_time=None)

@@ -20,7 +20,9 @@ from .braking import BrakingStage, braking_stage, decelerated
 from .limited_braking import limited_braking
 from .families import check_inputs, get_family, snap_to_grid
 from .feasibility import ShapingProblem
+from .impossible_stop import no_shaped_stop
 from .robust import check_tolerance, robust_band
+from .search_budget import SearchBudget, SearchEnded
 from .response import PiecewiseInput, PlantState
 from .rig import EStopState, Rig
 from .schema import DEFAULT_MAX_PERIODS, check, check_duration
@@ -287,19 +289,26 @@ def plan_stop(rig: Rig, state: EStopState, family: str = "steps", inputs: int = 
                            cycle_time=h, shaping_time=None)
     band = robust_band(rig, travel, stage.duration_applied, stage.end, E, stage.breaks, stage.levels)
     problem = ShapingProblem(rig, stage.end, stage.safety_limit, fam, n, h, band)
-    if fam.solver is not None:
-        if T_given is not None:
-            raise ValueError(f"the {fam.name} family chooses its own shaping time; got shaping time {T_given!r}")
-        shaping = fam.solver(problem, t_max, progress)
-    elif T_given is not None:
-        T = snap_to_grid(T_given, fam.time_unit(n, h)) if h else T_given
-        shaping = problem.solve(T)
-    else:
-        shaping = problem.shortest(t_max, progress)
+    limited = rig.rear_limit is not None or rig.v_max is not None
+    search = SearchBudget(rig, stage.end, stage.safety_limit, t_max, progress) if limited else progress
     braking = stage.command(rig.a_max)
-    if not shaping.feasible:
+    try:
+        if fam.solver is not None:
+            if T_given is not None:
+                raise ValueError(f"the {fam.name} family chooses its own shaping time; got shaping time {T_given!r}")
+            shaping = fam.solver(problem, t_max, search)
+        elif T_given is not None:
+            T = snap_to_grid(T_given, fam.time_unit(n, h)) if h else T_given
+            shaping = problem.solve(T)
+        else:
+            shaping = problem.shortest(t_max, search)
+    except SearchEnded as ended:
         return BrakingPlan(name, rig, state, direction, *braking, stage=stage, feasible=False,
-                           reason=shaping.reason + _limits_note(rig), cycle_time=h, shaping_time=None)
+                           reason=ended.reason, cycle_time=h, shaping_time=None)
+    if not shaping.feasible:
+        proof = search.impossible() if limited and T_given is None else ""
+        return BrakingPlan(name, rig, state, direction, *braking, stage=stage, feasible=False,
+                           reason=proof or shaping.reason + _limits_note(rig), cycle_time=h, shaping_time=None)
     basis = shaping.basis
     C = basis.command(shaping.p)
     order = max(1, C.shape[1])
@@ -311,6 +320,25 @@ def plan_stop(rig: Rig, state: EStopState, family: str = "steps", inputs: int = 
     return BrakingPlan(name, rig, state, direction, breaks, np.vstack((head, C)), stage=stage,
                        shaping_time=float(shaping.T), inputs=inputs, cycle_time=h, note=shaping.note,
                        robust=E)
+
+
+def shaped_stop_impossible(rig: Rig, state: EStopState, cycle: float | None, horizon: float, name: str):
+    """For the e-stop `state`: when no shaped stop exists after the braking stage that plan_stop applies on
+    `cycle` (the same for every family), the infeasible plan `name` with that braking (its X) and the
+    proof (impossible_stop.py) as its reason; None when not proven, or when plan_stop refuses the e-stop
+    itself (at rest, or a braking that already breaks a limit: its own answer is quick)."""
+    if state.is_at_rest():
+        return None
+    direction = state.travel_direction(rig.length)
+    travel = state.in_travel_frame(direction)
+    stage = apply_braking(rig, travel, cycle)
+    if _speed_limit_broken(rig, travel, stage) or _rear_limit_broken(rig, stage):
+        return None
+    why = no_shaped_stop(rig, stage.end, stage.safety_limit, horizon)
+    if not why:
+        return None
+    return BrakingPlan(name, rig, state, direction, *stage.command(rig.a_max), stage=stage, feasible=False,
+                       reason=why, cycle_time=cycle, shaping_time=None)
 
 
 FULL_DECELERATION = "full-deceleration"   # the controller's last resort (no shaping family met the limits)

@@ -261,7 +261,7 @@ def test_the_fallback_families_share_a_budget_of_shaping_times(monkeypatch):
                                                       (2.0, 0.0, 0.27, "time-optimal"), (0.5, 1.0, 0.27, "steps")])
 def test_the_certificate_never_rules_out_a_stop_that_exists(length, rear, speed, family):
     """Soundness at rigs where a family does meet the rear limit (docs/results.md): no proof claimed."""
-    from cranebrake.impossible_stop import shaped_stop_impossible
+    from cranebrake.plan import shaped_stop_impossible
     rig = Rig(length, 0.9, rear_limit=rear)
     plan = plan_stop(rig, EStopState(speed), family, 4)
     assert plan.feasible, plan.reason
@@ -292,7 +292,7 @@ def test_the_certificate_is_sound_on_random_limited_stops():
     of tests/test_properties.py), the certificate over the horizon H claims no proof."""
     from hypothesis import given, settings
 
-    from cranebrake.impossible_stop import shaped_stop_impossible
+    from cranebrake.plan import shaped_stop_impossible
     from test_properties import DEFAULT, limited_stops
 
     checked = []
