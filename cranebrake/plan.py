@@ -267,7 +267,9 @@ def plan_stop(rig: Rig, state: EStopState, family: str = "steps", inputs: int = 
               cycle_time: float | None = None, robust: float = 0.0, progress=None) -> BrakingPlan:
     """Plan an emergency stop (paper §2; method.md §2-6) and return the queried-later `BrakingPlan`.
 
-    `robust` = E > 0 also bounds the residual swing over cable lengths L(1 ± E) (robust.py)."""
+    `robust` = E > 0 also bounds the residual swing over cable lengths L(1 ± E) (robust.py). Under a speed
+    or rear limit the search has a budget of shaping times and, with a rear limit, ends with the
+    impossible-stop proof as reason when that holds (search_budget.py)."""
     fam = get_family(family)
     n = check_inputs(inputs) if fam.uses_inputs else 0
     E = check_tolerance(robust)
