@@ -15,7 +15,8 @@ from .rig import Rig
 
 PROOF_AFTER = 32      # shaping times tried before the proof runs (one swing period of the scan; a feasible
                       # plan usually answers sooner, and then never pays for the proof's LP)
-SEARCH_TRIALS = 2048  # shaping times one search may try (a full scan of 20 periods tries 640, three 1920)
+SEARCH_TRIALS = 2048  # shaping times one search may try (one scan of 20 periods tries 640; the time-optimal
+                      # search under a limit scans up to three times when it finds nothing)
 
 
 class SearchEnded(Exception):
