@@ -8,7 +8,9 @@ so two planning threads could not run in parallel anyway; a single worker starte
 e-stop) costs nothing at the e-stop itself. The GIL: while a plan is in flight every other thread
 (the FMI host's calls into the planner and plant FMUs) competes with it for the GIL, and CPython's
 default switch interval (5 ms) would let the worker keep it for up to 5 ms per request. So while any
-job is in flight the switch interval is lowered to FAST_SWITCH_INTERVAL and restored afterwards.
+job is in flight the switch interval is lowered to switch_interval.FAST and restored afterwards, by the
+process's one owner of that setting (switch_interval.py), which every bundled copy of this module shares.
+(The worker itself is one per copy: two planner FMUs from two folders have a thread each.)
 
 Lifetime: the thread runs while some controller holds it (`hold` at initialization, `release` when
 the instance is terminated or freed: the last release stops it), so an FMU whose bundled modules are
@@ -33,11 +35,11 @@ from __future__ import annotations
 import atexit
 import os
 import queue
-import sys
 import threading
 import time
 
-FAST_SWITCH_INTERVAL = 5e-5   # s, while a plan is in flight (CPython's default is 5e-3 s)
+from . import switch_interval
+
 START_DELAY = 5e-4            # s: a job starts this long after it is handed over, so that the rest of
                               # the host's e-stop step (e.g. the plant's doStep) need not wait for the GIL
 STOP_TIMEOUT = 10.0           # s: the longest close/stop wait for a cancelled job to reach its next check()
@@ -90,8 +92,7 @@ class PlanJob:
 class _Worker:
     def __init__(self):
         self._lock = threading.Lock()
-        self._in_flight: set[PlanJob] = set()    # submitted and not finished
-        self._saved_interval = None
+        self._in_flight: set[PlanJob] = set()    # submitted and not finished (each holds the switch interval)
         self._thread: threading.Thread | None = None
         self._queue: queue.SimpleQueue | None = None   # the current thread's (each thread has its own)
         self._holders = 0
@@ -107,9 +108,7 @@ class _Worker:
     def submit(self, fn) -> PlanJob:
         job = PlanJob(fn)
         with self._lock:
-            if not self._in_flight:
-                self._saved_interval = sys.getswitchinterval()
-                sys.setswitchinterval(min(FAST_SWITCH_INTERVAL, self._saved_interval))
+            switch_interval.OWNER.acquire()
             self._in_flight.add(job)
             self._ensure_thread()
             self._queue.put(job)
@@ -132,7 +131,7 @@ class _Worker:
 
     @property
     def busy(self) -> bool:
-        """Whether a job is queued or running (the switch interval is lowered while it is)."""
+        """Whether a job is queued or running (it holds the switch interval lowered while it is)."""
         with self._lock:
             return bool(self._in_flight)
 
@@ -165,11 +164,9 @@ class _Worker:
             try:
                 job._run()
             finally:
-                with self._lock:
+                with self._lock:   # with the discard: not `busy` = this worker holds no interval
                     self._in_flight.discard(job)
-                    if not self._in_flight and self._saved_interval is not None:
-                        sys.setswitchinterval(self._saved_interval)
-                        self._saved_interval = None
+                    switch_interval.OWNER.release()
 
 
 WORKER = _Worker()

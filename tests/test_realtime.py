@@ -19,7 +19,7 @@ import pytest
 
 from cranebrake import background
 from cranebrake import controller as controller_module
-from cranebrake import optimal
+from cranebrake import optimal, switch_interval
 from cranebrake.controller import EStopController, Measurement
 from cranebrake.feasibility import ShapingProblem
 from cranebrake.plan import plan_stop
@@ -157,21 +157,25 @@ def test_nothing_to_brake_first_plans_synchronously(speed, theta0, dtheta0):
     assert not any(planning) and seen[200] is not None   # planned in the e-stop step itself
 
 
+def _wait_for(condition, what: str, guard: float = 120.0) -> None:
+    """Poll until `condition()` holds; fail naming `what` only after `guard` s (a hang, not a timing check)."""
+    end = time.monotonic() + guard
+    while not condition():
+        assert time.monotonic() < end, f"still waiting for {what} after {guard:g} s"
+        time.sleep(1e-3)
+
+
 def test_switch_interval_is_lowered_while_planning_and_restored():
-    for _ in range(3000):   # a plan an earlier test dropped may still be running (its interval is lowered)
-        if not background.WORKER.busy:
-            break
-        time.sleep(0.01)
-    assert not background.WORKER.busy
+    owner = switch_interval.OWNER   # the process's one owner, shared by every bundled copy
+    # a plan an earlier test dropped (this copy or an FMU's) may still be running, the interval lowered
+    _wait_for(lambda: owner.jobs == 0, "the jobs in flight to end")
     before = sys.getswitchinterval()
     job = background.submit(lambda job: sys.getswitchinterval())
     inside = job.result()
-    for _ in range(100):   # restored by the worker right after the job's result is set
-        if sys.getswitchinterval() == before:
-            break
-        time.sleep(0.01)
-    assert inside == pytest.approx(min(background.FAST_SWITCH_INTERVAL, before), rel=1e-6) and inside < before
-    assert sys.getswitchinterval() == before
+    # the result is set before the worker lets go of the job; it releases the interval with the discard
+    _wait_for(lambda: not background.WORKER.busy, "the worker to let go of the job")
+    assert inside == pytest.approx(min(owner.fast, before), rel=1e-6) and inside < before
+    assert owner.jobs == 0 and sys.getswitchinterval() == before
 
 
 def test_a_closed_controller_drops_its_plan_and_the_worker_goes_on():
