@@ -1,11 +1,12 @@
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from cranebrake import verify
+from cranebrake import switch_interval, verify
 
 LIMIT_TOL = 1e-9  # m, m/s²: rounding allowed on the 0.1 ms grid
 ROOT = Path(__file__).resolve().parents[1]
@@ -67,3 +68,20 @@ def fmu_script(model: str, tmp_path: Path):
 
     bundle = fmu_packaging.stage_bundle(ROOT / "fmu_src" / f"{model}.py", tmp_path / model)
     return fmu_packaging.load_model(bundle, model)[1]
+
+
+def wait_for(condition, what: str, guard: float = 120.0) -> None:
+    """Poll until `condition()` holds; fail naming `what` only after `guard` s (a hang, not a timing check)."""
+    end = time.monotonic() + guard
+    while not condition():
+        assert time.monotonic() < end, f"still waiting for {what} after {guard:g} s"
+        time.sleep(1e-3)
+
+
+@pytest.fixture
+def idle_switch_interval():
+    """The process's switch-interval owner once no job is in flight (a plan an earlier test dropped, in the
+    library or in an FMU's copy, may still be running with the interval lowered)."""
+    owner = switch_interval.OWNER
+    wait_for(lambda: owner.jobs == 0, "the jobs in flight to end")
+    return owner

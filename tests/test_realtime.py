@@ -19,12 +19,13 @@ import pytest
 
 from cranebrake import background
 from cranebrake import controller as controller_module
-from cranebrake import optimal, switch_interval
+from cranebrake import optimal
 from cranebrake.controller import EStopController, Measurement
 from cranebrake.feasibility import ShapingProblem
 from cranebrake.plan import plan_stop
 from cranebrake.plant import CranePlantModel
 from cranebrake.rig import EStopState, Rig
+from conftest import wait_for
 
 
 def closed_loop(background_plan, rig, family, n, steps, *, speed, theta0=0.0, dtheta0=0.0, estop_at=0.2,
@@ -157,23 +158,13 @@ def test_nothing_to_brake_first_plans_synchronously(speed, theta0, dtheta0):
     assert not any(planning) and seen[200] is not None   # planned in the e-stop step itself
 
 
-def _wait_for(condition, what: str, guard: float = 120.0) -> None:
-    """Poll until `condition()` holds; fail naming `what` only after `guard` s (a hang, not a timing check)."""
-    end = time.monotonic() + guard
-    while not condition():
-        assert time.monotonic() < end, f"still waiting for {what} after {guard:g} s"
-        time.sleep(1e-3)
-
-
-def test_switch_interval_is_lowered_while_planning_and_restored():
-    owner = switch_interval.OWNER   # the process's one owner, shared by every bundled copy
-    # a plan an earlier test dropped (this copy or an FMU's) may still be running, the interval lowered
-    _wait_for(lambda: owner.jobs == 0, "the jobs in flight to end")
+def test_switch_interval_is_lowered_while_planning_and_restored(idle_switch_interval):
+    owner = idle_switch_interval    # the process's one owner, shared by every bundled copy
     before = sys.getswitchinterval()
     job = background.submit(lambda job: sys.getswitchinterval())
     inside = job.result()
     # the result is set before the worker lets go of the job; it releases the interval with the discard
-    _wait_for(lambda: not background.WORKER.busy, "the worker to let go of the job")
+    wait_for(lambda: not background.WORKER.busy, "the worker to let go of the job")
     assert inside == pytest.approx(min(owner.fast, before), rel=1e-6) and inside < before
     assert owner.jobs == 0 and sys.getswitchinterval() == before
 

@@ -35,10 +35,9 @@ def _copy(tmp_path: Path):
 
 
 @pytest.fixture
-def host_interval():
+def host_interval(idle_switch_interval):
     """The owner idle and the host's interval at 2 ms (not the default, so that a restored default is no
     accident); put back afterwards."""
-    assert switch_interval.OWNER.jobs == 0
     before = sys.getswitchinterval()
     sys.setswitchinterval(2e-3)
     yield sys.getswitchinterval()
