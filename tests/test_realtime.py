@@ -25,6 +25,7 @@ from cranebrake.feasibility import ShapingProblem
 from cranebrake.plan import plan_stop
 from cranebrake.plant import CranePlantModel
 from cranebrake.rig import EStopState, Rig
+from conftest import wait_for
 
 
 def closed_loop(background_plan, rig, family, n, steps, *, speed, theta0=0.0, dtheta0=0.0, estop_at=0.2,
@@ -157,21 +158,15 @@ def test_nothing_to_brake_first_plans_synchronously(speed, theta0, dtheta0):
     assert not any(planning) and seen[200] is not None   # planned in the e-stop step itself
 
 
-def test_switch_interval_is_lowered_while_planning_and_restored():
-    for _ in range(3000):   # a plan an earlier test dropped may still be running (its interval is lowered)
-        if not background.WORKER.busy:
-            break
-        time.sleep(0.01)
-    assert not background.WORKER.busy
+def test_switch_interval_is_lowered_while_planning_and_restored(idle_switch_interval):
+    owner = idle_switch_interval    # the process's one owner, shared by every bundled copy
     before = sys.getswitchinterval()
     job = background.submit(lambda job: sys.getswitchinterval())
     inside = job.result()
-    for _ in range(100):   # restored by the worker right after the job's result is set
-        if sys.getswitchinterval() == before:
-            break
-        time.sleep(0.01)
-    assert inside == pytest.approx(min(background.FAST_SWITCH_INTERVAL, before), rel=1e-6) and inside < before
-    assert sys.getswitchinterval() == before
+    # the result is set before the worker lets go of the job; it releases the interval with the discard
+    wait_for(lambda: not background.WORKER.busy, "the worker to let go of the job")
+    assert inside == pytest.approx(min(owner.fast, before), rel=1e-6) and inside < before
+    assert owner.jobs == 0 and sys.getswitchinterval() == before
 
 
 def test_a_closed_controller_drops_its_plan_and_the_worker_goes_on():
