@@ -227,6 +227,8 @@ def _plan_text(o: dict, plot: str | None) -> str:
                   "  reversal        " + reversal_text(o["peak_reverse_speed"], o["trolley_min_position"],
                                                        o["payload_min_position"], o["trolley_final_position"]),
                   "  inputs          " + ", ".join(f"{x:.6g}" for x in o["inputs"])]
+        if o["reverses_faster_than_travel"]:
+            lines.append("  warning         " + fast_reversal_text(o["peak_reverse_speed"]))
     else:
         lines.append(f"  reason: {o['reason']}")
     if plot:
@@ -254,6 +256,12 @@ def reversal_text(peak_reverse_speed: float, trolley_min: float, payload_min: fl
     return text + f"; payload rearmost {_behind(payload_min)} the e-stop point"
 
 
+def fast_reversal_text(peak_reverse_speed: float, speed: float | None = None) -> str:
+    """The warning of a stop whose trolley reverses faster than its speed at the e-stop (`speed`, m/s)."""
+    than = "its speed at the e-stop" if speed is None else f"its {abs(speed):.2f} m/s at the e-stop"
+    return f"the trolley reverses at {peak_reverse_speed:.2f} m/s, faster than {than}"
+
+
 COMPARED = [("steps", 3, 0.0), ("steps", 4, 0.0), ("steps", 5, 0.0), ("poly", 4, 0.0), ("poly", 5, 0.0)]
 COMPARED_BEYOND = [("time-optimal", 0, 0.0), ("steps", 10, 0.1)]  # the physical limit, and a robust stop
 
@@ -276,7 +284,8 @@ def compare_row(plan) -> dict:
             "residual_swing_amplitude": val(plan.residual_swing_amplitude),
             "peak_acceleration": val(plan.peak_acceleration), "safety_limit": plan.safety_limit,
             "peak_reverse_speed": val(plan.peak_reverse_speed), "trolley_min_position": val(plan.trolley_min_position),
-            "payload_min_position": val(plan.payload_min_position)}
+            "payload_min_position": val(plan.payload_min_position),
+            "reverses_faster_than_travel": plan.reverses_faster_than_travel if ok else None}
 
 
 def cmd_compare(args) -> int:
@@ -303,6 +312,9 @@ def cmd_compare(args) -> int:
                       f"{r['peak_reverse_speed']:14.4f} {max(0.0, -min(r['trolley_min_position'], r['payload_min_position'])) + 0.0:9.4f}")
             else:
                 print(f"{r['name']:30s} infeasible: {r['reason']}")
+        for r in rows:
+            if r["reverses_faster_than_travel"]:
+                print(f"warning: {r['name']}: " + fast_reversal_text(r["peak_reverse_speed"], args.speed))
     return 0
 
 

@@ -27,6 +27,12 @@ from .schema import DEFAULT_MAX_PERIODS, check, check_duration
 
 AT_REST_TOL = 1e-9        # rad and m/s: residual swing and final trolley speed of a stop that ends at rest
 REAR_TOL = 1e-10          # m: allowed pass of the rear limit by rounding
+REVERSE_TOL = 1e-9        # m/s: rounding allowed before a reversal counts as faster than the travel speed
+
+
+def reverses_faster(peak_reverse_speed: float, speed: float) -> bool:
+    """True when the trolley runs backwards faster than |speed|, its speed at the e-stop (both m/s)."""
+    return bool(peak_reverse_speed > abs(speed) + REVERSE_TOL)
 
 
 @dataclass(frozen=True)
@@ -144,6 +150,11 @@ class BrakingPlan:
         """Fastest backward trolley speed (m/s, ≥ 0; 0 when the trolley never reverses)."""
         return max(0.0, -extrema.min_velocity(self.response)[0])
 
+    @property
+    def reverses_faster_than_travel(self) -> bool:
+        """Whether the trolley reverses faster than it travelled at the e-stop."""
+        return reverses_faster(self.peak_reverse_speed, self.state.speed)
+
     @cached_property
     def trolley_min_position(self) -> float:
         """Rearmost trolley position (m, negative = behind the e-stop point)."""
@@ -188,6 +199,7 @@ class BrakingPlan:
             "peak_acceleration": metric(self.peak_acceleration),
             "peak_speed": metric(self.peak_speed),
             "peak_reverse_speed": metric(self.peak_reverse_speed),
+            "reverses_faster_than_travel": self.reverses_faster_than_travel if ok else None,
             "trolley_min_position": metric(self.trolley_min_position),
             "payload_min_position": metric(self.payload_min_position),
             "v_max": self.rig.v_max,

@@ -16,10 +16,10 @@ GROUPS = (
     ("The plant FMU only", ("x0", "v0", "theta0", "dtheta0", "damping")),
     ("The signals between planner and plant", ("e_stop", "a_ref", "a_cmd", "v_trolley", "x_trolley", "theta",
                                                "dtheta", "x_payload", "v_payload", "braking")),
-    ("What a stop reports", ("stop_time", "safety_limit", "payload_max_excursion", "residual_swing_amplitude",
-                             "peak_acceleration", "final_trolley_velocity", "peak_reverse_speed",
-                             "trolley_min_position", "payload_min_position", "plan_feasible", "shaper_active",
-                             "inputs_active", "fallback")),
+    ("What a stop reports", ("stop_time", "plan_start_delay", "safety_limit", "payload_max_excursion",
+                             "residual_swing_amplitude", "peak_acceleration", "final_trolley_velocity",
+                             "peak_reverse_speed", "reverses_faster_than_travel", "trolley_min_position",
+                             "payload_min_position", "plan_feasible", "shaper_active", "inputs_active", "fallback")),
 )
 
 RENAMED_WHY = "the quantity's name (one name everywhere, issue 14); the old spelling is the same option, still accepted"

@@ -256,10 +256,14 @@ _Q = [
     Quantity("stop_time", "s", "time from the e-stop to rest (t_d + T)", python="BrakingPlan.stop_time "
              "(alias .duration)", json="stop_time (plan: also total_time, deprecated)", fmu="Planner.stop_time",
              csv="stop_time (sweep)"),
+    Quantity("plan_start_delay", "s", "time from the e-stop's communication point to the plan's first command "
+             "(0 when the master applies the plan in the e-stop's own step)", python="CosimResult.plan_start_delay",
+             json="plan_start_delay (cosim)", csv="plan_start_delay (sweep)"),
     Quantity("safety_limit", "m", "safety limit X: the payload's farthest point, from the trolley at the plan "
              "start", python="BrakingPlan.safety_limit", json="safety_limit", csv="safety_limit (sweep)",
              fmu="Planner.safety_limit"),
-    Quantity("payload_max_excursion", "m", "the payload's farthest point reached (≤ X when feasible)",
+    Quantity("payload_max_excursion", "m", "the payload's farthest point reached, from the trolley at the plan "
+             "start (≤ X when feasible)",
              python="BrakingPlan.payload_max_excursion", json="payload_max_excursion",
              csv="payload_max_excursion (sweep)"),
     Quantity("residual_swing_amplitude", "rad", "swing amplitude left at the end of the stop",
@@ -272,6 +276,9 @@ _Q = [
              "deprecated)", csv="final_trolley_velocity (sweep)"),
     Quantity("peak_reverse_speed", "m/s", "largest trolley speed against the direction of travel",
              python="BrakingPlan.peak_reverse_speed", json="peak_reverse_speed", csv="peak_reverse_speed (sweep)"),
+    Quantity("reverses_faster_than_travel", "", "whether the trolley reverses faster than its speed at the e-stop "
+             "(peak_reverse_speed > |speed|)", type="Boolean", python="BrakingPlan.reverses_faster_than_travel",
+             json="reverses_faster_than_travel", csv="reverses_faster_than_travel (sweep)"),
     Quantity("trolley_min_position", "m", "rearmost trolley position, from its e-stop position",
              python="BrakingPlan.trolley_min_position", json="trolley_min_position",
              csv="trolley_min_position (sweep)"),

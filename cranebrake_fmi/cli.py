@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import sys
 
-from cranebrake.cli import add_flag, reversal_text
+from cranebrake.cli import add_flag, fast_reversal_text, reversal_text
 from cranebrake.output import emit_json
 from cranebrake.plan import FULL_DECELERATION
 from cranebrake.schema import QUANTITIES, flag_help
@@ -93,6 +93,9 @@ def summary_text(result, plot=None, csv=None) -> str:
         f"{'nonlinear' if s.nonlinear else 'linear'} plant",
         f"  e-stop          at {result.t[result.estop_index]:g} s, plan starts at "
         f"{result.t[result.plan_start_index]:g} s, running {m['shaper_active']}{_fallback_note(result)}",
+        *([f"  plan start      {m['plan_start_delay']:g} s after the e-stop (plan_start_delay): the plant kept the "
+           "cruise command until then; X and the payload excursion are measured from the trolley there"]
+          if m["plan_start_delay"] else []),
         f"  stop time       {fmt(m['stop_time'], '.6f')} s measured, {m['predicted_stop_time']:.6f} s predicted",
         f"  safety limit    X = {m['safety_limit']:.6f} m   payload max excursion {m['payload_max_excursion']:.6f} m"
         + (" (within steps)" if m["excursion_within_steps"] else " (at communication points)")
@@ -107,9 +110,9 @@ def summary_text(result, plot=None, csv=None) -> str:
     if m["excursion_between_steps_unchecked"]:
         lines.append(f"  warning         the step {s.step:g} s exceeds a tenth of the swing period: the payload may "
                      "go farther between communication points than reported")
-    if m["excursion_above_limit"] and result.plan_start_index > result.estop_index:
-        lines.append(f"  note            the plan started {result.t[result.plan_start_index] - result.t[result.estop_index]:g} s "
-                     "after the e-stop (Jacobi master): X is relative to the trolley there")
+    if m["reverses_faster_than_travel"]:
+        lines.append("  warning         " + fast_reversal_text(m["peak_reverse_speed"],
+                                                            float(result.v_trolley[result.estop_index])))
     if plot:
         lines.append(f"  plot written to {plot}")
     if csv:

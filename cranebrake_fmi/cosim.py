@@ -16,7 +16,7 @@ Three ways to run one :class:`Scenario` (:func:`run_cosim`), all returning a :cl
     by the scenario's values. libcosim is a Jacobi master: it reads ``a_cmd`` right after the step
     that ends at t_e, before the e-stop input is set, so over [t_e, t_e + h) the plant still gets the
     pre-e-stop command and the planner's plan starts at t_e + h from the state it predicts there
-    (``estop="input"``, the default). With ``estop="parameter"`` the planner's ``e_stop_time``
+    (``estop="input"``, the default; the result's ``plan_start_delay`` is then h). With ``estop="parameter"`` the planner's ``e_stop_time``
     parameter schedules the e-stop instead; the getter then sees it at t_e and the plan starts at
     t_e (planned from the inputs of t_e - h, which equal those of t_e while the trolley cruises).
 

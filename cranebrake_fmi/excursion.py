@@ -24,11 +24,13 @@ ABOVE_LIMIT_TOL = 1e-9        # m (and relative to X): rounding allowed before a
 
 def payload_excursion(result) -> dict:
     """{payload_max_excursion, excursion_within_steps, excursion_between_steps_unchecked} of a CosimResult:
-    the farthest payload position after the e-stop minus its position at the e-stop, in the direction of
-    travel; within steps (exact) for the linear plant, else at the communication points."""
+    the farthest payload position after the e-stop minus the trolley's position at the plan start (the
+    origin of the planner's X), in the direction of travel; within steps (exact) for the linear plant,
+    else at the communication points."""
     s = result.scenario
     k_e, d = result.estop_index, result.direction
-    sampled = float(np.max(d * (result.x_payload[k_e:] - result.x_payload[k_e])))
+    origin = float(result.x_trolley[result.plan_start_index])
+    sampled = float(np.max(d * (result.x_payload[k_e:] - origin)))
     period = 2.0 * math.pi / s.omega
     if s.nonlinear or len(result.t) - k_e < 2:
         return {"payload_max_excursion": sampled, "excursion_within_steps": False,
@@ -39,7 +41,7 @@ def payload_excursion(result) -> dict:
     commands = d * np.asarray(result.a_cmd[k_e:-1], float)[:, None]
     response = PiecewiseInput(t, commands, s.omega, s.length, start)
     inside, _ = extrema.max_position(response, period, "payload")
-    exact = float(max(inside - d * float(result.x_payload[k_e]), sampled))
+    exact = float(max(inside - d * origin, sampled))
     return {"payload_max_excursion": exact, "excursion_within_steps": True,
             "excursion_between_steps_unchecked": False}
 

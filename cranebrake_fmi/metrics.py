@@ -5,10 +5,11 @@ from __future__ import annotations
 
 __all__ = ["METRIC_KEYS", "metric_dict"]
 
-METRIC_KEYS = ("engine", "stop_time", "predicted_stop_time", "payload_max_excursion", "safety_limit",
-               "residual_swing_amplitude", "peak_acceleration", "final_trolley_velocity", "plan_feasible",
-               "excursion_above_limit", "excursion_within_steps", "excursion_between_steps_unchecked",
-               "peak_reverse_speed", "trolley_min_position", "payload_min_position", "shaper_active", "fallback")
+METRIC_KEYS = ("engine", "stop_time", "predicted_stop_time", "plan_start_delay", "payload_max_excursion",
+               "safety_limit", "residual_swing_amplitude", "peak_acceleration", "final_trolley_velocity",
+               "plan_feasible", "excursion_above_limit", "excursion_within_steps",
+               "excursion_between_steps_unchecked", "peak_reverse_speed", "trolley_min_position",
+               "payload_min_position", "reverses_faster_than_travel", "shaper_active", "fallback")
 
 
 def metric_dict(**values) -> dict:

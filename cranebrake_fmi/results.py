@@ -14,7 +14,7 @@ from typing import Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
 
-from cranebrake.plan import FULL_DECELERATION, plan_name
+from cranebrake.plan import FULL_DECELERATION, plan_name, reverses_faster
 
 from .metrics import METRIC_KEYS, metric_dict  # noqa: F401 (METRIC_KEYS re-exported)
 from .scenario import SHAPER_CODES, Scenario
@@ -84,11 +84,21 @@ class CosimResult:
 
     @property
     def plan_start_index(self) -> int:
-        """First row at or after the e-stop where the planner reports braking (the plan's first command);
-        the e-stop row itself when there was nothing to stop."""
+        """The row of the plan's first command: the first row at or after the e-stop whose command leaves
+        the cruise command (the one held before the e-stop, 0 from t = 0); failing that the first where the
+        planner reports braking; the e-stop row itself when there was nothing to stop."""
         k_e = self.estop_index
-        hits = np.flatnonzero(self.braking[k_e:])
-        return k_e + int(hits[0]) if len(hits) else k_e
+        cruise = float(self.a_cmd[k_e - 1]) if k_e > 0 else 0.0
+        for hits in (np.flatnonzero(self.a_cmd[k_e:] != cruise), np.flatnonzero(self.braking[k_e:])):
+            if len(hits):
+                return k_e + int(hits[0])
+        return k_e
+
+    @property
+    def plan_start_delay(self) -> float:
+        """Time from the e-stop's communication point to the plan's first command (s; 0 when the master
+        hands the plan's command to the plant in the e-stop's own step), rounded to 1e-12 s."""
+        return round(float(self.t[self.plan_start_index] - self.t[self.estop_index]), 12)
 
     @property
     def rest_index(self) -> Optional[int]:
@@ -101,8 +111,7 @@ class CosimResult:
 
     @property
     def safety_limit_position(self) -> float:
-        """The safety limit as an absolute position: trolley position at the plan start + X (for the
-        Gauss-Seidel master that is the payload position at the e-stop + X)."""
+        """The safety limit as an absolute position: trolley position at the plan start + X."""
         return float(self.x_trolley[self.plan_start_index] + self.planner_safety_limit)
 
     # -- metrics ---------------------------------------------------------------------------------
@@ -111,12 +120,12 @@ class CosimResult:
 
         Distances are measured in the direction of travel. ``stop_time``: measured, from the e-stop
         (the communication point where it is requested) until braking goes false (None if still
-        braking at the end). ``payload_max_excursion``: max payload position after the e-stop minus the
-        payload position at the e-stop. ``safety_limit``: the planner's X, relative to the trolley at
-        the plan start (= the payload at the e-stop for the Gauss-Seidel master; one step of travel,
-        v·h, further for libcosim with the e-stop as an input). ``residual_swing_amplitude``:
-        sqrt(θ² + (θ'/ω)²) at the end (rad). ``peak_acceleration``: max |a_cmd| from the e-stop on.
-        ``predicted_stop_time``: the planner's stop_time output.
+        braking at the end). ``plan_start_delay``: from the e-stop to the plan's first command (s).
+        ``payload_max_excursion``: max payload position after the e-stop and ``safety_limit`` (the
+        planner's X) both relative to the trolley at the plan start; ``excursion_above_limit``: the
+        first beyond the second. ``residual_swing_amplitude``: sqrt(θ² + (θ'/ω)²) at the end (rad).
+        ``peak_acceleration``: max |a_cmd| from the e-stop on. ``predicted_stop_time``: the planner's
+        stop_time output.
         """
         from .excursion import above_limit, payload_excursion
 
@@ -130,6 +139,7 @@ class CosimResult:
             engine=self.engine,
             stop_time=None if rest is None else float(self.t[rest] - self.t[k_e]),
             predicted_stop_time=float(self.predicted_stop_time),
+            plan_start_delay=self.plan_start_delay,
             payload_max_excursion=excursion["payload_max_excursion"],
             safety_limit=limit,
             residual_swing_amplitude=float(math.hypot(self.theta[-1], self.dtheta[-1] / w)),
@@ -151,13 +161,16 @@ class CosimResult:
 
     def reversal(self) -> dict:
         """How far the stop reverses, from the e-stop on, in the direction of travel: the fastest backward
-        trolley speed (m/s, ≥ 0) and the rearmost trolley and payload positions relative to the trolley
-        at the e-stop (m, negative = behind it), on the communication grid."""
+        trolley speed (m/s, ≥ 0; exact, the velocity being piecewise linear), whether it exceeds the
+        trolley's speed at the e-stop, and the rearmost trolley and payload positions relative to the
+        trolley at the e-stop (m, negative = behind it), on the communication grid."""
         k_e, d = self.estop_index, self.direction
         origin = self.x_trolley[k_e]
-        return {"peak_reverse_speed": float(max(0.0, np.max(-d * self.v_trolley[k_e:]))),
+        peak = float(max(0.0, np.max(-d * self.v_trolley[k_e:])))
+        return {"peak_reverse_speed": peak,
                 "trolley_min_position": float(np.min(d * (self.x_trolley[k_e:] - origin))),
-                "payload_min_position": float(np.min(d * (self.x_payload[k_e:] - origin)))}
+                "payload_min_position": float(np.min(d * (self.x_payload[k_e:] - origin))),
+                "reverses_faster_than_travel": reverses_faster(peak, float(self.v_trolley[k_e]))}
 
     def series(self) -> Dict[str, np.ndarray]:
         return {name: getattr(self, name) for name in SERIES}

@@ -64,7 +64,7 @@ from .metrics import METRIC_KEYS, metric_dict
 
 # ------------------------------------------------------------------------------------------ columns
 FLAG_KEYS = ("plan_feasible", "excursion_above_limit", "excursion_within_steps", "excursion_between_steps_unchecked",
-             "fallback")
+             "reverses_faster_than_travel", "fallback")
 #: Scenario fields whose name is also a metric's get a column name of their own.
 RENAMED_FIELDS: dict = {}
 #: Deprecated TOML keys (one release) and the field each one means.
@@ -271,6 +271,7 @@ def library_metrics(scenario) -> dict:
         engine="library",
         stop_time=value(lambda: plan.duration),
         predicted_stop_time=value(lambda: plan.duration),
+        plan_start_delay=0.0,     # the plan starts at the e-stop
         payload_max_excursion=value(lambda: plan.payload_max_excursion),
         safety_limit=plan.safety_limit,
         residual_swing_amplitude=value(lambda: plan.residual_swing_amplitude),
@@ -284,6 +285,7 @@ def library_metrics(scenario) -> dict:
         peak_reverse_speed=value(lambda: plan.peak_reverse_speed),
         trolley_min_position=value(lambda: plan.trolley_min_position),
         payload_min_position=value(lambda: plan.payload_min_position),
+        reverses_faster_than_travel=plan.reverses_faster_than_travel if ok else None,
         shaper_active=plan.name if ok else None,
         fallback=False,
     )
