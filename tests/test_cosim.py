@@ -80,6 +80,7 @@ def test_fmpy_master_stops_as_the_library_plans(session, h, L, v):
     # Gauss-Seidel: the e-stop latches at t_e = 1 s, the plan starts there from the measured state.
     k_e = r.estop_index
     assert r.t[k_e] == pytest.approx(1.0, abs=1e-12) and r.plan_start_index == k_e
+    assert m["plan_start_delay"] == 0.0
     assert m["stop_time"] == pytest.approx(plan.duration, abs=AGREE)
     assert m["predicted_stop_time"] == pytest.approx(plan.duration, abs=AGREE)
     assert m["safety_limit"] == pytest.approx(plan.safety_limit, abs=AGREE)
@@ -164,9 +165,10 @@ def test_ssp_engines_agree_with_the_scheduled_estop(built, gauss_seidel):
         np.testing.assert_allclose(getattr(fm, name), getattr(lc, name)[1:], rtol=0, atol=AGREE, err_msg=name)
         np.testing.assert_allclose(getattr(lc, name), getattr(gauss_seidel, name), rtol=0, atol=AGREE,
                                    err_msg=name)
-    for key in ("stop_time", "predicted_stop_time", "safety_limit", "payload_max_excursion"):
+    for key in ("stop_time", "predicted_stop_time", "plan_start_delay", "safety_limit", "payload_max_excursion"):
         assert fm.metrics()[key] == pytest.approx(gauss_seidel.metrics()[key], abs=AGREE), key
         assert lc.metrics()[key] == pytest.approx(gauss_seidel.metrics()[key], abs=AGREE), key
+    assert gauss_seidel.metrics()["plan_start_delay"] == 0.0
 
 
 def test_ssp_engines_agree_at_10ms_long_cable(built, session):
@@ -199,8 +201,13 @@ def test_libcosim_estop_input_is_one_step_late(built, gauss_seidel):
                                    atol=AGREE, err_msg=name)
     assert m["stop_time"] == pytest.approx(g["stop_time"] + h, abs=AGREE)
     assert m["predicted_stop_time"] == pytest.approx(g["predicted_stop_time"] + h, abs=AGREE)
-    assert m["safety_limit"] == pytest.approx(g["safety_limit"], abs=AGREE)   # relative to the plan start
-    assert m["payload_max_excursion"] == pytest.approx(g["payload_max_excursion"] + v * h, abs=AGREE)
+    assert m["plan_start_delay"] == pytest.approx(h, abs=1e-12) and g["plan_start_delay"] == 0.0
+    # X and the excursion are both relative to the trolley at the plan start: the same as Gauss-Seidel's
+    assert m["safety_limit"] == pytest.approx(g["safety_limit"], abs=AGREE)
+    assert m["payload_max_excursion"] == pytest.approx(g["payload_max_excursion"], abs=AGREE)
+    # ... which is v·h ahead of the payload at the e-stop, the excursion's origin before
+    assert lc.x_trolley[lc.estop_index + 1] - lc.x_payload[lc.estop_index] == pytest.approx(v * h, abs=AGREE)
+    assert m["excursion_above_limit"] is False
     assert lc.safety_limit_position == pytest.approx(gauss_seidel.safety_limit_position + v * h, abs=AGREE)
 
 
@@ -243,6 +250,40 @@ def test_cli_json_plot_csv(built, tmp_path):
     rows = list(csv.DictReader(table.open()))
     assert float(rows[0]["t"]) == 0.0 and float(rows[-1]["v_trolley"]) == pytest.approx(0.0, abs=AT_REST)
     assert {"a_cmd", "x_trolley", "x_payload", "theta", "braking"} <= rows[0].keys()
+
+
+def test_cli_reports_the_plan_start_delay(built):
+    """The README's libcosim example: the plan starts one step late, which the report states, and the
+    payload stays within the plan's X; our Gauss-Seidel master starts it at the e-stop."""
+    late = cli("--engine", "libcosim", "--json", "--build-dir", str(built))
+    assert late.returncode == 0, late.stderr
+    obj = json.loads(late.stdout)
+    assert obj["plan_start_delay"] == 0.001 and obj["excursion_above_limit"] is False
+    text = cli("--engine", "libcosim", "--build-dir", str(built)).stdout
+    assert "  plan start      0.001 s after the e-stop (plan_start_delay)" in text and "ABOVE X" not in text
+    on_time = cli("--json", "--build-dir", str(built))
+    assert on_time.returncode == 0 and json.loads(on_time.stdout)["plan_start_delay"] == 0.0
+    assert "plan_start_delay" not in cli("--build-dir", str(built)).stdout
+
+
+@pytest.mark.parametrize("shaper,inputs,robust,expected", [("steps", 10, 0.1, True), ("steps", 4, 0.0, False)],
+                         ids=["robust-example", "default"])
+def test_a_reversal_faster_than_travel_is_flagged(session, shaper, inputs, robust, expected):
+    """Judged by the plant ODE under the recorded commands from the e-stop state."""
+    from cranebrake.verify import simulate
+    from cranebrake_fmi.cli import summary_text
+
+    r = session.run(Scenario(shaper=shaper, inputs=inputs, robust=robust, step=0.01))
+    k = r.estop_index
+    t = r.t[k:] - r.t[k]
+    tr = simulate([{"start": t[i], "end": t[i + 1], "coefficients": [r.a_cmd[k + i]]} for i in range(len(t) - 1)],
+                  r.scenario.length, speed=float(r.v_trolley[k]), t_end=t[-1], dt=1e-3)
+    faster = max(0.0, -float(tr.v.min())) > abs(float(r.v_trolley[k]))
+    assert faster is expected and r.metrics()["reverses_faster_than_travel"] is faster
+    warning = [line for line in summary_text(r).splitlines() if "faster than" in line]
+    assert len(warning) == int(expected)
+    if expected:
+        assert warning[0].startswith("  warning         the trolley reverses at ") and "0.27 m/s at the e-stop" in warning[0]
 
 
 def test_cli_builds_missing_fmus_and_prints_a_summary(tmp_path):

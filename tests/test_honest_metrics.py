@@ -72,12 +72,59 @@ def test_nonlinear_long_step_is_flagged(session):
     assert m["excursion_between_steps_unchecked"] is False
 
 
-def test_excursion_above_x_is_flagged_for_the_late_plan_of_a_jacobi_master(fmu_build):
-    late = run_cosim(Scenario(), "libcosim", fmu_build).metrics()      # the plan starts one step late
-    assert late["excursion_above_limit"] is True
-    assert late["payload_max_excursion"] - late["safety_limit"] == pytest.approx(0.27 * 1e-3, rel=1e-6)
-    on_time = run_cosim(Scenario(), "libcosim", fmu_build, estop="parameter").metrics()
-    assert on_time["excursion_above_limit"] is False
+def _first_command(result) -> int:
+    """The row of the first command after the e-stop that differs from the one held before it."""
+    k = result.estop_index
+    return k + int(np.flatnonzero(result.a_cmd[k:] != result.a_cmd[k - 1])[0])
+
+
+def _ode_excursion_from_plan_start(result):
+    """(farthest payload position, trolley position at the first plan command), both by the ODE from the
+    e-stop under the held commands, relative to the trolley at the e-stop."""
+    k, k0 = result.estop_index, _first_command(result)
+    if k0 == k:
+        return _ode_excursion(result), 0.0
+    t = result.t[k:k0 + 1] - result.t[k]
+    cruise = [{"start": t[i], "end": t[i + 1], "coefficients": [result.a_cmd[k + i]]} for i in range(len(t) - 1)]
+    tr = simulate(cruise, result.scenario.length, result.scenario.gravity, speed=float(result.v_trolley[k]),
+                  angle=float(result.theta[k]), rate=float(result.dtheta[k]), t_end=t[-1])
+    return _ode_excursion(result), float(tr.u[-1])
+
+
+def test_a_jacobi_masters_late_plan_start_is_reported_not_flagged_as_beyond_x(fmu_build):
+    """libcosim with the e-stop as an input starts the plan one step late: X is relative to the trolley
+    there, and so is the excursion now (from the e-stop it was v·h farther, a false alarm)."""
+    s = Scenario()
+    late = run_cosim(s, "libcosim", fmu_build)
+    m, k0 = late.metrics(), _first_command(late)
+    assert k0 == late.estop_index + 1
+    assert m["plan_start_delay"] == pytest.approx(late.t[k0] - late.t[late.estop_index], abs=1e-12)
+    assert m["plan_start_delay"] == pytest.approx(s.step, abs=1e-12)
+    farthest, start = _ode_excursion_from_plan_start(late)
+    assert start == pytest.approx(s.speed * s.step, rel=1e-9)          # one more step of cruise
+    assert m["payload_max_excursion"] == pytest.approx(farthest - start, abs=1e-9)
+    assert farthest - start <= m["safety_limit"] + 1e-9 and m["excursion_above_limit"] is False
+    on_time = run_cosim(s, "libcosim", fmu_build, estop="parameter").metrics()
+    assert on_time["plan_start_delay"] == 0.0 and on_time["excursion_above_limit"] is False
+
+
+def test_a_payload_beyond_x_is_flagged(session):
+    """A planner-first master on random steps (0.5-5 ms, seeded) passes X by tens of µm: the flag says so,
+    and the ODE under the recorded commands agrees on the excursion from the plan start."""
+    from cranebrake_fmi.cosim import predicted_stop_time
+    from cranebrake_fmi.orderings import run_ordered, step_pattern
+
+    horizon = 0.5 + predicted_stop_time(Scenario(step=2e-3)) + 1.5
+    grid = np.concatenate(([0.0], np.cumsum(step_pattern("random", horizon, 1e-3, 0.5, seed=3))))
+    t_e = float(grid[int(np.searchsorted(grid, 0.5))])
+    r = run_ordered(session, Scenario(estop_time=t_e), "planner-first",
+                    step_pattern("random", horizon, 1e-3, t_e, seed=3))
+    m = r.metrics()
+    farthest, start = _ode_excursion_from_plan_start(r)
+    assert m["plan_start_delay"] == 0.0 and start == 0.0
+    assert m["payload_max_excursion"] == pytest.approx(farthest, abs=1e-9)
+    assert farthest > m["safety_limit"] + 1e-6          # the case passes X (the test's premise)
+    assert m["excursion_above_limit"] is True
 
 
 def test_sim_end_and_the_deprecated_stop_time(fmu_build):

@@ -7,8 +7,9 @@ random 0.5-5 ms (seeded), 1 ms switching to 2 ms at the e-stop. E-stop: t = 0, o
 point near 0.5 s, 37 % of a step after it. What each pattern must give (issue 11):
 
 - fixed steps (and the 1 ms -> 2 ms switch: the plan is made on the 2 ms step at the e-stop):
-  residual swing <= 1e-6 rad, |trolley speed| <= 1e-6 m/s, payload excursion <= X + v·h (a Jacobi
-  master starts the plan one step late);
+  residual swing <= 1e-6 rad, |trolley speed| <= 1e-6 m/s, payload excursion <= X (both from the trolley
+  at the plan start, which is one step late, plan_start_delay = h, in a Jacobi master and plant-first
+  at t = 0);
 - random steps: residual <= 2 % of the swing at t_d, |speed| <= 1e-4 m/s (the planner tracks the
   plan's speed from the measured v_trolley).
 """
@@ -55,7 +56,9 @@ def test_the_same_stop_under_every_master(session, pattern, when, ordering):
     else:
         assert m["residual_swing_amplitude"] <= 1e-6, m
         assert abs(m["final_trolley_velocity"]) <= 1e-6, m
-        assert m["payload_max_excursion"] <= m["safety_limit"] + scenario.speed * h_estop + 1e-9, m
+        assert m["payload_max_excursion"] <= m["safety_limit"] + 1e-9 and not m["excursion_above_limit"], m
+        late = ordering == "jacobi" or (ordering == "plant-first" and when == "t0")
+        assert m["plan_start_delay"] == pytest.approx(h_estop if late else 0.0, abs=1e-12), m
 
 
 def test_random_steps_really_vary_and_switching_really_switches():
