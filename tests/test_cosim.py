@@ -283,7 +283,8 @@ def test_a_reversal_faster_than_travel_is_flagged(session, shaper, inputs, robus
     warning = [line for line in summary_text(r).splitlines() if "faster than" in line]
     assert len(warning) == int(expected)
     if expected:
-        assert warning[0].startswith("  warning         the trolley reverses at ") and "0.27 m/s at the e-stop" in warning[0]
+        assert warning[0].startswith("  warning         the trolley reverses at ")
+        assert warning[0].endswith("faster than its 0.27 m/s at the e-stop")
 
 
 def test_cli_builds_missing_fmus_and_prints_a_summary(tmp_path):
