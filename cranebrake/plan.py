@@ -20,13 +20,21 @@ from .braking import BrakingStage, braking_stage, decelerated
 from .limited_braking import limited_braking
 from .families import check_inputs, get_family, snap_to_grid
 from .feasibility import ShapingProblem
+from .impossible_stop import no_shaped_stop
 from .robust import check_tolerance, robust_band
+from .search_budget import SearchBudget, SearchEnded
 from .response import PiecewiseInput, PlantState
 from .rig import EStopState, Rig
 from .schema import DEFAULT_MAX_PERIODS, check, check_duration
 
 AT_REST_TOL = 1e-9        # rad and m/s: residual swing and final trolley speed of a stop that ends at rest
 REAR_TOL = 1e-10          # m: allowed pass of the rear limit by rounding
+REVERSE_TOL = 1e-9        # m/s: rounding allowed before a reversal counts as faster than the travel speed
+
+
+def reverses_faster(peak_reverse_speed: float, speed: float) -> bool:
+    """True when the trolley runs backwards faster than |speed|, its speed at the e-stop (both m/s)."""
+    return bool(peak_reverse_speed > abs(speed) + REVERSE_TOL)
 
 
 @dataclass(frozen=True)
@@ -144,6 +152,11 @@ class BrakingPlan:
         """Fastest backward trolley speed (m/s, ≥ 0; 0 when the trolley never reverses)."""
         return max(0.0, -extrema.min_velocity(self.response)[0])
 
+    @property
+    def reverses_faster_than_travel(self) -> bool:
+        """Whether the trolley reverses faster than it travelled at the e-stop."""
+        return reverses_faster(self.peak_reverse_speed, self.state.speed)
+
     @cached_property
     def trolley_min_position(self) -> float:
         """Rearmost trolley position (m, negative = behind the e-stop point)."""
@@ -188,6 +201,7 @@ class BrakingPlan:
             "peak_acceleration": metric(self.peak_acceleration),
             "peak_speed": metric(self.peak_speed),
             "peak_reverse_speed": metric(self.peak_reverse_speed),
+            "reverses_faster_than_travel": self.reverses_faster_than_travel if ok else None,
             "trolley_min_position": metric(self.trolley_min_position),
             "payload_min_position": metric(self.payload_min_position),
             "v_max": self.rig.v_max,
@@ -265,7 +279,9 @@ def plan_stop(rig: Rig, state: EStopState, family: str = "steps", inputs: int = 
               cycle_time: float | None = None, robust: float = 0.0, progress=None) -> BrakingPlan:
     """Plan an emergency stop (paper §2; method.md §2-6) and return the queried-later `BrakingPlan`.
 
-    `robust` = E > 0 also bounds the residual swing over cable lengths L(1 ± E) (robust.py)."""
+    `robust` = E > 0 also bounds the residual swing over cable lengths L(1 ± E) (robust.py). Under a speed
+    or rear limit the search has a budget of shaping times and, with a rear limit, ends with the
+    impossible-stop proof as reason when that holds (search_budget.py)."""
     fam = get_family(family)
     n = check_inputs(inputs) if fam.uses_inputs else 0
     E = check_tolerance(robust)
@@ -287,19 +303,26 @@ def plan_stop(rig: Rig, state: EStopState, family: str = "steps", inputs: int = 
                            cycle_time=h, shaping_time=None)
     band = robust_band(rig, travel, stage.duration_applied, stage.end, E, stage.breaks, stage.levels)
     problem = ShapingProblem(rig, stage.end, stage.safety_limit, fam, n, h, band)
-    if fam.solver is not None:
-        if T_given is not None:
-            raise ValueError(f"the {fam.name} family chooses its own shaping time; got shaping time {T_given!r}")
-        shaping = fam.solver(problem, t_max, progress)
-    elif T_given is not None:
-        T = snap_to_grid(T_given, fam.time_unit(n, h)) if h else T_given
-        shaping = problem.solve(T)
-    else:
-        shaping = problem.shortest(t_max, progress)
+    limited = rig.rear_limit is not None or rig.v_max is not None
+    search = SearchBudget(rig, stage.end, stage.safety_limit, t_max, progress) if limited else progress
     braking = stage.command(rig.a_max)
-    if not shaping.feasible:
+    try:
+        if fam.solver is not None:
+            if T_given is not None:
+                raise ValueError(f"the {fam.name} family chooses its own shaping time; got shaping time {T_given!r}")
+            shaping = fam.solver(problem, t_max, search)
+        elif T_given is not None:
+            T = snap_to_grid(T_given, fam.time_unit(n, h)) if h else T_given
+            shaping = problem.solve(T)
+        else:
+            shaping = problem.shortest(t_max, search)
+    except SearchEnded as ended:
         return BrakingPlan(name, rig, state, direction, *braking, stage=stage, feasible=False,
-                           reason=shaping.reason + _limits_note(rig), cycle_time=h, shaping_time=None)
+                           reason=ended.reason, cycle_time=h, shaping_time=None)
+    if not shaping.feasible:
+        proof = search.impossible() if limited and T_given is None else ""
+        return BrakingPlan(name, rig, state, direction, *braking, stage=stage, feasible=False,
+                           reason=proof or shaping.reason + _limits_note(rig), cycle_time=h, shaping_time=None)
     basis = shaping.basis
     C = basis.command(shaping.p)
     order = max(1, C.shape[1])
@@ -311,6 +334,25 @@ def plan_stop(rig: Rig, state: EStopState, family: str = "steps", inputs: int = 
     return BrakingPlan(name, rig, state, direction, breaks, np.vstack((head, C)), stage=stage,
                        shaping_time=float(shaping.T), inputs=inputs, cycle_time=h, note=shaping.note,
                        robust=E)
+
+
+def shaped_stop_impossible(rig: Rig, state: EStopState, cycle: float | None, horizon: float, name: str):
+    """For the e-stop `state`: when no shaped stop exists after the braking stage that plan_stop applies on
+    `cycle` (the same for every family), the infeasible plan `name` with that braking (its X) and the
+    proof (impossible_stop.py) as its reason; None when not proven, or when plan_stop refuses the e-stop
+    itself (at rest, or a braking that already breaks a limit: its own answer is quick)."""
+    if state.is_at_rest():
+        return None
+    direction = state.travel_direction(rig.length)
+    travel = state.in_travel_frame(direction)
+    stage = apply_braking(rig, travel, cycle)
+    if _speed_limit_broken(rig, travel, stage) or _rear_limit_broken(rig, stage):
+        return None
+    why = no_shaped_stop(rig, stage.end, stage.safety_limit, horizon)
+    if not why:
+        return None
+    return BrakingPlan(name, rig, state, direction, *stage.command(rig.a_max), stage=stage, feasible=False,
+                       reason=why, cycle_time=cycle, shaping_time=None)
 
 
 FULL_DECELERATION = "full-deceleration"   # the controller's last resort (no shaping family met the limits)
