@@ -8,7 +8,7 @@ The loop, at every communication point t_k (k = 0..n)::
 
 (no step after the last point). ``a_cmd`` is a direct-feedthrough output, so the e-stop latches at t_e
 and the plan starts at t_e from the state measured there. The same loop serves ``cranebrake cosim``
-(the ``fmpy`` engine), the recording of the FMI cross-check files (``build_fmu.record_closed_loop``),
+(the ``fmpy`` engine), the recording of the FMI cross-check files (``fmu_build.cross_check.record_closed_loop``),
 the FMPy twin of the C host (``tests/chost/fmpy_master.py``) and the throughput benchmark; each passes
 its own :class:`Clock` (which times the FMUs are given) so their runs stay what they were, bit for bit.
 

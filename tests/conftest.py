@@ -60,7 +60,7 @@ def ode_check():
 
 
 def fmu_script(model: str, tmp_path: Path):
-    """The module of cranebrake_fmi/fmu_src/<model>.py (its VARIABLES, DEFAULT_EXPERIMENT), loaded as the FMU loads it: a
+    """The module of fmu_src/<model>.py (its VARIABLES, DEFAULT_EXPERIMENT), loaded as the FMU loads it: a
     staged bundle under a private package name (the glue imports the bundled library relatively)."""
     from cranebrake_fmi.fmu_build import packaging
     from cranebrake_fmi.fmu_build.sources import FMU_SRC

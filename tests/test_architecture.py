@@ -20,8 +20,7 @@ KNOWN_CIRCLES: list[set] = []
 
 
 def _importable(path: Path) -> bool:
-    """A module of its package: every folder from the package root down has an __init__.py (not package data
-    such as cranebrake_fmi/fmu_src/, the FMUs' sources, which run inside the FMU)."""
+    """A module of its package: every folder from the package root down has an __init__.py."""
     return all((folder / "__init__.py").is_file() for folder in path.parents if folder != ROOT and ROOT in folder.parents)
 
 
@@ -170,8 +169,39 @@ def test_no_module_loads_code_by_file_path():
     assert by_path_loads() - ALLOWED_BY_PATH == set()
 
 
-def test_package_data_is_not_a_module():
-    """The FMUs' sources are data of cranebrake_fmi (their relative imports resolve inside the FMU's bundle)."""
-    modules = _modules()
-    assert "cranebrake_fmi.fmu_build.packaging" in modules
-    assert not any(m.startswith("cranebrake_fmi.fmu_src") for m in modules)
+#: the packages pyproject maps from root folders: the FMUs' sources and the SSD, package data of cranebrake_fmi
+DATA_PACKAGES = {"cranebrake_fmi.fmu_src": "fmu_src", "cranebrake_fmi.ssp": "ssp"}
+
+
+def test_pyproject_installs_every_package_and_maps_the_data_from_the_root():
+    """pyproject lists its packages by name: every package folder of cranebrake/ and cranebrake_fmi/, and the
+    root's fmu_src/ (with its runtime/) and ssp/ under cranebrake_fmi by package-dir."""
+    import tomllib
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    folders = {".".join(p.parent.relative_to(ROOT).parts) for package in PACKAGES
+               for p in (ROOT / package).rglob("__init__.py")}
+    assert config["package-dir"] == DATA_PACKAGES
+    assert sorted(config["packages"]) == sorted(folders | set(DATA_PACKAGES) | {"cranebrake_fmi.fmu_src.runtime"})
+    assert all((ROOT / folder / "__init__.py").is_file() for folder in DATA_PACKAGES.values())
+    assert not (ROOT / "cranebrake_fmi" / "fmu_src").exists() and not (ROOT / "cranebrake_fmi" / "ssp").exists()
+
+
+@pytest.mark.parametrize("package", sorted(DATA_PACKAGES))
+def test_the_data_packages_are_the_roots_folders(package):
+    """In this (editable) install importlib.resources finds the data in the checkout's root folders."""
+    import importlib.resources
+    assert Path(str(importlib.resources.files(package))) == ROOT / DATA_PACKAGES[package]
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+@pytest.mark.parametrize("model", ["CranePlant", "CraneBrakePlanner"])
+def test_the_data_packages_init_is_not_bundled(model, fmi_version):
+    """fmu_src/__init__.py only makes the folder a package: no FMU bundles it (the bundle's __init__.py is
+    bundle_init.py), and none of the FMUs' modules is a module of the packages."""
+    from cranebrake_fmi.fmu_build import packaging
+    from cranebrake_fmi.fmu_build.sources import FMU_SRC
+
+    files = packaging.bundled_files(FMU_SRC / f"{model}.py", fmi_version)
+    assert files["__init__.py"] == FMU_SRC / "bundle_init.py"
+    assert FMU_SRC / "__init__.py" not in files.values()
+    assert not any(m.startswith("cranebrake_fmi.fmu_src") for m in _modules())

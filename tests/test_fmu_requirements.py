@@ -1,5 +1,5 @@
 """What an FMU's bundle checks of the Python it runs in, and the fix its message gives per host
-(cranebrake_fmi/fmu_src/bundle_init.py); the messages in real hosts: tests/test_chost.py (native) and
+(fmu_src/bundle_init.py); the messages in real hosts: tests/test_chost.py (native) and
 tests/test_isolation.py (FMPy)."""
 import importlib.util
 import sys
@@ -78,7 +78,7 @@ def test_native_host(bundle, monkeypatch, tmp_path):
 
 
 def test_native_host_is_told_apart(bundle, monkeypatch):
-    """The C runtime marks an interpreter it started (cranebrake_fmi/fmu_src/runtime/python_loader.c); a Python host's is not."""
+    """The C runtime marks an interpreter it started (fmu_src/runtime/python_loader.c); a Python host's is not."""
     assert bundle.native_host() is False
     monkeypatch.setattr(sys, "_cranebrake_fmu_embedded", True, raising=False)
     assert bundle.native_host() is True

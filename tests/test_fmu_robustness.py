@@ -13,7 +13,7 @@ FMPy's FMU2Slave raises FMICallException on a status above fmi2Warning; the mast
 size) and retries the same step — a refused call must leave the instance unchanged, so the repaired run
 must reproduce the nominal one exactly.
 
-Status mapping (the contract of docs/importing.md, cranebrake_fmi/fmu_src/runtime + fmi2_runtime.py):
+Status mapping (the contract of docs/importing.md, fmu_src/runtime + fmi2_runtime.py):
 
 | case | call -> status | why |
 |---|---|---|

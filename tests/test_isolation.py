@@ -83,11 +83,15 @@ def test_simulate_fmu_rounds_in_one_process(isolation_python, fmu_build):
 
 @pytest.fixture(scope="module")
 def other_plant(tmp_path_factory) -> Path:
-    """CranePlant.fmu from a copy of the tree whose glue reports x_trolley + 1 m (a detectable difference)."""
+    """CranePlant.fmu from a copy of the tree whose glue reports x_trolley + 1 m (a detectable difference).
+    The copy is laid out as installed (fmu_src/ and ssp/ inside cranebrake_fmi/, as pyproject's package-dir
+    maps them), so its build_fmu.py, which imports the copy's cranebrake_fmi first, reads the copy's sources."""
     tree = tmp_path_factory.mktemp("other_tree")
-    for item in ("build_fmu.py", "pyproject.toml", "cranebrake", "cranebrake_fmi"):
+    for item, dest in (("build_fmu.py", "build_fmu.py"), ("pyproject.toml", "pyproject.toml"),
+                       ("cranebrake", "cranebrake"), ("cranebrake_fmi", "cranebrake_fmi"),
+                       ("fmu_src", "cranebrake_fmi/fmu_src"), ("ssp", "cranebrake_fmi/ssp")):
         src = ROOT / item
-        (shutil.copytree if src.is_dir() else shutil.copyfile)(src, tree / item)
+        (shutil.copytree if src.is_dir() else shutil.copyfile)(src, tree / dest)
     glue = tree / "cranebrake_fmi" / "fmu_src" / "CranePlant.py"
     text = glue.read_text()
     marker = "         self.v_payload) = model.output_values()\n"

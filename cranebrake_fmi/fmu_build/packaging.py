@@ -1,6 +1,6 @@
 """What goes into a cranebrake FMU besides modelDescription.xml: the bundled Python package and the binary.
 
-``fmu_src/`` is ``cranebrake_fmi/fmu_src/`` (package data, :mod:`.sources`).
+``fmu_src/`` is the package data ``cranebrake_fmi.fmu_src`` (:mod:`.sources`).
 
 * :func:`stage_bundle` — ``resources/cranebrake_fmu/``: ``__init__.py`` (``fmu_src/bundle_init.py``), the
   runtime (``fmi2_runtime.py``, ``fmi_table.py``; FMI 3.0 also ``fmi3_runtime.py``), the model's glue

@@ -1,7 +1,7 @@
 """Where the FMU build reads its inputs, in a checkout and in an installed package alike.
 
-The FMU sources (``cranebrake_fmi/fmu_src/``: glue, runtime, C runtime) and the SSD
-(``cranebrake_fmi/ssp/``) are package data of ``cranebrake_fmi``; the library the FMUs bundle is the
+The FMU sources (``fmu_src/``: glue, runtime, C runtime) and the SSD (``ssp/``) are package data,
+the packages ``cranebrake_fmi.fmu_src`` and ``cranebrake_fmi.ssp`` (pyproject's package-dir); the library the FMUs bundle is the
 ``cranebrake`` package this Python imports (found, not imported); the licence is the one the
 ``cranebrake`` distribution is installed with (its ``licenses/LICENSE``).
 """
@@ -13,10 +13,9 @@ import importlib.util
 import re
 from pathlib import Path
 
-PACKAGE_DATA = Path(str(importlib.resources.files("cranebrake_fmi")))
-FMU_SRC = PACKAGE_DATA / "fmu_src"
+FMU_SRC = Path(str(importlib.resources.files("cranebrake_fmi.fmu_src")))
 RUNTIME_C = FMU_SRC / "runtime"
-SSD_PATH = PACKAGE_DATA / "ssp" / "SystemStructure.ssd"
+SSD_PATH = Path(str(importlib.resources.files("cranebrake_fmi.ssp"))) / "SystemStructure.ssd"
 DISTRIBUTION = "cranebrake"
 LICENSE_NAME = "licenses/LICENSE"
 

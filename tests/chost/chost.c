@@ -23,7 +23,7 @@
  * (key=value): max_x_payload, t_max_x_payload, payload_excursion (max x_payload minus the
  * trolley position at the e-stop), safety_limit, stop_time, residual_swing, plan_feasible.
  *
- * The FMUs embed CPython (cranebrake_fmi/fmu_src/runtime): binaries/linux64/<model>.so is not linked against libpython and
+ * The FMUs embed CPython (fmu_src/runtime): binaries/linux64/<model>.so is not linked against libpython and
  * finds its interpreter itself ($CRANEBRAKE_FMU_PYTHON, else the first python3 on PATH; see
  * docs/importing.md), so this host needs no LD_PRELOAD, PYTHONHOME or PYTHONPATH.  After the run every
  * instance is freed and both libraries are dlclose'd before exit (the FMUs must survive that).
