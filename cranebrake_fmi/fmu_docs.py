@@ -1,12 +1,13 @@
 """The documentation an FMU carries: ``documentation/index.html`` and ``documentation/licenses/``.
 
 :func:`documentation_files` returns ``{path inside the FMU: bytes}``; ``build_fmu.py`` adds them to the
-zip. Everything is generated: the variable table from the FMU script's ``VARIABLES`` (causality, type,
-unit, range, default, meaning), the default experiment from its ``DEFAULT_EXPERIMENT``, the status codes
+zip. Everything is generated: the variable table from the FMU script's ``VARIABLES`` (grouped by
+causality; value reference, type, unit, range, default, meaning), the default experiment from its ``DEFAULT_EXPERIMENT``, the status codes
 from ``fmu_src/fmi_status.py`` (the contract docs/importing.md shows too), the licence from ``LICENSE``,
 "Where it runs" from the bundle's requirements (``fmu_src/bundle_init.py``), the runtime's minimum Python
 (``fmu_src/runtime/python_loader.c``) and the glibc symbol versions of the FMU's own binary.
-The prose per model (e-stop semantics, timing per master pattern) is in :data:`MODEL_NOTES`.
+The prose per model (e-stop semantics, what each master order does) is in :data:`MODEL_NOTES`; the
+closed-loop FMPy example is :func:`cranebrake_fmi.fmu_example.closed_loop_example`.
 """
 from __future__ import annotations
 
@@ -15,6 +16,8 @@ import importlib.util
 import re
 from pathlib import Path
 from typing import Mapping
+
+from .fmu_example import closed_loop_example
 
 ROOT = Path(__file__).resolve().parents[1]
 LICENSE_FILE = ROOT / "LICENSE"
@@ -50,20 +53,51 @@ full capacity until the trolley stands (<code>plan_feasible</code> = false; the 
 </ul>
 <h2>Timing per master pattern</h2>
 <p><code>a_cmd</code> is a direct-feedthrough output: it is computed when it is read, from the inputs set at that
-communication point, and must be held by the plant until the next one.</p>
+communication point t<sub>k</sub>, and must be held by the plant over [t<sub>k</sub>, t<sub>k</sub> + h). What the
+three orders a master may use do to the stop, measured with the FMUs of this build (<code>L</code> 0.5 m,
+<code>v0</code> 0.27 m/s, <code>a_max</code> 0.9 m/s&sup2;, h = 1 ms, e-stop t<sub>e</sub> = 1 s; X = 0.0960 m;
+&ldquo;past&rdquo; is the payload's farthest point beyond the trolley's position at t<sub>e</sub>; swing: an
+initial swing of 0.05 rad, or the trolley accelerating at 0.3 m/s&sup2; until t<sub>e</sub>):</p>
 <table>
-<tr><th>master</th><th>order at each communication point</th><th>the plan starts</th></tr>
-<tr><td>Gauss-Seidel (set inputs, then read)</td><td>plant outputs &rarr; planner inputs &rarr; read
-<code>a_cmd</code> &rarr; plant input &rarr; step both</td><td>at the e-stop, from the state measured there</td></tr>
-<tr><td>Jacobi (read, then set; e.g. libcosim, FMPy <code>simulate_ssp</code>) with the <code>e_stop</code>
-input</td><td>all outputs read, then all inputs set, then step</td><td>one communication step h later, from the
-state the planner predicts for that instant (the stop takes h longer and the payload travels v&middot;h farther
-than from its e-stop position; X is relative to the trolley where the plan starts)</td></tr>
-<tr><td>any master, e-stop scheduled by <code>e_stop_time</code></td><td>as the master does</td><td>at
-<code>e_stop_time</code> (rounded up to a communication point)</td></tr>
+<tr><th>order at each t<sub>k</sub></th><th>e-stop by the <code>e_stop</code> input</th><th>e-stop by
+<code>e_stop_time</code></th></tr>
+<tr><td><b>Gauss-Seidel, plant first</b> (the contract; <code>cranebrake_fmi.cosim</code>, the example below):
+plant outputs &rarr; planner inputs &rarr; read <code>a_cmd</code> &rarr; plant <code>a_trolley</code> &rarr; step
+both</td><td>brakes at t<sub>e</sub>, planned from the state measured there; <code>stop_time</code> 1.580 s, at
+rest 1.580 s after t<sub>e</sub>; 0.0960 m past = X; with swing at rest too (residual swing &le; 3e-14 rad)</td>
+<td>the same</td></tr>
+<tr><td><b>Jacobi</b> (e.g. libcosim, FMPy <code>simulate_ssp</code>): read every output, then set every input,
+then step both</td><td>one step late: <code>a_cmd</code> at t<sub>e</sub> is read before <code>e_stop</code> is
+set, the e-stop latches in the step and the plan starts at t<sub>e</sub> + h from the state the planner predicts
+there; <code>stop_time</code> 1.581 s, at rest 1.581 s after t<sub>e</sub>; 0.0963 m past: X + v&middot;h (X is
+relative to the trolley where the plan starts); with swing at rest too</td><td>brakes at t<sub>e</sub> (the getter
+sees the scheduled e-stop), but plans from the inputs set at t<sub>e</sub> &minus; h, taken as the state at
+t<sub>e</sub> (one step stale): exact in cruise (1.580 s, X); with swing at the e-stop it does not end at rest
+(residual swing 2.2e-4 rad for the 0.05 rad swing; the trolley still moves at 3e-4 m/s when it accelerated
+before)</td></tr>
+<tr><td><b>planner first</b> (sequential, the planner stepped first): plant outputs &rarr; planner inputs &rarr;
+step the planner &rarr; read <code>a_cmd</code> &rarr; plant <code>a_trolley</code> &rarr; step the plant. The
+<code>a_cmd</code> read after the planner's step is its command for t<sub>k</sub> + h; the plant holds it over
+[t<sub>k</sub>, t<sub>k</sub> + h): the whole command stream is applied one step early</td><td>the planner sees
+what a Jacobi master shows it (plan for t<sub>e</sub> + h, <code>stop_time</code> 1.581 s) and the plant brakes at
+t<sub>e</sub>: at rest 1.580 s after t<sub>e</sub>, 0.0960 m past = X. With swing at the e-stop the plan, made for
+the state predicted at t<sub>e</sub> + h, is applied from the state at t<sub>e</sub>: a residual swing of
+2A&middot;sin(&omega;h/2) &asymp; A&omega;h (2.2e-4 rad for A = 0.05 rad), and the trolley keeps the velocity
+difference &minus;a&middot;h of the command a before the e-stop (&minus;3e-4 m/s for 0.3 m/s&sup2;); the payload
+stays within X</td><td>the getter after the step to t<sub>e</sub> sees the scheduled e-stop with the inputs of
+t<sub>e</sub> &minus; h (one step stale) and the plant brakes from t<sub>e</sub> &minus; h (0.999 s), before the
+e-stop time; the two cancel: at rest, with swing too; <code>stop_time</code> 1.580 s, at rest 1.579 s after
+t<sub>e</sub> (1.580 s after its first braking command); 0.0957 m past, X &minus; v&middot;h (it starts braking
+v&middot;h further back)</td></tr>
 </table>
-<p>With a fixed communication step and the linear plant every pattern stops with no residual swing (to rounding).
-A variable step size is allowed; a step longer than the whole remaining stop while braking is refused.</p>
+<p>The 1 ms differences between <code>stop_time</code> and the measured rest are the master's: the planner counts
+on its own clock (the communication point of each call), which is right for every master that holds the
+<code>a_cmd</code> read at t<sub>k</sub> over [t<sub>k</sub>, t<sub>k</sub> + h); the planner-first order applies
+each command one step before the time it was made for. Use the plant-first order; with a Jacobi master prefer the
+<code>e_stop</code> input when the payload may swing at the e-stop (one step late, but at rest).</p>
+<p>With a fixed communication step and the linear plant, the plant-first and Jacobi orders stop with no residual
+swing (to rounding). A variable step size is allowed; a step longer than the whole remaining stop while braking is
+refused.</p>
 """
 
 _PLANT = """
@@ -195,29 +229,41 @@ def _number(value) -> str:
 
 
 def _range(spec: Mapping) -> str:
+    """The declared [min, max] as an interval; an infinite end is open: "(-&infin;, 1000]"."""
     lo, hi = spec.get("min"), spec.get("max")
     if lo is None and hi is None:
         return "-" if spec["type"] == "Boolean" else "any finite value"
-    return f"[{'-&infin;' if lo is None else _number(lo)}, {'&infin;' if hi is None else _number(hi)}]"
+    return (f"{'(-&infin;' if lo is None else '[' + _number(lo)}, "
+            f"{'&infin;)' if hi is None else _number(hi) + ']'}")
+
+
+def _inline(text: str) -> str:
+    """`text` as HTML: escaped, Markdown's `inline code` as <code>."""
+    return re.sub(r"`([^`]+)`", r"<code>\1</code>", html.escape(text))
+
+
+#: the variables table's order: by causality (each group in value-reference order)
+CAUSALITY_ORDER = ("parameter", "input", "output", "local", "independent")
 
 
 def variable_rows(table: Mapping[str, Mapping], type_names: Mapping[str, str] | None = None) -> list[tuple[str, ...]]:
-    """(name, causality, variability, type, unit, range, default, meaning) per variable, in table order; the
-    type as `type_names` maps the table's neutral type (Float64, Int32, Boolean) to the FMU's standard."""
+    """(name, value reference, causality, variability, type, unit, range, default, meaning) per variable,
+    grouped by causality (CAUSALITY_ORDER), the value reference its index in the table; the type as
+    `type_names` maps the table's neutral type (Float64, Int32, Boolean) to the FMU's standard."""
     type_names = type_names or {}
     rows = []
-    for name, spec in table.items():
+    for vr, (name, spec) in enumerate(table.items()):
         default = _number(spec["start"]) if "start" in spec else "-"
-        rows.append((name, spec["causality"], spec.get("variability", "-"), type_names.get(spec["type"], spec["type"]),
-                     spec.get("unit", "-"),
+        rows.append((name, str(vr), spec["causality"], spec.get("variability", "-"),
+                     type_names.get(spec["type"], spec["type"]), spec.get("unit", "-"),
                      _range(spec), default, spec["description"]))
-    return rows
+    return sorted(rows, key=lambda row: CAUSALITY_ORDER.index(row[2]))
 
 
 def _table(header, rows, raw_columns=()) -> str:
     out = ["<table>", "<tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in header) + "</tr>"]
     for row in rows:
-        cells = [c if i in raw_columns else html.escape(c) for i, c in enumerate(row)]
+        cells = [c if i in raw_columns else _inline(c) for i, c in enumerate(row)]
         out.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
     out.append("</table>")
     return "\n".join(out)
@@ -239,7 +285,7 @@ def index_html(model: str, description: str, table: Mapping[str, Mapping], exper
         "<!DOCTYPE html>", '<html lang="en">', "<head>", '<meta charset="utf-8">',
         f"<title>{html.escape(model)} {html.escape(version)}</title>", f"<style>{_STYLE}</style>", "</head>", "<body>",
         f"<h1>{html.escape(model)}</h1>",
-        f"<p>{html.escape(description)}. FMI {fmi_version}.0 co-simulation FMU, cranebrake {html.escape(version)}. SI units; "
+        f"<p>{_inline(description)}. FMI {fmi_version}.0 co-simulation FMU, cranebrake {html.escape(version)}. SI units; "
         "x forward in the direction of travel. Licence: MIT (<a href=\"licenses/LICENSE.txt\">licenses/LICENSE.txt</a>; "
         "what the FMU bundles: <a href=\"licenses/NOTICE.txt\">licenses/NOTICE.txt</a>).</p>",
         "<p>Method: A. Al-Fadhli, K. Alghanim, E. Khorshid, &ldquo;A shaped input emergency braking with safety "
@@ -247,13 +293,14 @@ def index_html(model: str, description: str, table: Mapping[str, Mapping], exper
         "doi:10.24425/ame.2025.153739; as implemented and corrected: <code>docs/method.md</code> of the cranebrake "
         "repository.</p>",
         "<h2>Variables</h2>",
-        f"<p>Inputs: {', '.join(inputs) or 'none'}. Outputs: {', '.join(outputs)}. Parameters (fixed, set before "
-        f"initialization and checked at {fmi}ExitInitializationMode): {', '.join(parameters)}.</p>"
+        f"<p>Parameters (fixed, set before initialization and checked at {fmi}ExitInitializationMode): "
+        f"{', '.join(parameters)}. Inputs: {', '.join(inputs) or 'none'}. Outputs: {', '.join(outputs)}. The table "
+        "is grouped so; the value reference is the one of modelDescription.xml.</p>"
         + (f"<p>The independent variable <code>time</code> (Float64, s, value reference {len(table)}: after the "
            "table's) is the one FMI 3.0 requires: read-only, the last successful communication point.</p>"
            if fmi_version == 3 else ""),
-        _table(("name", "causality", "variability", "type", "unit", "range", "default", "meaning"), rows,
-               raw_columns=(5,)),
+        _table(("name", "value reference", "causality", "variability", "type", "unit", "range", "default",
+                "meaning"), rows, raw_columns=(6,)),
         MODEL_NOTES.get(model, ""),
         "<h2>Default experiment</h2>",
         f"<p>Start {_number(float(experiment.get('startTime', 0.0)))} s, stop "
@@ -262,7 +309,7 @@ def index_html(model: str, description: str, table: Mapping[str, Mapping], exper
            "step: use a fixed step; the planner plans on it." if step else ".") + "</p>",
         "<h2>Status codes</h2>",
         _table(status.HEADER, status.status_codes(fmi_version)),
-        "<ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in status.status_notes(fmi_version)) + "</ul>",
+        "<ul>" + "".join(f"<li>{_inline(n)}</li>" for n in status.status_notes(fmi_version)) + "</ul>",
         _platform_section(model, fmi_version, glibc),
         "<h2>How to import</h2>",
         "<ul>",
@@ -274,14 +321,21 @@ def index_html(model: str, description: str, table: Mapping[str, Mapping], exper
         "inputs of the same names; planner <code>a_cmd</code> &rarr; plant <code>a_trolley</code>. "
         "<code>CraneBrake.ssp</code> wires both FMUs" + (" (its FMI 2.0 variants)" if fmi_version != 2 else "")
         + " and demonstrates the e-stop with no overrides.</li>",
-        "<li>With FMPy: <code>fmpy.simulate_fmu(\"" + html.escape(model) + ".fmu\", step_size=" +
-        (_number(float(step)) if step else "0.001") + ", output_interval=" + (_number(float(step)) if step else "0.001")
-        + ")</code> (for co-simulation FMPy's communication step is <code>output_interval</code>). The SSP in "
-        "libcosim: <code>CosimExecution.from_ssp_file(\"CraneBrake.ssp\")</code> takes the step from the SSP; "
+        "<li>With FMPy, one FMU alone: <code>fmpy.simulate_fmu(\"" + html.escape(model) + ".fmu\", output_interval=" +
+        (_number(float(step)) if step else "0.001") + ", input=...)</code> (for co-simulation FMPy's communication "
+        "step is <code>output_interval</code>, not <code>step_size</code>). The planner alone has nothing to brake: "
+        "its inputs are the plant's state, so run the closed loop (below). The SSP in libcosim: "
+        "<code>CosimExecution.from_ssp_file(\"CraneBrake.ssp\")</code> takes the step from the SSP; "
         "FMPy's <code>fmpy.ssp.simulation.simulate_ssp</code> reads neither the SSP's step nor its parameter "
         "bindings: pass <code>step_size</code>, <code>stop_time</code> and a <code>parameter_set</code> "
         "(<code>cranebrake_fmi.fmpy_engine.run_ssp_fmpy</code> does).</li>",
-        "</ul>", "</body>", "</html>", ""]
+        "</ul>",
+        f"<h3>The closed loop with FMPy (FMI {fmi_version}.0)</h3>",
+        "<p>Both FMUs, the plant-first order, an e-stop at 1 s; it prints "
+        "<code>a_cmd 0 m/s2 at t = 0.999 s, -0.9 m/s2 from t = 1.000 s; at rest at 2.580 s (stop_time 1.580 s "
+        "after the e-stop)</code> and how far the payload went against X:</p>",
+        f'<pre><code class="language-python">{html.escape(closed_loop_example(fmi_version))}</code></pre>',
+        "</body>", "</html>", ""]
     return "\n".join(parts)
 
 

@@ -15,6 +15,7 @@ import csv
 import html
 import importlib.util
 import json
+import re
 import subprocess
 import zipfile
 from pathlib import Path
@@ -192,8 +193,9 @@ def test_documentation_and_licences(fmu_build, model):
     spec = importlib.util.spec_from_file_location("_status_doc3", ROOT / "fmu_src" / "fmi_status.py")
     status = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(status)
+    code = lambda text: re.sub(r"`([^`]+)`", r"<code>\1</code>", html.escape(text))  # noqa: E731 (Markdown's `x`)
     for case, returns, logged in status.status_codes(3):
-        assert f"<td>{html.escape(case)}</td><td>{html.escape(returns)}</td>" in index, case
+        assert f"<td>{code(case)}</td><td>{code(returns)}</td>" in index, case
     assert "resources/requirements.txt" in names
 
 
