@@ -10,14 +10,11 @@ import argparse
 import sys
 
 from . import __version__
-from .baselines import all_baselines
-from .families import FAMILIES
 from .output import emit_json, json_safe  # noqa: F401 (json_safe: re-exported)
-from .plan import DEFAULT_MAX_PERIODS, plan_stop
 from .progress import Progress
 from .rig import EStopState, Rig
-from .schema import MAX_SEARCH_PERIODS, QUANTITIES, check, flag_help, speed_limit_from
-from .singular import singular_times
+from .schema import (DEFAULT_MAX_PERIODS, FAMILY_NAMES, MAX_SEARCH_PERIODS, QUANTITIES, check, flag_help,
+                     speed_limit_from)
 
 
 class UsageError(Exception):
@@ -117,7 +114,7 @@ def build_parser() -> Parser:
     p = sub.add_parser("plan", help="plan an emergency stop and verify its limits",
                        description="Braking stage (eq. 11) then the shortest feasible shaping stage.")
     _rig_args(p)
-    add_flag(p, "family", "; time-optimal ignores --inputs", choices=list(FAMILIES), default="steps")
+    add_flag(p, "family", "; time-optimal ignores --inputs", choices=list(FAMILY_NAMES), default="steps")
     add_flag(p, "inputs", default=QUANTITIES["inputs"].default)
     add_flag(p, "shaping_time", default=None, extra=" (default: the shortest feasible)")
     add_flag(p, "max_shaping_time", default=None, extra=f" (default {QUANTITIES['max_shaping_time'].default})")
@@ -189,6 +186,8 @@ def _check_plan_ranges(args, rig: Rig) -> None:
 
 
 def cmd_plan(args) -> int:
+    from .plan import plan_stop
+
     rig = _rig(args)
     state = EStopState(args.speed, args.initial_angle, args.initial_rate)
     _check_plan_ranges(args, rig)
@@ -261,6 +260,9 @@ COMPARED_BEYOND = [("time-optimal", 0, 0.0), ("steps", 10, 0.1)]  # the physical
 def compare_plans(rig: Rig, state: EStopState, progress=None):
     """The proposed plans of the comparison and the baselines, in the contract's order, then the
     time-optimal stop (the physical limit) and a robust one (±10 % cable length)."""
+    from .baselines import all_baselines
+    from .plan import plan_stop
+
     proposed = [plan_stop(rig, state, fam, max(n, 3), robust=e, progress=progress) for fam, n, e in COMPARED]
     beyond = [plan_stop(rig, state, fam, max(n, 3), robust=e, progress=progress) for fam, n, e in COMPARED_BEYOND]
     return proposed + all_baselines(rig, state) + beyond
@@ -319,6 +321,8 @@ def compare_footer(rows: list[dict], plot: str | None) -> str:
 
 
 def cmd_singular(args) -> int:
+    from .singular import singular_times
+
     rig = Rig(args.length, 1.0, args.gravity)
     if not 0.0 < args.max_time <= MAX_SEARCH_PERIODS * rig.period:
         raise out_of_range("--max-time", args.max_time, f"0 < T ≤ {MAX_SEARCH_PERIODS} swing periods = "

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from .bases import POLY, STEPS, Basis, Family, equal_steps, polynomial, snap_to_grid
 from .optimal import shortest_time_optimal
-from .schema import QUANTITIES, check
+from .schema import FAMILY_NAMES, QUANTITIES, check
 
 __all__ = ["FAMILIES", "FAMILY_CODES", "FULL_DECELERATION_CODE", "MAX_INPUTS", "Basis", "Family", "check_inputs",
            "equal_steps", "family_of_code", "get_family", "polynomial", "snap_to_grid"]
@@ -21,6 +21,7 @@ FAMILIES: dict[str, Family] = {f.name: f for f in (
            None, time_unit=lambda n, h: h, inputs_from=lambda p, T: [], solver=shortest_time_optimal),
 )}
 FAMILY_CODES: dict[str, int] = {f.name: f.code for f in FAMILIES.values()}   # the FMU's `shaper` codes
+assert tuple(FAMILIES) == FAMILY_NAMES, "schema.FAMILY_NAMES lists the families of this table"
 FULL_DECELERATION_CODE = 0      # shaper_active when no shaping family met the limits
 assert len(set(FAMILY_CODES.values()) | {FULL_DECELERATION_CODE}) == len(FAMILIES) + 1, "family codes collide"
 MAX_INPUTS = int(QUANTITIES["inputs"].range.high)

@@ -22,6 +22,8 @@ MAX_SEARCH_PERIODS = 100   # longest shaping time accepted: swing periods (a lon
 DEFAULT_MAX_PERIODS = 20   # the longest shaping time searched by default: swing periods
 STANDARD_GRAVITY = 9.81    # m/s², the paper's value
 DISPLAY_UNITS = {"m/s2": "m/s²", "1": "-", "": "-"}
+FAMILY_NAMES = ("steps", "poly", "time-optimal")  # families.py's table, in order (it asserts so): the CLI
+                                                   # offers them without importing the solvers
 
 
 def require_finite(name: str, value) -> float:

@@ -13,12 +13,11 @@ import sys
 
 from cranebrake.cli import add_flag, reversal_text
 from cranebrake.output import emit_json
-from cranebrake.plan import FULL_DECELERATION
-from cranebrake.schema import QUANTITIES, flag_help
+from cranebrake.schema import FAMILY_NAMES, QUANTITIES, flag_help
 
 from .engines import ENGINES, ensure_built, run_cosim
 from .hosting import CosimError
-from .scenario import SHAPER_CODES, Scenario
+from .scenario import Scenario
 from .sweep import add_sweep_command
 
 DEFAULTS = Scenario()
@@ -46,7 +45,7 @@ def add_cosim_command(sub) -> None:
         add_flag(p, name, default=getattr(d, QUANTITIES[name].scenario_field))
     add_flag(p, "v_max", default=d.vmax)
     add_flag(p, "rear_limit", default=d.rear_limit, metavar="R")
-    add_flag(p, "family", choices=tuple(SHAPER_CODES), default=d.shaper)
+    add_flag(p, "family", choices=FAMILY_NAMES, default=d.shaper)
     add_flag(p, "robust", default=d.robust, metavar="E")
     add_flag(p, "inputs", default=d.inputs, fmu=True)
     add_flag(p, "estop_time", default=d.estop_time)
@@ -118,6 +117,8 @@ def summary_text(result, plot=None, csv=None) -> str:
 
 
 def _fallback_note(result) -> str:
+    from cranebrake.plan import FULL_DECELERATION
+
     if not result.fallback:
         return " (the requested family, feasible)"
     s = result.scenario

@@ -18,12 +18,13 @@ import importlib
 import importlib.util
 import sys
 from pathlib import Path
-from typing import Mapping, Optional, Protocol, Tuple
+from typing import TYPE_CHECKING, Mapping, Optional, Protocol, Tuple
 
 from .hosting import CosimError
-from .master import ESTOP_MODES, PLANNER_FMU, PLANT_FMU
-from .results import CosimResult
 from .scenario import Scenario
+
+if TYPE_CHECKING:      # the master loads numpy: imported when a run needs it, not for `cranebrake --help`
+    from .results import CosimResult
 
 __all__ = ["Engine", "ENGINES", "engine_named", "open_session", "run_cosim", "EngineSession", "ensure_built"]
 
@@ -70,6 +71,8 @@ def run_cosim(scenario: Scenario, engine: str = "fmpy", build_dir="build", *,
     """
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+    from .master import ESTOP_MODES
+
     eng = engine_named(engine)
     if estop is None:
         estop = eng.estop_modes[0]
@@ -114,6 +117,8 @@ def open_session(build_dir="build", engine: str = "fmpy"):
 def ensure_built(build_dir, engine: str = "fmpy") -> None:
     """Build the FMUs (and the SSP) with build_fmu.main when ``build_dir`` lacks what ``engine`` needs.
     Its progress goes to stderr, so that stdout stays clean for --json."""
+    from .master import PLANNER_FMU, PLANT_FMU
+
     build_dir = Path(build_dir)
     needed = list(dict.fromkeys((PLANNER_FMU, PLANT_FMU, *engine_named(engine).files)))
     if all((build_dir / f).exists() for f in needed):

@@ -8,21 +8,28 @@ settle, rounded up to a whole number of steps.
 from __future__ import annotations
 
 import math
+import numbers
 import warnings
 from dataclasses import InitVar, asdict, dataclass
 from functools import lru_cache
 from typing import Dict, Optional
 
-import numpy as np
-
-from cranebrake.controller import EStopController, Measurement
-from cranebrake.families import FAMILIES, FAMILY_CODES
+from cranebrake.schema import FAMILY_NAMES
 from cranebrake.rig import Rig
 from cranebrake.schema import QUANTITIES, check, check_optional, require_finite
 
 __all__ = ["Scenario", "SCENARIO_KEYS", "TOML_KEYS", "scenario_keys", "check_field", "primary_key", "SHAPER_CODES", "SETTLE_TIME", "MAX_STEPS", "predicted_stop_time"]
 
-SHAPER_CODES = FAMILY_CODES   # the planner FMU's `shaper` codes, from the family table
+
+def __getattr__(name: str):
+    """SHAPER_CODES, the planner FMU's `shaper` codes (the family table's), loaded on first use: the
+    command line builds its options from this module without loading the solvers."""
+    if name == "SHAPER_CODES":
+        from cranebrake.families import FAMILY_CODES
+        return FAMILY_CODES
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 #: Scenario field (= its published TOML key, sweep column) -> its quantity in cranebrake/schema.py
 SCENARIO_KEYS = {q.scenario_field: q.name for q in QUANTITIES.values() if q.toml}
 #: Every TOML key -> the Scenario field it sets: the quantity's name (a_max, v_max, family) and the
@@ -118,7 +125,7 @@ class Scenario:
     def planner_parameters(self, scheduled_estop: bool = False) -> Dict[str, object]:
         """Every planner FMU parameter (and input start value) for this scenario."""
         return {"L": self.length, "g": self.gravity, "a_max": self.accel, "v_max": self.vmax,
-                "shaper": SHAPER_CODES[self.shaper], "n_inputs": self.inputs, "cycle_time": 0.0,
+                "shaper": __getattr__("SHAPER_CODES")[self.shaper], "n_inputs": self.inputs, "cycle_time": 0.0,
                 "e_stop_time": self.estop_time if scheduled_estop else -1.0, "robust_tolerance": self.robust,
                 "e_stop": False, "a_ref": 0.0, "rear_limit": -1.0 if self.rear_limit is None else self.rear_limit}
 
@@ -168,11 +175,11 @@ def check_field(field: str, value, label: str | None = None):
                              f"got {vmax!r}")
         return vmax
     if field == "shaper":
-        if not isinstance(value, str) or value not in FAMILIES:
-            raise ValueError(f"{label} must be one of {', '.join(FAMILIES)}, got {value!r}")
+        if not isinstance(value, str) or value not in FAMILY_NAMES:
+            raise ValueError(f"{label} must be one of {', '.join(FAMILY_NAMES)}, got {value!r}")
         return value
     if field == "inputs":
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
             raise ValueError(f"{label} must be an integer within {QUANTITIES['inputs'].fmu_range.text(True)}, "
                              f"got {value!r}")
         return check("inputs", value, label, fmu=True)
@@ -194,6 +201,8 @@ Scenario.stop_time = property(_deprecated_stop_time)   # read access of the old 
 
 @lru_cache(maxsize=256)
 def _predicted(length, accel, gravity, vmax, speed, shaper, inputs, step, robust, rear_limit=None) -> float:
+    from cranebrake.controller import EStopController, Measurement
+
     controller = EStopController(Rig(length, accel, gravity, vmax or None, rear_limit), shaper, inputs,
                                  cycle_time=step, log=lambda *_: None, robust=robust)
     e_stop = Measurement(True, 0.0, speed, 0.0, 0.0)

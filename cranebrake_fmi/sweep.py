@@ -65,7 +65,6 @@ import time
 from pathlib import Path
 
 from cranebrake.output import emit_json, json_safe
-from cranebrake.plan import FULL_DECELERATION
 
 from .metrics import METRIC_KEYS, metric_dict
 
@@ -350,6 +349,7 @@ def library_metrics(scenario) -> dict:
 def row_status(metrics: dict) -> str:
     """ok / fallback / no-shaped-stop from a scenario's metrics (cosim --json or library_metrics)."""
     if metrics.get("fallback"):
+        from cranebrake.plan import FULL_DECELERATION
         return NO_SHAPED_STOP if metrics.get("shaper_active") == FULL_DECELERATION else FALLBACK
     return OK if metrics.get("plan_feasible", True) else NO_SHAPED_STOP
 
