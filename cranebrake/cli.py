@@ -11,6 +11,7 @@ import sys
 
 from . import __version__
 from .output import emit_json, json_safe  # noqa: F401 (json_safe: re-exported)
+from .plausibility import plausibility_warnings
 from .progress import Progress
 from .rig import EStopState, Rig
 from .schema import (DEFAULT_MAX_PERIODS, FAMILY_NAMES, MAX_SEARCH_PERIODS, QUANTITIES, check, flag_help,
@@ -63,7 +64,8 @@ class _StoreTyped(argparse._StoreAction):
 def add_flag(p, name: str, extra: str = "", fmu: bool = False, **kwargs):
     """The option of the schema quantity `name`: its flag and deprecated aliases (one option, dest the
     published spelling: `Quantity.dest`), type and help (meaning, unit, range) from cranebrake/schema.py;
-    `kwargs` (default, required, ...) as for add_argument."""
+    `kwargs` (default, required, ...) as for add_argument. Its value is range-checked (`fmu`: the FMU's
+    range) by `check_options` before the command runs."""
     q = QUANTITIES[name]
     kind = {"Float64": float, "Int32": int, "String": str}[q.type]
     if q.flag_aliases:
@@ -71,16 +73,24 @@ def add_flag(p, name: str, extra: str = "", fmu: bool = False, **kwargs):
         kwargs.setdefault("action", _StoreTyped)
         if "choices" not in kwargs:
             kwargs.setdefault("metavar", q.flag.lstrip("-").replace("-", "_").upper())
-    return p.add_argument(q.flag, *q.flag_aliases, type=kind, help=flag_help(name, extra, fmu).replace("%", "%%"),
-                          **kwargs)
+    action = p.add_argument(q.flag, *q.flag_aliases, type=kind, help=flag_help(name, extra, fmu).replace("%", "%%"),
+                            **kwargs)
+    checked_as(p, name, action.dest, q.flag, fmu)
+    return action
 
 
-def check_flags(args, names, fmu: bool = False) -> None:
-    """Exit 2 naming the option (the spelling typed) and its value when a value is outside its schema
-    range (`fmu`: the FMU's)."""
-    for name in names:
-        q = QUANTITIES[name]
-        value = getattr(args, q.dest, None)
+def checked_as(p, name: str, dest: str, flag: str, fmu: bool = False) -> None:
+    """Register the option `flag` (attribute `dest`) of the (sub)parser `p` as holding the schema
+    quantity `name`: `check_options` checks it against the schema's range (`fmu`: the FMU's)."""
+    p.set_defaults(checked_options=(*(p.get_default("checked_options") or ()), (name, dest, flag, fmu)))
+
+
+def check_options(args) -> None:
+    """The one mapping of schema ranges to options, for every subcommand: exit 2 naming the option (the
+    spelling typed), its value and the allowed range when a value given is outside its range."""
+    typed = getattr(args, "flags_typed", None) or {}
+    for name, dest, flag, fmu in getattr(args, "checked_options", ()):
+        value = getattr(args, dest, None)
         if name == "v_max":
             value = speed_limit_from(value)
         if value is None:
@@ -88,11 +98,27 @@ def check_flags(args, names, fmu: bool = False) -> None:
         try:
             check(name, value, fmu=fmu)
         except ValueError:
-            flag = (getattr(args, "flags_typed", None) or {}).get(q.dest) or q.flag
-            raise out_of_range(flag, value, f"{q.range_text(fmu)} ({name.replace('_', ' ')})") from None
+            q = QUANTITIES[name]
+            raise out_of_range(typed.get(dest) or flag, value,
+                               f"{q.range_text(fmu)} ({name.replace('_', ' ')})") from None
 
 
-RIG_FLAGS = ("length", "speed", "a_max", "gravity", "v_max", "rear_limit")
+def option_warnings(args) -> list[str]:
+    """The plausibility warnings (cranebrake/plausibility.py) of the subcommand's options, each naming
+    the flag as typed: the JSON's `warnings` list, printed on stderr by `print_warnings`."""
+    typed = getattr(args, "flags_typed", None) or {}
+    values, labels = {}, {}
+    for name, dest, flag, _ in getattr(args, "checked_options", ()):
+        value = getattr(args, dest, None)
+        values[name] = speed_limit_from(value) if name == "v_max" else value
+        labels[name] = typed.get(dest) or flag
+    return plausibility_warnings(values, labels)
+
+
+def print_warnings(prog: str, warnings: list[str]) -> None:
+    """Each warning on stderr as `prog: warning: ...` (text and --json mode alike)."""
+    for line in warnings:
+        print(f"{prog}: warning: {line}", file=sys.stderr)
 
 
 def _rig_args(p, with_vmax=True):
@@ -133,7 +159,7 @@ def build_parser() -> Parser:
                        description="One row per method: stop time, payload excursion, residual swing, peak |u''|.")
     _rig_args(c)
     c.add_argument("--plot", metavar="FILE.png", help="write the Fig. 7 comparison")
-    c.add_argument("--json", action="store_true", help='print {"rows": [...]} on stdout')
+    c.add_argument("--json", action="store_true", help='print {"rows": [...], "warnings": [...]} on stdout')
     c.set_defaults(run=cmd_compare)
 
     s = sub.add_parser("singular-times", help="shaping durations where the N = 3 conditions are singular",
@@ -141,7 +167,7 @@ def build_parser() -> Parser:
     add_flag(s, "length", required=True)
     add_flag(s, "gravity", default=QUANTITIES["gravity"].default)
     add_flag(s, "family", choices=["steps", "poly"], default="steps")
-    s.add_argument("--inputs", type=int, default=3, help="must be 3")
+    s.add_argument("--inputs", type=int, choices=[3], default=3, help="N, must be 3 (a square system)")
     s.add_argument("--max-time", type=float, required=True,
                    help=f"largest shaping duration [s], at most {MAX_SEARCH_PERIODS} swing periods")
     s.add_argument("--json", action="store_true", help='print {"singular_times": [...]}')
@@ -170,14 +196,12 @@ def command_plugins():
 
 
 def _rig(args) -> Rig:
-    check_flags(args, RIG_FLAGS)
     return Rig(args.length, args.accel, args.gravity, speed_limit_from(getattr(args, "vmax", None)),
                getattr(args, "rear_limit", None))
 
 
 def _check_plan_ranges(args, rig: Rig) -> None:
-    """Options whose value no plan can use: exit 2 naming them (instead of an infeasibility report)."""
-    check_flags(args, ("family", "inputs", "cycle_time", "robust", "angle", "rate"))
+    """Shaping times longer than a plan may search: exit 2 naming them (instead of an infeasibility report)."""
     longest = MAX_SEARCH_PERIODS * rig.period
     for option, value in (("--shaping-time", args.shaping_time), ("--max-shaping-time", args.max_shaping_time)):
         if value is not None and not 0.0 < value <= longest:
@@ -191,11 +215,13 @@ def cmd_plan(args) -> int:
     rig = _rig(args)
     state = EStopState(args.speed, args.initial_angle, args.initial_rate)
     _check_plan_ranges(args, rig)
+    warnings = option_warnings(args)
+    print_warnings("cranebrake plan", warnings)
     with Progress("cranebrake plan") as progress:
         plan = plan_stop(rig, state, args.shaper, args.inputs, shaping_time=args.shaping_time,
                          max_shaping_time=args.max_shaping_time, cycle_time=args.cycle_time, robust=args.robust,
                          progress=progress)
-    out = plan.summary()
+    out = {**plan.summary(), "warnings": warnings}
     if args.plot:
         from .plots import plot_plan
         plot_plan(plan, args.plot)
@@ -283,6 +309,8 @@ def compare_row(plan) -> dict:
 
 def cmd_compare(args) -> int:
     rig = _rig(args)
+    warnings = option_warnings(args)
+    print_warnings("cranebrake compare", warnings)
     with Progress("cranebrake compare") as progress:
         plans = compare_plans(rig, EStopState(args.speed), progress)
     rows = [compare_row(p) for p in plans]
@@ -293,7 +321,7 @@ def cmd_compare(args) -> int:
         from .plots import plot_compare
         plot_compare([p for p in plans if p.feasible], args.plot)
     if args.json:
-        emit_json({"rows": rows})
+        emit_json({"rows": rows, "warnings": warnings})
     else:
         print(f"{'method':30s} {'stop [s]':>9s} {'excursion [m]':>14s} {'residual [rad]':>15s} {'peak [m/s²]':>12s}"
               f" {'reverse [m/s]':>14s} {'rear [m]':>9s}")
@@ -342,6 +370,7 @@ def main(argv=None) -> int:
         if args.command is None:   # a bare `cranebrake`: the help
             parser.print_help()
             return 0
+        check_options(args)
         return args.run(args)
     except UsageError as exc:
         print(exc, file=sys.stderr)

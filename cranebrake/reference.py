@@ -6,7 +6,7 @@ what this module renders.
 from __future__ import annotations
 
 from .families import FAMILIES, FULL_DECELERATION_CODE
-from .schema import DEFAULT_MAX_PERIODS, MAX_SEARCH_PERIODS, QUANTITIES, Quantity
+from .schema import DEFAULT_MAX_PERIODS, MAX_SEARCH_PERIODS, PLAUSIBLE_NOTE, QUANTITIES, Quantity
 
 GROUPS = (
     ("The rig", ("length", "gravity", "a_max", "v_max", "rear_limit")),
@@ -113,7 +113,15 @@ def render() -> str:
     out += ["", f"- Shaping times (`--shaping-time`, `--max-shaping-time`, `singular-times --max-time`) are at "
                 f"most {MAX_SEARCH_PERIODS} swing periods of the rig; the longest searched by default is "
                 f"{DEFAULT_MAX_PERIODS} periods.", ""]
-    out += ["## The shaping families", "",
+    out += ["## Plausible values: a warning, not an error", "",
+            "A value within its range but outside what real overhead cranes have is planned as given, with a "
+            "warning on stderr (text and `--json` mode alike) and in the JSON's `warnings` list (a list of "
+            "strings, empty when none) of `plan`, `compare`, `cosim` and the `sweep` summary; the exit status "
+            "does not change (cranebrake/plausibility.py). The ranges are " + PLAUSIBLE_NOTE + ".", "",
+            "| quantity | plausible | unit |", "|---|---|---|"]
+    out += [f"| `{q.name}` | {q.plausible.text()} | {q.display_unit} |" for q in QUANTITIES.values()
+            if q.plausible is not None]
+    out += ["", "## The shaping families", "",
             "A new family is one entry in `FAMILIES` (cranebrake/families.py) plus its solver; its `code` is the "
             "planner FMU's `shaper` value and `shaper_active` output (never renumbered).", "",
             "| family | FMU code | takes N | what it is |", "|---|---|---|---|"]

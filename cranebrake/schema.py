@@ -106,6 +106,7 @@ class Quantity:
     fmu_range: Range | None = None
     fmu_reason: str = ""
     note: str = ""                   # why the range is what it is
+    plausible: Range | None = None   # what real overhead cranes have: outside it, a warning (not an error)
 
     @property
     def dest(self) -> str:
@@ -132,24 +133,32 @@ class Quantity:
         return text + ("" if not unit or self.unit in ("", "1") or r.label else f" {self.display_unit}")
 
 
+#: Where the `plausible` ranges come from (a value outside one is planned as given, with a warning).
+PLAUSIBLE_NOTE = ("orders of magnitude of real overhead cranes, widened so that laboratory rigs pass: trolley "
+                  "speeds about 0.1-1 m/s on industrial overhead and gantry cranes and up to about 4 m/s (240 "
+                  "m/min) on ship-to-shore container cranes; trolley accelerations about 0.1-1 m/s²; ropes from "
+                  "laboratory rigs (0.3-1 m; the paper's 0.5 m) to some 50 m of lift; gravity on Earth's "
+                  "surface 9.76-9.83 m/s². They catch a unit slip (cm/s typed as m/s, mm as m), not a limit")
+
 PERIODS = Range(0.0, math.inf, low_open=True, label=f"(0, {MAX_SEARCH_PERIODS} swing periods]")
 
 _Q = [
     # -- the rig ---------------------------------------------------------------------------------------
     Quantity("length", "m", "cable length L, trolley pivot to payload centre of mass", range=Range(1e-3, 1e3),
              default=0.5, python="Rig.length", flag="--length", toml="length", json="", csv="length",
-             fmu="Planner.L, Plant.L",
+             fmu="Planner.L, Plant.L", plausible=Range(0.1, 100.0),
              note="[1 mm, 1 km]: the FMUs' published range, kept; the library accepted (0, 1e4] before and "
                   "cosim [1e-3, 1e3]; every value valid in both keeps its result"),
     Quantity("gravity", "m/s2", "gravitational acceleration g", range=Range(1e-3, 1e3), default=STANDARD_GRAVITY,
+             plausible=Range(9.7, 9.9),
              python="Rig.gravity", flag="--gravity", toml="gravity", csv="gravity", fmu="Planner.g, Plant.g",
              note="the FMUs' published range (the library had (0, 1e3])"),
     Quantity("a_max", "m/s2", "trolley acceleration limit: the command never exceeds it, braking uses all of it",
-             range=Range(1e-6, 1e3), default=0.9, python="Rig.a_max", flag="--a-max",
+             range=Range(1e-6, 1e3), default=0.9, plausible=Range(0.01, 5.0), python="Rig.a_max", flag="--a-max",
              flag_aliases=("--accel",), toml="a_max", toml_aliases=("accel",), csv="accel", fmu="Planner.a_max",
              note="the FMUs' published range (the library had (0, 1e3])"),
     Quantity("v_max", "m/s", "trolley speed limit during the stop, in both stages",
-             range=Range(0.0, 1e3, low_open=True),
+             range=Range(0.0, 1e3, low_open=True), plausible=Range(0.0, 6.0, low_open=True),
              default=None, none="0 = no limit", fmu_none="0 = no limit", python="Rig.v_max",
              flag="--v-max", flag_aliases=("--vmax",), toml="v_max", toml_aliases=("vmax",),
              json="v_max (plan: also speed_limit; deprecated)", csv="vmax", fmu="Planner.v_max",
@@ -164,7 +173,7 @@ _Q = [
              note="0 is a real limit (no rear travel); the library accepted up to 1e4 m before"),
     # -- the state at the e-stop -----------------------------------------------------------------------
     Quantity("speed", "m/s", "trolley speed at the e-stop v_c (either sign; x is its direction)",
-             range=Range(-1e3, 1e3), default=0.27, python="EStopState.speed", flag="--speed", toml="speed",
+             range=Range(-1e3, 1e3), default=0.27, plausible=Range(-6.0, 6.0), python="EStopState.speed", flag="--speed", toml="speed",
              csv="speed", fmu="Plant.v0 (cosim), Planner.v_trolley (measured)"),
     Quantity("angle", "rad", "swing angle at the e-stop (positive: payload behind the trolley)",
              range=Range(-math.pi / 2, math.pi / 2, True, True, label="(-π/2, π/2) rad"), default=0.0,

@@ -9,15 +9,18 @@ co-simulation failed (an FMU refused a call or a step; the message carries its l
 """
 from __future__ import annotations
 
+import math
 import sys
+from pathlib import Path
 
-from cranebrake.cli import add_flag, reversal_text
+from cranebrake.cli import UsageError, add_flag, checked_as, option_warnings, print_warnings, reversal_text
 from cranebrake.output import emit_json
 from cranebrake.schema import FAMILY_NAMES, QUANTITIES, flag_help
 
-from .engines import ENGINES, ensure_built, run_cosim
+from .engines import ENGINES, build_fmus, missing_files, run_cosim
+from .given_fmus import fmu_folder
 from .hosting import CosimError
-from .scenario import Scenario
+from .scenario import MAX_STEPS, Scenario
 from .sweep import add_sweep_command
 
 DEFAULTS = Scenario()
@@ -54,10 +57,20 @@ def add_cosim_command(sub) -> None:
     p.add_argument("--stop-time", dest="deprecated_stop_time", type=float, default=None, metavar="SIM_END",
                    help="deprecated alias of --sim-end, for one release (default: none); stop_time in the JSON "
                         "is the time from the e-stop to rest")
+    checked_as(p, "sim_end", "deprecated_stop_time", "--stop-time")
     p.add_argument("--nonlinear", action="store_true", help=flag_help("nonlinear") + " (default linear)")
     p.add_argument("--engine", choices=ENGINES, default="fmpy", help="co-simulation master (default fmpy)")
-    p.add_argument("--build-dir", default="build", help="folder of the FMUs and the SSP (default build)")
-    p.add_argument("--json", action="store_true", help="print only the metrics JSON object on stdout")
+    p.add_argument("--build-dir", default="build", help="folder of the FMUs and the SSP; it must hold what "
+                   "--engine needs (else exit 2) unless --build is given (default build)")
+    p.add_argument("--build", action="store_true", help="build the FMUs and the SSP into --build-dir first "
+                   "(build_fmu.py)")
+    p.add_argument("--planner", metavar="FILE.fmu", help="run this planner FMU as it is (never rebuilt) instead "
+                   "of --build-dir's CraneBrakePlanner.fmu; the SSP engines pack a temporary SSP of the two FMUs "
+                   "with ssp/SystemStructure.ssd (default: none)")
+    p.add_argument("--plant", metavar="FILE.fmu", help="run this plant FMU as it is instead of --build-dir's "
+                   "CranePlant.fmu (default: none)")
+    p.add_argument("--json", action="store_true", help="print only the metrics JSON object (and its "
+                   "`warnings` list) on stdout")
     p.add_argument("--plot", metavar="FILE.png", help="write command, positions with the safety limit, swing")
     p.add_argument("--csv", metavar="FILE", help="write the time series")
     p.set_defaults(run=cmd_cosim)
@@ -75,9 +88,20 @@ def _sim_end(args):
 
 
 def _scenario(args) -> Scenario:
+    """The scenario of the options; exit 2 naming them when --sim-end is not after --estop-time or
+    gives more than MAX_STEPS steps of --step (the single values: cranebrake.cli.check_options)."""
+    sim_end = _sim_end(args)
+    if sim_end is not None:
+        end = "--stop-time" if args.deprecated_stop_time is not None and args.sim_end is None else "--sim-end"
+        if not sim_end > args.estop_time:
+            raise UsageError(f"cranebrake: {end} {sim_end!r} must be > --estop-time {args.estop_time!r}")
+        steps = math.ceil(sim_end / args.step - 1e-9)
+        if steps > MAX_STEPS:
+            raise UsageError(f"cranebrake: {end} {sim_end!r} / --step {args.step!r} gives {steps} steps "
+                             f"(at most {MAX_STEPS})")
     return Scenario(length=args.length, speed=args.speed, accel=args.accel, gravity=args.gravity,
                     vmax=args.vmax, shaper=args.shaper, inputs=args.inputs, estop_time=args.estop_time,
-                    step=args.step, sim_end=_sim_end(args), nonlinear=args.nonlinear, robust=args.robust,
+                    step=args.step, sim_end=sim_end, nonlinear=args.nonlinear, robust=args.robust,
                     rear_limit=args.rear_limit)
 
 
@@ -128,11 +152,37 @@ def _fallback_note(result) -> str:
     return f" (FALLBACK: the requested {asked} is infeasible; {what})"
 
 
+def _check_fmu_options(args) -> None:
+    """Exit 2 naming the option: a --planner / --plant that is no file, --build with both given (nothing
+    to build), or a --build-dir that lacks what the run needs (without --build)."""
+    from .master import PLANNER_FMU, PLANT_FMU
+
+    for option, given in (("--planner", args.planner), ("--plant", args.plant)):
+        if given is not None and not Path(given).is_file():
+            raise UsageError(f"cranebrake: {option} {given}: no such file")
+    given = [name for name, file in ((PLANNER_FMU, args.planner), (PLANT_FMU, args.plant)) if file is not None]
+    if args.build and len(given) == 2:
+        raise UsageError("cranebrake: --build has nothing to build: --planner and --plant are given (they run "
+                         "as they are)")
+    if args.build:
+        return
+    missing = missing_files(args.build_dir, args.engine, given)
+    if missing:
+        where = "no such folder" if not Path(args.build_dir).is_dir() else f"lacks {', '.join(missing)}"
+        raise UsageError(f"cranebrake: --build-dir {args.build_dir}: {where} (give --build to build the FMUs "
+                         "there first, or --planner / --plant FILE.fmu)")
+
+
 def cmd_cosim(args) -> int:
-    scenario = _scenario(args)          # ValueError -> exit 2 (cranebrake.cli.main)
+    scenario = _scenario(args)          # ValueError, UsageError -> exit 2 (cranebrake.cli.main)
+    _check_fmu_options(args)
+    warnings = option_warnings(args)
+    print_warnings("cranebrake cosim", warnings)
     try:
-        ensure_built(args.build_dir, args.engine)
-        result = run_cosim(scenario, args.engine, args.build_dir)
+        if args.build:
+            build_fmus(args.build_dir, args.engine)
+        with fmu_folder(args.build_dir, args.engine, args.planner, args.plant) as folder:
+            result = run_cosim(scenario, args.engine, folder)
     except (CosimError, FileNotFoundError) as exc:
         print(f"cranebrake cosim: {exc}", file=sys.stderr)
         return 3
@@ -141,7 +191,7 @@ def cmd_cosim(args) -> int:
     if args.csv:
         result.to_csv(args.csv)
     if args.json:
-        emit_json(result.metrics())
+        emit_json({**result.metrics(), "warnings": warnings})
     else:
         print(summary_text(result, args.plot, args.csv))
     return 1 if result.fallback else 0

@@ -26,7 +26,8 @@ from .scenario import Scenario
 if TYPE_CHECKING:      # the master loads numpy: imported when a run needs it, not for `cranebrake --help`
     from .results import CosimResult
 
-__all__ = ["Engine", "ENGINES", "engine_named", "open_session", "run_cosim", "EngineSession", "ensure_built"]
+__all__ = ["Engine", "ENGINES", "engine_named", "open_session", "run_cosim", "EngineSession", "ensure_built", "build_fmus",
+           "missing_files", "build_script"]
 
 _REGISTRY = {"fmpy": ("cranebrake_fmi.master", "FMPY"),
              "libcosim": ("cranebrake_fmi.libcosim_engine", "ENGINE"),
@@ -114,25 +115,46 @@ def open_session(build_dir="build", engine: str = "fmpy"):
     return opener(build_dir) if opener is not None else EngineSession(eng, build_dir)
 
 
-def ensure_built(build_dir, engine: str = "fmpy") -> None:
-    """Build the FMUs (and the SSP) with build_fmu.main when ``build_dir`` lacks what ``engine`` needs.
-    Its progress goes to stderr, so that stdout stays clean for --json."""
+def build_script():
+    """build_fmu.py of the source tree, loaded by path (it is not part of the installed package)."""
+    script = Path(__file__).resolve().parents[1] / "build_fmu.py"
+    if not script.exists():
+        raise CosimError(f"build_fmu.py is not at {script}: the FMUs cannot be built from this installation")
+    spec = importlib.util.spec_from_file_location("_cranebrake_build_fmu", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def build_fmus(build_dir, engine: str = "fmpy") -> None:
+    """Build the FMUs and the SSP into ``build_dir`` with build_fmu.main; CosimError when the build fails
+    or leaves out what ``engine`` needs. Its progress goes to stderr, so that stdout stays clean for --json."""
     from .master import PLANNER_FMU, PLANT_FMU
 
     build_dir = Path(build_dir)
     needed = list(dict.fromkeys((PLANNER_FMU, PLANT_FMU, *engine_named(engine).files)))
-    if all((build_dir / f).exists() for f in needed):
-        return
-    script = Path(__file__).resolve().parents[1] / "build_fmu.py"
-    if not script.exists():
-        raise CosimError(f"{build_dir} lacks {', '.join(f for f in needed if not (build_dir / f).exists())} "
-                         f"and build_fmu.py is not at {script}")
-    spec = importlib.util.spec_from_file_location("_cranebrake_build_fmu", script)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = build_script()
     print(f"building the FMUs into {build_dir} ...", file=sys.stderr)
     with contextlib.redirect_stdout(sys.stderr):
         status = module.main(["--build-dir", str(build_dir)])
     missing = [f for f in needed if not (build_dir / f).exists()]
     if status or missing:
         raise CosimError(f"build_fmu.py failed (status {status}); missing: {', '.join(missing) or 'none'}")
+
+
+def ensure_built(build_dir, engine: str = "fmpy") -> None:
+    """:func:`build_fmus` when ``build_dir`` lacks what ``engine`` needs (the sweep's way)."""
+    if not missing_files(build_dir, engine):
+        return
+    build_fmus(build_dir, engine)
+
+
+def missing_files(build_dir, engine: str = "fmpy", given=()) -> list:
+    """The files ``engine`` needs that ``build_dir`` lacks: both FMUs and the engine's own files (the
+    SSP), or, when some FMUs are ``given`` (their names, PLANNER_FMU / PLANT_FMU), only the others."""
+    from .master import PLANNER_FMU, PLANT_FMU
+
+    build_dir = Path(build_dir)
+    needed = [f for f in (PLANNER_FMU, PLANT_FMU) if f not in given] if given \
+        else list(dict.fromkeys((PLANNER_FMU, PLANT_FMU, *engine_named(engine).files)))
+    return [f for f in needed if not (build_dir / f).exists()]

@@ -655,6 +655,21 @@ def add_sweep_command(sub) -> argparse.ArgumentParser:
     return p
 
 
+def scenario_warnings(scenarios: list[dict]) -> list[str]:
+    """The plausibility warnings (cranebrake/plausibility.py) of the scenarios' values, each once, naming
+    the TOML key."""
+    from cranebrake.plausibility import plausibility_warnings
+    from cranebrake.schema import QUANTITIES
+
+    from .scenario import SCENARIO_KEYS
+
+    out: dict[str, None] = {}
+    for values in scenarios:
+        named = {SCENARIO_KEYS[k]: (v or None) if k == "vmax" else v for k, v in values.items() if k in SCENARIO_KEYS}
+        out.update(dict.fromkeys(plausibility_warnings(named, {n: QUANTITIES[n].toml for n in named})))
+    return list(out)
+
+
 def cmd_sweep(args) -> int:
     if args.workers is not None and args.workers < 0:
         raise ValueError(f"--workers must be >= 0, got {args.workers}")
@@ -664,6 +679,9 @@ def cmd_sweep(args) -> int:
         raise ValueError(f"--out {args.out}: the extension must be .csv or .parquet")
     fixed, axes = load_config(args.config)
     scenarios = expand(fixed, axes)
+    warnings = scenario_warnings(scenarios)
+    from cranebrake.cli import print_warnings
+    print_warnings("cranebrake sweep", warnings)
     try:
         if not args.library_only:
             from .engines import ensure_built
@@ -686,7 +704,7 @@ def cmd_sweep(args) -> int:
                "fallback": counts[FALLBACK], "no_shaped_stop": counts[NO_SHAPED_STOP], "errors": result.errors,
                "status_counts": counts, "interrupted": result.interrupted, "workers": result.workers,
                "library_only": bool(args.library_only), "wall_time_s": result.wall_time_s,
-               "out": str(out) if out else None, "plots": [str(p) for p in plots]}
+               "out": str(out) if out else None, "plots": [str(p) for p in plots], "warnings": warnings}
     if args.json:
         summary["rows"] = result.rows
         emit_json(summary)

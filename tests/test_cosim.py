@@ -237,7 +237,7 @@ def test_cli_json_plot_csv(built, tmp_path):
             "--plot", str(png), "--csv", str(table))
     assert p.returncode == 0, p.stderr
     obj = json.loads(p.stdout)
-    assert set(obj) == set(METRIC_KEYS)
+    assert set(obj) == {*METRIC_KEYS, "warnings"} and obj["warnings"] == []
     assert obj["engine"] == "fmpy" and obj["residual_swing_amplitude"] <= AT_REST
     assert png.stat().st_size > 10_000
     rows = list(csv.DictReader(table.open()))
@@ -245,9 +245,9 @@ def test_cli_json_plot_csv(built, tmp_path):
     assert {"a_cmd", "x_trolley", "x_payload", "theta", "braking"} <= rows[0].keys()
 
 
-def test_cli_builds_missing_fmus_and_prints_a_summary(tmp_path):
+def test_cli_builds_the_fmus_with_build_and_prints_a_summary(tmp_path):
     build = tmp_path / "fresh"
-    p = cli("--step", "0.01", "--build-dir", str(build), "--engine", "libcosim")
+    p = cli("--step", "0.01", "--build-dir", str(build), "--engine", "libcosim", "--build")
     assert p.returncode == 0, p.stderr
     assert (build / "CraneBrakePlanner.fmu").exists() and (build / "CraneBrake.ssp").exists()
     assert "stop time" in p.stdout and "libcosim" in p.stdout and "built" in p.stderr
@@ -320,9 +320,9 @@ def test_cli_names_the_family_that_ran_and_exits_1_on_fallback(built, args, acti
 
 
 def test_cli_builds_the_fmus_into_a_fresh_folder(tmp_path):
-    """`cranebrake cosim --build-dir NEW` loads build_fmu.py by path and builds first (from any cwd)."""
+    """`cranebrake cosim --build --build-dir NEW` loads build_fmu.py by path and builds first (from any cwd)."""
     exe = Path(sys.executable).parent / "cranebrake"
-    proc = subprocess.run([str(exe), "cosim", "--build-dir", str(tmp_path / "fresh"), "--json"], cwd=tmp_path,
+    proc = subprocess.run([str(exe), "cosim", "--build", "--build-dir", str(tmp_path / "fresh"), "--json"], cwd=tmp_path,
                           capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert json.loads(proc.stdout)["stop_time"] == pytest.approx(1.58)

@@ -63,6 +63,7 @@ def plan_verdict(name: str, value) -> bool:
     args = cli.build_parser().parse_args(["plan", *RIG, f"{flag}={value!r}"])
 
     def run():
+        cli.check_options(args)
         rig = cli._rig(args)
         EStopState(args.speed, args.initial_angle, args.initial_rate)
         cli._check_plan_ranges(args, rig)
@@ -72,7 +73,7 @@ def plan_verdict(name: str, value) -> bool:
 def cosim_verdict(name: str, value) -> bool:
     flag = schema.QUANTITIES[name].flag
     args = cli.build_parser().parse_args(["cosim", f"{flag}={value!r}"])
-    return verdict(lambda: fmi_cli._scenario(args))
+    return verdict(lambda: (cli.check_options(args), fmi_cli._scenario(args)))
 
 
 def toml_verdict(name: str, value) -> bool:

@@ -1,0 +1,47 @@
+"""FMU files named on the command line (`cosim --planner FILE.fmu --plant FILE.fmu`), run as they are.
+
+The engines load ``CraneBrakePlanner.fmu`` and ``CranePlant.fmu`` from one folder (and the SSP engines
+``CraneBrake.ssp``): :func:`fmu_folder` gives them a private folder holding copies of the given files under
+those names (the build folder's FMU for one not given) and, for the SSP engines, an SSP packed from exactly
+these FMUs with the source tree's ``ssp/SystemStructure.ssd`` (build_fmu.pack_ssp, which also checks the
+SSD's connectors against the FMUs). Nothing is built.
+"""
+from __future__ import annotations
+
+import contextlib
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+from typing import Iterator, Optional
+
+from .engines import build_script, engine_named
+from .hosting import CosimError
+
+__all__ = ["fmu_folder"]
+
+
+@contextlib.contextmanager
+def fmu_folder(build_dir, engine: str, planner: Optional[str] = None,
+               plant: Optional[str] = None) -> Iterator[Path]:
+    """``build_dir`` when neither file is given, else a temporary folder for ``engine`` with the given
+    planner / plant FMU files (removed afterwards)."""
+    from .master import PLANNER_FMU, PLANT_FMU, SSP_FILE
+
+    if planner is None and plant is None:
+        yield Path(build_dir)
+        return
+    with tempfile.TemporaryDirectory(prefix="cranebrake-fmus-") as tmp:
+        folder = Path(tmp)
+        for name, given in ((PLANNER_FMU, planner), (PLANT_FMU, plant)):
+            shutil.copyfile(given if given is not None else Path(build_dir) / name, folder / name)
+        if SSP_FILE in engine_named(engine).files:
+            build = build_script()
+            try:
+                with contextlib.redirect_stdout(sys.stderr):
+                    packed = build.pack_ssp(folder)
+            except build.BuildError as exc:
+                raise CosimError(f"the SSP cannot be packed from these FMUs: {exc}") from None
+            if packed is None:
+                raise CosimError(f"the SSP could not be packed from {planner or PLANNER_FMU} and {plant or PLANT_FMU}")
+        yield folder
