@@ -16,6 +16,7 @@ import numpy as np
 
 from cranebrake.plan import FULL_DECELERATION, plan_name
 
+from .grid import on_grid
 from .metrics import METRIC_KEYS, metric_dict  # noqa: F401 (METRIC_KEYS re-exported)
 from .scenario import SHAPER_CODES, Scenario
 
@@ -128,7 +129,7 @@ class CosimResult:
         limit = float(d * self.planner_safety_limit)
         return metric_dict(
             engine=self.engine,
-            stop_time=None if rest is None else float(self.t[rest] - self.t[k_e]),
+            stop_time=None if rest is None else on_grid(self.t[rest] - self.t[k_e], self.scenario.step),
             predicted_stop_time=float(self.predicted_stop_time),
             payload_max_excursion=excursion["payload_max_excursion"],
             safety_limit=limit,
@@ -171,7 +172,8 @@ class CosimResult:
             w = csv.writer(fh)
             w.writerow(SERIES)
             for k in range(len(self.t)):
-                w.writerow([int(cols[n][k]) if n in ("braking", "e_stop") else repr(float(cols[n][k]))
+                w.writerow([int(cols[n][k]) if n in ("braking", "e_stop") else
+                            repr(on_grid(cols[n][k], self.scenario.step) if n == "t" else float(cols[n][k]))
                             for n in SERIES])
 
     def figure(self):

@@ -165,3 +165,12 @@ def test_cosim_build_with_both_files_given_is_refused(renamed, capsys):
     assert main(["cosim", "--build", "--planner", str(renamed / "my-planner.fmu"),
                  "--plant", str(renamed / "my-plant.fmu")]) == 2
     assert "--build" in capsys.readouterr().err
+
+
+def test_cosim_times_are_whole_steps_without_float_noise(fmu_build, tmp_path, capsys):
+    table = tmp_path / "c.csv"
+    assert main(["cosim", "--step", "0.001", "--json", "--build-dir", str(fmu_build), "--csv", str(table)]) == 0
+    stop = json.loads(capsys.readouterr().out)["stop_time"]
+    assert stop == float(f"{stop:.3f}") and len(repr(stop)) <= 5       # k steps of 1 ms, e.g. 1.58
+    times = [line.split(",")[0] for line in table.read_text().splitlines()[1:]]
+    assert all(t == repr(round(k * 1e-3, 3)) for k, t in enumerate(times))
