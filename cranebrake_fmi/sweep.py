@@ -65,7 +65,6 @@ import time
 from pathlib import Path
 
 from cranebrake.output import emit_json, json_safe
-from cranebrake.plan import FULL_DECELERATION
 
 from .metrics import METRIC_KEYS, metric_dict
 
@@ -352,6 +351,7 @@ def library_metrics(scenario) -> dict:
 def row_status(metrics: dict) -> str:
     """ok / fallback / no-shaped-stop from a scenario's metrics (cosim --json or library_metrics)."""
     if metrics.get("fallback"):
+        from cranebrake.plan import FULL_DECELERATION
         return NO_SHAPED_STOP if metrics.get("shaper_active") == FULL_DECELERATION else FALLBACK
     return OK if metrics.get("plan_feasible", True) else NO_SHAPED_STOP
 
@@ -657,6 +657,21 @@ def add_sweep_command(sub) -> argparse.ArgumentParser:
     return p
 
 
+def scenario_warnings(scenarios: list[dict]) -> list[str]:
+    """The plausibility warnings (cranebrake/plausibility.py) of the scenarios' values, each once, naming
+    the TOML key."""
+    from cranebrake.plausibility import plausibility_warnings
+    from cranebrake.schema import QUANTITIES
+
+    from .scenario import SCENARIO_KEYS
+
+    out: dict[str, None] = {}
+    for values in scenarios:
+        named = {SCENARIO_KEYS[k]: (v or None) if k == "vmax" else v for k, v in values.items() if k in SCENARIO_KEYS}
+        out.update(dict.fromkeys(plausibility_warnings(named, {n: QUANTITIES[n].toml for n in named})))
+    return list(out)
+
+
 def cmd_sweep(args) -> int:
     if args.workers is not None and args.workers < 0:
         raise ValueError(f"--workers must be >= 0, got {args.workers}")
@@ -666,6 +681,9 @@ def cmd_sweep(args) -> int:
         raise ValueError(f"--out {args.out}: the extension must be .csv or .parquet")
     fixed, axes = load_config(args.config)
     scenarios = expand(fixed, axes)
+    warnings = scenario_warnings(scenarios)
+    from cranebrake.cli import print_warnings
+    print_warnings("cranebrake sweep", warnings)
     try:
         if not args.library_only:
             from .engines import ensure_built
@@ -688,7 +706,7 @@ def cmd_sweep(args) -> int:
                "fallback": counts[FALLBACK], "no_shaped_stop": counts[NO_SHAPED_STOP], "errors": result.errors,
                "status_counts": counts, "interrupted": result.interrupted, "workers": result.workers,
                "library_only": bool(args.library_only), "wall_time_s": result.wall_time_s,
-               "out": str(out) if out else None, "plots": [str(p) for p in plots]}
+               "out": str(out) if out else None, "plots": [str(p) for p in plots], "warnings": warnings}
     if args.json:
         summary["rows"] = result.rows
         emit_json(summary)
