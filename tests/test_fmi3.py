@@ -14,6 +14,7 @@ from __future__ import annotations
 import csv
 import html
 import json
+import re
 import subprocess
 import zipfile
 from pathlib import Path
@@ -189,8 +190,9 @@ def test_documentation_and_licences(fmu_build, model):
     for kind in ("Float64", "Boolean"):
         assert f"<td>{kind}</td>" in index
     from cranebrake_fmi import fmi_status as status
+    code = lambda text: re.sub(r"`([^`]+)`", r"<code>\1</code>", html.escape(text))  # noqa: E731 (Markdown's `x`)
     for case, returns, logged in status.status_codes(3):
-        assert f"<td>{html.escape(case)}</td><td>{html.escape(returns)}</td>" in index, case
+        assert f"<td>{code(case)}</td><td>{code(returns)}</td>" in index, case
     assert "resources/requirements.txt" in names
 
 

@@ -1,6 +1,6 @@
 """The installed package stands alone: a non-editable `pip install` of a copy of the project into a fresh venv,
-then `cranebrake cosim --json` in an empty folder builds the FMUs from the package's own data (no checkout on
-any path) into that folder's build/ and runs: the same result as this (editable) install's run on the FMUs
+then `cranebrake cosim --build --json` in an empty folder builds the FMUs from the package's own data (no
+checkout on any path) into that folder's build/ and runs: the same result as this (editable) install's run on the FMUs
 built from the checkout, and the same FMUs, byte for byte.
 """
 from __future__ import annotations
@@ -53,9 +53,9 @@ def installed(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def installed_run(installed, tmp_path_factory):
-    """`cranebrake cosim --json` of the installed package in an empty folder: (the folder, the process)."""
+    """`cranebrake cosim --build --json` of the installed package in an empty folder: (the folder, the process)."""
     empty = tmp_path_factory.mktemp("empty")
-    proc = subprocess.run([str(installed / "cranebrake"), "cosim", "--json"], capture_output=True, text=True,
+    proc = subprocess.run([str(installed / "cranebrake"), "cosim", "--build", "--json"], capture_output=True, text=True,
                           timeout=1800, env=_env(), cwd=empty)
     return empty, proc
 
