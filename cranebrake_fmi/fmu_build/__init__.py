@@ -1,7 +1,7 @@
 """The FMU build: the cranebrake FMUs and the CraneBrake SSP, from the package data of ``cranebrake_fmi``
 (``fmu_src/``, ``ssp/``) and the installed ``cranebrake`` library, so an installed package builds them too
-(``cranebrake cosim`` does when its build folder lacks them). ``build_fmu.py`` at the checkout's root is
-the command line (:func:`cranebrake_fmi.fmu_build.build.main`).
+(``cranebrake cosim --build`` does, and ``cranebrake sweep`` when its build folder lacks them).
+``build_fmu.py`` at the checkout's root is the command line (:func:`cranebrake_fmi.fmu_build.build.main`).
 
 For every script in ``build.FMU_SCRIPTS`` that exists:
 
