@@ -2,8 +2,9 @@
 
 Registered, with `sweep`, by :func:`add_commands`, the entry point (group ``cranebrake.commands``) through
 which `cranebrake.cli.build_parser()` composes the FMI layer's commands with the library's: the library
-names no FMI module. Builds the FMUs and the SSP first (build_fmu.py) when the build folder
-lacks them. Exit status: 0 done, 1 the requested family fell back (the planner runs another family,
+names no FMI module. With no --build-dir, builds the FMUs and the SSP into build/ first when it lacks
+them (so an installed package runs in an empty folder); a --build-dir that is given is used as it is (a
+mistyped one is exit 2, not a fresh build) unless --build is given. Exit status: 0 done, 1 the requested family fell back (the planner runs another family,
 or full deceleration: see shaper_active), 2 invalid arguments (the message names the value), 3 the
 co-simulation failed (an FMU refused a call or a step; the message carries its log).
 """
@@ -25,6 +26,7 @@ from .scenario import MAX_STEPS, Scenario
 from .sweep import add_sweep_command
 
 DEFAULTS = Scenario()
+DEFAULT_BUILD_DIR = "build"   # cosim's folder of the FMUs when --build-dir is not given
 
 
 def add_commands(sub, rig_args=None) -> None:
@@ -61,8 +63,9 @@ def add_cosim_command(sub) -> None:
     checked_as(p, "sim_end", "deprecated_stop_time", "--stop-time")
     p.add_argument("--nonlinear", action="store_true", help=flag_help("nonlinear") + " (default linear)")
     p.add_argument("--engine", choices=ENGINES, default="fmpy", help="co-simulation master (default fmpy)")
-    p.add_argument("--build-dir", default="build", help="folder of the FMUs and the SSP; it must hold what "
-                   "--engine needs (else exit 2) unless --build is given (default build)")
+    p.add_argument("--build-dir", default=None, help="folder of the FMUs and the SSP; when given it must hold "
+                   "what --engine needs (else exit 2) unless --build is given; when not given, build/, where "
+                   "missing FMUs are built first (default: build)")
     p.add_argument("--build", action="store_true", help="build the FMUs and the SSP into --build-dir first "
                    "(build_fmu.py)")
     p.add_argument("--planner", metavar="FILE.fmu", help="run this planner FMU as it is (never rebuilt) instead "
@@ -158,7 +161,8 @@ def _fallback_note(result) -> str:
 
 def _check_fmu_options(args) -> None:
     """Exit 2 naming the option: a --planner / --plant that is no file, --build with both given (nothing
-    to build), or a --build-dir that lacks what the run needs (without --build)."""
+    to build), or a --build-dir given that lacks what the run needs (without --build). Without --build-dir,
+    build/ is the folder, and what it lacks is built first (args.build set)."""
     from .master import PLANNER_FMU, PLANT_FMU
 
     for option, given in (("--planner", args.planner), ("--plant", args.plant)):
@@ -170,8 +174,10 @@ def _check_fmu_options(args) -> None:
                          "as they are)")
     if args.build:
         return
-    missing = missing_files(args.build_dir, args.engine, given)
-    if missing:
+    missing = missing_files(args.build_dir or DEFAULT_BUILD_DIR, args.engine, given)
+    if missing and args.build_dir is None:
+        args.build = True
+    elif missing:
         where = "no such folder" if not Path(args.build_dir).is_dir() else f"lacks {', '.join(missing)}"
         raise UsageError(f"cranebrake: --build-dir {args.build_dir}: {where} (give --build to build the FMUs "
                          "there first, or --planner / --plant FILE.fmu)")
@@ -180,6 +186,7 @@ def _check_fmu_options(args) -> None:
 def cmd_cosim(args) -> int:
     scenario = _scenario(args)          # ValueError, UsageError -> exit 2 (cranebrake.cli.main)
     _check_fmu_options(args)
+    args.build_dir = args.build_dir or DEFAULT_BUILD_DIR
     warnings = option_warnings(args)
     print_warnings("cranebrake cosim", warnings)
     try:

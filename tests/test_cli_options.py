@@ -139,6 +139,24 @@ def test_cosim_refuses_a_build_dir_without_the_fmus(tmp_path, capsys):
     assert "--planner" in capsys.readouterr().err
 
 
+def test_cosim_without_build_dir_builds_what_build_lacks(tmp_path, monkeypatch):
+    """No --build-dir: build/ of the current folder, built first when it lacks the FMUs (an installed
+    package in an empty folder); the build itself is recorded, not run."""
+    from cranebrake_fmi import cli as fmi_cli
+
+    built, ran = [], []
+
+    def run(scenario, engine, folder):
+        ran.append(Path(folder))
+        raise FileNotFoundError("recorded, not run")
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(fmi_cli, "build_fmus", lambda folder, engine: built.append((folder, engine)))
+    monkeypatch.setattr(fmi_cli, "run_cosim", run)
+    assert main(["cosim", "--json"]) == 3
+    assert built == [("build", "fmpy")] and ran == [Path("build")]
+
+
 @pytest.fixture(scope="module")
 def renamed(fmu_build, tmp_path_factory):
     """The built FMUs copied to another folder under other names."""

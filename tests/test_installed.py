@@ -53,9 +53,9 @@ def installed(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def installed_run(installed, tmp_path_factory):
-    """`cranebrake cosim --build --json` of the installed package in an empty folder: (the folder, the process)."""
+    """`cranebrake cosim --json` of the installed package in an empty folder: (the folder, the process)."""
     empty = tmp_path_factory.mktemp("empty")
-    proc = subprocess.run([str(installed / "cranebrake"), "cosim", "--build", "--json"], capture_output=True, text=True,
+    proc = subprocess.run([str(installed / "cranebrake"), "cosim", "--json"], capture_output=True, text=True,
                           timeout=1800, env=_env(), cwd=empty)
     return empty, proc
 
