@@ -14,7 +14,7 @@ where the safety limit binds (the smallest peak jumps there) and crosses a_eff e
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import brentq, linprog
@@ -105,6 +105,19 @@ def _match_rows(blocks: list[LimitRows], saved) -> list[int] | None:
     return rows.tolist() if found == len(keys) else None
 
 
+@dataclass
+class WarmStart:
+    """What the LPs of one search pass on to the next shaping times: `hints`, the shaping-time fractions
+    worth constraining (position and speed rows, |u''| rows), and `bases`, recent optimal bases by (margin
+    LP?, T) as (limit names, time fractions) of their rows. The planner owns it (one per request)."""
+
+    hints: tuple = (np.zeros(0), np.zeros(0))
+    bases: dict = field(default_factory=dict)
+
+    def clear(self) -> None:
+        self.hints, self.bases = (np.zeros(0), np.zeros(0)), {}
+
+
 @dataclass(frozen=True)
 class Shaping:
     """Inputs p for one shaping time T, with the peak |u''| and whether every limit holds."""
@@ -125,15 +138,14 @@ class ShapingProblem:
 
     def __init__(self, rig: Rig, start: PlantState, limit: float, family: Family, n: int,
                  cycle: float | None = None, robust=None, time_tol: float = SHAPING_TIME_TOL,
-                 monotone: bool = False):
+                 monotone: bool = False, warm: WarmStart | None = None):
         self.rig, self.start, self.limit = rig, start, limit
         self.time_tol = time_tol  # s: `shortest` locates the feasibility boundary to this
         self.monotone = monotone  # feasible at T ⇒ feasible beyond (as for the continuous time-optimal stage: a
         # stop extended by rest is a stop): the scan may pass over grid points far from feasible
         self.family, self.n, self.cycle = family, n, cycle
         self.robust = robust  # a robust.RobustBand, or None
-        self._hints = (np.zeros(0), np.zeros(0))  # shaping-time fractions worth constraining (warm start)
-        self._lp_bases = {}  # recent LPs' optimal bases, by (margin LP?, T), as (limits, time fractions) of their rows
+        self.warm = WarmStart() if warm is None else warm  # the warm start, from the planner
         self.margin_scale = 1.0 / rig.omega ** 2  # s²: metres of position limit per m/s² of margin (margin LP)
         self._a_eff = rig.a_max * (1.0 - ACCEL_MARGIN)
         self._relaxed = (None,)  # (T, p, peak, why) of the last relaxed LP, reused by a full solve at that T
@@ -168,9 +180,9 @@ class ShapingProblem:
 
     def _linear_program(self, T, basis, A, b, rounds: int, decide: bool = False, margin: bool = False) -> Shaping:
         grid_pos, grid_acc, exact_acc = self._initial_grids(T, basis)
-        pos_t, acc_t = np.union1d(grid_pos, self._hints[0] * T), grid_acc
+        pos_t, acc_t = np.union1d(grid_pos, self.warm.hints[0] * T), grid_acc
         if not exact_acc:  # (exact rows, one per constant piece: more times would only repeat them)
-            acc_t = np.union1d(acc_t, self._hints[1] * T)
+            acc_t = np.union1d(acc_t, self.warm.hints[1] * T)
         spacing, pos_spacing = T / ACC_INTERVALS, self.rig.period / 48
         band = self.robust.rows(basis) if self.robust is not None else None
         relaxed, self._relaxed = self._relaxed, (None,)
@@ -218,7 +230,7 @@ class ShapingProblem:
         active = [(name, key) for name, key in zip(*(self._active or ((), ()))) if name not in ("peak >= 0", "band")]
         accel_keys = [key for name, key in active if name.startswith("peak")]
         other_keys = [key for name, key in active if not name.startswith("peak")]
-        self._hints = (np.union1d(other_keys, self._binding_times(check) / T),
+        self.warm.hints = (np.union1d(other_keys, self._binding_times(check) / T),
                        np.union1d(accel_keys, _cluster(check.t_accel_extrema, T / ACC_INTERVALS, T) / T))
         judged = self._judge(T, basis, p, check)
         return replace(judged, margin=self._margin(check, shift, T)) if margin else judged
@@ -328,15 +340,16 @@ class ShapingProblem:
         A_eq = np.hstack((A, np.zeros((3, 1))))
         T = float(basis.breaks[-1])
         mode = bool(shift)  # warm start: the same kind of LP first (then the other), the nearest T first
-        recent = sorted(self._lp_bases, key=lambda key: (key[0] != mode, abs(key[1] - T)))
-        candidates = (rows for rows in (_match_rows(blocks, self._lp_bases[key]) for key in recent) if rows)
+        bases = self.warm.bases
+        recent = sorted(bases, key=lambda key: (key[0] != mode, abs(key[1] - T)))
+        candidates = (rows for rows in (_match_rows(blocks, bases[key]) for key in recent) if rows)
         sol = dense_lp.solve(cost, G, h, A_eq, b, bases=candidates) if n <= DENSE_MAX_INPUTS else None
         if sol is not None and sol.status == dense_lp.OPTIMAL:
             keys = self._active = _row_keys(blocks, sol.basis)
             if keys:
-                self._lp_bases[mode, T] = keys
-                while len(self._lp_bases) > WARM_BASES:
-                    del self._lp_bases[next(iter(self._lp_bases))]  # the oldest
+                bases[mode, T] = keys
+                while len(bases) > WARM_BASES:
+                    del bases[next(iter(bases))]  # the oldest
             x = sol.x
         elif sol is not None and sol.status == dense_lp.INFEASIBLE:
             return None, math.inf, self._unreachable(band)
@@ -416,12 +429,12 @@ class ShapingProblem:
             T += step
         found, counts = self._scan(T, end, step, unit, progress, skip=self.monotone)
         if found is None and self.monotone:  # count every grid point (and should monotony fail, find it)
-            self._hints, self._lp_bases = (np.zeros(0), np.zeros(0)), {}
+            self.warm.clear()
             found, counts = self._scan(T, end, step, unit, progress)
         if found is not None:
             return found
         if T > first:  # count the skipped points as the full scan would have (from a fresh warm start)
-            self._hints, self._lp_bases = (np.zeros(0), np.zeros(0)), {}
+            self.warm.clear()
             _, skipped = self._scan(first, T * (1 - 1e-12), step, unit, progress)
             counts = [x + y if i != 1 else min(x, y) for i, (x, y) in enumerate(zip(counts, skipped))]
         tried, min_peak, breaches = counts

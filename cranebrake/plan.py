@@ -1,8 +1,8 @@
-"""The braking plan: computed once from (rig, state at the e-stop, family), then queried (Ruckig-style).
+"""The braking plan: computed once from a `StopRequest`, then queried (Ruckig-style).
 
-`plan_stop` runs the method: the braking stage (eq. 11), then the shaping stage of the chosen family
-with the shortest feasible shaping time (or a given one), optionally on a controller's cycle grid
-(method.md §6). The resulting `BrakingPlan` holds the command as segments covering [0, duration) and
+`Planner.calculate` runs the method (`plan_stop` is the same for a rig, a state and options): the braking
+stage (eq. 11), then the shaping stage of the chosen family with the shortest feasible shaping time (or a
+given one), optionally on a controller's cycle grid (method.md §6). The resulting `BrakingPlan` holds the command as segments covering [0, duration) and
 answers `at_time(t)`, its extrema and its residual swing from the exact closed-form response.
 All positions are in the travel frame, relative to the trolley at the e-stop; `direction` (±1) maps
 them back to the caller's x axis.
@@ -18,14 +18,15 @@ import numpy as np
 from . import extrema
 from .braking import BrakingStage, braking_stage, decelerated
 from .limited_braking import limited_braking
-from .families import check_inputs, get_family, snap_to_grid
-from .feasibility import ShapingProblem
+from .families import get_family, snap_to_grid
+from .feasibility import ShapingProblem, WarmStart
 from .impossible_stop import no_shaped_stop
-from .robust import check_tolerance, robust_band
+from .request import StopRequest
+from .robust import robust_band
 from .search_budget import SearchBudget, SearchEnded
 from .response import PiecewiseInput, PlantState
 from .rig import EStopState, Rig
-from .schema import DEFAULT_MAX_PERIODS, check, check_duration
+from .schema import DEFAULT_MAX_PERIODS
 
 AT_REST_TOL = 1e-9        # rad and m/s: residual swing and final trolley speed of a stop that ends at rest
 REAR_TOL = 1e-10          # m: allowed pass of the rear limit by rounding
@@ -262,66 +263,77 @@ def lowest_position(response: PiecewiseInput, period: float) -> float:
     return min(extrema.min_position(response, period, which)[0] for which in ("trolley", "payload"))
 
 
+class Planner:
+    """Plans emergency stops: `calculate(request)` → `BrakingPlan` (Ruckig's InputParameter → calculate →
+    Trajectory). Each calculation gets fresh warm-start caches (feasibility.WarmStart): carried from one
+    request to the next they would change plans in their last bits, so a plan depends on its request alone."""
+
+    def calculate(self, request: StopRequest, progress=None) -> BrakingPlan:
+        """Plan the stop of `request` (paper §2; method.md §2-6): the braking stage (eq. 11), then the shaping
+        stage of its family with the shortest feasible shaping time (or the given one), on its cycle grid if
+        it has one. `robust` = E > 0 also bounds the residual swing over cable lengths L(1 ± E) (robust.py).
+        Under a speed or rear limit the search has a budget of shaping times and, with a rear limit, ends
+        with the impossible-stop proof as reason when that holds (search_budget.py). `progress` is called
+        with every shaping time tried (cancellation, a progress display)."""
+        rig, state, fam = request.rig, request.state, get_family(request.family)
+        n = request.inputs if fam.uses_inputs else 0
+        E, h, T_given = request.robust, request.cycle_time, request.shaping_time
+        t_max = rig.period * DEFAULT_MAX_PERIODS if request.max_shaping_time is None else request.max_shaping_time
+        direction = state.travel_direction(rig.length)
+        name = plan_name(fam.name, n, E)
+        if state.is_at_rest():
+            return BrakingPlan(name, rig, state, direction, [0.0], np.zeros((0, 1)), shaping_time=0.0,
+                               stage=AppliedStage(0.0, 0.0, 0.0, PlantState(), PlantState(), 0.0), cycle_time=h)
+        travel = state.in_travel_frame(direction)
+        stage = apply_braking(rig, travel, h)
+        speeding = _speed_limit_broken(rig, travel, stage) or _rear_limit_broken(rig, stage)
+        if speeding:  # no shaping can repair a limit the e-stop state or the forced braking already breaks
+            braking = stage.command(rig.a_max)
+            return BrakingPlan(name, rig, state, direction, *braking, stage=stage, feasible=False, reason=speeding,
+                               cycle_time=h, shaping_time=None)
+        band = robust_band(rig, travel, stage.duration_applied, stage.end, E, stage.breaks, stage.levels)
+        problem = ShapingProblem(rig, stage.end, stage.safety_limit, fam, n, h, band, warm=WarmStart())
+        limited = rig.rear_limit is not None or rig.v_max is not None
+        search = SearchBudget(rig, stage.end, stage.safety_limit, t_max, progress) if limited else progress
+        braking = stage.command(rig.a_max)
+        try:
+            if fam.solver is not None:
+                if T_given is not None:
+                    raise ValueError(f"the {fam.name} family chooses its own shaping time; got shaping time "
+                                     f"{T_given!r}")
+                shaping = fam.solver(problem, t_max, search)
+            elif T_given is not None:
+                T = snap_to_grid(T_given, fam.time_unit(n, h)) if h else T_given
+                shaping = problem.solve(T)
+            else:
+                shaping = problem.shortest(t_max, search)
+        except SearchEnded as ended:
+            return BrakingPlan(name, rig, state, direction, *braking, stage=stage, feasible=False,
+                               reason=ended.reason, cycle_time=h, shaping_time=None)
+        if not shaping.feasible:
+            proof = search.impossible() if limited and T_given is None else ""
+            return BrakingPlan(name, rig, state, direction, *braking, stage=stage, feasible=False,
+                               reason=proof or shaping.reason + _limits_note(rig), cycle_time=h, shaping_time=None)
+        basis = shaping.basis
+        C = basis.command(shaping.p)
+        order = max(1, C.shape[1])
+        head = np.zeros((len(braking[1]), order))
+        if len(braking[1]):
+            head[:, 0] = np.asarray(braking[1])[:, 0]
+        breaks = np.concatenate((braking[0], stage.duration_applied + basis.breaks[1:]))
+        inputs = fam.inputs_from(shaping.p, shaping.T) if fam.uses_inputs else [float(c) for c in C[:, 0]]
+        return BrakingPlan(name, rig, state, direction, breaks, np.vstack((head, C)), stage=stage,
+                           shaping_time=float(shaping.T), inputs=inputs, cycle_time=h, note=shaping.note,
+                           robust=E)
+
+
 def plan_stop(rig: Rig, state: EStopState, family: str = "steps", inputs: int = 4, *,
               shaping_time: float | None = None, max_shaping_time: float | None = None,
               cycle_time: float | None = None, robust: float = 0.0, progress=None) -> BrakingPlan:
-    """Plan an emergency stop (paper §2; method.md §2-6) and return the queried-later `BrakingPlan`.
-
-    `robust` = E > 0 also bounds the residual swing over cable lengths L(1 ± E) (robust.py). Under a speed
-    or rear limit the search has a budget of shaping times and, with a rear limit, ends with the
-    impossible-stop proof as reason when that holds (search_budget.py)."""
-    fam = get_family(family)
-    n = check_inputs(inputs) if fam.uses_inputs else 0
-    E = check_tolerance(robust)
-    h = None if cycle_time is None else check("cycle_time", cycle_time, "cycle time")
-    t_max = rig.period * DEFAULT_MAX_PERIODS if max_shaping_time is None else \
-        check_duration("max_shaping_time", max_shaping_time, rig.period, "max shaping time")
-    T_given = None if shaping_time is None else check_duration("shaping_time", shaping_time, rig.period, "shaping time")
-    direction = state.travel_direction(rig.length)
-    name = plan_name(fam.name, n, E)
-    if state.is_at_rest():
-        return BrakingPlan(name, rig, state, direction, [0.0], np.zeros((0, 1)), shaping_time=0.0,
-                           stage=AppliedStage(0.0, 0.0, 0.0, PlantState(), PlantState(), 0.0), cycle_time=h)
-    travel = state.in_travel_frame(direction)
-    stage = apply_braking(rig, travel, h)
-    speeding = _speed_limit_broken(rig, travel, stage) or _rear_limit_broken(rig, stage)
-    if speeding:  # no shaping can repair a limit the e-stop state or the forced braking already breaks
-        braking = stage.command(rig.a_max)
-        return BrakingPlan(name, rig, state, direction, *braking, stage=stage, feasible=False, reason=speeding,
-                           cycle_time=h, shaping_time=None)
-    band = robust_band(rig, travel, stage.duration_applied, stage.end, E, stage.breaks, stage.levels)
-    problem = ShapingProblem(rig, stage.end, stage.safety_limit, fam, n, h, band)
-    limited = rig.rear_limit is not None or rig.v_max is not None
-    search = SearchBudget(rig, stage.end, stage.safety_limit, t_max, progress) if limited else progress
-    braking = stage.command(rig.a_max)
-    try:
-        if fam.solver is not None:
-            if T_given is not None:
-                raise ValueError(f"the {fam.name} family chooses its own shaping time; got shaping time {T_given!r}")
-            shaping = fam.solver(problem, t_max, search)
-        elif T_given is not None:
-            T = snap_to_grid(T_given, fam.time_unit(n, h)) if h else T_given
-            shaping = problem.solve(T)
-        else:
-            shaping = problem.shortest(t_max, search)
-    except SearchEnded as ended:
-        return BrakingPlan(name, rig, state, direction, *braking, stage=stage, feasible=False,
-                           reason=ended.reason, cycle_time=h, shaping_time=None)
-    if not shaping.feasible:
-        proof = search.impossible() if limited and T_given is None else ""
-        return BrakingPlan(name, rig, state, direction, *braking, stage=stage, feasible=False,
-                           reason=proof or shaping.reason + _limits_note(rig), cycle_time=h, shaping_time=None)
-    basis = shaping.basis
-    C = basis.command(shaping.p)
-    order = max(1, C.shape[1])
-    head = np.zeros((len(braking[1]), order))
-    if len(braking[1]):
-        head[:, 0] = np.asarray(braking[1])[:, 0]
-    breaks = np.concatenate((braking[0], stage.duration_applied + basis.breaks[1:]))
-    inputs = fam.inputs_from(shaping.p, shaping.T) if fam.uses_inputs else [float(c) for c in C[:, 0]]
-    return BrakingPlan(name, rig, state, direction, breaks, np.vstack((head, C)), stage=stage,
-                       shaping_time=float(shaping.T), inputs=inputs, cycle_time=h, note=shaping.note,
-                       robust=E)
+    """`Planner().calculate` of the request (`rig` at the e-stop `state`, the options) with `progress`."""
+    request = StopRequest.of(rig, state, family=family, inputs=inputs, shaping_time=shaping_time,
+                             max_shaping_time=max_shaping_time, cycle_time=cycle_time, robust=robust)
+    return Planner().calculate(request, progress)
 
 
 def shaped_stop_impossible(rig: Rig, state: EStopState, cycle: float | None, horizon: float, name: str):
