@@ -42,8 +42,10 @@ from typing import NamedTuple
 
 from . import background as _background
 from .baselines import torb
-from .plan import (DEFAULT_MAX_PERIODS, REAR_TOL, BrakingPlan, apply_braking, plan_name, plan_stop,
+from .fallback import variants
+from .plan import (DEFAULT_MAX_PERIODS, REAR_TOL, BrakingPlan, Planner, apply_braking, plan_name,
                    shaped_stop_impossible)
+from .request import StopRequest
 from .response import PiecewiseInput, PlantState
 from .rig import EStopState, Rig
 
@@ -98,6 +100,7 @@ class EStopController:
     log: callable = print
     robust: float = 0.0
     background: bool = False
+    planner: Planner = field(default_factory=Planner, repr=False)
     mode: str = DRIVE
     plan: BrakingPlan | None = None
     origin: float = 0.0
@@ -393,43 +396,45 @@ class EStopController:
         speed = m.v_trolley + delivered * h
         return abs(speed) < AT_REST_SPEED or t + h >= end + SETTLE_LIMIT
 
+    def stop_request(self, state: EStopState, cycle: float | None) -> StopRequest:
+        """The request this controller plans for the e-stop `state` on `cycle` (its rig, family, N, robustness)."""
+        return StopRequest.of(self.rig, state, family=self.family, inputs=self.inputs, cycle_time=cycle,
+                              robust=self.robust)
+
     def _plan_with_fallback(self, state: EStopState, cycle: float | None, log, check=None):
-        """(plan, requested family feasible, running (family, N) or None): the requested plan; else the
-        same without robustness, more steps, poly, the time-optimal stop; else full deceleration.
+        """(plan, requested family feasible, running (family, N) or None): the first feasible plan of the
+        request and its fallback variants (fallback.py); else full deceleration.
 
         Bounded: with a rear limit an LP dual certificate (impossible_stop.py, one LP) first checks whether
         any shaped stop exists; when none does, no family is searched. The fallback families together try
-        at most FALLBACK_TRIALS shaping times (counted through plan_stop's progress), then give up."""
-        n = self.inputs
-        wanted = (self.family, n, self.robust)
-        candidates = [wanted] + [c for c in [(self.family, n, 0.0), ("steps", max(n, 5), 0.0), ("steps", 8, 0.0),
-                                             ("poly", max(n, 5), 0.0), ("time-optimal", 3, 0.0)] if c != wanted]
+        at most FALLBACK_TRIALS shaping times (counted through the planner's progress), then give up."""
         self._limit_plan = None
         impossible = None if self.rig.rear_limit is None else shaped_stop_impossible(
-            self.rig, state, cycle, self.rig.period * DEFAULT_MAX_PERIODS, plan_name(self.family, n, self.robust))
+            self.rig, state, cycle, self.rig.period * DEFAULT_MAX_PERIODS,
+            plan_name(self.family, self.inputs, self.robust))
         if impossible is not None:
             self._limit_plan = impossible   # the braking stage and X, still known
             log("warning", f"{impossible.name} infeasible, no family searched: {impossible.reason}")
             return self._full_deceleration(state, log, "no shaped stop exists")
+        wanted = self.stop_request(state, cycle)
         trials = _TrialBudget(FALLBACK_TRIALS, check)
-        for family, count, robust in dict.fromkeys(candidates):
+        for request in variants(wanted):
             if check:
                 check()
-            requested = (family, count, robust) == wanted
+            requested = request == wanted
             try:
-                plan = plan_stop(self.rig, state, family, count, cycle_time=cycle, robust=robust,
-                                 progress=check if requested else trials)
+                plan = self.planner.calculate(request, progress=check if requested else trials)
             except _OutOfTrials:
                 log("warning", f"the fallback families tried {FALLBACK_TRIALS} shaping times without meeting "
-                    f"the limits; stopped at {plan_name(family, count, robust)}")
+                    f"the limits; stopped at {plan_name(request.family, request.inputs, request.robust)}")
                 break
             if plan.safety_limit is not None:
                 self._limit_plan = plan     # an infeasible plan still has its braking stage and X
             if plan.feasible:
                 if not requested:
-                    log("warning", f"the requested {self.family} plan (N = {n}, robust {self.robust:g}) is "
-                        f"infeasible here; fell back to {plan.name}")
-                return plan, requested, (family, count)
+                    log("warning", f"the requested {self.family} plan (N = {self.inputs}, robust {self.robust:g}) "
+                        f"is infeasible here; fell back to {plan.name}")
+                return plan, requested, (request.family, request.inputs)
             log("warning", f"{plan.name} infeasible: {plan.reason}")
         return self._full_deceleration(state, log, "no shaping family meets the limits")
 

@@ -18,11 +18,10 @@ import numpy as np
 import pytest
 
 from cranebrake import background
-from cranebrake import controller as controller_module
 from cranebrake import optimal
 from cranebrake.controller import EStopController, Measurement
 from cranebrake.feasibility import ShapingProblem
-from cranebrake.plan import plan_stop
+from cranebrake.plan import Planner, plan_stop
 from cranebrake.plant import CranePlantModel
 from cranebrake.rig import EStopState, Rig
 from conftest import wait_for
@@ -114,14 +113,14 @@ def test_a_plan_slower_than_the_braking_stage_is_waited_for(monkeypatch):
     stage: the first step past the closed-form window waits for the plan; the stop is unchanged."""
     rig, steps = Rig(0.5, 0.9), fixed(1e-3, 2.5)
     sync, _, end_sync, _ = closed_loop(False, rig, "steps", 4, steps, speed=0.27)
-    real_plan_stop = controller_module.plan_stop
+    real_calculate = Planner.calculate
 
-    def slow_plan_stop(*args, **kwargs):
+    def slow_calculate(self, request, progress=None):
         if threading.current_thread() is not threading.main_thread():
             time.sleep(0.6)
-        return real_plan_stop(*args, **kwargs)
+        return real_calculate(self, request, progress)
 
-    monkeypatch.setattr(controller_module, "plan_stop", slow_plan_stop)
+    monkeypatch.setattr(Planner, "calculate", slow_calculate)
     walls = []
     last = [time.perf_counter()]
 
@@ -190,15 +189,16 @@ def test_exceptions_in_the_background_reach_the_caller():
 
 
 def _slow_plan(calls: list, rounds: int = 400, pause: float = 0.005):
-    """A plan_stop stand-in that takes rounds × pause s and calls `progress` each round (a checkpoint)."""
+    """A Planner.calculate stand-in that takes rounds × pause s and calls `progress` each round (a checkpoint)."""
+    real_calculate = Planner.calculate
 
-    def plan(*args, progress=None, **kwargs):
+    def plan(self, request, progress=None):
         for _ in range(rounds):
             calls.append(1)
             time.sleep(pause)
             if progress:
                 progress(0.0)
-        return plan_stop(*args, progress=progress, **kwargs)
+        return real_calculate(self, request, progress)
     return plan
 
 
@@ -206,7 +206,7 @@ def test_close_cancels_a_running_plan_and_waits_for_it(monkeypatch):
     """fmi2Terminate/fmi2FreeInstance (close) must not return while the worker still runs the plan (a
     C host exits next: a plan inside BLAS while the libraries' finalizers run crashes it)."""
     calls = []
-    monkeypatch.setattr(controller_module, "plan_stop", _slow_plan(calls))
+    monkeypatch.setattr(Planner, "calculate", _slow_plan(calls))
     ctl = EStopController(Rig(0.5, 0.9), "steps", 4, log=lambda *_: None, background=True)
     m = Measurement(True, 0.0, 0.27, 0.0, 0.0)
     ctl.step(0.0, 1e-3, m)
@@ -259,7 +259,7 @@ def test_stop_cancels_queued_and_running_jobs():
 
 def test_a_closed_controller_reads_zero_for_a_plan_it_dropped(monkeypatch):
     """Outputs may be read after fmi2Terminate: with the plan dropped mid-making, a_cmd past the window is 0."""
-    monkeypatch.setattr(controller_module, "plan_stop", _slow_plan([], rounds=100))
+    monkeypatch.setattr(Planner, "calculate", _slow_plan([], rounds=100))
     ctl = EStopController(Rig(0.5, 0.9), "steps", 4, log=lambda *_: None, background=True)
     m = Measurement(True, 0.0, 0.27, 0.0, 0.0)
     ctl.step(0.0, 1e-3, m)
