@@ -8,13 +8,15 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 
 from . import __version__
 from .baselines import all_baselines
 from .families import FAMILIES
 from .output import emit_json, json_safe  # noqa: F401 (json_safe: re-exported)
-from .plan import DEFAULT_MAX_PERIODS, plan_stop
+from .plan import DEFAULT_MAX_PERIODS, Planner
 from .progress import Progress
+from .request import FIELDS, StopRequest
 from .rig import EStopState, Rig
 from .schema import MAX_SEARCH_PERIODS, QUANTITIES, check, flag_help, speed_limit_from
 from .singular import singular_times
@@ -188,14 +190,20 @@ def _check_plan_ranges(args, rig: Rig) -> None:
                                               f"at L = {rig.length:g} m (default {DEFAULT_MAX_PERIODS} periods)")
 
 
+def stop_request(args) -> StopRequest:
+    """The StopRequest of the parsed flags: each field from its quantity's option (argparse attribute
+    `Quantity.dest`), where the command has one, else the request's default; v_max 0 = no limit."""
+    values = {name: getattr(args, QUANTITIES[name].dest) for name in FIELDS if hasattr(args, QUANTITIES[name].dest)}
+    if "v_max" in values:
+        values["v_max"] = speed_limit_from(values["v_max"])
+    return StopRequest(**values)
+
+
 def cmd_plan(args) -> int:
-    rig = _rig(args)
-    state = EStopState(args.speed, args.initial_angle, args.initial_rate)
-    _check_plan_ranges(args, rig)
+    _check_plan_ranges(args, _rig(args))
+    request = stop_request(args)
     with Progress("cranebrake plan") as progress:
-        plan = plan_stop(rig, state, args.shaper, args.inputs, shaping_time=args.shaping_time,
-                         max_shaping_time=args.max_shaping_time, cycle_time=args.cycle_time, robust=args.robust,
-                         progress=progress)
+        plan = Planner().calculate(request, progress)
     out = plan.summary()
     if args.plot:
         from .plots import plot_plan
@@ -261,9 +269,13 @@ COMPARED_BEYOND = [("time-optimal", 0, 0.0), ("steps", 10, 0.1)]  # the physical
 def compare_plans(rig: Rig, state: EStopState, progress=None):
     """The proposed plans of the comparison and the baselines, in the contract's order, then the
     time-optimal stop (the physical limit) and a robust one (±10 % cable length)."""
-    proposed = [plan_stop(rig, state, fam, max(n, 3), robust=e, progress=progress) for fam, n, e in COMPARED]
-    beyond = [plan_stop(rig, state, fam, max(n, 3), robust=e, progress=progress) for fam, n, e in COMPARED_BEYOND]
-    return proposed + all_baselines(rig, state) + beyond
+    planner, request = Planner(), StopRequest.of(rig, state)
+
+    def planned(rows):
+        return [planner.calculate(replace(request, family=fam, inputs=max(n, 3), robust=e), progress)
+                for fam, n, e in rows]
+
+    return planned(COMPARED) + all_baselines(rig, state) + planned(COMPARED_BEYOND)
 
 
 def compare_row(plan) -> dict:
@@ -280,9 +292,10 @@ def compare_row(plan) -> dict:
 
 
 def cmd_compare(args) -> int:
-    rig = _rig(args)
+    _rig(args)
+    request = stop_request(args)
     with Progress("cranebrake compare") as progress:
-        plans = compare_plans(rig, EStopState(args.speed), progress)
+        plans = compare_plans(request.rig, request.state, progress)
     rows = [compare_row(p) for p in plans]
     limit = next((r["stop_time"] for r in rows if r["name"] == "time-optimal"), None)
     for r in rows:  # how much slower than the physical limit (time-optimal stop within X)
