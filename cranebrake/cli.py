@@ -292,7 +292,7 @@ def compare_row(plan) -> dict:
 
 
 def cmd_compare(args) -> int:
-    _rig(args)
+    check_flags(args, RIG_FLAGS)
     request = stop_request(args)
     with Progress("cranebrake compare") as progress:
         plans = compare_plans(request.rig, request.state, progress)
