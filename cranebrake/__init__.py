@@ -1,8 +1,9 @@
 """cranebrake: shaped-input emergency braking for overhead cranes (Al-Fadhli, Alghanim, Khorshid 2025)."""
 __version__ = "0.1.0"  # the package version (pyproject reads it; the FMUs carry it)
 
-__all__ = ["__version__", "BrakingPlan", "EStopState", "Rig", "plan_stop"]
-_LAZY = {"BrakingPlan": "plan", "plan_stop": "plan", "EStopState": "rig", "Rig": "rig"}
+__all__ = ["__version__", "BrakingPlan", "EStopState", "Planner", "Rig", "StopRequest", "plan_stop"]
+_LAZY = {"BrakingPlan": "plan", "Planner": "plan", "plan_stop": "plan", "StopRequest": "request", "EStopState": "rig",
+         "Rig": "rig"}
 
 
 def __getattr__(name: str):
