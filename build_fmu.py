@@ -418,7 +418,7 @@ def write_ref_opt(path: Path, options: dict) -> None:
 
 def record_closed_loop(plant_fmu: Path, planner_fmu: Path, options: dict = CROSS_CHECK_OPTIONS,
                        e_stop_time: float = CROSS_CHECK_E_STOP_TIME) -> dict:
-    """Run the default e-stop scenario with our master (``cranebrake_fmi.master.GaussSeidel`` on FMPy's
+    """Run the default e-stop scenario with our master (``cranebrake_fmi.loop.MasterLoop`` on FMPy's
     ``FMU2Slave``), FMU default parameters.
 
     Master order at every communication point t_k = StartTime + k*StepSize:
@@ -429,7 +429,7 @@ def record_closed_loop(plant_fmu: Path, planner_fmu: Path, options: dict = CROSS
     i.e. exactly what each FMU saw at every communication point.
     """
     from cranebrake_fmi.hosting import HostedFmu
-    from cranebrake_fmi.master import Clock, GaussSeidel, first_point, initialise
+    from cranebrake_fmi.master import Clock, MasterLoop, first_point, initialise
 
     t0, t1, h = options["StartTime"], options["StopTime"], options["StepSize"]
     fmus = []
@@ -441,7 +441,7 @@ def record_closed_loop(plant_fmu: Path, planner_fmu: Path, options: dict = CROSS
         n = int(round((t1 - t0) / h))
         clock = Clock(h, t0, accumulate=False, grid_steps=True)
         k_e = first_point(lambda k: t0 + k * h >= e_stop_time)
-        loop = GaussSeidel(planner, plant, clock, n, k_e)
+        loop = MasterLoop(planner, plant, clock, n, k_e)
         loop.advance()
         rows, _ = loop.series()
         for fmu in fmus:

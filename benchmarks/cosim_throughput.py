@@ -18,7 +18,7 @@ Three timings of the same number of communication steps (default 5000 steps of 1
 Both masters make the same FMI calls per communication point (get 6 plant outputs, set e_stop,
 set 3 measurements, get a_cmd, get braking, set a_trolley, doStep planner, doStep plant); the bare
 loop through FMU2Slave's convenience methods (a ctypes array and a list per call), ours on
-preallocated buffers (see cranebrake_fmi.master.GaussSeidel, the one loop of cosim, the cross-check
+preallocated buffers (see cranebrake_fmi.loop.MasterLoop, the one loop of cosim, the cross-check
 recording and the C-host twin).
 
 cosim_throughput_ratio = ours / bare trivial over the full run, the plan included (target ≥ 0.7).
@@ -103,7 +103,7 @@ class Bare:
             fmus.append(fmu)
         ctrl, plant = fmus
         cvr, pvr = self.parts[0]["vr"], self.parts[1]["vr"]
-        # the same FMI calls per communication point as cranebrake_fmi.master.GaussSeidel:
+        # the same FMI calls per communication point as cranebrake_fmi.loop.MasterLoop:
         # get plant outputs, set e_stop + 3 measurements, get a_cmd and braking, set a_trolley, 2 doSteps
         c_in = [cvr[n] for n in CTRL_IN]
         c_estop, c_out, c_braking = [cvr["e_stop"]], [cvr["a_cmd"]], [cvr["braking"]]

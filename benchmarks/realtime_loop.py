@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The planner + plant FMUs in a real-time-paced 1 ms loop: missed deadlines over many e-stops.
 
-A real-time host's view. Our master on FMPy's low-level API (`cranebrake_fmi.orderings.run_ordered`,
+A real-time host's view. Our master (`CosimSession.run` with `pace=True`: the one master loop,
 plant-first Gauss-Seidel) starts every communication point at its wall-clock tick (it sleeps to the
 tick), runs the point's FMI calls (plant outputs, planner inputs, a_cmd, doStep planner, doStep
 plant) and records their wall time and their end measured from the tick. A point misses its
@@ -52,7 +52,6 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=HERE / "results" / "realtime_loop.json")
     args = ap.parse_args(argv)
     from cranebrake_fmi.cosim import CosimSession, Scenario, predicted_stop_time
-    from cranebrake_fmi.orderings import run_ordered
 
     rng = np.random.default_rng(args.seed)
     rigs = np.column_stack([rng.uniform(*RANGES[k], args.estops) for k in ("length", "speed", "a_max")])
@@ -64,7 +63,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp, CosimSession(build_fmus(Path(tmp), "--no-cross-check")) as session:
         quiet: list = []
         never = Scenario(estop_time=args.baseline + 1.0, sim_end=args.baseline + 2.0)   # after the run's end
-        run_ordered(session, never, "plant-first", [STEP] * int(args.baseline / STEP), pace=True, step_times=quiet)
+        session.run(never, steps=[STEP] * int(args.baseline / STEP), pace=True, step_times=quiet)
         baseline = {"points": len(quiet), "missed_deadlines": int(sum(e > STEP for _, e in quiet)),
                     "overruns": int(sum(d > STEP for d, _ in quiet)),
                     "point_p50_s": percentile([d for d, _ in quiet], 50),
@@ -78,8 +77,8 @@ def main(argv=None) -> int:
                                 estop_time=ESTOP_AT, step=STEP)
             horizon = ESTOP_AT + 3.0 * predicted_stop_time(scenario) + 1.0   # generous: the run ends at rest
             times: list = []
-            result = run_ordered(session, scenario, "plant-first", [STEP] * int(horizon / STEP), pace=True,
-                                 step_times=times, until_rest=True)
+            result = session.run(scenario, steps=[STEP] * int(horizon / STEP), pace=True, step_times=times,
+                                 until_rest=True)
             durations = [d for d, _ in times]
             ends = [e for _, e in times]
             k_e = result.estop_index
@@ -122,8 +121,9 @@ def main(argv=None) -> int:
         "step_size_s": STEP,
         "seed": args.seed,
         "rig_ranges": RANGES,
-        "measured": "plant-first Gauss-Seidel through FMPy's FMU2Slave, each point started at its wall-clock "
-                    "tick; a deadline is missed when the point's calls end after the next tick",
+        "measured": "plant-first Gauss-Seidel (our master loop on the FMUs' fmi2 functions), each point "
+                    "started at its wall-clock tick; a deadline is missed when the point's calls end after "
+                    "the next tick",
         "switch_interval_s": sys.getswitchinterval(),
         **run_record(started, load_before),
         "wall_time_s": (_dt.datetime.now(_dt.timezone.utc) - started).total_seconds(),

@@ -4,7 +4,8 @@
 * :mod:`cranebrake_fmi.scenario` -- one e-stop experiment (:class:`Scenario`) and its FMU parameter names.
 * :mod:`cranebrake_fmi.hosting` -- FMU loading on FMPy (FMI 2.0 and 3.0), the one logger callback, the
   per-step calls.
-* :mod:`cranebrake_fmi.master` -- our master: the one Gauss-Seidel loop and :class:`CosimSession`.
+* :mod:`cranebrake_fmi.loop` -- the one master loop (its orderings, step sequences, real-time pacing).
+* :mod:`cranebrake_fmi.master` -- our master: :class:`CosimSession` on that loop.
 * :mod:`cranebrake_fmi.results` / :mod:`cranebrake_fmi.metrics` -- results, metrics, CSV, plot.
 * :mod:`cranebrake_fmi.engines` -- the engine registry (``fmpy``, ``libcosim``, ``fmpy-ssp``).
 * :mod:`cranebrake_fmi.libcosim_engine` -- run the CraneBrake SSP (or any SSP /

@@ -30,9 +30,9 @@ gives the same trajectory one step later (velocities, angles and ``a_cmd`` shift
 additionally offset by v·h, measured stop time longer by h).
 
 Default horizon (``Scenario.sim_end=None``): e-stop time + the planner FMU's own ``stop_time`` output
-(its predicted e-stop-to-rest time, published during the braking stage; our master reads it as the run
-goes, the SSP engines get it from a short run of our master up to that point,
-:func:`cranebrake_fmi.master.planner_stop_time`) + the one step of latency when the plan starts one step
+(its predicted e-stop-to-rest time, published during the braking stage; our master and libcosim read
+it as the run goes, FMPy's simulate_ssp, which needs its end up front, gets it from a short run of our
+master up to that point, :func:`cranebrake_fmi.master.planner_stop_time`) + the one step of latency when the plan starts one step
 late + 1 s to watch the payload settle, rounded up to a whole number of steps. The host's copy of the
 library is not asked. With ``sim_end`` the run ends there, whatever the planner says.
 
@@ -46,14 +46,14 @@ from __future__ import annotations
 
 from .engines import ENGINES, Engine, engine_named, open_session, run_cosim
 from .hosting import CosimError
-from .master import ESTOP_MODES, PLANNER_FMU, PLANT_FMU, SSP_FILE, GaussSeidel
+from .master import ESTOP_MODES, PLANNER_FMU, PLANT_FMU, SSP_FILE, MasterLoop
 from .results import METRIC_KEYS, PLANNER_SUMMARY, PLANT_OUTPUTS, SERIES, CosimResult, active_name
 from .scenario import (DEPRECATED_STOP_TIME, MAX_STEPS, SETTLE_TIME, SHAPER_CODES, Scenario,
                        predicted_stop_time)
 
 __all__ = ["Scenario", "CosimResult", "CosimSession", "CosimError", "run_cosim", "ENGINES",
            "PLANNER_FMU", "PLANT_FMU", "SSP_FILE", "predicted_stop_time", "Engine", "engine_named",
-           "open_session", "GaussSeidel", "METRIC_KEYS", "PLANNER_SUMMARY", "PLANT_OUTPUTS", "SERIES",
+           "open_session", "MasterLoop", "METRIC_KEYS", "PLANNER_SUMMARY", "PLANT_OUTPUTS", "SERIES",
            "active_name", "ESTOP_MODES", "SHAPER_CODES", "SETTLE_TIME", "MAX_STEPS", "DEPRECATED_STOP_TIME"]
 
 

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import os
 import time
+from pathlib import Path
 from typing import Dict, Mapping, Optional
 
 import numpy as np
@@ -34,11 +35,12 @@ from fmpy.ssp.simulation import simulate_ssp
 from fmpy.ssp.ssd import Parameter, ParameterSet, find_components, read_ssd
 
 from .hosting import CosimError
-from .master import SSP_FILE, horizon_steps, qualified_values, packed_ssp
+from .master import SSP_FILE, CosimSession, planner_stop_time, qualified_values, packed_ssp
 from .results import CosimResult, from_columns
 from .scenario import Scenario
 
-__all__ = ["run_ssp_fmpy", "parameter_set_from_ssd", "ssp_default_experiment", "FmpySspEngine", "ENGINE"]
+__all__ = ["run_ssp_fmpy", "parameter_set_from_ssd", "ssp_default_experiment", "horizon_steps",
+           "FmpySspEngine", "FmpySspSession", "ENGINE"]
 
 
 def _typed(ptype: str, value):
@@ -128,16 +130,30 @@ def run_ssp_fmpy(
     return result[:n]
 
 
+def horizon_steps(scenario: Scenario, source, parameters=None) -> int:
+    """Communication steps of a ``simulate_ssp`` run, which needs its end before it starts: ``sim_end``,
+    else e-stop + the planner FMU's stop_time + 1 s (:func:`~cranebrake_fmi.master.planner_stop_time`
+    on ``source``: an open :class:`~cranebrake_fmi.master.CosimSession` or the build folder)."""
+    if scenario.sim_end is not None:
+        return scenario.n_steps()
+    return scenario.n_steps(predicted=planner_stop_time(source, scenario, parameters))
+
+
 class FmpySspEngine:
     """The ``fmpy-ssp`` engine: the packed SSP with FMPy's ``simulate_ssp`` (:func:`run_ssp_fmpy`). Its
     inputs cannot change at run time, so the e-stop is always scheduled (``estop="parameter"``). Also a
-    Jacobi master; the rows start at t = h (FMPy records no t = 0 row)."""
+    Jacobi master; the rows start at t = h (FMPy records no t = 0 row). Without ``sim_end`` our master
+    finds the horizon first (:func:`horizon_steps`), on the ``probe`` session or on one opened for it."""
 
     name = "fmpy-ssp"
     estop_modes = ("parameter",)
     files = (SSP_FILE,)
 
-    def run(self, scenario: Scenario, build_dir, estop: str, parameters=None) -> CosimResult:
+    def open(self, build_dir) -> "FmpySspSession":
+        return FmpySspSession(self, build_dir)
+
+    def run(self, scenario: Scenario, build_dir, estop: str, parameters=None,
+            probe: Optional[CosimSession] = None) -> CosimResult:
         from fmpy.fmi1 import FMICallException
 
         t0 = time.perf_counter()
@@ -145,7 +161,7 @@ class FmpySspEngine:
         if estop != "parameter":
             raise ValueError("engine fmpy-ssp cannot change inputs at run time: estop must be 'parameter', "
                              f"got {estop!r}")
-        n = horizon_steps(scenario, build_dir, parameters)
+        n = horizon_steps(scenario, probe or build_dir, parameters)
         try:
             res = run_ssp_fmpy(ssp, step=scenario.step, stop_time=n * scenario.step,
                                initial_values=qualified_values(scenario, True, parameters))
@@ -158,6 +174,41 @@ class FmpySspEngine:
             raise CosimError(f"FMPy simulate_ssp returned {len(res)} rows off the {n}-step grid")
         cols["time"] = grid
         return from_columns(scenario, "fmpy-ssp", "parameter", cols, t0)
+
+
+class FmpySspSession:
+    """The engine's session: ``simulate_ssp`` loads the FMUs for every run; the session of our master
+    that finds the horizons (opened at the first run without ``sim_end``) stays open until :meth:`close`."""
+
+    engine = "fmpy-ssp"
+
+    def __init__(self, eng: FmpySspEngine, build_dir):
+        self._engine, self.build_dir = eng, Path(build_dir)
+        packed_ssp(self.build_dir)
+        self._probe: Optional[CosimSession] = None
+        self._closed = False
+
+    def run(self, scenario: Scenario, parameters: Optional[Mapping[str, object]] = None,
+            estop: Optional[str] = None) -> CosimResult:
+        if self._closed:
+            raise RuntimeError("session is closed")
+        if not isinstance(scenario, Scenario):
+            raise TypeError(f"scenario must be a Scenario, got {type(scenario).__name__}")
+        if scenario.sim_end is None and self._probe is None:
+            self._probe = CosimSession(self.build_dir)
+        return self._engine.run(scenario, self.build_dir, estop or "parameter", parameters, probe=self._probe)
+
+    def close(self) -> None:
+        self._closed = True
+        probe, self._probe = self._probe, None
+        if probe is not None:
+            probe.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
 
 
 ENGINE = FmpySspEngine()

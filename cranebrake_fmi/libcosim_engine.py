@@ -39,7 +39,10 @@ running our FMUs):
   destroyed.
 
 This module therefore steps one communication step at a time and reads all
-recorded variables from a last-value observer; the t = 0 row comes from a
+recorded variables from a last-value observer (and, without a stop time, asks
+a ``horizon`` after every step whether the run's end is known yet: the engine
+reads the planner's ``stop_time`` and ``braking`` there, see
+:func:`planner_horizon`); the t = 0 row comes from a
 time-series observer (Real/Integer) and, for Booleans, from a file observer
 that logs only step 0 (huge decimation factor), read after the execution has
 been destroyed.  That is why the public functions build the execution
@@ -69,12 +72,16 @@ from libcosimpy.CosimSlave import CosimLocalSlave
 from libcosimpy._internal import get_last_error_message, libcosimc, wrap_function
 
 from .hosting import CosimError
-from .master import SSP_FILE, horizon_steps, qualified_values, packed_ssp
+from .master import SSP_FILE, qualified_values, packed_ssp
 from .results import RECORDED, CosimResult, from_columns
-from .scenario import Scenario
+from .scenario import MAX_STEPS, Scenario
 
 __all__ = ["run_ssp_libcosim", "run_fmus_libcosim", "build_execution_from_fmus", "LibcosimError",
-           "LibcosimEngine", "ENGINE"]
+           "LibcosimEngine", "ENGINE", "planner_horizon"]
+
+#: After point k (k >= 1), with a reader of the last values ("comp.var" -> value): the last point, or None.
+Horizon = Callable[[int, Callable[[str], object]], Optional[int]]
+_FIRST_CAPACITY = 4096  # points allocated before the horizon is known
 
 _NS = 1e9  # libcosim time unit: ns
 
@@ -220,14 +227,20 @@ def _read_step0_booleans(log_dir: Path, comp: str) -> Dict[str, bool]:
 def _run(
     make_execution: Callable[[], CosimExecution],
     step: float,
-    stop_time: float,
+    stop_time: Optional[float],
     initial_values: Optional[Mapping[str, object]] = None,
     events: Sequence[Tuple[float, str, object]] = (),
     record: Optional[Iterable[str]] = None,
+    horizon: Optional[Horizon] = None,
 ) -> Dict[str, np.ndarray]:
-    n_steps = int(round(stop_time / step))
-    if n_steps < 1 or not math.isclose(n_steps * step, stop_time, rel_tol=1e-9, abs_tol=1e-12):
-        raise ValueError(f"stop_time {stop_time!r} must be a positive multiple of step {step!r}")
+    if stop_time is None:
+        if horizon is None:
+            raise ValueError("a run needs its stop_time or a horizon")
+        n_steps = None
+    else:
+        n_steps = int(round(stop_time / step))
+        if n_steps < 1 or not math.isclose(n_steps * step, stop_time, rel_tol=1e-9, abs_tol=1e-12):
+            raise ValueError(f"stop_time {stop_time!r} must be a positive multiple of step {step!r}")
     step_ns = _to_ns(step, "step")
     # The execution is created here and destroyed before returning (the
     # step-0 Boolean CSV is only flushed then), so no one else may hold it.
@@ -284,16 +297,23 @@ def _run(
         execution.add_observer(file_obs)
 
     dtype_of = {_REAL: float, _INT: np.int64, _BOOL: bool}
-    out = {"time": np.arange(n_steps + 1) * step}
+    out, capacity = {}, (_FIRST_CAPACITY if n_steps is None else n_steps) + 1
     for (comp, vtype), items in groups.items():
         for qualified, _ in items:
-            out[qualified] = np.zeros(n_steps + 1, dtype=dtype_of[vtype])
+            out[qualified] = np.zeros(capacity, dtype=dtype_of[vtype])
     readers = {_REAL: last.last_real_values, _INT: last.last_integer_values,
                _BOOL: last.last_boolean_values}
 
+    def last_value(qualified: str):
+        comp, var = _split(qualified)
+        ref, vtype = slaves[comp].ref(var)
+        return readers[vtype](slaves[comp].index, [ref])[0]
+
     try:
-        ev = 0
-        for k in range(n_steps):
+        ev, k = 0, 0
+        while n_steps is None or k < n_steps:
+            if n_steps is None and k >= MAX_STEPS:
+                raise LibcosimError(f"no end of the run (horizon) within {MAX_STEPS} steps")
             while ev < len(pending) and pending[ev][0] <= k:
                 _, comp, var, value = pending[ev]
                 _override(manipulator, slaves[comp], var, value)
@@ -313,10 +333,17 @@ def _run(
                         if not steps or steps[0] != 0:
                             raise LibcosimError(f"no initial sample for {qualified}")
                         out[qualified][0] = values[0]
+            if k + 1 == capacity:                # no horizon yet: twice the room
+                out, capacity = {q: np.concatenate((a, np.zeros_like(a))) for q, a in out.items()}, 2 * capacity
             for (comp, vtype), items in groups.items():
                 values = readers[vtype](slaves[comp].index, [ref for _, ref in items])
-                for (qualified, _), value in zip(items, values):
-                    out[qualified][k + 1] = value
+                for (qualified, _), v in zip(items, values):
+                    out[qualified][k + 1] = v
+            k += 1
+            if n_steps is None and (n := horizon(k, last_value)) is not None:
+                n_steps = max(n, k)
+        out = {q: a[:n_steps + 1] for q, a in out.items()}
+        out["time"] = np.arange(n_steps + 1) * step
         final_ns = execution.status().current_time
         if final_ns != n_steps * step_ns:
             raise LibcosimError(f"execution time {final_ns} ns != {n_steps * step_ns} ns")
@@ -362,7 +389,7 @@ def run_fmus_libcosim(
 def run_ssp_libcosim(
     ssp_path: os.PathLike | str,
     step: float = 1e-3,
-    stop_time: float = 10.0,
+    stop_time: Optional[float] = 10.0,
     initial_values: Optional[Mapping[str, object]] = None,
     e_stop_time: Optional[float] = None,
     *,
@@ -370,6 +397,7 @@ def run_ssp_libcosim(
     events: Sequence[Tuple[float, str, object]] = (),
     record: Optional[Iterable[str]] = None,
     log_level: str = "warning",
+    horizon: Optional[Horizon] = None,
 ) -> Dict[str, np.ndarray]:
     """Simulate an SSP with libcosim's fixed-step master.
 
@@ -380,6 +408,7 @@ def run_ssp_libcosim(
     step, stop_time:
         Communication step and stop time in seconds (``stop_time`` must be a
         multiple of ``step``; both are converted to integer nanoseconds).
+        ``None``: ``horizon`` decides the end as the run goes.
     initial_values:
         ``{"plant.v0": 0.27, "planner.a_max": 0.9, ...}`` applied before
         initialisation (override the SSD parameter bindings).  Types follow the
@@ -394,6 +423,10 @@ def run_ssp_libcosim(
         Variables to record (default: all outputs of all components).
     log_level:
         libcosim console log level (trace/debug/info/warning/error/fatal).
+    horizon:
+        Without ``stop_time``: called after every step with the point k
+        and a reader of the last values (``"comp.var"`` -> value); returns
+        the last point n once it knows it, else None.
 
     Returns
     -------
@@ -414,7 +447,25 @@ def run_ssp_libcosim(
         return CosimExecution.from_ssp_file(str(ssp_path), step_size=_to_ns(step, "step"))
 
     return _run(make, step, stop_time, initial_values=initial_values, events=all_events,
-                record=record)
+                record=record, horizon=horizon)
+
+
+def planner_horizon(scenario: Scenario, latency_steps: int) -> Horizon:
+    """The default horizon read from the planner FMU as the run goes, as our master does: from the
+    first point where the planner's outputs show the e-stop (``latency_steps`` after k_e) on, at the
+    first point where its ``stop_time`` output is published (> 0) or ``braking`` is false, the end is
+    e-stop + stop_time + 1 s, in whole steps (:meth:`Scenario.n_steps`). The planner counts stop_time
+    from the e-stop it latched, so a plan that starts a step late has a stop_time a step longer."""
+    first = scenario.estop_index + latency_steps
+
+    def end(k: int, value) -> Optional[int]:
+        if k < first:
+            return None
+        stop_time = float(value("planner.stop_time"))
+        if stop_time > 0.0 or not value("planner.braking"):
+            return max(scenario.n_steps(predicted=stop_time), k)
+        return None
+    return end
 
 
 # ----------------------------------------------------------------- the engine
@@ -424,7 +475,8 @@ class LibcosimEngine:
     master: it reads ``a_cmd`` right after the step that ends at t_e, before the e-stop input is set,
     so over [t_e, t_e + h) the plant still gets the pre-e-stop command and the planner's plan starts at
     t_e + h (``estop="input"``, the default; the default horizon is one step longer). With
-    ``estop="parameter"`` the planner's ``e_stop_time`` parameter schedules the e-stop instead."""
+    ``estop="parameter"`` the planner's ``e_stop_time`` parameter schedules the e-stop instead.
+    Without ``sim_end`` the run ends where the planner's outputs say (:func:`planner_horizon`)."""
 
     name = "libcosim"
     estop_modes = ("input", "parameter")
@@ -434,11 +486,13 @@ class LibcosimEngine:
         t0 = time.perf_counter()
         ssp = packed_ssp(build_dir)
         scheduled = estop == "parameter"
-        n = horizon_steps(scenario, build_dir, parameters, latency_steps=0 if scheduled else 1)
+        bounded = scenario.sim_end is not None
         try:
-            cols = run_ssp_libcosim(ssp, step=scenario.step, stop_time=n * scenario.step,
+            cols = run_ssp_libcosim(ssp, step=scenario.step,
+                                    stop_time=scenario.n_steps() * scenario.step if bounded else None,
                                     initial_values=qualified_values(scenario, scheduled, parameters),
-                                    e_stop_time=None if scheduled else scenario.estop_time, record=RECORDED)
+                                    e_stop_time=None if scheduled else scenario.estop_time, record=RECORDED,
+                                    horizon=None if bounded else planner_horizon(scenario, 0 if scheduled else 1))
         except LibcosimError as exc:
             raise CosimError(f"libcosim: {exc}") from exc
         return from_columns(scenario, "libcosim", estop, cols, t0)

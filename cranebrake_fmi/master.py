@@ -1,57 +1,46 @@
-"""Our co-simulation master: one Gauss-Seidel loop (:class:`GaussSeidel`) for the planner + plant pair,
-and :class:`CosimSession`, which runs a :class:`~cranebrake_fmi.scenario.Scenario` with it.
+"""Our co-simulation master: :class:`CosimSession` runs a :class:`~cranebrake_fmi.scenario.Scenario` on
+the planner and plant FMUs with the one master loop (:class:`~cranebrake_fmi.loop.MasterLoop`).
 
-The loop, at every communication point t_k (k = 0..n)::
+By default the loop is plant-first Gauss-Seidel on the scenario's fixed step: ``a_cmd`` is a
+direct-feedthrough output, so the e-stop latches at t_e and the plan starts at t_e from the state
+measured there. The same loop serves ``cranebrake cosim`` (the ``fmpy`` engine), the recording of the FMI
+cross-check files (``build_fmu.record_closed_loop``), the FMPy twin of the C host
+(``tests/chost/fmpy_master.py``) and the benchmarks; :meth:`CosimSession.start` also takes the other
+orderings, any step sequence and real-time pacing (how other hosts drive the pair).
 
-    read the plant outputs -> set the planner inputs (e_stop = k >= k_e, v, θ, θ')
-    -> read the planner's a_cmd and braking -> set the plant's a_trolley -> doStep(planner), doStep(plant)
+The horizon: with a given end (``Scenario.sim_end``, or a step sequence) the loop runs n + 1 points.
+Without one it asks the planner FMU: from the e-stop on it reads the planner's ``stop_time`` output and,
+at the first point where it is published (> 0) or the planner reports no braking (nothing to stop),
+fixes the end at e-stop + stop_time + 1 s to watch the payload settle (:meth:`Scenario.n_steps` with
+``predicted=`` that output). The host's copy of the library is not asked: the horizon is what the FMU's
+own (bundled) planner says. A master that needs its end before it starts asks
+:func:`planner_stop_time` (a short run of this master up to that point).
 
-(no step after the last point). ``a_cmd`` is a direct-feedthrough output, so the e-stop latches at t_e
-and the plan starts at t_e from the state measured there. The same loop serves ``cranebrake cosim``
-(the ``fmpy`` engine), the recording of the FMI cross-check files (``build_fmu.record_closed_loop``),
-the FMPy twin of the C host (``tests/chost/fmpy_master.py``) and the throughput benchmark; each passes
-its own :class:`Clock` (which times the FMUs are given) so their runs stay what they were, bit for bit.
-
-The horizon: with a given end (``Scenario.sim_end``) the loop runs n + 1 points. Without one it asks
-the planner FMU: from the e-stop on it reads the planner's ``stop_time`` output (0 while the plan is
-being made during the braking stage) and, at the first point where it is published (> 0) or the
-planner reports no braking (nothing to stop), fixes the end at e-stop + stop_time + 1 s to watch the
-payload settle (:meth:`Scenario.n_steps` with ``predicted=`` that output). The host's copy of the
-library is not asked: the horizon is what the FMU's own (bundled) planner says.
-
-The FMI calls are FMPy's functions (same status check: a status worse than Warning raises FMPy's
-FMICallException, which the session turns into :class:`~cranebrake_fmi.hosting.CosimError` with the
-FMU's log), made on preallocated buffers through the hosted FMU's call adapter
-(:class:`~cranebrake_fmi.hosting.Fmi2Calls`; an FMI 3.0 adapter with the same five calls fits too):
-the plant's outputs and the planner's a_cmd are read straight into the result rows, the planner's
-measurements and the plant's input are set from those rows.
+A failed FMI call (worse than Warning) becomes :class:`~cranebrake_fmi.hosting.CosimError` with the
+FMU's log.
 """
 from __future__ import annotations
 
-import math
 import time as _time
 from dataclasses import fields
-from functools import lru_cache
 from pathlib import Path
-from typing import Callable, Dict, List, Mapping, Optional
+from typing import Callable, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
 
-from .hosting import (FAILED, CosimError, HostedFmu, LogMessage, claim_logger, log_callbacks, refs,
-                      release_log, status_name)
-from .results import PLANNER_SUMMARY, PLANT_OUTPUTS, CosimResult, active_name
-from .scenario import MAX_STEPS, Scenario
+from .hosting import CosimError, HostedFmu, LogMessage, claim_logger, log_callbacks, release_log, status_name
+from .loop import MEASUREMENTS, ORDERINGS, Clock, MasterLoop, first_point
+from .results import PLANNER_SUMMARY, CosimResult, active_name
+from .scenario import Scenario
 
-__all__ = ["GaussSeidel", "Clock", "CosimSession", "initialise", "FmpyEngine", "fmu_values", "qualified_values", "first_point",
-           "planner_stop_time", "horizon_steps", "PLANNER_FMU", "PLANT_FMU", "SSP_FILE", "ESTOP_MODES",
-           "MEASUREMENTS"]
+__all__ = ["MasterLoop", "Clock", "CosimSession", "initialise", "FmpyEngine", "fmu_values", "qualified_values",
+           "first_point", "planner_stop_time", "PLANNER_FMU", "PLANT_FMU", "SSP_FILE", "ESTOP_MODES",
+           "MEASUREMENTS", "ORDERINGS"]
 
 PLANNER_FMU = "CraneBrakePlanner.fmu"
 PLANT_FMU = "CranePlant.fmu"
 SSP_FILE = "CraneBrake.ssp"
 ESTOP_MODES = ("input", "parameter")
-MEASUREMENTS = ("v_trolley", "theta", "dtheta")   # plant outputs the planner measures
-_FIRST_CAPACITY = 4096                            # points allocated before the horizon is known
 
 
 def packed_ssp(build_dir) -> Path:
@@ -60,158 +49,6 @@ def packed_ssp(build_dir) -> Path:
     if not ssp.exists():
         raise FileNotFoundError(f"{ssp} not found (build it with build_fmu.py)")
     return ssp
-
-
-class Clock:
-    """The times a master gives the FMUs: ``accumulate`` (t_{k+1} = t_k + h, as FMI 2.0 suggests) or on
-    the grid t_k = start + k·h; every step h, or (``grid_steps``) t_{k+1} - t_k."""
-
-    def __init__(self, step: float, start: float = 0.0, accumulate: bool = True, grid_steps: bool = False):
-        self.step, self.start, self.accumulate, self.grid_steps = step, start, accumulate, grid_steps
-        self.times: List[float] = [start]
-        self.steps: List[float] = []
-
-    def extend(self, n: int) -> None:
-        """Make the first n steps known."""
-        h, times, steps = self.step, self.times, self.steps
-        while len(steps) < n:
-            k = len(steps)
-            t = times[k]
-            t_next = t + h if self.accumulate else self.start + (k + 1) * h
-            times.append(t_next)
-            steps.append(t_next - t if self.grid_steps else h)
-
-
-def first_point(reached: Callable[[int], bool], guess: int = 0) -> int:
-    """The first k >= 0 with ``reached(k)`` (a predicate that stays true once true), searched near ``guess``."""
-    k = max(0, guess - 2)
-    while not reached(k):
-        k += 1
-    while k > 0 and reached(k - 1):
-        k -= 1
-    return k
-
-
-class GaussSeidel:
-    """The loop of the module docstring over two hosted FMUs (initialised, ready to step).
-
-    ``n``: the last point (None: from the planner's outputs, see the module docstring; ``horizon`` maps
-    the planner's stop_time output to n). ``estop_index``: k_e, the first point with e_stop true;
-    ``set_estop`` False leaves the planner's e_stop input alone (the e-stop is its e_stop_time
-    parameter). Rows: ``rows[k] = (a_cmd, *PLANT_OUTPUTS)`` at t_k, ``braking[k]``.
-    """
-
-    def __init__(self, planner: HostedFmu, plant: HostedFmu, clock: Clock, n: Optional[int] = None,
-                 estop_index: int = 0, set_estop: bool = True,
-                 horizon: Optional[Callable[[float], int]] = None):
-        from fmpy.fmi1 import FMICallException
-
-        if n is None and horizon is None:
-            raise ValueError("the loop needs either its last point n or a horizon from the planner's stop_time")
-        self._exc_type = FMICallException
-        self.planner, self.plant, self.clock = planner, plant, clock
-        self.n, self.k, self.k_e, self.set_estop, self._horizon = n, 0, estop_index, set_estop, horizon
-        self.failed: Optional[HostedFmu] = None        # the FMU whose call failed
-        self._calls = (planner.calls(), plant.calls())  # bound to the instances as they are now
-        self.rows = np.zeros((0, 1 + len(PLANT_OUTPUTS)))
-        self.braking = np.zeros(0, dtype=self._calls[0].BOOLEAN)
-        self._reserve(n if n is not None else estop_index + _FIRST_CAPACITY)
-        self._y = refs([plant.vr(v) for v in PLANT_OUTPUTS])
-        self._u = refs([planner.vr(v) for v in MEASUREMENTS])
-        self._e, self._a, self._b = (refs([planner.vr(v)]) for v in ("e_stop", "a_cmd", "braking"))
-        self._stop = refs([planner.vr("stop_time")]) if n is None else None
-        self._at = refs([plant.vr("a_trolley")])
-        self._on = np.ones(1, dtype=self.braking.dtype)
-        self._off = np.zeros(1, dtype=self.braking.dtype)
-        self._stop_time = np.zeros(1)
-
-    @property
-    def done(self) -> bool:
-        return self.n is not None and self.k > self.n
-
-    def _reserve(self, last: int) -> None:
-        """Room for the points 0..last (the buffers are the FMUs' targets: re-read their addresses)."""
-        if last + 1 > len(self.rows):
-            rows = np.zeros((last + 1, self.rows.shape[1]))
-            braking = np.zeros(last + 1, dtype=self.braking.dtype)
-            rows[:len(self.rows)], braking[:len(self.braking)] = self.rows, self.braking
-            self.rows, self.braking = rows, braking
-        self.clock.extend(last + 1)
-
-    def _failed_call(self, fmu: HostedFmu, function: str, status: int):
-        """A call returned worse than Warning: FMPy's exception (``self.failed`` names the FMU)."""
-        self.failed = fmu
-        raise self._exc_type(function, status)
-
-    def advance(self, points: Optional[int] = None) -> bool:
-        """Do up to ``points`` communication points (all remaining if None); returns :attr:`done`."""
-        last = math.inf if points is None else self.k + points - 1
-        while not self.done and self.k <= last:
-            self._run(last)
-        return self.done
-
-    def _run(self, last) -> None:
-        planner, plant = self.planner, self.plant
-        cp, ct = self._calls
-        n = self.n
-        end = min(last, len(self.rows) - 1 if n is None else n)
-        rows, braking = self.rows, self.braking
-        row0, stride = rows.ctypes.data, rows.strides[0]          # &rows[k, 0] = row0 + k * stride
-        b0, bstride = braking.ctypes.data, braking.strides[0]
-        y_vr, u_vr, vr_e, vr_a, vr_b, vr_at = self._y, self._u, self._e, self._a, self._b, self._at
-        on, off = self._on.ctypes.data, self._off.ctypes.data
-        k_e, set_estop = self.k_e, self.set_estop
-        watch = n is None
-        stop_vr, stop_at = self._stop, self._stop_time.ctypes.data
-        pl_set_bool, pl_set_real, pl_get_real, pl_get_bool, pl_step = \
-            cp.set_boolean, cp.set_real, cp.get_real, cp.get_boolean, cp.do_step
-        pt_get_real, pt_set_real, pt_step = ct.get_real, ct.set_real, ct.do_step
-        times, steps = self.clock.times, self.clock.steps
-        k = self.k
-        try:
-            while k <= end:
-                row = row0 + k * stride
-                # plant outputs -> rows[k, 1:7]
-                if (st := pt_get_real(y_vr, 6, row + 8)) > FAILED:
-                    self._failed_call(plant, ct.NAMES["get_real"], st)
-                if set_estop and (st := pl_set_bool(vr_e, 1, on if k >= k_e else off)) > FAILED:
-                    self._failed_call(planner, cp.NAMES["set_boolean"], st)
-                # v_trolley, theta, dtheta = rows[k, 2:5] -> planner
-                if (st := pl_set_real(u_vr, 3, row + 16)) > FAILED:
-                    self._failed_call(planner, cp.NAMES["set_real"], st)
-                # a_cmd -> rows[k, 0]; braking -> braking[k]
-                if (st := pl_get_real(vr_a, 1, row)) > FAILED:
-                    self._failed_call(planner, cp.NAMES["get_real"], st)
-                if (st := pl_get_bool(vr_b, 1, b0 + k * bstride)) > FAILED:
-                    self._failed_call(planner, cp.NAMES["get_boolean"], st)
-                if watch and k >= k_e:
-                    if (st := pl_get_real(stop_vr, 1, stop_at)) > FAILED:
-                        self._failed_call(planner, cp.NAMES["get_real"], st)
-                    if self._stop_time[0] > 0.0 or not braking[k]:
-                        n = self.n = max(self._horizon(float(self._stop_time[0])), k)
-                        end = min(end, n)
-                        watch = False
-                if n is None or k < n:
-                    if (st := pt_set_real(vr_at, 1, row)) > FAILED:       # a_trolley = rows[k, 0]
-                        self._failed_call(plant, ct.NAMES["set_real"], st)
-                    t, h = times[k], steps[k]
-                    if (st := pl_step(t, h)) > FAILED:
-                        self._failed_call(planner, cp.NAMES["do_step"], st)
-                    if (st := pt_step(t, h)) > FAILED:
-                        self._failed_call(plant, ct.NAMES["do_step"], st)
-                k += 1
-        finally:
-            self.k = k
-        if self.n is not None:
-            self._reserve(self.n)                          # the horizon may lie beyond the first buffers
-        elif k >= len(self.rows):                          # no horizon yet: twice the room
-            if k > MAX_STEPS:
-                raise CosimError(f"the planner published no stop_time within {MAX_STEPS} steps (no horizon)")
-            self._reserve(min(2 * len(self.rows) - 1, MAX_STEPS))
-
-    def series(self):
-        """(rows, braking) of the points done (views)."""
-        return self.rows[:self.k], self.braking[:self.k] != 0
 
 
 def initialise(fmus, values: Mapping[str, Mapping[str, object]], start: float = 0.0,
@@ -255,7 +92,8 @@ class _Run:
     """One scenario in progress on a session's FMU instances."""
 
     def __init__(self, session: "CosimSession", scenario: Scenario, parameters: Mapping[str, object],
-                 estop: str, horizon: Optional[Callable[[float], int]] = None):
+                 estop: str, horizon: Optional[Callable[[float], int]] = None,
+                 steps: Optional[Sequence[float]] = None, **options):
         from fmpy.fmi1 import FMICallException
 
         self._exc_type = FMICallException
@@ -264,17 +102,29 @@ class _Run:
         self._log_start = len(session.messages)
         self._t0 = _time.perf_counter()
         h = scenario.step
-        n = scenario.n_steps() if scenario.sim_end is not None else None
+        if steps is None:
+            clock, self._grid = Clock(h), None
+            n = scenario.n_steps() if scenario.sim_end is not None else None
+            stop = None if n is None else n * h
+        else:
+            clock = Clock.of_steps(steps)
+            self._grid = np.array(clock.times)
+            n, stop = len(clock.steps), clock.times[-1]
         values = fmu_values(scenario, estop == "parameter", parameters)
         self._fmu = None
         try:
-            initialise((session.planner, session.plant), values, 0.0, None if n is None else n * h,
+            initialise((session.planner, session.plant), values, 0.0, stop,
                        track=lambda fmu: setattr(self, "_fmu", fmu))
         except FMICallException as exc:
             self._fail(exc, "initialisation")
-        k_e = first_point(lambda k: k * h >= scenario.estop_time - 1e-9 * h, scenario.estop_index)
-        self.loop = GaussSeidel(session.planner, session.plant, Clock(h), n, k_e, set_estop=estop == "input",
-                                horizon=horizon or (lambda stop_time: scenario.n_steps(predicted=stop_time)))
+        if steps is None:
+            k_e = first_point(lambda k: k * h >= scenario.estop_time - 1e-9 * h, scenario.estop_index)
+        else:
+            latched = self._grid >= scenario.estop_time - 1e-9 * min(clock.steps)
+            k_e = int(np.argmax(latched)) if latched.any() else n + 1
+        self.loop = MasterLoop(session.planner, session.plant, clock, n, k_e, set_estop=estop == "input",
+                               horizon=horizon or (lambda stop_time: scenario.n_steps(predicted=stop_time)),
+                               **options)
 
     @property
     def n(self) -> Optional[int]:
@@ -315,7 +165,9 @@ class _Run:
             return self.loop.advance(steps)
         except self._exc_type as exc:
             self._fmu = self.loop.failed
-            self._fail(exc, f"the communication point t = {self.loop.k * self.scenario.step:.6g} s")
+            k = self.loop.k
+            t = k * self.scenario.step if self._grid is None else self._grid[k]
+            self._fail(exc, f"the communication point t = {t:.6g} s")
 
     def result(self) -> CosimResult:
         """Finish the run (fmi2Terminate) and return its result."""
@@ -335,9 +187,10 @@ class _Run:
             self._fail(exc, "termination")
         self.finished = True
         rows, braking = self.loop.series()
-        t = np.arange(self.n + 1) * self.scenario.step
+        t = np.arange(self.n + 1) * self.scenario.step if self._grid is None else self._grid[:self.n + 1].copy()
+        custom = self._grid is not None or self.loop.order != ORDERINGS[0]   # driven as another host would
         return CosimResult(
-            self.scenario, "fmpy", self.estop, t, rows[:, 0].copy(), *(rows[:, i].copy() for i in range(1, 7)),
+            self.scenario, f"fmpy-{self.loop.order}" if custom else "fmpy", self.estop, t, rows[:, 0].copy(), *(rows[:, i].copy() for i in range(1, 7)),
             braking=braking.copy(), e_stop=np.arange(self.n + 1) >= self.loop.k_e, plan_feasible=feasible,
             predicted_stop_time=stop_time, planner_safety_limit=limit, planner_residual_swing=residual,
             shaper_active=active_name(code, n_active, fallback, self.scenario), fallback=fallback,
@@ -362,7 +215,6 @@ class CosimSession:
     """
 
     engine = "fmpy"
-    built = None            # the planner FMU's mtime, for the horizon probe's sessions
 
     def __init__(self, build_dir="build"):
         self._closed = True
@@ -394,31 +246,42 @@ class CosimSession:
         return self._fmus["plant"]
 
     def start(self, scenario: Scenario, parameters: Optional[Mapping[str, object]] = None,
-              estop: str = "input") -> _Run:
+              estop: str = "input", *, order: str = "plant-first", steps: Optional[Sequence[float]] = None,
+              until_rest: bool = False, pace: bool = False, step_times: Optional[list] = None) -> _Run:
         """Initialise both FMUs for ``scenario`` and return the run, to be :meth:`_Run.advance`-d.
 
         ``parameters`` ({"plant.damping": 0.1, ...}) override FMU variables after the scenario's.
         ``estop``: ``"input"`` sets the planner's e_stop input at t_k >= estop_time; ``"parameter"``
         schedules it with the planner's e_stop_time parameter instead (same result with this master).
+        How the host drives the pair (:mod:`~cranebrake_fmi.loop`): ``order`` (:data:`ORDERINGS`);
+        ``steps``: the step sizes (the run ends after them; the scenario's step and horizon are not
+        used, the e-stop latches at the first point t_k >= estop_time); ``until_rest``: end at the first
+        point after the e-stop where the planner reports braking false again; ``pace``: each point
+        starts at its wall-clock tick; ``step_times`` gets, per point, (wall time of its FMI calls,
+        their end minus the point's tick) in s.
         """
         if self._closed:
             raise RuntimeError("session is closed")
         if estop not in ESTOP_MODES:
             raise ValueError(f"estop must be one of {', '.join(ESTOP_MODES)}, got {estop!r}")
-        return self._begin(scenario, parameters or {}, estop)
+        if order not in ORDERINGS:
+            raise ValueError(f"order must be one of {', '.join(ORDERINGS)}, got {order!r}")
+        return self._begin(scenario, parameters or {}, estop, steps=steps, order=order, until_rest=until_rest,
+                           pace=pace, step_times=step_times)
 
-    def _begin(self, scenario, parameters, estop, horizon=None) -> _Run:
+    def _begin(self, scenario, parameters, estop, horizon=None, **options) -> _Run:
         if self._active is not None and not self._active.finished:
             self._active.abort()
         claim_logger()
-        run = _Run(self, scenario, parameters, estop, horizon)
+        run = _Run(self, scenario, parameters, estop, horizon, **options)
         self._active = run
         return run
 
     def run(self, scenario: Scenario, parameters: Optional[Mapping[str, object]] = None,
-            estop: Optional[str] = None) -> CosimResult:
-        """Run ``scenario`` to the end (see :meth:`start`; ``estop`` None = the engine's default)."""
-        run = self.start(scenario, parameters, estop or "input")
+            estop: Optional[str] = None, **options) -> CosimResult:
+        """Run ``scenario`` to the end (see :meth:`start` for ``options``; ``estop`` None = the
+        engine's default)."""
+        run = self.start(scenario, parameters, estop or "input", **options)
         run.advance()
         return run.result()
 
@@ -446,52 +309,25 @@ class CosimSession:
 
 
 # ------------------------------------------------------------------------------ the horizon probe
-_PROBES: Dict[str, CosimSession] = {}
-
-
-def planner_stop_time(build_dir, scenario: Scenario, parameters: Optional[Mapping[str, object]] = None) -> float:
-    """The planner FMU's stop_time output for ``scenario`` (and ``parameters``): our master runs it (on a
-    session kept per build folder) until the planner publishes it, then stops. For masters that need
-    their end before they start (the SSP engines): their plans start from the same cruise state."""
-    planner = Path(build_dir).resolve() / PLANNER_FMU
-    if not planner.exists():
-        raise FileNotFoundError(f"{planner} not found (build it with build_fmu.py)")
-    return _probed(str(planner.parent), planner.stat().st_mtime_ns, _unbounded(scenario),
-                   tuple(sorted((parameters or {}).items())))
-
-
-def _unbounded(scenario: Scenario) -> Scenario:
-    """The scenario without its sim_end (dataclasses.replace would read the deprecated stop_time)."""
-    return Scenario(**{**{f.name: getattr(scenario, f.name) for f in fields(scenario)}, "sim_end": None})
-
-
-@lru_cache(maxsize=256)
-def _probed(folder: str, built: int, scenario: Scenario, parameters) -> float:
-    session = _PROBES.get(folder)
-    if session is None or session.built != built:
-        if session is not None:
-            session.close()
-        session = _PROBES[folder] = CosimSession(folder)
-        session.built = built
+def planner_stop_time(source, scenario: Scenario, parameters: Optional[Mapping[str, object]] = None) -> float:
+    """The planner FMU's stop_time output for ``scenario`` (and ``parameters``): our master runs it until
+    the planner publishes it, then stops. ``source``: an open :class:`CosimSession`, or a build folder
+    (a session opened for this and closed). For masters that need their end before they start: their
+    plans start from the same cruise state."""
+    if not isinstance(source, CosimSession):
+        with CosimSession(source) as session:
+            return planner_stop_time(session, scenario, parameters)
     published: List[float] = []
 
     def horizon(stop_time: float) -> int:
         published.append(stop_time)
         return 0                                   # the run ends at this point
 
-    run = session._begin(scenario, dict(parameters), "input", horizon)
+    unbounded = Scenario(**{**{f.name: getattr(scenario, f.name) for f in fields(scenario)}, "sim_end": None})
+    run = source._begin(unbounded, dict(parameters or {}), "input", horizon)
     run.advance()
     run.abort()
     return published[0]
-
-
-def horizon_steps(scenario: Scenario, build_dir, parameters=None, latency_steps: int = 0) -> int:
-    """Communication steps of a run whose master needs its end before it starts: ``sim_end``, else the
-    default horizon from the planner FMU's stop_time (:func:`planner_stop_time`), ``latency_steps``
-    later when the master's plan starts that many steps after the e-stop."""
-    if scenario.sim_end is not None:
-        return scenario.n_steps()
-    return scenario.n_steps(latency_steps, predicted=planner_stop_time(build_dir, scenario, parameters))
 
 
 class FmpyEngine:

@@ -1,4 +1,4 @@
-"""Our master's loop (`cranebrake_fmi.master.GaussSeidel`) drives FMI 2.0 and FMI 3.0 slaves alike.
+"""Our master's loop (`cranebrake_fmi.loop.MasterLoop`) drives FMI 2.0 and FMI 3.0 slaves alike.
 
 The benchmark's trivial controller + plant (pythonfmu, FMI 2.0: benchmarks/trivial_fmus/) and their FMI 3.0
 twins (pythonfmu3: tests/fmi3_trivial/, the same variables and arithmetic) are run by the same loop, once
@@ -16,7 +16,7 @@ from pythonfmu import FmuBuilder as Fmi2Builder  # noqa: E402
 from pythonfmu3 import FmuBuilder as Fmi3Builder  # noqa: E402
 
 from cranebrake_fmi.hosting import Fmi2Calls, Fmi3Calls, HostedFmu  # noqa: E402
-from cranebrake_fmi.master import Clock, GaussSeidel, first_point, initialise  # noqa: E402
+from cranebrake_fmi.master import Clock, MasterLoop, first_point, initialise  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 H, N, ESTOP = 1e-3, 1000, 0.5
@@ -37,7 +37,7 @@ def run(controller: Path, plant_fmu: Path):
     try:
         plant, planner = fmus
         initialise(fmus, {"plant": {"v0": 0.3}}, 0.0, N * H)
-        loop = GaussSeidel(planner, plant, Clock(H), N, first_point(lambda k: k * H >= ESTOP))
+        loop = MasterLoop(planner, plant, Clock(H), N, first_point(lambda k: k * H >= ESTOP))
         loop.advance()
         rows, braking = loop.series()
         kinds = {type(fmu.calls()) for fmu in fmus}

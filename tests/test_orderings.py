@@ -1,5 +1,5 @@
 """The same stop under every master: 3 orderings x 4 step patterns x 3 e-stop times, on the built FMUs
-through FMPy's low-level API (`cranebrake_fmi.orderings.run_ordered` on a `CosimSession`).
+through our one master loop (`CosimSession.run` with `order=` and `steps=`).
 
 Default rig (L 0.5 m, v 0.27 m/s, a_max 0.9 m/s²), steps N = 4, linear plant (the plant FMU is the
 exact zero-order-hold solution, independent of the planner's closed form). Patterns: 1 ms, 10 ms,
@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from cranebrake_fmi.cosim import CosimSession, Scenario, predicted_stop_time
-from cranebrake_fmi.orderings import ORDERINGS, run_ordered, step_pattern, swing_at_braking_end
+from cranebrake_fmi.orderings import ORDERINGS, step_pattern, swing_at_braking_end
 
 PATTERNS = {"1ms": ("fixed", 1e-3), "10ms": ("fixed", 1e-2), "random": ("random", 1e-3),
             "1ms-then-2ms": ("switch", 1e-3)}
@@ -44,7 +44,7 @@ def scenario_and_steps(pattern_id: str, when: str):
 @pytest.mark.parametrize("pattern,when,ordering", CASES, ids=["-".join(c) for c in CASES])
 def test_the_same_stop_under_every_master(session, pattern, when, ordering):
     scenario, steps = scenario_and_steps(pattern, when)
-    r = run_ordered(session, scenario, ordering, steps)
+    r = session.run(scenario, order=ordering, steps=steps)
     m = r.metrics()
     assert (m["shaper_active"], m["fallback"], m["plan_feasible"]) == ("proposed-steps-4", False, True)
     assert not r.braking[-1] and m["peak_acceleration"] <= scenario.accel

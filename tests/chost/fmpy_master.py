@@ -4,7 +4,7 @@
 
 Loads both FMUs with FMPy's ``FMU2Slave`` (in this Python process, so libpython is already there), sets
 plant L = 0.5, v0 = 0.27 and planner L = 0.5, a_max = 0.9 before initialization mode, and runs our
-master (``cranebrake_fmi.master.GaussSeidel``) with chost's clock: at every communication point
+master (``cranebrake_fmi.loop.MasterLoop``) with chost's clock: at every communication point
 t_k = k*h (k = 0..N): get plant outputs -> set planner inputs (e_stop = t_k >= t_estop, v_trolley,
 theta, dtheta; a_ref keeps its start value 0) -> get a_cmd, braking -> set plant a_trolley ->
 doStep(planner, t_k, h), doStep(plant, t_k, h) (k < N).
@@ -20,7 +20,7 @@ import sys
 import numpy as np
 
 from cranebrake_fmi.hosting import HostedFmu
-from cranebrake_fmi.master import Clock, GaussSeidel, first_point, initialise
+from cranebrake_fmi.master import Clock, MasterLoop, first_point, initialise
 
 COLUMNS = ("t", "a_cmd", "x_trolley", "v_trolley", "theta", "dtheta", "x_payload", "braking")
 PARAMETERS = {"plant": {"L": 0.5, "v0": 0.27}, "planner": {"L": 0.5, "a_max": 0.9}}
@@ -35,7 +35,7 @@ def run(plant_fmu: str, planner_fmu: str, t_stop: float = 4.0, h: float = 1e-3, 
         plant, planner = fmus
         initialise(fmus, PARAMETERS, 0.0, t_stop)
         n = round(t_stop / h)
-        loop = GaussSeidel(planner, plant, Clock(h, accumulate=False), n, first_point(lambda k: k * h >= t_estop))
+        loop = MasterLoop(planner, plant, Clock(h, accumulate=False), n, first_point(lambda k: k * h >= t_estop))
         loop.advance()
         out, braking = loop.series()
         t = np.arange(n + 1) * h
