@@ -14,8 +14,9 @@ At every communication point t_k (k = 0..n; no step after the last point), by ``
 
 The end: a given last point n; or (``n`` None) from the planner: from the e-stop on the loop reads the
 planner's ``stop_time`` output (0 while the plan is being made during the braking stage) and, at the
-first point where it is published (> 0) or the planner reports no braking, fixes n with ``horizon``
-(stop_time -> n); or (``until_rest``) the first point after the e-stop where braking turns false.
+first point where it is published (> 0) or, after the e-stop point, the planner reports no braking
+(nothing to stop; at t = 0 the planner shows braking only from the next point on), fixes n with
+``horizon`` (stop_time -> n); or (``until_rest``) the first point after the e-stop where braking turns false.
 
 The FMI calls go through the hosted FMU's call adapter (:class:`~cranebrake_fmi.hosting.Fmi2Calls`, or
 the FMI 3.0 one) on preallocated buffers: the plant's outputs and the planner's a_cmd are read straight
@@ -212,7 +213,7 @@ class MasterLoop:
                     else:
                         if (st := pl_get_real(stop_vr, 1, stop_at)) > FAILED:
                             self._failed_call(planner, cp.NAMES["get_real"], st)
-                        if self._stop_time[0] > 0.0 or not braking[k]:
+                        if self._stop_time[0] > 0.0 or (k > k_e and not braking[k]):
                             n = self.n = max(self._horizon(float(self._stop_time[0])), k)
                             end, watch = min(end, n), False
                 if n is None or k < n:

@@ -10,8 +10,8 @@ orderings, any step sequence and real-time pacing (how other hosts drive the pai
 
 The horizon: with a given end (``Scenario.sim_end``, or a step sequence) the loop runs n + 1 points.
 Without one it asks the planner FMU: from the e-stop on it reads the planner's ``stop_time`` output and,
-at the first point where it is published (> 0) or the planner reports no braking (nothing to stop),
-fixes the end at e-stop + stop_time + 1 s to watch the payload settle (:meth:`Scenario.n_steps` with
+at the first point where it is published (> 0) or, after the e-stop point, the planner reports no
+braking (nothing to stop), fixes the end at e-stop + stop_time + 1 s to watch the payload settle (:meth:`Scenario.n_steps` with
 ``predicted=`` that output). The host's copy of the library is not asked: the horizon is what the FMU's
 own (bundled) planner says. A master that needs its end before it starts asks
 :func:`planner_stop_time` (a short run of this master up to that point).

@@ -1,19 +1,24 @@
 """The default horizon comes from the planner FMU's own stop_time output, not from the host's library.
 
-Our master reads the output as the run goes and ends at e-stop + stop_time + 1 s; the SSP engines get it
-from a short run of our master (`master.planner_stop_time`). The host library's prediction
+Our master and libcosim read the output as the run goes and end at e-stop + stop_time + 1 s; FMPy's
+simulate_ssp, which needs its end up front, gets it from a short run of our master
+(`master.planner_stop_time`, on a session opened for it and closed). The host library's prediction
 (`Scenario.n_steps()` / `predicted_stop_time`, the same controller on the same cruise state) is the
 independent check here: the horizons agree, and the masters run with that prediction made unusable.
 """
 from __future__ import annotations
+
+import gc
 
 import numpy as np
 import pytest
 
 pytest.importorskip("fmpy")
 
+import cranebrake_fmi.fmpy_engine as fmpy_engine  # noqa: E402
+import cranebrake_fmi.master as master  # noqa: E402
 import cranebrake_fmi.scenario as scenario_module  # noqa: E402
-from cranebrake_fmi.cosim import CosimSession, Scenario, run_cosim  # noqa: E402
+from cranebrake_fmi.cosim import SETTLE_TIME, CosimSession, Scenario, open_session, run_cosim  # noqa: E402
 from cranebrake_fmi.master import planner_stop_time  # noqa: E402
 
 CASES = [dict(), dict(shaper="poly", inputs=5), dict(shaper="time-optimal"), dict(speed=-0.3, vmax=0.25),
@@ -73,3 +78,42 @@ def test_the_horizon_follows_the_fmus_values_not_the_scenarios(session):
 def test_planner_stop_time_is_the_fmus_output(session, fmu_build):
     s = Scenario(shaper="time-optimal", speed=0.4)
     assert planner_stop_time(fmu_build, s) == session.run(s).predicted_stop_time
+
+
+def test_an_estop_at_t0_runs_to_rest_and_one_second_beyond(session, fmu_build):
+    """At t = 0 the planner shows braking only from the next point on (it plans from t + h): the horizon
+    waits for its stop_time instead of taking that first point's braking false for "nothing to stop"."""
+    s = Scenario(estop_time=0.0)
+    for result in (session.run(s), run_cosim(s, engine="libcosim", build_dir=fmu_build)):
+        m = result.metrics()
+        assert m["stop_time"] == pytest.approx(result.predicted_stop_time, abs=1e-9), result.engine
+        assert result.t[-1] >= m["stop_time"] + SETTLE_TIME - 1e-9, result.engine
+
+
+def test_libcosim_runs_no_probe(fmu_build, monkeypatch):
+    s = Scenario(shaper="poly", inputs=5, speed=0.35)
+
+    def refuse(*_):
+        raise AssertionError("libcosim asked our master for the horizon")
+    monkeypatch.setattr(master, "planner_stop_time", refuse)
+    monkeypatch.setattr(fmpy_engine, "planner_stop_time", refuse)
+    assert len(run_cosim(s, engine="libcosim", build_dir=fmu_build).t) == s.n_steps() + 2             # a step late
+    assert len(run_cosim(s, engine="libcosim", build_dir=fmu_build, estop="parameter").t) == s.n_steps() + 1
+
+
+def open_sessions() -> int:
+    gc.collect()
+    return sum(isinstance(o, master.CosimSession) and not o._closed for o in gc.get_objects())
+
+
+def test_the_fmpy_ssp_probe_leaves_no_session_open(fmu_build):
+    """A one-shot run closes the session its probe opened; the engine's session keeps one until closed."""
+    before = open_sessions()
+    one_shot = run_cosim(Scenario(speed=0.2), engine="fmpy-ssp", build_dir=fmu_build)
+    assert open_sessions() == before
+    with open_session(fmu_build, engine="fmpy-ssp") as ssp:
+        runs = [ssp.run(Scenario(speed=v)) for v in (0.2, 0.3)]
+        assert open_sessions() == before + 1
+    assert open_sessions() == before
+    assert np.array_equal(runs[0].x_payload, one_shot.x_payload)
+    assert [len(r.t) for r in runs] == [Scenario(speed=v).n_steps() for v in (0.2, 0.3)]   # no t = 0 row
