@@ -35,7 +35,8 @@ running our FMUs):
 
 * ``cosim_file_observer_create_from_cfg`` (LogConfig.xml, CSV per slave)
   exists in libcosimc but its libcosimpy wrapper is commented out; it is
-  wrapped here with ctypes.  The CSV is only flushed when the execution is
+  wrapped with ctypes in :mod:`~cranebrake_fmi.libcosim_access` (with the
+  access by variable name).  The CSV is only flushed when the execution is
   destroyed.
 
 This module therefore steps one communication step at a time and reads all
@@ -50,16 +51,13 @@ themselves (:func:`run_ssp_libcosim`, :func:`run_fmus_libcosim`).
 """
 from __future__ import annotations
 
-import csv
 import gc
 import math
 import os
 import tempfile
 import time
-from ctypes import POINTER, c_char_p
 from pathlib import Path
 from typing import Callable, Dict, Iterable, Mapping, Optional, Sequence, Tuple
-from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
@@ -68,9 +66,11 @@ from libcosimpy.CosimExecution import CosimExecution
 from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
 from libcosimpy.CosimManipulator import CosimManipulator
 from libcosimpy.CosimObserver import CosimObserver
-from libcosimpy.CosimSlave import CosimLocalSlave
-from libcosimpy._internal import get_last_error_message, libcosimc, wrap_function
+from libcosimpy._internal import get_last_error_message
 
+from .libcosim_access import (BOOL, INT, REAL, LibcosimError, build_execution_from_fmus, file_observer_from_cfg,
+                              override, read_step0_booleans, set_initial, slaves_of, split, to_ns,
+                              write_log_config)
 from .hosting import CosimError
 from .master import SSP_FILE, qualified_values, packed_ssp
 from .results import RECORDED, CosimResult, from_columns
@@ -83,145 +83,8 @@ __all__ = ["run_ssp_libcosim", "run_fmus_libcosim", "build_execution_from_fmus",
 Horizon = Callable[[int, Callable[[str], object]], Optional[int]]
 _FIRST_CAPACITY = 4096  # points allocated before the horizon is known
 
-_NS = 1e9  # libcosim time unit: ns
-
-_REAL, _INT, _BOOL = CosimVariableType.REAL, CosimVariableType.INTEGER, CosimVariableType.BOOLEAN
-
-
-class LibcosimError(RuntimeError):
-    pass
-
-
-def _to_ns(seconds: float, what: str) -> int:
-    if not math.isfinite(seconds):
-        raise ValueError(f"{what} must be finite, got {seconds!r}")
-    return int(round(seconds * _NS))
-
-
 def _set_log_level(level: str) -> None:
     log_output_level(CosimLogLevel[level.upper()])
-
-
-# ------------------------------------------------------------------- execution
-class _Slave:
-    def __init__(self, execution: CosimExecution, index: int, name: str):
-        self.index = index
-        self.name = name
-        self.vars = {}
-        for v in execution.slave_variables(index):
-            self.vars[v.name.decode()] = (
-                v.reference, CosimVariableType(v.type), CosimVariableCausality(v.causality))
-
-    def ref(self, var: str) -> Tuple[int, CosimVariableType]:
-        try:
-            ref, vtype, _ = self.vars[var]
-        except KeyError:
-            raise KeyError(f"{self.name} has no variable {var!r}; "
-                           f"available: {sorted(self.vars)}") from None
-        return ref, vtype
-
-
-def _slaves(execution: CosimExecution) -> Dict[str, _Slave]:
-    return {info.name.decode(): _Slave(execution, info.index, info.name.decode())
-            for info in execution.slave_infos()}
-
-
-def _split(qualified: str) -> Tuple[str, str]:
-    if "." not in qualified:
-        raise ValueError(f"variable name must be 'component.variable', got {qualified!r}")
-    comp, var = qualified.split(".", 1)
-    return comp, var
-
-
-def _set_initial(execution, slave: _Slave, var: str, value) -> None:
-    ref, vtype = slave.ref(var)
-    if vtype is _REAL:
-        ok = execution.real_initial_value(slave.index, ref, float(value))
-    elif vtype is _INT:
-        ok = execution.integer_initial_value(slave.index, ref, int(value))
-    elif vtype is _BOOL:
-        ok = execution.boolean_initial_value(slave.index, ref, bool(value))
-    else:
-        ok = execution.string_initial_value(slave.index, ref, str(value))
-    if not ok:
-        raise LibcosimError(f"setting initial value {slave.name}.{var} = {value!r} failed: "
-                            f"{get_last_error_message()}")
-
-
-def _override(manipulator, slave: _Slave, var: str, value) -> None:
-    ref, vtype = slave.ref(var)
-    if vtype is _REAL:
-        ok = manipulator.slave_real_values(slave.index, [ref], [float(value)])
-    elif vtype is _INT:
-        ok = manipulator.slave_integer_values(slave.index, [ref], [int(value)])
-    elif vtype is _BOOL:
-        ok = manipulator.slave_boolean_values(slave.index, [ref], [bool(value)])
-    else:
-        ok = manipulator.slave_string_values(slave.index, [ref], [str(value)])
-    if not ok:
-        raise LibcosimError(f"override {slave.name}.{var} = {value!r} failed: "
-                            f"{get_last_error_message()}")
-
-
-def build_execution_from_fmus(
-    fmus: Mapping[str, os.PathLike | str],
-    step: float,
-    connections: Iterable[Tuple[str, str]] = (),
-) -> CosimExecution:
-    """Create an execution from loose FMUs (no SSP).
-
-    ``fmus`` maps instance name -> FMU path; ``connections`` are
-    ``("plant.v_trolley", "planner.v_trolley")`` (output -> input) pairs.
-    """
-    execution = CosimExecution.from_step_size(_to_ns(step, "step"))
-    for name, path in fmus.items():
-        idx = execution.add_local_slave(CosimLocalSlave(str(Path(path).resolve()), name))
-        if idx < 0:
-            raise LibcosimError(f"cannot load {path}: {get_last_error_message()}")
-    slaves = _slaves(execution)
-    connect = {_REAL: execution.connect_real_variables, _INT: execution.connect_integer_variables,
-               _BOOL: execution.connect_boolean_variables}
-    for src, dst in connections:
-        (sc, sv), (dc, dv) = _split(src), _split(dst)
-        sref, stype = slaves[sc].ref(sv)
-        dref, dtype = slaves[dc].ref(dv)
-        if stype is not dtype:
-            raise ValueError(f"type mismatch {src} ({stype.name}) -> {dst} ({dtype.name})")
-        if connect[stype](slaves[sc].index, sref, slaves[dc].index, dref) != 0:
-            raise LibcosimError(f"connect {src} -> {dst} failed: {get_last_error_message()}")
-    return execution
-
-
-def _file_observer_from_cfg(log_dir: str, cfg_path: str) -> CosimObserver:
-    create = wrap_function(lib=libcosimc(), funcname="cosim_file_observer_create_from_cfg",
-                           argtypes=[c_char_p, c_char_p], restype=POINTER(CosimObserver))
-    ptr = create(log_dir.encode(), cfg_path.encode())
-    if not ptr:
-        raise LibcosimError(f"cannot create file observer: {get_last_error_message()}")
-    return CosimObserver(CosimObserver._CosimObserver__create_key, ptr)
-
-
-def _write_log_config(path: Path, booleans: Mapping[str, Sequence[str]]) -> None:
-    lines = ['<?xml version="1.0" encoding="utf-8"?>', "<simulators>"]
-    for comp, names in booleans.items():
-        # Only step 0 (initialisation) is wanted: decimate everything else away.
-        lines.append(f"  <simulator name={quoteattr(comp)} decimationFactor=\"{2**62}\">")
-        lines += [f"    <variable name={quoteattr(n)}/>" for n in names]
-        lines.append("  </simulator>")
-    lines.append("</simulators>")
-    path.write_text("\n".join(lines) + "\n")
-
-
-def _read_step0_booleans(log_dir: Path, comp: str) -> Dict[str, bool]:
-    files = sorted(log_dir.glob(f"{comp}_*.csv"))
-    if not files:
-        return {}
-    with open(files[-1], newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    if not rows or rows[0].get("StepCount", "0").strip() != "0":
-        return {}
-    return {k.split(" [")[0].strip(): v.strip().lower() in ("1", "true")
-            for k, v in rows[0].items() if k not in ("Time", "StepCount")}
 
 
 def _run(
@@ -241,23 +104,23 @@ def _run(
         n_steps = int(round(stop_time / step))
         if n_steps < 1 or not math.isclose(n_steps * step, stop_time, rel_tol=1e-9, abs_tol=1e-12):
             raise ValueError(f"stop_time {stop_time!r} must be a positive multiple of step {step!r}")
-    step_ns = _to_ns(step, "step")
+    step_ns = to_ns(step, "step")
     # The execution is created here and destroyed before returning (the
     # step-0 Boolean CSV is only flushed then), so no one else may hold it.
     execution = make_execution()
-    slaves = _slaves(execution)
+    slaves = slaves_of(execution)
 
     for qualified, value in (initial_values or {}).items():
-        comp, var = _split(qualified)
-        _set_initial(execution, slaves[comp], var, value)
+        comp, var = split(qualified)
+        set_initial(execution, slaves[comp], var, value)
 
     # Events at t <= 0 are initial values; the rest are overrides applied
     # before the first step that starts at or after the event time.
     pending = []
     for t_ev, qualified, value in sorted(events, key=lambda e: e[0]):
-        comp, var = _split(qualified)
+        comp, var = split(qualified)
         if t_ev <= 0.0:
-            _set_initial(execution, slaves[comp], var, value)
+            set_initial(execution, slaves[comp], var, value)
         else:
             pending.append((int(math.ceil(t_ev / step - 1e-9)), comp, var, value))
     manipulator = None
@@ -272,9 +135,9 @@ def _run(
         names = list(record)
     groups: Dict[Tuple[str, CosimVariableType], list] = {}
     for qualified in names:
-        comp, var = _split(qualified)
+        comp, var = split(qualified)
         ref, vtype = slaves[comp].ref(var)
-        if vtype not in (_REAL, _INT, _BOOL):
+        if vtype not in (REAL, INT, BOOL):
             raise ValueError(f"cannot record {qualified} of type {vtype.name}")
         groups.setdefault((comp, vtype), []).append((qualified, ref))
 
@@ -285,27 +148,27 @@ def _run(
     series = CosimObserver.create_time_series(buffer_size=4)
     execution.add_observer(series)
     for (comp, vtype), items in groups.items():
-        if vtype in (_REAL, _INT):
+        if vtype in (REAL, INT):
             for _, ref in items:
                 series.start_time_series(slaves[comp].index, ref, vtype)
     booleans = {comp: [q.split(".", 1)[1] for q, _ in items]
-                for (comp, vtype), items in groups.items() if vtype is _BOOL}
+                for (comp, vtype), items in groups.items() if vtype is BOOL}
     file_obs = None
     if booleans:
-        _write_log_config(log_dir / "LogConfig.xml", booleans)
-        file_obs = _file_observer_from_cfg(str(log_dir / "logs"), str(log_dir / "LogConfig.xml"))
+        write_log_config(log_dir / "LogConfig.xml", booleans)
+        file_obs = file_observer_from_cfg(str(log_dir / "logs"), str(log_dir / "LogConfig.xml"))
         execution.add_observer(file_obs)
 
-    dtype_of = {_REAL: float, _INT: np.int64, _BOOL: bool}
+    dtype_of = {REAL: float, INT: np.int64, BOOL: bool}
     out, capacity = {}, (_FIRST_CAPACITY if n_steps is None else n_steps) + 1
     for (comp, vtype), items in groups.items():
         for qualified, _ in items:
             out[qualified] = np.zeros(capacity, dtype=dtype_of[vtype])
-    readers = {_REAL: last.last_real_values, _INT: last.last_integer_values,
-               _BOOL: last.last_boolean_values}
+    readers = {REAL: last.last_real_values, INT: last.last_integer_values,
+               BOOL: last.last_boolean_values}
 
     def last_value(qualified: str):
-        comp, var = _split(qualified)
+        comp, var = split(qualified)
         ref, vtype = slaves[comp].ref(var)
         return readers[vtype](slaves[comp].index, [ref])[0]
 
@@ -316,16 +179,16 @@ def _run(
                 raise LibcosimError(f"no end of the run (horizon) within {MAX_STEPS} steps")
             while ev < len(pending) and pending[ev][0] <= k:
                 _, comp, var, value = pending[ev]
-                _override(manipulator, slaves[comp], var, value)
+                override(manipulator, slaves[comp], var, value)
                 ev += 1
             if not execution.step(1):
                 raise LibcosimError(f"step {k} (t = {k * step:g} s) failed: "
                                     f"{get_last_error_message()}")
             if k == 0:  # initialisation (step 0) samples, Real/Integer
                 for (comp, vtype), items in groups.items():
-                    if vtype is _BOOL:
+                    if vtype is BOOL:
                         continue
-                    fetch = (series.time_series_real_samples if vtype is _REAL
+                    fetch = (series.time_series_real_samples if vtype is REAL
                              else series.time_series_integer_samples)
                     for qualified, ref in items:
                         # from_step=0, count 2: libcosimpy drops the last sample.
@@ -353,7 +216,7 @@ def _run(
         gc.collect()
         try:
             for comp, names_ in booleans.items():
-                step0 = _read_step0_booleans(log_dir / "logs", comp)
+                step0 = read_step0_booleans(log_dir / "logs", comp)
                 for name in names_:
                     if name in step0:
                         out[f"{comp}.{name}"][0] = step0[name]
@@ -444,7 +307,7 @@ def run_ssp_libcosim(
         all_events.append((float(e_stop_time), e_stop_variable, True))
 
     def make():
-        return CosimExecution.from_ssp_file(str(ssp_path), step_size=_to_ns(step, "step"))
+        return CosimExecution.from_ssp_file(str(ssp_path), step_size=to_ns(step, "step"))
 
     return _run(make, step, stop_time, initial_values=initial_values, events=all_events,
                 record=record, horizon=horizon)
