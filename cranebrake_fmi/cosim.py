@@ -30,10 +30,11 @@ gives the same trajectory one step later (velocities, angles and ``a_cmd`` shift
 additionally offset by v·h, measured stop time longer by h).
 
 Default horizon (``Scenario.sim_end=None``): e-stop time + the planner FMU's own ``stop_time`` output
-(its predicted e-stop-to-rest time, published during the braking stage; our master and libcosim read
-it as the run goes, FMPy's simulate_ssp, which needs its end up front, gets it from a short run of our
-master up to that point, :func:`cranebrake_fmi.master.planner_stop_time`) + the one step of latency when the plan starts one step
-late + 1 s to watch the payload settle, rounded up to a whole number of steps. The host's copy of the
+(its predicted e-stop-to-rest time, published during the braking stage and counted from the e-stop it
+latched, so a plan that starts one step late has it one step longer; our master and libcosim read it
+as the run goes, FMPy's simulate_ssp, which needs its end up front, gets it from a short run of our
+master up to that point, :func:`cranebrake_fmi.master.planner_stop_time`) + 1 s to watch the payload
+settle, rounded up to a whole number of steps. The host's copy of the
 library is not asked. With ``sim_end`` the run ends there, whatever the planner says.
 
 This module is the front: each job has its module -- :mod:`~cranebrake_fmi.scenario` (the experiment),

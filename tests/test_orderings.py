@@ -66,3 +66,18 @@ def test_random_steps_really_vary_and_switching_really_switches():
     k = int(np.searchsorted(grid, scenario.estop_time - 1e-12))
     assert set(steps[:k]) == {1e-3} and set(steps[k:]) == {2e-3}
     assert grid[k - 1] < scenario.estop_time < grid[k]   # between two points: latched at the next one
+
+
+def test_until_rest_ends_at_the_point_the_planner_reports_rest(session):
+    scenario, steps = scenario_and_steps("1ms", "on-grid")
+    times: list = []
+    r = session.run(scenario, steps=steps, until_rest=True, step_times=times)
+    assert r.braking[r.estop_index:-1].all() and not r.braking[-1]
+    assert len(times) == len(r.t) < len(steps) + 1
+    assert abs(r.v_trolley[-1]) <= 1e-6 and r.t[-1] - scenario.estop_time == pytest.approx(r.predicted_stop_time,
+                                                                                          abs=1.5e-3)
+
+
+def test_an_unknown_order_is_named(session):
+    with pytest.raises(ValueError, match="'gauss'"):
+        session.run(Scenario(), order="gauss")
