@@ -1,5 +1,5 @@
 """The same stop under every master: 3 orderings x 4 step patterns x 3 e-stop times, on the built FMUs
-through FMPy's low-level API (`cranebrake_fmi.orderings.run_ordered` on a `CosimSession`).
+through our one master loop (`CosimSession.run` with `order=` and `steps=`).
 
 Default rig (L 0.5 m, v 0.27 m/s, a_max 0.9 m/s²), steps N = 4, linear plant (the plant FMU is the
 exact zero-order-hold solution, independent of the planner's closed form). Patterns: 1 ms, 10 ms,
@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from cranebrake_fmi.cosim import CosimSession, Scenario, predicted_stop_time
-from cranebrake_fmi.orderings import ORDERINGS, run_ordered, step_pattern, swing_at_braking_end
+from cranebrake_fmi.orderings import ORDERINGS, step_pattern, swing_at_braking_end
 
 PATTERNS = {"1ms": ("fixed", 1e-3), "10ms": ("fixed", 1e-2), "random": ("random", 1e-3),
             "1ms-then-2ms": ("switch", 1e-3)}
@@ -45,7 +45,7 @@ def scenario_and_steps(pattern_id: str, when: str):
 @pytest.mark.parametrize("pattern,when,ordering", CASES, ids=["-".join(c) for c in CASES])
 def test_the_same_stop_under_every_master(session, pattern, when, ordering):
     scenario, steps = scenario_and_steps(pattern, when)
-    r = run_ordered(session, scenario, ordering, steps)
+    r = session.run(scenario, order=ordering, steps=steps)
     m = r.metrics()
     assert (m["shaper_active"], m["fallback"], m["plan_feasible"]) == ("proposed-steps-4", False, True)
     assert not r.braking[-1] and m["peak_acceleration"] <= scenario.accel
@@ -69,3 +69,18 @@ def test_random_steps_really_vary_and_switching_really_switches():
     k = int(np.searchsorted(grid, scenario.estop_time - 1e-12))
     assert set(steps[:k]) == {1e-3} and set(steps[k:]) == {2e-3}
     assert grid[k - 1] < scenario.estop_time < grid[k]   # between two points: latched at the next one
+
+
+def test_until_rest_ends_at_the_point_the_planner_reports_rest(session):
+    scenario, steps = scenario_and_steps("1ms", "on-grid")
+    times: list = []
+    r = session.run(scenario, steps=steps, until_rest=True, step_times=times)
+    assert r.braking[r.estop_index:-1].all() and not r.braking[-1]
+    assert len(times) == len(r.t) < len(steps) + 1
+    assert abs(r.v_trolley[-1]) <= 1e-6 and r.t[-1] - scenario.estop_time == pytest.approx(r.predicted_stop_time,
+                                                                                          abs=1.5e-3)
+
+
+def test_an_unknown_order_is_named(session):
+    with pytest.raises(ValueError, match="'gauss'"):
+        session.run(Scenario(), order="gauss")
