@@ -2,10 +2,12 @@
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+# the C core is built by the install (setup.py), so its sources are prerequisites of the stamp
+CORE_SOURCES := $(wildcard cranebrake/core/*.c cranebrake/core/*.h)
 
 .PHONY: run test test-long bench clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml setup.py $(CORE_SOURCES)
 	python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[test]'

@@ -1,0 +1,12 @@
+"""The C core (cranebrake/core/*.c), built at install as one shared library inside the package,
+cranebrake/_cbcore*.so, which cranebrake/_core.py loads with ctypes (it exports no Python module)."""
+from pathlib import Path
+
+from setuptools import Extension, setup
+
+CORE = Path("cranebrake") / "core"
+FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off", "-fPIC"]
+
+setup(ext_modules=[Extension("cranebrake._cbcore", sources=sorted(str(p) for p in CORE.glob("*.c")),
+                             depends=sorted(str(p) for p in CORE.glob("*.h")),
+                             extra_compile_args=FLAGS, libraries=["m"])])
