@@ -9,26 +9,26 @@ from pathlib import Path
 REASON_SIZE = 160  # cb_status.h: CB_REASON_SIZE
 OK, EINVAL, ENOSPACE = 0, 1, 2  # cb_status
 
-_c_double_p, _c_int_p = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int)
+_p = ctypes.c_void_p  # (array addresses: numpy's .ctypes.data)
 
 
 class LpProblem(ctypes.Structure):
-    _fields_ = [("m", ctypes.c_int), ("n", ctypes.c_int), ("k", ctypes.c_int), ("c", _c_double_p),
-                ("G", _c_double_p), ("h", _c_double_p), ("A", _c_double_p), ("b", _c_double_p)]
+    _fields_ = [("m", ctypes.c_int), ("n", ctypes.c_int), ("k", ctypes.c_int), ("c", _p), ("G", _p), ("h", _p),
+                ("A", _p), ("b", _p)]
 
 
 class LpBases(ctypes.Structure):
-    _fields_ = [("count", ctypes.c_int), ("start", _c_int_p), ("rows", _c_int_p)]
+    _fields_ = [("count", ctypes.c_int), ("start", _p), ("rows", _p)]
 
 
 class LpResult(ctypes.Structure):
-    _fields_ = [("status", ctypes.c_int), ("pivots", ctypes.c_int), ("basis_size", ctypes.c_int),
-                ("x", _c_double_p), ("basis", _c_int_p)]
+    _fields_ = [("status", ctypes.c_int), ("pivots", ctypes.c_int), ("basis_size", ctypes.c_int), ("x", _p),
+                ("basis", _p)]
 
 
-def library_path() -> Path:
-    """The built core next to this module; RuntimeError when the package was installed without it."""
-    here = Path(__file__).resolve().parent
+def library_path(here: Path = Path(__file__).resolve().parent) -> Path:
+    """The built core in `here` (this module's directory); RuntimeError when the package was installed
+    without it."""
     for suffix in importlib.machinery.EXTENSION_SUFFIXES:
         path = here / f"_cbcore{suffix}"
         if path.is_file():

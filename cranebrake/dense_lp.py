@@ -60,47 +60,46 @@ def solve(c, G, h, A=None, b=None, bases=(), max_pivots: int | None = None) -> S
     """min c·x s.t. G x ≤ h and A x = b (dense). The first nonsingular one of `bases` (each a list of rows
     of G) warm-starts the dual simplex, with a shifted cost where its multipliers are not all positive;
     else, or when that start stalls (SHIFTED_PIVOTS + 4 d pivots), it starts cold."""
-    c = _doubles(c)
-    G = _doubles(G).reshape(-1, len(c)) if len(c) else _doubles(G)
-    h = _doubles(h)
-    m, n = G.shape
+    c = np.asarray(c, dtype=float)
+    n = len(c)
+    G, h = np.asarray(G, dtype=float).reshape(-1, n), np.asarray(h, dtype=float)
+    m = len(G)
     if len(h) != m:
         raise ValueError(f"h has {len(h)} entries for the {m} rows of G")
     if A is None or len(A) == 0:
         A, b = np.zeros((0, n)), np.zeros(0)
-    A, b = _doubles(A).reshape(-1, n), _doubles(b)
-    if len(b) != len(A):
-        raise ValueError(f"b has {len(b)} entries for the {len(A)} rows of A")
+    A, b = np.asarray(A, dtype=float).reshape(-1, n), np.asarray(b, dtype=float)
+    k = len(A)
+    if len(b) != k:
+        raise ValueError(f"b has {len(b)} entries for the {k} rows of A")
     if max_pivots is not None and max_pivots < 0:
         raise ValueError(f"max_pivots must be ≥ 0 or None, got {max_pivots}")
     starts, rows = [0], []
     for candidate in bases:
         if candidate is not None:
-            rows.extend(int(r) if 0 <= int(r) < m else -1 for r in candidate)  # (-1: rejected by the core)
+            rows += [r if 0 <= r < m else -1 for r in candidate]  # (-1: rejected by the core)
             starts.append(len(rows))
-    starts, rows = np.array(starts, np.intc), np.array(rows or [0], np.intc)
-    x, basis = np.empty(n), np.empty(n, np.intc)
-    size = lib.cb_lp_workspace_size(m, n, len(A))
+    size = lib.cb_lp_workspace_size(m, n, k)
     if size == 0:
-        raise ValueError(f"the LP's sizes are out of the core's range: G {m} x {n}, A {len(A)} x {n}")
-    work = np.empty(size // 8 + 1)
+        raise ValueError(f"the LP's sizes are out of the core's range: G {m} x {n}, A {k} x {n}")
+    # one block of doubles (c, G, h, A, b, x, then the workspace) and one of ints (starts, rows, basis):
+    # two address look-ups instead of ten (each costs microseconds in numpy)
+    at = [0, n, n + m * n, n + m * n + m, n + m * n + m + k * n, n + (m + k) * (n + 1), n + (m + k) * (n + 1) + n]
+    doubles = np.empty(at[-1] + size // 8 + 1)
+    doubles[:at[1]], doubles[at[1]:at[2]], doubles[at[2]:at[3]] = c, G.ravel(), h
+    doubles[at[3]:at[4]], doubles[at[4]:at[5]] = A.ravel(), b
+    ints = np.array(starts + rows + [0] * n, dtype=np.intc)
+    dp, ip = doubles.ctypes.data, ints.ctypes.data
+    d8, i4 = doubles.itemsize, ints.itemsize
+    result = LpResult(0, 0, 0, dp + d8 * at[5], ip + i4 * (len(starts) + len(rows)))
     reason = ctypes.create_string_buffer(REASON_SIZE)
-    result = LpResult(0, 0, 0, _ptr(x, ctypes.c_double), _ptr(basis, ctypes.c_int))
-    problem = LpProblem(m, n, len(A), _ptr(c, ctypes.c_double), _ptr(G, ctypes.c_double), _ptr(h, ctypes.c_double),
-                        _ptr(A, ctypes.c_double), _ptr(b, ctypes.c_double))
-    candidates = LpBases(len(starts) - 1, _ptr(starts, ctypes.c_int), _ptr(rows, ctypes.c_int))
-    status = lib.cb_lp_solve(ctypes.byref(problem), ctypes.byref(candidates), -1 if max_pivots is None else max_pivots,
-                             work.ctypes.data, work.nbytes, ctypes.byref(result), reason, REASON_SIZE)
+    status = lib.cb_lp_solve(LpProblem(m, n, k, dp, dp + d8 * at[1], dp + d8 * at[2], dp + d8 * at[3],
+                                       dp + d8 * at[4]),
+                             LpBases(len(starts) - 1, ip, ip + i4 * len(starts)),
+                             -1 if max_pivots is None else max_pivots, dp + d8 * at[6], size,
+                             ctypes.byref(result), reason, REASON_SIZE)
     if status != OK:
-        kind = ValueError if status == EINVAL else RuntimeError
-        raise kind(f"cb_lp_solve: {reason.value.decode()}")
-    return Solution(result.status, x if result.status == OPTIMAL else None,
-                    tuple(basis[:result.basis_size].tolist()), result.pivots)
-
-
-def _doubles(values) -> np.ndarray:
-    return np.ascontiguousarray(values, dtype=float)
-
-
-def _ptr(array: np.ndarray, ctype):
-    return array.ctypes.data_as(ctypes.POINTER(ctype))
+        raise (ValueError if status == EINVAL else RuntimeError)(f"cb_lp_solve: {reason.value.decode()}")
+    x = doubles[at[5]:at[6]].copy() if result.status == OPTIMAL else None
+    basis = ints[len(starts) + len(rows):][:result.basis_size]
+    return Solution(result.status, x, tuple(basis.tolist()), result.pivots)
