@@ -3,7 +3,7 @@
 * :func:`stage_bundle` — ``resources/cranebrake_fmu/``: ``__init__.py`` (``fmu_src/bundle_init.py``), the
   runtime (``fmi2_runtime.py``, ``fmi_table.py``; FMI 3.0 also ``fmi3_runtime.py``), the model's glue
   script, and of the library ``cranebrake/`` only the modules the glue imports (transitively, relative
-  imports; nothing that needs matplotlib);
+  imports; nothing that needs matplotlib), with the built C core (``_cbcore.so``) when ``_core.py`` is one;
 * :func:`load_model` — imports a staged bundle under a private module name (as the FMU binary does) and
   returns its slave class, so the build reads VARIABLES and the start values from the code it ships;
 * :func:`compile_binary` — ``binaries/linux64/<model>.so`` (FMI 3.0: ``binaries/x86_64-linux/``) from
@@ -86,6 +86,9 @@ def bundled_files(script: Path, fmi_version: int = 2) -> dict[str, Path]:
                 key = _key(tree, target[:i])
                 if key is not None and key not in files:
                     todo.append(key)
+    if "cranebrake/_core.py" in files:  # the C core it loads, under the name every CPython's loader accepts
+        from cranebrake._core import library_path
+        files["cranebrake/_cbcore.so"] = library_path(LIBRARY)
     return dict(sorted(files.items()))
 
 
@@ -101,6 +104,8 @@ def stage_bundle(script: Path, dest: Path, fmi_version: int = 2) -> Path:
         target = root / name
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(source, target)
+        if target.suffix != ".py":
+            continue
         py_compile.compile(str(target), cfile=importlib.util.cache_from_source(str(target)), doraise=True,
                            invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
     return root
