@@ -6,12 +6,15 @@ c1 + c2 cos(w s) + c3 sin(w s), so consecutive switches alternate two gaps g and
 period). For a first-arc sign σ and k switches the unknowns (s1, g, T) — for k = 2 simply (s1, s2, T)
 — solve the three end conditions of method.md §3. The starting guess comes from the shortest
 fine-step LP (steps family, many inputs), so the root found is the optimum's, not a far one.
-If the bang-bang optimum would pass X the state constraint binds (boundary arcs): then the fine-step
-LP plan is returned and the plan says it is within one fine step of, not exactly, the optimum.
+Where the speed limit binds the fine-step LP optimum holds u' = ±v_max (u'' = 0) on some arcs: its
+sequence of ±a and hold arcs is kept and the arc durations solve the end conditions and u' = ±v_max at
+the start of every hold (Newton). If neither is found (e.g. the bang-bang optimum would pass X: the
+state constraint binds, boundary arcs) the fine-step LP plan is returned and the plan says it is within
+one fine step of, not exactly, the optimum.
 
 With a cycle time h the command is constant per cycle. Without robustness the M cycles follow the
-continuous optimum's levels (the exact bang-bang, or the fine-step LP optimum when X, v_max or the rear
-limit binds), stretched to M h, with the cycles near each change of level free for a small LP under every
+continuous optimum's levels (the exact bang-bang or bang-bang with holds at v_max, else the fine-step
+LP optimum), stretched to M h, with the cycles near each change of level free for a small LP under every
 limit; the fewest such M is returned (within a few cycles of the continuous stop, tests/test_limits.py).
 Robust: the fewest cycles M for which the LP over M one-cycle steps is feasible (monotone in M: a stopped
 crane stays stopped).
@@ -27,7 +30,7 @@ from scipy.optimize import linprog, root
 from . import extrema
 from .bases import STEPS, Basis
 from .conditions import condition_matrix, condition_rhs
-from .feasibility import ACCEL_MARGIN, ShapingProblem, Shaping, rear_overshoot
+from .feasibility import ACCEL_MARGIN, POSITION_TOL, ShapingProblem, Shaping, rear_overshoot
 from .response import PiecewiseInput
 
 GUESS_STEPS = 40      # inputs of the fine-step LP that seeds the bang-bang solve
@@ -90,12 +93,71 @@ def _exact_from_guess(problem: ShapingProblem, guess: Shaping) -> Shaping | None
     breaks, lv = _arcs(sigma, sol.x, k, problem)
     if np.any(np.diff(breaks) < -1e-12) or abs(sol.x[-1] - guess.T) > 2 * dt:
         return None
-    basis = _bang_bang_basis(breaks, lv)
+    return _verified(problem, breaks, lv, float(sol.x[-1]))
+
+
+def _verified(problem: ShapingProblem, breaks, levels, T: float, note: str = "") -> Shaping | None:
+    """The command `levels` on `breaks` as a Shaping, or None unless its exact extrema hold X, v_max and
+    the rear limit."""
+    basis = _bang_bang_basis(breaks, levels)
     response = PiecewiseInput(basis.breaks, basis.columns[0], problem.rig.omega, problem.rig.length, problem.start)
     worst = max(extrema.max_position(response, problem.rig.period, w)[0] for w in ("payload", "trolley"))
-    if worst > problem.limit + 1e-10 or rear_overshoot(problem.rig, response)[0] > 1e-10:
+    if worst > problem.limit + POSITION_TOL or rear_overshoot(problem.rig, response)[0] > POSITION_TOL:
         return None
-    return Shaping(float(sol.x[-1]), basis, np.array([1.0]), problem.rig.a_max, True)
+    if problem.rig.v_max is not None and extrema.peak_speed(response)[0] > problem.rig.v_max + 1e-12:
+        return None
+    return Shaping(T, basis, np.array([1.0]), problem.rig.a_max, True, note=note)
+
+
+def _arc_sequence(guess: Shaping):
+    """The fine-step LP optimum as arcs: (sign of u'' per arc, -1, 0 or +1; its duration), each step taken
+    to the nearest of -peak, 0, +peak (a step between two levels holds the switch between them)."""
+    levels = guess.basis.command(guess.p)[:, 0]
+    dt = guess.T / len(levels)
+    signs = np.clip(np.round(levels / np.abs(levels).max()), -1, 1).astype(int)
+    starts = np.concatenate(([0], np.nonzero(np.diff(signs))[0] + 1))
+    return signs[starts], np.diff(np.append(starts, len(levels))) * dt
+
+
+def _exact_with_holds(problem: ShapingProblem, guess: Shaping) -> Shaping | None:
+    """Where the speed limit binds (docs/limits.md): the fine-step LP optimum's arcs, ±a_max and holds
+    u'' = 0 at u' = ±v_max, with exact durations: Newton on the end conditions (method.md §3) and on
+    u' = ±v_max at the start of every hold. None unless each 0-arc of the LP optimum holds ±v_max, the
+    equations determine the durations, and the result is shorter than the LP's and meets every limit."""
+    rig, v_max = problem.rig, problem.rig.v_max
+    if v_max is None:
+        return None
+    signs, durations = _arc_sequence(guess)
+    holds = np.nonzero(signs == 0)[0]
+    if not len(holds) or holds[0] == 0 or len(holds) + 3 != len(signs):
+        return None
+    levels = guess.basis.command(guess.p)[:, 0]
+    dt = guess.T / len(levels)
+    speed_at = problem.start.v + np.concatenate(([0.0], np.cumsum(levels * dt)))
+    ends = np.rint(np.concatenate(([0.0], np.cumsum(durations))) / dt).astype(int)
+    held = []
+    for j in holds:
+        on_arc = speed_at[ends[j]: ends[j + 1] + 1]
+        k = int(np.argmax(np.abs(on_arc)))
+        if abs(on_arc[k]) < v_max * (1 - 1e-6):
+            return None  # a 0-arc off the speed limit: not a hold at v_max
+        held.append(math.copysign(v_max, on_arc[k]))
+    u_dd = rig.a_max * signs.astype(float)
+
+    def residual(d):
+        breaks = np.concatenate(([0.0], np.cumsum(d)))
+        e = np.exp(-1j * rig.omega * breaks)
+        miss = np.sum(u_dd * (e[:-1] - e[1:])) / (1j * rig.omega) + rig.length * problem.start.z
+        speed = problem.start.v + np.concatenate(([0.0], np.cumsum(u_dd * d)))
+        return np.concatenate(([miss.real, miss.imag, speed[-1]], speed[holds] - held))
+
+    sol = root(residual, durations, method="hybr", options={"xtol": 1e-15})
+    if np.max(np.abs(residual(sol.x))) > 1e-12 or np.any(sol.x < -1e-12) or sol.x.sum() >= guess.T:
+        return None
+    d = np.maximum(sol.x, 0.0)
+    return _verified(problem, np.concatenate(([0.0], np.cumsum(d))), u_dd, float(d.sum()),
+                     note="the speed limit binds: bang-bang arcs and holds at v_max, the fine-step LP optimum's "
+                     "sequence with exact switches")
 
 
 def shortest_time_optimal(problem: ShapingProblem, t_max: float, progress=None) -> Shaping:
@@ -108,7 +170,8 @@ def shortest_time_optimal(problem: ShapingProblem, t_max: float, progress=None) 
     if not guess.feasible:
         return Shaping(math.nan, None, None, math.inf, False,
                        guess.reason.replace(f"steps, N = {GUESS_STEPS}", "time-optimal"))
-    exact = None if problem.robust else _exact_from_guess(problem, guess)
+    exact = None if problem.robust else (_exact_from_guess(problem, guess)
+                                         or _exact_with_holds(problem, guess))
     if problem.cycle:  # the sampled optimum is no shorter than the continuous one
         if exact is not None:
             return _sampled_near(problem, exact, t_max, progress=progress)

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from cranebrake import EStopState, Rig, extrema, plan_stop
+from cranebrake import EStopState, Rig, extrema, optimal, plan_stop
 from cranebrake.cli import main
 from cranebrake.plan import lowest_position
 from cranebrake.response import PiecewiseInput, PlantState
@@ -147,9 +147,10 @@ def test_speed_limit_with_a_cycle_time(family, n):
                                                    (2.0, 1.0, dict(v_max=1.0), 0.005),
                                                    (10.0, 0.27, dict(rear_limit=0.1), 0.005)])
 def test_sampled_time_optimal_under_the_limits(length, speed, limits, h):
-    """The sampled time-optimal stop under v_max (or a rear limit) follows the fine-step LP optimum on the
-    cycle grid (optimal._sampled_near): feasible, verified by the ODE (|u'| <= v_max, u and x_p >= -R on a
-    0.1 ms grid), and no more than a few cycles longer than the continuous stop."""
+    """The sampled time-optimal stop under v_max (or a rear limit) follows the continuous optimum (the exact
+    arcs with holds at v_max, else the fine-step LP optimum) on the cycle grid (optimal._sampled_near):
+    feasible, verified by the ODE (|u'| <= v_max, u and x_p >= -R on a 0.1 ms grid), and no more than a few
+    cycles longer than the continuous stop, nor more than one cycle shorter."""
     rig = Rig(length, 0.9, **limits)
     sampled = plan_stop(rig, EStopState(speed), "time-optimal", cycle_time=h)
     assert sampled.feasible, sampled.reason
@@ -158,6 +159,21 @@ def test_sampled_time_optimal_under_the_limits(length, speed, limits, h):
         assert sampled.peak_speed <= rig.v_max * (1 + 1e-12)
     continuous = plan_stop(rig, EStopState(speed), "time-optimal")
     assert continuous.duration - h - 1e-9 <= sampled.duration <= continuous.duration + 4 * h + 1e-9
+
+
+@pytest.mark.parametrize("length,speed", [(2.0, 0.27), (5.0, 0.27)])
+def test_time_optimal_holds_v_max_with_exact_switches(length, speed, monkeypatch):
+    """Where v_max binds, the continuous time-optimal stage is the fine-step LP optimum's arcs (±a_max, holds
+    at ±v_max; at L = 5 m one at each sign) with exact switches: verified by the ODE, at v_max, and shorter
+    than the fine-step LP plan it starts from (by 35 and 4.6 ms, measured)."""
+    rig = Rig(length, 0.9, v_max=speed)
+    plan = plan_stop(rig, EStopState(speed), "time-optimal")
+    assert plan.feasible and "holds at v_max" in plan.note
+    check_plan_by_ode(plan)
+    assert plan.peak_speed == pytest.approx(speed, abs=1e-12)
+    monkeypatch.setattr(optimal, "_exact_with_holds", lambda problem, guess: None)
+    fine = plan_stop(rig, EStopState(speed), "time-optimal")
+    assert "fine-step LP optimum" in fine.note and plan.duration < fine.duration - 1e-3
 
 
 def test_impossible_rear_limit_is_reported_with_a_reason():
