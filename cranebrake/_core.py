@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ctypes
 import importlib.machinery
+import importlib.resources
 from pathlib import Path
 
 REASON_SIZE = 160  # cb_status.h: CB_REASON_SIZE
@@ -26,9 +27,10 @@ class LpResult(ctypes.Structure):
                 ("basis", _p)]
 
 
-def library_path(here: Path = Path(__file__).resolve().parent) -> Path:
-    """The built core in `here` (this module's directory); RuntimeError when the package was installed
-    without it."""
+def library_path(here: Path | None = None) -> Path:
+    """The built core in `here` (default: this package's folder, as package data); RuntimeError when the
+    package was installed without it."""
+    here = Path(str(importlib.resources.files(__package__))) if here is None else here
     for suffix in importlib.machinery.EXTENSION_SUFFIXES:
         path = here / f"_cbcore{suffix}"
         if path.is_file():

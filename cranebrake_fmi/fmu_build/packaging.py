@@ -91,7 +91,7 @@ def bundled_files(script: Path, fmi_version: int = 2) -> dict[str, Path]:
                     todo.append(key)
     if "cranebrake/_core.py" in files:  # the C core it loads, under the name every CPython's loader accepts
         from cranebrake._core import library_path
-        files["cranebrake/_cbcore.so"] = library_path(LIBRARY)
+        files["cranebrake/_cbcore.so"] = library_path(library)
     return dict(sorted(files.items()))
 
 
