@@ -112,13 +112,13 @@ def test_a_payload_beyond_x_is_flagged(session):
     """A planner-first master on random steps (0.5-5 ms, seeded) passes X by tens of µm: the flag says so,
     and the ODE under the recorded commands agrees on the excursion from the plan start."""
     from cranebrake_fmi.cosim import predicted_stop_time
-    from cranebrake_fmi.orderings import run_ordered, step_pattern
+    from cranebrake_fmi.orderings import step_pattern
 
     horizon = 0.5 + predicted_stop_time(Scenario(step=2e-3)) + 1.5
     grid = np.concatenate(([0.0], np.cumsum(step_pattern("random", horizon, 1e-3, 0.5, seed=3))))
     t_e = float(grid[int(np.searchsorted(grid, 0.5))])
-    r = run_ordered(session, Scenario(estop_time=t_e), "planner-first",
-                    step_pattern("random", horizon, 1e-3, t_e, seed=3))
+    r = session.run(Scenario(estop_time=t_e), order="planner-first",
+                    steps=step_pattern("random", horizon, 1e-3, t_e, seed=3))
     m = r.metrics()
     farthest, start = _ode_excursion_from_plan_start(r)
     assert m["plan_start_delay"] == 0.0 and start == 0.0

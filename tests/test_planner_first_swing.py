@@ -17,7 +17,6 @@ import pytest
 
 from cranebrake_fmi.cosim import CosimSession, Scenario
 from cranebrake_fmi.excursion import payload_excursion
-from cranebrake_fmi.orderings import run_ordered
 
 SWING = {"initial swing 0.05 rad": {"plant.theta0": 0.05},
          "accelerating 0.3 m/s2 until the e-stop": {"planner.a_ref": 0.3}}
@@ -37,8 +36,8 @@ def z(result, k):
 def test_planner_first_with_swing_at_the_estop(session, case):
     s = Scenario()                                           # L 0.5 m, 0.27 m/s, a_max 0.9, 1 ms, e-stop 1 s
     steps = [s.step] * round((s.estop_time + 3.0) / s.step)
-    first = run_ordered(session, s, "planner-first", steps, parameters=SWING[case])
-    jacobi = run_ordered(session, s, "jacobi", steps, parameters=SWING[case])
+    first = session.run(s, SWING[case], order="planner-first", steps=steps)
+    jacobi = session.run(s, SWING[case], order="jacobi", steps=steps)
     k, w, h = first.estop_index, s.omega, s.step
     before = SWING[case].get("planner.a_ref", 0.0)
     assert abs(z(first, k)) / w > 0.01                       # the payload swings at the e-stop
@@ -60,6 +59,7 @@ def test_planner_first_with_swing_at_the_estop(session, case):
     assert abs(dz) / w > 1e-5                                 # not at rest: the master's error, not rounding
     # X (the planner's, from the trolley where its plan starts): the payload's farthest point beyond the
     # trolley at t_e stays within X up to the swing and speed the plan did not know
-    farthest = payload_excursion(first)["payload_max_excursion"] + first.x_payload[k] - first.x_trolley[k]
+    assert first.plan_start_index == k                       # the report's origin: the trolley at t_e
+    farthest = payload_excursion(first)["payload_max_excursion"]
     slack = s.length * abs(dz) / w + max(dv, 0.0) * (first.t[-1] - first.t[k])
     assert farthest <= first.planner_safety_limit + slack + 1e-12
