@@ -3,7 +3,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: run test test-long bench clean
+.PHONY: run test test-fast test-long bench clean
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -18,13 +18,18 @@ run: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
+# the library's unit tests only (tests/unit/: no FMU is built)
+test-fast: $(STAMP)
+	$(PY) -m pytest -q tests/unit
+
 # the long property run, one shard per core (SHARDS=n to choose), then the shards' records summed;
-# the first shard also runs tests/test_chost.py's long tests (1000 C-host runs, valgrind: build/chost-long.json)
+# the first shard also runs tests/system/test_chost.py's long tests (1000 C-host runs, valgrind: build/chost-long.json);
+# the records go to build/ (CRANEBRAKE_RECORDS; a plain pytest run keeps them in a temporary folder)
 SHARDS ?= $(shell nproc)
 test-long: $(STAMP)
 	mkdir -p build; rm -f build/property-stats/long-*.json
 	pids=""; for k in $$(seq 0 $$(($(SHARDS) - 1))); do \
-	  CRANEBRAKE_PROPERTY_SHARD=$$k/$(SHARDS) $(PY) -m pytest -q -p no:cacheprovider -m long \
+	  CRANEBRAKE_RECORDS=$(CURDIR)/build CRANEBRAKE_PROPERTY_SHARD=$$k/$(SHARDS) $(PY) -m pytest -q -p no:cacheprovider -m long \
 	    > build/test-long.shard$$k.log 2>&1 & pids="$$pids $$!"; done; \
 	rc=0; for p in $$pids; do wait $$p || rc=1; done; \
 	tail -n 3 build/test-long.shard*.log; $(PY) tests/property_stats.py; exit $$rc

@@ -12,7 +12,7 @@ LP plan is returned and the plan says it is within one fine step of, not exactly
 With a cycle time h the command is constant per cycle. Without robustness the M cycles follow the
 continuous optimum's levels (the exact bang-bang, or the fine-step LP optimum when X, v_max or the rear
 limit binds), stretched to M h, with the cycles near each change of level free for a small LP under every
-limit; the fewest such M is returned (within a few cycles of the continuous stop, tests/test_limits.py).
+limit; the fewest such M is returned (within a few cycles of the continuous stop, tests/unit/test_limits.py).
 Robust: the fewest cycles M for which the LP over M one-cycle steps is feasible (monotone in M: a stopped
 crane stays stopped).
 """

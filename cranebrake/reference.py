@@ -1,6 +1,6 @@
 """docs/reference.md, generated from the schema (cranebrake/schema.py) and the family table (families.py).
 
-`.venv/bin/python docs/scripts/reference.py` writes it; tests/test_schema.py checks the committed file is
+`.venv/bin/python docs/scripts/reference.py` writes it; tests/unit/test_schema.py checks the committed file is
 what this module renders.
 """
 from __future__ import annotations
@@ -87,7 +87,7 @@ def render() -> str:
     """The whole of docs/reference.md."""
     out = ["# Reference: every quantity, its range and where it appears", "",
            "Generated from `cranebrake/schema.py` and `cranebrake/families.py` by `docs/scripts/reference.py`; "
-           "do not edit (tests/test_schema.py checks it is up to date).", "",
+           "do not edit (tests/unit/test_schema.py checks it is up to date).", "",
            "One quantity has one definition: its name (the Python attribute and JSON key where it can be), unit "
            "(SI; FMI spelling in the FMUs), range, default and meaning. `cranebrake.schema.check(name, value)` is "
            "the one validation (a ValueError naming the parameter and the value): `Rig`, `EStopState`, "

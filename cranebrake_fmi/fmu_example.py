@@ -1,7 +1,7 @@
 """The closed-loop example on each FMU's documentation page: planner and plant with FMPy, an e-stop that brakes.
 
 :func:`closed_loop_example` returns the Python code, per FMI version (FMPy's ``FMU2Slave`` / ``FMU3Slave``
-calls). It is run as printed by tests/test_fmu_docs.py, in the folder that holds both FMUs; it leaves the
+calls). It is run as printed by tests/fmu/test_fmu_docs.py, in the folder that holds both FMUs; it leaves the
 recorded rows in ``rows``. The order is the contract's (plant outputs -> planner inputs -> read ``a_cmd``
 -> plant input -> step both).
 """

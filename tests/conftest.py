@@ -1,15 +1,20 @@
+"""Fixtures of every test folder; the functions they share are in helpers.py."""
 import subprocess
 import sys
-import time
+import tempfile
+import venv
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-from cranebrake import switch_interval, verify
+from cranebrake import switch_interval
+from helpers import ROOT, check_plan_by_ode, wait_for
 
-LIMIT_TOL = 1e-9  # m, m/s²: rounding allowed on the 0.1 ms grid
-ROOT = Path(__file__).resolve().parents[1]
+
+def pytest_configure(config):
+    """Hypothesis keeps its files (example database, constants cache) in a temporary folder, not in the checkout."""
+    from hypothesis.configuration import set_hypothesis_home_dir
+    set_hypothesis_home_dir(tempfile.mkdtemp(prefix="cranebrake-hypothesis-"))
 
 
 @pytest.fixture(scope="session")
@@ -23,71 +28,26 @@ def fmu_build(tmp_path_factory) -> Path:
     return out
 
 
-def check_plan_by_ode(plan, residual_tol=1e-9, speed_tol=1e-9, dt=1e-4, with_final=False):
-    """Integrate the plant under the plan's segments (independent of the planner) and check every limit.
-
-    Returns the sampled trajectory, and with `with_final` also the final state (u, u', θ, θ')."""
-    s = plan.state.in_travel_frame(plan.direction)
-    segments = [seg.as_dict() for seg in plan.segments]
-    traj = verify.simulate(segments, plan.rig.length, plan.rig.gravity, s.speed, s.angle, s.rate,
-                           t_end=plan.duration, dt=dt)
-    final = verify.final_state(segments, plan.rig.length, plan.rig.gravity, s.speed, s.angle, s.rate)
-    w = plan.rig.omega
-    assert np.hypot(final[2], final[3] / w) <= residual_tol, "residual swing"
-    assert abs(final[1]) <= speed_tol, "trolley not stopped"
-    X = plan.safety_limit
-    assert traj.x_payload.max() <= X + LIMIT_TOL, "payload passes X"
-    assert traj.u.max() <= X + LIMIT_TOL, "trolley passes X"
-    assert np.abs(traj.acceleration).max() <= plan.rig.a_max * (1 + 1e-12)
-    if plan.rig.v_max is not None:
-        assert np.abs(traj.v).max() <= plan.rig.v_max + LIMIT_TOL, "trolley exceeds v_max"
-    if plan.rig.rear_limit is not None:
-        assert traj.u.min() >= -plan.rig.rear_limit - LIMIT_TOL, "trolley passes the rear limit"
-        assert traj.x_payload.min() >= -plan.rig.rear_limit - LIMIT_TOL, "payload passes the rear limit"
-    # the reversal the plan reports agrees with the ODE (on the 0.1 ms grid)
-    assert abs(max(0.0, -traj.v.min()) - plan.peak_reverse_speed) <= plan.rig.a_max * dt + 1e-9
-    assert abs(traj.u.min() - plan.trolley_min_position) < 1e-6
-    assert abs(traj.x_payload.min() - plan.payload_min_position) < 1e-6
-    # the plan's own closed-form claims agree with the ODE
-    assert abs(traj.x_payload.max() - plan.payload_max_excursion) < 1e-6
-    assert abs(final[0] - plan.trolley_final_position) < 1e-9
-    return (traj, final) if with_final else traj
+@pytest.fixture(scope="session")
+def isolation_python(tmp_path_factory) -> Path:
+    """A venv with fmpy, numpy and scipy only (the versions of this venv, from pip's cache), made once per
+    session in pytest's temporary folder."""
+    home = tmp_path_factory.mktemp("isolation-venv")
+    python = home / "bin" / "python"
+    venv.EnvBuilder(with_pip=True, clear=True).create(home)
+    import fmpy, numpy, scipy  # noqa: E401 - pin what this venv runs
+    pins = [f"fmpy=={fmpy.__version__}", f"numpy=={numpy.__version__}", f"scipy=={scipy.__version__}"]
+    proc = subprocess.run([str(python), "-m", "pip", "install", "--quiet", *pins],
+                          capture_output=True, text=True, timeout=1800)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    check = subprocess.run([str(python), "-c", "import cranebrake"], capture_output=True, text=True, cwd=home)
+    assert check.returncode != 0, "the isolation venv must not have cranebrake installed"
+    return python
 
 
 @pytest.fixture
 def ode_check():
     return check_plan_by_ode
-
-
-def fmu_script(model: str, tmp_path: Path):
-    """The module of fmu_src/<model>.py (its VARIABLES, DEFAULT_EXPERIMENT), loaded as the FMU loads it: a
-    staged bundle under a private package name (the glue imports the bundled library relatively)."""
-    from cranebrake_fmi.fmu_build import packaging
-    from cranebrake_fmi.fmu_build.sources import FMU_SRC
-
-    bundle = packaging.stage_bundle(FMU_SRC / f"{model}.py", tmp_path / model)
-    return packaging.load_model(bundle, model)[1]
-
-
-def fmu_pins() -> tuple[str, ...]:
-    """pyproject's numpy and scipy requirements ("numpy>=1.26", "scipy>=1.11"): what the FMUs need of
-    their Python, and what their messages and documentation must state."""
-    import tomllib
-    deps = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
-    return tuple(d.replace(" ", "") for d in deps if d.split(">")[0].strip() in ("numpy", "scipy"))
-
-
-def pip_line(python) -> str:
-    """`python -m pip install 'numpy>=...' 'scipy>=...'` as the FMUs' messages give it."""
-    return f"{python} -m pip install " + " ".join(f"'{pin}'" for pin in fmu_pins())
-
-
-def wait_for(condition, what: str, guard: float = 120.0) -> None:
-    """Poll until `condition()` holds; fail naming `what` only after `guard` s (a hang, not a timing check)."""
-    end = time.monotonic() + guard
-    while not condition():
-        assert time.monotonic() < end, f"still waiting for {what} after {guard:g} s"
-        time.sleep(1e-3)
 
 
 @pytest.fixture

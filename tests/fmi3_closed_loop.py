@@ -1,5 +1,5 @@
 """FMI 2.0 and FMI 3.0 pairs of a build, side by side, with FMPy only (no cranebrake, no pytest: it runs
-in the isolation venv of tests/test_isolation.py). Used by tests/test_fmi3.py.
+in the isolation venv of tests/system/test_isolation.py). Used by tests/fmu/test_fmi3.py.
 
     python fmi3_closed_loop.py BUILD_DIR SCENARIOS_JSON OUT_JSON
 

@@ -120,7 +120,7 @@ def write_cross_check(build_dir: Path, options: dict = CROSS_CHECK_OPTIONS) -> l
     written = write_references(build_dir, rec, options)
     fmi3 = build_dir / VERSION_DIRS[3]
     if all((fmi3 / f.name).exists() for f in (plant_fmu, planner_fmu)):
-        # the FMI 3.0 pair runs the same closed loop to 1e-12 (tests/test_fmi3.py): its references are
+        # the FMI 3.0 pair runs the same closed loop to 1e-12 (tests/fmu/test_fmi3.py): its references are
         # recorded from the same inputs, so the two versions' files can be compared sample by sample
         written += write_references(fmi3, rec, options)
     return written

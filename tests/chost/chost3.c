@@ -6,7 +6,7 @@
  * plant L = 0.5, v0 = 0.27; planner L = 0.5, a_max = 0.9; e-stop from t >= t_estop; at every point
  * t_k = k*h: plant outputs -> planner inputs -> planner a_cmd, braking -> plant a_trolley -> fmi3DoStep
  * planner, plant.  stdout: the CSV and '#' summary lines of chost.c, printed with %.17g, so the two
- * hosts' outputs can be compared byte for byte (tests/test_fmi3.py).  Headers: FMPy's fmpy/c-code.
+ * hosts' outputs can be compared byte for byte (tests/fmu/test_fmi3.py).  Headers: FMPy's fmpy/c-code.
  *
  * Usage: chost3 [--logging 0|1] [--t-stop S] [--step H] [--t-estop S] PLANT_DIR PLANNER_DIR
  * Exit status: 0 ok, 1 FMI error, 2 usage/loading error.

@@ -13,7 +13,7 @@ import pytest
 from cranebrake import schema
 from cranebrake.cli import build_parser, main
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 RIG = ["--length", "0.5", "--speed", "0.27", "--a-max", "0.9"]
 NEEDS = {"plan": RIG, "compare": RIG, "singular-times": ["--length", "0.5", "--max-time", "3"], "cosim": [],
          "sweep": [str(ROOT / "examples" / "sweep.toml"), "--library-only"]}

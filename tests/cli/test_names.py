@@ -15,7 +15,7 @@ from cranebrake_fmi import cli as fmi_cli
 from cranebrake_fmi import sweep
 from cranebrake_fmi.scenario import TOML_KEYS, Scenario, scenario_keys
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 RENAMED = {"a_max": ("--a-max", "--accel", "a_max", "accel"), "v_max": ("--v-max", "--vmax", "v_max", "vmax"),
            "family": ("--family", "--shaper", "family", "shaper")}
 

@@ -19,7 +19,7 @@ from cranebrake import EStopState, Rig, plan_stop  # noqa: E402
 from cranebrake_fmi.cosim import (METRIC_KEYS, CosimError, CosimSession, Scenario,  # noqa: E402
                                   predicted_stop_time, run_cosim)
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 AT_REST = 1e-6          # m/s and rad
 AGREE = 1e-9            # engines / library
 CASES = [(L, v) for L in (0.5, 1.5) for v in (0.27, 0.6)]

@@ -18,7 +18,7 @@ from pythonfmu3 import FmuBuilder as Fmi3Builder  # noqa: E402
 from cranebrake_fmi.hosting import Fmi2Calls, Fmi3Calls, HostedFmu  # noqa: E402
 from cranebrake_fmi.master import Clock, MasterLoop, first_point, initialise  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 H, N, ESTOP = 1e-3, 1000, 0.5
 
 

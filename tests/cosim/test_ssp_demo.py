@@ -14,9 +14,9 @@ import pytest
 from cranebrake_fmi.cosim import Scenario, run_cosim
 from cranebrake_fmi.fmpy_engine import ssp_default_experiment
 
-from conftest import fmu_script
+from helpers import fmu_script
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SSV = "{http://ssp-standard.org/SSP1/SystemStructureParameterValues}"
 SSD = "{http://ssp-standard.org/SSP1/SystemStructureDescription}"
 DEFAULT = Scenario()

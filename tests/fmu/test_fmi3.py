@@ -4,7 +4,7 @@
   references, causality, variability, units, ranges, start values, descriptions) with each standard's
   types, plus FMI 3.0's independent `time`; the binary carries the instantiationToken.
 * Co-simulated by FMPy's FMI 3 API (fmpy.fmi3.FMU3Slave in a Gauss-Seidel loop, and fmpy.simulate_fmu),
-  in the isolation venv of tests/test_isolation.py (fmpy, numpy, scipy only), the FMI 3.0 pair equals
+  in the isolation venv of tests/system/test_isolation.py (fmpy, numpy, scipy only), the FMI 3.0 pair equals
   the FMI 2.0 pair to 1e-12 in every output at every communication point: the default scenario and
   non-default families, steps, cable lengths and the nonlinear plant (tests/fmi3_closed_loop.py).
 * build/fmi3/cross-check/ mirrors build/cross-check/; documentation/ and licenses/ are there.
@@ -24,9 +24,9 @@ import pytest
 
 pytest.importorskip("fmpy")
 
-from test_isolation import SIMULATE_ROUNDS, isolation_python  # noqa: E402,F401 - the shared clean venv
+from helpers import SIMULATE_ROUNDS  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 MODELS = ("CranePlant", "CraneBrakePlanner")
 FMI2_NAME = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean"}
 TOLERANCE = 1e-12
@@ -95,7 +95,7 @@ def test_same_variables_as_fmi2(fmu_build, model):
     for capability in ("canGetAndSetFMUState", "canSerializeFMUState", "providesDirectionalDerivatives",
                        "providesAdjointDerivatives", "hasEventMode", "providesIntermediateUpdate",
                        "mightReturnEarlyFromDoStep"):
-        assert cs[capability] == "false", capability      # fmi3_python.c refuses them (test_fmi3_status.py)
+        assert cs[capability] == "false", capability      # fmi3_python.c refuses them (tests/fmu/test_fmi3_status.py)
     # the binary checks the token it was built with: it is the one the model description declares
     with zipfile.ZipFile(fmu_build / "fmi3" / f"{model}.fmu") as z:
         assert md3.guid.encode() in z.read(f"binaries/x86_64-linux/{model}.so")
@@ -103,7 +103,7 @@ def test_same_variables_as_fmi2(fmu_build, model):
 
 
 @pytest.fixture(scope="module")
-def runs(isolation_python, fmu_build, tmp_path_factory) -> dict:   # noqa: F811
+def runs(isolation_python, fmu_build, tmp_path_factory) -> dict:
     """tests/fmi3_closed_loop.py in the clean venv: every scenario through both versions."""
     tmp = tmp_path_factory.mktemp("fmi3_runs")
     (tmp / "scenarios.json").write_text(json.dumps(SCENARIOS))
@@ -144,8 +144,8 @@ def test_simulate_fmu_fmi3_equals_fmi2(runs, scenario):
     assert max(planner["braking"]) == 1.0            # the scheduled e-stop happened
 
 
-def test_simulate_fmu_rounds_in_one_clean_process(isolation_python, fmu_build):   # noqa: F811
-    """As tests/test_isolation.py for FMI 2.0: the FMI 3.0 FMUs straight from the .fmu files, three
+def test_simulate_fmu_rounds_in_one_clean_process(isolation_python, fmu_build):
+    """As tests/system/test_isolation.py for FMI 2.0: the FMI 3.0 FMUs straight from the .fmu files, three
     rounds in one process, each equal to its cross-check reference bit for bit."""
     proc = subprocess.run([str(isolation_python), "-c", SIMULATE_ROUNDS, str(fmu_build / "fmi3"), "3"],
                           capture_output=True, text=True, timeout=1800, cwd=fmu_build)
@@ -254,9 +254,9 @@ def test_c_host_fmi3_under_valgrind(c_hosts, tmp_path):
     import re
     import shutil
 
-    from test_chost import _first_shard, _record
+    from helpers import first_shard, record_long
 
-    if not _first_shard():
+    if not first_shard():
         pytest.skip("runs in the first shard of make test-long only")
     valgrind = shutil.which("valgrind")
     if valgrind is None:
@@ -271,6 +271,6 @@ def test_c_host_fmi3_under_valgrind(c_hosts, tmp_path):
     invalid = re.findall(r"Invalid (?:read|write|free)", text)
     summary = next((line.split("ERROR SUMMARY:")[1].strip() for line in text.splitlines()
                     if "ERROR SUMMARY" in line), "?")
-    _record("valgrind_fmi3", dict(exit=proc.returncode, error_summary=summary, invalid_accesses=len(invalid)))
+    record_long("valgrind_fmi3", dict(exit=proc.returncode, error_summary=summary, invalid_accesses=len(invalid)))
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert invalid == [], summary

@@ -1,4 +1,4 @@
-"""The status-code contract of the FMI 3.0 FMUs (build/fmi3/), row by row, as tests/test_fmi_status.py
+"""The status-code contract of the FMI 3.0 FMUs (build/fmi3/), row by row, as tests/fmu/test_status.py
 checks it for FMI 2.0: through FMPy's low-level FMI 3 API (fmpy.fmi3.FMU3Slave) and raw calls into the
 binaries, every instance created with loggingOn = false (errors must reach the logger anyway). The rows
 are `cranebrake_fmi/fmi_status.status_codes(3)`: each of them is one this file checks (ROWS).
@@ -16,9 +16,9 @@ import pytest
 
 pytest.importorskip("fmpy")
 
-from test_fmi_status import _check, _error  # noqa: E402 - one {status, messages, levels} record, one check
+from test_status import _check, _error  # noqa: E402 - one {status, messages, levels} record, one check
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
 NAN, INF = float("nan"), float("inf")
 

@@ -18,9 +18,9 @@ import pytest
 from cranebrake import __version__
 from cranebrake_fmi import fmi_status as status
 from cranebrake_fmi import fmu_docs
-from conftest import fmu_pins, fmu_script, pip_line
+from helpers import fmu_pins, fmu_script, pip_line
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 MODELS = ("CranePlant", "CraneBrakePlanner")
 
 

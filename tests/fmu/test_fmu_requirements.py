@@ -1,13 +1,13 @@
 """What an FMU's bundle checks of the Python it runs in, and the fix its message gives per host
-(fmu_src/bundle_init.py); the messages in real hosts: tests/test_chost.py (native) and
-tests/test_isolation.py (FMPy)."""
+(fmu_src/bundle_init.py); the messages in real hosts: tests/system/test_chost.py (native) and
+tests/system/test_isolation.py (FMPy)."""
 import importlib.util
 import sys
 import types
 
 import pytest
 
-from conftest import fmu_pins, pip_line
+from helpers import fmu_pins, pip_line
 from cranebrake_fmi.fmu_build.build import FMU_REQUIREMENTS
 from cranebrake_fmi.fmu_build.sources import FMU_SRC
 

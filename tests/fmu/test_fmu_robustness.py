@@ -37,7 +37,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 NAN, INF = float("nan"), float("inf")
 H = 0.02            # nominal communication step (s)
 T_ESTOP = 0.2       # e-stop time of the nominal scenario (s)

@@ -6,7 +6,7 @@
   again from initialization mode on, a get in the instantiated state is an fmi2Error);
 - two planner instances with different parameters, stepped interleaved, equal each one run alone;
 - FMU state get/set: only if modelDescription says canGetAndSetFMUstate (our FMUs do not), else the flag
-  is checked false and the round trip is skipped (tests/test_fmi_status.py checks the fmi2Error).
+  is checked false and the round trip is skipped (tests/fmu/test_status.py checks the fmi2Error).
 
 Everything runs in a worker subprocess (this file as a script; the FMI driver is the one of
 test_fmu_robustness.py), so the pytest process never hosts the embedded slaves: FMPy's logger proxy is
@@ -23,7 +23,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_fmu_robustness import ERROR, OK, PLANNER_BOOL, PLANNER_OUT, PLANT_OUT, Loop, World  # noqa: E402
 
@@ -179,7 +179,7 @@ def test_fmu_state_get_set(fmu_dir, model):
     if not cs.canGetAndSetFMUstate:
         assert cs.canSerializeFMUstate is False
         pytest.skip(f"{model}: canGetAndSetFMUstate=false, so fmi2GetFMUstate/fmi2SetFMUstate may not be "
-                    "called (they return fmi2Error: tests/test_fmi_status.py)")
+                    "called (they return fmi2Error: tests/fmu/test_status.py)")
     pytest.fail(f"{model} declares canGetAndSetFMUstate: add the get -> run -> set -> run round trip here")
 
 

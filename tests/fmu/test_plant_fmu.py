@@ -25,7 +25,7 @@ from fmpy.fmi2 import FMU2Slave, fmi2Error  # noqa: E402
 
 from cranebrake_fmi.hosting import log_callbacks  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 OUTPUTS = ("x_trolley", "v_trolley", "theta", "dtheta", "x_payload", "v_payload")
 
 

@@ -18,7 +18,7 @@ import pytest
 
 pytest.importorskip("fmpy")
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
 NAN, INF = float("nan"), float("inf")
 
@@ -53,7 +53,7 @@ class Fmu:
 
 
 def _check(fmu, what, *call, **kwargs):
-    """{status, messages} of one call (tests/test_fmi3_status.py uses it too)."""
+    """{status, messages} of one call (tests/fmu/test_fmi3_status.py uses it too)."""
     n = len(fmu.messages)
     status, value = fmu.call(*call, **kwargs)
     return dict(what=what, status=status, value=value, messages=[m for _, _, m in fmu.since(n)],
@@ -65,7 +65,7 @@ def worker(fmu_dir: str, tmp: str, out_path: str) -> None:
 
     from fmpy import extract, read_model_description
 
-    sys.path.insert(0, str(ROOT / "tests"))
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
     from test_fmu_robustness import Sinks
 
     sinks = Sinks()

@@ -20,7 +20,7 @@ import pytest
 
 from cranebrake import switch_interval
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _copy(tmp_path: Path):

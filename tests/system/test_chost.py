@@ -13,7 +13,7 @@ terminating or freeing, and the instantiate failures a user with the wrong Pytho
 with logging off).
 
 `make test-long` (marker `long`, first shard only) runs 1000 short runs and one under valgrind, and
-writes the counts to build/chost-long.json.
+writes the counts to <records>/chost-long.json (helpers.records_dir; `make test-long`: build/).
 """
 from __future__ import annotations
 
@@ -29,11 +29,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import fmu_pins, pip_line
+from helpers import first_shard, fmu_pins, pip_line, record_long
 
 fmpy = pytest.importorskip("fmpy")
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CHOST = ROOT / "tests" / "chost"
 MODELS = ("CranePlant", "CraneBrakePlanner")
 TOL = 1e-12
@@ -273,25 +273,13 @@ def test_system_python_without_numpy(chost_setup):
 
 
 # -------------------------------------------------------------------------------- make test-long
-def _first_shard() -> bool:
-    return os.environ.get("CRANEBRAKE_PROPERTY_SHARD", "0/1").split("/")[0] == "0"
-
-
-def _record(key, value):
-    path = ROOT / "build" / "chost-long.json"
-    path.parent.mkdir(exist_ok=True)
-    data = json.loads(path.read_text()) if path.exists() else {}
-    data[key] = value
-    path.write_text(json.dumps(data, indent=1) + "\n")
-
-
 @pytest.mark.long
 def test_thousand_short_runs(chost_setup):
-    if not _first_shard():
+    if not first_shard():
         pytest.skip("runs in the first shard of make test-long only")
     _, exe, dirs = chost_setup
     proc = _run_chost(exe, dirs, stripped_env(), "--runs", str(LONG_RUNS), *MID_PLAN, timeout=4 * 3600)
-    _record("short_runs", dict(stdout=proc.stdout.strip(), failures=proc.stderr.splitlines()[:20]))
+    record_long("short_runs", dict(stdout=proc.stdout.strip(), failures=proc.stderr.splitlines()[:20]))
     assert proc.stdout.strip() == f"runs={LONG_RUNS} exit0={LONG_RUNS} failed=0", proc.stderr[-3000:]
 
 
@@ -299,7 +287,7 @@ def test_thousand_short_runs(chost_setup):
 def test_valgrind_no_invalid_access_in_the_fmu_binaries(chost_setup, tmp_path):
     """memcheck over one short run: no invalid read/write whose stack is in an FMU binary (CPython's own
     allocator noise is suppressed by tests/chost/python.supp), and the run itself exits 0."""
-    if not _first_shard():
+    if not first_shard():
         pytest.skip("runs in the first shard of make test-long only")
     valgrind = shutil.which("valgrind")
     if valgrind is None:
@@ -315,7 +303,7 @@ def test_valgrind_no_invalid_access_in_the_fmu_binaries(chost_setup, tmp_path):
     in_fmu = [b for b in errors if any(f"{m}.so" in b for m in MODELS)]
     summary = next((line.split("ERROR SUMMARY:")[1].strip() for line in text.splitlines()
                     if "ERROR SUMMARY" in line), "?")
-    _record("valgrind", dict(exit=proc.returncode, error_summary=summary, invalid_accesses=len(errors),
-                             invalid_in_fmu_binaries=len(in_fmu)))
+    record_long("valgrind", dict(exit=proc.returncode, error_summary=summary, invalid_accesses=len(errors),
+                                 invalid_in_fmu_binaries=len(in_fmu)))
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert in_fmu == [], in_fmu[:3]

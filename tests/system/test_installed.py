@@ -18,7 +18,7 @@ import pytest
 
 pytest.importorskip("fmpy")
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 #: what a source distribution of the project leaves out (build output, venvs, caches, the editable install's metadata)
 NOT_SOURCES = shutil.ignore_patterns(".git", ".venv", "build", "__pycache__", "*.egg-info", ".pytest_cache",
                                      ".hypothesis", "dask-worker-space")

@@ -1,9 +1,9 @@
 """Several of our FMUs in one process, the way users run them, each instance on its own bundled code.
 
-* A second venv with only fmpy, numpy and scipy (no cranebrake install; created once and cached in
-  build/isolation-venv/): in ONE process `fmpy.simulate_fmu` straight from the .fmu files — plant,
-  planner, plant, planner, three rounds (simulate_fmu extracts to a temporary folder and deletes it
-  after each run) — every run equals its cross-check reference bit for bit.
+* A second venv with only fmpy, numpy and scipy (no cranebrake install; created once per session in
+  pytest's temporary folder by tests/conftest.py's isolation_python): in ONE process `fmpy.simulate_fmu`
+  straight from the .fmu files — plant, planner, plant, planner, three rounds (simulate_fmu extracts to a
+  temporary folder and deletes it after each run) — every run equals its cross-check reference bit for bit.
 * Two CranePlant FMUs built from different copies of the tree (the second one's glue adds 1 m to
   x_trolley), alternately in the same process: each gives its own result.
 * In this project's venv, where `cranebrake` is installed (editable) and imported before the FMU: the
@@ -16,60 +16,17 @@ import json
 import shutil
 import subprocess
 import sys
-import venv
 from pathlib import Path
 
 import pytest
 
+from helpers import SIMULATE_ROUNDS, fmu_pins, pip_line
+
 pytest.importorskip("fmpy")
 
-ROOT = Path(__file__).resolve().parents[1]
-VENV = ROOT / "build" / "isolation-venv"
-PACKAGES = ("fmpy", "numpy", "scipy")
+ROOT = Path(__file__).resolve().parents[2]
 MODELS = ("CranePlant", "CraneBrakePlanner")
 ROUNDS = 3
-
-
-def _venv_python() -> Path:
-    return VENV / "bin" / "python"
-
-
-@pytest.fixture(scope="session")
-def isolation_python() -> Path:
-    """build/isolation-venv: fmpy, numpy, scipy only (the versions of this venv, from pip's cache)."""
-    python = _venv_python()
-    stamp = VENV / ".ready"
-    if not stamp.exists():
-        shutil.rmtree(VENV, ignore_errors=True)
-        venv.EnvBuilder(with_pip=True, clear=True).create(VENV)
-        import fmpy, numpy, scipy  # noqa: E401 - pin what this venv runs
-        pins = [f"fmpy=={fmpy.__version__}", f"numpy=={numpy.__version__}", f"scipy=={scipy.__version__}"]
-        proc = subprocess.run([str(python), "-m", "pip", "install", "--quiet", *pins],
-                              capture_output=True, text=True, timeout=1800)
-        assert proc.returncode == 0, proc.stdout + proc.stderr
-        stamp.write_text("\n".join(pins) + "\n")
-    check = subprocess.run([str(python), "-c", "import cranebrake"], capture_output=True, text=True, cwd=VENV)
-    assert check.returncode != 0, "the isolation venv must not have cranebrake installed"
-    return python
-
-
-SIMULATE_ROUNDS = r'''
-import json, sys
-from fmpy import simulate_fmu
-from fmpy.util import read_csv
-build, rounds = sys.argv[1], int(sys.argv[2])
-out = []
-for r in range(rounds):
-    for model in ("CranePlant", "CraneBrakePlanner"):
-        folder = f"{build}/cross-check/{model}"
-        signals = read_csv(f"{folder}/{model}_in.csv")
-        ref = read_csv(f"{folder}/{model}_ref.csv")
-        res = simulate_fmu(f"{build}/{model}.fmu", start_time=0.0, stop_time=4.0, output_interval=0.001,
-                           input=signals, output=[n for n in ref.dtype.names if n != "time"])
-        equal = len(res) == len(ref) and all((res[n] == ref[n]).all() for n in ref.dtype.names)
-        out.append(dict(round=r, model=model, equal=bool(equal), samples=len(res)))
-print(json.dumps(out))
-'''
 
 
 def test_simulate_fmu_rounds_in_one_process(isolation_python, fmu_build):
@@ -231,8 +188,6 @@ sys.exit("instantiated without scipy")
 def test_missing_scipy_in_a_python_host_names_that_python(isolation_python, fmu_build):
     """FMPy's process lacks scipy: the message names that interpreter and a pip line for it, not
     CRANEBRAKE_FMU_PYTHON (no effect in a Python host) nor a file inside the zip."""
-    from conftest import fmu_pins, pip_line
-
     proc = subprocess.run([str(isolation_python), "-c", BLOCK_AND_INSTANTIATE, str(fmu_build / "CranePlant.fmu")],
                           capture_output=True, text=True, timeout=600, cwd=fmu_build)
     assert proc.returncode == 0, proc.stdout + proc.stderr[-3000:]

@@ -1,6 +1,6 @@
 """`cranebrake sweep`: config expansion, a 20-scenario co-simulated sweep on 2 Dask workers (equal to
 single `run_cosim` runs), bad scenarios as error rows, --library-only, --scheduler, Ctrl-C, output.
-(A config with a bad value never runs: tests/test_sweep_config.py.)"""
+(A config with a bad value never runs: tests/system/test_sweep_config.py.)"""
 from __future__ import annotations
 
 import json
@@ -20,7 +20,7 @@ cosim = pytest.importorskip("cranebrake_fmi.cosim")
 from cranebrake import EStopState, Rig, plan_stop  # noqa: E402
 from cranebrake_fmi import sweep  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 # 5 lengths x 2 speeds x 2 shapers = 20 scenarios; 10 ms steps and
 # a 3 s run keep each co-simulation short (the longest stop here, L = 1.2 m, is about 2.4 s).

@@ -13,7 +13,7 @@ import pytest
 from cranebrake_fmi import engines, sweep
 from cranebrake_fmi.scenario import Scenario
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 GOOD = "[scenario]\nestop_time = 0.1\nstep = 0.01\nsim_end = 3.0\n"
 
 

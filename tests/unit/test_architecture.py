@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = ("cranebrake", "cranebrake_fmi")
 # Circles tolerated for now: none (the library's conditions -> families -> optimal -> feasibility circle went
 # when the family table moved above its solvers, issue 14).

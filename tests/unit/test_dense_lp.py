@@ -13,7 +13,7 @@ from cranebrake.reachable import shortest_time_bound
 from cranebrake.response import PiecewiseInput, PlantState, unit_responses
 from cranebrake.rig import EStopState, Rig
 
-from conftest import check_plan_by_ode
+from helpers import check_plan_by_ode
 
 
 def peak_lp(rng, n, m_acc, m_pos):

@@ -4,7 +4,7 @@ import re
 import tomllib
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 #: locations on the development machine, not in a clone
 MACHINE_PATHS = re.compile(r"(?<![\w.])(/work/|/root/|/home/|/tmp/|/mnt/|/opt/|~/)")
 LINK = re.compile(r"\]\(([^)\s]+)\)")

@@ -20,7 +20,7 @@ from cranebrake.cli import main
 from cranebrake.plan import lowest_position
 from cranebrake.response import PiecewiseInput, PlantState
 
-from conftest import check_plan_by_ode
+from helpers import check_plan_by_ode
 
 
 def least_excursion_lp(rig: Rig, speed: float, horizon: float, steps: int = 240, points: int = 960):
@@ -289,7 +289,7 @@ def test_certificate_rows_are_the_closed_form_response():
 
 def test_the_certificate_is_sound_on_random_limited_stops():
     """Property: whenever a family finds a stop with shaping time T ≤ H (random rigs, v_max and rear limits
-    of tests/test_properties.py), the certificate over the horizon H claims no proof."""
+    of tests/unit/test_properties.py), the certificate over the horizon H claims no proof."""
     from hypothesis import given, settings
 
     from cranebrake.plan import shaped_stop_impossible

@@ -10,7 +10,7 @@ from cranebrake.plan import plan_stop
 from cranebrake.rig import EStopState, Rig
 from cranebrake.singular import singular_times
 
-from conftest import check_plan_by_ode
+from helpers import check_plan_by_ode
 
 RIGS = [(0.5, 0.27, 0.9), (0.2, 0.27, 0.9), (2.0, 1.0, 0.5)]
 FAMILIES = [("steps", 3), ("steps", 4), ("steps", 5), ("poly", 4), ("poly", 5)]

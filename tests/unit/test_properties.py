@@ -1,11 +1,11 @@
 """Property tests of the planner library with hypothesis: random rigs, every family, swinging states.
 
 Every feasible plan from `cranebrake.plan_stop` is verified by the independent ODE
-(`conftest.check_plan_by_ode`: residual swing ≤ 1e-8 rad, trolley stopped, X and a_max held on a
+(`helpers.check_plan_by_ode`: residual swing ≤ 1e-8 rad, trolley stopped, X and a_max held on a
 0.1 ms grid); every infeasible plan carries a reason; invalid input raises ValueError naming the value,
 and nothing else ever escapes.
 
-Runs and what they record (JSON in build/property-stats/<test>.json, rewritten after every example, so
+Runs and what they record (JSON in <records>/property-stats/<test>.json, rewritten after every example, so
 a long run stopped early still leaves its count; also printed at the end with `pytest -s`):
 - default run (`pytest`): derandomized (same examples every run), a few hundred examples in ~1-2 min;
 - `make test-long` (`pytest -m long`): the `cranebrake-long` profile, 10^4 random examples per test,
@@ -14,7 +14,8 @@ a long run stopped early still leaves its count; also printed at the end with `p
   then sums the shards into <test>.json (`make test-long` does all of it).
 The record holds the number of plans checked, feasible/infeasible counts, the worst residual swing
 (ODE, rad) with the example that gave it, and the inputs that hit a known library bug (see the strict
-regression tests at the end; such examples would be counted, not hidden).
+regression tests at the end; such examples would be counted, not hidden). <records> is $CRANEBRAKE_RECORDS
+(`make test-long`: build/), else a temporary folder (helpers.records_dir).
 """
 from __future__ import annotations
 
@@ -30,11 +31,10 @@ from hypothesis import strategies as st
 
 from cranebrake import EStopState, Rig, plan_stop
 
-from conftest import check_plan_by_ode
+from helpers import check_plan_by_ode, records_dir
 
 RESIDUAL_TOL = 1e-8  # rad
-STATS_DIR = Path(os.environ.get("CRANEBRAKE_PROPERTY_STATS",
-                                Path(__file__).resolve().parents[1] / "build" / "property-stats"))
+STATS_DIR = Path(os.environ.get("CRANEBRAKE_PROPERTY_STATS", records_dir() / "property-stats"))
 
 # No shrinking: one plan costs up to seconds, and the assertion message carries the reproducer.
 _COMMON = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],

@@ -24,7 +24,7 @@ from cranebrake.feasibility import ShapingProblem
 from cranebrake.plan import Planner, plan_stop
 from cranebrake.plant import CranePlantModel
 from cranebrake.rig import EStopState, Rig
-from conftest import wait_for
+from helpers import wait_for
 
 
 def closed_loop(background_plan, rig, family, n, steps, *, speed, theta0=0.0, dtheta0=0.0, estop_at=0.2,

@@ -13,7 +13,7 @@ from cranebrake.fallback import FALLBACK, variants
 from cranebrake.request import FIELDS
 from cranebrake.schema import QUANTITIES
 
-from conftest import check_plan_by_ode
+from helpers import check_plan_by_ode
 
 BASE = dict(length=0.5, speed=0.27, a_max=0.9)
 

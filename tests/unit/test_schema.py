@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import fmu_script
+from helpers import fmu_script
 
 from cranebrake import cli, schema
 from cranebrake.families import FAMILIES, FAMILY_CODES, FULL_DECELERATION_CODE, family_of_code
@@ -18,7 +18,7 @@ from cranebrake_fmi import cli as fmi_cli
 from cranebrake_fmi.scenario import SCENARIO_KEYS, SHAPER_CODES, Scenario
 from cranebrake_fmi.sweep import expand, parse_config
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 RIG = ["--length", "0.5", "--speed", "0.27", "--a-max", "0.9"]
 #: quantity -> planner FMU parameter
 FMU_NAMES = {"length": "L", "gravity": "g", "a_max": "a_max", "v_max": "v_max", "rear_limit": "rear_limit",

@@ -16,7 +16,7 @@ from cranebrake import EStopState, Rig, plan_stop, search_budget
 from cranebrake.cli import main
 from cranebrake.response import PiecewiseInput
 
-from conftest import check_plan_by_ode
+from helpers import check_plan_by_ode
 
 ISSUE = ["--length", "2", "--speed", "0.27", "--a-max", "0.9"]
 PROOF = "proven by an LP dual certificate"

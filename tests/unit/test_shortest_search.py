@@ -8,7 +8,7 @@ from cranebrake.feasibility import ACCEL_MARGIN, SHAPING_TIME_TOL, ShapingProble
 from cranebrake.plan import apply_braking, plan_stop
 from cranebrake.rig import EStopState, Rig
 
-from conftest import check_plan_by_ode
+from helpers import check_plan_by_ode
 
 # (L, v, a_max, family, N): where the safety limit binds at the shortest T (benchmarks/plan_latency.py rig 451,
 # the slowest steps-4 rig before the margin search), and where the acceleration limit binds (rig 3)

@@ -8,7 +8,7 @@ from cranebrake import verify
 from cranebrake.plan import plan_stop
 from cranebrake.rig import EStopState, Rig
 
-from conftest import check_plan_by_ode
+from helpers import check_plan_by_ode
 
 RIGS = [(0.5, 0.27, 0.9), (0.2, 0.27, 0.9), (2.0, 1.0, 0.5)]
 

@@ -1,0 +1,125 @@
+"""What several test folders share: the ODE check of a plan, the FMU sources as modules, the FMUs' pins,
+polling, the long run's records (pytest's pythonpath puts this folder on sys.path: `from helpers import ...`)."""
+import json
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cranebrake import verify
+
+LIMIT_TOL = 1e-9  # m, m/s²: rounding allowed on the 0.1 ms grid
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def check_plan_by_ode(plan, residual_tol=1e-9, speed_tol=1e-9, dt=1e-4, with_final=False):
+    """Integrate the plant under the plan's segments (independent of the planner) and check every limit.
+
+    Returns the sampled trajectory, and with `with_final` also the final state (u, u', θ, θ')."""
+    s = plan.state.in_travel_frame(plan.direction)
+    segments = [seg.as_dict() for seg in plan.segments]
+    traj = verify.simulate(segments, plan.rig.length, plan.rig.gravity, s.speed, s.angle, s.rate,
+                           t_end=plan.duration, dt=dt)
+    final = verify.final_state(segments, plan.rig.length, plan.rig.gravity, s.speed, s.angle, s.rate)
+    w = plan.rig.omega
+    assert np.hypot(final[2], final[3] / w) <= residual_tol, "residual swing"
+    assert abs(final[1]) <= speed_tol, "trolley not stopped"
+    X = plan.safety_limit
+    assert traj.x_payload.max() <= X + LIMIT_TOL, "payload passes X"
+    assert traj.u.max() <= X + LIMIT_TOL, "trolley passes X"
+    assert np.abs(traj.acceleration).max() <= plan.rig.a_max * (1 + 1e-12)
+    if plan.rig.v_max is not None:
+        assert np.abs(traj.v).max() <= plan.rig.v_max + LIMIT_TOL, "trolley exceeds v_max"
+    if plan.rig.rear_limit is not None:
+        assert traj.u.min() >= -plan.rig.rear_limit - LIMIT_TOL, "trolley passes the rear limit"
+        assert traj.x_payload.min() >= -plan.rig.rear_limit - LIMIT_TOL, "payload passes the rear limit"
+    # the reversal the plan reports agrees with the ODE (on the 0.1 ms grid)
+    assert abs(max(0.0, -traj.v.min()) - plan.peak_reverse_speed) <= plan.rig.a_max * dt + 1e-9
+    assert abs(traj.u.min() - plan.trolley_min_position) < 1e-6
+    assert abs(traj.x_payload.min() - plan.payload_min_position) < 1e-6
+    # the plan's own closed-form claims agree with the ODE
+    assert abs(traj.x_payload.max() - plan.payload_max_excursion) < 1e-6
+    assert abs(final[0] - plan.trolley_final_position) < 1e-9
+    return (traj, final) if with_final else traj
+
+
+def fmu_script(model: str, tmp_path: Path):
+    """The module of fmu_src/<model>.py (its VARIABLES, DEFAULT_EXPERIMENT), loaded as the FMU loads it: a
+    staged bundle under a private package name (the glue imports the bundled library relatively)."""
+    from cranebrake_fmi.fmu_build import packaging
+    from cranebrake_fmi.fmu_build.sources import FMU_SRC
+
+    bundle = packaging.stage_bundle(FMU_SRC / f"{model}.py", tmp_path / model)
+    return packaging.load_model(bundle, model)[1]
+
+
+def fmu_pins() -> tuple[str, ...]:
+    """pyproject's numpy and scipy requirements ("numpy>=1.26", "scipy>=1.11"): what the FMUs need of
+    their Python, and what their messages and documentation must state."""
+    import tomllib
+    deps = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
+    return tuple(d.replace(" ", "") for d in deps if d.split(">")[0].strip() in ("numpy", "scipy"))
+
+
+def pip_line(python) -> str:
+    """`python -m pip install 'numpy>=...' 'scipy>=...'` as the FMUs' messages give it."""
+    return f"{python} -m pip install " + " ".join(f"'{pin}'" for pin in fmu_pins())
+
+
+def wait_for(condition, what: str, guard: float = 120.0) -> None:
+    """Poll until `condition()` holds; fail naming `what` only after `guard` s (a hang, not a timing check)."""
+    end = time.monotonic() + guard
+    while not condition():
+        assert time.monotonic() < end, f"still waiting for {what} after {guard:g} s"
+        time.sleep(1e-3)
+
+
+_RECORDS: Path | None = None
+
+
+def records_dir() -> Path:
+    """Where the tests' records go (property stats, the long C-host counts): $CRANEBRAKE_RECORDS (make
+    test-long: build/), else one temporary folder per process, never the source tree."""
+    global _RECORDS
+    if _RECORDS is None:
+        where = os.environ.get("CRANEBRAKE_RECORDS")
+        _RECORDS = Path(where) if where else Path(tempfile.mkdtemp(prefix="cranebrake-records-"))
+    return _RECORDS
+
+
+
+def first_shard() -> bool:
+    """This process runs the first shard of the long run (or the run is not sharded)."""
+    return os.environ.get("CRANEBRAKE_PROPERTY_SHARD", "0/1").split("/")[0] == "0"
+
+
+def record_long(key, value):
+    """Add `key: value` to the long run's C-host record, records_dir()/chost-long.json."""
+    path = records_dir() / "chost-long.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data = json.loads(path.read_text()) if path.exists() else {}
+    data[key] = value
+    path.write_text(json.dumps(data, indent=1) + "\n")
+
+
+# fmpy.simulate_fmu straight from the .fmu files, plant then planner, `rounds` times in one process: each run
+# against its cross-check reference (argv: build folder, rounds)
+SIMULATE_ROUNDS = r'''
+import json, sys
+from fmpy import simulate_fmu
+from fmpy.util import read_csv
+build, rounds = sys.argv[1], int(sys.argv[2])
+out = []
+for r in range(rounds):
+    for model in ("CranePlant", "CraneBrakePlanner"):
+        folder = f"{build}/cross-check/{model}"
+        signals = read_csv(f"{folder}/{model}_in.csv")
+        ref = read_csv(f"{folder}/{model}_ref.csv")
+        res = simulate_fmu(f"{build}/{model}.fmu", start_time=0.0, stop_time=4.0, output_interval=0.001,
+                           input=signals, output=[n for n in ref.dtype.names if n != "time"])
+        equal = len(res) == len(ref) and all((res[n] == ref[n]).all() for n in ref.dtype.names)
+        out.append(dict(round=r, model=model, equal=bool(equal), samples=len(res)))
+print(json.dumps(out))
+'''
