@@ -95,7 +95,7 @@ def test_same_variables_as_fmi2(fmu_build, model):
     for capability in ("canGetAndSetFMUState", "canSerializeFMUState", "providesDirectionalDerivatives",
                        "providesAdjointDerivatives", "hasEventMode", "providesIntermediateUpdate",
                        "mightReturnEarlyFromDoStep"):
-        assert cs[capability] == "false", capability      # fmi3_python.c refuses them (tests/fmu/test_fmi3_status.py)
+        assert cs[capability] == "false", capability      # fmi3_python.c refuses them (tests/fmu/test_status.py)
     # the binary checks the token it was built with: it is the one the model description declares
     with zipfile.ZipFile(fmu_build / "fmi3" / f"{model}.fmu") as z:
         assert md3.guid.encode() in z.read(f"binaries/x86_64-linux/{model}.so")
