@@ -11,13 +11,16 @@ Rigs (seeded numpy RNG): L ~ U[0.2, 5] m, v ~ U[0.05, 1.5] m/s, a ~ U[0.2, 2] m/
 Each call is timed with time.perf_counter around `plan_stop` only (the plan's lazy metrics are not
 queried); the process CPU time of the call (time.process_time) is recorded too (cpu_p50_s, cpu_p99_s),
 as it is less sensitive to other processes competing for the cores. Every family is warmed up on a few
-rigs from a different seed first. The JSON also records the git commit and uncommitted cranebrake/
-files at the start (the code that is timed), whether they changed during the run, the 1/5/15-min load
-averages before and after, the rig list and every call's wall and CPU time ("raw").
+rigs from a different seed first. The summary (--out, committed) records the statistics, counts and
+slowest cases per family, the git commit and uncommitted cranebrake/ files at the start (the code that
+is timed), whether they changed during the run, the 1/5/15-min load averages before and after, and the
+rigs' seed, ranges and generator (make_rigs regenerates them); the rig list and every call's wall and
+CPU time ("raw") go to --raw, under build/ (not committed).
 
 Targets: closed-form p99 ≤ 1 ms (issue 2); shortest-time p99 ≤ 20 ms (issue 11, item 2; was ≤ 1 s).
 
   .venv/bin/python benchmarks/plan_latency.py [--rigs 1000] [--out benchmarks/results/plan_latency.json]
+                                              [--raw build/benchmarks/plan_latency.raw.json]
                                               [--families closed-form,shortest | FAMILY,...] [--jobs 1]
                                               [--baseline REV [--chunk 50]]
 
@@ -60,6 +63,8 @@ FAMILIES = {
 }
 GROUPS = {"closed-form": 1e-3, "shortest": 20e-3}  # group -> p99 target (s)
 RANGES = {"length": (0.2, 5.0), "speed": (0.05, 1.5), "a_max": (0.2, 2.0)}
+RIG_GENERATOR = ("numpy.random.default_rng(seed).uniform(lo, hi, rigs) per column of rig_ranges, in the order "
+                 "length, speed, a_max; rig i is row i (benchmarks/plan_latency.py make_rigs)")
 
 
 def parse_args(argv=None):
@@ -67,6 +72,9 @@ def parse_args(argv=None):
     p.add_argument("--rigs", type=int, default=1000, help="number of random rigs (default 1000)")
     p.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "plan_latency.json",
                    help="JSON output (default benchmarks/results/plan_latency.json)")
+    p.add_argument("--raw", type=Path, default=ROOT / "build" / "benchmarks" / "plan_latency.raw.json",
+                   help="the summary plus the rig list and every call's timings (default "
+                        "build/benchmarks/plan_latency.raw.json)")
     p.add_argument("--seed", type=int, default=20250101, help="numpy RNG seed for the rigs")
     p.add_argument("--families", default="closed-form,shortest",
                    help="comma list of groups (closed-form, shortest) and/or family names "
@@ -261,6 +269,22 @@ def family_stats(names, results, rigs, slowest: int) -> dict:
     return out
 
 
+def summarize(document: dict) -> dict:
+    """The committed form of a run: no per-call arrays ("raw") and no rig list, the rigs' generator instead."""
+    def families(fams):
+        return {name: {k: v for k, v in e.items() if k != "raw"} for name, e in fams.items()}
+    out = {}
+    for key, value in document.items():
+        if key == "rig_list":
+            continue
+        out[key] = families(value) if key == "families" else value
+        if key == "seed":
+            out["rig_generator"] = RIG_GENERATOR
+    if "baseline" in document:
+        out["baseline"] = {**document["baseline"], "families": families(document["baseline"]["families"])}
+    return out
+
+
 def compare(out: dict, base: dict) -> dict:
     """This code / baseline per family (latency ratios) and how the results moved."""
     ratios = {}
@@ -348,8 +372,10 @@ def main(argv=None) -> int:
         "command": " ".join([Path(sys.executable).name, *sys.argv]),
         **({"baseline": baseline} if baseline else {}),
     }
+    args.raw.parent.mkdir(parents=True, exist_ok=True)
+    args.raw.write_text(json.dumps(document, indent=2) + "\n")
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(document, indent=2) + "\n")
+    args.out.write_text(json.dumps(summarize(document), indent=2) + "\n")
     for name, e in out.items():
         print(f"{name:22s} p50 {e['p50_s'] * 1e3:9.3f} ms  p99 {e['p99_s'] * 1e3:9.3f} ms  "
               f"max {e['max_s'] * 1e3:9.3f} ms  cpu p99 {e['cpu_p99_s'] * 1e3:9.3f} ms  feasible {e['feasible_fraction']:.3f}  n {e['n']}")
@@ -365,7 +391,7 @@ def main(argv=None) -> int:
         print(f"{group:22s} pooled p99 {g['p99_s'] * 1e3:.3f} ms (target {g['p99_target_s'] * 1e3:g} ms): "
               f"{'meets' if g['pooled_p99_meets_target'] else 'MISSES'}; every family: "
               f"{'meets' if g['every_family_p99_meets_target'] else 'MISSES'}")
-    print(f"wrote {args.out}")
+    print(f"wrote {args.out} (raw: {args.raw})")
     return 0
 
 
