@@ -1,4 +1,5 @@
 """Fixtures of every test folder; the functions they share are in helpers.py."""
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -8,13 +9,21 @@ from pathlib import Path
 import pytest
 
 from cranebrake import switch_interval
-from helpers import ROOT, check_plan_by_ode, wait_for
+from helpers import ROOT, check_plan_by_ode, remove_temporary_records, wait_for
+
+HYPOTHESIS_HOME = Path(tempfile.mkdtemp(prefix="cranebrake-hypothesis-"))
 
 
 def pytest_configure(config):
     """Hypothesis keeps its files (example database, constants cache) in a temporary folder, not in the checkout."""
     from hypothesis.configuration import set_hypothesis_home_dir
-    set_hypothesis_home_dir(tempfile.mkdtemp(prefix="cranebrake-hypothesis-"))
+    set_hypothesis_home_dir(HYPOTHESIS_HOME)
+
+
+def pytest_unconfigure(config):
+    """The run's temporary folders go (the FMUs and venvs stay in pytest's basetemp, which pytest rotates)."""
+    shutil.rmtree(HYPOTHESIS_HOME, ignore_errors=True)
+    remove_temporary_records()
 
 
 @pytest.fixture(scope="session")

@@ -2,6 +2,7 @@
 polling, the long run's records (pytest's pythonpath puts this folder on sys.path: `from helpers import ...`)."""
 import json
 import os
+import shutil
 import tempfile
 import time
 from pathlib import Path
@@ -87,6 +88,12 @@ def records_dir() -> Path:
         where = os.environ.get("CRANEBRAKE_RECORDS")
         _RECORDS = Path(where) if where else Path(tempfile.mkdtemp(prefix="cranebrake-records-"))
     return _RECORDS
+
+
+def remove_temporary_records() -> None:
+    """Delete records_dir() if it is the temporary one (the end of a plain pytest run)."""
+    if _RECORDS is not None and not os.environ.get("CRANEBRAKE_RECORDS"):
+        shutil.rmtree(_RECORDS, ignore_errors=True)
 
 
 
