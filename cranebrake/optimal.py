@@ -15,7 +15,7 @@ one fine step of, not exactly, the optimum.
 With a cycle time h the command is constant per cycle. Without robustness the M cycles follow the
 continuous optimum's levels (the exact bang-bang or bang-bang with holds at v_max, else the fine-step
 LP optimum), stretched to M h, with the cycles near each change of level free for a small LP under every
-limit; the fewest such M is returned (within a few cycles of the continuous stop, tests/test_limits.py).
+limit; the fewest such M is returned (within a few cycles of the continuous stop, tests/unit/test_limits.py).
 Robust: the fewest cycles M for which the LP over M one-cycle steps is feasible (monotone in M: a stopped
 crane stays stopped).
 """
