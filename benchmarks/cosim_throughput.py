@@ -176,7 +176,7 @@ def main(argv=None) -> int:
     from cranebrake_fmi.cosim import CosimSession, Scenario
 
     stop = args.steps * STEP
-    scenario = Scenario(length=0.5, speed=0.27, accel=0.9, shaper="steps", inputs=4, estop_time=ESTOP,
+    scenario = Scenario(length=0.5, speed=0.27, a_max=0.9, family="steps", inputs=4, estop_time=ESTOP,
                         step=STEP, sim_end=stop)
     load_before = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="cranebrake_tp_") as tmp:

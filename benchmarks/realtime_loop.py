@@ -73,7 +73,7 @@ def main(argv=None) -> int:
         for i, (L, v, a) in enumerate(rigs):
             name = names[i % len(names)]
             family, n = FAMILIES[name]
-            scenario = Scenario(length=float(L), speed=float(v), accel=float(a), shaper=family, inputs=n,
+            scenario = Scenario(length=float(L), speed=float(v), a_max=float(a), family=family, inputs=n,
                                 estop_time=ESTOP_AT, step=STEP)
             horizon = ESTOP_AT + 3.0 * predicted_stop_time(scenario) + 1.0   # generous: the run ends at rest
             times: list = []

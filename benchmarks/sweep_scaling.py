@@ -34,7 +34,7 @@ from fmu_build import build_fmus
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-FIXED = dict(accel=0.9, inputs=4, shaper="steps", estop_time=0.2, step=0.001, sim_end=4.0)
+FIXED = dict(a_max=0.9, inputs=4, family="steps", estop_time=0.2, step=0.001, sim_end=4.0)
 LENGTHS = [0.3, 0.5, 0.8, 1.2]
 SPEEDS = [0.2, 0.4, 0.6, 0.8]
 TARGET = 1.8
@@ -47,14 +47,14 @@ def scenarios():
 def time_sweep(n: int, todo, build_dir: str) -> dict:
     from distributed import Client, LocalCluster
 
-    from cranebrake_fmi import sweep
+    from cranebrake_fmi import sweep, sweep_run
 
     import warnings
     warnings.filterwarnings("ignore", message="Port .* is already in use", category=UserWarning)
     with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                       silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
-        client.run(sweep._warm, build_dir, "fmpy")
-        client.run(sweep.run_scenario, todo[0], build_dir)  # one scenario per worker: imports, caches
+        client.run(sweep_run._warm, build_dir, "fmpy")
+        client.run(sweep_run.run_scenario, todo[0], build_dir)  # one scenario per worker: imports, caches
         cpu0 = client.run(time.process_time)
         t0 = time.perf_counter()
         result = sweep.run_sweep(todo, client=client, build_dir=build_dir, progress=False)

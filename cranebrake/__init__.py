@@ -1,5 +1,5 @@
 """cranebrake: shaped-input emergency braking for overhead cranes (Al-Fadhli, Alghanim, Khorshid 2025)."""
-__version__ = "0.1.0"  # the package version (pyproject reads it; the FMUs carry it)
+__version__ = "0.2.0"  # the package version (pyproject reads it; the FMUs carry it)
 
 __all__ = ["__version__", "BrakingPlan", "EStopState", "Planner", "Rig", "StopRequest", "plan_stop"]
 _LAZY = {"BrakingPlan": "plan", "Planner": "plan", "plan_stop": "plan", "StopRequest": "request", "EStopState": "rig",

@@ -49,33 +49,17 @@ def out_of_range(option: str, value, allowed: str) -> UsageError:
     return UsageError(f"cranebrake: {option} {value!r} is out of range: {allowed}")
 
 
-class _StoreTyped(argparse._StoreAction):
-    """Store the value, and remember which spelling the user typed (the primary flag or a deprecated
-    alias) in ``args.flags_typed[dest]``, so a range error names it; both spellings: exit 2 naming both."""
-
-    def __call__(self, parser, namespace, values, option_string=None):
-        typed = dict(getattr(namespace, "flags_typed", None) or {})
-        if typed.get(self.dest, option_string) != option_string:
-            parser.error(f"{typed[self.dest]} and {option_string} are two spellings of one option: give one")
-        typed[self.dest] = option_string
-        namespace.flags_typed = typed
-        super().__call__(parser, namespace, values, option_string)
-
-
 def add_flag(p, name: str, extra: str = "", fmu: bool = False, **kwargs):
-    """The option of the schema quantity `name`: its flag and deprecated aliases (one option, dest the
-    published spelling: `Quantity.dest`), type and help (meaning, unit, range) from cranebrake/schema.py;
-    `kwargs` (default, required, ...) as for add_argument. Its value is range-checked (`fmu`: the FMU's
-    range) by `check_options` before the command runs."""
+    """The option of the schema quantity `name`: its flag, type and help (meaning, unit, range) from
+    cranebrake/schema.py, its argparse attribute the quantity's name; `kwargs` (default, required, ...) as
+    for add_argument. Its value is range-checked (`fmu`: the FMU's range) by `check_options` before the
+    command runs."""
     q = QUANTITIES[name]
     kind = {"Float64": float, "Int32": int, "String": str}[q.type]
-    if q.flag_aliases:
-        kwargs.setdefault("dest", q.dest)
-        kwargs.setdefault("action", _StoreTyped)
-        if "choices" not in kwargs:
-            kwargs.setdefault("metavar", q.flag.lstrip("-").replace("-", "_").upper())
-    action = p.add_argument(q.flag, *q.flag_aliases, type=kind, help=flag_help(name, extra, fmu).replace("%", "%%"),
-                            **kwargs)
+    kwargs.setdefault("dest", name)
+    if "choices" not in kwargs:
+        kwargs.setdefault("metavar", q.flag.lstrip("-").replace("-", "_").upper())
+    action = p.add_argument(q.flag, type=kind, help=flag_help(name, extra, fmu).replace("%", "%%"), **kwargs)
     checked_as(p, name, action.dest, q.flag, fmu)
     return action
 
@@ -88,8 +72,7 @@ def checked_as(p, name: str, dest: str, flag: str, fmu: bool = False) -> None:
 
 def check_options(args) -> None:
     """The one mapping of schema ranges to options, for every subcommand: exit 2 naming the option (the
-    spelling typed), its value and the allowed range when a value given is outside its range."""
-    typed = getattr(args, "flags_typed", None) or {}
+    flag), its value and the allowed range when a value given is outside its range."""
     for name, dest, flag, fmu in getattr(args, "checked_options", ()):
         value = getattr(args, dest, None)
         if name == "v_max":
@@ -100,19 +83,18 @@ def check_options(args) -> None:
             check(name, value, fmu=fmu)
         except ValueError:
             q = QUANTITIES[name]
-            raise out_of_range(typed.get(dest) or flag, value,
+            raise out_of_range(flag, value,
                                f"{q.range_text(fmu)} ({name.replace('_', ' ')})") from None
 
 
 def option_warnings(args) -> list[str]:
     """The plausibility warnings (cranebrake/plausibility.py) of the subcommand's options, each naming
-    the flag as typed: the JSON's `warnings` list, printed on stderr by `print_warnings`."""
-    typed = getattr(args, "flags_typed", None) or {}
+    the flag: the JSON's `warnings` list, printed on stderr by `print_warnings`."""
     values, labels = {}, {}
     for name, dest, flag, _ in getattr(args, "checked_options", ()):
         value = getattr(args, dest, None)
         values[name] = speed_limit_from(value) if name == "v_max" else value
-        labels[name] = typed.get(dest) or flag
+        labels[name] = flag
     return plausibility_warnings(values, labels)
 
 
@@ -196,11 +178,6 @@ def command_plugins():
     return plugins
 
 
-def _rig(args) -> Rig:
-    return Rig(args.length, args.accel, args.gravity, speed_limit_from(getattr(args, "vmax", None)),
-               getattr(args, "rear_limit", None))
-
-
 def _check_plan_ranges(args, rig: Rig) -> None:
     """Shaping times longer than a plan may search: exit 2 naming them (instead of an infeasibility report)."""
     longest = MAX_SEARCH_PERIODS * rig.period
@@ -211,11 +188,11 @@ def _check_plan_ranges(args, rig: Rig) -> None:
 
 
 def stop_request(args) -> StopRequest:
-    """The StopRequest of the parsed flags: each field from its quantity's option (argparse attribute
-    `Quantity.dest`), where the command has one, else the request's default; v_max 0 = no limit."""
+    """The StopRequest of the parsed flags: each field from its quantity's option (the argparse attribute
+    of the same name), where the command has one, else the request's default; v_max 0 = no limit."""
     from .request import FIELDS, StopRequest
 
-    values = {name: getattr(args, QUANTITIES[name].dest) for name in FIELDS if hasattr(args, QUANTITIES[name].dest)}
+    values = {name: getattr(args, name) for name in FIELDS if hasattr(args, name)}
     if "v_max" in values:
         values["v_max"] = speed_limit_from(values["v_max"])
     return StopRequest(**values)
@@ -224,7 +201,7 @@ def stop_request(args) -> StopRequest:
 def cmd_plan(args) -> int:
     from .plan import Planner
 
-    _check_plan_ranges(args, _rig(args))
+    _check_plan_ranges(args, Rig(args.length, args.a_max, args.gravity))
     warnings = option_warnings(args)
     print_warnings("cranebrake plan", warnings)
     request = stop_request(args)
@@ -254,7 +231,7 @@ def _plan_text(o: dict, plot: str | None) -> str:
              f"  braking stage   α = {o['alpha']:.6f} rad, t_d = {o['braking_time']:.6f} s",
              f"  safety limit    X = {o['safety_limit']:.6f} m (payload's farthest point)"]
     if o["feasible"]:
-        lines += [f"  shaping time    T = {o['shaping_time']:.6f} s, total {o['total_time']:.6f} s",
+        lines += [f"  shaping time    T = {o['shaping_time']:.6f} s, total {o['stop_time']:.6f} s",
                   f"  payload max     {o['payload_max_excursion']:.6f} m   trolley max {o['trolley_max_position']:.6f} m"
                   f"   trolley final {o['trolley_final_position']:.6f} m",
                   f"  residual swing  {o['residual_swing_amplitude']:.3e} rad   peak |u''| {o['peak_acceleration']:.6f} m/s²",
@@ -310,8 +287,8 @@ def compare_plans(rig: Rig, state: EStopState, progress=None):
     planner, request = Planner(), StopRequest.of(rig, state)
 
     def planned(rows):
-        return [planner.calculate(replace(request, family=fam, inputs=max(n, 3), robust=e), progress)
-                for fam, n, e in rows]
+        return [planner.calculate(replace(request, family=family, inputs=max(n, 3), robust=e), progress)
+                for family, n, e in rows]
 
     return planned(COMPARED) + all_baselines(rig, state) + planned(COMPARED_BEYOND)
 
@@ -381,7 +358,7 @@ def cmd_singular(args) -> int:
     if not 0.0 < args.max_time <= MAX_SEARCH_PERIODS * rig.period:
         raise out_of_range("--max-time", args.max_time, f"0 < T ≤ {MAX_SEARCH_PERIODS} swing periods = "
                                                         f"{MAX_SEARCH_PERIODS * rig.period:.6g} s at L = {rig.length:g} m")
-    times = singular_times(Rig(args.length, 1.0, args.gravity), args.shaper, args.max_time, args.inputs)
+    times = singular_times(Rig(args.length, 1.0, args.gravity), args.family, args.max_time, args.inputs)
     if args.json:
         emit_json({"singular_times": times})
     else:

@@ -127,7 +127,7 @@ class BrakingPlan:
         return float(self.response.end.u)
 
     @property
-    def final_velocity(self) -> float:
+    def final_trolley_velocity(self) -> float:
         return float(self.response.end.v)
 
     @property
@@ -138,7 +138,7 @@ class BrakingPlan:
     @property
     def at_rest(self) -> bool:
         """True when the command leaves trolley and payload at rest (TORB, for one, never does)."""
-        return self.residual_swing_amplitude <= AT_REST_TOL and abs(self.final_velocity) <= AT_REST_TOL
+        return self.residual_swing_amplitude <= AT_REST_TOL and abs(self.final_trolley_velocity) <= AT_REST_TOL
 
     @cached_property
     def peak_acceleration(self) -> float:
@@ -189,15 +189,13 @@ class BrakingPlan:
             "safety_limit": self.safety_limit,
             "shaping_time": self.shaping_time if ok else None,
             "stop_time": metric(self.duration),
-            "total_time": metric(self.duration),      # deprecated alias of stop_time
             "cycle_time": self.cycle_time,
             "robust_tolerance": self.robust,
             "note": self.note or None,
             "payload_max_excursion": metric(self.payload_max_excursion),
             "trolley_max_position": metric(self.trolley_max_position),
             "trolley_final_position": metric(self.trolley_final_position),
-            "final_trolley_velocity": metric(self.final_velocity),
-            "final_velocity": metric(self.final_velocity),   # deprecated alias of final_trolley_velocity
+            "final_trolley_velocity": metric(self.final_trolley_velocity),
             "residual_swing_amplitude": metric(self.residual_swing_amplitude),
             "peak_acceleration": metric(self.peak_acceleration),
             "peak_speed": metric(self.peak_speed),
@@ -206,7 +204,6 @@ class BrakingPlan:
             "trolley_min_position": metric(self.trolley_min_position),
             "payload_min_position": metric(self.payload_min_position),
             "v_max": self.rig.v_max,
-            "speed_limit": self.rig.v_max,                   # deprecated alias of v_max
             "rear_limit": self.rig.rear_limit,
             "peak_jerk": metric(self.jerk[0]),
             "max_acceleration_jump": metric(self.jerk[1]),

@@ -22,39 +22,14 @@ GROUPS = (
                              "payload_min_position", "plan_feasible", "shaper_active", "inputs_active", "fallback")),
 )
 
-RENAMED_WHY = "the quantity's name (one name everywhere, issue 14); the old spelling is the same option, still accepted"
-
-DEPRECATED = (
-    ("`cosim --stop-time`, TOML `stop_time`, sweep column `sim_stop_time`", "`--sim-end`, `sim_end`",
-     "stop_time means the time from the e-stop to rest everywhere else"),
-    ("plan JSON `total_time`", "`stop_time`", "the name cosim, compare, the sweep and the FMU use; both keys are "
-                                             "emitted"),
-    ("plan JSON `final_velocity`", "`final_trolley_velocity`", "the cosim and sweep name; both keys are emitted"),
-    ("plan JSON `speed_limit`", "`v_max`", "the quantity's name; both keys are emitted"),
-    ("Python `BrakingPlan.duration`", "`BrakingPlan.stop_time`", "the same number; `duration` stays"),
-)
-
 KEPT = (
-    "Sweep CSV/parquet columns `accel`, `vmax`, `shaper` (the `Scenario` fields) are the quantities `a_max`, "
-    "`v_max`, `family`: columns are a contract, so they keep the published spelling (the TOML keys `a_max`, "
-    "`v_max`, `family` and their deprecated aliases all land in them).",
-    "Python `Scenario.accel`, `Scenario.vmax`, `Scenario.shaper` are `a_max`, `v_max`, `family` (the fields "
-    "of the published sweep columns).",
-    "FMU `a_max` and `v_max` are the quantities' names; FMU `shaper` is the family's integer code.",
-    "`--inputs` / TOML `inputs` are N; the FMU calls it `n_inputs`.",
-    "FMU `L` and `g` are `length` and `gravity`; FMU `robust_tolerance` (and the plan JSON key) is `robust`.",
-    "FMU variable names are contracts and never change: the FMU column of the tables maps them.",
+    "FMU variable names are contracts and never change; `cranebrake.schema.fmu_variables` maps each to its "
+    "quantity (the FMU column of the tables), and the planner FMU builds its request through that map.",
+    "FMU `L` and `g` are `length` and `gravity`; FMU `shaper` is the family's integer code; FMU `n_inputs` is "
+    "`inputs`; FMU `robust_tolerance` (and the plan JSON key) is `robust`; FMU `e_stop_time` is `estop_time`.",
+    "The other spellings of earlier releases were removed in 0.2.0: CHANGELOG.md lists them with their "
+    "replacements.",
 )
-
-
-def alias_rows() -> list[tuple[str, str, str]]:
-    """(old, use, why) of every deprecated flag and TOML key in the schema."""
-    rows = []
-    for q in QUANTITIES.values():
-        rows += [(f"`{old}`", f"`{q.flag}`", RENAMED_WHY) for old in q.flag_aliases]
-        rows += [(f"TOML `{old}`", f"`{q.toml}`", RENAMED_WHY + "; both in one table: exit 2 naming both")
-                 for old in q.toml_aliases]
-    return rows
 
 
 def _cell(text: str) -> str:
@@ -103,7 +78,7 @@ def render() -> str:
     out += ["## Why the ranges are what they are", "",
             "Before this table the same quantity had different ranges in different layers (the length > 0 in "
             "`plan`, [0.001, 1000] in `cosim`, up to 1e4 m in `rig.py`; inputs 3..64 in plan, 3..12 in cosim; "
-            "`plan --vmax 0` an error while cosim's 0 meant no limit). Each quantity now has one range; every "
+            "`plan` refused a speed limit of 0 while cosim's 0 meant no limit). Each quantity now has one range; every "
             "value valid in both layers before keeps its result. Where the FMU has another range, it is for "
             "the reason given.", ""]
     for q in QUANTITIES.values():
@@ -129,10 +104,9 @@ def render() -> str:
     out += [f"| full deceleration (fallback) | {FULL_DECELERATION_CODE} | no | shaper_active only: no shaping "
             "family met the limits, no swing control |", ""]
     out += ["## Published names kept, and what they mean", "",
-            "Flags, JSON keys, TOML keys, CSV columns and FMU variable names are contracts: where a layer's "
-            "name differs from the quantity's and renaming would break a contract, it is kept and mapped here; "
-            "where a flag, key or JSON key was renamed, the old name is a deprecated alias (below).", ""]
+            "Flags, JSON keys, TOML keys and CSV columns are the quantity's name wherever the layer can spell "
+            "it; the flags spell it with hyphens. Where a published name differs (the FMU variables), it is "
+            "kept and mapped here.", ""]
     out += [f"- {line}" for line in KEPT]
-    out += ["", "## Deprecated aliases", "", "| old name | use | why |", "|---|---|---|"]
-    out += [f"| {old} | {new} | {why} |" for old, new, why in [*alias_rows(), *DEPRECATED]]
+    out.append("")
     return "\n".join(out) + "\n"

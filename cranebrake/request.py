@@ -7,7 +7,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
-from .families import get_family
 from .rig import EStopState, Rig
 from .schema import STANDARD_GRAVITY, check, check_duration, check_optional
 
@@ -40,6 +39,8 @@ class StopRequest:
     robust: float = 0.0
 
     def __post_init__(self) -> None:
+        from .families import get_family   # (here: the command line builds requests without the solvers)
+
         def put(name, value):
             object.__setattr__(self, name, value)
 

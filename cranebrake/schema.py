@@ -1,13 +1,13 @@
 """Every parameter and reported quantity of cranebrake, defined once (issue 14, item 1).
 
 Each `Quantity` says its one name, unit, type, range (open or closed ends), default, meaning, and where it
-appears: Python attribute, command-line flag, TOML key, JSON key, CSV column, FMU variable. The flag and
-TOML key are the quantity's name; where a published spelling differed (--accel, --vmax, --shaper; TOML
-accel, vmax, shaper) it is a deprecated alias (`flag_aliases`, `toml_aliases`) of the same option, and
-stays the argparse attribute (`dest`) and the `Scenario` field / sweep column (`scenario_field`). `check(name, value)` is the one validation: it returns the value converted (float, int, str,
+appears: Python attribute, command-line flag, TOML key, JSON key, CSV column, FMU variable. The quantity's
+name is the argparse attribute of its flag, its TOML key, its `StopRequest` / `Scenario` field and its
+sweep column. `check(name, value)` is the one validation: it returns the value converted (float, int, str,
 bool) or raises ValueError naming the parameter and the value. The command lines build their flags and help
 from here (`flag_help`), the FMU variable tables take unit, min, max, start and description from here
-(`fmu_fields`), and `docs/reference.md` is generated from `QUANTITIES` (`cranebrake reference`).
+(`fmu_fields`), `fmu_variables` parses the `fmu` fields into the map from FMU variable to quantity (the
+planner FMU's request, the SSD's parameter bindings), and `docs/reference.md` is generated from `QUANTITIES`.
 
 Where a layer cannot write "no value" (None), `none` says how it is written there (v_max 0, rear_limit < 0
 in the FMU). Where the FMU needs another range than the library, `fmu_range` holds it and `fmu_reason`
@@ -97,27 +97,16 @@ class Quantity:
     fmu_none: str = ""               # ... and in the FMU
     python: str = ""
     flag: str = ""
-    flag_aliases: tuple = ()         # deprecated flags of the same option (published before the rename)
     toml: str = ""
-    toml_aliases: tuple = ()         # deprecated TOML keys; the first is the Scenario field and sweep column
     json: str = ""
     csv: str = ""
-    fmu: str = ""                    # Planner.NAME / Plant.NAME
+    fmu: str = ""                    # "Planner.NAME, Plant.NAME": the variables of the quantity; an entry
+                                     # noted "(measured)" or "(cosim)" is another quantity's variable that
+                                     # carries this one's value (fmu_variables)
     fmu_range: Range | None = None
     fmu_reason: str = ""
     note: str = ""                   # why the range is what it is
     plausible: Range | None = None   # what real overhead cranes have: outside it, a warning (not an error)
-
-    @property
-    def dest(self) -> str:
-        """The argparse attribute of the flag: the published (oldest) spelling, which the code reads."""
-        flag = self.flag_aliases[0] if self.flag_aliases else self.flag
-        return flag.lstrip("-").replace("-", "_")
-
-    @property
-    def scenario_field(self) -> str:
-        """The `Scenario` field (= sweep column, a contract) of the TOML key: the published spelling."""
-        return self.toml_aliases[0] if self.toml_aliases else self.toml
 
     @property
     def display_unit(self) -> str:
@@ -155,13 +144,12 @@ _Q = [
              note="the FMUs' published range (the library had (0, 1e3])"),
     Quantity("a_max", "m/s2", "trolley acceleration limit: the command never exceeds it, braking uses all of it",
              range=Range(1e-6, 1e3), default=0.9, plausible=Range(0.01, 5.0), python="Rig.a_max", flag="--a-max",
-             flag_aliases=("--accel",), toml="a_max", toml_aliases=("accel",), csv="accel", fmu="Planner.a_max",
+             toml="a_max", csv="a_max", fmu="Planner.a_max",
              note="the FMUs' published range (the library had (0, 1e3])"),
     Quantity("v_max", "m/s", "trolley speed limit during the stop, in both stages",
              range=Range(0.0, 1e3, low_open=True), plausible=Range(0.0, 6.0, low_open=True),
              default=None, none="0 = no limit", fmu_none="0 = no limit", python="Rig.v_max",
-             flag="--v-max", flag_aliases=("--vmax",), toml="v_max", toml_aliases=("vmax",),
-             json="v_max (plan: also speed_limit; deprecated)", csv="vmax", fmu="Planner.v_max",
+             flag="--v-max", toml="v_max", json="v_max", csv="v_max", fmu="Planner.v_max",
              note="a limit of 0 cannot be met by a moving trolley, so 0 means no limit wherever None "
                   "cannot be written: `plan --v-max 0` plans without a limit, as cosim always did"),
     Quantity("rear_limit", "m", "rear limit R: trolley and payload stay within R behind the trolley's position "
@@ -177,17 +165,17 @@ _Q = [
              csv="speed", fmu="Plant.v0 (cosim), Planner.v_trolley (measured)"),
     Quantity("angle", "rad", "swing angle at the e-stop (positive: payload behind the trolley)",
              range=Range(-math.pi / 2, math.pi / 2, True, True, label="(-π/2, π/2) rad"), default=0.0,
-             python="EStopState.angle", flag="--initial-angle", fmu="Plant.theta0, Planner.theta (measured)"),
+             python="EStopState.angle", flag="--initial-angle", fmu="Plant.theta0 (cosim), Planner.theta (measured)"),
     Quantity("rate", "rad/s", "swing rate at the e-stop", range=Range(-1e3, 1e3), default=0.0,
-             python="EStopState.rate", flag="--initial-rate", fmu="Plant.dtheta0, Planner.dtheta (measured)"),
+             python="EStopState.rate", flag="--initial-rate", fmu="Plant.dtheta0 (cosim), Planner.dtheta (measured)"),
     # -- the plan options ------------------------------------------------------------------------------
     Quantity("family", "", "shaping family (cranebrake/families.py; the FMU takes its integer code)",
-             type="String", default="steps", python="plan_stop(family=), Scenario.shaper", flag="--family",
-             flag_aliases=("--shaper",), toml="family", toml_aliases=("shaper",), csv="shaper",
+             type="String", default="steps", python="StopRequest.family", flag="--family",
+             toml="family", csv="family",
              fmu="Planner.shaper (code)", json="name (in the plan name)",
              note="the FMU code is the family table's `code`"),
     Quantity("inputs", "1", "number of shaping inputs N (steps, or polynomial coefficients)", type="Int32",
-             range=Range(3, 64), default=4, python="plan_stop(inputs=), Scenario.inputs", flag="--inputs",
+             range=Range(3, 64), default=4, python="StopRequest.inputs", flag="--inputs",
              toml="inputs", csv="inputs", json="inputs (their values)", fmu="Planner.n_inputs",
              fmu_range=Range(3, 12),
              fmu_reason="the FMU plans while the trolley brakes (t_d = 0.49 s at L 0.5 m, v 0.27 m/s, "
@@ -196,21 +184,21 @@ _Q = [
                         "which runs the FMU, has it too",
              note="three end conditions need N ≥ 3; 64 is the largest LP the dense simplex solves"),
     Quantity("shaping_time", "s", "fixed shaping duration T instead of the shortest feasible", range=PERIODS,
-             python="plan_stop(shaping_time=)", flag="--shaping-time",
+             python="StopRequest.shaping_time", flag="--shaping-time",
              note="longer than 100 swing periods is a mistake, refused instead of searched"),
     Quantity("max_shaping_time", "s", "longest shaping time searched", range=PERIODS,
-             default=f"{DEFAULT_MAX_PERIODS} swing periods", python="plan_stop(max_shaping_time=)",
+             default=f"{DEFAULT_MAX_PERIODS} swing periods", python="StopRequest.max_shaping_time",
              flag="--max-shaping-time"),
     Quantity("cycle_time", "s", "controller cycle h: the plan is made on its grid",
              range=Range(0.0, 1.0, low_open=True),
              default=None, none="absent = continuous", fmu_none="0 = the communication step size seen at the e-stop",
-             python="plan_stop(cycle_time=), BrakingPlan.cycle_time", flag="--cycle-time", json="cycle_time",
+             python="StopRequest.cycle_time, BrakingPlan.cycle_time", flag="--cycle-time", json="cycle_time",
              fmu="Planner.cycle_time", fmu_range=Range(0.0, 1.0),
              fmu_reason="the FMU always plans on a grid: 0 takes the communication step (cosim's --step)",
              note="the library had no upper end before (the CLI and FMU had 1 s)"),
     Quantity("robust", "1", "relative cable-length error E the stop tolerates: residual swing ≤ 5 % of the "
              "swing at t_d for L(1 ± E)", range=Range(0.0, 0.49), default=0.0,
-             python="plan_stop(robust=), BrakingPlan.robust", flag="--robust", toml="robust", csv="robust",
+             python="StopRequest.robust, BrakingPlan.robust", flag="--robust", toml="robust", csv="robust",
              json="robust_tolerance", fmu="Planner.robust_tolerance",
              note="the FMU's published [0, 0.49] (the library had [0, 0.5))"),
     # -- the co-simulation ------------------------------------------------------------------------------
@@ -248,14 +236,14 @@ _Q = [
              csv="a_cmd (cosim), acceleration (plan)", fmu="Planner.a_cmd, Plant.a_trolley"),
     Quantity("v_trolley", "m/s", "trolley velocity u'", default=0.0,
              python="Measurement.v_trolley, PlantState.v, BrakingPlan.at_time()[1]",
-             csv="v_trolley (cosim), velocity (plan)", fmu="Planner.v_trolley (measured), Plant.v_trolley"),
+             csv="v_trolley (cosim), velocity (plan)", fmu="Planner.v_trolley, Plant.v_trolley"),
     Quantity("x_trolley", "m", "trolley position u", python="BrakingPlan.at_time()[2]",
              csv="x_trolley (cosim), position (plan)", fmu="Plant.x_trolley"),
     Quantity("theta", "rad", "swing angle θ (positive: payload behind the trolley, x_p = x - L θ)", default=0.0,
              python="Measurement.theta, BrakingPlan.at_time()[3]", csv="theta (cosim, plan)",
-             fmu="Planner.theta (measured), Plant.theta"),
+             fmu="Planner.theta, Plant.theta"),
     Quantity("dtheta", "rad/s", "swing rate θ'", default=0.0, python="Measurement.dtheta, BrakingPlan.at_time()[4]",
-             csv="dtheta (cosim, plan)", fmu="Planner.dtheta (measured), Plant.dtheta"),
+             csv="dtheta (cosim, plan)", fmu="Planner.dtheta, Plant.dtheta"),
     Quantity("x_payload", "m", "payload horizontal position: x - L θ (linear) or x - L sin θ",
              python="BrakingPlan.at_time()[5]", csv="x_payload (cosim), payload_position (plan)",
              fmu="Plant.x_payload"),
@@ -265,7 +253,7 @@ _Q = [
              default=False, python="EStopController.braking", csv="braking (cosim)", fmu="Planner.braking"),
     # -- the reported quantities -----------------------------------------------------------------------
     Quantity("stop_time", "s", "time from the e-stop to rest (t_d + T)", python="BrakingPlan.stop_time "
-             "(alias .duration)", json="stop_time (plan: also total_time, deprecated)", fmu="Planner.stop_time",
+             "(alias .duration)", json="stop_time", fmu="Planner.stop_time",
              csv="stop_time (sweep)"),
     Quantity("plan_start_delay", "s", "time from the e-stop's communication point to the plan's first command "
              "(0 when the master applies the plan in the e-stop's own step)", python="CosimResult.plan_start_delay",
@@ -283,8 +271,7 @@ _Q = [
     Quantity("peak_acceleration", "m/s2", "largest |u''| of the stop", python="BrakingPlan.peak_acceleration",
              json="peak_acceleration", csv="peak_acceleration (sweep)"),
     Quantity("final_trolley_velocity", "m/s", "trolley velocity at the end of the stop",
-             python="BrakingPlan.final_velocity", json="final_trolley_velocity (plan: also final_velocity, "
-             "deprecated)", csv="final_trolley_velocity (sweep)"),
+             python="BrakingPlan.final_trolley_velocity", json="final_trolley_velocity", csv="final_trolley_velocity (sweep)"),
     Quantity("peak_reverse_speed", "m/s", "largest trolley speed against the direction of travel",
              python="BrakingPlan.peak_reverse_speed", json="peak_reverse_speed", csv="peak_reverse_speed (sweep)"),
     Quantity("reverses_faster_than_travel", "", "whether the trolley reverses faster than its speed at the e-stop "
@@ -373,8 +360,7 @@ def flag_help(name: str, extra: str = "", fmu: bool = False) -> str:
     if fmu and q.fmu_range is not None and q.fmu_reason and q.type == "Int32":
         rng += " (the planner FMU's range)"
     none = f"; {q.none}" if q.none else ""
-    alias = "".join(f"; deprecated alias: {a}" for a in q.flag_aliases)
-    return f"{q.meaning}{unit}{rng}{none}{extra}{alias}"
+    return f"{q.meaning}{unit}{rng}{none}{extra}"
 
 
 def fmu_fields(name: str, description: str = "", **overrides) -> dict:
@@ -393,3 +379,54 @@ def fmu_fields(name: str, description: str = "", **overrides) -> dict:
     out["description"] = text + (f" ({q.fmu_none})" if q.fmu_none else "")
     out.update(overrides)
     return {k: v for k, v in out.items() if v is not None}
+
+
+FMU_USES = ("measured", "cosim")   # notes of an `fmu` entry that is another quantity's variable
+
+
+def fmu_entries(q: Quantity) -> list[tuple[str, str, str]]:
+    """(component, variable, note) of each entry of the quantity's `fmu` field ("Planner.L, Plant.L",
+    "Planner.shaper (code)")."""
+    out = []
+    for entry in filter(None, (part.strip() for part in q.fmu.split(", "))):
+        name, _, note = entry.partition(" (")
+        component, _, variable = name.partition(".")
+        out.append((component, variable, note.rstrip(")")))
+    return out
+
+
+def fmu_variables(component: str) -> dict[str, str]:
+    """{FMU variable: quantity} of the component ("Planner", "Plant"): every variable the schema gives a
+    quantity, in schema order (entries noted "(measured)" / "(cosim)" belong to another quantity)."""
+    out: dict[str, str] = {}
+    for q in QUANTITIES.values():
+        for comp, variable, note in fmu_entries(q):
+            if comp == component and note not in FMU_USES:
+                if variable in out:
+                    raise AssertionError(f"{component}.{variable} is both {out[variable]} and {q.name}")
+                out[variable] = q.name
+    return out
+
+
+def _none_rule(q: Quantity) -> str:
+    """How the FMU writes "no value": "0" (0 = none) or "< 0" (negative = none), "" when it cannot."""
+    return q.fmu_none.partition(" = ")[0] if q.fmu_none else ""
+
+
+def to_fmu(name: str, value):
+    """The value of the quantity `name` as the FMU writes it: None becomes its "no value" (0, or -1 where
+    a negative value means none)."""
+    if value is not None:
+        return value
+    rule = _none_rule(QUANTITIES[name])
+    if not rule:
+        raise ValueError(f"{name} has no value, and the FMU has no way to write none")
+    return -1.0 if rule == "< 0" else 0.0
+
+
+def from_fmu(name: str, value):
+    """The FMU's value of the quantity `name` as the library takes it (its "no value" becomes None)."""
+    rule = _none_rule(QUANTITIES[name])
+    if (rule == "0" and value == 0) or (rule == "< 0" and value < 0):
+        return None
+    return value

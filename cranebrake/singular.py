@@ -17,11 +17,11 @@ from .schema import check_duration
 
 def singular_times(rig: Rig, family: str, max_time: float, inputs: int = 3, per_period: int = 200) -> list[float]:
     """Shaping durations T ≤ max_time (s, ascending) at which the N = 3 condition matrix is singular."""
-    fam = get_family(family)
+    basis = get_family(family).basis
     if inputs != 3:
         raise ValueError(f"singular times are defined for N = 3 (a square system), got inputs = {inputs!r}")
     max_time = check_duration("max_shaping_time", max_time, rig.period, "max time")
-    det = lambda T: singular_measure(fam.basis(T, 3, None), rig)
+    det = lambda T: singular_measure(basis(T, 3, None), rig)
     grid = np.linspace(max_time / (per_period * max_time / rig.period + 1), max_time,
                        int(per_period * max_time / rig.period) + 2)
     values = np.array([det(T) for T in grid])

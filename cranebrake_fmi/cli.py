@@ -12,20 +12,21 @@ from __future__ import annotations
 
 import math
 import sys
+from dataclasses import fields
 from pathlib import Path
 
-from cranebrake.cli import (UsageError, add_flag, checked_as, fast_reversal_text, option_warnings, print_warnings,
+from cranebrake.cli import (UsageError, add_flag, fast_reversal_text, option_warnings, print_warnings,
                             reversal_text)
 from cranebrake.output import emit_json
-from cranebrake.schema import FAMILY_NAMES, QUANTITIES, flag_help
+from cranebrake.schema import FAMILY_NAMES, flag_help
 
 from .engines import ENGINES, build_fmus, missing_files, run_cosim
 from .given_fmus import fmu_folder
 from .hosting import CosimError
-from .scenario import MAX_STEPS, Scenario
+from .scenario import MAX_STEPS, SWEEP_KEYS, Scenario
 from .sweep import add_sweep_command
 
-DEFAULTS = Scenario()
+DEFAULTS = {f.name: f.default for f in fields(Scenario)}   # (an instance would load the solvers)
 DEFAULT_BUILD_DIR = "build"   # cosim's folder of the FMUs when --build-dir is not given
 
 
@@ -48,19 +49,15 @@ def add_cosim_command(sub) -> None:
         epilog="Exit status: 0 done, 1 the requested family fell back (another family or full deceleration "
                "ran: see shaper_active), 2 invalid arguments, 3 co-simulation failed.")
     for name in ("length", "speed", "a_max", "gravity"):          # flags, help and ranges: cranebrake/schema.py
-        add_flag(p, name, default=getattr(d, QUANTITIES[name].scenario_field))
-    add_flag(p, "v_max", default=d.vmax)
-    add_flag(p, "rear_limit", default=d.rear_limit, metavar="R")
-    add_flag(p, "family", choices=FAMILY_NAMES, default=d.shaper)
-    add_flag(p, "robust", default=d.robust, metavar="E")
-    add_flag(p, "inputs", default=d.inputs, fmu=True)
-    add_flag(p, "estop_time", default=d.estop_time)
-    add_flag(p, "step", default=d.step)
+        add_flag(p, name, default=d[name])
+    add_flag(p, "v_max", default=0.0)
+    add_flag(p, "rear_limit", default=d["rear_limit"], metavar="R")
+    add_flag(p, "family", choices=FAMILY_NAMES, default=d["family"])
+    add_flag(p, "robust", default=d["robust"], metavar="E")
+    add_flag(p, "inputs", default=d["inputs"], fmu=True)
+    add_flag(p, "estop_time", default=d["estop_time"])
+    add_flag(p, "step", default=d["step"])
     add_flag(p, "sim_end", default=None)
-    p.add_argument("--stop-time", dest="deprecated_stop_time", type=float, default=None, metavar="SIM_END",
-                   help="deprecated alias of --sim-end, for one release (default: none); stop_time in the JSON "
-                        "is the time from the e-stop to rest")
-    checked_as(p, "sim_end", "deprecated_stop_time", "--stop-time")
     p.add_argument("--nonlinear", action="store_true", help=flag_help("nonlinear") + " (default linear)")
     p.add_argument("--engine", choices=ENGINES, default="fmpy", help="co-simulation master (default fmpy)")
     p.add_argument("--build-dir", default=None, help="folder of the FMUs and the SSP; when given it must hold "
@@ -80,33 +77,18 @@ def add_cosim_command(sub) -> None:
     p.set_defaults(run=cmd_cosim)
 
 
-def _sim_end(args):
-    """--sim-end, or its deprecated alias --stop-time (with a warning on stderr)."""
-    if args.deprecated_stop_time is None:
-        return args.sim_end
-    print("cranebrake cosim: --stop-time is deprecated, use --sim-end (stop_time means the time from the "
-          "e-stop to rest)", file=sys.stderr)
-    if args.sim_end is not None and args.sim_end != args.deprecated_stop_time:
-        raise ValueError(f"--sim-end {args.sim_end!r} and --stop-time {args.deprecated_stop_time!r} differ")
-    return args.deprecated_stop_time
-
-
 def _scenario(args) -> Scenario:
     """The scenario of the options; exit 2 naming them when --sim-end is not after --estop-time or
     gives more than MAX_STEPS steps of --step (the single values: cranebrake.cli.check_options)."""
-    sim_end = _sim_end(args)
+    sim_end, end = args.sim_end, "--sim-end"
     if sim_end is not None:
-        end = "--stop-time" if args.deprecated_stop_time is not None and args.sim_end is None else "--sim-end"
         if not sim_end > args.estop_time:
             raise UsageError(f"cranebrake: {end} {sim_end!r} must be > --estop-time {args.estop_time!r}")
         steps = math.ceil(sim_end / args.step - 1e-9)
         if steps > MAX_STEPS:
             raise UsageError(f"cranebrake: {end} {sim_end!r} / --step {args.step!r} gives {steps} steps "
                              f"(at most {MAX_STEPS})")
-    return Scenario(length=args.length, speed=args.speed, accel=args.accel, gravity=args.gravity,
-                    vmax=args.vmax, shaper=args.shaper, inputs=args.inputs, estop_time=args.estop_time,
-                    step=args.step, sim_end=sim_end, nonlinear=args.nonlinear, robust=args.robust,
-                    rear_limit=args.rear_limit)
+    return Scenario(**{name: getattr(args, name) for name in SWEEP_KEYS})
 
 
 def summary_text(result, plot=None, csv=None) -> str:
@@ -116,7 +98,7 @@ def summary_text(result, plot=None, csv=None) -> str:
               "fmpy-ssp": "FMPy simulate_ssp, Jacobi"}[result.engine]
     lines = [
         f"co-simulation ({master}, e-stop as {result.estop}): L = {s.length:g} m, v = {s.speed:g} m/s, "
-        f"a_max = {s.accel:g} m/s², {s.shaper} N = {s.inputs}, h = {s.step * 1e3:g} ms, "
+        f"a_max = {s.a_max:g} m/s², {s.family} N = {s.inputs}, h = {s.step * 1e3:g} ms, "
         f"{'nonlinear' if s.nonlinear else 'linear'} plant",
         f"  e-stop          at {result.t[result.estop_index]:g} s, plan starts at "
         f"{result.t[result.plan_start_index]:g} s, running {m['shaper_active']}{_fallback_note(result)}",
@@ -129,7 +111,7 @@ def summary_text(result, plot=None, csv=None) -> str:
         + (f"  ABOVE X by {m['payload_max_excursion'] - m['safety_limit']:.3e} m" if m["excursion_above_limit"] else ""),
         f"  at the end      residual swing {m['residual_swing_amplitude']:.3e} rad, "
         f"trolley velocity {m['final_trolley_velocity']:.3e} m/s",
-        f"  peak |a_cmd|    {m['peak_acceleration']:.6f} m/s² (limit {s.accel:g})",
+        f"  peak |a_cmd|    {m['peak_acceleration']:.6f} m/s² (limit {s.a_max:g})",
         "  reversal        " + reversal_text(m["peak_reverse_speed"], m["trolley_min_position"],
                                              m["payload_min_position"], result.trolley_final_position),
         f"  run             {len(result.t) - 1} steps to t = {result.t[-1]:g} s in {result.wall_time:.2f} s",
@@ -153,7 +135,7 @@ def _fallback_note(result) -> str:
     if not result.fallback:
         return " (the requested family, feasible)"
     s = result.scenario
-    asked = f"{s.shaper} N = {s.inputs}" + (f", robust {s.robust:g}" if s.robust else "")
+    asked = f"{s.family} N = {s.inputs}" + (f", robust {s.robust:g}" if s.robust else "")
     what = "no shaping family meets the limits: no swing control" if result.shaper_active == FULL_DECELERATION \
         else "fell back"
     return f" (FALLBACK: the requested {asked} is infeasible; {what})"

@@ -49,13 +49,13 @@ from .engines import ENGINES, Engine, engine_named, open_session, run_cosim
 from .hosting import CosimError
 from .master import ESTOP_MODES, PLANNER_FMU, PLANT_FMU, SSP_FILE, MasterLoop
 from .results import METRIC_KEYS, PLANNER_SUMMARY, PLANT_OUTPUTS, SERIES, CosimResult, active_name
-from .scenario import (DEPRECATED_STOP_TIME, MAX_STEPS, SETTLE_TIME, SHAPER_CODES, Scenario,
+from .scenario import (MAX_STEPS, SETTLE_TIME, SHAPER_CODES, Scenario,
                        predicted_stop_time)
 
 __all__ = ["Scenario", "CosimResult", "CosimSession", "CosimError", "run_cosim", "ENGINES",
            "PLANNER_FMU", "PLANT_FMU", "SSP_FILE", "predicted_stop_time", "Engine", "engine_named",
            "open_session", "MasterLoop", "METRIC_KEYS", "PLANNER_SUMMARY", "PLANT_OUTPUTS", "SERIES",
-           "active_name", "ESTOP_MODES", "SHAPER_CODES", "SETTLE_TIME", "MAX_STEPS", "DEPRECATED_STOP_TIME"]
+           "active_name", "ESTOP_MODES", "SHAPER_CODES", "SETTLE_TIME", "MAX_STEPS"]
 
 
 def CosimSession(build_dir="build", engine: str = "fmpy"):  # noqa: N802 - the session's public name

@@ -16,10 +16,10 @@ def cosim_figure(result):
     rest = result.rest_index
     fig, ax = plt.subplots(3, 1, sharex=True, figsize=(10, 8), layout="constrained")
     fig.suptitle(f"co-simulation ({result.engine}): L = {s.length:g} m, v = {s.speed:g} m/s, "
-                 f"a_max = {s.accel:g} m/s², {s.shaper} N = {s.inputs}, h = {s.step * 1e3:g} ms")
+                 f"a_max = {s.a_max:g} m/s², {s.family} N = {s.inputs}, h = {s.step * 1e3:g} ms")
     ax[0].plot(result.t, result.a_cmd, drawstyle="steps-post", label="a_cmd")
-    ax[0].axhline(s.accel, color="r", ls=":", lw=1, label=f"±a_max = ±{s.accel:g} m/s²")
-    ax[0].axhline(-s.accel, color="r", ls=":", lw=1)
+    ax[0].axhline(s.a_max, color="r", ls=":", lw=1, label=f"±a_max = ±{s.a_max:g} m/s²")
+    ax[0].axhline(-s.a_max, color="r", ls=":", lw=1)
     ax[0].set_ylabel("trolley acceleration\ncommand [m/s²]")
     ax[1].plot(result.t, d * (result.x_trolley - origin), label="trolley")
     ax[1].plot(result.t, d * (result.x_payload - origin), label="payload")

@@ -47,5 +47,5 @@ def swing_at_braking_end(scenario: Scenario) -> float:
     from cranebrake.braking import braking_stage
     from cranebrake.rig import EStopState
 
-    stage = braking_stage(scenario.rig(), EStopState(abs(scenario.speed)))
+    stage = braking_stage(scenario.rig, EStopState(abs(scenario.speed)))
     return abs(stage.end.z) / scenario.omega

@@ -9,16 +9,16 @@ from __future__ import annotations
 
 import math
 import numbers
-import warnings
-from dataclasses import InitVar, asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from functools import lru_cache
 from typing import Dict, Optional
 
-from cranebrake.schema import FAMILY_NAMES
-from cranebrake.rig import Rig
-from cranebrake.schema import QUANTITIES, check, check_optional, require_finite
+from cranebrake.fmu_request import fields_to_fmu, planner_variables
+from cranebrake.request import FIELDS, StopRequest
+from cranebrake.schema import FAMILY_NAMES, QUANTITIES, check, check_optional, require_finite
 
-__all__ = ["Scenario", "SCENARIO_KEYS", "TOML_KEYS", "scenario_keys", "check_field", "primary_key", "SHAPER_CODES", "SETTLE_TIME", "MAX_STEPS", "predicted_stop_time"]
+__all__ = ["Scenario", "SWEEP_KEYS", "check_field", "SHAPER_CODES", "SETTLE_TIME", "MAX_STEPS",
+           "predicted_stop_time", "UNCONNECTED_INPUTS"]
 
 
 def __getattr__(name: str):
@@ -30,61 +30,48 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-#: Scenario field (= its published TOML key, sweep column) -> its quantity in cranebrake/schema.py
-SCENARIO_KEYS = {q.scenario_field: q.name for q in QUANTITIES.values() if q.toml}
-#: Every TOML key -> the Scenario field it sets: the quantity's name (a_max, v_max, family) and the
-#: published spelling it renamed (accel, vmax, shaper: deprecated aliases, still accepted, the field's name)
-TOML_KEYS = {key: q.scenario_field for q in QUANTITIES.values() if q.toml for key in (q.toml, *q.toml_aliases)}
 SETTLE_TIME = 1.0          # s watched after the predicted rest (default horizon)
 MAX_STEPS = 10_000_000     # refuse absurd horizons
+#: The request fields a co-simulation does not set: the trolley cruises with the payload at rest, and the
+#: planner FMU searches the shortest shaping time (it has no parameter for these)
+NOT_IN_COSIM = ("angle", "rate", "shaping_time", "max_shaping_time")
+#: The planner FMU's inputs the plant does not drive: the cosim gives them their schema default
+UNCONNECTED_INPUTS = ("e_stop", "a_ref")
 
 
-DEPRECATED_STOP_TIME = ("Scenario stop_time (the end of the simulation) is deprecated: use sim_end; stop_time "
-                        "means the time from the e-stop to rest")
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """One e-stop experiment. The trolley cruises at ``speed`` (payload at rest, x = 0 at t = 0, no
+@dataclass(frozen=True, kw_only=True)
+class Scenario(StopRequest):
+    """One e-stop experiment: a `StopRequest` (the rig, the trolley speed at the e-stop, the plan options)
+    plus the simulation settings. The trolley cruises at ``speed`` (payload at rest, x = 0 at t = 0, no
     operator command) until the e-stop at ``estop_time``; then the planner brings it to rest.
 
-    SI units: length L (m), speed (m/s, either sign), accel a_max (m/s²), gravity (m/s²), vmax (m/s,
-    0 = no speed limit), shaper (a family of cranebrake/families.py), inputs N (3..12, the planner FMU's
-    range), estop_time (s), step (the
+    Fields are the schema's quantities (cranebrake/schema.py, docs/reference.md; SI units): the request's,
+    with defaults (length 0.5 m, a_max 0.9 m/s², speed 0.27 m/s; v_max 0 = no limit, as in TOML; inputs
+    within the planner FMU's range 3..12; cycle_time None = the step), and estop_time (s), step (the
     communication step = the planner's cycle, s), sim_end (the end of the simulation, s; None = default
-    horizon, see the module docstring; rounded up to a whole number of steps; ``stop_time=`` is its
-    deprecated alias for one release: stop_time means e-stop to rest everywhere else), nonlinear (nonlinear pendulum plant), robust
-    (tolerated relative cable-length error E of the plan, the planner's robust_tolerance).
-    The fields keep the published spellings accel, vmax, shaper (the sweep columns, a contract) of the
-    quantities a_max, v_max, family; a TOML table may use either (:func:`scenario_keys`).
-    Invalid values raise ValueError naming the value. Every range is the schema's (cranebrake/schema.py,
-    docs/reference.md; the quantity of each field: SCENARIO_KEYS), inputs the planner FMU's.
+    horizon, see the module docstring; rounded up to a whole number of steps), nonlinear (nonlinear
+    pendulum plant). Invalid values raise ValueError naming the value.
     """
 
     length: float = 0.5
+    a_max: float = 0.9
     speed: float = 0.27
-    accel: float = 0.9
-    gravity: float = 9.81
-    vmax: float = 0.0
-    shaper: str = "steps"
-    inputs: int = 4
     estop_time: float = 1.0
     step: float = 0.001
     sim_end: Optional[float] = None
     nonlinear: bool = False
-    robust: float = 0.0
-    rear_limit: Optional[float] = None
-    stop_time: InitVar[Optional[float]] = None   # deprecated alias of sim_end (one release)
 
-    def __post_init__(self, stop_time: Optional[float] = None) -> None:
+    def __post_init__(self) -> None:
         put = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
-        if stop_time is not None:
-            warnings.warn(DEPRECATED_STOP_TIME, DeprecationWarning, stacklevel=3)
-            if self.sim_end is not None and self.sim_end != stop_time:
-                raise ValueError(f"sim_end {self.sim_end!r} and its deprecated alias stop_time {stop_time!r} differ")
-            put("sim_end", stop_time)
-        for key in FIELD_ORDER:
+        for key in SWEEP_KEYS:
             put(key, check_field(key, getattr(self, key)))
+        for key in NOT_IN_COSIM:
+            default = next(f.default for f in fields(StopRequest) if f.name == key)
+            if getattr(self, key) != default:
+                raise ValueError(f"{key} is not a co-simulation setting (the trolley cruises with the payload at "
+                                 f"rest until the e-stop; the planner FMU searches its shaping time), got "
+                                 f"{getattr(self, key)!r}")
+        super().__post_init__()
         if self.sim_end is not None:
             if not self.sim_end > self.estop_time:
                 raise ValueError(f"sim_end must be > estop_time ({self.estop_time!r} s), "
@@ -99,8 +86,10 @@ class Scenario:
         return max(n, 1)
 
     # -- derived ---------------------------------------------------------------------------------
-    def rig(self) -> Rig:
-        return Rig(self.length, self.accel, self.gravity, self.vmax or None, self.rear_limit)
+    def request(self) -> StopRequest:
+        """The request the planner FMU plans at the e-stop of this scenario (on the step's grid)."""
+        values = {name: getattr(self, name) for name in FIELDS}
+        return StopRequest(**{**values, "cycle_time": self.cycle_time or self.step})
 
     @property
     def omega(self) -> float:
@@ -123,11 +112,14 @@ class Scenario:
         return self._check_steps(horizon)
 
     def planner_parameters(self, scheduled_estop: bool = False) -> Dict[str, object]:
-        """Every planner FMU parameter (and input start value) for this scenario."""
-        return {"L": self.length, "g": self.gravity, "a_max": self.accel, "v_max": self.vmax,
-                "shaper": __getattr__("SHAPER_CODES")[self.shaper], "n_inputs": self.inputs, "cycle_time": 0.0,
-                "e_stop_time": self.estop_time if scheduled_estop else -1.0, "robust_tolerance": self.robust,
-                "e_stop": False, "a_ref": 0.0, "rear_limit": -1.0 if self.rear_limit is None else self.rear_limit}
+        """Every planner FMU parameter (and the start value of each input the plant does not drive) for this
+        scenario: the schema's FMU name of each field (cranebrake/fmu_request.py); e_stop_time < 0 = no
+        scheduled e-stop."""
+        estop_time = self.estop_time if scheduled_estop else -1.0
+        values = fields_to_fmu({**{name: getattr(self, name) for name in FIELDS}, "estop_time": estop_time})
+        values.update({variable: QUANTITIES[name].default
+                       for variable, name in planner_variables(UNCONNECTED_INPUTS).items()})
+        return values
 
     def plant_parameters(self) -> Dict[str, object]:
         """Every plant FMU parameter (and input start value) for this scenario."""
@@ -138,43 +130,26 @@ class Scenario:
         return asdict(self)
 
 
-def scenario_keys(table: dict, where: str = "scenario") -> dict:
-    """`table` (TOML key -> value) with every key under its Scenario field: a_max -> accel, v_max -> vmax,
-    family -> shaper (TOML_KEYS); other keys unchanged. ValueError naming both when a table spells one
-    quantity twice (e.g. a_max and its deprecated alias accel)."""
-    out, spelled = {}, {}
-    for key, value in table.items():
-        field = TOML_KEYS.get(key, key)
-        if field in out:
-            raise ValueError(f"{where} has both {spelled[field]} and {key}, two spellings of "
-                             f"{SCENARIO_KEYS.get(field, field)} (use {QUANTITIES[SCENARIO_KEYS[field]].toml})")
-        out[field], spelled[field] = value, key
-    return out
-
-
-def primary_key(field: str) -> str:
-    """The TOML key of a Scenario field under its quantity's name (accel -> a_max, vmax -> v_max,
-    shaper -> family; the others are their own)."""
-    return QUANTITIES[SCENARIO_KEYS[field]].toml
-
-
-#: The Scenario fields in the order they are checked (the first invalid one is reported).
-FIELD_ORDER = ("length", "speed", "accel", "gravity", "step", "estop_time", "nonlinear", "robust", "vmax",
-               "shaper", "inputs", "sim_end", "rear_limit")
+#: The Scenario fields a TOML sweep sets, in the order of its columns: the quantities with a TOML key
+SWEEP_KEYS = ("length", "speed", "a_max", "gravity", "v_max", "family", "inputs", "estop_time", "step", "sim_end",
+              "nonlinear", "robust", "rear_limit")
+assert set(SWEEP_KEYS) == {q.name for q in QUANTITIES.values() if q.toml}, "a TOML key without its sweep column"
 
 
 def check_field(field: str, value, label: str | None = None):
     """`value` of the Scenario field `field` converted, or ValueError naming `label` (default: the field)
     and the value. The checks of one field alone; Scenario adds those between fields (sim_end > estop_time,
-    the number of steps)."""
+    the number of steps). v_max 0 (or None) is no limit: None."""
     label = label or field
-    if field == "vmax":
-        vmax = require_finite(label, value)
-        if vmax != 0.0 and not QUANTITIES["v_max"].range.contains(vmax):
+    if field == "v_max":
+        if value is None:
+            return None
+        v_max = require_finite(label, value)
+        if v_max != 0.0 and not QUANTITIES["v_max"].range.contains(v_max):
             raise ValueError(f"{label} must be within [0, {QUANTITIES['v_max'].range.high:g}] m/s (0 = no limit), "
-                             f"got {vmax!r}")
-        return vmax
-    if field == "shaper":
+                             f"got {v_max!r}")
+        return v_max or None
+    if field == "family":
         if not isinstance(value, str) or value not in FAMILY_NAMES:
             raise ValueError(f"{label} must be one of {', '.join(FAMILY_NAMES)}, got {value!r}")
         return value
@@ -187,34 +162,22 @@ def check_field(field: str, value, label: str | None = None):
         return None if value is None else require_finite(label, value)
     if field == "rear_limit":
         return check_optional("rear_limit", value, label)
-    return check(SCENARIO_KEYS[field], value, label)
-
-
-def _deprecated_stop_time(self) -> Optional[float]:
-    """Deprecated: the end of the simulation, now :attr:`Scenario.sim_end`."""
-    warnings.warn(DEPRECATED_STOP_TIME, DeprecationWarning, stacklevel=2)
-    return self.sim_end
-
-
-Scenario.stop_time = property(_deprecated_stop_time)   # read access of the old name, for one release
+    return check(field, value, label)
 
 
 @lru_cache(maxsize=256)
-def _predicted(length, accel, gravity, vmax, speed, shaper, inputs, step, robust, rear_limit=None) -> float:
+def _predicted(request: StopRequest) -> float:
     from cranebrake.controller import EStopController, Measurement
 
-    controller = EStopController(Rig(length, accel, gravity, vmax or None, rear_limit), shaper, inputs,
-                                 cycle_time=step, log=lambda *_: None, robust=robust)
-    e_stop = Measurement(True, 0.0, speed, 0.0, 0.0)
+    controller = EStopController(request.rig, request.family, request.inputs, cycle_time=request.cycle_time,
+                                 log=lambda *_: None, robust=request.robust)
+    e_stop = Measurement(True, 0.0, request.speed, 0.0, 0.0)
     controller.command(0.0, e_stop)   # latches at t = 0 (the cycle is given)
-    controller.step(0.0, step, e_stop)
+    controller.step(0.0, request.cycle_time, e_stop)
     return float(controller.stop_time)
 
 
 def predicted_stop_time(scenario: Scenario) -> float:
     """Predicted e-stop-to-rest time (s) of the plan the planner FMU makes for this scenario
     (the state at the e-stop is cruise: v = speed, θ = θ' = 0, linear and nonlinear plant alike)."""
-    s = scenario
-    return _predicted(s.length, s.accel, s.gravity, s.vmax, s.speed, s.shaper, s.inputs, s.step, s.robust,
-                      s.rear_limit)
-
+    return _predicted(scenario.request())

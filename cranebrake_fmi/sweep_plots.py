@@ -1,7 +1,7 @@
 """Figures of a sweep table (`cranebrake sweep --plot DIR`).
 
 * ``vs_length.png`` / ``vs_speed.png`` — payload excursion (with the safety limit X, black dashed) and stop
-  time against cable length / speed, one panel column per family (shaper-N), one line per value of
+  time against cable length / speed, one panel column per family (family-N), one line per value of
   the other axis; each row of panels shares its y axis;
 * ``residual_swing_heatmap.png`` — residual swing amplitude over length × speed, one panel per family:
   cells at rest (≤ the planner's AT_REST_TOL) in one colour, a log colour scale only above it;
@@ -9,7 +9,7 @@
   sweep at each cable length (and per family, hollow markers that stay visible where they coincide),
   with the largest safety limit X for reference.
 
-Where the sweep varies other keys too (accel, inputs within a family, ...), each point is the worst
+Where the sweep varies other keys too (a_max, inputs within a family, ...), each point is the worst
 case (maximum) over them. Error rows are left out. :func:`sweep_figures` builds the Figures,
 :func:`plot_sweep` writes them; every legend sits outside the axes.
 """
@@ -30,7 +30,7 @@ MARKERS = "osD^vP*X"
 
 
 def _family(row) -> str:
-    return f"{row['shaper']}-{row['inputs']}"
+    return f"{row['family']}-{row['inputs']}"
 
 
 def _num(v):

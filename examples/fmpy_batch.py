@@ -53,10 +53,10 @@ class Loaded:
         shutil.rmtree(self.unzipdir, ignore_errors=True)
 
 
-def one_stop(planner: Loaded, plant: Loaded, length: float, speed: float, accel: float, estop_time: float,
+def one_stop(planner: Loaded, plant: Loaded, length: float, speed: float, a_max: float, estop_time: float,
              step: float, settle: float = 1.0, horizon: float = 30.0) -> dict:
     """One e-stop at `estop_time`; the run ends `settle` s after the planner reports rest."""
-    planner.start(horizon, {"L": length, "a_max": accel}, {"shaper": 1, "n_inputs": 4})
+    planner.start(horizon, {"L": length, "a_max": a_max}, {"shaper": 1, "n_inputs": 4})
     plant.start(horizon, {"L": length, "v0": speed})
     p, q = planner.vr, plant.vr
     outputs = [q[n] for n in ("x_trolley", "v_trolley", "theta", "dtheta", "x_payload")]
@@ -94,7 +94,7 @@ def main(argv=None) -> int:
     ap.add_argument("--build-dir", type=Path, default=Path("build"), help="folder of the two FMUs (default build)")
     ap.add_argument("--lengths", type=float, nargs="+", default=[0.3, 0.5, 1.0, 2.0], help="cable lengths [m]")
     ap.add_argument("--speed", type=float, default=0.27, help="trolley speed at the e-stop [m/s] (default 0.27)")
-    ap.add_argument("--accel", type=float, default=0.9, help="acceleration limit [m/s²] (default 0.9)")
+    ap.add_argument("--a-max", type=float, default=0.9, help="acceleration limit [m/s²] (default 0.9)")
     ap.add_argument("--estop-time", type=float, default=1.0, help="e-stop time [s] (default 1)")
     ap.add_argument("--step", type=float, default=1e-3, help="communication step [s] (default 0.001)")
     ap.add_argument("--out", type=Path, default=Path("build/batch.csv"), help="CSV file (default build/batch.csv)")
@@ -102,7 +102,7 @@ def main(argv=None) -> int:
     planner = Loaded(args.build_dir / "CraneBrakePlanner.fmu", "planner")
     plant = Loaded(args.build_dir / "CranePlant.fmu", "plant")
     try:
-        rows = [one_stop(planner, plant, L, args.speed, args.accel, args.estop_time, args.step) for L in args.lengths]
+        rows = [one_stop(planner, plant, L, args.speed, args.a_max, args.estop_time, args.step) for L in args.lengths]
     finally:
         planner.close()
         plant.close()

@@ -23,7 +23,8 @@ from __future__ import annotations
 from .cranebrake import background
 from .cranebrake.controller import EStopController, Measurement
 from .cranebrake.families import FAMILIES, FAMILY_CODES, FULL_DECELERATION_CODE, family_of_code
-from .cranebrake.rig import Rig
+from .cranebrake.fmu_request import fields_from_fmu
+from .cranebrake.request import FIELDS, StopRequest
 from .cranebrake.schema import fmu_fields
 from .fmi_table import TableSlave
 
@@ -96,16 +97,14 @@ class CraneBrakePlanner(TableSlave):
 
     def exit_initialization_mode(self):
         # Declared [min, max] of every parameter (the schema's FMU ranges) and finiteness; then the library's
-        # own validation (the open ends: v_max 0 and rear_limit < 0 are "none").
+        # own validation of the request the parameters make (the open ends: v_max 0 and rear_limit < 0 are
+        # "none"); its state (speed, swing) is measured at the e-stop.
         problem = self.invalid_parameter()
         if problem is None:
             try:
-                rig = Rig(self.L, self.a_max, self.g, None if self.v_max == 0 else self.v_max,
-                          None if self.rear_limit < 0 else self.rear_limit)
-                self._controller = EStopController(rig, family_of_code(self.shaper).name, self.n_inputs,
-                                                   self.cycle_time or None, log=self.report,
-                                                   robust=self.robust_tolerance,
-                                                   background=background.enabled())
+                r = self.request()
+                self._controller = EStopController(r.rig, r.family, r.inputs, r.cycle_time, log=self.report,
+                                                   robust=r.robust, background=background.enabled())
             except ValueError as exc:
                 problem = str(exc)
             else:
@@ -115,6 +114,13 @@ class CraneBrakePlanner(TableSlave):
         if problem:
             self._controller = None
             raise ValueError(f"invalid parameter: {problem}")
+
+    def request(self) -> StopRequest:
+        """The request of the parameters, each read from the variable of its quantity (the schema's FMU
+        names, cranebrake/fmu_request.py), at rest: the controller plans from the state measured at the
+        e-stop."""
+        values = {name: getattr(self, name) for name in VARIABLES}
+        return StopRequest(speed=0.0, **fields_from_fmu(values, FIELDS))
 
     def do_step(self, current_time, step_size):
         bad = self.bad_step(step_size)

@@ -6,10 +6,10 @@ import pytest
 
 from cranebrake.cli import main
 
-PLAN_KEYS = {"alpha", "braking_time", "safety_limit", "shaping_time", "total_time", "payload_max_excursion",
+PLAN_KEYS = {"alpha", "braking_time", "safety_limit", "shaping_time", "stop_time", "payload_max_excursion",
              "trolley_max_position", "trolley_final_position", "residual_swing_amplitude", "peak_acceleration",
              "feasible", "reason", "inputs", "segments"}
-RIG = ["--length", "0.5", "--speed", "0.27", "--accel", "0.9"]
+RIG = ["--length", "0.5", "--speed", "0.27", "--a-max", "0.9"]
 
 
 def run(args):
@@ -25,21 +25,21 @@ def test_plan_json_contract(tmp_path):
     assert PLAN_KEYS <= obj.keys() and obj["feasible"] is True
     seg = obj["segments"]
     assert seg[0]["start"] == 0.0 and seg[0]["coefficients"] == [-0.9]
-    assert seg[-1]["end"] == pytest.approx(obj["total_time"])
+    assert seg[-1]["end"] == pytest.approx(obj["stop_time"])
     assert all(a["end"] == b["start"] for a, b in zip(seg, seg[1:]))
     assert png.stat().st_size > 10_000
 
 
 def test_plan_infeasible_exit_1_with_json():
-    code, out, _ = run(["plan", *RIG, "--shaper", "poly", "--inputs", "3", "--max-shaping-time", "3", "--json"])
+    code, out, _ = run(["plan", *RIG, "--family", "poly", "--inputs", "3", "--max-shaping-time", "3", "--json"])
     assert code == 1
     obj = json.loads(out)
     assert obj["feasible"] is False and obj["reason"]
 
 
-@pytest.mark.parametrize("args,word", [(["--length", "nan", "--speed", "1", "--accel", "1"], "nan"),
-                                       (["--length", "0.5", "--speed", "0.27", "--accel", "-2"], "-2"),
-                                       ([*RIG, "--inputs", "2"], "2"), ([*RIG, "--shaper", "spline"], "spline")])
+@pytest.mark.parametrize("args,word", [(["--length", "nan", "--speed", "1", "--a-max", "1"], "nan"),
+                                       (["--length", "0.5", "--speed", "0.27", "--a-max", "-2"], "-2"),
+                                       ([*RIG, "--inputs", "2"], "2"), ([*RIG, "--family", "spline"], "spline")])
 def test_invalid_arguments_exit_2_naming_the_value(args, word):
     code, out, err = run(["plan", *args, "--json"])
     assert code == 2 and out == "" and word in err
@@ -61,7 +61,7 @@ def test_compare_rows():
 
 
 def test_singular_times_json():
-    code, out, _ = run(["singular-times", "--length", "0.5", "--shaper", "steps", "--inputs", "3",
+    code, out, _ = run(["singular-times", "--length", "0.5", "--family", "steps", "--inputs", "3",
                         "--max-time", "5", "--json"])
     assert code == 0
     assert [round(t, 2) for t in json.loads(out)["singular_times"]] == [2.13, 4.26]

@@ -14,7 +14,7 @@ import cranebrake
 from cranebrake.cli import build_parser, main
 from cranebrake.progress import Progress
 
-RIG = ["--length", "0.5", "--speed", "0.27", "--accel", "0.9"]
+RIG = ["--length", "0.5", "--speed", "0.27", "--a-max", "0.9"]
 
 
 def run(*args, **kw):
@@ -71,7 +71,7 @@ def test_out_of_range_options_exit_2_naming_them(args, named):
     ('[scenario]\nlength = "long"\n', "length = 'long'"),
     ('[sweep]\nnonlinear = [1]\n', "nonlinear = 1"),
     ('[sweep]\ninputs = [4.5]\n', "inputs = 4.5"),
-    ('[scenario]\nshaper = 2\n', "shaper = 2"),
+    ('[scenario]\nfamily = 2\n', "family = 2"),
 ])
 def test_wrong_type_in_toml_exits_2_naming_key_and_value(tmp_path, toml, named):
     path = tmp_path / "bad.toml"
@@ -97,7 +97,7 @@ def test_slow_plan_reports_progress_on_stderr_and_keeps_stdout_json():
     # steps-10 robust to ±30 % of L searches every shaping time up to 20 periods: about a second, less on a
     # fast machine, so progress is asked for from the start instead of after the default 1 s of silence
     env = dict(os.environ, CRANEBRAKE_PROGRESS_AFTER="0")
-    code, out, err = run("plan", *RIG, "--shaper", "steps", "--inputs", "10", "--robust", "0.3", "--json", env=env)
+    code, out, err = run("plan", *RIG, "--family", "steps", "--inputs", "10", "--robust", "0.3", "--json", env=env)
     import json
     assert json.loads(out)["name"] == "proposed-steps-10-robust-0.3"
     lines = err.splitlines()

@@ -49,7 +49,7 @@ CASES = [(command, action.option_strings, value)
 
 def test_every_value_taking_option_is_walked():
     walked = {(c, o[0]) for c, o, _ in CASES}
-    assert {("plan", "--initial-angle"), ("plan", "--inputs"), ("cosim", "--sim-end"), ("cosim", "--stop-time"),
+    assert {("plan", "--initial-angle"), ("plan", "--inputs"), ("cosim", "--sim-end"),
             ("cosim", "--estop-time"), ("singular-times", "--max-time"), ("sweep", "--workers")} <= walked
 
 
@@ -68,7 +68,7 @@ def test_an_out_of_range_value_exits_2_naming_the_flag_as_typed(command, flags, 
     if flags[0] in needs:                               # the option under test replaces the required one
         at = needs.index(flags[0])
         needs = needs[:at] + needs[at + 2:]
-    for flag in flags:                                  # the primary spelling and each deprecated alias
+    for flag in flags:
         assert main([command, *needs, *folder, flag, value]) == 2
         err = capsys.readouterr().err
         assert flag in err and any(v in err for v in shown(value)), err
@@ -76,7 +76,6 @@ def test_an_out_of_range_value_exits_2_naming_the_flag_as_typed(command, flags, 
 
 @pytest.mark.parametrize("args,names", [
     (["--sim-end", "0.5"], ["--sim-end 0.5", "--estop-time 1.0"]),
-    (["--stop-time", "0.5"], ["--stop-time 0.5", "--estop-time 1.0"]),
     (["--step", "1e-6", "--sim-end", "100"], ["--sim-end 100.0", "--step 1e-06"]),
 ])
 def test_cosim_cross_option_errors_name_both_flags(args, names, capsys):
@@ -103,7 +102,7 @@ def test_compare_warns_for_a_length_in_mm(capsys):
 
 def test_sweep_summary_lists_each_implausible_value_once(tmp_path, capsys):
     cfg = tmp_path / "s.toml"
-    cfg.write_text("[scenario]\nlength = 0.5\n[sweep]\nspeed = [0.27, 27.0]\nshaper = ['steps', 'poly']\n")
+    cfg.write_text("[scenario]\nlength = 0.5\n[sweep]\nspeed = [0.27, 27.0]\nfamily = ['steps', 'poly']\n")
     assert main(["sweep", str(cfg), "--library-only", "--workers", "0", "--no-progress", "--json"]) == 0
     out, err = capsys.readouterr()
     assert json.loads(out)["warnings"] == ["speed 27 m/s is outside what real overhead cranes have ([-6, 6] m/s): "

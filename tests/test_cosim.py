@@ -62,7 +62,7 @@ def check_stopped(r, s, slack=0.0):
     assert m["residual_swing_amplitude"] <= AT_REST
     assert m["payload_max_excursion"] <= m["safety_limit"] + slack + AGREE
     assert np.max(r.x_payload) <= r.safety_limit_position + AGREE
-    assert m["peak_acceleration"] <= s.accel * (1 + 1e-12)
+    assert m["peak_acceleration"] <= s.a_max * (1 + 1e-12)
     assert m["plan_feasible"] is True
     return m
 
@@ -98,7 +98,7 @@ def test_fmpy_master_stops_as_the_library_plans(session, h, L, v):
 def test_session_reuse_resets_every_parameter(session):
     a = Scenario(step=0.01)
     first = session.run(a)
-    other = session.run(Scenario(length=1.5, speed=0.6, accel=0.5, vmax=0.7, shaper="poly", inputs=5,
+    other = session.run(Scenario(length=1.5, speed=0.6, a_max=0.5, v_max=0.7, family="poly", inputs=5,
                                  step=0.01, estop_time=0.5))
     again = session.run(a)
     for name in ("a_cmd", "x_trolley", "v_trolley", "theta", "dtheta", "x_payload", "braking"):
@@ -116,7 +116,7 @@ def test_scheduled_estop_equals_the_input_with_our_master(session):
 
 
 def test_two_planner_instances_in_one_process_stay_independent(built, session):
-    s1, s2 = Scenario(step=0.01), Scenario(length=1.5, speed=0.6, accel=0.7, step=0.01, estop_time=0.3)
+    s1, s2 = Scenario(step=0.01), Scenario(length=1.5, speed=0.6, a_max=0.7, step=0.01, estop_time=0.3)
     alone1, alone2 = session.run(s1), session.run(s2)
     with CosimSession(built) as other:
         r1, r2 = session.start(s1), other.start(s2)
@@ -214,7 +214,7 @@ def test_libcosim_estop_input_is_one_step_late(built, gauss_seidel):
 # ------------------------------------------------------------------------------- scenario, CLI
 @pytest.mark.parametrize("kwargs,word", [
     (dict(length=0.0), "length"), (dict(length=float("nan")), "nan"), (dict(speed=float("inf")), "inf"),
-    (dict(accel=-1.0), "-1.0"), (dict(vmax=-0.1), "vmax"), (dict(shaper="spline"), "spline"),
+    (dict(a_max=-1.0), "-1.0"), (dict(v_max=-0.1), "v_max"), (dict(family="spline"), "spline"),
     (dict(inputs=2), "2"), (dict(inputs=4.0), "4.0"), (dict(estop_time=-1.0), "estop_time"),
     (dict(step=0.0), "step"), (dict(sim_end=0.5), "0.5"), (dict(nonlinear="yes"), "yes")])
 def test_scenario_validation_names_the_value(kwargs, word):
@@ -226,9 +226,8 @@ def test_default_horizon():
     s = Scenario()
     assert s.n_steps() == int(math.ceil((1.0 + predicted_stop_time(s) + 1.0) / s.step - 1e-9))
     assert Scenario(sim_end=2.0).n_steps() == 2000
-    with pytest.warns(DeprecationWarning, match="use sim_end"):   # the old name, for one release
-        old = Scenario(stop_time=2.0)
-    assert old == Scenario(sim_end=2.0) and old.n_steps() == 2000
+    with pytest.raises(TypeError, match="stop_time"):   # the end of the simulation is sim_end, only
+        Scenario(stop_time=2.0)
     assert predicted_stop_time(s) == pytest.approx(plan_stop(Rig(0.5, 0.9), EStopState(0.27), "steps", 4,
                                                              cycle_time=1e-3).duration, abs=1e-12)
 
@@ -273,7 +272,7 @@ def test_a_reversal_faster_than_travel_is_flagged(session, shaper, inputs, robus
     from cranebrake.verify import simulate
     from cranebrake_fmi.cli import summary_text
 
-    r = session.run(Scenario(shaper=shaper, inputs=inputs, robust=robust, step=0.01))
+    r = session.run(Scenario(family=shaper, inputs=inputs, robust=robust, step=0.01))
     k = r.estop_index
     t = r.t[k:] - r.t[k]
     tr = simulate([{"start": t[i], "end": t[i + 1], "coefficients": [r.a_cmd[k + i]]} for i in range(len(t) - 1)],
@@ -297,7 +296,7 @@ def test_cli_builds_the_fmus_with_build_and_prints_a_summary(tmp_path):
 
 @pytest.mark.parametrize("args,word", [(["--length", "nan"], "nan"), (["--inputs", "2"], "2"),
                                        (["--engine", "simulink"], "simulink"), (["--step", "0"], "step"),
-                                       (["--shaper", "spline"], "spline"), (["--stop-time", "0.5"], "0.5")])
+                                       (["--family", "spline"], "spline"), (["--stop-time", "0.5"], "0.5")])
 def test_cli_invalid_arguments_exit_2(args, word, capsys, tmp_path):
     from cranebrake.cli import main
 
@@ -330,7 +329,7 @@ def test_reverse_travel_is_measured_in_the_direction_of_travel(session):
 @pytest.mark.parametrize("shaper,inputs,robust,h", [("time-optimal", 4, 0.0, 0.001), ("time-optimal", 4, 0.0, 0.01),
                                                     ("steps", 10, 0.1, 0.01)])
 def test_time_optimal_and_robust_through_the_fmu(session, shaper, inputs, robust, h):
-    s = Scenario(shaper=shaper, inputs=inputs, robust=robust, step=h)
+    s = Scenario(family=shaper, inputs=inputs, robust=robust, step=h)
     r = session.run(s)
     m = check_stopped(r, s)
     plan = plan_stop(Rig(0.5, 0.9), EStopState(0.27), shaper, inputs, cycle_time=h, robust=robust)
@@ -342,13 +341,13 @@ def test_time_optimal_and_robust_through_the_fmu(session, shaper, inputs, robust
         assert m["stop_time"] < plan_stop(Rig(0.5, 0.9), EStopState(0.27), "steps", 4, cycle_time=h).duration
 
 
-FALLBACK_RIG = ["--length", "1.2", "--accel", "0.5", "--speed", "0.5", "--inputs", "3"]
+FALLBACK_RIG = ["--length", "1.2", "--a-max", "0.5", "--speed", "0.5", "--inputs", "3"]
 
 
 @pytest.mark.parametrize("args,active", [
-    (FALLBACK_RIG + ["--shaper", "steps"], "proposed-steps-3"),            # feasible as requested
-    (FALLBACK_RIG + ["--shaper", "poly"], "proposed-steps-5"),             # poly-3 infeasible: falls back
-    (FALLBACK_RIG + ["--shaper", "steps", "--vmax", "0.4"], "full-deceleration"),  # v > v_max at the e-stop
+    (FALLBACK_RIG + ["--family", "steps"], "proposed-steps-3"),            # feasible as requested
+    (FALLBACK_RIG + ["--family", "poly"], "proposed-steps-5"),             # poly-3 infeasible: falls back
+    (FALLBACK_RIG + ["--family", "steps", "--v-max", "0.4"], "full-deceleration"),  # v > v_max at the e-stop
 ], ids=["requested", "fallback", "full-deceleration"])
 def test_cli_names_the_family_that_ran_and_exits_1_on_fallback(built, args, active):
     requested = active == "proposed-steps-3"

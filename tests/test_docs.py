@@ -54,7 +54,7 @@ def test_licence_and_method_are_in_the_repository():
         assert re.search(rf"^## {section}\. ", method, re.M), section
     # every planner parameter of the FMU and of `cranebrake plan` has a row in the parameter table
     for name in ("`L`", "`g`", "`a_max`", "`v_max`", "`shaper`", "`n_inputs`", "`cycle_time`", "`robust_tolerance`",
-                 "`e_stop_time`", "`--length`", "`--gravity`", "`--accel`", "`--vmax`", "`--speed`", "`--inputs`",
+                 "`e_stop_time`", "`--length`", "`--gravity`", "`--a-max`", "`--v-max`", "`--speed`", "`--inputs`",
                  "`--shaping-time`", "`--max-shaping-time`", "`--cycle-time`", "`--robust`", "`--initial-angle`"):
         assert name in method.split("## 8. Parameters")[1], name
 

@@ -127,15 +127,16 @@ def test_a_payload_beyond_x_is_flagged(session):
     assert m["excursion_above_limit"] is True
 
 
-def test_sim_end_and_the_deprecated_stop_time(fmu_build):
+def test_sim_end_is_the_end_of_the_simulation_and_stop_time_no_flag(fmu_build):
     def cosim(*args):
         out = subprocess.run([sys.executable, "-m", "cranebrake.cli", "cosim", "--build-dir", str(fmu_build),
                               "--json", *args], capture_output=True, text=True)
         return out.returncode, json.loads(out.stdout), out.stderr
     code, new, err = cosim("--sim-end", "2.9")
     assert code == 0 and not err and new["stop_time"] == pytest.approx(1.58)
-    code, old, err = cosim("--stop-time", "2.9")
-    assert code == 0 and old == new and "--stop-time is deprecated, use --sim-end" in err
+    out = subprocess.run([sys.executable, "-m", "cranebrake.cli", "cosim", "--build-dir", str(fmu_build), "--json",
+                          "--stop-time", "2.9"], capture_output=True, text=True)
+    assert out.returncode == 2 and "unrecognized arguments: --stop-time" in out.stderr
 
 
 def test_one_swing_unit_in_every_plot(monkeypatch, tmp_path, session):

@@ -21,7 +21,7 @@ import cranebrake_fmi.scenario as scenario_module  # noqa: E402
 from cranebrake_fmi.cosim import SETTLE_TIME, CosimSession, Scenario, open_session, run_cosim  # noqa: E402
 from cranebrake_fmi.master import planner_stop_time  # noqa: E402
 
-CASES = [dict(), dict(shaper="poly", inputs=5), dict(shaper="time-optimal"), dict(speed=-0.3, vmax=0.25),
+CASES = [dict(), dict(family="poly", inputs=5), dict(family="time-optimal"), dict(speed=-0.3, v_max=0.25),
          dict(nonlinear=True, length=1.0, step=0.01), dict(rear_limit=0.05), dict(speed=0.0),
          dict(estop_time=0.3, step=0.002)]
 FIELDS = ("t", "a_cmd", "x_trolley", "v_trolley", "theta", "dtheta", "x_payload", "v_payload", "braking", "e_stop")
@@ -43,7 +43,7 @@ def test_our_master_ends_where_the_library_predicts(session, values):
 
 
 def test_the_horizon_does_not_ask_the_host_library(session, fmu_build, monkeypatch):
-    s = Scenario(shaper="poly", inputs=5, speed=0.35)
+    s = Scenario(family="poly", inputs=5, speed=0.35)
     expected = s.n_steps()                         # before the host's prediction is made unusable
 
     def refuse(*_):
@@ -76,7 +76,7 @@ def test_the_horizon_follows_the_fmus_values_not_the_scenarios(session):
 
 
 def test_planner_stop_time_is_the_fmus_output(session, fmu_build):
-    s = Scenario(shaper="time-optimal", speed=0.4)
+    s = Scenario(family="time-optimal", speed=0.4)
     assert planner_stop_time(fmu_build, s) == session.run(s).predicted_stop_time
 
 
@@ -91,7 +91,7 @@ def test_an_estop_at_t0_runs_to_rest_and_one_second_beyond(session, fmu_build):
 
 
 def test_libcosim_runs_no_probe(fmu_build, monkeypatch):
-    s = Scenario(shaper="poly", inputs=5, speed=0.35)
+    s = Scenario(family="poly", inputs=5, speed=0.35)
 
     def refuse(*_):
         raise AssertionError("libcosim asked our master for the horizon")

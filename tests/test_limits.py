@@ -97,11 +97,11 @@ def test_limits_that_do_not_bind_keep_the_paper_braking():
     limited = plan_stop(Rig(0.5, 0.9, v_max=0.27, rear_limit=1.0), state, "steps", 4).summary()
     for key in ("alpha", "braking_time", "safety_limit"):
         assert paper[key] == limited[key], key
-    for key in ("total_time", "payload_max_excursion", "peak_reverse_speed", "trolley_min_position"):
+    for key in ("stop_time", "payload_max_excursion", "peak_reverse_speed", "trolley_min_position"):
         assert limited[key] == pytest.approx(paper[key], rel=1e-12, abs=1e-14), key
     # the shortest T is searched to ~1e-10 s, so the reverse speed is anchored to that precision
     assert paper["peak_reverse_speed"] == pytest.approx(0.2455230291890334, abs=1e-9)
-    assert paper["speed_limit"] is None and paper["rear_limit"] is None
+    assert paper["v_max"] is None and paper["rear_limit"] is None
 
 
 def test_speed_limit_binds_in_both_stages_and_is_reported():
@@ -168,18 +168,18 @@ def test_impossible_rear_limit_is_reported_with_a_reason():
 
 
 def test_cli_reports_the_reversal(capsys):
-    assert main(["plan", "--length", "2", "--speed", "0.27", "--accel", "0.9"]) == 0
+    assert main(["plan", "--length", "2", "--speed", "0.27", "--a-max", "0.9"]) == 0
     assert "trolley reverses to 0.48 m/s, ends 0.49 m behind the e-stop point" in capsys.readouterr().out
-    assert main(["plan", "--length", "10", "--speed", "0.27", "--accel", "0.9", "--rear-limit", "0.1",
-                 "--vmax", "0.5", "--json"]) == 0
+    assert main(["plan", "--length", "10", "--speed", "0.27", "--a-max", "0.9", "--rear-limit", "0.1",
+                 "--v-max", "0.5", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["feasible"] and out["rear_limit"] == 0.1
     assert out["trolley_min_position"] >= -0.1 - 1e-10 and out["payload_min_position"] >= -0.1 - 1e-10
     assert 0.0 < out["peak_reverse_speed"] <= 0.5
-    assert main(["compare", "--length", "2", "--speed", "0.27", "--accel", "0.9", "--json"]) == 0
+    assert main(["compare", "--length", "2", "--speed", "0.27", "--a-max", "0.9", "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)["rows"]
     assert all({"peak_reverse_speed", "trolley_min_position", "payload_min_position"} <= set(r) for r in rows)
-    assert main(["plan", "--length", "2", "--speed", "0.27", "--accel", "0.9", "--rear-limit", "-0.1"]) == 2
+    assert main(["plan", "--length", "2", "--speed", "0.27", "--a-max", "0.9", "--rear-limit", "-0.1"]) == 2
     assert "rear limit" in capsys.readouterr().err
 
 

@@ -30,7 +30,7 @@ def session(fmu_build):
 @pytest.mark.parametrize("length,speed,vmax,rear", [(10.0, 0.27, 0.5, 0.1), (2.0, 0.27, 0.27, None),
                                                      (10.0, -0.27, 0.0, 0.0)])
 def test_fmu_holds_speed_and_rear_limit(session, length, speed, vmax, rear):
-    s = Scenario(length=length, speed=speed, vmax=vmax, rear_limit=rear)
+    s = Scenario(length=length, speed=speed, v_max=vmax, rear_limit=rear)
     r = session.run(s)
     m = r.metrics()
     assert r.plan_feasible and m["stop_time"] is not None

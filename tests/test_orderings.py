@@ -48,7 +48,7 @@ def test_the_same_stop_under_every_master(session, pattern, when, ordering):
     r = session.run(scenario, order=ordering, steps=steps)
     m = r.metrics()
     assert (m["shaper_active"], m["fallback"], m["plan_feasible"]) == ("proposed-steps-4", False, True)
-    assert not r.braking[-1] and m["peak_acceleration"] <= scenario.accel
+    assert not r.braking[-1] and m["peak_acceleration"] <= scenario.a_max
     h_estop = steps[min(r.estop_index, len(steps) - 1)]
     if PATTERNS[pattern][0] == "random":
         assert m["residual_swing_amplitude"] <= 0.02 * swing_at_braking_end(scenario), m

@@ -10,7 +10,7 @@ import pytest
 from cranebrake.export import COLUMNS
 from cranebrake.verify import simulate
 
-RIG = ["--length", "0.5", "--speed", "0.27", "--accel", "0.9"]
+RIG = ["--length", "0.5", "--speed", "0.27", "--a-max", "0.9"]
 L, G = 0.5, 9.81
 
 
@@ -31,7 +31,7 @@ def plan_csv(tmp_path, *args):
 def test_cycle_csv_replays_exactly(tmp_path, shaper, inputs, cycle):
     """Hold each row's acceleration over its cycle, integrate the plant ODE (solve_ivp, no planner formula):
     the CSV's own velocity, position and swing columns come back, and the stop ends at rest."""
-    c = plan_csv(tmp_path, "--shaper", shaper, "--inputs", str(inputs), "--cycle-time", str(cycle))
+    c = plan_csv(tmp_path, "--family", shaper, "--inputs", str(inputs), "--cycle-time", str(cycle))
     t = c["time"]
     assert t[0] == 0.0 and np.allclose(np.diff(t), cycle, rtol=0, atol=1e-12)
     assert c["acceleration"][-1] == 0.0 and np.max(np.abs(c["acceleration"])) <= 0.9 * (1 + 1e-9)
@@ -48,7 +48,7 @@ def test_cycle_csv_replays_exactly(tmp_path, shaper, inputs, cycle):
 
 
 def test_continuous_csv_is_a_1ms_sampling_ending_at_rest(tmp_path):
-    c = plan_csv(tmp_path, "--shaper", "poly", "--inputs", "4")
+    c = plan_csv(tmp_path, "--family", "poly", "--inputs", "4")
     assert np.allclose(np.diff(c["time"]), 1e-3, atol=1e-12)
     assert abs(c["velocity"][-1]) < 1e-9 and abs(c["theta"][-1]) < 1e-9
     assert np.allclose(c["payload_position"], c["position"] - L * c["theta"], atol=1e-12)
@@ -57,7 +57,7 @@ def test_continuous_csv_is_a_1ms_sampling_ending_at_rest(tmp_path):
 def test_negative_speed_is_in_the_callers_axis(tmp_path):
     path = tmp_path / "neg.csv"
     out = subprocess.run([sys.executable, "-m", "cranebrake.cli", "plan", "--length", "0.5", "--speed", "-0.27",
-                          "--accel", "0.9", "--cycle-time", "0.01", "--csv", str(path)], capture_output=True, text=True)
+                          "--a-max", "0.9", "--cycle-time", "0.01", "--csv", str(path)], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     rows = list(csv.reader(open(path)))
     assert float(rows[1][2]) == -0.27 and float(rows[1][1]) == 0.9

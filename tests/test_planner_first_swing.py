@@ -43,7 +43,7 @@ def test_planner_first_with_swing_at_the_estop(session, case):
     before = SWING[case].get("planner.a_ref", 0.0)
     assert abs(z(first, k)) / w > 0.01                       # the payload swings at the e-stop
     # no start delay on the plant: the pre-e-stop command until t_e, -a_max from t_e
-    assert first.a_cmd[k - 1] == pytest.approx(before, abs=1e-12) and first.a_cmd[k] == -s.accel
+    assert first.a_cmd[k - 1] == pytest.approx(before, abs=1e-12) and first.a_cmd[k] == -s.a_max
     # ... but the plan is Jacobi's, made for t_e + h: same stop_time and X, its commands one step early
     assert first.predicted_stop_time == pytest.approx(jacobi.predicted_stop_time, abs=1e-12)
     assert first.planner_safety_limit == pytest.approx(jacobi.planner_safety_limit, abs=1e-12)

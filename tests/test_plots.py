@@ -132,7 +132,7 @@ def test_compare_figure(closing):
 
 def _compare_cli(*extra):
     proc = subprocess.run([sys.executable, "-m", "cranebrake.cli", "compare", "--length", "0.5", "--speed", "0.27",
-                           "--accel", "0.9", *extra], capture_output=True, text=True)
+                           "--a-max", "0.9", *extra], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     return proc.stdout
 

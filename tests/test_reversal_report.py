@@ -78,7 +78,7 @@ def test_sweep_library_rows_carry_the_flag(step, expected):
     from cranebrake_fmi import sweep
     from cranebrake_fmi.scenario import Scenario
 
-    scenario = Scenario(step=step, shaper="steps", inputs=10)
+    scenario = Scenario(step=step, family="steps", inputs=10)
     m = sweep.library_metrics(scenario)
     plan = plan_stop(Rig(0.5, 0.9), EStopState(0.27), "steps", 10, cycle_time=step)
     assert ode_reverses_faster([s.as_dict() for s in plan.segments], 0.27)[0] is expected

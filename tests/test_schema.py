@@ -15,7 +15,7 @@ from cranebrake.families import FAMILIES, FAMILY_CODES, FULL_DECELERATION_CODE, 
 from cranebrake.reference import render
 from cranebrake.rig import EStopState, Rig
 from cranebrake_fmi import cli as fmi_cli
-from cranebrake_fmi.scenario import SCENARIO_KEYS, SHAPER_CODES, Scenario
+from cranebrake_fmi.scenario import SHAPER_CODES, SWEEP_KEYS, Scenario
 from cranebrake_fmi.sweep import expand, parse_config
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -64,8 +64,8 @@ def plan_verdict(name: str, value) -> bool:
 
     def run():
         cli.check_options(args)
-        rig = cli._rig(args)
-        EStopState(args.speed, args.initial_angle, args.initial_rate)
+        rig = cli.stop_request(args).rig
+        EStopState(args.speed, args.angle, args.rate)
         cli._check_plan_ranges(args, rig)
     return verdict(run)
 
@@ -172,7 +172,8 @@ def test_fmu_rows_take_their_fields_from_the_schema(planner):
 def test_scenario_fields_are_schema_quantities():
     import dataclasses
     fields = [f.name for f in dataclasses.fields(Scenario)]
-    assert set(SCENARIO_KEYS) == set(fields)
+    assert set(fields) <= set(schema.QUANTITIES)
+    assert set(SWEEP_KEYS) == {q.name for q in schema.QUANTITIES.values() if q.toml} <= set(fields)
 
 
 def _module_imports(path: Path, package: str) -> set[str]:

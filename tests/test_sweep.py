@@ -18,7 +18,8 @@ pytest.importorskip("pyarrow")
 cosim = pytest.importorskip("cranebrake_fmi.cosim")
 
 from cranebrake import EStopState, Rig, plan_stop  # noqa: E402
-from cranebrake_fmi import sweep  # noqa: E402
+from cranebrake_fmi import sweep, sweep_run  # noqa: E402
+from cranebrake_fmi.scenario import SWEEP_KEYS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -26,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # a 3 s run keep each co-simulation short (the longest stop here, L = 1.2 m, is about 2.4 s).
 CONFIG = """
 [scenario]
-accel = 0.9
+a_max = 0.9
 inputs = 4
 estop_time = 0.1
 step = 0.01
@@ -35,7 +36,7 @@ sim_end = 3.0
 [sweep]
 length = [0.3, 0.5, 0.7, 0.9, 1.2]
 speed = [0.2, 0.4]
-shaper = ["steps", "poly"]
+family = ["steps", "poly"]
 """
 N_SCENARIOS = 20
 METRIC_KEYS = ("stop_time", "payload_max_excursion", "safety_limit", "residual_swing_amplitude",
@@ -92,15 +93,15 @@ def test_expand_is_the_cartesian_product(config):
     fixed, axes = sweep.load_config(config)
     rows = sweep.expand(fixed, axes)
     assert len(rows) == N_SCENARIOS
-    assert rows[0] == dict(accel=0.9, inputs=4, estop_time=0.1, step=0.01, sim_end=3.0,
-                           length=0.3, speed=0.2, shaper="steps")
-    assert rows[1]["shaper"] == "poly" and rows[2]["speed"] == 0.4  # last key fastest
+    assert rows[0] == dict(a_max=0.9, inputs=4, estop_time=0.1, step=0.01, sim_end=3.0,
+                           length=0.3, speed=0.2, family="steps")
+    assert rows[1]["family"] == "poly" and rows[2]["speed"] == 0.4  # last key fastest
     assert len({tuple(sorted(r.items())) for r in rows}) == N_SCENARIOS
 
 
 def test_integers_for_float_fields_become_floats():
-    rows = sweep.expand(*sweep.parse_config({"scenario": {"accel": 1, "inputs": 5}, "sweep": {"length": [1, 2]}}))
-    assert rows[0]["accel"] == 1.0 and isinstance(rows[0]["accel"], float)
+    rows = sweep.expand(*sweep.parse_config({"scenario": {"a_max": 1, "inputs": 5}, "sweep": {"length": [1, 2]}}))
+    assert rows[0]["a_max"] == 1.0 and isinstance(rows[0]["a_max"], float)
     assert isinstance(rows[0]["length"], float) and isinstance(rows[0]["inputs"], int)
 
 
@@ -131,7 +132,7 @@ def test_cli_bad_config_exit_2(tmp_path, capsys):
 def test_example_config_is_valid():
     fixed, axes = sweep.load_config(ROOT / "examples" / "sweep.toml")
     rows = sweep.expand(fixed, axes)
-    assert len(rows) == 24 and set(axes) == {"length", "speed", "shaper"}
+    assert len(rows) == 24 and set(axes) == {"length", "speed", "family"}
     for values in rows:
         cosim.Scenario(**values)
 
@@ -142,10 +143,10 @@ def test_columns():
     for key in METRIC_KEYS:
         assert key in cols
     assert "sim_end" in cols and cols.count("stop_time") == 1
-    # the pre-0.2 column name of the simulation end stays one release, next to sim_end
-    assert cols[cols.index("sim_end") + 1] == "sim_stop_time"
-    for name in ("length", "speed", "accel", "shaper", "inputs", "estop_time", "step", "nonlinear"):
-        assert name in cols
+    assert cols[:13] == ["length", "speed", "a_max", "gravity", "v_max", "family", "inputs", "estop_time", "step",
+                         "sim_end", "nonlinear", "robust", "rear_limit"]
+    for removed in ("accel", "vmax", "shaper", "sim_stop_time"):   # the names before 0.2.0
+        assert removed not in cols
 
 
 # ------------------------------------------------------------------------------ co-simulated sweep
@@ -157,7 +158,7 @@ def test_sweep_table_is_complete(cosim_sweep):
     assert not summary["interrupted"] and summary["workers"] == 2
     assert len(rows) == N_SCENARIOS
     assert list(rows[0]) == sweep.columns()
-    combos = [(r["length"], r["speed"], r["shaper"]) for r in rows]
+    combos = [(r["length"], r["speed"], r["family"]) for r in rows]
     assert len(set(combos)) == N_SCENARIOS  # one row per scenario, in sweep order
     assert combos[0] == (0.3, 0.2, "steps") and combos[-1] == (1.2, 0.4, "poly")
 
@@ -171,7 +172,7 @@ def test_every_scenario_completes(cosim_sweep):
         assert r["residual_swing_amplitude"] < 1e-3
         assert r["payload_max_excursion"] <= r["safety_limit"] + 1e-6
         assert abs(r["final_trolley_velocity"]) < 1e-6
-        assert r["sim_end"] == r["sim_stop_time"] == 3.0 and r["step"] == 0.01
+        assert r["sim_end"] == 3.0 and r["step"] == 0.01
     assert [r["status"] for r in summary["rows"]] == [r["status"] for r in rows]
 
 
@@ -192,7 +193,7 @@ def test_bad_scenarios_are_error_rows_on_the_workers(cluster, fmus):
 def test_rows_equal_single_run_cosim(cosim_sweep, fmus, index):
     _, summary, rows, _ = cosim_sweep
     row = rows[index]
-    values = {k: row[sweep.column_name(k)] for k in sweep.scenario_fields()}
+    values = {k: row[k] for k in SWEEP_KEYS}
     metrics = cosim.run_cosim(cosim.Scenario(**values), engine="fmpy", build_dir=str(fmus)).metrics()
     for key in METRIC_KEYS:
         expected = metrics[key]
@@ -222,14 +223,14 @@ def test_library_only_on_a_scheduler(cluster, config, tmp_path, capsys):
     for r in rows:
         assert r["status"] == "ok" and r["engine"] == "library" and r["plan_feasible"] is True
     for r in rows[4::5]:  # a few rows against the library called directly
-        plan = plan_stop(Rig(r["length"], r["accel"], r["gravity"]), EStopState(r["speed"]), r["shaper"],
+        plan = plan_stop(Rig(r["length"], r["a_max"], r["gravity"]), EStopState(r["speed"]), r["family"],
                          r["inputs"], cycle_time=r["step"])
         assert r["stop_time"] == plan.duration == r["predicted_stop_time"]
         assert r["payload_max_excursion"] == plan.payload_max_excursion
         assert r["safety_limit"] == plan.safety_limit
         assert r["residual_swing_amplitude"] == plan.residual_swing_amplitude
         assert r["peak_acceleration"] == plan.peak_acceleration
-        assert r["final_trolley_velocity"] == plan.final_velocity
+        assert r["final_trolley_velocity"] == plan.final_trolley_velocity
 
 
 def test_library_only_nan_is_an_error_row():
@@ -256,7 +257,7 @@ class _InterruptingBar:
 
 
 def test_ctrl_c_keeps_and_writes_what_finished(cluster, config, tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(sweep, "_progress", _InterruptingBar)
+    monkeypatch.setattr(sweep_run, "_progress", _InterruptingBar)
     out = tmp_path / "partial.csv"
     code = sweep.main([str(config), "--library-only", "--scheduler", cluster.scheduler_address,
                        "--out", str(out), "--json"])
@@ -273,7 +274,7 @@ def test_ctrl_c_keeps_and_writes_what_finished(cluster, config, tmp_path, monkey
 
 # ------------------------------------------------------------------------------ workers, CLI wiring
 def _sessions_here():
-    return {str(k): id(v) for k, v in sweep._SESSIONS.items()}
+    return {str(k): id(v) for k, v in sweep_run._SESSIONS.items()}
 
 
 def test_each_worker_loads_the_fmus_once(cluster, fmus):
@@ -312,18 +313,17 @@ def test_unreachable_scheduler_exit_3(config, capsys):
     assert "cranebrake sweep:" in capsys.readouterr().err
 
 
-def test_stop_time_key_is_a_deprecated_alias_of_sim_end(capsys):
-    fixed, axes = sweep.parse_config({"scenario": {"stop_time": 3.0}, "sweep": {"length": [0.5]}}, "cfg")
-    assert fixed == {"sim_end": 3.0} and axes == {"length": [0.5]}
-    assert "stop_time is deprecated, use sim_end" in capsys.readouterr().err
-    with pytest.raises(ValueError, match="both sim_end and its deprecated alias stop_time"):
-        sweep.parse_config({"scenario": {"stop_time": 3.0, "sim_end": 3.0}}, "cfg")
+@pytest.mark.parametrize("old,new", [("stop_time", "sim_end"), ("accel", "a_max"), ("vmax", "v_max"),
+                                     ("shaper", "family")])
+def test_the_keys_removed_in_0_2_are_unknown_naming_their_replacement(old, new):
+    with pytest.raises(ValueError, match=rf"unknown key\(s\) '{old}' \(removed in 0.2.0: use {new}\)"):
+        sweep.parse_config({"scenario": {old: 3.0}, "sweep": {"length": [0.5]}}, "cfg")
 
 
 STATUS_CONFIG = """
 [scenario]
 length = 1.2
-accel = 0.5
+a_max = 0.5
 speed = 0.5
 inputs = 3
 estop_time = 0.1
@@ -331,8 +331,8 @@ step = 0.01
 sim_end = 6.0
 
 [sweep]
-vmax = [0.0, 0.4]
-shaper = ["steps", "poly"]
+v_max = [0.0, 0.4]
+family = ["steps", "poly"]
 """
 
 
@@ -347,7 +347,7 @@ def test_status_ok_fallback_no_shaped_stop_counted(fmus, tmp_path):
     p = run("--json")
     assert p.returncode == 0, p.stderr        # fallbacks are not errors
     summary = json.loads(p.stdout)
-    by = {(r["vmax"], r["shaper"]): r for r in summary["rows"]}
+    by = {(r["v_max"], r["family"]): r for r in summary["rows"]}
     assert {k: (r["status"], r["shaper_active"], r["fallback"]) for k, r in by.items()} == {
         (0.0, "steps"): ("ok", "proposed-steps-3", False), (0.0, "poly"): ("fallback", "proposed-steps-5", True),
         (0.4, "steps"): ("no-shaped-stop", "full-deceleration", True),

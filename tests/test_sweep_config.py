@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from cranebrake_fmi import engines, sweep
+from cranebrake_fmi import engines, sweep, sweep_run
 from cranebrake_fmi.scenario import Scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -22,7 +22,7 @@ def nothing_runs(monkeypatch):
     """Every way a sweep starts work (FMU build, cluster, scenarios) recorded instead of done."""
     calls = []
     monkeypatch.setattr(engines, "ensure_built", lambda *a, **k: calls.append("ensure_built"))
-    monkeypatch.setattr(sweep, "_connect", lambda *a, **k: calls.append("cluster"))
+    monkeypatch.setattr(sweep_run, "_connect", lambda *a, **k: calls.append("cluster"))
     monkeypatch.setattr(sweep, "run_sweep", lambda *a, **k: calls.append("run_sweep"))
     monkeypatch.setattr(sweep, "run_scenario", lambda *a, **k: calls.append("scenario"))
     return calls
@@ -32,12 +32,15 @@ def nothing_runs(monkeypatch):
     ("[sweep]\nlength = [-0.5, 1.0]\n", ["[sweep] length", "-0.5"]),
     ("[sweep]\nlength = [1.0, 0.5]\nfamily = [\"steps\", \"zv\"]\n", ["[sweep] family", "'zv'"]),
     ("[scenario]\nfamily = \"zv\"\n", ["[scenario] family", "'zv'"]),
-    ("[scenario]\nshaper = \"zv\"\n", ["[scenario] shaper", "'zv'"]),           # the key as written
+    ("[scenario]\nshaper = \"steps\"\n", ["'shaper' (removed in 0.2.0: use family)"]),   # no alias any more
+    ("[scenario]\naccel = 0.9\n", ["'accel' (removed in 0.2.0: use a_max)"]),
+    ("[scenario]\nvmax = 0.3\n", ["'vmax' (removed in 0.2.0: use v_max)"]),
+    ("[scenario]\nstop_time = 3.0\n", ["'stop_time' (removed in 0.2.0: use sim_end)"]),
     ("[sweep]\ninputs = [4, 13]\n", ["[sweep] inputs", "13"]),
     ("[scenario]\nv_max = -0.2\n", ["[scenario] v_max", "-0.2"]),
     ("[sweep]\nspeed = [0.2, nan]\n", ["[sweep] speed", "nan"]),
-    ("[scenario]\nacel = 0.9\n", ["'acel' (did you mean a_max?)"]),
-    ("[sweep]\nshapr = [\"poly\"]\n", ["'shapr' (did you mean family?)"]),
+    ("[scenario]\na_mx = 0.9\n", ["'a_mx' (did you mean a_max"]),
+    ("[sweep]\nfamly = [\"poly\"]\n", ["'famly' (did you mean family?)"]),
     # between fields: every combination is checked, not only the first
     ("[scenario]\nsim_end = 3.0\n[sweep]\nestop_time = [1.0, 5.0]\n",
      ["estop_time = 5.0", "sim_end must be > estop_time", "3.0"]),
@@ -60,10 +63,10 @@ def test_bad_config_exits_2_before_anything_runs(toml, words, tmp_path, capsys, 
 
 def test_unknown_key_hints_use_the_quantities_names():
     with pytest.raises(ValueError) as err:
-        sweep.parse_config({"scenario": {"acel": 0.9, "vmx": 0.1, "stop_tim": 2.0}})
+        sweep.parse_config({"scenario": {"amax": 0.9, "vmx": 0.1, "sim_nd": 2.0}})
     text = str(err.value)
-    assert "'acel' (did you mean a_max?)" in text and "'vmx' (did you mean v_max?)" in text
-    assert "'stop_tim' (did you mean sim_end" in text
+    assert "'amax' (did you mean a_max" in text and "'vmx' (did you mean v_max?)" in text
+    assert "'sim_nd' (did you mean sim_end" in text
     known = text.split("known: ")[1]
     assert known.split(", ") == ["length", "speed", "a_max", "gravity", "v_max", "family", "inputs", "estop_time",
                                  "step", "sim_end", "nonlinear", "robust", "rear_limit"]
@@ -91,8 +94,8 @@ def test_cli_in_a_subprocess_starts_no_cluster_and_builds_nothing(tmp_path):
 
 @pytest.mark.parametrize("field, value", [
     ("length", 1e-3), ("length", 0.9e-3), ("length", 1e3), ("length", 1.1e3), ("speed", -1e3), ("speed", 1.1e3),
-    ("accel", 1e-6), ("accel", 0.0), ("gravity", 0.0), ("vmax", 0.0), ("vmax", -1e-9), ("vmax", 1e3),
-    ("shaper", "time-optimal"), ("shaper", "ZV"), ("inputs", 3), ("inputs", 2), ("inputs", 12), ("inputs", 13),
+    ("a_max", 1e-6), ("a_max", 0.0), ("gravity", 0.0), ("v_max", 0.0), ("v_max", -1e-9), ("v_max", 1e3),
+    ("family", "time-optimal"), ("family", "ZV"), ("inputs", 3), ("inputs", 2), ("inputs", 12), ("inputs", 13),
     ("estop_time", 0.0), ("estop_time", -0.1), ("step", 1.0), ("step", 1.5), ("step", 1e-7), ("robust", 0.49),
     ("robust", 0.5), ("rear_limit", 0.0), ("rear_limit", -0.1), ("sim_end", 1.0), ("sim_end", 1.5),
 ])
@@ -115,4 +118,4 @@ def test_config_check_is_the_scenarios_check(field, value):
 def test_a_valid_config_still_parses():
     fixed, axes = sweep.parse_config({"scenario": {"a_max": 0.9, "sim_end": 3.0},
                                       "sweep": {"family": ["steps", "poly"], "estop_time": [0.5, 1.0]}})
-    assert fixed == {"accel": 0.9, "sim_end": 3.0} and axes == {"shaper": ["steps", "poly"], "estop_time": [0.5, 1.0]}
+    assert fixed == {"a_max": 0.9, "sim_end": 3.0} and axes == {"family": ["steps", "poly"], "estop_time": [0.5, 1.0]}

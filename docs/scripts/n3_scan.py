@@ -6,7 +6,7 @@ moments for steps, composite Gauss quadrature for the polynomial), then check |u
 Prints the first T on the grid that meets every limit, if any; --envelope also prints the smallest
 peak |u''| found in each swing period.
 
-  .venv/bin/python docs/scripts/n3_scan.py --length 0.5 [--vmax 0.27] [--family poly] [--periods 20]
+  .venv/bin/python docs/scripts/n3_scan.py --length 0.5 [--v-max 0.27] [--family poly] [--periods 20]
                                            [--from-periods 0] [--per-period 256] [--envelope]
 """
 import argparse
@@ -18,8 +18,8 @@ from scipy.optimize import brentq
 p = argparse.ArgumentParser()
 p.add_argument("--length", type=float, required=True)
 p.add_argument("--speed", type=float, default=0.27)
-p.add_argument("--accel", type=float, default=0.9)
-p.add_argument("--vmax", type=float, default=None)
+p.add_argument("--a-max", type=float, default=0.9)
+p.add_argument("--v-max", type=float, default=None)
 p.add_argument("--family", choices=["steps", "poly"], default="steps")
 p.add_argument("--periods", type=float, default=20, help="longest T tried, in swing periods")
 p.add_argument("--from-periods", type=float, default=0, help="shortest T tried, in swing periods")
@@ -27,7 +27,7 @@ p.add_argument("--per-period", type=int, default=256, help="shaping times tried 
 p.add_argument("--envelope", action="store_true",
                help="scan the whole range and print the smallest peak |u''| in each swing period")
 args = p.parse_args()
-L, v, a, g = args.length, args.speed, args.accel, 9.81
+L, v, a, g = args.length, args.speed, args.a_max, 9.81
 w = math.sqrt(g / L)
 alpha = brentq(lambda x: x - math.sin(x) - w * v / a, 0.0, w * v / a + 2.0)
 td = alpha / w
@@ -84,7 +84,7 @@ def check(T, c):
     excess = max(xp.max(), pos.max(), after) - X
     peak = np.abs(acc).max()
     vpk = np.abs(vel).max()
-    ok = peak <= a * (1 + 1e-6) and excess <= 1e-6 * X and (args.vmax is None or vpk <= args.vmax * (1 + 1e-6))
+    ok = peak <= a * (1 + 1e-6) and excess <= 1e-6 * X and (args.v_max is None or vpk <= args.v_max * (1 + 1e-6))
     return ok, peak, excess, vpk
 
 
@@ -109,7 +109,7 @@ for T in Ts:
     if best and not args.envelope:
         break
 print(f"L = {L} m, w = {w:.4f} rad/s, t_d = {td:.4f} s, X = {X:.6f} m, family {args.family}, N = 3, "
-      f"v_max = {args.vmax}")
+      f"v_max = {args.v_max}")
 if args.envelope:
     print("smallest peak |u''| per swing period: " + ", ".join(
         f"[{k}] {pk:.3f}@{T:.2f}s" for k, (pk, T) in sorted(envelope.items())))

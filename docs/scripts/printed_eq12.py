@@ -14,7 +14,7 @@ cranebrake.verify.simulate (scipy DOP853 on the plant ODE, no planner code) and 
 amplitude sqrt(θ² + (θ'/ω)²) at t_f is printed. Expected for the printed version: 2 (a/g) |sin(ωT/2)|
 (v_c drops out), zero only when T is a whole number of swing periods.
 
-  .venv/bin/python docs/scripts/printed_eq12.py [--speed 0.27] [--accel 0.9] [--lengths 0.2 0.5]
+  .venv/bin/python docs/scripts/printed_eq12.py [--speed 0.27] [--a-max 0.9] [--lengths 0.2 0.5]
 """
 from __future__ import annotations
 
@@ -63,10 +63,10 @@ def residual(L, v, a, T, printed: bool, nonlinear: bool = False):
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--speed", type=float, default=0.27)
-    p.add_argument("--accel", type=float, default=0.9)
+    p.add_argument("--a-max", type=float, default=0.9)
     p.add_argument("--lengths", type=float, nargs="+", default=[0.2, 0.5])
     args = p.parse_args()
-    v, a = args.speed, args.accel
+    v, a = args.speed, args.a_max
     print(f"v_c = {v} m/s, a_max = {a} m/s², g = {G}; residual swing amplitude at t_f (rad), linear plant")
     print(f"{'L [m]':>6} {'T [s]':>8} {'T source':>22} {'printed':>10} {'formula':>10} {'corrected':>10} "
           f"{'v(t_f) printed':>16} {'max|A_k| pr.':>12}")
