@@ -12,7 +12,7 @@ pytest.importorskip("libcosimpy")
 from cranebrake.plant import CranePlantModel  # noqa: E402
 
 from cranebrake_fmi.fmu_build.sources import FMU_SRC, SSD_PATH  # noqa: E402
-from cranebrake_fmi.fmu_build.ssp import check_ssd  # noqa: E402
+from cranebrake_fmi.fmu_build.ssp import check_ssd, ssd_bytes  # noqa: E402
 
 PLANT_ONLY_SSD = """<?xml version="1.0" encoding="UTF-8"?>
 <ssd:SystemStructureDescription
@@ -70,7 +70,7 @@ def model_run(a_seq, h, **kw):
 
 def test_repo_ssd_is_valid_ssp10(built):
     out, _ = built
-    sources = check_ssd(SSD_PATH, out)
+    sources = check_ssd(ssd_bytes(SSD_PATH), out)
     assert sources == ["resources/CraneBrakePlanner.fmu", "resources/CranePlant.fmu"]
 
 
