@@ -8,9 +8,9 @@ from cranebrake.baselines import all_baselines, time_optimal_zv, torb
 from cranebrake.rig import EStopState, Rig
 
 
-@pytest.mark.parametrize("length,speed,accel", [(0.5, 0.27, 0.9), (1.5, 0.6, 0.4)])
-def test_baselines_against_the_ode(length, speed, accel):
-    rig, state = Rig(length, accel), EStopState(speed)
+@pytest.mark.parametrize("length,speed,a_max", [(0.5, 0.27, 0.9), (1.5, 0.6, 0.4)])
+def test_baselines_against_the_ode(length, speed, a_max):
+    rig, state = Rig(length, a_max), EStopState(speed)
     for plan in all_baselines(rig, state):
         segs = [s.as_dict() for s in plan.segments]
         y = verify.final_state(segs, length, speed=speed)
@@ -19,7 +19,7 @@ def test_baselines_against_the_ode(length, speed, accel):
         assert abs(amp - plan.residual_swing_amplitude) < 1e-9, plan.name
         traj = verify.simulate(segs, length, speed=speed, t_end=plan.duration + rig.period, dt=1e-4)
         assert abs(traj.x_payload.max() - plan.payload_max_excursion) < 1e-6, plan.name
-        assert plan.peak_acceleration <= accel * (1 + 1e-12)
+        assert plan.peak_acceleration <= a_max * (1 + 1e-12)
         if plan.name in ("zv", "zvd", "time-optimal-zv"):
             assert amp < 1e-9, plan.name
 

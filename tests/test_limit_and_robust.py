@@ -13,13 +13,13 @@ from conftest import check_plan_by_ode
 RIGS = [(0.5, 0.27, 0.9), (0.2, 0.27, 0.9), (2.0, 1.0, 0.5)]
 
 
-@pytest.mark.parametrize("length,speed,accel", RIGS)
-def test_time_optimal_is_verified_and_no_slower_than_any_family(length, speed, accel):
-    rig, state = Rig(length, accel), EStopState(speed)
+@pytest.mark.parametrize("length,speed,a_max", RIGS)
+def test_time_optimal_is_verified_and_no_slower_than_any_family(length, speed, a_max):
+    rig, state = Rig(length, a_max), EStopState(speed)
     best = plan_stop(rig, state, "time-optimal")
     assert best.feasible, best.reason
     check_plan_by_ode(best)
-    assert best.peak_acceleration <= accel * (1 + 1e-12)
+    assert best.peak_acceleration <= a_max * (1 + 1e-12)
     for family, n in [("steps", 3), ("steps", 4), ("steps", 6), ("poly", 4), ("poly", 6)]:
         other = plan_stop(rig, state, family, n)
         if other.feasible:

@@ -27,22 +27,22 @@ def session(fmu_build):
         yield s
 
 
-@pytest.mark.parametrize("length,speed,vmax,rear", [(10.0, 0.27, 0.5, 0.1), (2.0, 0.27, 0.27, None),
+@pytest.mark.parametrize("length,speed,v_max,rear", [(10.0, 0.27, 0.5, 0.1), (2.0, 0.27, 0.27, None),
                                                      (10.0, -0.27, 0.0, 0.0)])
-def test_fmu_holds_speed_and_rear_limit(session, length, speed, vmax, rear):
-    s = Scenario(length=length, speed=speed, v_max=vmax, rear_limit=rear)
+def test_fmu_holds_speed_and_rear_limit(session, length, speed, v_max, rear):
+    s = Scenario(length=length, speed=speed, v_max=v_max, rear_limit=rear)
     r = session.run(s)
     m = r.metrics()
     assert r.plan_feasible and m["stop_time"] is not None
     k = r.estop_index
     d = r.direction
     origin = r.x_trolley[k]
-    plan = plan_stop(Rig(length, 0.9, v_max=vmax or None, rear_limit=rear), EStopState(speed), "steps", 4,
+    plan = plan_stop(Rig(length, 0.9, v_max=v_max or None, rear_limit=rear), EStopState(speed), "steps", 4,
                      cycle_time=s.step)
     assert m["predicted_stop_time"] == pytest.approx(plan.duration, abs=1e-9)
     assert m["safety_limit"] == pytest.approx(plan.safety_limit, abs=1e-12)
-    if vmax:
-        assert np.max(np.abs(r.v_trolley[k:])) <= vmax + TOL
+    if v_max:
+        assert np.max(np.abs(r.v_trolley[k:])) <= v_max + TOL
     if rear is not None:
         assert np.min(d * (r.x_trolley[k:] - origin)) >= -rear - TOL
         assert np.min(d * (r.x_payload[k:] - origin)) >= -rear - TOL

@@ -33,14 +33,14 @@ def test_braking_stage_ends_where_the_ode_payload_velocity_is_zero():
     assert traj.x_payload.max() <= stage.safety_limit + 1e-12  # X is the payload's farthest point
 
 
-@pytest.mark.parametrize("length,speed,accel", RIGS)
+@pytest.mark.parametrize("length,speed,a_max", RIGS)
 @pytest.mark.parametrize("family,n", FAMILIES)
-def test_shortest_plan_verified_by_ode(length, speed, accel, family, n):
-    plan = plan_stop(Rig(length, accel), EStopState(speed), family, n)
+def test_shortest_plan_verified_by_ode(length, speed, a_max, family, n):
+    plan = plan_stop(Rig(length, a_max), EStopState(speed), family, n)
     if not plan.feasible:
         assert plan.reason
         pytest.skip(f"infeasible here: {plan.reason}")
-    assert plan.peak_acceleration <= accel
+    assert plan.peak_acceleration <= a_max
     check_plan_by_ode(plan)
 
 
