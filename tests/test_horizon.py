@@ -49,7 +49,7 @@ def test_the_horizon_does_not_ask_the_host_library(session, fmu_build, monkeypat
     def refuse(*_):
         raise AssertionError("the master asked the host's library for the horizon")
     monkeypatch.setattr(scenario_module, "predicted_stop_time", refuse)
-    monkeypatch.setattr(scenario_module, "EStopController", refuse)
+    monkeypatch.setattr(scenario_module, "_predicted", refuse)
     assert len(session.run(s).t) == expected + 1
     assert len(run_cosim(s, engine="fmpy-ssp", build_dir=fmu_build).t) == expected       # no t = 0 row
     assert len(run_cosim(s, engine="libcosim", build_dir=fmu_build).t) == expected + 2   # one step late

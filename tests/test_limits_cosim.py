@@ -68,4 +68,4 @@ def test_cosim_cli_rear_limit(fmu_build):
     assert m["trolley_min_position"] >= -0.1 - TOL and m["payload_min_position"] >= -0.1 - TOL
     bad = subprocess.run([sys.executable, "-m", "cranebrake.cli", "cosim", "--build-dir", str(fmu_build),
                           "--rear-limit", "-1"], capture_output=True, text=True, timeout=300)
-    assert bad.returncode == 2 and "rear_limit" in bad.stderr
+    assert bad.returncode == 2 and "--rear-limit -1.0 is out of range" in bad.stderr

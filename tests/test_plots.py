@@ -186,8 +186,8 @@ def test_cosim_figure_draws_x_where_its_label_says(session, speed, closing):
 def sweep_rows():
     from cranebrake_fmi import sweep
 
-    scenarios = sweep.expand({"accel": 0.9, "inputs": 4},
-                             {"length": [0.3, 0.6, 0.9], "speed": [0.2, 0.4], "shaper": ["steps", "poly"]})
+    scenarios = sweep.expand({"a_max": 0.9, "inputs": 4},
+                             {"length": [0.3, 0.6, 0.9], "speed": [0.2, 0.4], "family": ["steps", "poly"]})
     rows = sweep.run_sweep(scenarios, workers=0, library_only=True, progress=False).rows
     assert all(r["status"] == "ok" for r in rows)
     return rows
@@ -228,7 +228,7 @@ def test_heatmap_colours_only_swing_above_the_at_rest_tolerance(sweep_rows, clos
         assert len(a.images) <= 1   # only the "at rest" layer: no colour scale over round-off
     # one cell swinging (a row made up for the figure): only it is coloured, on a scale above the tolerance
     rows = [dict(r) for r in sweep_rows]
-    moved = next(r for r in rows if r["shaper"] == "steps" and r["length"] == 0.6 and r["speed"] == 0.4)
+    moved = next(r for r in rows if r["family"] == "steps" and r["length"] == 0.6 and r["speed"] == 0.4)
     moved["residual_swing_amplitude"] = 2e-3
     fig = sweep_figures(rows)["residual_swing_heatmap.png"]
     closing(fig)
@@ -241,7 +241,7 @@ def test_heatmap_colours_only_swing_above_the_at_rest_tolerance(sweep_rows, clos
     assert len(panels["poly-4"].images) == 1
     assert_legends_clear(fig)
     # swing over more than two decades: a log scale from the smallest value above the tolerance
-    next(r for r in rows if r["shaper"] == "poly" and r["length"] == 0.3)["residual_swing_amplitude"] = 5e-6
+    next(r for r in rows if r["family"] == "poly" and r["length"] == 0.3)["residual_swing_amplitude"] = 5e-6
     fig = sweep_figures(rows)["residual_swing_heatmap.png"]
     closing(fig)
     (norm,) = {id(im.norm): im.norm for a in fig.axes for im in a.images[1:]}.values()
