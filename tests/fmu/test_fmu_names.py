@@ -10,7 +10,7 @@ from xml.etree import ElementTree as ET
 
 import pytest
 
-from conftest import fmu_script
+from helpers import fmu_script
 
 from cranebrake.fmu_request import fields_from_fmu, fields_to_fmu, planner_variables
 from cranebrake.request import FIELDS, StopRequest
