@@ -5,7 +5,8 @@ from pathlib import Path
 from setuptools import Extension, setup
 
 CORE = Path("cranebrake") / "core"
-FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off", "-fPIC"]
+FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off", "-fPIC",
+         "-g0"]  # no debug info: it names the build folder, and the FMUs bundle this library byte for byte
 
 setup(ext_modules=[Extension("cranebrake._cbcore", sources=sorted(str(p) for p in CORE.glob("*.c")),
                              depends=sorted(str(p) for p in CORE.glob("*.h")),
