@@ -25,8 +25,8 @@ import math
 from functools import lru_cache
 
 import numpy as np
-from scipy.optimize import linprog
 
+from . import lp
 from .response import PlantState
 from .rig import Rig
 
@@ -48,17 +48,16 @@ def certificate(rig: Rig, start: PlantState, limit: float, horizon: float) -> tu
     E = np.vstack((hi - lo, (np.sin(w * hi) - np.sin(w * lo)) / w, (np.cos(w * hi) - np.cos(w * lo)) / w))
     e = np.array([-start.v, -L * start.z.real, -L * start.z.imag])
     n = cells
-    res = linprog(np.eye(1, n + 1, n)[0], A_ub=np.hstack((G, -np.ones((len(c), 1)))), b_ub=c,
-                  A_eq=np.hstack((E, np.zeros((3, 1)))), b_eq=e, bounds=[(-a, a)] * n + [(0.0, None)],
-                  method="highs")
-    if res.status != 0:
+    res = lp.solve(np.eye(1, n + 1, n)[0], np.hstack((G, -np.ones((len(c), 1)))), c,
+                   np.hstack((E, np.zeros((3, 1)))), e, bounds=[(-a, a)] * n + [(0.0, None)])
+    if res.status != lp.OPTIMAL:
         return -math.inf, math.nan
-    lam = np.maximum(-res.ineqlin.marginals, 0.0)
-    nu = -res.eqlin.marginals
+    lam = np.maximum(-res.ineq_duals, 0.0)
+    nu = -res.eq_duals
     bound = _abs_integral_bound(lam, nu, kinds, s, edges, w)
     value = -lam @ c - nu @ e - a * bound
     scale = abs(lam) @ abs(c) + abs(nu) @ abs(e) + a * bound
-    return float(value - MARGIN * scale), float(res.fun)
+    return float(value - MARGIN * scale), res.value
 
 
 def _rows(rig: Rig, start: PlantState, limit: float, edges, s):

@@ -22,9 +22,9 @@ import math
 from dataclasses import replace
 
 import numpy as np
-from scipy.optimize import linprog, root
+from scipy.optimize import root
 
-from . import extrema
+from . import extrema, lp
 from .bases import STEPS, Basis
 from .conditions import condition_matrix, condition_rhs
 from .feasibility import ACCEL_MARGIN, ShapingProblem, Shaping, rear_overshoot
@@ -166,7 +166,7 @@ def _sampled_near(problem: ShapingProblem, reference: Shaping, t_max: float, fre
 def _fixed_first(problem: ShapingProblem, basis: Basis, T: float) -> Shaping:
     """Column 0 of `basis` with weight 1, the other columns (one cycle each) free: min peak of the free
     cycles subject to the end conditions. When that breaks a position, speed, rear or band limit, the
-    limits become rows too (`ShapingProblem._limit_rows`: positions 48 times per swing period, u' at the
+    limits become rows too (`ShapingProblem.limit_rows`: positions 48 times per swing period, u' at the
     ends of the free cycles, where a change of sign of u'' can put its extrema, and both at the
     violations the exact check finds) and the LP is solved again (up to
     FIXED_FIRST_ROUNDS); a peak above a_max is final (more rows only raise it)."""
@@ -181,16 +181,15 @@ def _fixed_first(problem: ShapingProblem, basis: Basis, T: float) -> Shaping:
     pos_t = np.zeros(0)
     band = problem.robust.rows(basis) if problem.robust is not None else None
     for _ in range(FIXED_FIRST_ROUNDS):
-        res = linprog(cost, A_ub=G, b_ub=g, A_eq=A_eq, b_eq=b, bounds=[(None, None)] * n + [(0.0, None)],
-                      method="highs")
-        if res.status != 0:
+        res = lp.solve(cost, G, g, A_eq, b, bounds=[(None, None)] * n + [(0.0, None)])
+        if res.status != lp.OPTIMAL:
             why = "end conditions unreachable on the free cycles" + (" within the limits" if len(pos_t) else "")
             return Shaping(T, basis, None, math.inf, False, why)
         p = res.x[:n]
         p = p + A[:, 1:].T @ np.linalg.lstsq(A[:, 1:] @ A[:, 1:].T, b - A[:, 1:] @ p, rcond=None)[0]
         weights = np.concatenate(([1.0], p))
-        check = problem._check(basis, weights)
-        trial = problem._judge(T, basis, weights, check)
+        check = problem.check(basis, weights)
+        trial = problem.judge(T, basis, weights, check)
         if trial.feasible or check.peak > problem.rig.a_max * (1.0 - ACCEL_MARGIN):
             return trial
         if not len(pos_t):  # positions 48 per period; u' (piecewise linear) at the free cycles' ends
@@ -199,7 +198,7 @@ def _fixed_first(problem: ShapingProblem, basis: Basis, T: float) -> Shaping:
                                basis.breaks[np.union1d(free, free + 1)])
         pos_t = np.union1d(pos_t, np.clip(np.append(check.t_beyond, [check.t_overshoot, check.t_speed,
                                                                      check.t_rear]), 0.0, T))
-        limits = [blk for blk in problem._limit_rows(basis, pos_t, np.zeros(0), band)
+        limits = [blk for blk in problem.limit_rows(basis, pos_t, np.zeros(0), band)
                   if not blk.name.startswith("peak")]
         G_all = np.vstack([blk.G for blk in limits])
         h_all = np.concatenate([blk.h for blk in limits])

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from cranebrake import background
-from cranebrake import optimal
+from cranebrake import optimal, shortest_search
 from cranebrake.controller import EStopController, Measurement
 from cranebrake.feasibility import ShapingProblem
 from cranebrake.plan import Planner, plan_stop
@@ -293,8 +293,8 @@ def _count_after_cancel(job_box, counted, function):
 
 
 @pytest.mark.parametrize("rig, family, n, cycle, robust, entered, trial", [
-    (Rig(1.0, 0.9), "poly", 5, None, 0.0, (ShapingProblem, "_bisect"), (ShapingProblem, "solve")),   # Brent
-    (Rig(1.0, 0.9), "steps", 4, 0.01, 0.0, (ShapingProblem, "_bisect"), (ShapingProblem, "solve")),  # cycle grid
+    (Rig(1.0, 0.9), "poly", 5, None, 0.0, (shortest_search, "bisect"), (ShapingProblem, "solve")),   # Brent
+    (Rig(1.0, 0.9), "steps", 4, 0.01, 0.0, (shortest_search, "bisect"), (ShapingProblem, "solve")),  # cycle grid
     (Rig(1.0, 0.9), "time-optimal", 3, 0.01, 0.0, (optimal, "_sampled_near"), (optimal, "_fixed_first")),
     (Rig(1.0, 0.9), "time-optimal", 3, 0.01, 0.1, (optimal, "_sampled"), (ShapingProblem, "solve"))],
     ids=["brent", "cycle-bisection", "sampled-optimum", "robust-sampled-optimum"])

@@ -1,4 +1,4 @@
-"""The shortest-T search's margin (feasibility.ShapingProblem.solve(margin=True), _bisect): continuous where
+"""The shortest-T search's margin (feasibility.ShapingProblem.solve(margin=True), shortest_search.bisect): continuous where
 the safety limit binds, its sign the feasibility verdict, and the T found the boundary to the search tolerance."""
 import numpy as np
 import pytest
