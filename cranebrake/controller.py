@@ -42,9 +42,10 @@ from typing import NamedTuple
 
 from . import background as _background
 from .baselines import torb
+from .braking import REAR_TOL
+from .controller_state import BrakingWindow, Latch, StepTracking
 from .fallback import variants
-from .plan import (DEFAULT_MAX_PERIODS, REAR_TOL, BrakingPlan, Planner, apply_braking, plan_name,
-                   shaped_stop_impossible)
+from .plan import DEFAULT_MAX_PERIODS, BrakingPlan, Planner, plan_name, shaped_stop_impossible
 from .request import StopRequest
 from .response import PiecewiseInput, PlantState
 from .rig import EStopState, Rig
@@ -110,25 +111,16 @@ class EStopController:
     residual_swing: float = 0.0
     _delivered: tuple[float, float] | None = field(default=None, repr=False)
     _last_step: float | None = field(default=None, repr=False)
-    _latched_at: float = field(default=0.0, repr=False)
-    _pending: float = field(default=0.0, repr=False)
+    _latched: Latch = field(default_factory=Latch, repr=False)
     _measure_residual: bool = field(default=False, repr=False)
     _guess: float | None = field(default=None, repr=False)
-    _state: EStopState | None = field(default=None, repr=False)
     _limit_plan: BrakingPlan | None = field(default=None, repr=False)   # X when only the fallback is left
-    # a plan in the making (background): the request (state, cycle) until submitted, then the job;
-    # meanwhile -a_max (travel frame) is commanded for tau in [0, _window)
-    _request: tuple[EStopState, float] | None = field(default=None, repr=False)
+    # a plan in the making (background): the request (state, cycle, braking stage) until submitted, then
+    # the job; meanwhile the window's -a_max is commanded
+    _request: tuple | None = field(default=None, repr=False)
     _job: _background.PlanJob | None = field(default=None, repr=False)
-    _window: float = field(default=0.0, repr=False)
-    _window_eps: float = field(default=0.0, repr=False)
-    _full_brake: float = field(default=0.0, repr=False)
-    _braking_limit: float = field(default=0.0, repr=False)
-    # variable steps: tracking the plan's speed instead of replaying its grid
-    _cycle: float = field(default=0.0, repr=False)
-    _braking_step: float | None = field(default=None, repr=False)
-    _tracking: bool = field(default=False, repr=False)
-    _largest_step: float = field(default=0.0, repr=False)
+    _window: BrakingWindow = field(default_factory=BrakingWindow, repr=False)
+    _steps: StepTracking = field(default_factory=StepTracking, repr=False)   # variable steps
     _holds_worker: bool = field(default=False, repr=False)
 
     def __post_init__(self):
@@ -154,14 +146,14 @@ class EStopController:
         """Predicted time from the e-stop to rest (s); 0 before an e-stop and while the plan is made."""
         if self.planning or self.plan is None:
             return 0.0
-        return self.origin - self._latched_at + self.plan.duration
+        return self.origin - self._latched.seen + self.plan.duration
 
     @property
     def safety_limit(self) -> float:
         """X (m) relative to the trolley at the start of the plan, in the plant's x axis (while the plan
         is made: the braking stage's X; with only the fallback left: the braking stage's X, still known)."""
         if self.planning:
-            return self._braking_limit
+            return self._window.safety_limit
         plan = self.plan if self.plan is None or self.plan.safety_limit is not None else self._limit_plan
         if plan is None or plan.safety_limit is None:
             return 0.0
@@ -198,7 +190,7 @@ class EStopController:
         elif self.mode == REST and not m.e_stop:
             self.mode, self.plan = DRIVE, None
         if self.mode == BRAKING:
-            self._follow_steps(t, h)
+            self._steps.follow(t, h, self.origin, self.cycle_time is not None)
             if self._done_after(t, h, m):
                 self.mode, self._measure_residual = REST, True
                 self.log("info", f"plan complete at t = {t + h:.6g} s (e-stop to rest {self.stop_time:.6g} s)")
@@ -236,17 +228,18 @@ class EStopController:
             return 0.0
         tau = t - self.origin
         if tau < 0.0:
-            return self._pending
-        # every plan it can be starts with full deceleration for _window: with tracking, as long as the
+            return self._latched.pending
+        # every plan it can be starts with full deceleration for the window: with tracking, as long as the
         # next step (estimated as the last) ends inside it (the speed then follows the plan's exactly)
-        ahead = self._last_step if self._tracking else 0.0
-        if tau + ahead + self._window_eps < self._window and (self.plan is None or self._tracking):
-            return self._full_brake
+        tracking, window = self._steps.tracking, self._window
+        ahead = self._last_step if tracking else 0.0
+        if tau + ahead + window.eps < window.length and (self.plan is None or tracking):
+            return window.command
         if self.plan is None:
             self._resolve()
             if self.plan is None:   # closed (terminated) while the plan was in the making: nothing to command
                 return 0.0
-        if self._tracking and m is not None:
+        if tracking and m is not None:
             return self._tracked(tau, m)
         eps = 1e-9 * (self.plan.cycle_time or 1e-3)
         return _clip(self.plan.direction * self.plan.command_at(tau + eps), self.rig.a_max)
@@ -259,60 +252,52 @@ class EStopController:
             ahead = PiecewiseInput([seen, origin], [[pending]], w, L, PlantState.at_estop(state, w)).end
             state = EStopState(ahead.v, ahead.z.imag / w, ahead.z.real)
         cycle = self.cycle_time or h
-        self._latched_at, self.origin, self._pending = seen, origin, pending or 0.0
-        self._cycle, self._braking_step, self._tracking, self._largest_step = cycle, None, False, 0.0
+        self.origin, self._steps = origin, StepTracking(cycle)
         if abs(state.speed) < AT_REST_SPEED and math.hypot(state.angle, state.rate / self.rig.omega) < AT_REST_SWING:
             state = EStopState(0.0)
-        self._state = state
+        self._latched = Latch(seen, pending or 0.0, state)
         if self._open_window(state, cycle) and self.background:
             self.plan, self.mode = None, BRAKING
             self.feasible, self.fallback, self.running = True, False, self._requested()
-            self._request = (state, cycle)
+            self._request = (state, cycle, self._window.stage)
             self.log("info", f"e-stop latched at t = {seen:.6g} s: full deceleration now (braking stage "
-                     f"{self._window:.6g} s, safety limit {self._braking_limit:.6g} m); planning the "
+                     f"{self._window.length:.6g} s, safety limit {self._window.safety_limit:.6g} m); planning the "
                      f"{self.family} shaping stage in the background")
             return
-        self._install(self._plan_with_fallback(state, cycle, self.log))
+        self._install(self._plan_with_fallback(state, cycle, self._window.stage, self.log))
         self.log("info", f"e-stop latched at t = {seen:.6g} s: {self.plan.name}, stop in {self.stop_time:.6g} s, "
                  f"safety limit {self.safety_limit:.6g} m")
 
     def _open_window(self, state: EStopState, cycle: float) -> bool:
-        """The closed-form start of every plan the fallback chain can return: the shaping plans brake
-        at -a_max for the applied braking stage (eq. 11 on the cycle grid), full deceleration for
-        |v| / a_max; -a_max holds for tau + eps < the shorter (eps: the replay's 1e-9 of a cycle, or
-        1e-12 s for full deceleration, which has no grid). True if that covers the first command."""
-        direction = state.travel_direction(self.rig.length)
-        stage = apply_braking(self.rig, state.in_travel_frame(direction), cycle)
-        self._window = min(stage.duration_applied, abs(state.speed) / self.rig.a_max)
-        self._window_eps = max(1e-9 * cycle, 1e-12)
-        self._full_brake = _clip(direction * -self.rig.a_max, self.rig.a_max)
-        self._braking_limit = direction * stage.safety_limit
-        return self._window_eps < self._window
+        """The braking window of `state` on `cycle` (controller_state.BrakingWindow: its braking stage is
+        the one the plans get); True if it covers the first command."""
+        self._window = BrakingWindow.of(self.rig, state, cycle)
+        return self._window.open
 
     def _known_until(self, end: float, h: float) -> bool:
         """Whether the step ending at `end` needs nothing of a plan still in the making (it cannot be
         the last step of the plan, nor longer than it)."""
         if self.plan is not None:
             return True
-        return end < self.origin + self._window - 1e-9 * max(h, 1e-9)
+        return end < self.origin + self._window.length - 1e-9 * max(h, 1e-9)
 
     def _submit(self) -> None:
-        state, cycle = self._request
+        state, cycle, stage = self._request
         self._request = None
-        self._job = _background.submit(lambda job: self._plan_in_background(state, cycle, job))
+        self._job = _background.submit(lambda job: self._plan_in_background(state, cycle, stage, job))
 
-    def _plan_in_background(self, state, cycle, job):
+    def _plan_in_background(self, state, cycle, stage, job):
         messages = []
-        result = self._plan_with_fallback(state, cycle, lambda level, msg: messages.append((level, msg)),
+        result = self._plan_with_fallback(state, cycle, stage, lambda level, msg: messages.append((level, msg)),
                                           job.check)
         return result, messages
 
     def _resolve(self) -> None:
         """Install the plan now: make it here if it was not handed to the worker yet, else wait for it."""
         if self._request is not None:
-            state, cycle = self._request
+            state, cycle, stage = self._request
             self._request = None
-            self._install(self._plan_with_fallback(state, cycle, self.log))
+            self._install(self._plan_with_fallback(state, cycle, stage, self.log))
         elif self._job is not None:
             job, self._job = self._job, None
             result, messages = job.result()
@@ -337,37 +322,27 @@ class EStopController:
         """Latched by a command on a guessed cycle (the previous step), but the step at the e-stop is h:
         plan again on h, kept if it starts with the command already delivered at t."""
         if self._request is not None:
-            state, _ = self._request
+            state = self._request[0]
             if self._open_window(state, h):   # both start with full deceleration: take the plan on h
-                self._request, self._cycle = (state, h), h
+                self._request, self._steps.cycle = (state, h, self._window.stage), h
                 self.log("info", f"e-stop re-planned on the {h:.6g} s step at the e-stop (not the previous "
                          f"{guess:.6g} s)")
                 return
             self._open_window(state, guess)
             self._resolve()
-        old = self.plan, self.feasible, self.running
-        self._install(self._plan_with_fallback(self._state, h, self.log))
-        self._open_window(self._state, h)
+        old, state = (self.plan, self.feasible, self.running), self._latched.state
+        self._open_window(state, h)
+        self._install(self._plan_with_fallback(state, h, self._window.stage, self.log))
         if self._delivered is None or self._delivered[0] != t or self._value(t, None) != self._delivered[1]:
             self._install(old)
-            self._open_window(self._state, guess)
+            self._open_window(state, guess)
             self.log("warning", f"e-stop planned on a {guess:.6g} s cycle, but the step at the e-stop is {h:.6g} s")
             return
         self.log("info", f"e-stop re-planned on the {h:.6g} s step at the e-stop (not the previous {guess:.6g} s): "
                  f"{self.plan.name}, stop in {self.stop_time:.6g} s")
-        self._cycle = h
+        self._steps.cycle = h
 
     # -- variable steps: track the plan's speed ------------------------------------------------------
-    def _follow_steps(self, t: float, h: float) -> None:
-        """From the first step of another size on (than the plan's cycle, or with a cycle_time given,
-        than the first step of the stop), commands track the plan's speed: the plan's grid is lost."""
-        self._largest_step = max(self._largest_step, h)
-        if self._tracking or t + h <= self.origin:
-            return
-        if self._braking_step is None:
-            self._braking_step = self._cycle if self.cycle_time is None else h
-        self._tracking = abs(h - self._braking_step) > 1e-9 * self._braking_step
-
     def _tracked(self, tau: float, m: Measurement) -> float:
         """The plan's mean acceleration over the next step (estimated as the last one), plus the
         measured speed error taken off over the largest step seen (stable for any step up to twice it)."""
@@ -375,7 +350,7 @@ class EStopController:
         h_next = self._last_step or self.plan.cycle_time or 1e-3
         v_now, v_next = self._plan_speed(tau), self._plan_speed(tau + h_next)
         error = d * m.v_trolley - v_now
-        relax = max(self._largest_step, h_next)
+        relax = max(self._steps.largest_step, h_next)
         return _clip(d * ((v_next - v_now) / h_next - error / relax), self.rig.a_max)
 
     def _plan_speed(self, tau: float) -> float:
@@ -390,7 +365,7 @@ class EStopController:
         end = self.origin + self.plan.duration if self.plan is not None else math.inf
         if not t + h >= end - 1e-9 * max(h, 1e-9):
             return False
-        if not self._tracking:
+        if not self._steps.tracking:
             return True
         delivered = self._delivered[1] if self._delivered and self._delivered[0] == t else 0.0
         speed = m.v_trolley + delivered * h
@@ -401,17 +376,18 @@ class EStopController:
         return StopRequest.of(self.rig, state, family=self.family, inputs=self.inputs, cycle_time=cycle,
                               robust=self.robust)
 
-    def _plan_with_fallback(self, state: EStopState, cycle: float | None, log, check=None):
+    def _plan_with_fallback(self, state: EStopState, cycle: float | None, stage, log, check=None):
         """(plan, requested family feasible, running (family, N) or None): the first feasible plan of the
         request and its fallback variants (fallback.py); else full deceleration.
 
         Bounded: with a rear limit an LP dual certificate (impossible_stop.py, one LP) first checks whether
         any shaped stop exists; when none does, no family is searched. The fallback families together try
-        at most FALLBACK_TRIALS shaping times (counted through the planner's progress), then give up."""
+        at most FALLBACK_TRIALS shaping times (counted through the planner's progress), then give up.
+        `stage`: the braking stage as applied for `state` on `cycle` (the window's), which every plan gets."""
         self._limit_plan = None
         impossible = None if self.rig.rear_limit is None else shaped_stop_impossible(
             self.rig, state, cycle, self.rig.period * DEFAULT_MAX_PERIODS,
-            plan_name(self.family, self.inputs, self.robust))
+            plan_name(self.family, self.inputs, self.robust), stage)
         if impossible is not None:
             self._limit_plan = impossible   # the braking stage and X, still known
             log("warning", f"{impossible.name} infeasible, no family searched: {impossible.reason}")
@@ -423,7 +399,7 @@ class EStopController:
                 check()
             requested = request == wanted
             try:
-                plan = self.planner.calculate(request, progress=check if requested else trials)
+                plan = self.planner.calculate(request, progress=check if requested else trials, stage=stage)
             except _OutOfTrials:
                 log("warning", f"the fallback families tried {FALLBACK_TRIALS} shaping times without meeting "
                     f"the limits; stopped at {plan_name(request.family, request.inputs, request.robust)}")

@@ -9,15 +9,13 @@ them back to the caller's x axis.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 
 from . import extrema
-from .braking import BrakingStage, braking_stage, decelerated
-from .limited_braking import limited_braking
+from .braking import AppliedStage, BrakingStage, apply_braking, broken_limit
 from .families import get_family, snap_to_grid
 from .feasibility import ShapingProblem, WarmStart
 from .impossible_stop import no_shaped_stop
@@ -29,7 +27,6 @@ from .rig import EStopState, Rig
 from .schema import DEFAULT_MAX_PERIODS
 
 AT_REST_TOL = 1e-9        # rad and m/s: residual swing and final trolley speed of a stop that ends at rest
-REAR_TOL = 1e-10          # m: allowed pass of the rear limit by rounding
 REVERSE_TOL = 1e-9        # m/s: rounding allowed before a reversal counts as faster than the travel speed
 
 
@@ -215,78 +212,19 @@ class BrakingPlan:
         }
 
 
-@dataclass(frozen=True)
-class AppliedStage(BrakingStage):
-    """The braking stage as applied: on a cycle grid it lasts a whole number of cycles (≥ t_d).
-
-    `breaks`, `levels`: its command u'' (constant levels); empty = full deceleration over the stage."""
-
-    duration_applied: float = 0.0
-    breaks: tuple[float, ...] = ()
-    levels: tuple[float, ...] = ()
-
-    def command(self, a_max: float):
-        """(breaks, [[level], ...]) of the braking command on [0, duration_applied]."""
-        if self.levels:
-            return list(self.breaks), [[level] for level in self.levels]
-        return ([0.0, self.duration_applied], [[-a_max]]) if self.duration_applied > 0 else ([0.0], [])
-
-
-def apply_braking(rig: Rig, state: EStopState, cycle: float | None) -> AppliedStage:
-    """Eq. 11 in the travel frame; with a cycle time the braking lasts ceil(t_d / h) cycles, so the
-    payload's farthest point X is still reached inside the braking stage. When that braking would break
-    the rig's speed limit or rear limit, the limited braking of limited_braking.py replaces it."""
-    stage = braking_stage(rig, state)
-    t_apply = stage.duration
-    if cycle:
-        t_apply = math.ceil(stage.duration / cycle - 1e-9) * cycle
-    u, _, _, z = decelerated(rig, stage.start, t_apply)
-    end = PlantState(float(u), stage.start.v - rig.a_max * t_apply, complex(z))
-    applied = AppliedStage(stage.alpha, stage.duration, stage.safety_limit, stage.start, end, t_apply)
-    if not _braking_breaks_limits(rig, applied) or state.speed > (rig.v_max or math.inf):
-        return applied
-    t_d, limit, t_apply, breaks, levels = limited_braking(rig, stage.start, cycle)
-    response = PiecewiseInput(breaks, np.asarray(levels, float).reshape(-1, 1), rig.omega, rig.length, stage.start)
-    return AppliedStage(rig.omega * t_d, t_d, limit, stage.start, response.end, duration_applied=t_apply,
-                        breaks=tuple(breaks), levels=tuple(levels))
-
-
-def _braking_breaks_limits(rig: Rig, stage: AppliedStage) -> bool:
-    """Whether full deceleration over the applied stage passes -v_max or the rear limit."""
-    if rig.v_max is not None and stage.end.v < -rig.v_max:
-        return True
-    if rig.rear_limit is None:
-        return False
-    return _braking_lowest(rig, stage) < -rig.rear_limit
-
-
-def _braking_lowest(rig: Rig, stage: AppliedStage) -> float:
-    """min of the trolley and payload positions (m) over the applied braking stage; with no braking
-    (t_d = 0: the payload already at rest or moving back) their positions at the e-stop."""
-    breaks, levels = stage.command(rig.a_max)
-    if len(breaks) < 2:
-        start = stage.start
-        return min(start.u, start.u - rig.length * start.z.imag / rig.omega)   # x_p = u - L θ
-    return lowest_position(PiecewiseInput(breaks, levels, rig.omega, rig.length, stage.start), rig.period)
-
-
-def lowest_position(response: PiecewiseInput, period: float) -> float:
-    """min over the input of the trolley and payload positions (m)."""
-    return min(extrema.min_position(response, period, which)[0] for which in ("trolley", "payload"))
-
-
 class Planner:
     """Plans emergency stops: `calculate(request)` → `BrakingPlan` (Ruckig's InputParameter → calculate →
     Trajectory). Each calculation gets fresh warm-start caches (feasibility.WarmStart): carried from one
     request to the next they would change plans in their last bits, so a plan depends on its request alone."""
 
-    def calculate(self, request: StopRequest, progress=None) -> BrakingPlan:
+    def calculate(self, request: StopRequest, progress=None, stage: AppliedStage | None = None) -> BrakingPlan:
         """Plan the stop of `request` (paper §2; method.md §2-6): the braking stage (eq. 11), then the shaping
         stage of its family with the shortest feasible shaping time (or the given one), on its cycle grid if
         it has one. `robust` = E > 0 also bounds the residual swing over cable lengths L(1 ± E) (robust.py).
         Under a speed or rear limit the search has a budget of shaping times and, with a rear limit, ends
         with the impossible-stop proof as reason when that holds (search_budget.py). `progress` is called
-        with every shaping time tried (cancellation, a progress display)."""
+        with every shaping time tried (cancellation, a progress display). `stage`: the request's braking stage
+        as applied (`apply_braking` of its state in the travel frame on its cycle), when the caller has it."""
         rig, state, fam = request.rig, request.state, get_family(request.family)
         n = request.inputs if fam.uses_inputs else 0
         E, h, T_given = request.robust, request.cycle_time, request.shaping_time
@@ -297,8 +235,8 @@ class Planner:
             return BrakingPlan(name, rig, state, direction, [0.0], np.zeros((0, 1)), shaping_time=0.0,
                                stage=AppliedStage(0.0, 0.0, 0.0, PlantState(), PlantState(), 0.0), cycle_time=h)
         travel = state.in_travel_frame(direction)
-        stage = apply_braking(rig, travel, h)
-        speeding = _speed_limit_broken(rig, travel, stage) or _rear_limit_broken(rig, stage)
+        stage = apply_braking(rig, travel, h) if stage is None else stage
+        speeding = broken_limit(rig, travel, stage)
         if speeding:  # no shaping can repair a limit the e-stop state or the forced braking already breaks
             braking = stage.command(rig.a_max)
             return BrakingPlan(name, rig, state, direction, *braking, stage=stage, feasible=False, reason=speeding,
@@ -348,17 +286,19 @@ def plan_stop(rig: Rig, state: EStopState, family: str = "steps", inputs: int = 
     return Planner().calculate(request, progress)
 
 
-def shaped_stop_impossible(rig: Rig, state: EStopState, cycle: float | None, horizon: float, name: str):
+def shaped_stop_impossible(rig: Rig, state: EStopState, cycle: float | None, horizon: float, name: str,
+                           stage: AppliedStage | None = None):
     """For the e-stop `state`: when no shaped stop exists after the braking stage that plan_stop applies on
     `cycle` (the same for every family), the infeasible plan `name` with that braking (its X) and the
     proof (impossible_stop.py) as its reason; None when not proven, or when plan_stop refuses the e-stop
-    itself (at rest, or a braking that already breaks a limit: its own answer is quick)."""
+    itself (at rest, or a braking that already breaks a limit: its own answer is quick). `stage`: that
+    braking (`apply_braking`), when the caller has it."""
     if state.is_at_rest():
         return None
     direction = state.travel_direction(rig.length)
     travel = state.in_travel_frame(direction)
-    stage = apply_braking(rig, travel, cycle)
-    if _speed_limit_broken(rig, travel, stage) or _rear_limit_broken(rig, stage):
+    stage = apply_braking(rig, travel, cycle) if stage is None else stage
+    if broken_limit(rig, travel, stage):
         return None
     why = no_shaped_stop(rig, stage.end, stage.safety_limit, horizon)
     if not why:
@@ -374,27 +314,6 @@ def plan_name(family: str, inputs: int, robust: float = 0.0) -> str:
     """The name `plan_stop` gives a plan: proposed-steps-4, proposed-poly-5-robust-0.1, time-optimal."""
     fam = get_family(family)
     return (f"proposed-{fam.name}-{inputs}" if fam.uses_inputs else fam.name) + (f"-robust-{robust:g}" if robust else "")
-
-
-def _speed_limit_broken(rig: Rig, travel: EStopState, stage) -> str:
-    """Why |u'| ≤ v_max cannot hold (speed at the e-stop, or at the end of the forced braking), else ''."""
-    if rig.v_max is None:
-        return ""
-    for when, speed in (("at the e-stop", travel.speed), ("at the end of the braking stage", stage.end.v)):
-        if abs(speed) > rig.v_max * (1 + 1e-12):
-            return f"the trolley speed {speed:.6g} m/s {when} already exceeds v_max = {rig.v_max:g} m/s"
-    return ""
-
-
-def _rear_limit_broken(rig: Rig, stage: AppliedStage) -> str:
-    """Why trolley and payload cannot stay within the rear limit (already broken by the braking), else ''."""
-    if rig.rear_limit is None:
-        return ""
-    lowest = _braking_lowest(rig, stage)
-    if lowest < -rig.rear_limit - REAR_TOL:
-        return (f"the braking stage already takes the trolley or payload {-lowest:.6g} m behind the e-stop "
-                f"point, beyond the rear limit R = {rig.rear_limit:g} m")
-    return ""
 
 
 def _limits_note(rig: Rig) -> str:

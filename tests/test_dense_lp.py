@@ -8,7 +8,8 @@ from scipy.optimize import linprog
 
 from cranebrake import dense_lp, feasibility
 from cranebrake.families import FAMILIES, equal_steps, polynomial
-from cranebrake.plan import apply_braking, plan_stop
+from cranebrake.braking import apply_braking
+from cranebrake.plan import plan_stop
 from cranebrake.reachable import shortest_time_bound
 from cranebrake.response import PiecewiseInput, PlantState, unit_responses
 from cranebrake.rig import EStopState, Rig

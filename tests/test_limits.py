@@ -17,7 +17,7 @@ from scipy.optimize import linprog
 
 from cranebrake import EStopState, Rig, extrema, plan_stop
 from cranebrake.cli import main
-from cranebrake.plan import lowest_position
+from cranebrake.braking import lowest_position
 from cranebrake.response import PiecewiseInput, PlantState
 
 from conftest import check_plan_by_ode

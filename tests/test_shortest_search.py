@@ -5,7 +5,8 @@ import pytest
 
 from cranebrake.families import get_family
 from cranebrake.feasibility import ACCEL_MARGIN, SHAPING_TIME_TOL, ShapingProblem
-from cranebrake.plan import apply_braking, plan_stop
+from cranebrake.braking import apply_braking
+from cranebrake.plan import plan_stop
 from cranebrake.rig import EStopState, Rig
 
 from conftest import check_plan_by_ode
