@@ -78,3 +78,37 @@ def test_reengages_only_after_estop_released():
     assert ctl.command(h, Measurement(True, 0.5, 0.0, 0.0, 0.0)) == 0.0
     ctl.step(h, h, Measurement(False, 0.5, 0.0, 0.0, 0.0))
     assert ctl.command(2 * h, Measurement(False, 0.5, 0.0, 0.0, 0.0)) == 0.5
+
+
+@pytest.mark.parametrize("rig, family, n, speed", [
+    (Rig(1.2, 0.5), "poly", 3, 0.5),                    # poly-3 infeasible: the chain falls back to steps-5
+    (Rig(0.5, 0.9, 9.81, None, 0.06), "steps", 4, 0.27)],  # a rear limit: the impossible-stop check first
+    ids=["fallback", "rear-limit"])
+def test_the_braking_stage_is_computed_once_per_estop(monkeypatch, rig, family, n, speed):
+    """The controller's braking window and every plan of the fallback chain share one apply_braking call;
+    the plan that runs starts with that braking, and the stop ends at rest (ODE)."""
+    from cranebrake import controller_state, plan as plan_module
+
+    calls = []
+
+    def counted(original):
+        return lambda *args: calls.append(args) or original(*args)
+
+    for module in (plan_module, controller_state):
+        monkeypatch.setattr(module, "apply_braking", counted(module.apply_braking))
+    ctl = EStopController(rig, family, n, log=lambda level, msg: None)
+    plant = CranePlantModel(L=rig.length, g=9.81, x0=0.0, v0=speed, theta0=0.0, dtheta0=0.0, nonlinear=False,
+                            damping=0.0)
+    commands, h = [], 0.01
+    for k in range(int(round(8.0 / h))):
+        o = plant.outputs()
+        m = Measurement(k * h >= 1.0 - 1e-12, 0.0, o["v_trolley"], o["theta"], o["dtheta"])
+        a = ctl.command(k * h, m)
+        ctl.step(k * h, h, m)
+        plant.step(a, h)
+        commands.append({"start": k * h, "end": (k + 1) * h, "coefficients": [a]})
+    assert ctl.mode == "rest" and ctl.plan.stage is not None
+    assert len(calls) == 1, calls
+    assert ctl.plan.stage == controller_state.BrakingWindow.of(rig, ctl._latched.state, h).stage
+    y = verify.final_state(commands, rig.length, speed=speed)
+    assert math.hypot(y[2], y[3] / rig.omega) < 1e-9 and abs(y[1]) < 1e-9

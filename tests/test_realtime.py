@@ -115,10 +115,10 @@ def test_a_plan_slower_than_the_braking_stage_is_waited_for(monkeypatch):
     sync, _, end_sync, _ = closed_loop(False, rig, "steps", 4, steps, speed=0.27)
     real_calculate = Planner.calculate
 
-    def slow_calculate(self, request, progress=None):
+    def slow_calculate(self, request, progress=None, stage=None):
         if threading.current_thread() is not threading.main_thread():
             time.sleep(0.6)
-        return real_calculate(self, request, progress)
+        return real_calculate(self, request, progress, stage)
 
     monkeypatch.setattr(Planner, "calculate", slow_calculate)
     walls = []
@@ -134,8 +134,8 @@ def test_a_plan_slower_than_the_braking_stage_is_waited_for(monkeypatch):
     # the closed-form window: full deceleration for the shorter of the braking stage on the grid and
     # |v| / a_max (the last resort, full deceleration until the trolley stands, ends there)
     k_estop = 200
-    assert ctl._window == min(ctl.plan.stage.duration_applied, 0.27 / 0.9)
-    window_cycles = sum(1 for k in range(10_000) if k * 1e-3 + ctl._window_eps < ctl._window)
+    assert ctl._window.length == min(ctl.plan.stage.duration_applied, 0.27 / 0.9)
+    window_cycles = sum(1 for k in range(10_000) if k * 1e-3 + ctl._window.eps < ctl._window.length)
     assert all(planning[k_estop:k_estop + window_cycles]) and not any(planning[k_estop + window_cycles:])
     # the wait happens in the step that ends at the window's end (it could be the last step of full
     # deceleration), nowhere else
@@ -192,13 +192,13 @@ def _slow_plan(calls: list, rounds: int = 400, pause: float = 0.005):
     """A Planner.calculate stand-in that takes rounds × pause s and calls `progress` each round (a checkpoint)."""
     real_calculate = Planner.calculate
 
-    def plan(self, request, progress=None):
+    def plan(self, request, progress=None, stage=None):
         for _ in range(rounds):
             calls.append(1)
             time.sleep(pause)
             if progress:
                 progress(0.0)
-        return real_calculate(self, request, progress)
+        return real_calculate(self, request, progress, stage)
     return plan
 
 
