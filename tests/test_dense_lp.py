@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from cranebrake import dense_lp, feasibility
+from cranebrake import dense_lp, feasibility, lp
 from cranebrake.families import FAMILIES, equal_steps, polynomial
 from cranebrake.braking import apply_braking
 from cranebrake.plan import plan_stop
@@ -175,3 +175,17 @@ def test_reachable_bound_of_simple_targets():
     # -a on [0, τ], τ = a whole swing period: ∫u'' = -a P and ∫u'' e^{-iws} = 0, so T = P reaches v = -a P
     period = 2 * math.pi / 2.0
     assert shortest_time_bound(-0.9 * period, 0j, 0.9, 2.0) <= period * (1 + 1e-12)
+
+
+@pytest.mark.parametrize("dense", [True, False])
+def test_the_lp_module_solves_and_reports_infeasibility_either_way(dense):
+    """lp.solve: min x s.t. x ≥ 2 (as -x ≤ -2) is x = 2 with the row's multiplier -1 (HiGHS: d value / d h);
+    x ≤ 1 with x ≥ 2 is INFEASIBLE, from the dense solver and from HiGHS alike; bounds go to HiGHS."""
+    sol = lp.solve([1.0], [[-1.0]], [-2.0], dense=dense)
+    assert sol.status == lp.OPTIMAL and sol.x == pytest.approx([2.0]) and sol.value == pytest.approx(2.0)
+    assert bool(sol.basis) == dense and (sol.ineq_duals is None) == dense
+    if not dense:
+        assert sol.ineq_duals == pytest.approx([-1.0])
+    assert lp.solve([1.0], [[1.0], [-1.0]], [1.0, -2.0], dense=dense).status == lp.INFEASIBLE
+    bounded = lp.solve([1.0, 1.0], [[-1.0, -1.0]], [-1.0], bounds=[(0.0, 0.25), (0.0, None)])
+    assert bounded.status == lp.OPTIMAL and bounded.value == pytest.approx(1.0) and bounded.ineq_duals is not None
