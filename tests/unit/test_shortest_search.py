@@ -1,11 +1,12 @@
-"""The shortest-T search's margin (feasibility.ShapingProblem.solve(margin=True), _bisect): continuous where
+"""The shortest-T search's margin (feasibility.ShapingProblem.solve(margin=True), shortest_search.bisect): continuous where
 the safety limit binds, its sign the feasibility verdict, and the T found the boundary to the search tolerance."""
 import numpy as np
 import pytest
 
 from cranebrake.families import get_family
 from cranebrake.feasibility import ACCEL_MARGIN, SHAPING_TIME_TOL, ShapingProblem
-from cranebrake.plan import apply_braking, plan_stop
+from cranebrake.braking import apply_braking
+from cranebrake.plan import plan_stop
 from cranebrake.rig import EStopState, Rig
 
 from helpers import check_plan_by_ode
