@@ -8,6 +8,7 @@ from pathlib import Path
 
 REASON_SIZE = 160  # cb_status.h: CB_REASON_SIZE
 OK, EINVAL, ENOSPACE = 0, 1, 2  # cb_status
+RESPONSE_FIELDS = 7  # cb_response.h: CB_RESPONSE_FIELDS
 
 _p = ctypes.c_void_p  # (array addresses: numpy's .ctypes.data)
 
@@ -24,6 +25,11 @@ class LpBases(ctypes.Structure):
 class LpResult(ctypes.Structure):
     _fields_ = [("status", ctypes.c_int), ("pivots", ctypes.c_int), ("basis_size", ctypes.c_int), ("x", _p),
                 ("basis", _p)]
+
+
+class Response(ctypes.Structure):
+    _fields_ = [("segments", ctypes.c_int), ("order", ctypes.c_int), ("omega", ctypes.c_double),
+                ("length", ctypes.c_double), ("breaks", _p), ("coefficients", _p), ("u", _p), ("v", _p), ("z", _p)]
 
 
 def library_path(here: Path = Path(__file__).resolve().parent) -> Path:
@@ -44,7 +50,35 @@ def _load() -> ctypes.CDLL:
     lib.cb_lp_solve.argtypes = [ctypes.POINTER(LpProblem), ctypes.POINTER(LpBases), ctypes.c_int, ctypes.c_void_p,
                                 ctypes.c_size_t, ctypes.POINTER(LpResult), ctypes.c_char_p, ctypes.c_size_t]
     lib.cb_lp_solve.restype = ctypes.c_int
+    i, d, sz, r = ctypes.c_int, ctypes.c_double, ctypes.c_size_t, ctypes.POINTER(Response)
+    declare = {  # name: argument types (every one returns a cb_status unless listed in `void`)
+        "cb_response_propagate": [r, _p, sz],
+        "cb_response_at_one": [r, d, _p],
+        "cb_response_at": [r, i, _p, _p, _p, sz],
+        "cb_evolve": [d, d, d, d, _p, _p, i, d, _p],
+        "cb_swing_moments": [i, i, _p, _p, _p, _p, sz],
+        "cb_unit_responses": [i, i, _p, d, d, i, _p, _p, _p, _p, _p, sz],
+        "cb_dense_times": [i, _p, d, i, i, _p, _p, _p, sz],
+        "cb_roots_inside": [_p, i, d, _p],
+        "cb_position_peaks": [r, d, i, i, _p, _p, _p, _p, sz],
+        "cb_acceleration_extrema": [r, _p, _p, _p, _p, sz],
+        "cb_velocity_extrema": [r, _p, _p, sz],
+    }
+    void = {"cb_response_at_one", "cb_evolve"}
+    for name, argtypes in declare.items():
+        function = getattr(lib, name)
+        function.argtypes = argtypes
+        function.restype = None if name in void else ctypes.c_int
     return lib
 
 
 lib = _load()
+
+
+def check(status: int, name: str, retry) -> None:
+    """Raises for a failed core call: ValueError (EINVAL) or RuntimeError, with the core's reason, which
+    `retry(reason_buffer, REASON_SIZE)` gets by calling it again with a buffer (the hot path passes none)."""
+    if status != OK:
+        reason = ctypes.create_string_buffer(REASON_SIZE)
+        retry(reason, REASON_SIZE)
+        raise (ValueError if status == EINVAL else RuntimeError)(f"{name}: {reason.value.decode()}")
