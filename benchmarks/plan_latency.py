@@ -137,7 +137,21 @@ def export_revision(rev: str, into: Path) -> str:
     archive = subprocess.run(["git", "-C", str(ROOT), "archive", commit.stdout.strip(), "cranebrake"],
                              capture_output=True, check=True)
     subprocess.run(["tar", "-x", "-C", str(into)], input=archive.stdout, check=True)
+    build_core(into / "cranebrake")
     return commit.stdout.strip()
+
+
+def build_core(package: Path) -> None:
+    """Builds REV's own C core (cranebrake/core/*.c, when it has one) next to its _core.py, with setup.py's flags,
+    as the install would."""
+    sources = sorted(map(str, (package / "core").glob("*.c")))
+    if sources:
+        import ast
+        import importlib.machinery
+        setup = (ROOT / "setup.py").read_text()
+        flags = ast.literal_eval(re.search(r"^FLAGS = (\[.*\])$", setup, re.M).group(1))
+        out = package / f"_cbcore{importlib.machinery.EXTENSION_SUFFIXES[0]}"
+        subprocess.run(["gcc", *flags, "-shared", "-o", str(out), *sources, "-lm"], check=True)
 
 
 def run_with_baseline(args, tasks, bar, into: Path):

@@ -2,8 +2,10 @@
 import numpy as np
 import pytest
 
-from cranebrake import extrema, response, verify
+from cranebrake import extrema, verify
 from cranebrake.response import PiecewiseInput, PlantState
+
+from oracle import response as oracle_response
 
 
 def random_input(rng, segments, order):
@@ -32,9 +34,9 @@ def test_one_time_in_plain_floats_equals_the_array_path(order):
 def test_break_states_segment_by_segment_equal_the_cumulative_sums(order, monkeypatch):
     rng = np.random.default_rng(10 + order)
     for _ in range(20):
-        few = random_input(rng, 12, order)
-        monkeypatch.setattr(response, "FEW_SEGMENTS", 0)
-        many = PiecewiseInput(few.breaks, few.coefficients, few.omega, few.length, few.initial)
+        few = random_input(rng, 12, order)  # (the C core, segment by segment; the frozen oracle's cumulative sums)
+        monkeypatch.setattr(oracle_response, "FEW_SEGMENTS", 0)
+        many = oracle_response.PiecewiseInput(few.breaks, few.coefficients, few.omega, few.length, few.initial)
         monkeypatch.undo()
         for name in ("u_at_breaks", "v_at_breaks", "z_at_breaks"):
             a, b = getattr(few, name), getattr(many, name)
@@ -49,7 +51,7 @@ def test_polynomial_roots_match_eigenvalue_roots():
             if degree > 1 and np.min(np.diff(roots)) < 1e-3:
                 continue  # nearly double roots are ill-conditioned for any method
             c = (np.poly(roots) * rng.normal())[::-1].tolist()
-            found = extrema._roots_inside(c, 2.0)
+            found = extrema.roots_inside(c, 2.0)
             expected = roots[(roots > 0.0) & (roots < 2.0)]
             assert len(found) == len(expected)
             assert np.allclose(sorted(found), expected, atol=1e-9)
