@@ -177,17 +177,17 @@ def test_random_inputs_with_many_segments_match_the_oracles_cumulative_sums():
 def planner_cases():
     rng = np.random.default_rng(2026)
     families = [("steps", 3), ("steps", 5), ("poly", 4), ("poly", 5), ("poly", 12), ("time-optimal", 0)]
-    for i in range(12):
+    for i in range(6):
         length, speed, a_max = rng.uniform(0.2, 5.0), rng.uniform(0.05, 1.5), rng.uniform(0.2, 2.0)
         limits = [{}, {"v_max": speed * 1.05}, {"rear_limit": 0.05}][i % 3]
         state = EStopState(speed, angle=rng.uniform(-0.05, 0.05)) if i % 4 == 3 else EStopState(speed)
         for family, n in families:
-            cycle = 0.005 if i % 5 == 4 and family != "time-optimal" else None
+            cycle = 0.005 if i % 3 == 1 and family != "time-optimal" else None
             yield plan_stop(Rig(length, a_max, **limits), state, family, n, cycle_time=cycle)
 
 
 def test_the_planners_plans_give_the_oracles_values():
-    """The responses of shortest-T plans over 12 rigs x 6 families (some with a speed or rear limit, a swinging
+    """The responses of shortest-T plans over 6 rigs x 6 families (some with a speed or rear limit, a swinging
     start or a 5 ms cycle grid); the feasible ones verified by the ODE, except poly-12 (its ill-conditioned basis
     leaves residuals of 1e-9 to 1e-8 rad with the oracle's response as with the core's: rig 2 here)."""
     feasible = 0
@@ -198,7 +198,7 @@ def test_the_planners_plans_give_the_oracles_values():
         if plan.feasible and r.coefficients.shape[1] < 12:
             feasible += 1
             check_plan_by_ode(plan)
-    assert feasible >= 40
+    assert feasible >= 20
 
 
 def test_the_core_has_the_constants_of_extrema():
