@@ -8,7 +8,7 @@ import importlib.resources
 from pathlib import Path
 
 REASON_SIZE = 160  # cb_status.h: CB_REASON_SIZE
-OK, EINVAL, ENOSPACE = 0, 1, 2  # cb_status
+OK, EINVAL, ENOSPACE, EFAIL = 0, 1, 2, 3  # cb_status
 RESPONSE_FIELDS = 7  # cb_response.h: CB_RESPONSE_FIELDS
 
 _p = ctypes.c_void_p  # (array addresses: numpy's .ctypes.data)

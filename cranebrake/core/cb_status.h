@@ -12,7 +12,8 @@
 typedef enum {
     CB_OK = 0,        /* the call did its job (an LP's own verdict is reported separately) */
     CB_EINVAL = 1,    /* an argument is out of range (dimensions, NULL pointers, row indices) */
-    CB_ENOSPACE = 2   /* the caller's workspace is too small or misaligned */
+    CB_ENOSPACE = 2,  /* the caller's workspace is too small or misaligned */
+    CB_EFAIL = 3      /* a numerical method failed (an integration, a non-finite result): the reason says which */
 } cb_status;
 
 #define CB_REASON_SIZE 160
