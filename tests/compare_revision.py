@@ -1,0 +1,159 @@
+"""Compare what this checkout computes with what a git revision computed: plan fingerprints, the FMUs'
+cross-check CSVs and the default co-simulation report.
+
+    python tests/compare_revision.py REV                 # fingerprints (the quick set), cross-check, cosim
+    python tests/compare_revision.py REV --all           # every fingerprint request (some take minutes)
+    python tests/compare_revision.py REV --only fingerprints|fmus
+
+Both sides run from `git archive` exports (REV's and HEAD's, so uncommitted changes are not compared), each
+first on sys.path in its own process, with this interpreter (numpy, scipy, fmpy); an export that has the C
+core (cranebrake/core/) gets it built in place. Keys renamed by 0.2.0 (CHANGELOG.md) are mapped to their new
+names before comparing; every other difference is printed. Exit 0 when all is equal, 1 otherwise.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import runpy
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+FINGERPRINTS = ROOT / "tests" / "fingerprints.py"
+#: 0.2.0's renamed JSON keys (old: new)
+RENAMED = {"total_time": "stop_time", "final_velocity": "final_trolley_velocity", "speed_limit": "v_max"}
+
+
+def slow(request: dict) -> bool:
+    """The requests left out of the quick set: a polynomial on a cycle grid under a rear limit (80-90 s CPU
+    each)."""
+    return request.get("family") == "poly" and request.get("cycle_time") and request.get("rear_limit")
+
+
+def export(rev: str, into: Path) -> str:
+    """REV's tree into `into` (its C core built in place); returns the full commit hash."""
+    commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--verify", f"{rev}^{{commit}}"],
+                            capture_output=True, text=True)
+    if commit.returncode:
+        raise SystemExit(f"unknown git revision {rev!r}: {commit.stderr.strip()}")
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", commit.stdout.strip()], capture_output=True,
+                             check=True)
+    into.mkdir(parents=True)
+    subprocess.run(["tar", "-x", "-C", str(into)], input=archive.stdout, check=True)
+    if (into / "cranebrake" / "core").is_dir():
+        subprocess.run([sys.executable, "setup.py", "-q", "build_ext", "--inplace"], cwd=into, check=True,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return commit.stdout.strip()
+
+
+def run_python(tree: Path, code: str, *args: str, cwd: Path | None = None) -> str:
+    """stdout of `python -c code args` with `tree` first on sys.path (checked)."""
+    env = dict(os.environ, PYTHONPATH=str(tree), MPLBACKEND="Agg")
+    guard = (f"import cranebrake, pathlib; assert pathlib.Path(cranebrake.__file__).is_relative_to({str(tree)!r}),"
+             " cranebrake.__file__\n")
+    proc = subprocess.run([sys.executable, "-c", guard + code, *args], env=env, cwd=cwd or tree,
+                          capture_output=True, text=True)
+    if proc.returncode:
+        raise RuntimeError(f"{tree.name}: {proc.stderr.strip()[-2000:]}")
+    return proc.stdout
+
+
+def renamed(value):
+    """`value` with 0.2.0's renamed keys mapped to their new names (recursively)."""
+    if isinstance(value, dict):
+        return {RENAMED.get(k, k): renamed(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [renamed(v) for v in value]
+    return value
+
+
+def differences(old, new, path="") -> list[str]:
+    """Paths where `old` and `new` differ, with both values."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        out = []
+        for key in sorted(set(old) | set(new)):
+            if key not in old or key not in new:
+                out.append(f"{path}/{key}: only in {'new' if key in new else 'old'}")
+            else:
+                out += differences(old[key], new[key], f"{path}/{key}")
+        return out
+    return [] if old == new else [f"{path}: {old!r} -> {new!r}"]
+
+
+def fingerprints(tree: Path, everything: bool) -> list[dict]:
+    code = ("import json, runpy, sys\n"
+            f"m = runpy.run_path({str(FINGERPRINTS)!r})\n"
+            "from cranebrake.output import json_safe\n"
+            "out = []\n"
+            "for r in json.loads(sys.argv[1]):\n"
+            "    out.append({'request': r, 'plan': json_safe(m['plan'](r).summary())})\n"
+            "print(json.dumps(out))\n")
+    requests = runpy.run_path(str(FINGERPRINTS))["requests"]()
+    if not everything:
+        requests = [r for r in requests if not slow(r)]
+    return json.loads(run_python(tree, code, json.dumps(requests)))
+
+
+def compare_fingerprints(old_tree: Path, new_tree: Path, everything: bool) -> int:
+    old, new = fingerprints(old_tree, everything), fingerprints(new_tree, everything)
+    bad = 0
+    for a, b in zip(old, new):
+        diff = differences(renamed(a["plan"]), b["plan"])
+        if diff:
+            bad += 1
+            print(f"plan differs for {json.dumps(b['request'])}:\n  " + "\n  ".join(diff))
+    print(f"fingerprints: {len(new) - bad} of {len(new)} plans equal")
+    return bad
+
+
+def read_csv(path: Path) -> list[list[str]]:
+    with path.open(newline="") as f:
+        return list(csv.reader(f))
+
+
+def compare_fmus(old_tree: Path, new_tree: Path) -> int:
+    bad = 0
+    for tree in (old_tree, new_tree):
+        subprocess.run([sys.executable, "build_fmu.py"], cwd=tree, env=dict(os.environ, PYTHONPATH=str(tree)),
+                       check=True, stdout=subprocess.DEVNULL)
+    files = sorted(p.relative_to(new_tree / "build") for p in (new_tree / "build").rglob("cross-check/**/*.csv"))
+    for rel in files:
+        old_file = old_tree / "build" / rel
+        if not old_file.is_file():
+            print(f"cross-check {rel}: not written by the old revision")
+            bad += 1
+        elif read_csv(old_file) != read_csv(new_tree / "build" / rel):
+            print(f"cross-check {rel}: differs")
+            bad += 1
+    print(f"cross-check: {len(files) - bad} of {len(files)} CSVs equal")
+    code = "import sys\nfrom cranebrake.cli import main\nsys.exit(main())\n"
+    reports = [json.loads(run_python(tree, code, "cosim", "--json", "--build-dir", str(tree / "build")))
+               for tree in (old_tree, new_tree)]
+    diff = differences(renamed(reports[0]), reports[1])
+    print("cosim --json: " + ("equal" if not diff else "differs:\n  " + "\n  ".join(diff)))
+    return bad + bool(diff)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("rev", help="the git revision to compare with (e.g. HEAD~3)")
+    p.add_argument("--all", action="store_true", help="every fingerprint request (the slow ones too)")
+    p.add_argument("--only", choices=("fingerprints", "fmus"), help="one comparison only")
+    args = p.parse_args(argv)
+    with tempfile.TemporaryDirectory(prefix="compare-revision-") as tmp:
+        old_tree, new_tree = Path(tmp) / "old", Path(tmp) / "new"
+        print(f"{args.rev} = {export(args.rev, old_tree)[:12]}, HEAD = {export('HEAD', new_tree)[:12]}")
+        bad = 0
+        if args.only in (None, "fingerprints"):
+            bad += compare_fingerprints(old_tree, new_tree, args.all)
+        if args.only in (None, "fmus"):
+            bad += compare_fmus(old_tree, new_tree)
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
