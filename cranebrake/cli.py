@@ -9,11 +9,15 @@ from __future__ import annotations
 import argparse
 import sys
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 from . import __version__
 from .output import emit_json, json_safe  # noqa: F401 (json_safe: re-exported)
 from .plausibility import plausibility_warnings
 from .progress import Progress
+
+if TYPE_CHECKING:
+    from .request import StopRequest
 from .rig import EStopState, Rig
 from .schema import (DEFAULT_MAX_PERIODS, FAMILY_NAMES, MAX_SEARCH_PERIODS, QUANTITIES, check, flag_help,
                      speed_limit_from)

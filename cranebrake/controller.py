@@ -346,7 +346,7 @@ class EStopController:
     def _tracked(self, tau: float, m: Measurement) -> float:
         """The plan's mean acceleration over the next step (estimated as the last one), plus the
         measured speed error taken off over the largest step seen (stable for any step up to twice it)."""
-        plan, d = self.plan, self.plan.direction
+        d = self.plan.direction
         h_next = self._last_step or self.plan.cycle_time or 1e-3
         v_now, v_next = self._plan_speed(tau), self._plan_speed(tau + h_next)
         error = d * m.v_trolley - v_now

@@ -322,7 +322,7 @@ def check(name: str, value, label: str | None = None, fmu: bool = False):
         if not whole:
             raise ValueError(f"{label} must be an integer within {r.text(True)}, got {value!r}")
         if not r.contains(int(value)):
-            why = f" (the planner FMU's range)" if fmu and q.fmu_range is not None else f" ({q.note})" if q.note else ""
+            why = " (the planner FMU's range)" if fmu and q.fmu_range is not None else f" ({q.note})" if q.note else ""
             raise ValueError(f"{label} must be within {r.text(True)}{why}, got {value!r}")
         return int(value)
     number = require_finite(label, value)

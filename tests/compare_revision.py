@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import importlib.machinery
 import json
 import os
 import runpy
@@ -44,9 +45,12 @@ def export(rev: str, into: Path) -> str:
                              check=True)
     into.mkdir(parents=True)
     subprocess.run(["tar", "-x", "-C", str(into)], input=archive.stdout, check=True)
-    if (into / "cranebrake" / "core").is_dir():
-        subprocess.run([sys.executable, "setup.py", "-q", "build_ext", "--inplace"], cwd=into, check=True,
-                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    core = into / "cranebrake" / "core"
+    if core.is_dir():  # what setup.py builds, compiled directly (its setuptools may not be this venv's)
+        suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
+        subprocess.run(["gcc", "-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-o",
+                        str(into / "cranebrake" / f"_cbcore{suffix}"), *map(str, sorted(core.glob("*.c"))), "-lm"],
+                       check=True)
     return commit.stdout.strip()
 
 

@@ -11,7 +11,7 @@ import time
 import pytest
 
 import cranebrake
-from cranebrake.cli import build_parser, main
+from cranebrake.cli import build_parser
 from cranebrake.progress import Progress
 
 RIG = ["--length", "0.5", "--speed", "0.27", "--a-max", "0.9"]

@@ -1,6 +1,5 @@
 """Metrics that do not mislead (issue 13 item 5), each checked against an independent computation."""
 import json
-import math
 import subprocess
 import sys
 

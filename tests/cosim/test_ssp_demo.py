@@ -1,9 +1,7 @@
 """The SSP demonstrates itself (issue 13 item 4): opened with no overrides it cruises, e-stops at 1 s through the
 planner's e_stop_time and ends at rest with no residual swing at the 1 ms step it states; its DefaultExperiment,
 parameter bindings and the FMUs' defaults agree with `cranebrake cosim`'s defaults."""
-import importlib.util
 import math
-import sys
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET

@@ -11,7 +11,7 @@ from cranebrake.families import FAMILIES, equal_steps, polynomial
 from cranebrake.braking import apply_braking
 from cranebrake.plan import plan_stop
 from cranebrake.reachable import shortest_time_bound
-from cranebrake.response import PiecewiseInput, PlantState, unit_responses
+from cranebrake.response import PiecewiseInput, unit_responses
 from cranebrake.rig import EStopState, Rig
 
 from helpers import check_plan_by_ode
