@@ -23,6 +23,8 @@ typedef struct {
     double time;                     /* s since cb_plant_init */
     double rows_h;                   /* the step of `rows` (0: none yet) */
     double rows[20];                 /* rows 0..3 of expm(M h), row-major */
+    double outputs[CB_PLANT_OUTPUTS]; /* the outputs of the state, as cb_plant_outputs computes them,
+                                         kept by cb_plant_init and cb_plant_advance (read by plant.py) */
 } cb_plant;
 
 /* Sets p's parameters and initial state after checking them (the schema's ranges: L and g in [1e-3, 1e3],
