@@ -10,6 +10,7 @@ from pathlib import Path
 REASON_SIZE = 160  # cb_status.h: CB_REASON_SIZE
 OK, EINVAL, ENOSPACE, EFAIL = 0, 1, 2, 3  # cb_status
 RESPONSE_FIELDS = 7  # cb_response.h: CB_RESPONSE_FIELDS
+PLANT_OUTPUTS = 6  # cb_plant.h: CB_PLANT_OUTPUTS
 
 _p = ctypes.c_void_p  # (array addresses: numpy's .ctypes.data)
 
@@ -33,6 +34,15 @@ class Response(ctypes.Structure):
                 ("length", ctypes.c_double), ("breaks", _p), ("coefficients", _p), ("u", _p), ("v", _p), ("z", _p)]
 
 
+class Plant(ctypes.Structure):
+    """cb_plant.h's cb_plant (its layout: tests/unit/test_core_plant.py checks it against the C compiler's)."""
+    _fields_ = [("length", ctypes.c_double), ("gravity", ctypes.c_double), ("damping", ctypes.c_double),
+                ("nonlinear", ctypes.c_int), ("x", ctypes.c_double), ("v", ctypes.c_double),
+                ("theta", ctypes.c_double), ("dtheta", ctypes.c_double), ("time", ctypes.c_double),
+                ("rows_h", ctypes.c_double), ("rows", ctypes.c_double * 20),
+                ("outputs", ctypes.c_double * PLANT_OUTPUTS)]
+
+
 def library_path(here: Path | None = None) -> Path:
     """The built core in `here` (default: this package's folder, as package data); RuntimeError when the
     package was installed without it."""
@@ -53,6 +63,7 @@ def _load() -> ctypes.CDLL:
                                 ctypes.c_size_t, ctypes.POINTER(LpResult), ctypes.c_char_p, ctypes.c_size_t]
     lib.cb_lp_solve.restype = ctypes.c_int
     i, d, sz, r = ctypes.c_int, ctypes.c_double, ctypes.c_size_t, ctypes.POINTER(Response)
+    plant = ctypes.POINTER(Plant)
     declare = {  # name: argument types (every one returns a cb_status unless listed in `void`)
         "cb_response_propagate": [r, _p, sz],
         "cb_response_at_one": [r, d, _p],
@@ -65,8 +76,12 @@ def _load() -> ctypes.CDLL:
         "cb_position_peaks": [r, d, i, i, _p, _p, _p, _p, sz],
         "cb_acceleration_extrema": [r, _p, _p, _p, _p, sz],
         "cb_velocity_extrema": [r, _p, _p, sz],
+        "cb_expm": [_p, i, _p, sz, _p, _p, sz],
+        "cb_plant_init": [plant, d, d, d, i, d, d, d, d, _p, sz],
+        "cb_plant_advance": [plant, d, d, _p, sz],
+        "cb_plant_outputs": [plant, _p],
     }
-    void = {"cb_response_at_one", "cb_evolve"}
+    void = {"cb_response_at_one", "cb_evolve", "cb_plant_outputs"}
     for name, argtypes in declare.items():
         function = getattr(lib, name)
         function.argtypes = argtypes

@@ -25,32 +25,25 @@ lags behind the trolley (a positive trolley acceleration from rest gives a
 positive theta).  ``damping`` is a plain viscous coefficient on the angular
 rate (default 0); it is *not* a damping ratio (the ratio would be c/(2w)).
 
-The linear plant is advanced exactly for any step ``h`` with the matrix
-exponential of the augmented 5x5 system ``z = [x, v, theta, theta', a]``,
-``z' = M z`` (``a' = 0``), cached per distinct ``h``.  The nonlinear plant is
-integrated with ``solve_ivp`` (DOP853, rtol 1e-12, atol 1e-14).
-
-Per-step cost (the plant FMU steps this once per communication step): the state
-is kept as four Python floats and the linear step is the 4x5 product with the
-cached rows of ``expm(M h)`` written out in plain float arithmetic (numpy call
-overhead on a 5-vector is several times the arithmetic); the outputs are
-computed once per step, not on every read.
-
-``expm`` here is :func:`matrix_exponential` (a Padé approximant on numpy's
-matmul and solve for the usual small ``||M h||``, scipy's expm beyond), not
-``scipy.linalg.expm`` alone: scipy's LAPACK solve even on a 5x5 matrix wakes
-the OpenBLAS worker threads, which then spin for ~60 ms of CPU -- at the first
-step of every run, so on a loaded machine they took the core from the
-co-simulation while it cruised.  The two agree to ~1e-16 there.
+The plant runs in the package's C core (cranebrake/core/cb_plant.c, through
+cranebrake/_core.py): the linear plant is advanced exactly for any step ``h``
+with the matrix exponential of the augmented 5x5 system
+``z = [x, v, theta, theta', a]``, ``z' = M z`` (``a' = 0``; Higham 2005's Padé
+approximant, scaling and squaring beyond ``||M h||_1 = 5.37``), its rows cached
+for the last ``h``; the nonlinear plant is integrated by DOP853 (rtol 1e-12,
+atol 1e-14, scipy's ``solve_ivp`` step control). This module keeps the
+parameters' schema checks (the messages name the FMU variables L, g, ...),
+the ``cb_plant`` struct and the outputs of the last step.
 """
 from __future__ import annotations
 
+import ctypes
 import math
 from typing import Dict
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
+from . import _core
 from .schema import check, require_finite
 
 __all__ = ["CranePlantModel", "OUTPUT_NAMES", "linear_system_matrix", "matrix_exponential"]
@@ -58,60 +51,28 @@ __all__ = ["CranePlantModel", "OUTPUT_NAMES", "linear_system_matrix", "matrix_ex
 #: Output names, in the order returned by :meth:`CranePlantModel.output_vector`.
 OUTPUT_NAMES = ("x_trolley", "v_trolley", "theta", "dtheta", "x_payload", "v_payload")
 
-_RTOL = 1e-12
-_ATOL = 1e-14
-_MAX_CACHE = 64
-
-
-# Padé coefficients b_0..b_m and the 1-norm bounds theta_m of Higham (2005), "The scaling and
-# squaring method for the matrix exponential revisited", Table 2.3 / eq. (2.3)-(2.4).
-_PADE = {
-    3: (120.0, 60.0, 12.0, 1.0),
-    5: (30240.0, 15120.0, 3360.0, 420.0, 30.0, 1.0),
-    7: (17297280.0, 8648640.0, 1995840.0, 277200.0, 25200.0, 1512.0, 56.0, 1.0),
-    9: (17643225600.0, 8821612800.0, 2075673600.0, 302702400.0, 30270240.0, 2162160.0, 110880.0,
-        3960.0, 90.0, 1.0),
-    13: (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0,
-         129060195264000.0, 10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0,
-         40840800.0, 960960.0, 16380.0, 182.0, 1.0),
-}
-_THETA = {3: 1.495585217958292e-2, 5: 2.539398330063230e-1, 7: 9.504178996162932e-1,
-          9: 2.097847961257068e0, 13: 5.371920351148152e0}
+_lib = _core.lib
+_init, _advance, _expm = _lib.cb_plant_init, _lib.cb_plant_advance, _lib.cb_expm
 
 
 def matrix_exponential(A) -> np.ndarray:
-    """``exp(A)`` of a small square matrix.
+    """``exp(A)`` of a square matrix (the core's cb_expm: Higham 2005's Padé approximant of degree
+    3/5/7/9/13 chosen from the 1-norm; beyond ``||A||_1 = 5.37`` balanced by powers of two, scaled and
+    squared); ValueError for a non-square or non-finite ``A``."""
+    A = np.ascontiguousarray(A, dtype=float)
+    if A.ndim != 2 or A.shape[0] != A.shape[1]:
+        raise ValueError(f"A must be a square matrix, got shape {A.shape}")
+    n = A.shape[0]
+    out = np.empty((n, n))
+    if n == 0:
+        return out
+    work = np.empty(6 * n * n + n)  # cb_linalg.h: CB_EXPM_WORK(n)
 
-    For ``||A||_1 <= 5.37`` (e.g. the plant's ``M h`` for h = 1 ms and L >= ~2 mm, or h = 10 ms
-    and L >= ~20 mm) a diagonal Padé approximant of degree 3/5/7/9/13 chosen from the 1-norm, no
-    scaling (Higham 2005; backward error at unit roundoff), on numpy's matmul and solve: unlike
-    ``scipy.linalg.expm`` it does not wake OpenBLAS's worker threads (see the module docstring).
-    Larger norms would need scaling and squaring, where scipy's Al-Mohy & Higham (2009) algorithm
-    is the more accurate one: those go to ``scipy.linalg.expm``."""
-    A = np.asarray(A, dtype=float)
-    norm = float(np.max(np.sum(np.abs(A), axis=0))) if A.size else 0.0
-    if not norm <= _THETA[13]:      # large, or not finite
-        from scipy.linalg import expm
+    def call(reason, size):
+        return _expm(A.ctypes.data, n, work.ctypes.data, work.size, out.ctypes.data, reason, size)
 
-        return expm(A)
-    ident = np.eye(A.shape[0])
-    A2 = A @ A
-    for m in (3, 5, 7, 9):
-        if norm <= _THETA[m]:
-            b = _PADE[m]
-            power, u, v = ident, b[1] * ident, b[0] * ident
-            for k in range(2, m + 1, 2):
-                power = power @ A2
-                u = u + b[k + 1] * power
-                v = v + b[k] * power
-            u = A @ u
-            return np.linalg.solve(v - u, v + u)
-    A4 = A2 @ A2
-    A6 = A4 @ A2
-    b = _PADE[13]
-    u = A @ (A6 @ (b[13] * A6 + b[11] * A4 + b[9] * A2) + b[7] * A6 + b[5] * A4 + b[3] * A2 + b[1] * ident)
-    v = A6 @ (b[12] * A6 + b[10] * A4 + b[8] * A2) + b[6] * A6 + b[4] * A4 + b[2] * A2 + b[0] * ident
-    return np.linalg.solve(v - u, v + u)
+    _core.check(call(None, 0), "matrix_exponential", call)
+    return out
 
 
 def linear_system_matrix(L: float, g: float, damping: float = 0.0) -> np.ndarray:
@@ -150,28 +111,23 @@ class CranePlantModel:
         self.damping = check("damping", damping)
         self.nonlinear = bool(nonlinear)
         state = [check(n, v) for n, v in (("x0", x0), ("v0", v0), ("theta0", theta0), ("dtheta0", dtheta0))]
-        self._set_state(*state)
-        self.time = 0.0
-        self._M = linear_system_matrix(self.L, self.g, self.damping)
-        self._phi_cache: Dict[float, np.ndarray] = {}
-        self._rows_h: float | None = None   # step size of self._rows
-        self._rows: tuple = ()              # rows 0..3 of expm(M h) as 20 floats
-
-    def _set_state(self, x: float, v: float, th: float, om: float) -> None:
-        """Store the state (Python floats) and the outputs derived from it."""
-        self._x, self._v, self._th, self._om = x, v, th, om
-        if self.nonlinear:
-            self._xp = x - self.L * math.sin(th)
-            self._vp = v - self.L * om * math.cos(th)
-        else:
-            self._xp = x - self.L * th
-            self._vp = v - self.L * om
+        self._plant = _core.Plant()
+        self._ref = ctypes.byref(self._plant)
+        arguments = (self._ref, self.L, self.g, self.damping, int(self.nonlinear), *state)
+        _core.check(_init(*arguments, None, 0), "CranePlantModel", lambda reason, size: _init(*arguments, reason, size))
+        self._out = self._plant.outputs   # a view of the struct's outputs, which the core keeps
+        self._values = tuple(self._out[:])
 
     # ------------------------------------------------------------------ state
     @property
     def state(self) -> np.ndarray:
         """Copy of ``[x, v, theta, theta']``."""
-        return np.array([self._x, self._v, self._th, self._om])
+        return np.array(self._values[:4])
+
+    @property
+    def time(self) -> float:
+        """Time advanced since construction (s)."""
+        return self._plant.time
 
     @property
     def omega(self) -> float:
@@ -180,31 +136,31 @@ class CranePlantModel:
 
     @property
     def x_trolley(self) -> float:
-        return self._x
+        return self._values[0]
 
     @property
     def v_trolley(self) -> float:
-        return self._v
+        return self._values[1]
 
     @property
     def theta(self) -> float:
-        return self._th
+        return self._values[2]
 
     @property
     def dtheta(self) -> float:
-        return self._om
+        return self._values[3]
 
     @property
     def x_payload(self) -> float:
-        return self._xp
+        return self._values[4]
 
     @property
     def v_payload(self) -> float:
-        return self._vp
+        return self._values[5]
 
     def output_values(self) -> tuple:
         """All outputs as a tuple in the order of :data:`OUTPUT_NAMES`."""
-        return self._x, self._v, self._th, self._om, self._xp, self._vp
+        return self._values
 
     def outputs(self) -> Dict[str, float]:
         """All outputs as a dict keyed by :data:`OUTPUT_NAMES`."""
@@ -215,67 +171,26 @@ class CranePlantModel:
 
     # ---------------------------------------------------------------- dynamics
     def transition_matrix(self, h: float) -> np.ndarray:
-        """Cached ``expm(M h)`` (5x5) of the augmented linear system."""
-        phi = self._phi_cache.get(h)
-        if phi is None:
-            if len(self._phi_cache) >= _MAX_CACHE:
-                self._phi_cache.clear()
-            phi = matrix_exponential(self._M * h)
-            self._phi_cache[h] = phi
-        return phi
-
-    def _rhs(self, _t, s, a):
-        _, v, th, om = s
-        g_l = self.g / self.L
-        return [
-            v,
-            a,
-            om,
-            -g_l * math.sin(th) - self.damping * om + (a / self.L) * math.cos(th),
-        ]
+        """``expm(M h)`` (5x5) of the augmented linear system."""
+        return matrix_exponential(linear_system_matrix(self.L, self.g, self.damping) * h)
 
     def advance(self, a_trolley: float, h: float) -> None:
         """Advance by ``h`` seconds with the trolley acceleration held at ``a_trolley``
         (what :meth:`step` does, without returning the state).
 
         On invalid input (non-finite acceleration, ``h <= 0`` or non-finite) a
-        ``ValueError`` is raised and the state is left unchanged.
+        ``ValueError`` is raised, on a failed integration or a non-finite state a
+        ``RuntimeError``; either way the state is left unchanged.
         """
         a, h = a_trolley, h
-        if not (a.__class__ is float and math.isfinite(a)):
+        if a.__class__ is not float:
             a = require_finite("a_trolley", a)
-        if not (h.__class__ is float and math.isfinite(h)):
+        if h.__class__ is not float:
             h = require_finite("h", h)
-        if h <= 0.0:
-            raise ValueError(f"h must be > 0 (step size in s), got {h!r}")
-        if self.nonlinear:
-            sol = solve_ivp(
-                self._rhs,
-                (0.0, h),
-                np.array([self._x, self._v, self._th, self._om]),
-                method="DOP853",
-                rtol=_RTOL,
-                atol=_ATOL,
-                args=(a,),
-            )
-            if not sol.success:
-                raise RuntimeError(f"nonlinear plant integration failed: {sol.message}")
-            x, v, th, om = (float(c) for c in sol.y[:, -1])
-        else:
-            if h != self._rows_h:
-                self._rows = tuple(float(c) for c in self.transition_matrix(h)[:4].ravel())
-                self._rows_h = h
-            (p00, p01, p02, p03, p04, p10, p11, p12, p13, p14,
-             p20, p21, p22, p23, p24, p30, p31, p32, p33, p34) = self._rows
-            x0, v0, th0, om0 = self._x, self._v, self._th, self._om
-            x = p00 * x0 + p01 * v0 + p02 * th0 + p03 * om0 + p04 * a
-            v = p10 * x0 + p11 * v0 + p12 * th0 + p13 * om0 + p14 * a
-            th = p20 * x0 + p21 * v0 + p22 * th0 + p23 * om0 + p24 * a
-            om = p30 * x0 + p31 * v0 + p32 * th0 + p33 * om0 + p34 * a
-        if not (math.isfinite(x) and math.isfinite(v) and math.isfinite(th) and math.isfinite(om)):
-            raise RuntimeError(f"plant state became non-finite: {np.array([x, v, th, om])!r}")
-        self._set_state(x, v, th, om)
-        self.time += h
+        status = _advance(self._ref, a, h, None, 0)
+        if status:  # the failed step changed nothing: the call again gets its reason
+            _core.check(status, "CranePlantModel.advance", lambda reason, size: _advance(self._ref, a, h, reason, size))
+        self._values = tuple(self._out[:])
 
     def step(self, a_trolley: float, h: float) -> np.ndarray:
         """Advance by ``h`` seconds with the trolley acceleration held at ``a_trolley``.
@@ -291,5 +206,5 @@ class CranePlantModel:
         kind = "nonlinear" if self.nonlinear else "linear"
         return (
             f"CranePlantModel({kind}, L={self.L}, g={self.g}, damping={self.damping}, "
-            f"state={[self._x, self._v, self._th, self._om]})"
+            f"state={list(self._values[:4])})"
         )

@@ -177,6 +177,51 @@ static const double PADE13[] = {64764752532480000.0, 32382376266240000.0, 777177
 static const double THETA3 = 1.495585217958292e-2, THETA5 = 2.539398330063230e-1,
                     THETA7 = 9.504178996162932e-1, THETA9 = 2.097847961257068e0, THETA13 = 5.371920351148152e0;
 
+/* b = D^-1 a D with D = diag(2^shift) by Parlett & Reinsch's balancing (Numer. Math. 13, 1969; LAPACK
+   dgebal's scaling step with radix 2, on 1-norms): for each row and column pair in turn, the power of two
+   that brings its off-diagonal column and row sums nearest, when that lowers their sum by 5 % or more, until
+   no pair changes (at most 32 sweeps). Exact (powers of two) unless an entry under- or overflows. Returns
+   ||b||_1. It shrinks the norm of a badly scaled matrix such as the plant's M h (entries h and g h / L),
+   and with it the squarings cb_expm needs beyond theta_13 (Higham 2005, section 5, on overscaling). */
+static double balance(const double *a, int n, double *b, double *shift)
+{
+    size_t nn = (size_t)n * (size_t)n;
+    for (size_t i = 0; i < nn; ++i)
+        b[i] = a[i];
+    for (int i = 0; i < n; ++i)
+        shift[i] = 0.0;
+    for (int sweep = 0, changed = 1; changed && sweep < 32; ++sweep) {
+        changed = 0;
+        for (int i = 0; i < n; ++i) {
+            double c = 0.0, r = 0.0;
+            for (int j = 0; j < n; ++j)
+                if (j != i) {
+                    c += fabs(b[j * n + i]);
+                    r += fabs(b[i * n + j]);
+                }
+            if (c == 0.0 || r == 0.0)
+                continue;
+            int k = (int)floor(0.5 * log2(r / c) + 0.5);
+            if (k == 0 || !(ldexp(c, k) + ldexp(r, -k) < 0.95 * (c + r)))
+                continue;
+            for (int j = 0; j < n; ++j) { /* column i times 2^k, row i over 2^k (the diagonal kept) */
+                b[j * n + i] = ldexp(b[j * n + i], k);
+                b[i * n + j] = ldexp(b[i * n + j], -k);
+            }
+            shift[i] += k;
+            changed = 1;
+        }
+    }
+    double norm = 0.0;
+    for (int j = 0; j < n; ++j) {
+        double s = 0.0;
+        for (int i = 0; i < n; ++i)
+            s += fabs(b[i * n + j]);
+        norm = s > norm ? s : norm;
+    }
+    return norm;
+}
+
 /* Higham (2005) Algorithm 2.3 (see cb_linalg.h); the plant's step, docs/method.md §1. */
 cb_status cb_expm(const double *a, int n, double *work, size_t work_size, double *out, char *reason,
                   size_t reason_size)
@@ -206,15 +251,19 @@ cb_status cb_expm(const double *a, int n, double *work, size_t work_size, double
         return CB_EINVAL;
     }
     int squarings = 0;
-    const double *x = a; /* the matrix whose r_m is formed: a, or a / 2^s (in t) */
+    const double *x = a; /* the matrix whose r_m is formed: a, or D^-1 a D / 2^s (in t) */
+    double *shift = work + 6 * nn; /* log2 of D's diagonal */
     if (norm > THETA13) {
-        squarings = (int)ceil(log2(norm / THETA13));
-        if (ldexp(norm, -squarings) > THETA13) /* (log2 rounded down at an exact power of two) */
-            ++squarings;
-        for (size_t i = 0; i < nn; ++i)
-            t[i] = ldexp(a[i], -squarings);
+        norm = balance(a, n, t, shift);
         x = t;
-        norm = THETA13;
+        if (norm > THETA13) {
+            squarings = (int)ceil(log2(norm / THETA13));
+            if (ldexp(norm, -squarings) > THETA13) /* (log2 rounded down at an exact power of two) */
+                ++squarings;
+            for (size_t i = 0; i < nn; ++i)
+                t[i] = ldexp(t[i], -squarings);
+            norm = THETA13;
+        }
     }
     matmul(x, x, n, a2);
     const double *b = NULL;
@@ -280,6 +329,10 @@ cb_status cb_expm(const double *a, int n, double *work, size_t work_size, double
         for (size_t i = 0; i < nn; ++i)
             out[i] = t[i];
     }
+    if (x != a) /* exp(a) = D exp(D^-1 a D) D^-1 */
+        for (int i = 0; i < n; ++i)
+            for (int j = 0; j < n; ++j)
+                out[i * n + j] = ldexp(out[i * n + j], (int)shift[i] - (int)shift[j]);
     for (size_t i = 0; i < nn; ++i)
         if (!(fabs(out[i]) < HUGE_VAL)) {
             cb_set_reason(reason, reason_size, "cb_expm: the exponential is not finite (overflow)");

@@ -25,15 +25,16 @@ int cb_inverse(const double *g, int d, double max_entry, double *lu, int *perm, 
 int cb_lu_solve(double *a, int n, double *b, int m);
 
 /* Doubles of workspace cb_expm needs for an n x n matrix. */
-#define CB_EXPM_WORK(n) (6 * (size_t)(n) * (size_t)(n))
+#define CB_EXPM_WORK(n) (6 * (size_t)(n) * (size_t)(n) + (size_t)(n))
 
 /* exp(a) of the n x n matrix a (row-major) into out (Higham 2005, "The scaling and squaring method for the
    matrix exponential revisited", SIAM J. Matrix Anal. Appl. 26(4), Algorithm 2.3): for ||a||_1 <= theta_13
    the diagonal Pade approximant r_m, m in 3/5/7/9/13, of the smallest degree whose theta_m bounds the
    1-norm, with no scaling (the operations of cranebrake/plant.py's former numpy version, in its order);
-   beyond, r_13 of a / 2^s with s = ceil(log2(||a||_1 / theta_13)), squared s times. work: CB_EXPM_WORK(n)
-   doubles. CB_EINVAL (n < 1, NULL, a not finite), CB_ENOSPACE (work too small) or CB_EFAIL (a singular
-   denominator, a non-finite result). */
+   beyond, the same on b = D^-1 a D balanced by powers of two (exact), scaled to b / 2^s with
+   s = ceil(log2(||b||_1 / theta_13)) when still beyond, squared s times, and D exp(b) D^-1. work:
+   CB_EXPM_WORK(n) doubles. CB_EINVAL (n < 1, NULL, a not finite), CB_ENOSPACE (work too small) or CB_EFAIL
+   (a singular denominator, a non-finite result). */
 cb_status cb_expm(const double *a, int n, double *work, size_t work_size, double *out, char *reason,
                   size_t reason_size);
 

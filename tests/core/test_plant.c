@@ -258,8 +258,18 @@ static void expm_checks(void)
         check(fabs(e[0] - cos(t)) < tol && fabs(e[1] - sin(t)) < tol && fabs(e[2] + sin(t)) < tol &&
                   fabs(e[3] - cos(t)) < tol, "exp of a rotation generator");
     }
+    { /* the stiff pendulum block [[0, h], [-w^2 h, 0]] (norm w^2 h: balanced to w h): cos, sin / w */
+        const double w = 40.0, steps[] = {0.05, 1.0, 10.0};
+        for (int i = 0; i < 3; ++i) {
+            double h = steps[i], m2[4] = {0.0, h, -w * w * h, 0.0}, e[4], x = w * h;
+            check(cb_expm(m2, 2, work, CB_EXPM_WORK(2), e, reason, sizeof reason) == CB_OK, "expm stiff block");
+            check(fabs(e[0] - cos(x)) < 1e-13 && fabs(e[1] - sin(x) / w) < 1e-13 / w &&
+                      fabs(e[2] + w * sin(x)) < 1e-13 * w && fabs(e[3] - cos(x)) < 1e-13,
+                  "exp of a badly scaled rotation (balancing)");
+        }
+    }
     double one = 2.0, e1;
-    check(cb_expm(&one, 1, work, 6, &e1, NULL, 0) == CB_OK && relative(e1, exp(2.0), 1e-15), "1 x 1");
+    check(cb_expm(&one, 1, work, CB_EXPM_WORK(1), &e1, NULL, 0) == CB_OK && relative(e1, exp(2.0), 1e-15), "1 x 1");
     a[0] = NAN;
     check(cb_expm(a, 3, work, CB_EXPM_WORK(3), out, reason, sizeof reason) == CB_EINVAL, "NaN refused");
     check(strstr(reason, "not finite") != NULL, reason);
