@@ -1,7 +1,7 @@
 """Overhead-crane plant (trolley + pendulum payload) for simulation and FMU export.
 
-Pure numpy/scipy: this module has no FMI imports; ``fmu_src/CranePlant.py``
-wraps it as an FMI 2.0 co-simulation FMU.
+This module has no FMI imports; ``fmu_src/CranePlant.py`` wraps it as an FMI
+2.0 co-simulation FMU.
 
 Conventions (SI units, x forward in the direction of travel):
 
@@ -29,8 +29,8 @@ The plant runs in the package's C core (cranebrake/core/cb_plant.c, through
 cranebrake/_core.py): the linear plant is advanced exactly for any step ``h``
 with the matrix exponential of the augmented 5x5 system
 ``z = [x, v, theta, theta', a]``, ``z' = M z`` (``a' = 0``; Higham 2005's Padé
-approximant, scaling and squaring beyond ``||M h||_1 = 5.37``), its rows cached
-for the last ``h``; the nonlinear plant is integrated by DOP853 (rtol 1e-12,
+approximant; beyond ``||M h||_1 = 5.37`` balanced by powers of two, scaled and
+squared), its rows cached for the last ``h``; the nonlinear plant is integrated by DOP853 (rtol 1e-12,
 atol 1e-14, scipy's ``solve_ivp`` step control). This module keeps the
 parameters' schema checks (the messages name the FMU variables L, g, ...),
 the ``cb_plant`` struct and the outputs of the last step.
