@@ -28,12 +28,14 @@ typedef struct {
 } cb_plant;
 
 /* Sets p's parameters and initial state after checking them (the schema's ranges: L and g in [1e-3, 1e3],
-   damping >= 0, |theta0| <= pi/2, every value finite); CB_EINVAL naming the value otherwise. */
+   damping >= 0, |theta0| <= pi/2, every value finite); CB_EINVAL naming the value otherwise (e.g. "length =
+   -1 is out of [0.001, 1000] (m)"), p left as it was. Any nonzero `nonlinear` is stored as 1. */
 cb_status cb_plant_init(cb_plant *p, double length, double gravity, double damping, int nonlinear, double x0,
                         double v0, double theta0, double dtheta0, char *reason, size_t reason_size);
 
 /* Advances p by h > 0 s with the trolley acceleration a held. CB_EINVAL (a or h not finite, h <= 0) or
-   CB_EFAIL (the integration failed or the state became non-finite) leave p as it was. */
+   CB_EFAIL (the integration failed: more than 100000 DOP853 steps or a step below the spacing of the
+   numbers; or the state became non-finite) leave p as it was, its rows included. */
 cb_status cb_plant_advance(cb_plant *p, double a, double h, char *reason, size_t reason_size);
 
 /* The outputs in CB_PLANT_OUTPUTS order. */
