@@ -12,14 +12,16 @@ Tolerances (measured on 200 random rigs x 1000 steps each, L in [0.01, 20] m, g 
   (1 - cos wh)/g, may differ by 5e-14 of itself). The step is then the oracle's 4x5 product operation for
   operation: one step from the same state within STEP_TOL (1e-14) of max_j |phi_ij| sum_j |z_j| (what the row
   bound gives, plus the product's rounding; measured 2.7e-16); over 1000 steps without resynchronisation
-  the difference accumulates about linearly: within TRAJECTORY_TOL (1e-12, measured 6e-14) of
-  max(1, |state|).
+  the difference accumulates about linearly, at most 1000 x STEP_TOL: within TRAJECTORY_TOL (1e-11) of
+  max(1, |state|) (measured 6e-14 on random rigs, 1.2e-12 at the corners: L = 20 m undamped, theta0 = -1.5
+  rad, theta0' = 2 rad/s, where the phase difference grows over 28 s of swing).
 - Linear, beyond theta_13: the core scales and squares Higham's r_13 where the oracle calls scipy's expm (Al-Mohy
   & Higham 2009), so both are judged against the exponential computed in extended precision (np.longdouble,
   Taylor series on a scaled matrix, squared): the core within BIG_ROW_TOL (2e-13, measured 4.6e-14) of each
   row's largest entry; scipy measured 1e-12 there, so core and oracle are compared through the reference only.
 - Nonlinear: DOP853 with scipy's step control performs the same steps as the oracle's solve_ivp when no
-  rounding difference flips a step decision; measured 3e-16 of max(1, |state|) over 300 steps. The tolerance
+  rounding difference flips a step decision; measured 3e-16 of max(1, |state|) over 300 steps on random
+  rigs, 1.6e-13 at the corners (L = 0.1 m, theta0 = -1.5 rad). The tolerance
   NONLINEAR_TOL (1e-11) is ten times rtol: what two valid 1e-12-accurate step sequences may differ by. Against
   Radau (rtol 1e-12) within RADAU_TOL (1e-8)."""
 import ctypes
@@ -47,7 +49,7 @@ FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
 THETA13 = 5.371920351148152
 ROW_TOL = 4e-15
 STEP_TOL = 1e-14
-TRAJECTORY_TOL = 1e-12
+TRAJECTORY_TOL = 1e-11
 BIG_ROW_TOL = 2e-13
 NONLINEAR_TOL = 1e-11
 RADAU_TOL = 1e-8
@@ -80,11 +82,15 @@ def expm_extended(A) -> np.ndarray:
     return E
 
 
-def row_errors(found, reference) -> np.ndarray:
-    """|found - reference| of each row's entries over that row's largest |reference| entry."""
+def row_errors(found, reference, w) -> np.ndarray:
+    """|found - reference| of each row's entries of expm(M h) over that row's scale: its largest |entry|, and
+    for theta and theta' at least the swing block's size in (theta, theta'/w) (times w for theta'): after a
+    heavy damping (c h = 30) a row decays to 1e-7 while its rounding stays that of the block's O(1) entries."""
     reference = np.asarray(reference, dtype=np.longdouble)
-    scale = np.abs(reference).max(axis=1, keepdims=True)
-    return (np.abs(np.asarray(found, dtype=np.longdouble) - reference) / scale).astype(float)
+    scale = np.abs(reference).max(axis=1)
+    swing = max(scale[2], scale[3] / w)
+    scale[2], scale[3] = max(scale[2], swing), max(scale[3], w * swing)
+    return (np.abs(np.asarray(found, dtype=np.longdouble) - reference) / scale[:, None]).astype(float)
 
 
 def rows_of(model: CranePlantModel) -> np.ndarray:
@@ -113,7 +119,8 @@ def test_linear_plant_agrees_with_the_oracle(kw, log_steps, seed):
         if h not in seen:
             seen.add(h)
             expected = phi if small else expm_extended(linear_system_matrix(kw["L"], kw["g"], kw["damping"]) * h)[:4]
-            assert np.all(row_errors(rows_of(synced), expected) <= (ROW_TOL if small else BIG_ROW_TOL)), (kw, h)
+            w = math.sqrt(kw["g"] / kw["L"])
+            assert np.all(row_errors(rows_of(synced), expected, w) <= (ROW_TOL if small else BIG_ROW_TOL)), (kw, h)
         if small:
             scale = np.abs(phi).max(axis=1) * np.abs(z).sum()
             assert np.all(np.abs(synced.state - reference.state) <= STEP_TOL * scale), (kw, h, k)
@@ -130,14 +137,14 @@ def test_the_exponential_against_extended_precision(kw, log_step):
     both within ROW_TOL at ||M h||_1 <= theta_13; the core within BIG_ROW_TOL beyond (scipy's expm there is
     the oracle's: not judged)."""
     A = linear_system_matrix(kw["L"], kw["g"], kw["damping"]) * 10.0 ** log_step
-    reference = expm_extended(A)
+    reference, w = expm_extended(A), math.sqrt(kw["g"] / kw["L"])
     core = matrix_exponential(A)
     if norm_of(kw, 10.0 ** log_step) <= THETA13:
-        assert np.all(row_errors(core, reference) <= ROW_TOL)
-        assert np.all(row_errors(oracle.matrix_exponential(A), reference) <= ROW_TOL)
-        assert np.all(row_errors(core, oracle.matrix_exponential(A)) <= ROW_TOL)
+        assert np.all(row_errors(core, reference, w) <= ROW_TOL)
+        assert np.all(row_errors(oracle.matrix_exponential(A), reference, w) <= ROW_TOL)
+        assert np.all(row_errors(core, oracle.matrix_exponential(A), w) <= ROW_TOL)
     else:
-        assert np.all(row_errors(core, reference) <= BIG_ROW_TOL)
+        assert np.all(row_errors(core, reference, w) <= BIG_ROW_TOL)
     assert np.array_equal(core[:2, 2:4], np.zeros((2, 2))) and core[0, 0] == 1.0 and core[1, 1] == 1.0
 
 
@@ -157,6 +164,9 @@ def test_large_steps_beyond_theta_13():
             z = phi @ za
             model.advance(a, h)
             scale = (np.abs(phi).max(axis=1) * np.abs(za).sum()).astype(float)
+            w = math.sqrt(g / L)
+            swing = max(scale[2], scale[3] / w)
+            scale[2], scale[3] = max(scale[2], swing), max(scale[3], w * swing)  # (row_errors' scale)
             assert np.all(np.abs(model.state - z.astype(float)) <= BIG_ROW_TOL * scale), (L, h)
             x0, v0 = float(za[0]), float(za[1])
             assert model.x_trolley == pytest.approx(x0 + v0 * h + a * h * h / 2, rel=1e-15, abs=1e-15)
