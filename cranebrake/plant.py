@@ -118,6 +118,19 @@ class CranePlantModel:
         self._out = self._plant.outputs   # a view of the struct's outputs, which the core keeps
         self._values = tuple(self._out[:])
 
+    def __getstate__(self) -> dict:
+        """Picklable (and deep-copyable): the struct as bytes, without the ctypes views of it."""
+        state = {k: v for k, v in self.__dict__.items() if k not in ("_ref", "_out")}
+        state["_plant"] = bytes(self._plant)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        state = dict(state)
+        self._plant = _core.Plant.from_buffer_copy(state.pop("_plant"))
+        self.__dict__.update(state)
+        self._ref = ctypes.byref(self._plant)
+        self._out = self._plant.outputs
+
     # ------------------------------------------------------------------ state
     @property
     def state(self) -> np.ndarray:

@@ -24,8 +24,10 @@ Tolerances (measured on 200 random rigs x 1000 steps each, L in [0.01, 20] m, g 
   rigs, 1.6e-13 at the corners (L = 0.1 m, theta0 = -1.5 rad). The tolerance
   NONLINEAR_TOL (1e-11) is ten times rtol: what two valid 1e-12-accurate step sequences may differ by. Against
   Radau (rtol 1e-12) within RADAU_TOL (1e-8)."""
+import copy
 import ctypes
 import math
+import pickle
 import re
 import shutil
 import subprocess
@@ -307,6 +309,19 @@ def test_outputs_follow_the_oracle_formulas():
         assert model.output_values() == reference.output_values()
         assert model.outputs() == reference.outputs() and list(model.outputs()) == list(oracle.OUTPUT_NAMES)
         assert isinstance(model.output_values(), tuple) and all(type(v) is float for v in model.output_values())
+
+
+def test_copies_and_pickles_are_independent_plants():
+    for nonlinear in (False, True):
+        model = CranePlantModel(L=0.7, v0=0.2, theta0=0.3, nonlinear=nonlinear)
+        model.advance(0.5, 0.01)
+        twins = [copy.deepcopy(model), pickle.loads(pickle.dumps(model))]
+        assert all(t.output_values() == model.output_values() and t.time == model.time for t in twins)
+        model.advance(-0.5, 0.02)
+        assert all(t.output_values() != model.output_values() for t in twins)   # not sharing the struct
+        for t in twins:
+            t.advance(-0.5, 0.02)
+            assert t.output_values() == model.output_values() and t.time == model.time
 
 
 # ------------------------------------------------------------------------------------------------ C side
