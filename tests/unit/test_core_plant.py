@@ -23,7 +23,9 @@ Tolerances (measured on 200 random rigs x 1000 steps each, L in [0.01, 20] m, g 
   rounding difference flips a step decision; measured 3e-16 of max(1, |state|) over 300 steps on random
   rigs, 1.6e-13 at the corners (L = 0.1 m, theta0 = -1.5 rad). The tolerance
   NONLINEAR_TOL (1e-11) is ten times rtol: what two valid 1e-12-accurate step sequences may differ by. Against
-  Radau (rtol 1e-12) within RADAU_TOL (1e-8)."""
+  Radau (rtol 1e-12) within RADAU_TOL (1e-11: ten times the reference's rtol; measured 1.2e-13), against
+  verify.py's ODE (DOP853, rtol 1e-13) on the planner's plans within ODE_TOL (1e-11; measured 6e-15 linear,
+  4e-14 nonlinear), both of max(1, |state|)."""
 import copy
 import ctypes
 import math
@@ -54,7 +56,8 @@ STEP_TOL = 1e-14
 TRAJECTORY_TOL = 1e-11
 BIG_ROW_TOL = 2e-13
 NONLINEAR_TOL = 1e-11
-RADAU_TOL = 1e-8
+RADAU_TOL = 1e-11
+ODE_TOL = 1e-11
 
 
 def rigs(length=(0.01, 20.0)):
@@ -222,7 +225,7 @@ def test_planner_plans_step_like_the_oracle_and_the_ode(nonlinear, length, speed
     assert np.all(np.abs(model.output_vector() - reference.output_vector())
                   <= tol * np.maximum(1.0, np.abs(reference.output_vector())))
     y = verify.final_state(plan.segments, length, speed=speed, nonlinear=nonlinear)
-    assert np.all(np.abs(model.state - y) <= 1e-10 * np.maximum(1.0, np.abs(y)))
+    assert np.all(np.abs(model.state - y) <= ODE_TOL * np.maximum(1.0, np.abs(y)))
     if not nonlinear:
         assert math.hypot(model.theta, model.dtheta / model.omega) < 1e-9 and abs(model.v_trolley) < 1e-9
 
