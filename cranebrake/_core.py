@@ -33,6 +33,18 @@ class Response(ctypes.Structure):
                 ("length", ctypes.c_double), ("breaks", _p), ("coefficients", _p), ("u", _p), ("v", _p), ("z", _p)]
 
 
+class Basis(ctypes.Structure):  # cb_bases.h: cb_basis
+    _fields_ = [("size", ctypes.c_int), ("segments", ctypes.c_int), ("order", ctypes.c_int), ("breaks", _p),
+                ("columns", _p)]
+
+
+class LimitProblem(ctypes.Structure):  # cb_limit_rows.h: cb_limit_problem
+    _fields_ = [("omega", ctypes.c_double), ("length", ctypes.c_double), ("u", ctypes.c_double),
+                ("v", ctypes.c_double), ("z", ctypes.c_double * 2), ("limit", ctypes.c_double),
+                ("a_eff", ctypes.c_double), ("has_v_max", ctypes.c_int), ("has_rear", ctypes.c_int),
+                ("v_max", ctypes.c_double), ("rear", ctypes.c_double)]
+
+
 def library_path(here: Path | None = None) -> Path:
     """The built core in `here` (default: this package's folder, as package data); RuntimeError when the
     package was installed without it."""
@@ -53,7 +65,8 @@ def _load() -> ctypes.CDLL:
                                 ctypes.c_size_t, ctypes.POINTER(LpResult), ctypes.c_char_p, ctypes.c_size_t]
     lib.cb_lp_solve.restype = ctypes.c_int
     i, d, sz, r = ctypes.c_int, ctypes.c_double, ctypes.c_size_t, ctypes.POINTER(Response)
-    declare = {  # name: argument types (every one returns a cb_status unless listed in `void`)
+    bp, lp = ctypes.POINTER(Basis), ctypes.POINTER(LimitProblem)
+    declare = {  # name: argument types (every one returns a cb_status unless listed in `void` or `returns`)
         "cb_response_propagate": [r, _p, sz],
         "cb_response_at_one": [r, d, _p],
         "cb_response_at": [r, i, _p, _p, _p, sz],
@@ -65,12 +78,27 @@ def _load() -> ctypes.CDLL:
         "cb_position_peaks": [r, d, i, i, _p, _p, _p, _p, sz],
         "cb_acceleration_extrema": [r, _p, _p, _p, _p, sz],
         "cb_velocity_extrema": [r, _p, _p, sz],
+        "cb_basis_shape": [i, d, i, d, _p, _p, _p, sz],
+        "cb_basis_fill": [i, d, i, d, _p, _p, _p, sz],
+        "cb_basis_values": [bp, i, _p, _p, _p, sz],
+        "cb_basis_command": [bp, _p, _p, _p, sz],
+        "cb_snap_to_grid": [d, d],
+        "cb_complex_times_real": [i, i, i, _p, _p, _p, _p, sz],
+        "cb_swing_moments_of": [bp, i, _p, _p, _p, sz],
+        "cb_velocity_moments_of": [bp, _p, _p, sz],
+        "cb_condition_matrix": [bp, d, _p, _p, sz],
+        "cb_condition_rhs": [d, d, _p, _p],
+        "cb_limit_rows_layout": [lp, i, i, i, _p, _p],
+        "cb_limit_rows": [lp, bp, i, _p, i, _p, i, _p, _p, d, _p, sz, _p, _p, _p, _p, sz],
+        "cb_row_keys": [i, _p, _p, _p, i, _p, _p, _p, _p, _p, sz],
+        "cb_match_rows": [i, _p, _p, _p, i, _p, _p, _p, _p, _p, sz],
     }
-    void = {"cb_response_at_one", "cb_evolve"}
+    void = {"cb_response_at_one", "cb_evolve", "cb_condition_rhs"}
+    returns = {"cb_snap_to_grid": ctypes.c_double, "cb_limit_rows_layout": ctypes.c_int}
     for name, argtypes in declare.items():
         function = getattr(lib, name)
         function.argtypes = argtypes
-        function.restype = None if name in void else ctypes.c_int
+        function.restype = None if name in void else returns.get(name, ctypes.c_int)
     return lib
 
 
