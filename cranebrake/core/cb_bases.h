@@ -22,7 +22,7 @@ typedef struct {
     const double *columns;  /* N * M * K, [j][m][k]: the coefficient of (s - s_m)^k in b_j on segment m */
 } cb_basis;
 
-/* Checks b's sizes and pointers; CB_EINVAL with a reason when one is out of range. */
+/* Checks b's sizes and pointers (a basis of method.md §4); CB_EINVAL with a reason when one is out of range. */
 cb_status cb_basis_check(const cb_basis *b, char *reason, size_t reason_size);
 
 /* The segments M and order K of `family`'s basis at shaping time T > 0 (s) with n inputs and cycle time
@@ -37,7 +37,7 @@ cb_status cb_basis_shape(int family, double T, int n, double cycle, int *segment
 cb_status cb_basis_fill(int family, double T, int n, double cycle, double *breaks, double *columns, char *reason,
                         size_t reason_size);
 
-/* b_j(s_i) for n times (out: n x N, row-major; s = T takes the last segment's end value, times outside
+/* b_j(s_i) for n times (method.md §4; out: n x N, row-major; s = T takes the last segment's end value, times outside
    [0, T] evaluate the first or last segment's polynomial). */
 cb_status cb_basis_values(const cb_basis *b, int n, const double *s, double *out, char *reason,
                           size_t reason_size);

@@ -35,14 +35,14 @@ typedef struct {
     double v_max, rear;     /* m/s and m, when has_v_max / has_rear */
 } cb_limit_problem;
 
-/* The blocks of the LP for n_pos position times, n_acc acceleration times and band_rows robust rows
-   (< 0: no band): kinds[0 .. count) and starts[0 .. count] (row offsets, starts[count] = the rows); returns
-   count (at most CB_ROWS_KINDS). */
+/* The blocks of the LP of method.md §5 for n_pos position times, n_acc acceleration times and band_rows
+   robust rows (< 0: no band): kinds[0 .. count) and starts[0 .. count] (row offsets, starts[count] = the
+   rows); returns count (at most CB_ROWS_KINDS). */
 int cb_limit_rows_layout(const cb_limit_problem *problem, int n_pos, int n_acc, int band_rows, int *kinds,
                          int *starts);
 
-/* Doubles of workspace cb_limit_rows needs for basis b: the unit responses at one time and the rows of
-   one time, 3 M K + 3 N. */
+/* Doubles of workspace cb_limit_rows (method.md §5) needs for basis b: the unit responses at one time and
+   the rows of one time, 3 M K + 3 N. */
 size_t cb_limit_rows_workspace(const cb_basis *b);
 
 /* Every limit of the LP (limit_rows.py's limit_rows, method.md §5), in cb_limit_rows_layout's blocks:
@@ -58,15 +58,17 @@ cb_status cb_limit_rows(const cb_limit_problem *problem, const cb_basis *b, int 
                         double shift, double *work, size_t work_size, double *G, double *h, double *keys,
                         char *reason, size_t reason_size);
 
-/* For rows of the stacked blocks (count blocks: kinds, starts as cb_limit_rows_layout, keys of every row):
+/* The warm start's record of rows (method.md §5: rows found again by limit and time fraction s/T): for
+   rows of the stacked blocks (count blocks: kinds, starts as cb_limit_rows_layout, keys of every row):
    the kind and key of each (row_kinds, row_keys). *ok = 0 when a row is negative (a box row, nothing
    written), else 1; CB_EINVAL for a row beyond the blocks. */
 cb_status cb_row_keys(int count, const int *kinds, const int *starts, const double *keys, int n, const int *rows,
                       int *row_kinds, double *row_keys, int *ok, char *reason, size_t reason_size);
 
-/* The rows of the stacked blocks nearest to n (kind, key) pairs of an earlier LP's rows (every block's keys
-   sorted increasing): the row of that kind whose key is nearest (the lower one of a tie). *found = 0 when
-   a kind is not among the blocks or its block is empty (rows then unspecified), else 1. */
+/* The warm start's matching (method.md §5): the rows of the stacked blocks nearest to n (kind, key) pairs
+   of an earlier LP's rows (every block's keys sorted increasing): the row of that kind whose key is nearest
+   (the lower one of a tie). *found = 0 when a kind is not among the blocks or its block is empty (rows then
+   unspecified), else 1. */
 cb_status cb_match_rows(int count, const int *kinds, const int *starts, const double *keys, int n,
                         const int *saved_kinds, const double *saved_keys, int *rows, int *found, char *reason,
                         size_t reason_size);
