@@ -40,6 +40,9 @@ class Basis:
         object.__setattr__(self, "_c", ctypes.byref(_core.Basis(n, segments, order, breaks.ctypes.data,
                                                                 columns.ctypes.data)))
 
+    def __reduce__(self):  # (pickle and copy: the core's view of the arrays is made again)
+        return Basis, (self.breaks, self.columns)
+
     @property
     def size(self) -> int:
         return self.columns.shape[0]

@@ -10,7 +10,7 @@ cb_status cb_basis_check(const cb_basis *b, char *reason, size_t reason_size)
     if (b == NULL || b->breaks == NULL || b->columns == NULL || b->size < 1 || b->segments < 1 ||
         b->segments > CB_BASIS_MAX_SEGMENTS || b->order < 1 || b->order > CB_BASIS_MAX_ORDER) {
         char text[CB_REASON_SIZE];
-        snprintf(text, sizeof text, "cb_basis: a NULL array, or size %d, segments %d or order %d out of range "
+        snprintf(text, sizeof text, "the basis: a NULL array, or size %d, segments %d or order %d out of range "
                  "(order 1..%d)", b ? b->size : 0, b ? b->segments : 0, b ? b->order : 0, CB_BASIS_MAX_ORDER);
         cb_set_reason(reason, reason_size, text);
         return CB_EINVAL;
@@ -24,12 +24,13 @@ cb_status cb_basis_shape(int family, double T, int n, double cycle, int *segment
 {
     char text[CB_REASON_SIZE];
     if (segments == NULL || order == NULL) {
-        cb_set_reason(reason, reason_size, "cb_basis_shape: a NULL output");
+        cb_set_reason(reason, reason_size, "a NULL output");
         return CB_EINVAL;
     }
-    if (!(T > 0.0 && T < HUGE_VAL) || n < 1 || n > CB_BASIS_MAX_ORDER || !(cycle >= 0.0 && cycle < HUGE_VAL)) {
-        snprintf(text, sizeof text, "cb_basis_shape: shaping time T = %g s must be positive and finite, n = %d "
-                 "in 1..%d, cycle = %g s >= 0", T, n, CB_BASIS_MAX_ORDER, cycle);
+    int most = family == CB_STEPS ? CB_BASIS_MAX_SEGMENTS : CB_BASIS_MAX_ORDER; /* steps: n segments */
+    if (!(T > 0.0 && T < HUGE_VAL) || n < 1 || n > most || !(cycle >= 0.0 && cycle < HUGE_VAL)) {
+        snprintf(text, sizeof text, "shaping time T = %g s must be positive and finite, n = %d "
+                 "in 1..%d, cycle = %g s >= 0", T, n, most, cycle);
         cb_set_reason(reason, reason_size, text);
         return CB_EINVAL;
     }
@@ -42,7 +43,7 @@ cb_status cb_basis_shape(int family, double T, int n, double cycle, int *segment
     } else if (family == CB_POLY) {
         double cycles = nearbyint(T / cycle); /* Python's round: half to even */
         if (!(cycles >= 1.0 && cycles <= CB_BASIS_MAX_SEGMENTS)) {
-            snprintf(text, sizeof text, "cb_basis_shape: T = %g s is %g cycles of %g s, not 1..%d", T, cycles, cycle,
+            snprintf(text, sizeof text, "T = %g s is %g cycles of %g s, not 1..%d", T, cycles, cycle,
                      CB_BASIS_MAX_SEGMENTS);
             cb_set_reason(reason, reason_size, text);
             return CB_EINVAL;
@@ -50,7 +51,7 @@ cb_status cb_basis_shape(int family, double T, int n, double cycle, int *segment
         *segments = (int)cycles;
         *order = 1;
     } else {
-        snprintf(text, sizeof text, "cb_basis_shape: family code %d is not steps (%d) or poly (%d)", family, CB_STEPS,
+        snprintf(text, sizeof text, "family code %d is not steps (%d) or poly (%d)", family, CB_STEPS,
                  CB_POLY);
         cb_set_reason(reason, reason_size, text);
         return CB_EINVAL;
@@ -67,7 +68,7 @@ cb_status cb_basis_fill(int family, double T, int n, double cycle, double *break
     if (status != CB_OK)
         return status;
     if (breaks == NULL || columns == NULL) {
-        cb_set_reason(reason, reason_size, "cb_basis_fill: a NULL array");
+        cb_set_reason(reason, reason_size, "a NULL array");
         return CB_EINVAL;
     }
     if (family == CB_STEPS) { /* eq. 3: numpy's linspace(0, T, n + 1), an identity of steps */
@@ -116,7 +117,7 @@ cb_status cb_basis_values(const cb_basis *b, int n, const double *s, double *out
     if (status != CB_OK)
         return status;
     if (n < 0 || (n > 0 && (s == NULL || out == NULL))) {
-        cb_set_reason(reason, reason_size, "cb_basis_values: n < 0 or a NULL array");
+        cb_set_reason(reason, reason_size, "n < 0 or a NULL array");
         return CB_EINVAL;
     }
     for (int i = 0; i < n; ++i) {
@@ -143,7 +144,7 @@ cb_status cb_basis_command(const cb_basis *b, const double *p, double *out, char
     if (status != CB_OK)
         return status;
     if (p == NULL || out == NULL) {
-        cb_set_reason(reason, reason_size, "cb_basis_command: a NULL array");
+        cb_set_reason(reason, reason_size, "a NULL array");
         return CB_EINVAL;
     }
     width = (size_t)b->segments * b->order;

@@ -27,7 +27,8 @@ cb_status cb_basis_check(const cb_basis *b, char *reason, size_t reason_size);
 
 /* The segments M and order K of `family`'s basis at shaping time T > 0 (s) with n inputs and cycle time
    `cycle` (s; 0: continuous): steps (eq. 3) M = n, K = 1 (a step lasts whole cycles already on a grid);
-   poly (eq. 18) M = 1, K = n, or on a grid M = round(T / cycle) >= 1 held pieces (method.md §6), K = 1. */
+   poly (eq. 18, n <= CB_BASIS_MAX_ORDER) M = 1, K = n, or on a grid M = round(T / cycle) >= 1 held pieces
+   (method.md §6), K = 1. */
 cb_status cb_basis_shape(int family, double T, int n, double cycle, int *segments, int *order, char *reason,
                          size_t reason_size);
 

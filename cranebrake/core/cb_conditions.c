@@ -10,7 +10,7 @@ cb_status cb_complex_times_real(int rows, int inner, int cols, const double *a, 
                                 char *reason, size_t reason_size)
 {
     if (rows < 0 || inner < 0 || cols < 0 || (rows * cols > 0 && (a == NULL || b == NULL || out == NULL))) {
-        cb_set_reason(reason, reason_size, "cb_complex_times_real: a negative size or a NULL array");
+        cb_set_reason(reason, reason_size, "a negative size or a NULL array");
         return CB_EINVAL;
     }
     for (int i = 0; i < rows; ++i)
@@ -60,7 +60,7 @@ cb_status cb_swing_moments_of(const cb_basis *b, int n, const double *omega, dou
     if (status != CB_OK)
         return status;
     if (n < 0 || (n > 0 && (omega == NULL || out == NULL))) {
-        cb_set_reason(reason, reason_size, "cb_swing_moments_of: n < 0 or a NULL array");
+        cb_set_reason(reason, reason_size, "n < 0 or a NULL array");
         return CB_EINVAL;
     }
     for (int i = 0; i < n && status == CB_OK; ++i) {
@@ -76,7 +76,7 @@ cb_status cb_velocity_moments_of(const cb_basis *b, double *out, char *reason, s
     if (status != CB_OK)
         return status;
     if (out == NULL) {
-        cb_set_reason(reason, reason_size, "cb_velocity_moments_of: a NULL array");
+        cb_set_reason(reason, reason_size, "a NULL array");
         return CB_EINVAL;
     }
     for (int j = 0; j < b->size; ++j)
@@ -98,7 +98,7 @@ cb_status cb_condition_matrix(const cb_basis *b, double omega, double *out, char
     if (status != CB_OK)
         return status;
     if (out == NULL) {
-        cb_set_reason(reason, reason_size, "cb_condition_matrix: a NULL array");
+        cb_set_reason(reason, reason_size, "a NULL array");
         return CB_EINVAL;
     }
     status = moments_row(b, omega, out, out + b->size, 1, reason, reason_size);

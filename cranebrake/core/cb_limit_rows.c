@@ -60,14 +60,14 @@ cb_status cb_limit_rows(const cb_limit_problem *problem, const cb_basis *b, int 
     if (problem == NULL || n_pos < 0 || n_acc < 0 || (n_pos > 0 && pos_t == NULL) || (n_acc > 0 && acc_t == NULL) ||
         (band_rows > 0 && (band_G == NULL || band_h == NULL)) || G == NULL || h == NULL || keys == NULL ||
         !(shift >= 0.0 && shift < HUGE_VAL)) {
-        cb_set_reason(reason, reason_size, "cb_limit_rows: a NULL array, a negative count or a shift not >= 0 "
+        cb_set_reason(reason, reason_size, "a NULL array, a negative count or a shift not >= 0 "
                                            "and finite");
         return CB_EINVAL;
     }
     per = cb_limit_rows_workspace(b);
     if (work == NULL || work_size < per) {
         char text[CB_REASON_SIZE];
-        snprintf(text, sizeof text, "cb_limit_rows: the workspace holds %zu doubles, needs %zu", work_size, per);
+        snprintf(text, sizeof text, "the workspace holds %zu doubles, needs %zu", work_size, per);
         cb_set_reason(reason, reason_size, text);
         return CB_ENOSPACE;
     }
@@ -168,7 +168,7 @@ cb_status cb_row_keys(int count, const int *kinds, const int *starts, const doub
 {
     if (count < 1 || n < 0 || kinds == NULL || starts == NULL || ok == NULL ||
         (n > 0 && (rows == NULL || row_kinds == NULL || row_keys == NULL || keys == NULL))) {
-        cb_set_reason(reason, reason_size, "cb_row_keys: no blocks, n < 0 or a NULL array");
+        cb_set_reason(reason, reason_size, "no blocks, n < 0 or a NULL array");
         return CB_EINVAL;
     }
     *ok = 0;
@@ -181,7 +181,7 @@ cb_status cb_row_keys(int count, const int *kinds, const int *starts, const doub
         int lo = 0, hi = count; /* the block of the row: the last start <= row (past empty blocks) */
         if (rows[i] >= starts[count]) {
             char text[CB_REASON_SIZE];
-            snprintf(text, sizeof text, "cb_row_keys: row %d beyond the %d rows of the blocks", rows[i],
+            snprintf(text, sizeof text, "row %d beyond the %d rows of the blocks", rows[i],
                      starts[count]);
             cb_set_reason(reason, reason_size, text);
             return CB_EINVAL;
@@ -208,7 +208,7 @@ cb_status cb_match_rows(int count, const int *kinds, const int *starts, const do
     if (count < 0 || n < 0 || found == NULL || (count > 0 && (kinds == NULL || starts == NULL)) ||
         (n > 0 && (saved_kinds == NULL || saved_keys == NULL || rows == NULL)) ||
         (count > 0 && starts[count] > 0 && keys == NULL)) {
-        cb_set_reason(reason, reason_size, "cb_match_rows: a negative count or a NULL array");
+        cb_set_reason(reason, reason_size, "a negative count or a NULL array");
         return CB_EINVAL;
     }
     *found = 0;

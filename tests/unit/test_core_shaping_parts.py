@@ -20,7 +20,9 @@ every row without the free swing; row_keys and match_rows. Two exceptions:
   <= 6e-17 T and <= 5e-16).
 The planner: the same verdict on every case; the stop time within SHAPING_TIME_TOL (1e-10 s, the search's
 own tolerance: measured <= 5.1e-11 s, steps-8 and -12 at L = 0.3 m) when continuous, equal on a grid."""
+import copy
 import json
+import pickle
 import re
 import shutil
 import subprocess
@@ -217,6 +219,8 @@ def test_bad_arguments_raise_value_errors():
         bases.equal_steps(-1.0, 3)
     with pytest.raises(ValueError, match=r"n = 0 in 1..64"):
         bases.polynomial(1.0, 0)
+    with pytest.raises(ValueError, match=r"n = 65 in 1..64"):
+        bases.polynomial(1.0, 65, 0.01)
     with pytest.raises(ValueError, match=r"T = 0.001 s is 0 cycles of 0.01 s"):
         bases.polynomial(0.001, 4, 0.01)
     with pytest.raises(ValueError, match=r"columns of shape \(N, M, K\)"):
@@ -231,6 +235,21 @@ def test_bad_arguments_raise_value_errors():
         conditions.complex_times_real(np.ones((2, 3), complex), np.ones(4))
     with pytest.raises(ValueError, match=r"row 99 beyond the 5 rows"):
         limit_rows.row_keys([limit_rows.LimitRows("peak+", np.zeros((5, 2)), np.zeros(5), np.zeros(5))], [99])
+
+
+def test_many_steps_give_the_oracles_basis():
+    """The robust time-optimal stage's one-cycle steps: N = M cycles, beyond the polynomial's 64."""
+    b, o = bases.equal_steps(2.48, 248, 0.01), oracle_bases.equal_steps(2.48, 248, 0.01)
+    assert np.array_equal(b.breaks, o.breaks) and np.array_equal(b.columns, o.columns)
+    rig = Rig(1.0, 0.9)
+    assert within(conditions.condition_matrix(b, rig), oracle_conditions.condition_matrix(o, rig), FUSED_TOL, 2.48)
+
+
+def test_a_basis_pickles_and_copies_with_its_core_view():
+    b = bases.polynomial(1.3, 5, 0.01)
+    for other in (pickle.loads(pickle.dumps(b)), copy.deepcopy(b)):
+        assert np.array_equal(other.columns, b.columns) and other.columns is not b.columns
+        assert np.array_equal(other.values([0.1, 0.7]), b.values([0.1, 0.7]))
 
 
 def test_the_core_has_the_constants_of_the_python_side():
