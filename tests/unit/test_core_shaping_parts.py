@@ -191,9 +191,7 @@ def stored_cases():
 def test_the_planner_gives_the_stop_times_of_the_python_parts():
     """plan_stop over 3 rigs x {steps, poly} x N in {3, 4, 5, 8, 12} x {no limit, v_max, rear limit, 5 ms
     grid}: the verdicts and stop times the planner gave with the pure-Python parts, each feasible plan verified
-    by the ODE (poly-12 to a residual of 1e-8 rad: its ill-conditioned basis leaves 1e-9 to 1e-8 with the
-    oracle's response as with the core's, tests/unit/test_core_response.py); and at every stored shaping
-    time the condition matrix of the oracle."""
+    by the ODE; and at every stored shaping time the condition matrix of the oracle."""
     cases, verified = stored_cases(), 0
     assert len(cases) == 120
     for case in cases:
@@ -205,7 +203,7 @@ def test_the_planner_gives_the_stop_times_of_the_python_parts():
         else:
             assert got.stop_time == case["stop_time"], what
         if got.feasible:
-            check_plan_by_ode(got, residual_tol=1e-8 if case["inputs"] == 12 and case["family"] == "poly" else 1e-9)
+            check_plan_by_ode(got)
             verified += 1
             b, o = basis_pair(case["family"], got.shaping_time, case["inputs"], case["cycle_time"])
             tol = SUM_TOL if not sparse(o) else FUSED_TOL
