@@ -7,6 +7,12 @@ cannot run on the frozen oracle modules at test time, so tests/unit/test_core_sh
 ported planner with these.
 
   .venv/bin/python tests/make_shaping_stop_times.py
+
+It records whatever `cranebrake` it imports: to regenerate the reference, run it on 84984ca's package, e.g.
+`git archive 84984ca cranebrake | tar -x -C /tmp/ref`, build its core there
+(`gcc -std=c99 -O2 -ffp-contract=off -fPIC -shared -o cranebrake/_cbcore$(python3-config --extension-suffix)
+cranebrake/core/*.c -lm`) and run this script from outside the checkout with
+`PYTHONPATH=/tmp/ref:<the venv's site-packages> .venv/bin/python -S`.
 """
 from __future__ import annotations
 
