@@ -8,14 +8,14 @@ import tempfile
 import zipfile
 from pathlib import Path
 
-from . import packaging
+from . import native, packaging
 from .cross_check import write_cross_check
 from .description import DEFAULT_EXPERIMENT, DESCRIPTIONS, TYPE_NAMES, VERSION_DIRS
 from .sources import FMU_SRC, BuildError, package_version
 from .ssp import pack_ssp
 
 #: FMU scripts, built in this order (missing ones are skipped).
-FMU_SCRIPTS = ["CranePlant.py", "CraneBrakePlanner.py"]
+FMU_SCRIPTS = ["CranePlant.py", "CraneBrakePlanner.py", "EStopSchedule.py"]
 
 #: requirements.txt placed in every FMU's resources/: what the host's Python needs (not bundled).
 FMU_REQUIREMENTS = ["numpy>=1.26", "scipy>=1.11"]
@@ -28,7 +28,10 @@ def extra_fmu_files(model: str) -> dict[str, bytes]:
 
 
 def build_fmu(script: Path, build_dir: Path, fmi_version: int = 2) -> Path:
-    """Build the FMI `fmi_version` (2 or 3) FMU of ``script`` into ``build_dir``; returns the .fmu path."""
+    """Build the FMI `fmi_version` (2 or 3) FMU of ``script`` into ``build_dir``; returns the .fmu path (a native C
+    FMU for the models of `native.NATIVE_MODELS`, else the Python-runtime FMU)."""
+    if native.is_native(script.stem):
+        return build_native_fmu(script, build_dir, fmi_version)
     model = script.stem
     build_dir.mkdir(parents=True, exist_ok=True)
     dest = build_dir / f"{model}.fmu"
@@ -51,6 +54,37 @@ def build_fmu(script: Path, build_dir: Path, fmi_version: int = 2) -> Path:
             for name, data in extra_fmu_files(model).items():
                 z.writestr(name, data)
     # documentation/index.html and documentation/licenses/, generated from the variable table
+    from ..fmu_docs import add_documentation
+    licences = {f"fmi{fmi_version}-headers": packaging.header_licence(fmi_version)}
+    add_documentation(dest, module.VARIABLES, experiment, package_version(), type_names=TYPE_NAMES[fmi_version],
+                      fmi_version=fmi_version, licences=licences)
+    return dest
+
+
+def build_native_fmu(script: Path, build_dir: Path, fmi_version: int = 2) -> Path:
+    """The native C FMU of ``script`` (:mod:`.native`): modelDescription.xml from its VARIABLES (read from a
+    staged copy at build time; no Python goes into the FMU), sources/, binaries/ (Linux; Windows with mingw-w64),
+    documentation/."""
+    model = script.stem
+    build_dir.mkdir(parents=True, exist_ok=True)
+    dest = build_dir / f"{model}.fmu"
+    describe = DESCRIPTIONS[fmi_version]
+    with tempfile.TemporaryDirectory(prefix=f"cranebrake_{model}_") as tmp:
+        bundle = packaging.stage_bundle(script, Path(tmp) / "table", fmi_version)
+        slave_class, module = packaging.load_model(bundle, model)
+        experiment = dict(DEFAULT_EXPERIMENT)
+        experiment.update(getattr(module, "DEFAULT_EXPERIMENT", {}) or {})
+        draft = describe(model, slave_class, experiment, guid="")
+        guid = packaging.content_guid(draft, *native.source_texts(model, fmi_version).values())
+        staged = Path(tmp) / "fmu"
+        staged.mkdir()
+        (staged / "modelDescription.xml").write_bytes(describe(model, slave_class, experiment, guid))
+        c_files = native.stage_sources(model, fmi_version, guid, module.VARIABLES, slave_class().start_values(),
+                                       staged / "sources")
+        native.compile_binaries(model, staged, c_files, fmi_version)
+        with zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as z:
+            for path in sorted(p for p in staged.rglob("*") if p.is_file()):
+                z.write(path, path.relative_to(staged).as_posix())
     from ..fmu_docs import add_documentation
     licences = {f"fmi{fmi_version}-headers": packaging.header_licence(fmi_version)}
     add_documentation(dest, module.VARIABLES, experiment, package_version(), type_names=TYPE_NAMES[fmi_version],
