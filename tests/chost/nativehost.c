@@ -6,7 +6,7 @@
  * Usage: nativehost FMI LIB TOKEN STEP NSTEPS INPUT_VR [VR=VALUE ...] -- REAL_VR ... [-- BOOL_VR ...]
  *   FMI       2 or 3;  LIB: binaries/<platform>/<model>.so|.dll;  TOKEN: guid / instantiationToken
  *   INPUT_VR  the Real input driven by the fixed sequence below (-1: none)
- *   VR=VALUE  Real parameters set in initialization mode
+ *   VR=VALUE  Real parameters set in initialization mode; bVR=0|1 Boolean parameters
  *   REAL_VR   Real outputs printed at every communication point; BOOL_VR: Boolean outputs
  * The input sequence needs no libm (so that it is the same bits on both platforms): A[j] held for HOLD steps,
  * j cycling through A. Prints CSV: k,t,<reals>,<bools>,<hex of each real's IEEE bits>.
@@ -80,13 +80,21 @@ int main(int argc, char **argv)
     double h = strtod(argv[4], NULL);
     long nsteps = atol(argv[5]);
     long input = atol(argv[6]);
-    unsigned pvr[MAXV], rvr[MAXV], bvr[MAXV];
+    unsigned pvr[MAXV], rvr[MAXV], bvr[MAXV], qvr[MAXV];
     double pval[MAXV], rval[MAXV];
-    size_t np = 0, nr = 0, nb = 0;
+    int qval[MAXV];
+    bool qval3[MAXV];
+    size_t np = 0, nr = 0, nb = 0, nq = 0;
     int i = 7;
     for (; i < argc && strcmp(argv[i], "--") != 0 && np < MAXV; i++) {
         char *eq = strchr(argv[i], '=');
         if (!eq) { fprintf(stderr, "bad parameter '%s'\n", argv[i]); return 1; }
+        if (argv[i][0] == 'b' && nq < MAXV) {
+            qvr[nq] = (unsigned)strtoul(argv[i] + 1, NULL, 10);
+            qval3[nq] = (qval[nq] = atoi(eq + 1) != 0) != 0;
+            nq++;
+            continue;
+        }
         pvr[np] = (unsigned)strtoul(argv[i], NULL, 10);
         pval[np++] = strtod(eq + 1, NULL);
     }
@@ -117,11 +125,13 @@ int main(int argc, char **argv)
         CHECK(((fmi2SetupExperimentTYPE *)need("fmi2SetupExperiment"))(c, fmi2False, 0.0, 0.0, fmi2False, 0.0));
         CHECK(((fmi2EnterInitializationModeTYPE *)need("fmi2EnterInitializationMode"))(c));
         if (np) CHECK(set2(c, pvr, np, pval));
+        if (nq) CHECK(((fmi2SetBooleanTYPE *)need("fmi2SetBoolean"))(c, qvr, nq, qval));
         CHECK(((fmi2ExitInitializationModeTYPE *)need("fmi2ExitInitializationMode"))(c));
     } else {
         CHECK(((fmi3EnterInitializationModeTYPE *)need("fmi3EnterInitializationMode"))(c, fmi3False, 0.0, 0.0,
                                                                                         fmi3False, 0.0));
         if (np) CHECK(set3(c, pvr, np, pval, np));
+        if (nq) CHECK(((fmi3SetBooleanTYPE *)need("fmi3SetBoolean"))(c, qvr, nq, qval3, nq));
         CHECK(((fmi3ExitInitializationModeTYPE *)need("fmi3ExitInitializationMode"))(c));
     }
     double t = 0.0;
