@@ -22,11 +22,19 @@ import pytest
 pytest.importorskip("fmpy")
 
 ROOT = Path(__file__).resolve().parents[2]
+#: the FMU on the Python runtime whose runtime-only rows (a glue or runtime that breaks, resources) are checked;
+#: CranePlant is a native C FMU: its rows are the `native` record of each worker
+PY = "CraneBrakePlanner"
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
 NAN, INF = float("nan"), float("inf")
 
 
 # ================================================================================ the worker (subprocess)
+#: FMPy's method names of the calls native_rows makes, per standard
+PY_NAMES = {"2.0": dict(get_py="getReal", set_py="setReal", get_int_py="getInteger"),
+            "3.0": dict(get_py="getFloat64", set_py="setFloat64", get_int_py="getInt32")}
+
+
 class Fmu2:
     """One instance through fmpy.fmi2.FMU2Slave; `call` returns the status (FMICallException caught),
     `raw` calls a function of the binary directly."""
@@ -100,6 +108,71 @@ def _raw(fmu, what, fname, *args):
     status = fmu.raw(fname, *args)
     return dict(what=what, status=status, messages=[m for _, _, m in fmu.since(n)],
                 levels=[s for s, _, _ in fmu.since(n)])
+
+
+# ---------------------------------------------------------------- the native CranePlant (fmu_src/native)
+def native_rows(f, names: dict, version: str) -> dict:
+    """The value, step-size, state and capability rows on the native plant instance `f` (initialized)."""
+    from ctypes import byref, c_bool, c_double, c_int, c_size_t, c_uint32, c_void_p
+
+    get, set_, get_int = names["get_py"], names["set_py"], names["get_int_py"]
+    out = {"unknown_vr": _check(f, f"{get} 999", get, [999]),
+           "wrong_type": _check(f, f"{set_} nonlinear", set_, [f.vr["nonlinear"]], [1.0]),
+           "wrong_type_get": _check(f, f"{get_int} x_trolley", get_int, [f.vr["x_trolley"]]),
+           "set_output": _check(f, f"{set_} x_trolley", set_, [f.vr["x_trolley"]], [0.5]),
+           "fixed_after_init": _check(f, f"{set_} L", set_, [f.vr["L"]], [0.7])}
+    out["L_after"] = f.call(get, [f.vr["L"]])[1]
+    out["input_nan"] = _check(f, f"{set_} a_trolley nan", set_, [f.vr["a_trolley"]], [NAN])
+    out["input_inf"] = _check(f, f"{set_} a_trolley inf", set_, [f.vr["a_trolley"]], [-INF])
+    out["a_after_nan"] = f.call(get, [f.vr["a_trolley"]])[1]
+    out["ok_step"] = _check(f, "doStep", "doStep", 0.0, 0.01)
+    out["enter_twice"] = _check(f, "enterInitializationMode again", "enterInitializationMode",
+                                **({"startTime": 0.0} if version == "3.0" else {}))
+    before = f.call(get, [f.vr["x_trolley"], f.vr["v_trolley"], f.vr["theta"]])[1]
+    out["step_zero"] = _check(f, "doStep h=0", "doStep", 0.01, 0.0)
+    if version == "2.0":
+        out["step_nan"] = _check(f, "doStep h=nan", "doStep", 0.01, NAN)
+        last = c_double()
+        f.raw("fmi2GetRealStatus", 2, byref(last))
+        out["last_time"] = last.value
+    else:
+        last, flags = c_double(), [c_bool(), c_bool(), c_bool()]
+        out["step_nan"] = _raw(f, "doStep h=nan", "fmi3DoStep", c_double(0.01), c_double(NAN), c_bool(True),
+                               *(byref(x) for x in flags), byref(last))
+        out["last_time"] = last.value
+    out["unchanged"] = f.call(get, [f.vr["x_trolley"], f.vr["v_trolley"], f.vr["theta"]])[1] == before
+    out["step_after_bad"] = _check(f, "doStep h=0.01", "doStep", 0.01, 0.01)
+    n = len(f.messages)
+    state = c_void_p()
+    if version == "2.0":
+        out["optional"] = dict(
+            get_state=f.raw("fmi2GetFMUstate", byref(state)), set_state=f.raw("fmi2SetFMUstate", state),
+            serialized_size=f.raw("fmi2SerializedFMUstateSize", state, byref(c_size_t())),
+            directional=f.raw("fmi2GetDirectionalDerivative", None, 0, None, 0, None, None),
+            input_derivatives=f.raw("fmi2SetRealInputDerivatives", None, 0, None, None),
+            cancel=f.raw("fmi2CancelStep"))
+    else:
+        vr = (c_uint32 * 1)(f.vr["x_trolley"])
+        value = (c_double * 1)()
+        out["optional"] = dict(
+            get_state=f.raw("fmi3GetFMUState", byref(state)), set_state=f.raw("fmi3SetFMUState", state),
+            serialized_size=f.raw("fmi3SerializedFMUStateSize", state, byref(c_size_t())),
+            directional=f.raw("fmi3GetDirectionalDerivative", vr, c_size_t(1), vr, c_size_t(1), value, c_size_t(1),
+                              value, c_size_t(1)),
+            adjoint=f.raw("fmi3GetAdjointDerivative", vr, c_size_t(1), vr, c_size_t(1), value, c_size_t(1), value,
+                          c_size_t(1)),
+            output_derivatives=f.raw("fmi3GetOutputDerivatives", vr, c_size_t(1), (c_int * 1)(1), value,
+                                     c_size_t(1)),
+            event_mode=f.raw("fmi3EnterEventMode"), step_mode=f.raw("fmi3EnterStepMode"),
+            configuration=f.raw("fmi3EnterConfigurationMode"),
+            clock=f.raw("fmi3GetIntervalDecimal", vr, c_size_t(1), value, (c_int * 1)()),
+            model_exchange=f.raw("fmi3SetTime", c_double(0.0)))
+        out["set_time"] = _check(f, "setFloat64 time", "setFloat64", [f.vr["time"]], [1.0])
+        out["n_values"] = _check(f, "getFloat64 nValues 2 for 1", "getFloat64", [f.vr["x_trolley"]], nValues=2)
+    out["optional_messages"] = [m for _, _, m in f.since(n)]
+    out["terminate"] = f.call("terminate")[0]
+    out["step_after_terminate"] = _check(f, "doStep after terminate", "doStep", 0.02, 0.01)
+    return out
 
 
 def worker2(fmu_dir: str, tmp: str, out_path: str) -> None:
@@ -187,40 +260,40 @@ def worker2(fmu_dir: str, tmp: str, out_path: str) -> None:
     out["reset_free"] = q.call("freeInstance")[0]
 
     # -- a parameter set the model rejects at fmi2ExitInitializationMode: the error state -----------------
-    e = new("CranePlant", "exit_error")
+    e = new(PY, "exit_error")
     e.call("setupExperiment", None, 0.0)
     e.call("enterInitializationMode")
-    glue = [m for k, m in sys.modules.items() if k.startswith("_cranebrake_fmu_CranePlant_") and k.endswith(".CranePlant")]
+    glue = [m for k, m in sys.modules.items() if k.startswith(f"_cranebrake_fmu_{PY}_") and k.endswith(f".{PY}")]
     assert len(glue) == 1, glue
 
     def reject(self):
         raise ValueError("invalid parameter: L = 0.5 and g = 9.81 rejected by the test")
-    glue[0].CranePlant.exit_initialization_mode = reject
+    setattr(getattr(glue[0], PY), "exit_initialization_mode", reject)
     out["exit_error"] = _check(e, "exitInitializationMode", "exitInitializationMode")
     out["exit_error_step"] = _check(e, "doStep in the error state", "doStep", 0.0, 0.01)
-    out["exit_error_get"] = _check(e, "getReal in the error state", "getReal", [e.vr["x_trolley"]])
+    out["exit_error_get"] = _check(e, "getReal in the error state", "getReal", [e.vr["a_cmd"]])
     out["exit_error_reset"] = e.call("reset")[0]
     e.call("freeInstance")
 
     # -- fatal: an exception the glue did not expect, and a broken runtime object -------------------------
     for key, target in (("fatal_glue", "glue"), ("fatal_runtime", "runtime")):
-        f = new("CranePlant", key)
+        f = new(PY, key)
         init(f)
-        modules = [m for k, m in sys.modules.items() if k.startswith("_cranebrake_fmu_CranePlant_")
-                   and k.endswith(".CranePlant" if target == "glue" else ".fmi2_runtime")]
+        modules = [m for k, m in sys.modules.items() if k.startswith(f"_cranebrake_fmu_{PY}_")
+                   and k.endswith(f".{PY}" if target == "glue" else ".fmi2_runtime")]
         assert len(modules) == 1, list(modules)        # only this instance is alive
         if target == "glue":
-            modules[0].CranePlant.do_step = lambda self, t, h: 1 / 0
+            setattr(getattr(modules[0], PY), "do_step", lambda self, t, h: 1 / 0)
         else:   # the C side holds the bound method: change the function's code in place
             modules[0].Runtime.do_step.__code__ = (lambda self, t, h: "not a status").__code__
         out[key] = _check(f, "doStep", "doStep", 0.0, 0.01)
-        out[key + "_next"] = _check(f, "getReal", "getReal", [f.vr["x_trolley"]])
+        out[key + "_next"] = _check(f, "getReal", "getReal", [f.vr["a_cmd"]])
         f.raw("fmi2FreeInstance")
 
     # -- instantiate: GUID mismatch, bad resource locations, loggingOn false -----------------------------
     from fmpy.fmi2 import FMU2Slave
-    unzipdir, md = fmus["CranePlant"]
-    lib = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier="CranePlant", instanceName="raw")
+    unzipdir, md = fmus[PY]
+    lib = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=PY, instanceName="raw")
     messages: list = []
     cb = sinks.callbacks(messages)
     inst = lib.dll.fmi2Instantiate
@@ -243,11 +316,23 @@ def worker2(fmu_dir: str, tmp: str, out_path: str) -> None:
 
     # -- a folder name that needs percent-encoding ---------------------------------------------------------
     odd = Path(tmp) / "dir with space, 100% and ü"
-    odd_dir = extract(f"{fmu_dir}/CranePlant.fmu", unzipdir=str(odd))
-    g = Fmu2(sinks, odd_dir, fmus["CranePlant"][1], "odd")
+    odd_dir = extract(f"{fmu_dir}/{PY}.fmu", unzipdir=str(odd))
+    g = Fmu2(sinks, odd_dir, fmus[PY][1], "odd")
     out["odd_folder"] = init(g)
     g.call("terminate")
     g.call("freeInstance")
+
+    # -- the native plant: the rows above on a C FMU; instantiate with a wrong GUID ------------------------
+    nat = new("CranePlant", "native")
+    out["native_success"] = init(nat)
+    out["native"] = native_rows(nat, PY_NAMES["2.0"], "2.0")
+    nat.call("freeInstance")
+    unzipdir, md = fmus["CranePlant"]
+    lib = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier="CranePlant", instanceName="raw")
+    n = len(messages)
+    c = lib.dll.fmi2Instantiate(b"raw_guid", 1, b"{00000000-0000-0000-0000-000000000000}", None, byref(cb), 0, 0)
+    out["native_guid"] = dict(null=not c, messages=[m for _, _, m in messages[n:]],
+                              levels=[s for s, _, _ in messages[n:]])
     Path(out_path).write_text(json.dumps(out))
 
 
@@ -351,37 +436,37 @@ def worker3(fmu_dir: str, tmp: str, out_path: str) -> None:
     out["reset_free"] = OK
 
     # -- a parameter set the model rejects at fmi3ExitInitializationMode: the error state -----------------
-    e = new("CranePlant", "exit_error")
+    e = new(PY, "exit_error")
     e.call("enterInitializationMode", startTime=0.0)
-    glue = [m for k, m in sys.modules.items() if k.startswith("_cranebrake_fmu_CranePlant_") and k.endswith(".CranePlant")]
+    glue = [m for k, m in sys.modules.items() if k.startswith(f"_cranebrake_fmu_{PY}_") and k.endswith(f".{PY}")]
     assert len(glue) == 1, glue
 
     def reject(self):
         raise ValueError("invalid parameter: L = 0.5 and g = 9.81 rejected by the test")
-    glue[0].CranePlant.exit_initialization_mode = reject
+    setattr(getattr(glue[0], PY), "exit_initialization_mode", reject)
     out["exit_error"] = _check(e, "exitInitializationMode", "exitInitializationMode")
     out["exit_error_step"] = _check(e, "doStep in the error state", "doStep", 0.0, 0.01)
-    out["exit_error_get"] = _check(e, "getFloat64 in the error state", "getFloat64", [e.vr["x_trolley"]])
+    out["exit_error_get"] = _check(e, "getFloat64 in the error state", "getFloat64", [e.vr["a_cmd"]])
     out["exit_error_reset"] = e.call("reset")[0]
     e.fmu.fmi3FreeInstance(e.fmu.component)
 
     # -- fatal: an exception the glue did not expect, and a broken runtime object -------------------------
     for key, target in (("fatal_glue", "glue"), ("fatal_runtime", "runtime")):
-        f = new("CranePlant", key)
+        f = new(PY, key)
         init(f)
-        modules = [m for k, m in sys.modules.items() if k.startswith("_cranebrake_fmu_CranePlant_")
-                   and k.endswith(".CranePlant" if target == "glue" else ".fmi2_runtime")]
+        modules = [m for k, m in sys.modules.items() if k.startswith(f"_cranebrake_fmu_{PY}_")
+                   and k.endswith(f".{PY}" if target == "glue" else ".fmi2_runtime")]
         assert len(modules) == 1, list(modules)        # only this instance is alive
         if target == "glue":
-            modules[0].CranePlant.do_step = lambda self, t, h: 1 / 0
+            setattr(getattr(modules[0], PY), "do_step", lambda self, t, h: 1 / 0)
         else:   # fmi3_runtime.Runtime.do_step calls the shared Runtime's: change that function's code in place
             modules[0].Runtime.do_step.__code__ = (lambda self, t, h: "not a status").__code__
         out[key] = _check(f, "doStep", "doStep", 0.0, 0.01)
-        out[key + "_next"] = _check(f, "getFloat64", "getFloat64", [f.vr["x_trolley"]])
+        out[key + "_next"] = _check(f, "getFloat64", "getFloat64", [f.vr["a_cmd"]])
         f.fmu.fmi3FreeInstance(f.fmu.component)
 
     # -- instantiate: token mismatch, bad resource paths, event mode, model exchange; loggingOn false --------
-    unzipdir, md = fmus["CranePlant"]
+    unzipdir, md = fmus[PY]
     lib = Fmu3(unzipdir, md, "lib")          # a loaded library (and one live instance) to call into
     messages: list = []
     log = fmi3LogMessageCallback(
@@ -407,6 +492,21 @@ def worker3(fmu_dir: str, tmp: str, out_path: str) -> None:
     results["model_exchange"] = dict(null=not c, messages=[m for _, _, m in messages[n:]],
                                      levels=[s for s, _, _ in messages[n:]])
     out["instantiate"] = results
+    lib.fmu.freeInstance()
+
+    # -- the native plant: the rows above on a C FMU; instantiate with a wrong token -----------------------
+    nat = new("CranePlant", "native")
+    out["native_success"] = init(nat)
+    out["native"] = native_rows(nat, PY_NAMES["3.0"], "3.0")
+    nat.fmu.fmi3FreeInstance(nat.fmu.component)
+    unzipdir, md = fmus["CranePlant"]
+    lib = Fmu3(unzipdir, md, "lib")
+    n = len(messages)
+    c = lib.fmu.dll.fmi3InstantiateCoSimulation(b"raw_token", b"{00000000-0000-0000-0000-000000000000}", None,
+                                                False, False, False, False, None, c_size_t(0), None, log,
+                                                fmi3IntermediateUpdateCallback())
+    out["native_guid"] = dict(null=not c, messages=[m for _, _, m in messages[n:]],
+                              levels=[s for s, _, _ in messages[n:]])
     lib.fmu.freeInstance()
     Path(out_path).write_text(json.dumps(out))
 
@@ -577,8 +677,8 @@ def test_broken_runtime_is_fatal(status):
 def _instantiate_line(version: str, key: str) -> str:
     """The start of the stderr line of a failed instantiate call."""
     if version == "2.0":
-        return f"CranePlant: fmi2Instantiate(raw_{key}) failed:"
-    return f"CranePlant: fmi3Instantiate{'ModelExchange' if key == 'model_exchange' else 'CoSimulation'}(raw_"
+        return f"{PY}: fmi2Instantiate(raw_{key}) failed:"
+    return f"{PY}: fmi3Instantiate{'ModelExchange' if key == 'model_exchange' else 'CoSimulation'}(raw_"
 
 
 def test_instantiate_failures_are_reported_with_logging_off(status):
@@ -603,6 +703,41 @@ def test_terminate_free_reset(status):
     assert status["reset"] == OK and status["reset_free"] == OK
     time = [] if status["fmi"] == "2.0" else [0.0]               # FMI 3.0's independent variable
     assert status["after_reset"] == [0.27, 0.0, 0.27, *time]   # start values again (v0 had been set to 0.4)
+
+
+# ------------------------------------------------------------------------------------ the native plant
+def test_native_plant_status_rows(status):
+    """The rows of the table on the native (C) CranePlant: the same statuses and the same words as the Python
+    runtime's (fmu_src/native/fmu_native.c writes its messages)."""
+    n, r = NAMES[status["fmi"]], status["native"]
+    assert status["native_success"] == OK and r["ok_step"]["status"] == OK and r["step_after_bad"]["status"] == OK
+    _error(r["unknown_vr"], n["get"], "999", "unknown value reference")
+    _error(r["wrong_type"], n["set"], "value reference 7", "nonlinear", "Boolean", n["real"])
+    _error(r["wrong_type_get"], n["get_int"], "x_trolley", n["real"])
+    _error(r["set_output"], n["set"], "x_trolley is an output and cannot be set")
+    _error(r["fixed_after_init"], n["set"], "L is a fixed parameter", "after initialization")
+    assert r["L_after"] == [0.5]
+    _error(r["input_nan"], n["set"], "input a_trolley = nan is not finite: value not taken")
+    _error(r["input_inf"], n["set"], "input a_trolley = -inf is not finite")
+    assert r["a_after_nan"] == [0.0]
+    _error(r["enter_twice"], n["enter_init"], n["stepping"])
+    _error(r["step_zero"], n["step"], "step size", "got 0.0", "step not taken")
+    _error(r["step_nan"], n["step"], "step size", "nan")
+    assert r["last_time"] == 0.01 and r["unchanged"]
+    assert set(r["optional"].values()) == {ERROR}, r["optional"]
+    text = " | ".join(r["optional_messages"])
+    for name in OPTIONAL[status["fmi"]]:
+        assert f"{name}: not supported" in text, name
+    if status["fmi"] == "3.0":
+        _error(r["set_time"], "fmi3SetFloat64", "time is the independent variable")
+        _error(r["n_values"], "fmi3GetFloat64", "nValues = 2", "1 value references")
+    assert r["terminate"] == OK
+    _error(r["step_after_terminate"], n["step"], "terminated")
+    guid = status["native_guid"]
+    assert guid["null"] and guid["levels"] == [ERROR], guid
+    assert "does not match" in guid["messages"][0], guid
+    assert any(line.startswith("CranePlant: fmi") and "does not match" in line
+               for line in status["stderr"].splitlines())
 
 
 # ------------------------------------------------------------------------------- the table in the docs
