@@ -146,6 +146,26 @@ DISTRIBUTION_GLIBC = (("RHEL 8", "2.28"), ("Ubuntu 20.04", "2.31"), ("RHEL 9", "
                       ("Ubuntu 22.04", "2.35"), ("Debian 12", "2.36"))
 
 
+def _native_platform_section(model: str, fmi_version: int, glibc: str | None) -> str:
+    """Where a native (C) FMU runs: its binaries and how to compile its sources/ elsewhere."""
+    linux, windows = ("linux64", "win64") if fmi_version == 2 else ("x86_64-linux", "x86_64-windows")
+    m = html.escape(model)
+    build = " and <code>sources/buildDescription.xml</code>" if fmi_version == 3 else ""
+    return f"""
+<h2>Where it runs</h2>
+<p>A native C FMU: nothing to install, no Python, no threads, no allocation after instantiation; the resource
+location is not read.</p>
+<ul>
+<li>Linux x86-64: <code>binaries/{linux}/{m}.so</code>, needing only libc and libm
+(glibc {html.escape(glibc or "2.2.5")} or later: RHEL 8, Ubuntu 20.04, Debian 11 and newer).</li>
+<li>Windows x86-64: <code>binaries/{windows}/{m}.dll</code> (mingw-w64; imports only KERNEL32.dll and
+msvcrt.dll), when the FMU was built with the cross compiler.</li>
+<li>Anything else (macOS, ARM, a real-time target): compile <code>sources/</code>{build} alone, e.g.
+<code>cc -shared -fPIC -O2 -ffp-contract=off -o {m}.so sources/*.c -lm</code>, and put the library under
+<code>binaries/&lt;platform&gt;/</code>.</li>
+</ul>"""
+
+
 def _platform_section(model: str, fmi_version: int, glibc: str | None) -> str:
     """Where the FMU runs and the Python it needs: enough to load it in any host."""
     platform = "linux64" if fmi_version == 2 else "x86_64-linux"
@@ -261,16 +281,18 @@ def _table(header, rows, raw_columns=()) -> str:
 
 
 def index_html(model: str, description: str, table: Mapping[str, Mapping], experiment: Mapping, version: str,
-               type_names: Mapping[str, str] | None = None, fmi_version: int = 2, glibc: str | None = None) -> str:
+               type_names: Mapping[str, str] | None = None, fmi_version: int = 2, glibc: str | None = None,
+               native: bool = False) -> str:
     """documentation/index.html of one FMU (of FMI version `fmi_version`: 2 or 3; `glibc`: the newest glibc
-    version its binary needs)."""
+    version its binary needs; `native`: a C FMU, no Python)."""
     rows = variable_rows(table, type_names)
     fmi = f"fmi{fmi_version}"
     step = experiment.get("stepSize")
     inputs = [n for n, s in table.items() if s["causality"] == "input"]
     outputs = [n for n, s in table.items() if s["causality"] == "output"]
     parameters = [n for n, s in table.items() if s["causality"] == "parameter"]
-    requirements = f"CPython {minimum_python()} or later with " + " and ".join(python_requirements())
+    requirements = ("nothing (a native C FMU)" if native else
+                    f"CPython {minimum_python()} or later with " + " and ".join(python_requirements()))
     parts = [
         "<!DOCTYPE html>", '<html lang="en">', "<head>", '<meta charset="utf-8">',
         f"<title>{html.escape(model)} {html.escape(version)}</title>", f"<style>{_STYLE}</style>", "</head>", "<body>",
@@ -300,10 +322,10 @@ def index_html(model: str, description: str, table: Mapping[str, Mapping], exper
         "<h2>Status codes</h2>",
         _table(fmi_status.HEADER, fmi_status.status_codes(fmi_version)),
         "<ul>" + "".join(f"<li>{_inline(n)}</li>" for n in fmi_status.status_notes(fmi_version)) + "</ul>",
-        _platform_section(model, fmi_version, glibc),
+        (_native_platform_section if native else _platform_section)(model, fmi_version, glibc),
         "<h2>How to import</h2>",
         "<ul>",
-        "<li>First the Python the FMU runs in (above): " + html.escape(requirements) + ".</li>",
+        "<li>What the host needs (above): " + html.escape(requirements) + ".</li>",
         f"<li>Load it as an FMI {fmi_version}.0 co-simulation FMU with a fixed communication step, set the parameters "
         f"before {fmi}ExitInitializationMode, then at every communication point set the inputs, read the outputs and "
         f"call {fmi}DoStep.</li>",
@@ -349,12 +371,12 @@ def license_file_name(component: str) -> str:
 def documentation_files(model: str, description: str, table: Mapping[str, Mapping], experiment: Mapping, *,
                         version: str, bundled: Mapping[str, str] | None = None,
                         type_names: Mapping[str, str] | None = None, fmi_version: int = 2,
-                        glibc: str | None = None) -> dict[str, bytes]:
+                        glibc: str | None = None, native: bool = False) -> dict[str, bytes]:
     """{path inside the FMU: bytes}: documentation/index.html, documentation/licenses/LICENSE.txt (ours),
     NOTICE.txt and one <component>-LICENSE.txt per third-party component in `bundled` ({name: licence text})."""
     bundled = dict(bundled or {})
     files = {INDEX: index_html(model, description, table, experiment, version, type_names, fmi_version,
-                               glibc).encode(),
+                               glibc, native).encode(),
              LICENSES + "LICENSE.txt": license_bytes(),
              LICENSES + "NOTICE.txt": notice_text(model, version, bundled).encode()}
     for name, text in bundled.items():
@@ -380,7 +402,8 @@ def add_documentation(fmu, table: Mapping[str, Mapping], experiment: Mapping, ve
                 default=None)
     files = documentation_files(model, root.get("description") or model, table, experiment, version=version,
                                 bundled=dict(licences or {}), type_names=type_names,
-                                fmi_version=fmi_version, glibc=glibc)
+                                fmi_version=fmi_version, glibc=glibc,
+                                native="sources/fmu_native.c" in names)
     stale = [n for n in files if n in names]
     if stale:
         raise RuntimeError(f"{fmu} already has {', '.join(stale)}")

@@ -32,10 +32,12 @@ HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
 PLATFORMS = {2: ("linux64", "win64"), 3: ("x86_64-linux", "x86_64-windows")}
 MINGW = "x86_64-w64-mingw32-gcc"
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
-#: Linux: glibc >= 2.29 gives exp/log/pow new symbol versions; the binary asks for the old (RHEL 8: 2.28) ones
-GLIBC_COMPAT = ('#if defined(__GLIBC__) && defined(__x86_64__)\n'
-                '__asm__(".symver exp,exp@GLIBC_2.2.5");\n__asm__(".symver log,log@GLIBC_2.2.5");\n'
-                '__asm__(".symver pow,pow@GLIBC_2.2.5");\n#endif\n')
+#: Linux: glibc 2.29 gave exp, exp2, log, log2 and pow new symbol versions, 2.35 hypot; the binary asks for the old
+#: ones (GLIBC_2.2.5: the same functions' results), so that glibc 2.28 (RHEL 8) loads it. <features.h> defines
+#: __GLIBC__ (forced in with -include before any other header).
+COMPAT_FUNCTIONS = ("exp", "exp2", "log", "log2", "pow", "hypot")
+GLIBC_COMPAT = ("#include <features.h>\n#if defined(__GLIBC__) && defined(__x86_64__)\n"
+                + "".join(f'__asm__(".symver {f},{f}@GLIBC_2.2.5");\n' for f in COMPAT_FUNCTIONS) + "#endif\n")
 _INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"', re.M)
 _KINDS = {"Float64": "KIND_FLOAT64", "Int32": "KIND_INT32", "Boolean": "KIND_BOOLEAN"}
 _CAUSALITIES = {"parameter": "CAUSALITY_PARAMETER", "input": "CAUSALITY_INPUT", "output": "CAUSALITY_OUTPUT",

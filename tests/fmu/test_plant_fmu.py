@@ -180,21 +180,11 @@ def test_model_description_metadata(plant_fmu, model_description):
     assert float(by_name["v_payload"].start) == 0.27
     with zipfile.ZipFile(plant_fmu) as z:
         names = set(z.namelist())
-        reqs = z.read("resources/requirements.txt").decode()
         root = ET.fromstring(z.read("modelDescription.xml"))
-    assert "resources/cranebrake_fmu/cranebrake/plant.py" in names
-    assert "resources/cranebrake_fmu/CranePlant.py" in names
-    # only the modules it runs: no CLI, no plots (matplotlib), no planner glue or controller
-    for absent in ("cli.py", "plots.py", "controller.py", "verify.py"):
-        assert f"resources/cranebrake_fmu/cranebrake/{absent}" not in names, absent
-    assert "resources/cranebrake_fmu/CraneBrakePlanner.py" not in names
+    # the native C FMU: sources and binaries, no Python of any kind (tests/fmu/test_native_fmu.py checks the rest)
+    assert "sources/cb_plant.c" in names and "sources/model.c" in names
+    assert not [n for n in names if n.startswith("resources/") or n.endswith((".py", ".pyc"))]
     assert root.get("version") and root.get("license") == "MIT" and root.get("copyright")
-    # compiled modules: exactly one checked-hash pyc of the build's Python per bundled module
-    cache_tag = sys.implementation.cache_tag
-    sources = {n for n in names if n.endswith(".py")}
-    pycs = {n for n in names if "__pycache__" in n}
-    assert pycs == {f"{Path(n).parent.as_posix()}/__pycache__/{Path(n).stem}.{cache_tag}.pyc" for n in sources}
-    assert "numpy" in reqs and "scipy" in reqs
     ubm = {u.get("name"): u.find("BaseUnit").attrib for u in root.find("UnitDefinitions")}
     assert ubm["m/s2"] == {"m": "1", "s": "-2"}
     assert ubm["1/s"] == {"s": "-1"}
@@ -326,29 +316,21 @@ def test_non_finite_input_is_refused_and_keeps_outputs(plant_unzipped, model_des
     inst.close()
 
 
-def test_fmu_runs_with_bundled_cranebrake(plant_fmu, tmp_path):
-    """In a fresh process the FMU runs the cranebrake copy from its resources/ (under its private
-    package name: nothing named `cranebrake` is imported, and nothing is left once it is freed)."""
+def test_fmu_runs_without_python_code(plant_fmu, tmp_path):
+    """In a fresh process the native FMU runs and imports no Python module of ours (nothing named cranebrake, no
+    bundled package)."""
     script = textwrap.dedent(f"""
         import sys
         from fmpy import extract, simulate_fmu
         d = extract({str(plant_fmu)!r}, unzipdir={str(tmp_path / 'u')!r})
-        seen = []
-        def step_finished(time, recorder):
-            seen.extend(m.__file__ for k, m in sys.modules.items() if k.endswith(".cranebrake.plant"))
-            return True
-        res = simulate_fmu(d, stop_time=0.1, output_interval=0.01, step_finished=step_finished)
-        assert not any(k == "cranebrake" or k.startswith("cranebrake.") for k in sys.modules)
-        assert not any(k.startswith("_cranebrake_fmu_") for k in sys.modules)
-        print(seen[0])
+        res = simulate_fmu(d, stop_time=0.1, output_interval=0.01)
+        assert not any(k == "cranebrake" or k.startswith(("cranebrake.", "_cranebrake_fmu_")) for k in sys.modules)
         print(res['v_trolley'][-1])
     """)
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                           cwd=tmp_path, timeout=120)
     assert proc.returncode == 0, proc.stderr
-    path, v = proc.stdout.split()[-2:]
-    assert Path(path).resolve().is_relative_to((tmp_path / "u" / "resources").resolve())
-    assert float(v) == pytest.approx(0.27)
+    assert float(proc.stdout.split()[-1]) == pytest.approx(0.27)
 
 
 def test_plant_model_validation():
