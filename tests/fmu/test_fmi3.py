@@ -193,7 +193,8 @@ def test_documentation_and_licences(fmu_build, model):
     code = lambda text: re.sub(r"`([^`]+)`", r"<code>\1</code>", html.escape(text))  # noqa: E731 (Markdown's `x`)
     for case, returns, logged in status.status_codes(3):
         assert f"<td>{code(case)}</td><td>{code(returns)}</td>" in index, case
-    assert "resources/requirements.txt" in names
+    # the Python-runtime FMU says what the host's Python needs; the native C plant needs nothing
+    assert ("resources/requirements.txt" in names) == ("sources/fmu_native.c" not in names)
 
 
 # ------------------------------------------------------------------------------- a plain-C FMI 3.0 host

@@ -22,6 +22,7 @@ from helpers import fmu_pins, fmu_script, pip_line
 
 ROOT = Path(__file__).resolve().parents[2]
 MODELS = ("CranePlant", "CraneBrakePlanner")
+NATIVE = ("CranePlant",)    # native C FMUs (cranebrake_fmi/fmu_build/native.py)
 
 
 class Tables(HTMLParser):
@@ -182,6 +183,11 @@ def test_page_is_enough_to_host_the_fmu(fmu_build, model, folder, platform, tmp_
     measured = _objdump_glibc(binary)
     if measured is not None:
         assert glibc == measured
+    if model in NATIVE:      # a C FMU: no Python; its binaries and how to compile sources/
+        assert f"binaries/{platform}/{model}.so, needing only libc and libm (glibc {glibc} or later" in text
+        assert "nothing to install, no Python" in text and "compile sources/" in text
+        assert "CRANEBRAKE_FMU_PYTHON" not in text and "cranebrake-planner" not in text
+        return
     assert f"Linux x86-64 only (binaries/{platform}/{model}.so), with glibc {glibc} or later" in text
     newer = lambda v: tuple(map(int, v.split("."))) >= tuple(map(int, glibc.split(".")))  # noqa: E731
     ok = ", ".join(d for d, v in fmu_docs.DISTRIBUTION_GLIBC if newer(v))
@@ -205,7 +211,7 @@ def test_importing_md_says_what_the_fmus_need(fmu_build, tmp_path):
     and sends the reader to the FMU's own page."""
     needed = set()
     for folder, platform in (("", "linux64"), ("fmi3", "x86_64-linux")):
-        for model in MODELS:
+        for model in (m for m in MODELS if m not in NATIVE):     # the FMUs that embed Python
             with zipfile.ZipFile(fmu_build / folder / f"{model}.fmu") as z:
                 needed.add(fmu_docs.required_glibc(z.read(f"binaries/{platform}/{model}.so")))
     text = " ".join((ROOT / "docs" / "importing.md").read_text().split())
