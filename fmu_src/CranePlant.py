@@ -1,10 +1,11 @@
-"""CranePlant: overhead-crane trolley + pendulum payload as an FMI 2.0 CS FMU.
+"""CranePlant: overhead-crane trolley + pendulum payload, FMI 2.0 and 3.0 CS FMU.
 
-Thin glue over :class:`cranebrake.plant.CranePlantModel` (built by ``build_fmu.py``; the
-``cranebrake`` package is bundled in the FMU's resources, the host only needs numpy and scipy).
-
-``VARIABLES`` below is the single source of truth for the FMU interface: ``fmi_table.TableSlave``
-dispatches the importer's calls through it, and ``build_fmu.py`` writes modelDescription.xml from it.
+``VARIABLES`` below is the single source of truth for the FMU interface: ``build_fmu.py`` writes
+modelDescription.xml and the native FMU's C variable table (``sources/config.h``, ``sources/variables.c``) from it.
+The shipped FMU is native C (fmu_src/models/CranePlant/model.c over the C core's cb_plant.c; no Python inside);
+the class below is the same plant on the Python runtime (``fmi_table.TableSlave`` over
+:class:`cranebrake.plant.CranePlantModel`): the build reads the output start values from it, and the tests build it
+to check the native FMU against it (tests/fmu/test_native_fmu.py, tests/cosim/test_native_plant_loop.py).
 
 Error handling (the status contract of docs/importing.md): a NaN/inf or out-of-[min, max] value is
 refused when it is set (fmi2Error, value not taken, the log names the variable and the value); the

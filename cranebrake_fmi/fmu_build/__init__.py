@@ -19,6 +19,10 @@ Then ``ssp/SystemStructure.ssd`` + the FMUs it references are packed into ``<bui
 (skipped, with a message, while an FMU is missing); the SSD is validated against the SSP 1.0 schema shipped
 with FMPy and its connectors are cross-checked against the FMUs' model descriptions (:mod:`.ssp`).
 
+The models of ``native.NATIVE_MODELS`` (CranePlant, EStopSchedule) are native C FMUs instead (:mod:`.native`): the
+script's VARIABLES give modelDescription.xml and a generated C variable table; no bundle, no Python in the FMU;
+``sources/`` plus binaries for x86_64 Linux and (with mingw-w64) Windows.
+
 Every FMU is built twice from the same table and bundle: FMI 2.0 into ``<build>/`` and FMI 3.0 into
 ``<build>/fmi3/`` (``fmu_src/runtime/fmi3_python.c``).
 
