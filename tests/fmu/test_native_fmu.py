@@ -205,8 +205,9 @@ def test_fmusim_runs_the_native_plant(fmu_build, version, tmp_path):
 
 
 @pytest.mark.parametrize("version", [2, 3])
-def test_native_plant_is_valgrind_clean(fmu_build, version, linux_host, tmp_path):
-    """The host runs the nonlinear plant (DOP853) through instantiate .. free under memcheck: no error, no leak."""
+def test_native_plant_is_valgrind_clean_and_steps_allocate_nothing(fmu_build, version, linux_host, tmp_path):
+    """The host runs the nonlinear plant (DOP853) through instantiate .. free under memcheck: no error, no leak;
+    and 2000 steps make as many heap allocations as 200 (none in doStep)."""
     valgrind = shutil.which("valgrind")
     if valgrind is None:
         pytest.skip("valgrind is not installed")
@@ -214,9 +215,13 @@ def test_native_plant_is_valgrind_clean(fmu_build, version, linux_host, tmp_path
     with zipfile.ZipFile(fmu) as z:
         z.extractall(tmp_path)
     so = tmp_path / "binaries" / LAYOUT[version][1] / "CranePlant.so"
-    args = ["0.001", "200", *NONLINEAR_ARGS[2:]]
-    proc = subprocess.run([valgrind, "--error-exitcode=9", "--leak-check=full", "--errors-for-leak-kinds=definite",
-                           str(linux_host), str(version), str(so), token(fmu), *args], capture_output=True, text=True,
-                          timeout=600)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "ERROR SUMMARY: 0 errors" in proc.stderr
+    allocations = []
+    for steps in ("200", "2000"):
+        args = ["0.001", steps, *NONLINEAR_ARGS[2:]]
+        proc = subprocess.run([valgrind, "--error-exitcode=9", "--leak-check=full", "--errors-for-leak-kinds=definite",
+                               str(linux_host), str(version), str(so), token(fmu), *args], capture_output=True,
+                              text=True, timeout=600)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        assert "ERROR SUMMARY: 0 errors" in proc.stderr
+        allocations.append(int(re.search(r"total heap usage: ([\d,]+) allocs", proc.stderr).group(1).replace(",", "")))
+    assert allocations[0] == allocations[1], allocations
