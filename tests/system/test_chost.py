@@ -203,9 +203,13 @@ def _instantiate_failure(chost_setup, env):
     _, exe, dirs = chost_setup
     proc = _run_chost(exe, dirs, env, "--logging", "0", *SHORT)
     assert proc.returncode == 1, proc.stderr
-    # the FMU's own line on stderr, and the same reason through the logger callback (chost prints it)
-    fmu_line = next(line for line in proc.stderr.splitlines() if line.startswith("CranePlant: fmi2Instantiate(plant) failed: "))
-    logged = next(line for line in proc.stderr.splitlines() if line.startswith("[plant] status=3 category=logStatusError: fmi2Instantiate failed: "))
+    # the FMU's own line on stderr, and the same reason through the logger callback (chost prints it); the
+    # planner embeds Python (the plant is native C and instantiates whatever the Python)
+    fmu_line = next(line for line in proc.stderr.splitlines()
+                    if line.startswith("CraneBrakePlanner: fmi2Instantiate(planner) failed: "))
+    logged = next(line for line in proc.stderr.splitlines()
+                  if line.startswith("[planner] status=3 category=logStatusError: fmi2Instantiate failed: "))
+    assert not any(line.startswith("CranePlant: fmi2Instantiate") for line in proc.stderr.splitlines())
     reason = fmu_line.split(" failed: ", 1)[1]
     assert logged.endswith(reason)
     return reason

@@ -4,11 +4,12 @@
   pytest's temporary folder by tests/conftest.py's isolation_python): in ONE process `fmpy.simulate_fmu`
   straight from the .fmu files — plant, planner, plant, planner, three rounds (simulate_fmu extracts to a
   temporary folder and deletes it after each run) — every run equals its cross-check reference bit for bit.
-* Two CranePlant FMUs built from different copies of the tree (the second one's glue adds 1 m to
+* Two CranePlant FMUs (native C) built from different copies of the tree (the second one's model.c adds 1 m to
   x_trolley), alternately in the same process: each gives its own result.
-* In this project's venv, where `cranebrake` is installed (editable) and imported before the FMU: the
-  running instance's library modules are the ones in the FMU's extraction folder, under the FMU's
-  private package name; `sys.modules["cranebrake"]` is untouched, and freeing the instance forgets them.
+* In this project's venv, where `cranebrake` is installed (editable) and imported before the FMU: the running
+  instance of the FMU that embeds Python (CraneBrakePlanner) runs the library modules in the FMU's extraction
+  folder, under the FMU's private package name; `sys.modules["cranebrake"]` is untouched, and freeing the
+  instance forgets them.
 """
 from __future__ import annotations
 
@@ -26,6 +27,7 @@ pytest.importorskip("fmpy")
 
 ROOT = Path(__file__).resolve().parents[2]
 MODELS = ("CranePlant", "CraneBrakePlanner")
+PY = "CraneBrakePlanner"      # the FMU on the Python runtime (CranePlant is native C)
 ROUNDS = 3
 
 
@@ -40,7 +42,7 @@ def test_simulate_fmu_rounds_in_one_process(isolation_python, fmu_build):
 
 @pytest.fixture(scope="module")
 def other_plant(tmp_path_factory) -> Path:
-    """CranePlant.fmu from a copy of the tree whose glue reports x_trolley + 1 m (a detectable difference).
+    """CranePlant.fmu from a copy of the tree whose model.c reports x_trolley + 1 m (a detectable difference).
     The copy is laid out as installed (fmu_src/ and ssp/ inside cranebrake_fmi/, as pyproject's package-dir
     maps them), so its build_fmu.py, which imports the copy's cranebrake_fmi first, reads the copy's sources."""
     tree = tmp_path_factory.mktemp("other_tree")
@@ -49,11 +51,11 @@ def other_plant(tmp_path_factory) -> Path:
                        ("fmu_src", "cranebrake_fmi/fmu_src"), ("ssp", "cranebrake_fmi/ssp")):
         src = ROOT / item
         (shutil.copytree if src.is_dir() else shutil.copyfile)(src, tree / dest)
-    glue = tree / "cranebrake_fmi" / "fmu_src" / "CranePlant.py"
-    text = glue.read_text()
-    marker = "         self.v_payload) = model.output_values()\n"
+    model = tree / "cranebrake_fmi" / "fmu_src" / "models" / "CranePlant" / "model.c"
+    text = model.read_text()
+    marker = "    v->real[VR_x_trolley] = out[0];\n"
     assert marker in text
-    glue.write_text(text.replace(marker, marker + "        self.x_trolley += 1.0\n"))
+    model.write_text(text.replace(marker, "    v->real[VR_x_trolley] = out[0] + 1.0;\n"))
     out = tree / "out"
     proc = subprocess.run([sys.executable, str(tree / "build_fmu.py"), "--build-dir", str(out), "--only",
                            "CranePlant", "--no-ssp"], capture_output=True, text=True, timeout=600)
@@ -91,14 +93,14 @@ def test_two_builds_in_one_process(isolation_python, fmu_build, other_plant):
 
 BUNDLED_MODULES = r'''
 import json, sys
-import cranebrake.plant as installed             # the project's own install, imported first
+import cranebrake.schema as installed            # the project's own install, imported first
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 fmu = sys.argv[1]
 md = read_model_description(fmu)
 unzipdir = extract(fmu)
 slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
-                  instanceName="plant")
+                  instanceName="planner")
 before = {k for k in sys.modules if k == "cranebrake" or k.startswith("cranebrake.")}
 slave.instantiate()
 private = {k: getattr(m, "__file__", None) for k, m in sys.modules.items() if k.startswith("_cranebrake_fmu_")}
@@ -107,21 +109,21 @@ slave.setupExperiment(startTime=0.0)
 slave.enterInitializationMode(); slave.exitInitializationMode(); slave.doStep(0.0, 0.01)
 slave.terminate(); slave.freeInstance()
 left = [k for k in sys.modules if k.startswith("_cranebrake_fmu_")]
-print(json.dumps(dict(unzipdir=str(unzipdir), private=private, same_installed=sys.modules["cranebrake.plant"] is installed,
+print(json.dumps(dict(unzipdir=str(unzipdir), private=private, same_installed=sys.modules["cranebrake.schema"] is installed,
                       installed_file=installed.__file__, before=sorted(before), after=sorted(after), left=left)))
 '''
 
 
 def test_bundled_library_is_the_running_one(fmu_build):
-    proc = subprocess.run([sys.executable, "-c", BUNDLED_MODULES, str(fmu_build / "CranePlant.fmu")],
+    proc = subprocess.run([sys.executable, "-c", BUNDLED_MODULES, str(fmu_build / f"{PY}.fmu")],
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     r = json.loads(proc.stdout)
     unzipdir = Path(r["unzipdir"]).resolve()
-    plant = [f for k, f in r["private"].items() if k.endswith(".cranebrake.plant")]
-    assert len(plant) == 1 and Path(plant[0]).resolve().is_relative_to(unzipdir), r["private"]
+    schema = [f for k, f in r["private"].items() if k.endswith(".cranebrake.schema")]
+    assert len(schema) == 1 and Path(schema[0]).resolve().is_relative_to(unzipdir), r["private"]
     assert all(Path(f).resolve().is_relative_to(unzipdir) for f in r["private"].values() if f), r["private"]
-    assert Path(r["installed_file"]).resolve() == (ROOT / "cranebrake" / "plant.py").resolve()
+    assert Path(r["installed_file"]).resolve() == (ROOT / "cranebrake" / "schema.py").resolve()
     assert r["same_installed"] and r["before"] == r["after"], (r["before"], r["after"])
     assert r["left"] == []
 
@@ -136,7 +138,8 @@ folders = [extract(fmu), extract(fmu)]
 def packages():
     return sorted(k for k in sys.modules if k.startswith("_cranebrake_fmu_") and "." not in k)
 def new(folder, name):
-    s = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier="CranePlant", instanceName=name)
+    s = FMU2Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName=name)
     s.instantiate()
     return s
 a, b = new(folders[0], "a"), new(folders[0], "b")
@@ -154,7 +157,7 @@ print(json.dumps(dict(same_folder=same_folder, two_folders=two_folders, after_a=
 
 
 def test_instances_of_one_folder_share_its_modules_until_the_last_is_freed(fmu_build, tmp_path):
-    proc = subprocess.run([sys.executable, "-c", SHARING, str(fmu_build / "CranePlant.fmu")],
+    proc = subprocess.run([sys.executable, "-c", SHARING, str(fmu_build / f"{PY}.fmu")],
                           capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     r = json.loads(proc.stdout)
@@ -188,7 +191,7 @@ sys.exit("instantiated without scipy")
 def test_missing_scipy_in_a_python_host_names_that_python(isolation_python, fmu_build):
     """FMPy's process lacks scipy: the message names that interpreter and a pip line for it, not
     CRANEBRAKE_FMU_PYTHON (no effect in a Python host) nor a file inside the zip."""
-    proc = subprocess.run([str(isolation_python), "-c", BLOCK_AND_INSTANTIATE, str(fmu_build / "CranePlant.fmu")],
+    proc = subprocess.run([str(isolation_python), "-c", BLOCK_AND_INSTANTIATE, str(fmu_build / f"{PY}.fmu")],
                           capture_output=True, text=True, timeout=600, cwd=fmu_build)
     assert proc.returncode == 0, proc.stdout + proc.stderr[-3000:]
     message = proc.stdout
