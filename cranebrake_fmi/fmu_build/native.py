@@ -171,10 +171,11 @@ def compile_linux(sources: Path, c_files: list[str], out: Path) -> Path:
 
 
 def compile_windows(sources: Path, c_files: list[str], out: Path) -> Path:
-    """The Windows .dll (mingw-w64, static libgcc: imports KERNEL32.dll and msvcrt.dll only)."""
+    """The Windows .dll (mingw-w64, static libgcc: imports KERNEL32.dll and msvcrt.dll only; no link time stamp and
+    a fixed image base, so that two builds give the same bytes)."""
     out.parent.mkdir(parents=True, exist_ok=True)
-    cmd = [mingw(), *CFLAGS, "-shared", "-static-libgcc", "-s", f"-I{sources}", "-o", str(out),
-           *(str(sources / c) for c in c_files)]
+    cmd = [mingw(), *CFLAGS, "-shared", "-static-libgcc", "-s", "-Wl,--no-insert-timestamp",
+           "-Wl,--disable-auto-image-base", f"-I{sources}", "-o", str(out), *(str(sources / c) for c in c_files)]
     return _run(cmd, out)
 
 
