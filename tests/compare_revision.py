@@ -23,6 +23,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 FINGERPRINTS = ROOT / "tests" / "fingerprints.py"
 #: 0.2.0's renamed JSON keys (old: new)
@@ -119,6 +121,17 @@ def read_csv(path: Path) -> list[list[str]]:
         return list(csv.reader(f))
 
 
+def csv_difference(old: list[list[str]], new: list[list[str]]) -> str:
+    """How two CSV tables differ: header or length, else the largest |difference| per column relative to the
+    column's largest |value| (the numeric columns)."""
+    if old[0] != new[0] or len(old) != len(new):
+        return f"header {old[0]} -> {new[0]}, {len(old)} -> {len(new)} rows"
+    a, b = (np.array([[float(v) for v in row] for row in rows[1:]]) for rows in (old, new))
+    scale = np.maximum(np.abs(a).max(axis=0), np.finfo(float).tiny)
+    worst = np.abs(a - b).max(axis=0) / scale
+    return ", ".join(f"{name} {w:.2g}" for name, w in zip(old[0], worst) if w)
+
+
 def compare_fmus(old_tree: Path, new_tree: Path) -> int:
     bad = 0
     for tree in (old_tree, new_tree):
@@ -130,9 +143,11 @@ def compare_fmus(old_tree: Path, new_tree: Path) -> int:
         if not old_file.is_file():
             print(f"cross-check {rel}: not written by the old revision")
             bad += 1
-        elif read_csv(old_file) != read_csv(new_tree / "build" / rel):
-            print(f"cross-check {rel}: differs")
-            bad += 1
+        else:
+            old_rows, new_rows = read_csv(old_file), read_csv(new_tree / "build" / rel)
+            if old_rows != new_rows:
+                print(f"cross-check {rel}: differs ({csv_difference(old_rows, new_rows)})")
+                bad += 1
     print(f"cross-check: {len(files) - bad} of {len(files)} CSVs equal")
     code = "import sys\nfrom cranebrake.cli import main\nsys.exit(main())\n"
     reports = [json.loads(run_python(tree, code, "cosim", "--json", "--build-dir", str(tree / "build")))
