@@ -33,6 +33,21 @@ class Response(ctypes.Structure):
                 ("length", ctypes.c_double), ("breaks", _p), ("coefficients", _p), ("u", _p), ("v", _p), ("z", _p)]
 
 
+class Rig(ctypes.Structure):  # cb_braking.h: cb_rig (math.inf: no v_max, no rear limit)
+    _fields_ = [("length", ctypes.c_double), ("a_max", ctypes.c_double), ("gravity", ctypes.c_double),
+                ("v_max", ctypes.c_double), ("rear_limit", ctypes.c_double)]
+
+
+class State(ctypes.Structure):  # cb_braking.h: cb_state
+    _fields_ = [("u", ctypes.c_double), ("v", ctypes.c_double), ("z", ctypes.c_double * 2)]
+
+
+class Stage(ctypes.Structure):  # cb_braking.h: cb_stage
+    _fields_ = [("alpha", ctypes.c_double), ("duration", ctypes.c_double), ("safety_limit", ctypes.c_double),
+                ("start", State), ("end", State), ("duration_applied", ctypes.c_double), ("limited", ctypes.c_int),
+                ("segments", ctypes.c_int), ("breaks", _p), ("levels", _p)]
+
+
 def library_path(here: Path | None = None) -> Path:
     """The built core in `here` (default: this package's folder, as package data); RuntimeError when the
     package was installed without it."""
@@ -53,7 +68,8 @@ def _load() -> ctypes.CDLL:
                                 ctypes.c_size_t, ctypes.POINTER(LpResult), ctypes.c_char_p, ctypes.c_size_t]
     lib.cb_lp_solve.restype = ctypes.c_int
     i, d, sz, r = ctypes.c_int, ctypes.c_double, ctypes.c_size_t, ctypes.POINTER(Response)
-    declare = {  # name: argument types (every one returns a cb_status unless listed in `void`)
+    rig, state, stage = ctypes.POINTER(Rig), ctypes.POINTER(State), ctypes.POINTER(Stage)
+    declare = {  # name: argument types (every one returns a cb_status unless listed in `void` or `returns`)
         "cb_response_propagate": [r, _p, sz],
         "cb_response_at_one": [r, d, _p],
         "cb_response_at": [r, i, _p, _p, _p, sz],
@@ -65,12 +81,25 @@ def _load() -> ctypes.CDLL:
         "cb_position_peaks": [r, d, i, i, _p, _p, _p, _p, sz],
         "cb_acceleration_extrema": [r, _p, _p, _p, _p, sz],
         "cb_velocity_extrema": [r, _p, _p, sz],
+        "cb_alpha_minus_sin": [d],
+        "cb_solve_alpha": [d, _p, _p, sz],
+        "cb_decelerated": [rig, state, d, _p],
+        "cb_braking_stage": [rig, d, d, d, stage, _p, sz],
+        "cb_velocity_profile": [rig, d, d, _p, _p],
+        "cb_sampled_profile": [i, _p, _p, d, d, d, i, _p, _p, _p, _p, sz],
+        "cb_farthest_time": [r, d, d, _p, _p, sz],
+        "cb_braking_work_size": [rig, state, d],
+        "cb_limited_braking": [rig, state, d, _p, sz, stage, _p, sz],
+        "cb_apply_braking": [rig, d, d, d, d, _p, sz, stage, _p, sz],
+        "cb_braking_lowest": [rig, state, i, _p, _p, _p, sz, _p, _p, sz],
+        "cb_shortest_time_bound": [d, _p, d, d, _p, _p, sz],
     }
-    void = {"cb_response_at_one", "cb_evolve"}
+    void = {"cb_response_at_one", "cb_evolve", "cb_decelerated"}
+    returns = {"cb_alpha_minus_sin": d, "cb_velocity_profile": i, "cb_braking_work_size": sz}
     for name, argtypes in declare.items():
         function = getattr(lib, name)
         function.argtypes = argtypes
-        function.restype = None if name in void else ctypes.c_int
+        function.restype = None if name in void else returns.get(name, ctypes.c_int)
     return lib
 
 

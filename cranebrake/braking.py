@@ -17,22 +17,24 @@ later of: the trolley's stop (u' = 0), or the payload's next forward maximum if 
 As applied (`apply_braking`, what the planner and the controller both use): on a controller's cycle
 grid the braking lasts whole cycles, and where full deceleration would break v_max or the rear limit the
 limited braking of limited_braking.py replaces it.
-Everything here is in the travel frame (x forward in the direction of travel).
+Everything here is in the travel frame (x forward in the direction of travel). The stage is computed by the
+C core (cranebrake/core/cb_braking.c, eq. 11's root by Brent's method in cb_root.c, through ctypes).
 """
 from __future__ import annotations
 
+import ctypes
 import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
-from . import extrema
-from .limited_braking import limited_braking
-from .response import PiecewiseInput, PlantState, evolve
+from . import _core, extrema
+from ._core import lib
+from .response import PiecewiseInput, PlantState
 from .rig import EStopState, Rig
 
-REAR_TOL = 1e-10          # m: allowed pass of the rear limit by rounding
+REAR_TOL = 1e-10          # m: allowed pass of the rear limit by rounding (cb_braking.h: CB_REAR_TOL)
+_D = ctypes.c_double
 
 
 @dataclass(frozen=True)
@@ -50,68 +52,59 @@ class BrakingStage:
     end: PlantState
 
 
+def c_rig(rig: Rig) -> _core.Rig:
+    """The rig as the core takes it (cb_rig: math.inf for no v_max or no rear limit)."""
+    return _core.Rig(rig.length, rig.a_max, rig.gravity, math.inf if rig.v_max is None else rig.v_max,
+                     math.inf if rig.rear_limit is None else rig.rear_limit)
+
+
+def c_state(state: PlantState) -> _core.State:
+    z = complex(state.z)
+    return _core.State(state.u, state.v, (_D * 2)(z.real, z.imag))
+
+
+def plant_state(s: _core.State) -> PlantState:
+    return PlantState(s.u, s.v, complex(s.z[0], s.z[1]))
+
+
+def _call(name: str, *args) -> None:
+    function = getattr(lib, name)
+    _core.check(function(*args, None, 0), name, lambda reason, size: function(*args, reason, size))
+
+
 def alpha_minus_sin(alpha: float) -> float:
-    """α - sin α without cancellation for small α (series below 0.1)."""
-    if abs(alpha) < 0.1:
-        a2 = alpha * alpha
-        return alpha * a2 / 6.0 * (1.0 - a2 / 20.0 * (1.0 - a2 / 42.0 * (1.0 - a2 / 72.0)))
-    return alpha - math.sin(alpha)
+    """α - sin α without cancellation for small α (series below 0.1): the left side of eq. 11."""
+    return lib.cb_alpha_minus_sin(float(alpha))
 
 
 def solve_alpha(ratio: float) -> float:
     """The root α ≥ 0 of α - sin α = ratio (eq. 11), to machine precision (Brent on a bracket)."""
-    if ratio <= 0.0:
-        return 0.0
-    upper = ratio + 1.0  # α - sin α ≥ α - 1
-    lower = min((6.0 * ratio) ** (1.0 / 3.0), upper) * 0.5
-    return brentq(lambda x: alpha_minus_sin(x) - ratio, lower if alpha_minus_sin(lower) < ratio else 0.0,
-                  upper, xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=500)
+    alpha = _D()
+    _call("cb_solve_alpha", float(ratio), ctypes.byref(alpha))
+    return alpha.value
 
 
-def decelerated(rig: Rig, start: PlantState, t: np.ndarray):
-    """u, x_p, x_p' and z under u'' = -a from `start` at t = 0 (closed form of eq. 1); floats for a float t."""
-    a, w, L = rig.a_max, rig.omega, rig.length
+def decelerated(rig: Rig, start: PlantState, t):
+    """u, x_p, x_p' and z under u'' = -a from `start` at t = 0 (closed form of eq. 1); floats for a float t,
+    arrays of t's shape otherwise."""
+    r, s, out = ctypes.byref(c_rig(rig)), ctypes.byref(c_state(start)), (_D * 5)()
     if isinstance(t, (float, int)):
-        _, v, u, z = evolve(w, L, start.u, start.v, complex(start.z), (-a,), float(t))
-        return u, u - L * z.imag / w, v - L * z.real, z
+        lib.cb_decelerated(r, s, float(t), out)
+        return out[0], out[1], out[2], complex(out[3], out[4])
     t = np.asarray(t, dtype=float)
-    rot = np.exp(1j * w * t)
-    z = rot * start.z + 1j * a / (w * L) * (rot - 1.0)
-    u = start.u + start.v * t - 0.5 * a * t * t
-    x_p = u - L * z.imag / w
-    v_p = start.v - a * t - L * z.real
-    return u, x_p, v_p, z
+    values = np.empty((5,) + t.shape)
+    for index, time in np.ndenumerate(t):
+        lib.cb_decelerated(r, s, float(time), out)
+        values[(slice(None),) + index] = out[:]
+    return values[0], values[1], values[2], values[3] + 1j * values[4]
 
 
 def braking_stage(rig: Rig, state: EStopState) -> BrakingStage:
     """Full deceleration from `state` (already in the travel frame) to the farthest point (eq. 11)."""
-    a, w, L = rig.a_max, rig.omega, rig.length
-    start = PlantState.at_estop(state, w)
-    if state.angle == 0.0 and state.rate == 0.0:
-        if state.speed <= 0.0:
-            return BrakingStage(0.0, 0.0, 0.0, start, start)
-        alpha = solve_alpha(w * state.speed / a)
-        return _stage_at(rig, start, alpha / w)
-    # General state: candidates are t = 0, the trolley's stop and every downward zero of x_p'.
-    horizon = (abs(start.v) + L * abs(start.z) + 2.0 * a / w) / a + rig.period
-    grid = np.linspace(0.0, horizon, int(math.ceil(horizon / rig.period * 64)) + 2)
-    _, _, v_p, _ = decelerated(rig, start, grid)
-    candidates = [0.0, max(start.v, 0.0) / a]
-    for i in np.nonzero((v_p[:-1] > 0.0) & (v_p[1:] <= 0.0))[0]:
-        f = lambda t: float(decelerated(rig, start, t)[2])
-        candidates.append(grid[i + 1] if v_p[i + 1] == 0.0 else
-                          brentq(f, grid[i], grid[i + 1], xtol=1e-300, rtol=4 * np.finfo(float).eps))
-    times = np.array(candidates)
-    u, x_p, _, _ = decelerated(rig, start, times)
-    best = int(np.argmax(np.maximum(u, x_p)))
-    return _stage_at(rig, start, float(times[best]))
-
-
-def _stage_at(rig: Rig, start: PlantState, t_d: float) -> BrakingStage:
-    u, x_p, _, z = decelerated(rig, start, t_d)
-    limit = max(float(u), float(x_p))
-    end = PlantState(float(u), start.v - rig.a_max * t_d, complex(z))
-    return BrakingStage(rig.omega * t_d, t_d, limit, start, end)
+    stage = _core.Stage()
+    _call("cb_braking_stage", ctypes.byref(c_rig(rig)), state.speed, state.angle, state.rate, ctypes.byref(stage))
+    return BrakingStage(stage.alpha, stage.duration, stage.safety_limit, plant_state(stage.start),
+                        plant_state(stage.end))
 
 
 @dataclass(frozen=True)
@@ -131,42 +124,43 @@ class AppliedStage(BrakingStage):
         return ([0.0, self.duration_applied], [[-a_max]]) if self.duration_applied > 0 else ([0.0], [])
 
 
+def stage_of(stage: _core.Stage) -> AppliedStage:
+    """The AppliedStage of a cb_stage (its command read from the workspace it points into)."""
+    breaks = levels = ()
+    if stage.limited:
+        breaks = tuple((_D * (stage.segments + 1)).from_address(stage.breaks))
+        levels = tuple((_D * stage.segments).from_address(stage.levels)) if stage.segments else ()
+    return AppliedStage(stage.alpha, stage.duration, stage.safety_limit, plant_state(stage.start),
+                        plant_state(stage.end), stage.duration_applied, breaks, levels)
+
+
 def apply_braking(rig: Rig, state: EStopState, cycle: float | None) -> AppliedStage:
     """Eq. 11 in the travel frame; with a cycle time the braking lasts ceil(t_d / h) cycles, so the
     payload's farthest point X is still reached inside the braking stage. When that braking would break
     the rig's speed limit or rear limit, the limited braking of limited_braking.py replaces it."""
-    stage = braking_stage(rig, state)
-    t_apply = stage.duration
-    if cycle:
-        t_apply = math.ceil(stage.duration / cycle - 1e-9) * cycle
-    u, _, _, z = decelerated(rig, stage.start, t_apply)
-    end = PlantState(float(u), stage.start.v - rig.a_max * t_apply, complex(z))
-    applied = AppliedStage(stage.alpha, stage.duration, stage.safety_limit, stage.start, end, t_apply)
-    if not _breaks_limits(rig, applied) or state.speed > (rig.v_max or math.inf):
-        return applied
-    t_d, limit, t_apply, breaks, levels = limited_braking(rig, stage.start, cycle)
-    response = PiecewiseInput(breaks, np.asarray(levels, float).reshape(-1, 1), rig.omega, rig.length, stage.start)
-    return AppliedStage(rig.omega * t_d, t_d, limit, stage.start, response.end, duration_applied=t_apply,
-                        breaks=tuple(breaks), levels=tuple(levels))
-
-
-def _breaks_limits(rig: Rig, stage: AppliedStage) -> bool:
-    """Whether full deceleration over the applied stage passes -v_max or the rear limit."""
-    if rig.v_max is not None and stage.end.v < -rig.v_max:
-        return True
-    if rig.rear_limit is None:
-        return False
-    return braking_lowest(rig, stage) < -rig.rear_limit
+    r, h = c_rig(rig), float(cycle) if cycle else 0.0
+    start = _core.State(0.0, state.speed, (_D * 2)(state.rate, rig.omega * state.angle))
+    size = lib.cb_braking_work_size(ctypes.byref(r), ctypes.byref(start), h)
+    work, stage = np.empty(max(size, 1)), _core.Stage()
+    _call("cb_apply_braking", ctypes.byref(r), state.speed, state.angle, state.rate, h, work.ctypes.data, size,
+          ctypes.byref(stage))
+    return stage_of(stage)
 
 
 def braking_lowest(rig: Rig, stage: AppliedStage) -> float:
     """min of the trolley and payload positions (m) over the applied braking stage; with no braking
     (t_d = 0: the payload already at rest or moving back) their positions at the e-stop."""
     breaks, levels = stage.command(rig.a_max)
-    if len(breaks) < 2:
-        start = stage.start
-        return min(start.u, start.u - rig.length * start.z.imag / rig.omega)   # x_p = u - L θ
-    return lowest_position(PiecewiseInput(breaks, levels, rig.omega, rig.length, stage.start), rig.period)
+    return _lowest(rig, stage.start, breaks, [row[0] for row in levels])
+
+
+def _lowest(rig: Rig, start: PlantState, breaks, levels) -> float:
+    b, c = np.ascontiguousarray(breaks, dtype=float), np.ascontiguousarray(levels, dtype=float)
+    segments = len(c) if len(b) >= 2 else 0
+    work, lowest = np.empty(5 * segments + 4), _D()
+    _call("cb_braking_lowest", ctypes.byref(c_rig(rig)), ctypes.byref(c_state(start)), segments, b.ctypes.data,
+          c.ctypes.data, work.ctypes.data, work.size, ctypes.byref(lowest))
+    return lowest.value
 
 
 def lowest_position(response: PiecewiseInput, period: float) -> float:

@@ -17,47 +17,50 @@ The switching times are closed form; t_d is the payload's farthest point under t
 zero of x_p' from cruise, a bracketed root of the closed-form response as in eq. 11). On a controller
 cycle h the profile is sampled as one constant command per cycle whose velocity change over the cycle
 equals the profile's (so |u'| ≤ v_max still holds), and the arrest aims at -R + a h² to leave room for
-the sampling; X is then the sampled braking's own farthest point.
+the sampling; X is then the sampled braking's own farthest point. Computed by the C core
+(cranebrake/core/cb_braking.c, through ctypes).
 """
 from __future__ import annotations
 
+import ctypes
 import math
 
 import numpy as np
-from scipy.optimize import brentq
 
+from . import _core
+from ._core import ENOSPACE, lib
+from .braking import _call, c_rig, c_state
 from .response import PiecewiseInput, PlantState
 from .rig import Rig
 
-SEARCH_PER_PERIOD = 64  # grid points per swing period when bracketing the zeros of x_p'
+SEARCH_PER_PERIOD = 64  # grid points per swing period when bracketing the zeros of x_p' (CB_SEARCH_PER_PERIOD)
+_D, _I = ctypes.c_double, ctypes.c_int
 
 
 def velocity_profile(rig: Rig, v0: float, rear: float | None) -> tuple[list[float], list[float]]:
     """Breaks and constant levels of u'' of the lowest-velocity braking from u' = v0 (travel frame,
     0 ≤ v0 ≤ v_max): -a until -v_max (then hold) or until the arrest at +a that stops the trolley at -rear.
     After the last break the command is 0 (hold -v_max, or stand at -rear)."""
-    a, v_max = rig.a_max, rig.v_max
-    if rear is None:
-        return [0.0, (v0 + v_max) / a], [-a]
-    # full deceleration then full acceleration to rest at -rear: peak reverse speed sqrt((v0² + 2 a R)/2)
-    peak = math.sqrt(max(0.5 * (v0 * v0 + 2.0 * a * rear), 0.0))
-    if v_max is None or peak <= v_max:
-        t1 = (v0 + peak) / a
-        return [0.0, t1, t1 + peak / a], [-a, a]
-    t1 = (v0 + v_max) / a
-    hold = max((0.5 * v0 * v0 / a + rear - v_max * v_max / a) / v_max, 0.0)
-    return [0.0, t1, t1 + hold, t1 + hold + v_max / a], [-a, 0.0, a]
+    breaks, levels = (_D * 4)(), (_D * 3)()
+    segments = lib.cb_velocity_profile(ctypes.byref(c_rig(rig)), float(v0), math.inf if rear is None else rear,
+                                       breaks, levels)
+    if segments == 0:
+        raise ValueError("velocity_profile: the rig has neither v_max nor a rear limit (rear = None)")
+    return breaks[:segments + 1], levels[:segments]
 
 
 def sampled_profile(breaks, levels, v0: float, cycle: float, horizon: float):
     """The profile as one constant level per cycle of length `cycle` up to `horizon`: each level is the
     profile's velocity change over its cycle divided by the cycle (velocities agree at cycle ends)."""
-    b = np.asarray(breaks, float)
-    v_at = v0 + np.concatenate(([0.0], np.cumsum(np.asarray(levels) * np.diff(b))))
-    cycles = max(1, int(math.ceil(horizon / cycle - 1e-9)))
-    grid = np.arange(cycles + 1) * cycle
-    v = np.interp(grid, b, v_at)  # constant after the last break: the command is 0 there
-    return grid, np.diff(v) / cycle
+    b, c, cycles = np.ascontiguousarray(breaks, dtype=float), np.ascontiguousarray(levels, dtype=float), _I()
+    args = [len(c), b.ctypes.data, c.ctypes.data, float(v0), float(cycle), float(horizon), 0, None, None,
+            ctypes.byref(cycles)]
+    if lib.cb_sampled_profile(*args, None, 0) != ENOSPACE:  # (capacity 0 asks for the count of cycles)
+        _call("cb_sampled_profile", *args)
+    grid, sampled = np.empty(cycles.value + 1), np.empty(cycles.value)
+    args[6:9] = cycles.value, grid.ctypes.data, sampled.ctypes.data
+    _call("cb_sampled_profile", *args)
+    return grid, sampled
 
 
 def farthest_time(rig: Rig, response: PiecewiseInput, horizon: float) -> float:
@@ -65,24 +68,9 @@ def farthest_time(rig: Rig, response: PiecewiseInput, horizon: float) -> float:
     (the payload's local maxima) up to the first one after the trolley has stopped: from cruise that is
     the first zero of x_p', as in eq. 11. (Later maxima of a trolley arrested at -R are the free swing's,
     which the shaping stage is there to remove.)"""
-    grid = np.linspace(0.0, horizon, int(math.ceil(horizon / rig.period * SEARCH_PER_PERIOD)) + 2)
-    r = response.at(grid)
-    candidates = [0.0]
-    for i in np.nonzero((r.velocity[:-1] > 0.0) & (r.velocity[1:] <= 0.0))[0][:1]:
-        candidates.append(_root(lambda t: response.at(t).velocity, grid[i], grid[i + 1], r.velocity[i + 1]))
-    stopped = candidates[-1] if len(candidates) > 1 else 0.0
-    for i in np.nonzero((r.payload_velocity[:-1] > 0.0) & (r.payload_velocity[1:] <= 0.0))[0]:
-        candidates.append(_root(lambda t: response.at(t).payload_velocity, grid[i], grid[i + 1],
-                                r.payload_velocity[i + 1]))
-        if candidates[-1] >= stopped:
-            break
-    times = np.array(candidates)
-    c = response.at(times)
-    return float(times[int(np.argmax(np.maximum(c.position, c.payload_position)))])
-
-
-def _root(f, lo: float, hi: float, f_hi: float) -> float:
-    return hi if f_hi == 0.0 else brentq(f, lo, hi, xtol=1e-300, rtol=4 * np.finfo(float).eps)
+    t = _D()
+    _call("cb_farthest_time", response._ref, rig.period, float(horizon), ctypes.byref(t))
+    return t.value
 
 
 def limited_braking(rig: Rig, start: PlantState, cycle: float | None):
@@ -90,22 +78,10 @@ def limited_braking(rig: Rig, start: PlantState, cycle: float | None):
 
     Returns (t_d, X, t_applied, breaks, levels): the farthest point's time and value, the applied braking
     duration (a whole number of cycles on a cycle grid, ≥ t_d) and the applied command on [0, t_applied]."""
-    rear = rig.rear_limit
-    if cycle and rear is not None:
-        rear = rear - rig.a_max * cycle * cycle  # room for the sampling (see the module docstring)
-    breaks, levels = velocity_profile(rig, start.v, rear)
-    horizon = breaks[-1] + (abs(start.v) + rig.length * abs(start.z)) / rig.a_max + 2.0 * rig.period
-    if cycle:
-        breaks, levels = sampled_profile(breaks, levels, start.v, cycle, horizon)
-    response = PiecewiseInput(breaks, np.asarray(levels, float)[:, None], rig.omega, rig.length, start)
-    t_d = farthest_time(rig, response, horizon)
-    at = response.at(t_d)
-    limit = max(float(at.position), float(at.payload_position))
-    t_applied = math.ceil(t_d / cycle - 1e-9) * cycle if cycle else t_d
-    keep = [b for b in np.asarray(breaks, float).tolist() if b < t_applied]
-    applied_levels = list(np.asarray(levels, float)[: len(keep)].tolist())
-    applied_levels += [0.0] * (len(keep) - len(applied_levels))  # past the last break: the command is 0
-    applied_breaks = keep + [t_applied]
-    if t_applied == 0.0:
-        applied_breaks, applied_levels = [0.0], []
-    return t_d, limit, t_applied, applied_breaks, applied_levels
+    r, s, h = c_rig(rig), c_state(start), float(cycle) if cycle else 0.0
+    size = lib.cb_braking_work_size(ctypes.byref(r), ctypes.byref(s), h)
+    work, stage = np.empty(max(size, 1)), _core.Stage()
+    _call("cb_limited_braking", ctypes.byref(r), ctypes.byref(s), h, work.ctypes.data, size, ctypes.byref(stage))
+    breaks = list((_D * (stage.segments + 1)).from_address(stage.breaks))
+    levels = list((_D * stage.segments).from_address(stage.levels)) if stage.segments else []
+    return stage.duration, stage.safety_limit, stage.duration_applied, breaks, levels

@@ -28,7 +28,8 @@ int cb_roots_inside(const double *c, int len, double dur, double *roots);
 /* The candidate maxima of the payload (CB_PAYLOAD) or trolley (CB_TROLLEY) position (method.md §5):
    candidates[0] = the largest grid point (payload) or break (trolley), then every refined local maximum of
    the payload or the trolley at every root of u', as (value, time) pairs; best = the largest (the first of
-   equals). Writes min(count, capacity) pairs and the count; CB_ENOSPACE when capacity < count. */
+   equals). Writes min(count, capacity) pairs and the count; CB_ENOSPACE when capacity < count (best is
+   written all the same: capacity 0 asks for best alone). */
 cb_status cb_position_peaks(const cb_response *r, double period, int which, int capacity, double *candidates,
                             int *count, double best[2], char *reason, size_t reason_size);
 
