@@ -1,16 +1,19 @@
-"""What several test folders share: the ODE check of a plan, the FMU sources as modules, the FMUs' pins,
-polling, the long run's records (pytest's pythonpath puts this folder on sys.path: `from helpers import ...`)."""
+"""What several test folders share: the ODE check of a plan, the oracle on its plain-float paths, the FMU
+sources as modules, the FMUs' pins, polling, the long run's records (pytest's pythonpath puts this folder on
+sys.path: `from helpers import ...`)."""
 import json
 import os
 import shutil
 import tempfile
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
 from cranebrake import verify
 
+FIELDS = ("acceleration", "velocity", "position", "theta", "dtheta", "payload_position", "payload_velocity")
 LIMIT_TOL = 1e-9  # m, m/s²: rounding allowed on the 0.1 ms grid
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -44,6 +47,31 @@ def check_plan_by_ode(plan, residual_tol=1e-9, speed_tol=1e-9, dt=1e-4, with_fin
     assert abs(traj.x_payload.max() - plan.payload_max_excursion) < 1e-6
     assert abs(final[0] - plan.trolley_final_position) < 1e-9
     return (traj, final) if with_final else traj
+
+
+def _one_time_at(self, times):
+    """The oracle's `at` through its one-time path for every time."""
+    from oracle import response as oracle_response
+    if isinstance(times, (float, int)):
+        return self._at_scalar(float(times))
+    t = np.asarray(times, dtype=float)
+    values = [self._at_scalar(x) for x in t.ravel().tolist()]
+    return oracle_response.Response(*(np.array([getattr(v, f) for v in values]).reshape(t.shape) for f in FIELDS))
+
+
+@contextmanager
+def serial_oracle():
+    """The oracle on its plain-float paths only: break states segment by segment, the grid in floats, the
+    response at many times one time at a time (tests/oracle: the frozen pure-Python response and extrema)."""
+    from oracle import extrema as oracle_extrema
+    from oracle import response as oracle_response
+    saved = oracle_response.FEW_SEGMENTS, oracle_extrema.FEW_SEGMENTS, oracle_response.PiecewiseInput.at
+    oracle_response.FEW_SEGMENTS = oracle_extrema.FEW_SEGMENTS = 10 ** 9
+    oracle_response.PiecewiseInput.at = _one_time_at
+    try:
+        yield
+    finally:
+        oracle_response.FEW_SEGMENTS, oracle_extrema.FEW_SEGMENTS, oracle_response.PiecewiseInput.at = saved
 
 
 def fmu_script(model: str, tmp_path: Path):

@@ -20,7 +20,6 @@ payload grid (poly-12's terms cancel: up to ~1e-11 there); their times are ill-c
 import re
 import shutil
 import subprocess
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -31,38 +30,15 @@ from hypothesis import strategies as st
 from cranebrake import EStopState, Rig, _core, extrema, plan_stop, response
 from cranebrake.response import PiecewiseInput, PlantState
 
-from helpers import check_plan_by_ode
+from helpers import FIELDS, check_plan_by_ode, serial_oracle
 from oracle import extrema as oracle_extrema
 from oracle import response as oracle_response
 
 ROOT = Path(__file__).resolve().parents[2]
 CORE = ROOT / "cranebrake" / "core"
 FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
-FIELDS = ("acceleration", "velocity", "position", "theta", "dtheta", "payload_position", "payload_velocity")
 POW_TOL = 1e-14
 EXTREMUM_TOL = 1e-13
-
-
-def _one_time_at(self, times):
-    """The oracle's `at` through its one-time path for every time."""
-    if isinstance(times, (float, int)):
-        return self._at_scalar(float(times))
-    t = np.asarray(times, dtype=float)
-    values = [self._at_scalar(x) for x in t.ravel().tolist()]
-    return oracle_response.Response(*(np.array([getattr(v, f) for v in values]).reshape(t.shape) for f in FIELDS))
-
-
-@contextmanager
-def serial_oracle():
-    """The oracle on its plain-float paths only: break states segment by segment, the grid in floats, the
-    response at many times one time at a time."""
-    saved = oracle_response.FEW_SEGMENTS, oracle_extrema.FEW_SEGMENTS, oracle_response.PiecewiseInput.at
-    oracle_response.FEW_SEGMENTS = oracle_extrema.FEW_SEGMENTS = 10 ** 9
-    oracle_response.PiecewiseInput.at = _one_time_at
-    try:
-        yield
-    finally:
-        oracle_response.FEW_SEGMENTS, oracle_extrema.FEW_SEGMENTS, oracle_response.PiecewiseInput.at = saved
 
 
 def oracle_of(r: PiecewiseInput):
