@@ -124,12 +124,17 @@ class AppliedStage(BrakingStage):
         return ([0.0, self.duration_applied], [[-a_max]]) if self.duration_applied > 0 else ([0.0], [])
 
 
-def stage_of(stage: _core.Stage) -> AppliedStage:
-    """The AppliedStage of a cb_stage (its command read from the workspace it points into)."""
+def command_of(stage: _core.Stage, work: np.ndarray) -> tuple[list[float], list[float]]:
+    """The limited braking's command (breaks, levels) of a cb_stage, read from the workspace it points into."""
+    at = (stage.breaks - work.ctypes.data) // work.itemsize, (stage.levels - work.ctypes.data) // work.itemsize
+    return work[at[0]:at[0] + stage.segments + 1].tolist(), work[at[1]:at[1] + stage.segments].tolist()
+
+
+def stage_of(stage: _core.Stage, work: np.ndarray) -> AppliedStage:
+    """The AppliedStage of a cb_stage whose command (if limited) is in `work`."""
     breaks = levels = ()
     if stage.limited:
-        breaks = tuple((_D * (stage.segments + 1)).from_address(stage.breaks))
-        levels = tuple((_D * stage.segments).from_address(stage.levels)) if stage.segments else ()
+        breaks, levels = map(tuple, command_of(stage, work))
     return AppliedStage(stage.alpha, stage.duration, stage.safety_limit, plant_state(stage.start),
                         plant_state(stage.end), stage.duration_applied, breaks, levels)
 
@@ -144,7 +149,7 @@ def apply_braking(rig: Rig, state: EStopState, cycle: float | None) -> AppliedSt
     work, stage = np.empty(max(size, 1)), _core.Stage()
     _call("cb_apply_braking", ctypes.byref(r), state.speed, state.angle, state.rate, h, work.ctypes.data, size,
           ctypes.byref(stage))
-    return stage_of(stage)
+    return stage_of(stage, work)
 
 
 def braking_lowest(rig: Rig, stage: AppliedStage) -> float:

@@ -29,7 +29,7 @@ import numpy as np
 
 from . import _core
 from ._core import ENOSPACE, lib
-from .braking import _call, c_rig, c_state
+from .braking import _call, c_rig, c_state, command_of
 from .response import PiecewiseInput, PlantState
 from .rig import Rig
 
@@ -82,6 +82,5 @@ def limited_braking(rig: Rig, start: PlantState, cycle: float | None):
     size = lib.cb_braking_work_size(ctypes.byref(r), ctypes.byref(s), h)
     work, stage = np.empty(max(size, 1)), _core.Stage()
     _call("cb_limited_braking", ctypes.byref(r), ctypes.byref(s), h, work.ctypes.data, size, ctypes.byref(stage))
-    breaks = list((_D * (stage.segments + 1)).from_address(stage.breaks))
-    levels = list((_D * stage.segments).from_address(stage.levels)) if stage.segments else []
+    breaks, levels = command_of(stage, work)
     return stage.duration, stage.safety_limit, stage.duration_applied, breaks, levels
