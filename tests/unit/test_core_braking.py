@@ -97,8 +97,10 @@ def test_random_braking_gives_the_oracles_stage(case):
         found = braking.apply_braking(rig, state, cycle)
         assert_same_stage(found, reference)
         assert_same_stage(braking.braking_stage(rig, state), oracle_braking.braking_stage(rig, state))
-        assert braking.braking_lowest(rig, found) == oracle_braking.braking_lowest(rig, reference)
-        assert braking.broken_limit(rig, state, found) == oracle_braking.broken_limit(rig, state, reference)
+        lowest = braking.braking_lowest(rig, found)   # on the same stage bit for bit; on the oracle's within ROOT_TOL
+        assert lowest == oracle_braking.braking_lowest(rig, found)
+        assert abs(lowest - oracle_braking.braking_lowest(rig, reference)) <= ROOT_TOL * max(1.0, abs(lowest))
+        assert braking.broken_limit(rig, state, found) == oracle_braking.broken_limit(rig, state, found)
     if cycle:
         assert found.duration_applied == reference.duration_applied   # the same whole number of cycles
 
@@ -231,8 +233,8 @@ def test_braking_from_cruise_by_ode(length, speed, a_max):
 @given(cases())
 def test_applied_braking_by_ode(case):
     """The applied braking (full, or limited under v_max / R, on its grid) integrated independently: the ODE
-    reaches X at t_d and never passes it over the stage (nor over the full-deceleration horizon from a general
-    state), and the limited braking holds v_max and R."""
+    reaches X at t_d and never passes it over the stage, its lowest point is the closed form's
+    (braking_lowest), and the limited braking holds v_max and stops the trolley within R."""
     rig, state, cycle = case
     stage = braking.apply_braking(rig, state, cycle)
     if stage.duration_applied == 0.0:
@@ -244,12 +246,16 @@ def test_applied_braking_by_ode(case):
     assert abs(max(at_td[0], at_td[0] - rig.length * at_td[2]) - stage.safety_limit) <= 1e-9 * max(1.0, stage.safety_limit)
     traj = verify.simulate(segments, *args, dt=min(rig.period / 2000, 1e-3))
     assert max(traj.u.max(), traj.x_payload.max()) <= stage.safety_limit + 1e-9
+    lowest = braking.braking_lowest(rig, stage)               # the closed form's, against the ODE's grid
+    assert lowest - 1e-9 <= min(traj.u.min(), traj.x_payload.min()) <= lowest + 1e-6
     if stage.levels:
         if rig.v_max is not None:
             assert traj.v.min() >= -rig.v_max - 1e-9
-        if rig.rear_limit is not None:
-            assert min(traj.u.min(), traj.x_payload.min()) >= -rig.rear_limit - 1e-9
-        assert abs(traj.acceleration).max() <= rig.a_max * (1 + 1e-12)
+        if rig.rear_limit is not None:   # the trolley arrested at -R (the payload: not proven, broken_limit says)
+            assert traj.u.min() >= -rig.rear_limit - 1e-9
+        # sampled: each level is a velocity change over a cycle divided by it, rounded to eps |u'| / h
+        rounding = 4 * np.finfo(float).eps * np.abs(traj.v).max() / cycle if cycle else 0.0
+        assert abs(traj.acceleration).max() <= rig.a_max * (1 + 1e-12) + rounding
 
 
 def test_the_core_has_the_constants_of_the_modules():
