@@ -55,7 +55,8 @@ def draw_case(rng, kind: str):
     length, speed, a_max = rng.uniform(0.1, 20.0), rng.uniform(0.05, 2.0), rng.uniform(0.1, 3.0)
     limits = {"none": {}, "v_max": {"v_max": speed * rng.uniform(1.0, 1.3)},
               "rear": {"rear_limit": rng.uniform(0.0, 0.2)}}[kind.split()[0]]
-    state = EStopState(speed) if rng.random() < 0.5 else EStopState(speed, rng.uniform(-0.3, 0.3), rng.uniform(-0.5, 0.5))
+    swinging = rng.random() >= 0.5
+    state = EStopState(speed, rng.uniform(-0.3, 0.3), rng.uniform(-0.5, 0.5)) if swinging else EStopState(speed)
     cycle = {"continuous": None, "1ms": 0.001, "5ms": 0.005, "10ms": 0.01}[kind.split()[1]]
     return Rig(length, a_max, **limits), state, cycle
 

@@ -14,16 +14,19 @@
 #define ROOT_RTOL CB_ROOT_RTOL_MIN
 #define MAX_GRID 1000000000.0 /* the most points of a bracketing grid */
 
+/* w = sqrt(g / L) (method.md §1, eq. 2) */
 static double omega_of(const cb_rig *rig)
 {
     return sqrt(rig->gravity / rig->length);
 }
 
+/* the swing period 2 pi / w (method.md §1) */
 static double period_of(double omega)
 {
     return 2.0 * CB_PI / omega;
 }
 
+/* CB_EINVAL with `text` as the reason */
 static cb_status invalid(char *reason, size_t reason_size, const char *text)
 {
     cb_set_reason(reason, reason_size, text);
@@ -46,6 +49,7 @@ cb_status cb_rig_check(const cb_rig *rig, char *reason, size_t reason_size)
     return CB_OK;
 }
 
+/* the rig and the e-stop state (speed m/s, angle rad, rate rad/s) finite and in range (method.md §2's input) */
 static cb_status check_state(const cb_rig *rig, double speed, double angle, double rate, char *reason,
                              size_t reason_size)
 {
@@ -84,6 +88,7 @@ double cb_alpha_minus_sin(double alpha)
     return alpha - sin(alpha);
 }
 
+/* eq. 11's residual alpha - sin alpha - ratio, ratio = *context */
 static double eq11(const void *context, double alpha)
 {
     return cb_alpha_minus_sin(alpha) - *(const double *)context;
@@ -117,11 +122,12 @@ void cb_decelerated(const cb_rig *rig, const cb_state *start, double t, double o
     out[4] = s[4];
 }
 
-typedef struct {
+typedef struct { /* full deceleration from `start` (method.md §2) */
     const cb_rig *rig;
     const cb_state *start;
 } decelerated_context;
 
+/* x_p'(t) under full deceleration (method.md §2) */
 static double payload_velocity(const void *context, double t)
 {
     const decelerated_context *d = context;
@@ -331,6 +337,7 @@ typedef struct {
     int field;
 } response_context;
 
+/* one field of the response at t (method.md §1): u' (1) or x_p' (6) for the roots of docs/limits.md */
 static double response_field(const void *context, double t)
 {
     const response_context *c = context;
@@ -641,7 +648,8 @@ static double first_time(const double mu[3], const double target[3], double a, d
         double edge = k * ds, c = cos(omega * edge), s = sin(omega * edge);
         double f = mu[0] + mu[1] * c - mu[2] * s, F = mu[0] * edge + (mu[1] * s + mu[2] * (c - 1.0)) / omega;
         if (k) {
-            /* a sign change: |f| <= |f(edge)| + rho w (distance to the edge), so int |f| <= ds (max |f| + rho w ds/2) */
+            /* a sign change: |f| <= |f(edge)| + rho w (distance to the edge), so
+               int |f| <= ds (max |f| + rho w ds/2) */
             double top = fabs(f) > fabs(f_prev) ? fabs(f) : fabs(f_prev);
             double cell = f_prev * f > 0.0 ? fabs(F - F_prev) : ds * (top + rho * omega * ds / 2);
             upper[k] = k == 1 ? cell : upper[k - 1] + cell;

@@ -158,7 +158,8 @@ static void applied_on_grids(void)
         check(cb_apply_braking(&rig, 0.6, 0.02, -0.1, cycles[i], work, 64, &s, NULL, 0) == CB_OK, "applied");
         k = s.duration_applied / cycles[i];
         check(fabs(k - floor(k + 0.5)) < 1e-9, "whole cycles");
-        check(s.duration_applied >= s.duration && s.duration_applied < s.duration + cycles[i], "t_d <= applied < t_d + h");
+        check(s.duration_applied >= s.duration && s.duration_applied < s.duration + cycles[i],
+              "t_d <= applied < t_d + h");
         check(s.duration == plain.duration && s.safety_limit == plain.safety_limit, "the same t_d and X");
         check(s.end.v == s.start.v - 1.1 * s.duration_applied, "end speed after the applied braking");
     }

@@ -243,7 +243,8 @@ def test_applied_braking_by_ode(case):
     args = (rig.length, rig.gravity, state.speed, state.angle, state.rate)
     at_td = verify.final_state([dict(s, end=min(s["end"], stage.duration)) for s in segments
                                 if s["start"] < stage.duration], *args)
-    assert abs(max(at_td[0], at_td[0] - rig.length * at_td[2]) - stage.safety_limit) <= 1e-9 * max(1.0, stage.safety_limit)
+    farthest_at_td = max(at_td[0], at_td[0] - rig.length * at_td[2])           # max(u, x_p), x_p = u - L θ
+    assert abs(farthest_at_td - stage.safety_limit) <= 1e-9 * max(1.0, stage.safety_limit)
     traj = verify.simulate(segments, *args, dt=min(rig.period / 2000, 1e-3))
     assert max(traj.u.max(), traj.x_payload.max()) <= stage.safety_limit + 1e-9
     lowest = braking.braking_lowest(rig, stage)               # the closed form's, against the ODE's grid
@@ -263,7 +264,8 @@ def test_the_core_has_the_constants_of_the_modules():
     assert int(defines["CB_SEARCH_PER_PERIOD"]) == limited_braking.SEARCH_PER_PERIOD == oracle_limited.SEARCH_PER_PERIOD
     assert float(defines["CB_REAR_TOL"]) == braking.REAR_TOL == oracle_braking.REAR_TOL
     assert int(defines["CB_BOUND_CELLS"]) == reachable.CELLS == oracle_reachable.CELLS
-    assert (int(defines["CB_BOUND_PHASES"]), int(defines["CB_BOUND_TILTS"])) == reachable.COARSE == oracle_reachable.COARSE
+    coarse = (int(defines["CB_BOUND_PHASES"]), int(defines["CB_BOUND_TILTS"]))
+    assert coarse == reachable.COARSE == oracle_reachable.COARSE
     assert int(defines["CB_BOUND_REFINE"]) == reachable.REFINE == oracle_reachable.REFINE
 
 
