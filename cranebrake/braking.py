@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _core, extrema
-from ._core import lib
+from ._core import ENOSPACE, lib
 from .response import PiecewiseInput, PlantState
 from .rig import EStopState, Rig
 
@@ -130,7 +130,7 @@ def command_of(stage: _core.Stage, work: np.ndarray) -> tuple[list[float], list[
     return work[at[0]:at[0] + stage.segments + 1].tolist(), work[at[1]:at[1] + stage.segments].tolist()
 
 
-def stage_of(stage: _core.Stage, work: np.ndarray) -> AppliedStage:
+def stage_of(stage: _core.Stage, work: np.ndarray | None) -> AppliedStage:
     """The AppliedStage of a cb_stage whose command (if limited) is in `work`."""
     breaks = levels = ()
     if stage.limited:
@@ -143,12 +143,16 @@ def apply_braking(rig: Rig, state: EStopState, cycle: float | None) -> AppliedSt
     """Eq. 11 in the travel frame; with a cycle time the braking lasts ceil(t_d / h) cycles, so the
     payload's farthest point X is still reached inside the braking stage. When that braking would break
     the rig's speed limit or rear limit, the limited braking of limited_braking.py replaces it."""
-    r, h = c_rig(rig), float(cycle) if cycle else 0.0
-    start = _core.State(0.0, state.speed, (_D * 2)(state.rate, rig.omega * state.angle))
-    size = lib.cb_braking_work_size(ctypes.byref(r), ctypes.byref(start), h)
-    work, stage = np.empty(max(size, 1)), _core.Stage()
-    _call("cb_apply_braking", ctypes.byref(r), state.speed, state.angle, state.rate, h, work.ctypes.data, size,
-          ctypes.byref(stage))
+    r, h, stage, work = c_rig(rig), float(cycle) if cycle else 0.0, _core.Stage(), None
+    args = [ctypes.byref(r), state.speed, state.angle, state.rate, h, None, 0, ctypes.byref(stage)]
+    status = lib.cb_apply_braking(*args, None, 0)
+    if status == ENOSPACE:  # the limited braking: its command needs a workspace (cb_braking_work_size)
+        start = _core.State(0.0, state.speed, (_D * 2)(state.rate, rig.omega * state.angle))
+        size = lib.cb_braking_work_size(ctypes.byref(r), ctypes.byref(start), h)
+        work = np.empty(size)
+        args[5:7] = work.ctypes.data, size
+        status = lib.cb_apply_braking(*args, None, 0)
+    _core.check(status, "cb_apply_braking", lambda reason, size: lib.cb_apply_braking(*args, reason, size))
     return stage_of(stage, work)
 
 
