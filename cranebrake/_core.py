@@ -55,6 +55,21 @@ class LimitProblem(ctypes.Structure):  # cb_limit_rows.h: cb_limit_problem
                 ("v_max", ctypes.c_double), ("rear", ctypes.c_double)]
 
 
+class Rig(ctypes.Structure):  # cb_braking.h: cb_rig (math.inf: no v_max, no rear limit)
+    _fields_ = [("length", ctypes.c_double), ("a_max", ctypes.c_double), ("gravity", ctypes.c_double),
+                ("v_max", ctypes.c_double), ("rear_limit", ctypes.c_double)]
+
+
+class State(ctypes.Structure):  # cb_braking.h: cb_state
+    _fields_ = [("u", ctypes.c_double), ("v", ctypes.c_double), ("z", ctypes.c_double * 2)]
+
+
+class Stage(ctypes.Structure):  # cb_braking.h: cb_stage
+    _fields_ = [("alpha", ctypes.c_double), ("duration", ctypes.c_double), ("safety_limit", ctypes.c_double),
+                ("start", State), ("end", State), ("duration_applied", ctypes.c_double), ("limited", ctypes.c_int),
+                ("segments", ctypes.c_int), ("breaks", _p), ("levels", _p)]
+
+
 def library_path(here: Path | None = None) -> Path:
     """The built core in `here` (default: this package's folder, as package data); RuntimeError when the
     package was installed without it."""
@@ -77,6 +92,7 @@ def _load() -> ctypes.CDLL:
     i, d, sz, r = ctypes.c_int, ctypes.c_double, ctypes.c_size_t, ctypes.POINTER(Response)
     plant = ctypes.POINTER(Plant)
     bp, lp = ctypes.POINTER(Basis), ctypes.POINTER(LimitProblem)
+    rig, state, stage = ctypes.POINTER(Rig), ctypes.POINTER(State), ctypes.POINTER(Stage)
     declare = {  # name: argument types (every one returns a cb_status unless listed in `void` or `returns`)
         "cb_response_propagate": [r, _p, sz],
         "cb_response_at_one": [r, d, _p],
@@ -107,9 +123,22 @@ def _load() -> ctypes.CDLL:
         "cb_limit_rows": [lp, bp, i, _p, i, _p, i, _p, _p, d, _p, sz, _p, _p, _p, _p, sz],
         "cb_row_keys": [i, _p, _p, _p, i, _p, _p, _p, _p, _p, sz],
         "cb_match_rows": [i, _p, _p, _p, i, _p, _p, _p, _p, _p, sz],
+        "cb_alpha_minus_sin": [d],
+        "cb_solve_alpha": [d, _p, _p, sz],
+        "cb_decelerated": [rig, state, d, _p],
+        "cb_braking_stage": [rig, d, d, d, stage, _p, sz],
+        "cb_velocity_profile": [rig, d, d, _p, _p],
+        "cb_sampled_profile": [i, _p, _p, d, d, d, i, _p, _p, _p, _p, sz],
+        "cb_farthest_time": [r, d, d, _p, _p, sz],
+        "cb_braking_work_size": [rig, state, d],
+        "cb_limited_braking": [rig, state, d, _p, sz, stage, _p, sz],
+        "cb_apply_braking": [rig, d, d, d, d, _p, sz, stage, _p, sz],
+        "cb_braking_lowest": [rig, state, i, _p, _p, _p, sz, _p, _p, sz],
+        "cb_shortest_time_bound": [d, _p, d, d, _p, _p, sz],
     }
-    void = {"cb_response_at_one", "cb_evolve", "cb_plant_outputs", "cb_condition_rhs"}
-    returns = {"cb_snap_to_grid": ctypes.c_double, "cb_limit_rows_layout": ctypes.c_int}
+    void = {"cb_response_at_one", "cb_evolve", "cb_plant_outputs", "cb_condition_rhs", "cb_decelerated"}
+    returns = {"cb_snap_to_grid": d, "cb_limit_rows_layout": i, "cb_alpha_minus_sin": d, "cb_velocity_profile": i,
+               "cb_braking_work_size": sz}
     for name, argtypes in declare.items():
         function = getattr(lib, name)
         function.argtypes = argtypes
