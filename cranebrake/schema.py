@@ -204,7 +204,7 @@ _Q = [
     # -- the co-simulation ------------------------------------------------------------------------------
     Quantity("estop_time", "s", "time of the e-stop in a co-simulation", range=Range(0.0, 1e6), default=1.0,
              python="Scenario.estop_time", flag="--estop-time", toml="estop_time", csv="estop_time",
-             fmu="Planner.e_stop_time (scheduled e-stop)", fmu_range=ANY,
+             fmu="Planner.e_stop_time (scheduled e-stop), EStopSchedule.e_stop_time", fmu_range=ANY,
              fmu_reason="e_stop_time schedules the e-stop for masters whose inputs cannot change (< 0 = none)"),
     Quantity("step", "s", "communication step of a co-simulation = the planner's cycle", range=Range(1e-6, 1.0),
              default=0.001, python="Scenario.step", flag="--step", toml="step", csv="step",

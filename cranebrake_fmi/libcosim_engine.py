@@ -334,11 +334,13 @@ def planner_horizon(scenario: Scenario, latency_steps: int) -> Horizon:
 # ----------------------------------------------------------------- the engine
 class LibcosimEngine:
     """The ``libcosim`` engine: the packed SSP (``build/CraneBrake.ssp``) with libcosim's fixed-step
-    master, every SSD parameter binding overridden by the scenario's values. libcosim is a Jacobi
-    master: it reads ``a_cmd`` right after the step that ends at t_e, before the e-stop input is set,
-    so over [t_e, t_e + h) the plant still gets the pre-e-stop command and the planner's plan starts at
-    t_e + h (``estop="input"``, the default; the default horizon is one step longer). With
-    ``estop="parameter"`` the planner's ``e_stop_time`` parameter schedules the e-stop instead.
+    master, every SSD parameter binding overridden by the scenario's values. With ``estop="input"`` (the
+    default) the SSP's e-stop schedule (``estop.e_stop_time`` = the scenario's estop_time) drives the
+    planner's e_stop input through its connection. libcosim is a Jacobi master: it reads ``a_cmd`` right
+    after the step that ends at t_e, before the connection delivers the e-stop, so over [t_e, t_e + h)
+    the plant still gets the pre-e-stop command and the planner's plan starts at t_e + h (the default
+    horizon is one step longer). With ``estop="parameter"`` the planner's ``e_stop_time`` parameter
+    schedules the e-stop instead (the schedule is set to never).
     Without ``sim_end`` the run ends where the planner's outputs say (:func:`planner_horizon`)."""
 
     name = "libcosim"
@@ -354,7 +356,7 @@ class LibcosimEngine:
             cols = run_ssp_libcosim(ssp, step=scenario.step,
                                     stop_time=scenario.n_steps() * scenario.step if bounded else None,
                                     initial_values=qualified_values(scenario, scheduled, parameters),
-                                    e_stop_time=None if scheduled else scenario.estop_time, record=RECORDED,
+                                    record=RECORDED,
                                     horizon=None if bounded else planner_horizon(scenario, 0 if scheduled else 1))
         except LibcosimError as exc:
             raise CosimError(f"libcosim: {exc}") from exc

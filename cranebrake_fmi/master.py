@@ -83,9 +83,12 @@ def fmu_values(scenario: Scenario, scheduled: bool,
 
 def qualified_values(scenario: Scenario, scheduled: bool,
                      parameters: Optional[Mapping[str, object]] = None) -> Dict[str, object]:
-    """:func:`fmu_values` as one {"planner.L": ..., "plant.v0": ...} map (what SSP masters take)."""
-    return {f"{comp}.{var}": value for comp, values in fmu_values(scenario, scheduled, parameters).items()
-            for var, value in values.items()}
+    """:func:`fmu_values` as one {"planner.L": ..., "plant.v0": ...} map, with the SSP's e-stop schedule
+    ("estop.e_stop_time": the scenario's estop_time, or never when ``scheduled``: then the planner's
+    e_stop_time schedules it): what SSP masters take."""
+    schedule = {f"estop.{var}": value for var, value in scenario.schedule_parameters(scheduled).items()}
+    return {**schedule, **{f"{comp}.{var}": value for comp, values in fmu_values(scenario, scheduled, parameters).items()
+                           for var, value in values.items()}}
 
 
 class _Run:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import sys
 from dataclasses import asdict, dataclass, fields
 from functools import lru_cache
 from typing import Dict, Optional
@@ -120,6 +121,12 @@ class Scenario(StopRequest):
         values.update({variable: QUANTITIES[name].default
                        for variable, name in planner_variables(UNCONNECTED_INPUTS).items()})
         return values
+
+    def schedule_parameters(self, scheduled_estop: bool = False) -> Dict[str, object]:
+        """The e-stop schedule FMU's parameter (EStopSchedule.e_stop_time, s): the e-stop time, or, when the
+        planner's e_stop_time schedules it (``scheduled_estop``), never (the largest finite time: the FMU takes
+        no infinity)."""
+        return {"e_stop_time": sys.float_info.max if scheduled_estop else self.estop_time}
 
     def plant_parameters(self) -> Dict[str, object]:
         """Every plant FMU parameter (and input start value) for this scenario."""

@@ -24,13 +24,19 @@ SSV_TYPES = {bool: "Boolean", int: "Integer", float: "Real"}
 INDENT = " " * 18
 
 
+#: The SSD's components and the schema component (cranebrake/schema.py) of each one's FMU variables
+COMPONENTS = {"planner": "Planner", "plant": "Plant", "estop": "EStopSchedule"}
+
+
 def bindings() -> dict[str, dict]:
-    """{component: {FMU parameter: value}} of the SSD: the default Scenario's planner parameters (the e-stop
-    scheduled at its estop_time, for masters whose inputs cannot change) and plant parameters."""
+    """{component: {FMU parameter: value}} of the SSD: the default Scenario's planner parameters (no scheduled
+    e-stop: planner.e_stop_time -1), plant parameters and the e-stop schedule's e_stop_time (its estop_time,
+    s), whose e_stop output drives planner.e_stop."""
     from ..scenario import Scenario
 
     default = Scenario()
-    return {"planner": default.planner_parameters(scheduled_estop=True), "plant": default.plant_parameters()}
+    return {"planner": default.planner_parameters(scheduled_estop=False), "plant": default.plant_parameters(),
+            "estop": default.schedule_parameters()}
 
 
 def _number(value) -> str:
@@ -55,9 +61,10 @@ def ssd_bytes(template: Path = SSD_PATH) -> bytes:
     out, at = [], 0
     for comp in root.iter(f"{{{NS['ssd']}}}Component"):
         name = comp.get("name")
-        component = {"planner": "Planner", "plant": "Plant"}[name]
+        if name not in COMPONENTS:
+            raise BuildError(f"SSD component {name!r}: not one of {', '.join(COMPONENTS)}")
         wired = {c.get("name") for c in comp.iter(f"{{{NS['ssd']}}}Connector")}
-        quantity = fmu_variables(component)
+        quantity = fmu_variables(COMPONENTS[name])
         start = text.index(f'<ssd:Component name="{name}"', at)
         head = text.index("<ssv:Parameters>", start) + len("<ssv:Parameters>\n")
         out.append(text[at:head])
