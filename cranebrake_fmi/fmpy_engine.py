@@ -14,8 +14,10 @@ What ``fmpy.ssp.simulation.simulate_ssp`` does (read from its source):
   from its connection before every step; all connector values start at 0.0,
   so on the first step the inputs see 0, not the other FMU's initial
   outputs.  Undeclared FMU inputs keep their start value for the whole run
-  (this is how ``planner.e_stop`` / ``planner.a_ref`` are handled: the SSD
-  does not declare them; there is no way to change them during the run);
+  (this is how ``planner.a_ref`` is handled: the SSD does not declare it;
+  there is no way to change it during the run).  ``planner.e_stop`` is
+  wired to the SSP's e-stop schedule (``estop.e_stop``, true from
+  ``estop.e_stop_time`` on);
 * Jacobi stepping in SSD component order with fixed ``step_size``;
   ``while time < stop_time: time += step_size`` (float accumulation, so it
   can take one step too many: stop 0.1 / step 0.01 gives 11 steps);
@@ -141,7 +143,8 @@ def horizon_steps(scenario: Scenario, source, parameters=None) -> int:
 
 class FmpySspEngine:
     """The ``fmpy-ssp`` engine: the packed SSP with FMPy's ``simulate_ssp`` (:func:`run_ssp_fmpy`). Its
-    inputs cannot change at run time, so the e-stop is always scheduled (``estop="parameter"``). Also a
+    inputs cannot change at run time, so the e-stop is always scheduled (``estop="parameter"``: the
+    planner's e_stop_time, the SSP's e-stop schedule set to never, :func:`qualified_values`). Also a
     Jacobi master; the rows start at t = h (FMPy records no t = 0 row). Without ``sim_end`` our master
     finds the horizon first (:func:`horizon_steps`), on the ``probe`` session or on one opened for it."""
 

@@ -114,15 +114,15 @@ def _run(
         comp, var = split(qualified)
         set_initial(execution, slaves[comp], var, value)
 
-    # Events at t <= 0 are initial values; the rest are overrides applied
-    # before the first step that starts at or after the event time.
+    # Events at t <= 0 are initial values, and overrides from the first step on (a connected input, such as
+    # planner.e_stop wired to the SSP's e-stop schedule, gets its connection's value during initialisation);
+    # the rest are overrides applied before the first step that starts at or after the event time.
     pending = []
     for t_ev, qualified, value in sorted(events, key=lambda e: e[0]):
         comp, var = split(qualified)
         if t_ev <= 0.0:
             set_initial(execution, slaves[comp], var, value)
-        else:
-            pending.append((int(math.ceil(t_ev / step - 1e-9)), comp, var, value))
+        pending.append((max(int(math.ceil(t_ev / step - 1e-9)), 0), comp, var, value))
     manipulator = None
     if pending:
         manipulator = CosimManipulator.create_override()

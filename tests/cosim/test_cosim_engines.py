@@ -1,4 +1,4 @@
-"""libcosim / FMPy engines on the CranePlant FMU (and the full SSP once the planner exists)."""
+"""libcosim / FMPy engines on the CranePlant FMU and on the full SSP (planner, plant, e-stop schedule)."""
 from __future__ import annotations
 
 import zipfile
@@ -71,7 +71,7 @@ def model_run(a_seq, h, **kw):
 def test_repo_ssd_is_valid_ssp10(built):
     out, _ = built
     sources = check_ssd(ssd_bytes(SSD_PATH), out)
-    assert sources == ["resources/CraneBrakePlanner.fmu", "resources/CranePlant.fmu"]
+    assert sources == ["resources/CraneBrakePlanner.fmu", "resources/CranePlant.fmu", "resources/EStopSchedule.fmu"]
 
 
 def test_libcosim_plant_only_ssp(built):
@@ -146,15 +146,16 @@ def test_full_ssp_both_engines(built):
     assert r["plant.v_trolley"][-1] < 0.27
     for k, v in r.items():
         assert np.all(np.isfinite(v.astype(float))), k
-    # libcosim, e-stop at 0.1 s through the override manipulator.
+    # libcosim, e-stop at 0.1 s through the override manipulator (planner.e_stop is wired to the schedule, whose
+    # e-stop at 1 s comes after this run; the override replaces the connection's value).
     r = run_ssp_libcosim(ssp, step=h, stop_time=0.2, e_stop_time=0.1)
     k_e = int(round(0.1 / h))
     assert not np.any(r["planner.braking"][:k_e + 1])
     assert np.all(r["planner.braking"][k_e + 1:])
     np.testing.assert_allclose(r["plant.v_trolley"][:k_e + 1], 0.27, atol=1e-15)
-    # FMPy: e_stop stays at its start value (false); a_ref passed through (the SSD's demonstration e-stop,
-    # e_stop_time = 1 s, switched off).
-    f = run_ssp_fmpy(ssp, step=h, stop_time=1.0, initial_values={"planner.a_ref": 0.1, "planner.e_stop_time": -1.0})
+    # FMPy: e_stop is the schedule's (the SSD's demonstration e-stop at 1 s, moved after the run); a_ref
+    # passed through.
+    f = run_ssp_fmpy(ssp, step=h, stop_time=1.0, initial_values={"planner.a_ref": 0.1, "estop.e_stop_time": 2.0})
     assert not np.any(f["planner.braking"])
     np.testing.assert_allclose(f["planner.a_cmd"], 0.1, atol=1e-12)
     # First step: plant.a_trolley is still the connector's initial 0.0.
