@@ -109,12 +109,19 @@ def test_the_ssd_binds_exactly_the_parameters_the_schema_lists(fmu_build):
     bound = ssd_bindings(fmu_build / "CraneBrake.ssp")
     planner = model_variables(fmu_build / "CraneBrakePlanner.fmu")
     parameters = {name for name, a in planner.items() if a.get("causality") == "parameter"}
-    listed = set(planner_variables([*SCENARIO_FIELDS, *UNCONNECTED_INPUTS]))
-    assert set(bound["planner"]) == listed == parameters | set(planner_variables(UNCONNECTED_INPUTS))
-    default = Scenario().planner_parameters(scheduled_estop=True)
+    # planner.e_stop is wired to the e-stop schedule (estop.e_stop), so bound are the parameters and a_ref
+    listed = set(planner_variables([*SCENARIO_FIELDS, *UNCONNECTED_INPUTS])) - {"e_stop"}
+    assert set(bound["planner"]) == listed == parameters | set(planner_variables(UNCONNECTED_INPUTS)) - {"e_stop"}
+    default = Scenario().planner_parameters(scheduled_estop=False)     # the planner schedules no e-stop
+    assert default["e_stop_time"] < 0
     for name, text in bound["planner"].items():
         value = default[name]
         assert text == (str(value).lower() if isinstance(value, bool) else f"{value:g}"), name
     plant = model_variables(fmu_build / "CranePlant.fmu")
     plant_parameters = {name for name, a in plant.items() if a.get("causality") == "parameter"}
     assert set(bound["plant"]) == plant_parameters <= set(fmu_variables("Plant"))
+    schedule = model_variables(fmu_build / "EStopSchedule.fmu")
+    schedule_parameters = {name for name, a in schedule.items() if a.get("causality") == "parameter"}
+    assert set(bound["estop"]) == schedule_parameters == set(fmu_variables("EStopSchedule")) == {"e_stop_time"}
+    assert QUANTITIES[fmu_variables("EStopSchedule")["e_stop_time"]].unit == "s"
+    assert float(bound["estop"]["e_stop_time"]) == Scenario().estop_time
