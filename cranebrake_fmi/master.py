@@ -34,11 +34,13 @@ from .results import PLANNER_SUMMARY, CosimResult, active_name
 from .scenario import Scenario
 
 __all__ = ["MasterLoop", "Clock", "CosimSession", "initialise", "FmpyEngine", "fmu_values", "qualified_values",
-           "first_point", "planner_stop_time", "PLANNER_FMU", "PLANT_FMU", "SSP_FILE", "ESTOP_MODES",
+           "first_point", "planner_stop_time", "PLANNER_FMU", "PLANT_FMU", "SCHEDULE_FMU", "SSP_FILE",
+           "ESTOP_MODES",
            "MEASUREMENTS", "ORDERINGS"]
 
 PLANNER_FMU = "CraneBrakePlanner.fmu"
 PLANT_FMU = "CranePlant.fmu"
+SCHEDULE_FMU = "EStopSchedule.fmu"   # the SSP's e-stop schedule (component estop)
 SSP_FILE = "CraneBrake.ssp"
 ESTOP_MODES = ("input", "parameter")
 
