@@ -339,8 +339,10 @@ def index_html(model: str, description: str, table: Mapping[str, Mapping], exper
         "its inputs are the plant's state, so run the closed loop (below). The SSP in libcosim: "
         "<code>CosimExecution.from_ssp_file(\"CraneBrake.ssp\")</code> takes the step from the SSP; "
         "FMPy's <code>fmpy.ssp.simulation.simulate_ssp</code> reads neither the SSP's step nor its parameter "
-        "bindings: pass <code>step_size</code>, <code>stop_time</code> and a <code>parameter_set</code> "
-        "(<code>cranebrake_fmi.fmpy_engine.run_ssp_fmpy</code> does).</li>",
+        "bindings: pass <code>step_size</code> and <code>stop_time</code> (the FMUs' start values are the "
+        "bindings, and the SSP's e-stop schedule component makes the e-stop), and a <code>parameter_set</code> "
+        "for other values (<code>cranebrake_fmi.fmpy_engine.run_ssp_fmpy</code> passes the bindings). "
+        "OMSimulator: <code>OMSimulator CraneBrake.ssp --stopTime=3.58</code>.</li>",
         "</ul>",
         f"<h3>The closed loop with FMPy (FMI {fmi_version}.0)</h3>",
         "<p>Both FMUs, the plant-first order, an e-stop at 1 s; it prints "
