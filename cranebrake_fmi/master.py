@@ -34,11 +34,13 @@ from .results import PLANNER_SUMMARY, CosimResult, active_name
 from .scenario import Scenario
 
 __all__ = ["MasterLoop", "Clock", "CosimSession", "initialise", "FmpyEngine", "fmu_values", "qualified_values",
-           "first_point", "planner_stop_time", "PLANNER_FMU", "PLANT_FMU", "SSP_FILE", "ESTOP_MODES",
+           "first_point", "planner_stop_time", "PLANNER_FMU", "PLANT_FMU", "SCHEDULE_FMU", "SSP_FILE",
+           "ESTOP_MODES",
            "MEASUREMENTS", "ORDERINGS"]
 
 PLANNER_FMU = "CraneBrakePlanner.fmu"
 PLANT_FMU = "CranePlant.fmu"
+SCHEDULE_FMU = "EStopSchedule.fmu"   # the SSP's e-stop schedule (component estop)
 SSP_FILE = "CraneBrake.ssp"
 ESTOP_MODES = ("input", "parameter")
 
@@ -83,9 +85,12 @@ def fmu_values(scenario: Scenario, scheduled: bool,
 
 def qualified_values(scenario: Scenario, scheduled: bool,
                      parameters: Optional[Mapping[str, object]] = None) -> Dict[str, object]:
-    """:func:`fmu_values` as one {"planner.L": ..., "plant.v0": ...} map (what SSP masters take)."""
-    return {f"{comp}.{var}": value for comp, values in fmu_values(scenario, scheduled, parameters).items()
-            for var, value in values.items()}
+    """:func:`fmu_values` as one {"planner.L": ..., "plant.v0": ...} map, with the SSP's e-stop schedule
+    ("estop.e_stop_time": the scenario's estop_time, or never when ``scheduled``: then the planner's
+    e_stop_time schedules it): what SSP masters take."""
+    schedule = {f"estop.{var}": value for var, value in scenario.schedule_parameters(scheduled).items()}
+    return {**schedule, **{f"{comp}.{var}": value for comp, values in fmu_values(scenario, scheduled, parameters).items()
+                           for var, value in values.items()}}
 
 
 class _Run:
