@@ -70,6 +70,12 @@ class Stage(ctypes.Structure):  # cb_braking.h: cb_stage
                 ("segments", ctypes.c_int), ("breaks", _p), ("levels", _p)]
 
 
+class Check(ctypes.Structure):  # cb_shaping.h: cb_check
+    _fields_ = [(name, ctypes.c_double) for name in ("peak", "t_peak", "overshoot", "t_overshoot", "speed_over",
+                                                      "t_speed", "rear_over", "t_rear")] + \
+               [(name, ctypes.c_int) for name in ("extrema", "peaks", "payload_peaks", "beyond")]
+
+
 def library_path(here: Path | None = None) -> Path:
     """The built core in `here` (default: this package's folder, as package data); RuntimeError when the
     package was installed without it."""
@@ -135,6 +141,8 @@ def _load() -> ctypes.CDLL:
         "cb_apply_braking": [rig, d, d, d, d, _p, sz, stage, _p, sz],
         "cb_braking_lowest": [rig, state, i, _p, _p, _p, sz, _p, _p, sz],
         "cb_shortest_time_bound": [d, _p, d, d, _p, _p, sz],
+        "cb_rear_overshoot": [r, d, d, _p, sz, _p],
+        "cb_shaping_check": [lp, bp, _p, d, d, _p, sz, i, _p, _p, _p, ctypes.POINTER(Check)],
     }
     void = {"cb_response_at_one", "cb_evolve", "cb_plant_outputs", "cb_condition_rhs", "cb_decelerated"}
     returns = {"cb_snap_to_grid": d, "cb_limit_rows_layout": i, "cb_alpha_minus_sin": d, "cb_velocity_profile": i,

@@ -14,15 +14,16 @@ from dataclasses import replace
 
 import numpy as np
 
-from . import extrema, shortest_search
+from . import shortest_search
 from .bases import Basis, Family
 from .conditions import condition_matrix, condition_rhs
 from .exchange import Exchange, WarmStart
 from .limit_rows import LimitRows, limit_rows
 from .reachable import shortest_time_bound
-from .response import PiecewiseInput, PlantState
+from .response import PlantState
 from .rig import Rig
 from .shaping import ACCEL_MARGIN, POSITION_TOL, Check, Shaping, rear_overshoot
+from .shaping import check as exact_check
 from .shortest_search import SHAPING_TIME_TOL
 
 __all__ = ["ACCEL_MARGIN", "POSITION_TOL", "SHAPING_TIME_TOL", "Check", "LimitRows", "Shaping", "ShapingProblem",
@@ -76,21 +77,8 @@ class ShapingProblem:
     # -- the exact check of inputs (public: optimal.py checks its own candidates with it) ----------------
     def check(self, basis: Basis, p, lift: float = 0.0) -> "Check":
         """The exact extrema of the shaping stage under inputs p, against the limits; `t_beyond` lists the
-        local maxima beyond X + lift s² (the margin LP's moved limit)."""
-        response = PiecewiseInput(basis.breaks, basis.command(p), self.rig.omega, self.rig.length, self.start)
-        peak, t_peak, t_extrema = extrema.peak_and_extrema_of_acceleration(response)
-        (xp, t_xp), payload = extrema.position_peaks(response, self.rig.period, "payload")
-        (xu, t_xu), trolley = extrema.position_peaks(response, self.rig.period, "trolley")
-        over, t_over = (xp, t_xp) if xp >= xu else (xu, t_xu)
-        beyond = np.array([t for x, t in payload + trolley if x > self.limit + lift * t * t + POSITION_TOL])
-        speed_over, t_speed = 0.0, 0.0
-        if self.rig.v_max is not None:
-            speed, t_speed = extrema.peak_speed(response)
-            speed_over = speed - self.rig.v_max
-        band = self.robust.worst_ratio(basis, p) if self.robust is not None else 0.0
-        rear_over, t_rear = rear_overshoot(self.rig, response)
-        return Check(peak, t_peak, over - self.limit, t_over, speed_over, t_speed, band,
-                     np.append(t_extrema, t_peak), beyond, rear_over, t_rear, tuple(payload + trolley))
+        local maxima beyond X + lift s² (the margin LP's moved limit): shaping.check, in the C core."""
+        return exact_check(self, basis, p, lift)
 
     def judge(self, T, basis, p, check: "Check") -> Shaping:
         """The verdict on inputs p at T from their exact `check`: feasible, or the first limit broken."""
