@@ -6,6 +6,7 @@
 
 #include "cb_extrema.h"
 
+/* method.md §5, the LP's rear limit -R <= u, x_p: the mirrored response's room, see cb_shaping.h. */
 size_t cb_rear_workspace(int segments, int order)
 {
     if (segments < 0 || order < 1)
@@ -13,7 +14,7 @@ size_t cb_rear_workspace(int segments, int order)
     return (size_t)segments * (size_t)order + 4 * ((size_t)segments + 1);
 }
 
-/* The maximum (value, time) of position `which` of r (cb_position_peaks asked for its best alone). */
+/* The maximum (value, time) of position `which` of r (method.md §5: cb_position_peaks asked for its best alone). */
 static cb_status best_of(const cb_response *r, double period, int which, double best[2], char *reason,
                          size_t reason_size)
 {
@@ -24,7 +25,8 @@ static cb_status best_of(const cb_response *r, double period, int which, double 
     return status == CB_ENOSPACE ? CB_OK : status;
 }
 
-/* method.md §5's rear limit, exact: the mirrored response's maxima (extrema.py's min_position), see cb_shaping.h. */
+/* method.md §5, the LP's rear limit -R <= u, x_p, exact: the mirrored response's maxima (extrema.py's
+   min_position), see cb_shaping.h. */
 cb_status cb_rear_overshoot(const cb_response *r, double period, double rear, double *work, size_t work_size,
                             double out[2], char *reason, size_t reason_size)
 {
@@ -74,6 +76,7 @@ cb_status cb_rear_overshoot(const cb_response *r, double period, double rear, do
     return CB_OK;
 }
 
+/* method.md §5's exact check: the room of the response and its mirror, see cb_shaping.h. */
 size_t cb_check_workspace(const cb_basis *b)
 {
     if (b == NULL || b->segments < 1 || b->order < 1)

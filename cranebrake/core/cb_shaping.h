@@ -28,19 +28,19 @@ typedef struct {
     int beyond;                   /* t_beyond's count: the candidates' times beyond X + lift s^2 + POSITION_TOL */
 } cb_check;
 
-/* Doubles of workspace cb_rear_overshoot needs for a response of `segments` x `order`: the mirrored
-   response's coefficients and break states, M K + 4 (M + 1). */
+/* Doubles of workspace cb_rear_overshoot (method.md §5, the LP's rear limit -R <= u, x_p) needs for a
+   response of `segments` x `order`: the mirrored response's coefficients and break states, M K + 4 (M + 1). */
 size_t cb_rear_workspace(int segments, int order);
 
-/* How far the trolley or payload pass -R over the propagated response r (method.md §5's rear limit, exact):
-   out = (-R - low, t), low the smaller of the payload's and trolley's minima (the payload's among equal
-   (value, time)), each the maximum of the mirrored response (x -> -x: coefficients and start state negated)
-   as cb_position_peaks finds it. rear >= 0 (m), period > 0 (s). */
+/* How far the trolley or payload pass -R over the propagated response r (method.md §5, the LP's rear limit
+   -R <= u, x_p, exact): out = (-R - low, t), (low, t) the smaller (value, time) pair of the payload's and the
+   trolley's minima (the payload's among equals), each the maximum of the mirrored response (x -> -x:
+   coefficients and start state negated) as cb_position_peaks finds it. rear >= 0 (m), period > 0 (s). */
 cb_status cb_rear_overshoot(const cb_response *r, double period, double rear, double *work, size_t work_size,
                             double out[2], char *reason, size_t reason_size);
 
-/* Doubles of workspace cb_shaping_check needs for basis b: the response's and the mirrored response's
-   coefficients and break states, 2 (M K + 4 (M + 1)). */
+/* Doubles of workspace cb_shaping_check (method.md §5's exact check) needs for basis b: the response's and the
+   mirrored response's coefficients and break states, 2 (M K + 4 (M + 1)). */
 size_t cb_check_workspace(const cb_basis *b);
 
 /* The exact check of inputs p (N doubles) of basis b for `problem` (method.md §5): the response from the start
