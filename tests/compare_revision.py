@@ -2,7 +2,7 @@
 cross-check CSVs and the default co-simulation report.
 
     python tests/compare_revision.py REV                 # fingerprints (the quick set), cross-check, cosim
-    python tests/compare_revision.py REV --all           # every fingerprint request (some take minutes)
+    python tests/compare_revision.py REV --all           # the cycle-grid and robust requests too (slow)
     python tests/compare_revision.py REV --only fingerprints|fmus
 
 Both sides run from `git archive` exports (REV's and HEAD's, so uncommitted changes are not compared), each
@@ -21,6 +21,7 @@ import runpy
 import subprocess
 import sys
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -32,9 +33,9 @@ RENAMED = {"total_time": "stop_time", "final_velocity": "final_trolley_velocity"
 
 
 def slow(request: dict) -> bool:
-    """The requests left out of the quick set: a polynomial on a cycle grid under a rear limit (80-90 s CPU
-    each)."""
-    return request.get("family") == "poly" and request.get("cycle_time") and request.get("rear_limit")
+    """The requests left out of the quick set: those on a cycle grid or with a robust tolerance (older
+    revisions take minutes of CPU on each)."""
+    return bool(request.get("cycle_time") or request.get("robust"))
 
 
 def export(rev: str, into: Path) -> str:
@@ -105,7 +106,8 @@ def fingerprints(tree: Path, everything: bool) -> list[dict]:
 
 
 def compare_fingerprints(old_tree: Path, new_tree: Path, everything: bool) -> int:
-    old, new = fingerprints(old_tree, everything), fingerprints(new_tree, everything)
+    with ThreadPoolExecutor(2) as pool:  # each side is its own process: both run at once
+        old, new = pool.map(lambda tree: fingerprints(tree, everything), (old_tree, new_tree))
     bad = 0
     for a, b in zip(old, new):
         diff = differences(renamed(a["plan"]), b["plan"])
@@ -160,7 +162,7 @@ def compare_fmus(old_tree: Path, new_tree: Path) -> int:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("rev", help="the git revision to compare with (e.g. HEAD~3)")
-    p.add_argument("--all", action="store_true", help="every fingerprint request (the slow ones too)")
+    p.add_argument("--all", action="store_true", help="every fingerprint request (those on a cycle grid or robust too)")
     p.add_argument("--only", choices=("fingerprints", "fmus"), help="one comparison only")
     args = p.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="compare-revision-") as tmp:
