@@ -1,25 +1,26 @@
-"""Compare what this checkout computes with what a git revision computed: plan fingerprints, the FMUs'
+"""Compare what two git revisions compute (HEAD and an older one by default): plan fingerprints, the FMUs'
 cross-check CSVs and the default co-simulation report.
 
     python tests/compare_revision.py REV                 # fingerprints (the quick set), cross-check, cosim
     python tests/compare_revision.py REV --all           # the cycle-grid and robust requests too (slow)
     python tests/compare_revision.py REV --only fingerprints|fmus
+    python tests/compare_revision.py REV --new REV2      # REV2 instead of HEAD
 
-Both sides run from `git archive` exports (REV's and HEAD's, so uncommitted changes are not compared), each
-first on sys.path in its own process, with this interpreter (numpy, scipy, fmpy); an export that has the C
-core (cranebrake/core/) gets it built in place. Keys renamed by 0.2.0 (CHANGELOG.md) are mapped to their new
-names before comparing; every other difference is printed. Exit 0 when all is equal, 1 otherwise.
+Both sides are `git archive` exports (so uncommitted changes are not compared), each installed (pip, not
+editable, no dependencies: C core built, package data in place) into its own folder and run in its own
+`python -S` process with this venv's numpy, scipy and fmpy. Keys renamed by 0.2.0 (CHANGELOG.md) are mapped
+to their new names before comparing; every other difference is printed. Exit 0 when all is equal, else 1.
 """
 from __future__ import annotations
 
 import argparse
 import csv
-import importlib.machinery
 import json
 import os
 import runpy
 import subprocess
 import sys
+import sysconfig
 import tempfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -27,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+SITE = "_site"  # where export() installs a revision
 FINGERPRINTS = ROOT / "tests" / "fingerprints.py"
 #: 0.2.0's renamed JSON keys (old: new)
 RENAMED = {"total_time": "stop_time", "final_velocity": "final_trolley_velocity", "speed_limit": "v_max"}
@@ -48,21 +50,28 @@ def export(rev: str, into: Path) -> str:
                              check=True)
     into.mkdir(parents=True)
     subprocess.run(["tar", "-x", "-C", str(into)], input=archive.stdout, check=True)
-    core = into / "cranebrake" / "core"
-    if core.is_dir():  # what setup.py builds, compiled directly (its setuptools may not be this venv's)
-        suffix = importlib.machinery.EXTENSION_SUFFIXES[0]
-        subprocess.run(["gcc", "-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-o",
-                        str(into / "cranebrake" / f"_cbcore{suffix}"), *map(str, sorted(core.glob("*.c"))), "-lm"],
-                       check=True)
+    # installed (not editable, no dependencies) into into/_site: the package as a user gets it, C core built,
+    # fmu_src/ and ssp/ where its package data puts them
+    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(into / SITE),
+                    str(into)], check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     return commit.stdout.strip()
 
 
+def isolated_env(tree: Path) -> dict:
+    """The environment of a process run with `python -S` that imports `tree`'s packages and this venv's
+    third-party ones: -S skips site's .pth files, so an editable install of this checkout cannot shadow
+    `tree`'s packages."""
+    return dict(os.environ, PYTHONPATH=os.pathsep.join([str(tree / SITE), sysconfig.get_paths()["purelib"]]),
+                MPLBACKEND="Agg")
+
+
 def run_python(tree: Path, code: str, *args: str, cwd: Path | None = None) -> str:
-    """stdout of `python -c code args` with `tree` first on sys.path (checked)."""
-    env = dict(os.environ, PYTHONPATH=str(tree), MPLBACKEND="Agg")
-    guard = (f"import cranebrake, pathlib; assert pathlib.Path(cranebrake.__file__).is_relative_to({str(tree)!r}),"
+    """stdout of `python -S -c code args` importing `tree`'s installed packages (checked), run in tree/build."""
+    (tree / "build").mkdir(exist_ok=True)
+    env = isolated_env(tree)
+    guard = (f"import cranebrake, pathlib; assert pathlib.Path(cranebrake.__file__).is_relative_to({str(tree / SITE)!r}),"
              " cranebrake.__file__\n")
-    proc = subprocess.run([sys.executable, "-c", guard + code, *args], env=env, cwd=cwd or tree,
+    proc = subprocess.run([sys.executable, "-S", "-c", guard + code, *args], env=env, cwd=cwd or tree / "build",
                           capture_output=True, text=True)
     if proc.returncode:
         raise RuntimeError(f"{tree.name}: {proc.stderr.strip()[-2000:]}")
@@ -137,8 +146,8 @@ def csv_difference(old: list[list[str]], new: list[list[str]]) -> str:
 def compare_fmus(old_tree: Path, new_tree: Path) -> int:
     bad = 0
     for tree in (old_tree, new_tree):
-        subprocess.run([sys.executable, "build_fmu.py"], cwd=tree, env=dict(os.environ, PYTHONPATH=str(tree)),
-                       check=True, stdout=subprocess.DEVNULL)
+        run_python(tree, "import sys\nfrom cranebrake_fmi.fmu_build.build import main\nsys.exit(main(sys.argv[1:]))\n",
+                   "--build-dir", str(tree / "build"))
     files = sorted(p.relative_to(new_tree / "build") for p in (new_tree / "build").rglob("cross-check/**/*.csv"))
     for rel in files:
         old_file = old_tree / "build" / rel
@@ -162,12 +171,13 @@ def compare_fmus(old_tree: Path, new_tree: Path) -> int:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("rev", help="the git revision to compare with (e.g. HEAD~3)")
+    p.add_argument("--new", default="HEAD", help="the revision to compare it with (default HEAD)")
     p.add_argument("--all", action="store_true", help="every fingerprint request (those on a cycle grid or robust too)")
     p.add_argument("--only", choices=("fingerprints", "fmus"), help="one comparison only")
     args = p.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="compare-revision-") as tmp:
         old_tree, new_tree = Path(tmp) / "old", Path(tmp) / "new"
-        print(f"{args.rev} = {export(args.rev, old_tree)[:12]}, HEAD = {export('HEAD', new_tree)[:12]}")
+        print(f"{args.rev} = {export(args.rev, old_tree)[:12]}, {args.new} = {export(args.new, new_tree)[:12]}")
         bad = 0
         if args.only in (None, "fingerprints"):
             bad += compare_fingerprints(old_tree, new_tree, args.all)
