@@ -157,7 +157,7 @@ def build_core(package: Path) -> None:
         import ast
         import importlib.machinery
         setup = (ROOT / "setup.py").read_text()
-        flags = ast.literal_eval(re.search(r"^FLAGS = (\[.*\])$", setup, re.M).group(1))
+        flags = ast.literal_eval(re.search(r"^FLAGS = (\[.*?\])", setup, re.M | re.S).group(1))  # may span lines
         out = package / f"_cbcore{importlib.machinery.EXTENSION_SUFFIXES[0]}"
         subprocess.run(["gcc", *flags, "-shared", "-o", str(out), *sources, "-lm"], check=True)
 
