@@ -70,6 +70,12 @@ class Stage(ctypes.Structure):  # cb_braking.h: cb_stage
                 ("segments", ctypes.c_int), ("breaks", _p), ("levels", _p)]
 
 
+class RobustBand(ctypes.Structure):  # cb_robust.h: cb_robust_band
+    _fields_ = [(name, ctypes.c_double) for name in ("length", "gravity", "a_max", "tolerance", "angle", "rate",
+                                                      "braking_time", "allowed")] + \
+               [("pieces", ctypes.c_int), ("breaks", _p), ("levels", _p)]
+
+
 class Check(ctypes.Structure):  # cb_shaping.h: cb_check
     _fields_ = [(name, ctypes.c_double) for name in ("peak", "t_peak", "overshoot", "t_overshoot", "speed_over",
                                                       "t_speed", "rear_over", "t_rear")] + \
@@ -97,7 +103,7 @@ def _load() -> ctypes.CDLL:
     lib.cb_lp_solve.restype = ctypes.c_int
     i, d, sz, r = ctypes.c_int, ctypes.c_double, ctypes.c_size_t, ctypes.POINTER(Response)
     plant = ctypes.POINTER(Plant)
-    bp, lp = ctypes.POINTER(Basis), ctypes.POINTER(LimitProblem)
+    bp, lp, band = ctypes.POINTER(Basis), ctypes.POINTER(LimitProblem), ctypes.POINTER(RobustBand)
     rig, state, stage = ctypes.POINTER(Rig), ctypes.POINTER(State), ctypes.POINTER(Stage)
     declare = {  # name: argument types (every one returns a cb_status unless listed in `void` or `returns`)
         "cb_response_propagate": [r, _p, sz],
@@ -143,10 +149,14 @@ def _load() -> ctypes.CDLL:
         "cb_shortest_time_bound": [d, _p, d, d, _p, _p, sz],
         "cb_rear_overshoot": [r, d, d, _p, sz, _p],
         "cb_shaping_check": [lp, bp, _p, d, d, _p, sz, i, _p, _p, _p, ctypes.POINTER(Check)],
+        "cb_robust_work_size": [i, i],
+        "cb_robust_terms": [band, bp, i, _p, _p, _p, _p, sz],
+        "cb_robust_rows": [band, bp, d, _p, sz, _p, _p, _p, sz],
+        "cb_robust_worst_ratio": [band, bp, _p, _p, sz, _p, _p, sz],
     }
     void = {"cb_response_at_one", "cb_evolve", "cb_plant_outputs", "cb_condition_rhs", "cb_decelerated"}
     returns = {"cb_snap_to_grid": d, "cb_limit_rows_layout": i, "cb_alpha_minus_sin": d, "cb_velocity_profile": i,
-               "cb_braking_work_size": sz}
+               "cb_braking_work_size": sz, "cb_robust_work_size": sz}
     for name, argtypes in declare.items():
         function = getattr(lib, name)
         function.argtypes = argtypes
