@@ -11,6 +11,7 @@ REASON_SIZE = 160  # cb_status.h: CB_REASON_SIZE
 OK, EINVAL, ENOSPACE, EFAIL = 0, 1, 2, 3  # cb_status
 RESPONSE_FIELDS = 7  # cb_response.h: CB_RESPONSE_FIELDS
 PLANT_OUTPUTS = 6  # cb_plant.h: CB_PLANT_OUTPUTS
+PROOF_TEXT_SIZE = 512  # cb_proof.h: CB_PROOF_TEXT_SIZE
 
 _p = ctypes.c_void_p  # (array addresses: numpy's .ctypes.data)
 
@@ -150,13 +151,23 @@ def _load() -> ctypes.CDLL:
         "cb_rear_overshoot": [r, d, d, _p, sz, _p],
         "cb_shaping_check": [lp, bp, _p, d, d, _p, sz, i, _p, _p, _p, ctypes.POINTER(Check)],
         "cb_robust_work_size": [i, i],
+        "cb_proof_cells": [rig, d],
+        "cb_proof_rows_count": [rig, i],
+        "cb_proof_work_size": [rig, d],
+        "cb_proof_rows": [rig, state, d, i, _p, _p, _p, _p, _p, _p, sz],
+        "cb_proof_abs_integral_bound": [i, _p, _p, _p, i, _p, _p, d, _p, sz, _p, _p, sz],
+        "cb_proof_certificate": [rig, state, d, d, _p, sz, _p, _p, sz],
+        "cb_format_g": [d, i, _p, sz],
+        "cb_proof_reason": [rig, d, d, d, _p, sz],
+        "cb_no_shaped_stop": [rig, state, d, d, _p, sz, _p, sz, _p, sz],
         "cb_robust_terms": [band, bp, i, _p, _p, _p, _p, sz],
         "cb_robust_rows": [band, bp, d, _p, sz, _p, _p, _p, sz],
         "cb_robust_worst_ratio": [band, bp, _p, _p, sz, _p, _p, sz],
     }
     void = {"cb_response_at_one", "cb_evolve", "cb_plant_outputs", "cb_condition_rhs", "cb_decelerated"}
     returns = {"cb_snap_to_grid": d, "cb_limit_rows_layout": i, "cb_alpha_minus_sin": d, "cb_velocity_profile": i,
-               "cb_braking_work_size": sz, "cb_robust_work_size": sz}
+               "cb_braking_work_size": sz, "cb_robust_work_size": sz,
+               "cb_proof_cells": i, "cb_proof_rows_count": i, "cb_proof_work_size": sz}
     for name, argtypes in declare.items():
         function = getattr(lib, name)
         function.argtypes = argtypes

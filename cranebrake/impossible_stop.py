@@ -18,19 +18,25 @@ up to T (a stop that ends sooner stays at rest, which meets the same rows and en
 the proof holds for every continuous input, not just the LP's. Used by the controller's fallback chain
 (controller.py) to skip the families' shortest-T searches when no shaped stop exists, and by plan_stop's
 searches under a rear limit (search_budget.py) to end a search for a stop that does not exist.
+The rows, the bound on ∫|F| and the reason's text are the C core's (cranebrake/core/cb_proof.c, through
+ctypes); the LP goes to HiGHS (lp.solve with bounds): the core's whole certificate (cb_proof_certificate, the
+dense LP with the bounds as rows) gives the same verdicts but takes 15-40 s at 20 periods where HiGHS takes 1-2 s.
 """
 from __future__ import annotations
 
+import ctypes
 import math
 from functools import lru_cache
 
 import numpy as np
 
-from . import lp
+from . import _core, lp
+from ._core import lib
+from .braking import c_rig, c_state
 from .response import PlantState
 from .rig import Rig
 
-CELLS_PER_PERIOD = 24  # LP cells (and row times) per swing period
+CELLS_PER_PERIOD = 24  # LP cells (and row times) per swing period (cb_proof.h)
 SUBCELLS = 8           # the bound on ∫|F| splits every LP cell into this many pieces
 MARGIN = 1e-9          # relative: the certificate must hold by this much of its scale
 
@@ -40,7 +46,9 @@ def certificate(rig: Rig, start: PlantState, limit: float, horizon: float) -> tu
     `start` reaches rest (end conditions at `horizon`) with -R ≤ u, x_p ≤ X at the row times and
     |u'| ≤ v_max (when set). Without a rear limit the rows are u, x_p ≤ X only."""
     a, w, L = rig.a_max, rig.omega, rig.length
-    cells = max(8, int(math.ceil(CELLS_PER_PERIOD * horizon / rig.period)))
+    cells = lib.cb_proof_cells(ctypes.byref(c_rig(rig)), float(horizon))
+    if cells == 0:
+        raise ValueError(f"impossible_stop: horizon {horizon!r} not positive and finite, or too long")
     edges = np.linspace(0.0, horizon, cells + 1)
     s = edges[1:]                                               # row times
     G, c, kinds = _rows(rig, start, limit, edges, s)
@@ -60,27 +68,35 @@ def certificate(rig: Rig, start: PlantState, limit: float, horizon: float) -> tu
     return float(value - MARGIN * scale), res.value
 
 
+def core_certificate(rig: Rig, start: PlantState, limit: float, horizon: float) -> tuple[float, float]:
+    """`certificate` entirely in the C core (cb_proof_certificate: the dense LP with the bounds as rows, the
+    multipliers from its optimal basis); (-inf, nan) when that LP is not solved to optimality."""
+    r, s = c_rig(rig), c_state(start)
+    size = lib.cb_proof_work_size(ctypes.byref(r), float(horizon))
+    if size == 0:
+        raise ValueError(f"impossible_stop: horizon {horizon!r} not positive and finite, or too long")
+    work, out = np.empty((size + 7) // 8), np.empty(2)
+    args = (ctypes.byref(r), ctypes.byref(s), float(limit), float(horizon), work.ctypes.data, work.nbytes,
+            out.ctypes.data)
+    _core.check(lib.cb_proof_certificate(*args, None, 0), "cb_proof_certificate",
+                lambda reason, size: lib.cb_proof_certificate(*args, reason, size))
+    return float(out[0]), float(out[1])
+
+
 def _rows(rig: Rig, start: PlantState, limit: float, edges, s):
     """G q ≤ c over piecewise-constant q on `edges` (exact cell integrals of the kernels), rows at times s;
     kinds[r] = (sign, payload?, speed?) of each row's kernel for the bound on ∫|F|."""
-    w, L = rig.omega, rig.length
-    lo, hi = edges[None, :-1], edges[None, 1:]
-    x_hi, x_lo = np.clip(s[:, None] - lo, 0.0, None), np.clip(s[:, None] - hi, 0.0, None)  # s - τ over the cell
-    trolley = (x_hi ** 2 - x_lo ** 2) / 2
-    payload = trolley + (np.cos(w * x_hi) - np.cos(w * x_lo)) / w ** 2
-    speed = x_hi - x_lo
-    u_free = start.u + start.v * s
-    x_free = u_free - L * (np.exp(1j * w * s) * start.z).imag / w
-    blocks = [(trolley, limit - u_free, (1.0, 0.0, 0.0)), (payload, limit - x_free, (1.0, 1.0, 0.0))]
-    if rig.rear_limit is not None:
-        R = rig.rear_limit
-        blocks += [(-trolley, R + u_free, (-1.0, 0.0, 0.0)), (-payload, R + x_free, (-1.0, 1.0, 0.0))]
-    if rig.v_max is not None:
-        blocks += [(speed, np.full(len(s), rig.v_max - start.v), (1.0, 0.0, 1.0)),
-                   (-speed, np.full(len(s), rig.v_max + start.v), (-1.0, 0.0, 1.0))]
-    G = np.vstack([b[0] for b in blocks])
-    c = np.concatenate([b[1] for b in blocks])
-    kinds = np.vstack([np.tile(b[2], (len(s), 1)) for b in blocks])
+    edges, s = np.ascontiguousarray(edges, dtype=float), np.ascontiguousarray(s, dtype=float)
+    cells = len(edges) - 1
+    if s.shape != (cells,):
+        raise ValueError(f"{cells} row times needed, s has shape {s.shape}")
+    r, st = c_rig(rig), c_state(start)
+    rows = lib.cb_proof_rows_count(ctypes.byref(r), cells)
+    G, c, kinds = np.empty((rows, cells)), np.empty(rows), np.empty((rows, 3))
+    args = (ctypes.byref(r), ctypes.byref(st), float(limit), cells, edges.ctypes.data, s.ctypes.data, G.ctypes.data,
+            c.ctypes.data, kinds.ctypes.data)
+    _core.check(lib.cb_proof_rows(*args, None, 0), "cb_proof_rows",
+                lambda reason, size: lib.cb_proof_rows(*args, reason, size))
     return G, c, kinds
 
 
@@ -88,39 +104,32 @@ def _abs_integral_bound(lam, nu, kinds, s, edges, w) -> float:
     """An upper bound of ∫_0^T |F(τ)| dτ: on LP cell j only rows with s_r ≥ its right end act, and there
     F(τ) = A_s - A τ - Im(B e^{-iwτ})/w + C + ν_1 + ν_2 cos wτ - ν_3 sin wτ with |F'| ≤ |A| + |B| + w|ν_23|;
     on each piece of width d, ∫|F| ≤ d (max |F| at its ends + Λ d / 2)."""
-    sign, is_payload, is_speed = kinds.T
+    lam, nu = np.ascontiguousarray(lam, dtype=float), np.ascontiguousarray(nu, dtype=float)
+    kinds, s = np.ascontiguousarray(kinds, dtype=float), np.ascontiguousarray(s, dtype=float)
+    edges = np.ascontiguousarray(edges, dtype=float)
     cells = len(edges) - 1
-    index = np.tile(np.arange(cells), len(lam) // cells)     # row r sits at s[index[r]] = edges[index[r] + 1]
-    weight = lam * sign
-    position = weight * (1.0 - is_speed)
+    if nu.shape != (3,) or kinds.shape != (len(lam), 3) or s.shape != (cells,):
+        raise ValueError(f"shapes: lam {lam.shape}, nu {nu.shape}, kinds {kinds.shape}, s {s.shape}, "
+                         f"edges {edges.shape}")
+    work, out = np.empty((5 + SUBCELLS) * cells), ctypes.c_double()
+    args = (len(lam), lam.ctypes.data, nu.ctypes.data, kinds.ctypes.data, cells, s.ctypes.data, edges.ctypes.data,
+            float(w), work.ctypes.data, len(work), ctypes.byref(out))
+    _core.check(lib.cb_proof_abs_integral_bound(*args, None, 0), "cb_proof_abs_integral_bound",
+                lambda reason, size: lib.cb_proof_abs_integral_bound(*args, reason, size))
+    return out.value
 
-    def per_edge(values):
-        out = np.zeros(cells, dtype=values.dtype)
-        np.add.at(out, index, values)
-        return np.cumsum(out[::-1])[::-1]                      # sums over rows at or after each cell's end
 
-    A, As = per_edge(position), per_edge(position * s[index])
-    B = per_edge(weight * is_payload * np.exp(1j * w * s[index]))
-    C = per_edge(weight * is_speed)
-    d = (edges[1] - edges[0]) / SUBCELLS
-    tau = edges[:-1, None] + d * np.arange(SUBCELLS + 1)[None, :]   # piece ends inside each cell
-    F = (As[:, None] - A[:, None] * tau - (B[:, None] * np.exp(-1j * w * tau)).imag / w + C[:, None]
-         + nu[0] + nu[1] * np.cos(w * tau) - nu[2] * np.sin(w * tau))
-    lipschitz = np.abs(A) + np.abs(B) + w * math.hypot(nu[1], nu[2])
-    ends = np.maximum(np.abs(F[:, :-1]), np.abs(F[:, 1:]))
-    return float(np.sum(d * (ends + lipschitz[:, None] * d / 2)))
+def reason(rig: Rig, limit: float, horizon: float, violation: float) -> str:
+    """The text of a proof (cb_proof_reason: Python's :g, :.4g, :.6g and :.3g formats in C)."""
+    text = ctypes.create_string_buffer(_core.PROOF_TEXT_SIZE)
+    if lib.cb_proof_reason(ctypes.byref(c_rig(rig)), float(limit), float(horizon), float(violation), text,
+                           len(text)) != _core.OK:
+        raise RuntimeError("cb_proof_reason: the text does not fit")
+    return text.value.decode("utf-8")
 
 
 @lru_cache(maxsize=16)   # plan_stop and the controller's fallback chain ask it of one e-stop
 def no_shaped_stop(rig: Rig, start: PlantState, limit: float, horizon: float) -> str:
     """The reason no shaping stage of any family, up to `horizon`, meets the limits, if proven; else ''."""
     value, violation = certificate(rig, start, limit, horizon)
-    if value <= 0.0:
-        return ""
-    held = (f", within R = {rig.rear_limit:g} m behind the e-stop point" if rig.rear_limit is not None else "") + \
-        (f", with |u'| ≤ v_max = {rig.v_max:g} m/s" if rig.v_max is not None else "")
-    return (f"no shaping stage of any family with |u''| ≤ a_max = {rig.a_max:g} m/s² and a shaping time up to "
-            f"{horizon:.4g} s brings trolley and payload to rest within the safety limit X = {limit:.6g} m"
-            f"{held} (proven by an LP dual certificate; the best piecewise-constant input still misses a "
-            f"limit by {violation:.3g})")
-
+    return reason(rig, limit, horizon, violation) if value > 0.0 else ""
