@@ -76,6 +76,37 @@ class Check(ctypes.Structure):  # cb_shaping.h: cb_check
                [(name, ctypes.c_int) for name in ("extrema", "peaks", "payload_peaks", "beyond")]
 
 
+class ProblemParams(ctypes.Structure):  # cb_problem.h: cb_problem_params
+    _fields_ = [("limits", LimitProblem), ("a_max", ctypes.c_double), ("period", ctypes.c_double),
+                ("family", ctypes.c_int), ("n", ctypes.c_int), ("cycle", ctypes.c_double),
+                ("time_tol", ctypes.c_double), ("monotone", ctypes.c_int)]
+
+
+class ProblemCapacity(ctypes.Structure):  # cb_problem.h: cb_problem_capacity_t
+    _fields_ = [("t_cap", ctypes.c_double)] + [(name, ctypes.c_int) for name in ("n", "segments", "order")] + \
+               [("growth", ctypes.c_double)] + \
+               [(name, ctypes.c_int) for name in ("peaks", "extrema", "beyond", "hint_pos", "hint_acc", "pos", "acc",
+                                                  "rows")] + [("lp_bytes", ctypes.c_size_t)]
+
+
+SHAPING_REASON_SIZE = 384  # cb_problem.h: CB_SHAPING_REASON_SIZE
+
+
+class Trial(ctypes.Structure):  # cb_problem.h: cb_trial
+    _fields_ = [("T", ctypes.c_double), ("peak", ctypes.c_double), ("margin", ctypes.c_double),
+                ("feasible", ctypes.c_int), ("has_p", ctypes.c_int), ("p", ctypes.POINTER(ctypes.c_double)),
+                ("reason", ctypes.c_char * SHAPING_REASON_SIZE)]
+
+
+class ProblemStats(ctypes.Structure):  # cb_problem.h: cb_problem_counters
+    _fields_ = [("lp_solves", ctypes.c_long), ("lp_failures", ctypes.c_long), ("lp_warm_failures", ctypes.c_long),
+                ("max_pivots", ctypes.c_int),
+                ("struct_size", ctypes.c_size_t)]
+
+
+PROGRESS = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double)  # cb_search.h: cb_progress
+
+
 def library_path(here: Path | None = None) -> Path:
     """The built core in `here` (default: this package's folder, as package data); RuntimeError when the
     package was installed without it."""
@@ -99,6 +130,8 @@ def _load() -> ctypes.CDLL:
     plant = ctypes.POINTER(Plant)
     bp, lp = ctypes.POINTER(Basis), ctypes.POINTER(LimitProblem)
     rig, state, stage = ctypes.POINTER(Rig), ctypes.POINTER(State), ctypes.POINTER(Stage)
+    params, capacity = ctypes.POINTER(ProblemParams), ctypes.POINTER(ProblemCapacity)
+    trial = ctypes.POINTER(Trial)
     declare = {  # name: argument types (every one returns a cb_status unless listed in `void` or `returns`)
         "cb_response_propagate": [r, _p, sz],
         "cb_response_at_one": [r, d, _p],
@@ -143,10 +176,19 @@ def _load() -> ctypes.CDLL:
         "cb_shortest_time_bound": [d, _p, d, d, _p, _p, sz],
         "cb_rear_overshoot": [r, d, d, _p, sz, _p],
         "cb_shaping_check": [lp, bp, _p, d, d, _p, sz, i, _p, _p, _p, ctypes.POINTER(Check)],
+        "cb_problem_capacity": [params, d, d, capacity, _p, sz],
+        "cb_problem_workspace_size": [capacity],
+        "cb_problem_init": [_p, params, capacity, _p, sz, _p, sz],
+        "cb_problem_copy_state": [_p, _p, _p, sz],
+        "cb_problem_clear_warm": [_p],
+        "cb_problem_stats": [_p, ctypes.POINTER(ProblemStats)],
+        "cb_problem_solve": [_p, d, i, i, i, trial, _p, sz],
+        "cb_search_shortest": [_p, d, PROGRESS, _p, trial, _p, _p, sz],
     }
-    void = {"cb_response_at_one", "cb_evolve", "cb_plant_outputs", "cb_condition_rhs", "cb_decelerated"}
+    void = {"cb_response_at_one", "cb_evolve", "cb_plant_outputs", "cb_condition_rhs", "cb_decelerated",
+            "cb_problem_clear_warm", "cb_problem_stats"}
     returns = {"cb_snap_to_grid": d, "cb_limit_rows_layout": i, "cb_alpha_minus_sin": d, "cb_velocity_profile": i,
-               "cb_braking_work_size": sz}
+               "cb_braking_work_size": sz, "cb_problem_workspace_size": sz}
     for name, argtypes in declare.items():
         function = getattr(lib, name)
         function.argtypes = argtypes

@@ -175,13 +175,18 @@ class Exchange:
                 while len(bases) > WARM_BASES:
                     del bases[next(iter(bases))]  # the oldest
         p = sol.x[:n]
-        p = p + A.T @ np.linalg.solve(A @ A.T, b - A @ p)  # polish A p = b to rounding
+        p = _polish(A, b, p)
         return p, float(max(sol.x[-1], 0.0)), ""
 
     @staticmethod
     def _unreachable(band) -> str:
         return ("no inputs keep the trolley and payload within the safety limit"
                 + (" and the residual swing within the length band" if band is not None else ""))
+
+
+def _polish(A, b, p) -> np.ndarray:
+    """p + Aᵀ (A Aᵀ)⁻¹ (b - A p): p moved to meet A p = b to rounding."""
+    return p + A.T @ np.linalg.solve(A @ A.T, b - A @ p)
 
 
 def _cluster(centres, spacing: float, T: float) -> np.ndarray:

@@ -3,18 +3,23 @@
 For a fixed shaping time T every limit is linear in the family's inputs p:
   |u''| ≤ a_max,  u ≤ X,  x_p ≤ X,  |u'| ≤ v_max and u, x_p ≥ -R (when given), plus the three end conditions.
 N = 3 is solved directly from the 3×3 conditions (eqs. 16, 24); N > 3 is a linear program (the rows:
-limit_rows.py; solved by exchange against the exact extrema: exchange.py) that minimises the peak |u''|
+limit_rows.py; solved by exchange against the exact extrema) that minimises the peak |u''|
 (the free inputs of eqs. 14-15, 23). `ShapingProblem` holds one e-stop's limits, solves one shaping time
-and checks inputs exactly; the shortest feasible T is found by shortest_search.py.
+and checks inputs exactly, and finds the shortest feasible T. Without a robust band all of it runs in the C
+core (cranebrake/core/cb_problem.c: one shaping time, cb_exchange.c: the exchange, cb_search.c: the search,
+through ctypes), the warm start held by the core's problem; with a band (robust.py, still Python) the
+exchange is exchange.py's and the search shortest_search.py's.
 """
 from __future__ import annotations
 
+import ctypes
 import math
 from dataclasses import replace
 
 import numpy as np
 
-from . import shortest_search
+from . import _core, shortest_search
+from ._core import EFAIL, ENOSPACE, lib
 from .bases import Basis, Family
 from .conditions import condition_matrix, condition_rhs
 from .exchange import Exchange, WarmStart
@@ -42,9 +47,17 @@ class ShapingProblem:
         # stop extended by rest is a stop): the scan may pass over grid points far from feasible
         self.family, self.n, self.cycle = family, n, cycle
         self.robust = robust  # a robust.RobustBand, or None
-        self.warm = WarmStart() if warm is None else warm  # the warm start, from the planner
         self.margin_scale = 1.0 / rig.omega ** 2  # s²: metres of position limit per m/s² of margin (margin LP)
         self.a_eff = rig.a_max * (1.0 - ACCEL_MARGIN)  # m/s²: the peak |u''| feasibility allows
+        self._core = None  # the core's problem (_CoreProblem), made at the first solve without a band
+        self._python = robust is not None  # exchange.py and shortest_search.py: with a band, or after the core's
+        # dense simplex failed on one of this problem's LPs (exchange.py's HiGHS fallback then answers)
+        self._reported = []  # shaping times the core's search reported before it failed (not reported again)
+        # the warm start, from the planner: with a band exchange.py's (the planner's object), else the core's
+        # (its clear() clears the core's; the planner's object, fresh, is not read)
+        self.warm = WarmStart() if warm is None else warm
+        if robust is None:
+            self.warm = _CoreWarmStart(self)
         self._exchange = Exchange(self)
 
     # -- one shaping time ---------------------------------------------------------------------------
@@ -57,6 +70,11 @@ class ShapingProblem:
         every limit but their peak may not be the smallest. `margin` solves the margin LP instead (exchange.py):
         its value g(T) (Shaping.margin) is continuous in T and ≤ a_max (1 - ACCEL_MARGIN) exactly where T is
         feasible, so the shortest-time search can use a root finder on it (shortest_search.py)."""
+        if not self._python:
+            try:
+                return self._core_solve(T, relaxed, decide, margin)
+            except _DenseFailed:
+                self._fall_back()
         basis = self.family.basis(T, self.n, self.cycle)
         A = condition_matrix(basis, self.rig)
         b = condition_rhs(self.start, self.rig)
@@ -124,9 +142,154 @@ class ShapingProblem:
     def shortest(self, t_max: float, progress=None) -> Shaping:
         """The shortest feasible T ≤ t_max (shortest_search.py: scan, then close the first bracket);
         `progress` is called with every shaping time tried."""
-        return shortest_search.shortest(self, t_max, progress)
+        if not self._python:
+            try:
+                return self._core_shortest(t_max, progress)
+            except _DenseFailed:
+                self._fall_back()
+        return shortest_search.shortest(self, t_max, self._replayed(progress))
+
+    def _fall_back(self) -> None:
+        """From now on exchange.py and shortest_search.py (the core's dense simplex failed on an LP, where
+        exchange.py asks HiGHS), from a fresh warm start."""
+        self._python, self.warm, self._exchange = True, WarmStart(), Exchange(self)
+
+    def _replayed(self, progress):
+        """`progress`, silent for the shaping times the core's search reported already (in their order)."""
+        if not progress or not self._reported:
+            return progress
+        reported, at = self._reported, [0]
+
+        def replay(T: float) -> None:
+            if at[0] < len(reported) and reported[at[0]] == T:
+                at[0] += 1
+                return
+            at[0] = len(reported)
+            progress(T)
+        return replay
+
+    def _core_shortest(self, t_max: float, progress) -> Shaping:
+        """shortest() in the core (cb_search.c): `progress` through a C callback, its exception raised again."""
+        raised, self._reported = [], []
+
+        def report(context, T: float) -> int:  # (cb_progress: nonzero ends the search)
+            self._reported.append(T)
+            try:
+                progress(T)
+            except BaseException as error:  # SearchEnded, a cancellation: raised again below
+                raised.append(error)
+                return 1
+            return 0
+
+        callback = _core.PROGRESS(report) if progress else ctypes.cast(None, _core.PROGRESS)
+        cancelled = ctypes.c_int()
+        core = self._core_for(t_max * (1 + 1e-12))
+        while True:
+            args = (core.pointer, float(t_max), callback, None, ctypes.byref(core.trial), ctypes.byref(cancelled))
+            status = lib.cb_search_shortest(*args, None, 0)
+            if status != ENOSPACE:  # (else more room, the warm state as before the search, and again)
+                break
+            core = self._core_for(t_max * (1 + 1e-12), grow=True)
+        if status == EFAIL and not cancelled.value:
+            raise _DenseFailed()
+        _core.check(status, "cb_search_shortest", lambda reason, size: lib.cb_search_shortest(*args, reason, size))
+        if cancelled.value:
+            raise raised[0]
+        return self._shaping(core)
+
+    # -- the core's problem ---------------------------------------------------------------------------
+    def _core_for(self, T: float, grow: bool = False) -> "_CoreProblem":
+        """The core's problem with room for shaping times up to T, made again (the warm state copied) when
+        short of that, or with 4x the allowances when `grow` (the core ran out of room)."""
+        old = self._core
+        if old is None or not T <= old.t_cap or grow:
+            t_cap = T if old is None else max(T, old.t_cap if grow else 1.5 * old.t_cap)
+            self._core = _CoreProblem(self, t_cap, 1.0 if old is None else old.growth * (4.0 if grow else 1.0), old)
+        return self._core
+
+    def _core_solve(self, T: float, relaxed: bool, decide: bool, margin: bool) -> Shaping:
+        core = self._core_for(max(T, 2.0 * self.rig.period))
+        while True:
+            args = (core.pointer, float(T), int(relaxed), int(decide), int(margin), ctypes.byref(core.trial))
+            status = lib.cb_problem_solve(*args, None, 0)
+            if status != ENOSPACE:
+                break
+            core = self._core_for(T, grow=True)
+        if status == EFAIL:
+            raise _DenseFailed()
+        _core.check(status, "cb_problem_solve", lambda reason, size: lib.cb_problem_solve(*args, reason, size))
+        return self._shaping(core)
+
+    def _shaping(self, core: "_CoreProblem") -> Shaping:
+        """The core's trial as a Shaping (its basis the family's at T)."""
+        trial = core.trial
+        T = trial.T
+        if math.isnan(T):
+            return Shaping(math.nan, None, None, math.inf, False, trial.reason.decode())
+        p = np.ctypeslib.as_array(trial.p, (self.n,)).copy() if trial.has_p else None
+        return Shaping(T, self.family.basis(T, self.n, self.cycle), p, trial.peak, bool(trial.feasible),
+                       trial.reason.decode(), margin=trial.margin)
+
+    def core_stats(self) -> dict:
+        """The core's LP counters: LPs solved, dense LP failures (after a cold retry), warm starts that failed
+        (then retried cold), the most pivots of one LP."""
+        out = _core.ProblemStats()
+        lib.cb_problem_stats(self._core.pointer if self._core is not None else None, ctypes.byref(out))
+        return {"lp_solves": out.lp_solves, "lp_failures": out.lp_failures, "lp_warm_failures": out.lp_warm_failures,
+                "max_pivots": out.max_pivots}
 
     def reachable_bound(self) -> float:
         """No T below this lets any |u''| ≤ a_max reach rest (reachable.py; no other limit considered)."""
         return shortest_time_bound(-self.start.v, -self.rig.length * self.start.z, self.rig.a_max, self.rig.omega)
 
+
+
+class _DenseFailed(Exception):
+    """The core's dense simplex failed on an LP of the problem (CB_EFAIL): it is solved in Python instead."""
+
+
+class _CoreWarmStart(WarmStart):
+    """The warm start of a problem without a band: the core's problem holds it; clear() clears it there."""
+
+    def __init__(self, problem: ShapingProblem):
+        super().__init__()
+        self._problem = problem
+
+    def clear(self) -> None:
+        super().clear()
+        if self._problem._core is not None:
+            lib.cb_problem_clear_warm(self._problem._core.pointer)
+
+
+class _CoreProblem:
+    """cb_problem.h's problem of one ShapingProblem (no band) for shaping times up to t_cap, with allowances
+    scaled by `growth`: its struct and workspace (numpy arrays owned here), the trial the core writes; made
+    from `previous` (its warm start copied) when the capacity grows."""
+
+    def __init__(self, problem: ShapingProblem, t_cap: float, growth: float, previous: "_CoreProblem | None" = None):
+        rig, start, z = problem.rig, problem.start, complex(problem.start.z)
+        limits = _core.LimitProblem(rig.omega, rig.length, start.u, start.v, (ctypes.c_double * 2)(z.real, z.imag),
+                                    problem.limit, problem.a_eff, rig.v_max is not None, rig.rear_limit is not None,
+                                    0.0 if rig.v_max is None else rig.v_max,
+                                    0.0 if rig.rear_limit is None else rig.rear_limit)
+        self.params = _core.ProblemParams(limits, rig.a_max, rig.period, problem.family.code, problem.n,
+                                          problem.cycle or 0.0, problem.time_tol, int(problem.monotone))
+        cap = self.capacity = _core.ProblemCapacity()
+        args = (ctypes.byref(self.params), float(t_cap), float(growth), ctypes.byref(cap))
+        _core.check(lib.cb_problem_capacity(*args, None, 0), "cb_problem_capacity",
+                    lambda reason, size: lib.cb_problem_capacity(*args, reason, size))
+        self.t_cap, self.growth = cap.t_cap, cap.growth
+        stats = _core.ProblemStats()
+        lib.cb_problem_stats(None, ctypes.byref(stats))
+        self.struct = np.empty(stats.struct_size // 8 + 1)
+        size = lib.cb_problem_workspace_size(ctypes.byref(cap))
+        self.work = np.empty(size // 8 + 1)
+        self.pointer = self.struct.ctypes.data
+        self.trial = _core.Trial()
+        args = (self.pointer, ctypes.byref(self.params), ctypes.byref(cap), self.work.ctypes.data, size)
+        _core.check(lib.cb_problem_init(*args, None, 0), "cb_problem_init",
+                    lambda reason, size: lib.cb_problem_init(*args, reason, size))
+        if previous is not None:
+            pair = (self.pointer, previous.pointer)
+            _core.check(lib.cb_problem_copy_state(*pair, None, 0), "cb_problem_copy_state",
+                        lambda reason, size: lib.cb_problem_copy_state(*pair, reason, size))

@@ -107,21 +107,23 @@ SEARCH_CASES = [("time-optimal", 0, 0.6462904171784325, 1.3695486606067178, 0.84
 
 @pytest.mark.parametrize("family, n, length, speed, a_max, most_lps", SEARCH_CASES, ids=["cycling", "re-entry", "rounds"])
 def test_shortest_searches_stay_in_the_dense_solver(monkeypatch, family, n, length, speed, a_max, most_lps):
-    """The whole shortest-T search: no dense LP fails over to HiGHS or takes more than 300 pivots (a cold start
-    takes about 2-3 d, d = 38 here at most), the LP count stays small (warm starts with the last active rows
-    and the extrema clusters), and the stop is verified by ODE."""
-    solves, outcomes = dense_lp.solve, []
+    """The whole shortest-T search: no dense LP fails (the core's counters: feasibility.ShapingProblem.core_stats;
+    the LPs are the C core's since cb_exchange.c) or takes more than 300 pivots (a cold start takes about 2-3 d,
+    d = 38 here at most), the LP count stays small (warm starts with the last active rows and the extrema
+    clusters), and the stop is verified by ODE."""
+    made, init = [], feasibility.ShapingProblem.__init__
 
-    def counted(*args, **kwargs):
-        solution = solves(*args, **kwargs)
-        outcomes.append((solution.status, solution.pivots))
-        return solution
+    def recorded(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        made.append(self)
 
-    monkeypatch.setattr(dense_lp, "solve", counted)
+    monkeypatch.setattr(feasibility.ShapingProblem, "__init__", recorded)
     plan = plan_stop(Rig(length, a_max), EStopState(speed), family, n)
     assert plan.feasible
-    assert len(outcomes) <= most_lps, outcomes
-    assert all(status != dense_lp.FAILED and pivots <= 300 for status, pivots in outcomes), outcomes
+    stats = [problem.core_stats() for problem in made if problem._core is not None]
+    assert stats and not any(problem._python for problem in made)
+    assert sum(s["lp_solves"] for s in stats) <= most_lps, stats
+    assert all(s["lp_failures"] == 0 and s["lp_warm_failures"] == 0 and s["max_pivots"] <= 300 for s in stats), stats
     check_plan_by_ode(plan)
 
 

@@ -1,0 +1,277 @@
+"""The C core's shaping problem, exchange and shortest-T search (cranebrake/core/cb_problem.c, cb_exchange.c,
+cb_search.c, behind feasibility.ShapingProblem.solve and .shortest when there is no robust band) against the
+frozen Python originals (tests/oracle/feasibility.py, exchange.py, shortest_search.py, on the library's
+building blocks, each checked against its own oracle by tests/unit/test_core_*.py): every recorded request of
+tests/data/shaping_stop_times.json, random single shaping times (hypothesis), the reasons' text, the progress
+callback and its cancellation; every feasible plan ODE-verified; the C unit test program under valgrind.
+
+Tolerances. The core performs the originals' operations in the same order (numpy's union1d and linspace as
+cb_grid.c, scipy's brentq iteration, Python's max/min tie rules, the :.3g/:.4g/:g formats as C's %.3g/%.4g/%g)
+except one: the polish p + Aᵀ (A Aᵀ)⁻¹ (b - A p) is sequential sums and cb_lu_solve in the core, BLAS and LAPACK
+in numpy. With the originals' polish replaced by the core's arithmetic (`core_polish`) every trial and every
+recorded request's plan is equal bit for bit; with numpy's, the verdicts and reasons are equal and the stop times
+within POLISH_TOL (measured: 2.05e-9 s, poly-8 at L = 2.5 m and 12 m, where the basis (s/T)^j is ill-conditioned;
+88 of 120 bit-equal). Where the core's dense simplex fails (poly-8/12: 29 of 2211 LPs of the corpus) the problem
+is solved by the Python originals, with HiGHS (feasibility.py's fallback): those requests are equal too."""
+import json
+import math
+import re
+import shutil
+import subprocess
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from cranebrake import EStopState, Rig, exchange, feasibility, plan as plan_module, plan_stop
+from cranebrake.braking import apply_braking
+from cranebrake.families import get_family
+from cranebrake.search_budget import SearchEnded
+
+from helpers import check_plan_by_ode
+from make_shaping_stop_times import OUT as STOP_TIMES
+from oracle import exchange as oracle_exchange
+from oracle import feasibility as oracle_feasibility
+
+ROOT = Path(__file__).resolve().parents[2]
+CORE = ROOT / "cranebrake" / "core"
+FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
+POLISH_TOL = 5e-9  # s: stop times with numpy's polish in the originals (measured <= 2.05e-9 s)
+DIRECT_TOL = 1e-12  # relative: N = 3's inputs, cb_lu_solve against LAPACK's solve (measured < 1e-15)
+CASES = json.loads(STOP_TIMES.read_text())["cases"]
+
+
+def sequential_polish(A, b, p):
+    """The core's polish (cb_exchange.c): sequential sums, cb_lu_solve's LU (first largest pivot)."""
+    n = len(p)
+
+    def total(terms):
+        s = 0.0
+        for t in terms:
+            s += t
+        return s
+    r = [float(b[i]) - total(float(A[i, k]) * float(p[k]) for k in range(n)) for i in range(3)]
+    M = [[total(float(A[i, k]) * float(A[j, k]) for k in range(n)) for j in range(3)] for i in range(3)]
+    for c in range(3):
+        pivot = c
+        for i in range(c + 1, 3):
+            if abs(M[i][c]) > abs(M[pivot][c]):
+                pivot = i
+        M[c], M[pivot], r[c], r[pivot] = M[pivot], M[c], r[pivot], r[c]
+        for i in range(c + 1, 3):
+            f = M[i][c] / M[c][c]
+            for j in range(c + 1, 3):
+                M[i][j] -= f * M[c][j]
+            r[i] -= f * r[c]
+    y = [0.0] * 3
+    for i in (2, 1, 0):
+        s = r[i]
+        for j in range(i + 1, 3):
+            s -= M[i][j] * y[j]
+        y[i] = s / M[i][i]
+    return np.array([float(p[k]) + total(float(A[i, k]) * y[i] for i in range(3)) for k in range(n)])
+
+
+@contextmanager
+def core_polish():
+    """The originals' polish (the oracle's and the library's Python fallback's) with the core's arithmetic."""
+    saved = oracle_exchange._polish, exchange._polish
+    oracle_exchange._polish = exchange._polish = sequential_polish
+    try:
+        yield
+    finally:
+        oracle_exchange._polish, exchange._polish = saved
+
+
+@contextmanager
+def oracle_planner():
+    """plan_stop on the frozen originals (tests/oracle/feasibility.py's ShapingProblem)."""
+    saved = plan_module.ShapingProblem
+    plan_module.ShapingProblem = oracle_feasibility.ShapingProblem
+    try:
+        yield
+    finally:
+        plan_module.ShapingProblem = saved
+
+
+def request(case):
+    return (Rig(**case["rig"]), EStopState(case["speed"]), case["family"], case["inputs"]), case["cycle_time"]
+
+
+def plans(case):
+    args, cycle = request(case)
+    mine = plan_stop(*args, cycle_time=cycle)
+    with oracle_planner():
+        theirs = plan_stop(*args, cycle_time=cycle)
+    return mine, theirs
+
+
+def test_recorded_requests_equal_the_originals_bit_for_bit_with_the_cores_polish():
+    for case in CASES:
+        with core_polish():
+            mine, theirs = plans(case)
+        assert (mine.feasible, mine.reason) == (theirs.feasible, theirs.reason), case
+        if mine.feasible:
+            assert mine.stop_time == theirs.stop_time and mine.shaping_time == theirs.shaping_time, case
+            if case["inputs"] == 3:  # (N = 3: cb_lu_solve where _direct has LAPACK's solve)
+                assert np.allclose(mine.inputs, theirs.inputs, rtol=DIRECT_TOL, atol=0.0), case
+            else:
+                assert mine.inputs == theirs.inputs, case
+
+
+def test_recorded_requests_give_the_originals_verdicts_and_stop_times():
+    """numpy's polish in the originals: same verdicts and reasons, stop times within POLISH_TOL, on a grid
+    equal; the recorded stop times likewise; every feasible plan ODE-verified."""
+    equal = 0
+    for case in CASES:
+        mine, theirs = plans(case)
+        assert (mine.feasible, mine.reason) == (theirs.feasible, theirs.reason), case
+        assert mine.feasible == case["feasible"] and (mine.feasible or mine.reason == case["reason"]), case
+        if mine.feasible:
+            assert abs(mine.stop_time - theirs.stop_time) <= POLISH_TOL, case
+            assert abs(mine.stop_time - case["stop_time"]) <= POLISH_TOL, case
+            if case["cycle_time"]:
+                assert mine.stop_time == theirs.stop_time, case
+            equal += mine.stop_time == theirs.stop_time
+            check_plan_by_ode(mine)
+        else:
+            equal += 1
+    assert equal >= 85, equal  # measured 88 of 120
+
+
+def problem_pair(length, a_max, speed, family, n, cycle, v_max=None, rear=None):
+    rig = Rig(length, a_max, v_max=v_max, rear_limit=rear)
+    stage = apply_braking(rig, EStopState(speed), cycle)
+    args = (rig, stage.end, stage.safety_limit, get_family(family), n, cycle)
+    return feasibility.ShapingProblem(*args), oracle_feasibility.ShapingProblem(*args)
+
+
+def same_trial(found, expected):
+    """Equal bit for bit; for N = 3 (LU against LAPACK) the inputs, peak and margin to DIRECT_TOL, and the
+    reason's numbers to their printed digits."""
+    assert (found.T, found.feasible) == (expected.T, expected.feasible)
+    assert (found.p is None) == (expected.p is None)
+    if found.p is not None and len(found.p) == 3:
+        assert np.allclose(found.p, expected.p, rtol=DIRECT_TOL, atol=1e-300)
+        assert found.peak == pytest.approx(expected.peak, rel=DIRECT_TOL)
+        assert found.margin == pytest.approx(expected.margin, rel=DIRECT_TOL)
+        assert re.sub(r"\d[\d.e+-]*", "#", found.reason) == re.sub(r"\d[\d.e+-]*", "#", expected.reason)
+        return
+    assert found.reason == expected.reason
+    assert found.peak == expected.peak and found.margin == expected.margin
+    if found.p is not None:
+        assert np.array_equal(found.p, expected.p)
+        assert np.array_equal(found.basis.breaks, expected.basis.breaks)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.sampled_from(["steps", "poly"]), st.integers(3, 12), st.sampled_from([None, 0.005]),
+       st.floats(0.2, 12.0), st.floats(0.3, 2.0), st.floats(0.05, 1.6), st.sampled_from([None, 1.05]),
+       st.sampled_from([None, 0.05]), st.lists(st.tuples(st.floats(0.3, 3.0), st.integers(0, 3)), min_size=1,
+                                               max_size=4))
+def test_solves_at_fixed_shaping_times_equal_the_originals(family, n, cycle, length, a_max, speed, v_max, rear,
+                                                           trials):
+    """A sequence of solves (relaxed, decide, margin, plain) on one problem: the warm start carried alike."""
+    core, oracle = problem_pair(length, a_max, speed, family, n, cycle, v_max and v_max * speed, rear)
+    with core_polish():
+        for periods, mode in trials:
+            T = periods * core.rig.period
+            if cycle:
+                T = get_family(family).time_unit(n, cycle) * max(1, round(T / get_family(family).time_unit(n, cycle)))
+            kwargs = [dict(relaxed=True), dict(decide=True), dict(decide=True, margin=True), {}][mode]
+            same_trial(core.solve(T, **kwargs), oracle.solve(T, **kwargs))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.sampled_from(["steps", "poly"]), st.integers(3, 6), st.floats(0.2, 5.0), st.floats(0.2, 2.0),
+       st.floats(0.05, 1.5), st.floats(0.05, 1.0))
+def test_infeasible_searches_give_the_originals_reasons(family, n, length, a_max, speed, periods):
+    """A short maximum shaping time: the search's reason (counts, :.4g and :g numbers) is the originals' text."""
+    rig = Rig(length, a_max)
+    kwargs = dict(max_shaping_time=periods * rig.period)
+    mine = plan_stop(rig, EStopState(speed), family, n, **kwargs)
+    with oracle_planner():
+        theirs = plan_stop(rig, EStopState(speed), family, n, **kwargs)
+    assert (mine.feasible, mine.reason) == (theirs.feasible, theirs.reason)
+
+
+def test_progress_sees_the_originals_shaping_times_and_cancels():
+    core, oracle = problem_pair(2.5, 0.8, 1.1, "steps", 5, None)
+    seen_core, seen_oracle = [], []
+    with core_polish():
+        found = core.shortest(20 * core.rig.period, seen_core.append)
+        expected = oracle.shortest(20 * oracle.rig.period, seen_oracle.append)
+    same_trial(found, expected)
+    assert seen_core == seen_oracle and len(seen_core) > 3
+
+    def cancel(T):
+        if T > seen_core[2] * (1 - 1e-15):
+            raise SearchEnded(f"ended at {T!r}")
+    fresh, _ = problem_pair(2.5, 0.8, 1.1, "steps", 5, None)
+    with pytest.raises(SearchEnded, match=re.escape(f"ended at {seen_core[2]!r}")):
+        fresh.shortest(20 * fresh.rig.period, cancel)
+    with pytest.raises(KeyboardInterrupt):  # any exception, as it was raised
+        problem_pair(2.5, 0.8, 1.1, "steps", 5, None)[0].shortest(30.0, lambda T: (_ for _ in ()).throw(
+            KeyboardInterrupt()))
+
+
+def test_a_search_budget_ends_the_cores_search_as_the_originals():
+    """Under a rear limit no stop exists: plan_stop's SearchBudget (search_budget.py) raises SearchEnded from
+    progress after PROOF_AFTER shaping times; the plan's reason is the proof's, as with the originals."""
+    rig, state = Rig(12.0, 0.4, rear_limit=0.0), EStopState(1.6)
+    mine = plan_stop(rig, state, "poly", 5)
+    with oracle_planner():
+        theirs = plan_stop(rig, state, "poly", 5)
+    assert (mine.feasible, mine.reason) == (theirs.feasible, theirs.reason)
+
+
+def test_the_core_has_the_constants_of_the_python_side():
+    from cranebrake import shortest_search
+    defines = {}
+    for header in ("cb_problem.h", "cb_search.h"):
+        defines.update(re.findall(r"#define (\w+) (\S+)", (CORE / header).read_text()))
+    for name in ("LP_PIECES", "ACC_INTERVALS", "EXCHANGE_TOL", "HINT_LEVELS", "BINDING_FRACTION", "WARM_BASES",
+                 "DENSE_MAX_INPUTS"):
+        assert float(defines["CB_" + name]) == getattr(exchange, name) == getattr(oracle_exchange, name), name
+    for name in ("SCAN_PER_PERIOD", "SKIP_FACTOR", "SHAPING_TIME_TOL"):
+        assert float(defines["CB_" + name]) == getattr(shortest_search, name), name
+
+
+def test_a_long_maximum_shaping_time_grows_the_cores_room():
+    """solve() beyond the first capacity and a search far beyond it: the workspace is made again, the warm
+    start kept (the same trials as the originals)."""
+    core, oracle = problem_pair(0.3, 1.5, 0.5, "poly", 5, 0.005)
+    with core_polish():
+        for T in (0.5, 3.0, 12.0):
+            same_trial(core.solve(T, decide=True), oracle.solve(T, decide=True))
+        same_trial(core.shortest(60.0), oracle.shortest(60.0))
+    assert math.isfinite(core._core.t_cap) and core._core.t_cap >= 60.0
+
+
+def build_c_test(tmp_path) -> Path:
+    if shutil.which("gcc") is None:
+        pytest.skip("no gcc")
+    exe = tmp_path / "test_search"
+    proc = subprocess.run(["gcc", *FLAGS, f"-I{CORE}", "-o", str(exe), str(ROOT / "tests" / "core" / "test_search.c"),
+                           *sorted(map(str, CORE.glob("*.c"))), "-lm"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    return exe
+
+
+def test_c_unit_tests(tmp_path):
+    """tests/core/test_search.c, compiled with the core's strict flags."""
+    proc = subprocess.run([str(build_c_test(tmp_path))], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert re.fullmatch(r"(\d+) checks; 0 failures\n", proc.stdout), proc.stdout
+
+
+def test_c_unit_tests_under_valgrind(tmp_path):
+    if shutil.which("valgrind") is None:
+        pytest.skip("no valgrind")
+    proc = subprocess.run(["valgrind", "-q", "--error-exitcode=1", "--leak-check=full", str(build_c_test(tmp_path))],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert proc.stderr == "", proc.stderr
