@@ -181,12 +181,13 @@ def _load() -> ctypes.CDLL:
         "cb_problem_init": [_p, params, capacity, _p, sz, _p, sz],
         "cb_problem_copy_state": [_p, _p, _p, sz],
         "cb_problem_clear_warm": [_p],
+        "cb_problem_warm_export": [_p] + [_p] * 11,
         "cb_problem_stats": [_p, ctypes.POINTER(ProblemStats)],
         "cb_problem_solve": [_p, d, i, i, i, trial, _p, sz],
         "cb_search_shortest": [_p, d, PROGRESS, _p, trial, _p, _p, sz],
     }
     void = {"cb_response_at_one", "cb_evolve", "cb_plant_outputs", "cb_condition_rhs", "cb_decelerated",
-            "cb_problem_clear_warm", "cb_problem_stats"}
+            "cb_problem_clear_warm", "cb_problem_stats", "cb_problem_warm_export"}
     returns = {"cb_snap_to_grid": d, "cb_limit_rows_layout": i, "cb_alpha_minus_sin": d, "cb_velocity_profile": i,
                "cb_braking_work_size": sz, "cb_problem_workspace_size": sz}
     for name, argtypes in declare.items():

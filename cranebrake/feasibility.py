@@ -22,8 +22,8 @@ from . import _core, shortest_search
 from ._core import EFAIL, ENOSPACE, lib
 from .bases import Basis, Family
 from .conditions import condition_matrix, condition_rhs
-from .exchange import Exchange, WarmStart
-from .limit_rows import LimitRows, limit_rows
+from .exchange import WARM_BASES, Exchange, WarmStart
+from .limit_rows import NAMES, LimitRows, limit_rows
 from .reachable import shortest_time_bound
 from .response import PlantState
 from .rig import Rig
@@ -151,8 +151,30 @@ class ShapingProblem:
 
     def _fall_back(self) -> None:
         """From now on exchange.py and shortest_search.py (the core's dense simplex failed on an LP, where
-        exchange.py asks HiGHS), from a fresh warm start."""
+        exchange.py asks HiGHS), from the core's warm state (as the failed call found it)."""
         self._python, self.warm, self._exchange = True, WarmStart(), Exchange(self)
+        core = self._core
+        if core is None:
+            return
+        n, cap, W = self.n, core.capacity, WARM_BASES
+        counts, ints = np.zeros(5, dtype=np.intc), np.zeros(2 * W + W * (n + 1) + (n + 1), dtype=np.intc)
+        hints, doubles = np.zeros(cap.hint_pos + cap.hint_acc), np.zeros(W + W * (n + 1) + 2 + n + (n + 1))
+        modes, sizes, kinds, active_kinds = ints[:W], ints[W:2 * W], ints[2 * W:2 * W + W * (n + 1)], ints[-(n + 1):]
+        base_T, keys = doubles[:W], doubles[W:W + W * (n + 1)]
+        relaxed, active_keys = doubles[W + W * (n + 1):W + W * (n + 1) + 2 + n], doubles[-(n + 1):]
+        lib.cb_problem_warm_export(core.pointer, *(a.ctypes.data for a in (
+            counts, hints[:cap.hint_pos], hints[cap.hint_pos:], modes, base_T, sizes, kinds, keys, relaxed,
+            active_kinds, active_keys)))
+        pos, acc, based, relaxed_valid, active = counts.tolist()
+        self.warm.hints = (hints[:pos].copy(), hints[cap.hint_pos:cap.hint_pos + acc].copy())
+        for i in range(based):
+            rows = slice(i * (n + 1), i * (n + 1) + sizes[i])
+            self.warm.bases[bool(modes[i]), float(base_T[i])] = ([NAMES[k] for k in kinds[rows].tolist()],
+                                                                 keys[rows].copy())
+        if relaxed_valid:
+            self._exchange.relaxed = (float(relaxed[0]), relaxed[2:2 + n].copy(), float(relaxed[1]), "")
+        if active:
+            self._exchange.active = ([NAMES[k] for k in active_kinds[:active].tolist()], active_keys[:active].copy())
 
     def _replayed(self, progress):
         """`progress`, silent for the shaping times the core's search reported already (in their order)."""
@@ -231,8 +253,8 @@ class ShapingProblem:
                        trial.reason.decode(), margin=trial.margin)
 
     def core_stats(self) -> dict:
-        """The core's LP counters: LPs solved, dense LP failures (after a cold retry), warm starts that failed
-        (then retried cold), the most pivots of one LP."""
+        """The core's LP counters: LPs solved, dense LP failures (of which warm-started), the most pivots of
+        one LP."""
         out = _core.ProblemStats()
         lib.cb_problem_stats(self._core.pointer if self._core is not None else None, ctypes.byref(out))
         return {"lp_solves": out.lp_solves, "lp_failures": out.lp_failures, "lp_warm_failures": out.lp_warm_failures,

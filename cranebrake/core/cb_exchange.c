@@ -185,16 +185,6 @@ static cb_status solve_lp(cb_problem *problem, const cb_basis *b, int n_pos, int
         cb_set_reason(reason, reason_size, lp_reason);
         return status;
     }
-    if (result.status == CB_LP_FAILED && cand_count > 0) { /* a warm start that fails: once more, cold */
-        problem->lp_warm_failures += 1;
-        warm.count = 0;
-        status = cb_lp_solve(&lp, &warm, -1, problem->lp_work, problem->cap.lp_bytes, &result, lp_reason,
-                             sizeof lp_reason);
-        if (status != CB_OK) {
-            cb_set_reason(reason, reason_size, lp_reason);
-            return status;
-        }
-    }
     problem->lp_solves += 1;
     if (result.pivots > problem->max_pivots)
         problem->max_pivots = result.pivots;
@@ -205,6 +195,7 @@ static cb_status solve_lp(cb_problem *problem, const cb_basis *b, int n_pos, int
     if (result.status != CB_LP_OPTIMAL) { /* (exchange.py asks HiGHS here; the core has none) */
         char text[2 * CB_REASON_SIZE];
         problem->lp_failures += 1;
+        problem->lp_warm_failures += cand_count > 0;
         snprintf(text, sizeof text, "the dense simplex failed at T = %.17g s: %s", T, lp_reason);
         cb_set_reason(reason, reason_size, text);
         return CB_EFAIL;

@@ -13,7 +13,7 @@
 /* exchange.py's Exchange.solve (method.md §5): the smallest-peak inputs at T after up to `rounds` exchange
    rounds on basis b with the end conditions A p = b (problem->A, problem->b, filled by the caller); `decide`
    stops as soon as feasibility is certain, `margin` solves the margin LP (its value in out->margin).
-   CB_EFAIL with a reason when the dense simplex fails on an LP (warm, then cold): exchange.py asks HiGHS there,
+   CB_EFAIL with a reason when the dense simplex fails on an LP: exchange.py asks HiGHS there,
    the core has none (feasibility.py then solves the problem in Python). */
 cb_status cb_exchange_solve(cb_problem *problem, double T, const cb_basis *b, int rounds, int decide, int margin,
                             cb_trial *out, char *reason, size_t reason_size);

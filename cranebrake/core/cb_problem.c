@@ -170,6 +170,33 @@ void cb_problem_stats(const cb_problem *problem, cb_problem_counters *out)
     out->max_pivots = problem ? problem->max_pivots : 0;
 }
 
+void cb_problem_warm_export(const cb_problem *problem, int counts[5], double *hint_pos, double *hint_acc,
+                            int *base_modes, double *base_T, int *base_counts, int *base_kinds, double *base_keys,
+                            double *relaxed, int *active_kinds, double *active_keys)
+{
+    const cb_warm_state *s = &problem->state;
+    int n = problem->params.n;
+    counts[0] = s->hint_pos_count;
+    counts[1] = s->hint_acc_count;
+    counts[2] = s->bases_count;
+    counts[3] = s->relaxed_valid;
+    counts[4] = s->active_count;
+    memcpy(hint_pos, s->hint_pos, sizeof(double) * (size_t)s->hint_pos_count);
+    memcpy(hint_acc, s->hint_acc, sizeof(double) * (size_t)s->hint_acc_count);
+    for (int i = 0; i < s->bases_count; ++i) {
+        base_modes[i] = s->bases[i].mode;
+        base_T[i] = s->bases[i].T;
+        base_counts[i] = s->bases[i].count;
+        memcpy(base_kinds + (size_t)i * (n + 1), s->bases[i].kinds, sizeof(int) * (size_t)s->bases[i].count);
+        memcpy(base_keys + (size_t)i * (n + 1), s->bases[i].keys, sizeof(double) * (size_t)s->bases[i].count);
+    }
+    relaxed[0] = s->relaxed_T;
+    relaxed[1] = s->relaxed_peak;
+    memcpy(relaxed + 2, s->relaxed_p, sizeof(double) * (size_t)n);
+    memcpy(active_kinds, s->active_kinds, sizeof(int) * (size_t)s->active_count);
+    memcpy(active_keys, s->active_keys, sizeof(double) * (size_t)s->active_count);
+}
+
 void cb_problem_clear_warm(cb_problem *problem)
 {
     problem->state.hint_pos_count = problem->state.hint_acc_count = 0;

@@ -134,6 +134,14 @@ typedef struct {
 /* The counters and the struct's size; problem may be NULL (then only struct_size). */
 void cb_problem_stats(const cb_problem *problem, cb_problem_counters *out);
 
+/* The warm state out to a caller (feasibility.py hands it to exchange.py when the core cannot go on):
+   counts = (hints of positions, of accelerations, saved bases, relaxed LP valid, active rows); the hints
+   (cap.hint_pos, cap.hint_acc doubles); per saved basis (oldest first) its mode, T, row count, kinds and keys
+   (CB_WARM_BASES x (N + 1) each); relaxed = (T, peak, p: N); the active rows' kinds and keys (N + 1). */
+void cb_problem_warm_export(const cb_problem *problem, int counts[5], double *hint_pos, double *hint_acc,
+                            int *base_modes, double *base_T, int *base_counts, int *base_kinds, double *base_keys,
+                            double *relaxed, int *active_kinds, double *active_keys);
+
 /* WarmStart.clear: no hints, no saved bases. */
 void cb_problem_clear_warm(cb_problem *problem);
 

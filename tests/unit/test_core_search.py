@@ -8,7 +8,8 @@ callback and its cancellation; every feasible plan ODE-verified; the C unit test
 Tolerances. The core performs the originals' operations in the same order (numpy's union1d and linspace as
 cb_grid.c, scipy's brentq iteration, Python's max/min tie rules, the :.3g/:.4g/:g formats as C's %.3g/%.4g/%g)
 except one: the polish p + Aᵀ (A Aᵀ)⁻¹ (b - A p) is sequential sums and cb_lu_solve in the core, BLAS and LAPACK
-in numpy. With the originals' polish replaced by the core's arithmetic (`core_polish`) every trial and every
+in numpy (and N = 3's 3 x 3 solve and |det|: cb_lu_solve there, LAPACK in numpy). With the originals' polish
+and N = 3's solve replaced by the core's arithmetic (`core_polish`) every trial and every
 recorded request's plan is equal bit for bit; with numpy's, the verdicts and reasons are equal and the stop times
 within POLISH_TOL (measured: 2.05e-9 s, poly-8 at L = 2.5 m and 12 m, where the basis (s/T)^j is ill-conditioned;
 88 of 120 bit-equal). Where the core's dense simplex fails (poly-8/12: 29 of 2211 LPs of the corpus) the problem
@@ -40,7 +41,6 @@ ROOT = Path(__file__).resolve().parents[2]
 CORE = ROOT / "cranebrake" / "core"
 FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
 POLISH_TOL = 5e-9  # s: stop times with numpy's polish in the originals (measured <= 2.05e-9 s)
-DIRECT_TOL = 1e-12  # relative: N = 3's inputs, cb_lu_solve against LAPACK's solve (measured < 1e-15)
 CASES = json.loads(STOP_TIMES.read_text())["cases"]
 
 
@@ -75,15 +75,63 @@ def sequential_polish(A, b, p):
     return np.array([float(p[k]) + total(float(A[i, k]) * y[i] for i in range(3)) for k in range(n)])
 
 
+def lu_solve(A, b):
+    """cb_lu_solve (first largest pivot) on a 3 x 3 system: (x, |det| as numpy's exp(sum log |u_ii|))."""
+    M, r = [[float(x) for x in row] for row in A], [float(x) for x in b]
+    for c in range(3):
+        pivot = c
+        for i in range(c + 1, 3):
+            if abs(M[i][c]) > abs(M[pivot][c]):
+                pivot = i
+        if M[pivot][c] == 0.0:
+            return None, 0.0
+        M[c], M[pivot], r[c], r[pivot] = M[pivot], M[c], r[pivot], r[c]
+        for i in range(c + 1, 3):
+            f = M[i][c] / M[c][c]
+            for j in range(c + 1, 3):
+                M[i][j] -= f * M[c][j]
+            r[i] -= f * r[c]
+    y = [0.0] * 3
+    for i in (2, 1, 0):
+        s = r[i]
+        for j in range(i + 1, 3):
+            s -= M[i][j] * y[j]
+        y[i] = s / M[i][i]
+    logdet = 0.0
+    for i in range(3):
+        logdet += math.log(abs(M[i][i]))
+    return np.array(y), math.exp(logdet)
+
+
+class _CoreLinalg:
+    """numpy for the oracle's _direct, with det and solve as the core's (cb_problem.c's direct)."""
+
+    def __getattr__(self, name):
+        return getattr(np, name)
+
+    class linalg:
+        norm = staticmethod(np.linalg.norm)
+
+        @staticmethod
+        def det(A):
+            return lu_solve(A, np.zeros(3))[1]
+
+        @staticmethod
+        def solve(A, b):
+            return lu_solve(A, b)[0]
+
+
 @contextmanager
 def core_polish():
-    """The originals' polish (the oracle's and the library's Python fallback's) with the core's arithmetic."""
-    saved = oracle_exchange._polish, exchange._polish
+    """The originals' polish (the oracle's and the library's Python fallback's) and N = 3's solve with the
+    core's arithmetic."""
+    saved = oracle_exchange._polish, exchange._polish, oracle_feasibility.np
     oracle_exchange._polish = exchange._polish = sequential_polish
+    oracle_feasibility.np = _CoreLinalg()
     try:
         yield
     finally:
-        oracle_exchange._polish, exchange._polish = saved
+        oracle_exchange._polish, exchange._polish, oracle_feasibility.np = saved
 
 
 @contextmanager
@@ -116,10 +164,7 @@ def test_recorded_requests_equal_the_originals_bit_for_bit_with_the_cores_polish
         assert (mine.feasible, mine.reason) == (theirs.feasible, theirs.reason), case
         if mine.feasible:
             assert mine.stop_time == theirs.stop_time and mine.shaping_time == theirs.shaping_time, case
-            if case["inputs"] == 3:  # (N = 3: cb_lu_solve where _direct has LAPACK's solve)
-                assert np.allclose(mine.inputs, theirs.inputs, rtol=DIRECT_TOL, atol=0.0), case
-            else:
-                assert mine.inputs == theirs.inputs, case
+            assert mine.inputs == theirs.inputs, case
 
 
 def test_recorded_requests_give_the_originals_verdicts_and_stop_times():
@@ -150,16 +195,9 @@ def problem_pair(length, a_max, speed, family, n, cycle, v_max=None, rear=None):
 
 
 def same_trial(found, expected):
-    """Equal bit for bit; for N = 3 (LU against LAPACK) the inputs, peak and margin to DIRECT_TOL, and the
-    reason's numbers to their printed digits."""
+    """Equal bit for bit (under core_polish)."""
     assert (found.T, found.feasible) == (expected.T, expected.feasible)
     assert (found.p is None) == (expected.p is None)
-    if found.p is not None and len(found.p) == 3:
-        assert np.allclose(found.p, expected.p, rtol=DIRECT_TOL, atol=1e-300)
-        assert found.peak == pytest.approx(expected.peak, rel=DIRECT_TOL)
-        assert found.margin == pytest.approx(expected.margin, rel=DIRECT_TOL)
-        assert re.sub(r"\d[\d.e+-]*", "#", found.reason) == re.sub(r"\d[\d.e+-]*", "#", expected.reason)
-        return
     assert found.reason == expected.reason
     assert found.peak == expected.peak and found.margin == expected.margin
     if found.p is not None:
