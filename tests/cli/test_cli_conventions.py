@@ -110,7 +110,7 @@ def test_ctrl_c_in_a_sweep_prints_one_line(tmp_path, fmu_build):
     import threading
 
     config = tmp_path / "long.toml"
-    config.write_text("[scenario]\nsim_end = 4.0\n[sweep]\nlength = [0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]\n"
+    config.write_text("[scenario]\nsim_end = 30.0\n[sweep]\nlength = [0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]\n"
                       "speed = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0]\n")
     proc = subprocess.Popen([sys.executable, "-m", "cranebrake.cli", "sweep", str(config), "--workers", "2",
                              "--build-dir", str(fmu_build)],
