@@ -221,12 +221,14 @@ static int value_problem(const Variable *v, double value, char *out, size_t size
 {
     if (v->kind == KIND_BOOLEAN) return 0;
     char text[40], lo[40], hi[40];
-    format_value(text, sizeof text, v->kind, value);
+    /* the value is formatted only for a message: printing a double costs more than the whole call */
     if (v->kind == KIND_FLOAT64 && !isfinite(value)) {
+        format_value(text, sizeof text, v->kind, value);
         snprintf(out, size, "%s %s = %s is not finite", CAUSALITY_NAME[v->causality], v->name, text);
         return 1;
     }
     if ((v->has_min && value < v->min) || (v->has_max && value > v->max)) {
+        format_value(text, sizeof text, v->kind, value);
         bound_text(lo, sizeof lo, v, 0);
         bound_text(hi, sizeof hi, v, 1);
         snprintf(out, size, "%s %s = %s is outside [%s, %s]", CAUSALITY_NAME[v->causality], v->name, text, lo, hi);
