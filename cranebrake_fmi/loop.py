@@ -27,12 +27,14 @@ status worse than Warning raises FMPy's FMICallException (:attr:`MasterLoop.fail
 """
 from __future__ import annotations
 
+import itertools
 import math
 import time as _time
 from typing import Callable, List, Optional, Sequence
 
 import numpy as np
 
+from . import native_loop
 from .hosting import FAILED, CosimError, HostedFmu, refs
 from .results import PLANT_OUTPUTS
 from .scenario import MAX_STEPS
@@ -70,6 +72,13 @@ class Clock:
         h, times, steps, sequence = self.step, self.times, self.steps, self.sequence
         if sequence is not None:
             n = min(n, len(sequence))
+        if sequence is None and self.accumulate and not self.grid_steps and len(steps) < n:
+            # the same sums t_{k+1} = t_k + h, one after another, without a Python loop per point
+            more = n - len(steps)
+            times.extend(itertools.accumulate(itertools.repeat(h, more), initial=times[-1]))
+            del times[-more - 1]                     # accumulate's initial value: times[-1] already there
+            steps.extend(itertools.repeat(h, more))
+            return
         while len(steps) < n:
             k = len(steps)
             t = times[k]
@@ -130,6 +139,13 @@ class MasterLoop:
         self._on = np.ones(1, dtype=self.braking.dtype)
         self._off = np.zeros(1, dtype=self.braking.dtype)
         self._stop_time = np.zeros(1)
+        # the points in C (native_loop.py): the same calls, without the interpreter's work per call
+        self._native = None
+        if (order == ORDERINGS[0] and not pace and step_times is None and not until_rest
+                and not planner.fmi3 and not plant.fmi3 and native_loop.available()):
+            self._native = native_loop.pair(planner, plant, PLANT_OUTPUTS, MEASUREMENTS)
+            self._native_stop = native_loop.Stop()
+            self._clock_arrays = (0, None, None)          # (points known, times, steps) as float64 arrays
 
     @property
     def done(self) -> bool:
@@ -159,6 +175,45 @@ class MasterLoop:
         return self.done
 
     def _run(self, last) -> None:
+        if self._native is not None:
+            self._points_native(last)
+        else:
+            self._points(last)
+        if self.n is not None:
+            self._reserve(self.n)                          # the horizon may lie beyond the first buffers
+        elif self.k >= len(self.rows):                     # no horizon yet: twice the room
+            if self.k > MAX_STEPS:
+                raise CosimError(f"the planner published no stop_time within {MAX_STEPS} steps (no horizon)")
+            self._reserve(min(2 * len(self.rows) - 1, MAX_STEPS))
+
+    def _points_native(self, last) -> None:
+        """:meth:`_points` for plant-first, untimed, in C (native_loop.run): the same calls and values."""
+        n, k = self.n, self.k
+        end = min(last, len(self.rows) - 1 if n is None else n)
+        known, times, steps = self._clock_arrays
+        if known != len(self.clock.steps):                 # the clock grew (_reserve): new arrays
+            times = np.array(self.clock.times[:len(self.clock.steps)])
+            steps = np.array(self.clock.steps)
+            self._clock_arrays = (len(steps), times, steps)
+        stop, watch, resume = self._native_stop, n is None, False
+        try:
+            while True:
+                code = native_loop.run(self._native, self.rows, self.braking, times, steps, k, end, n, self.k_e,
+                                       self.set_estop, watch, resume, stop)
+                k = stop.k
+                if code == native_loop.HORIZON:            # point k's reads are done: fix n, then its step
+                    self._stop_time[0] = stop.stop_time
+                    n = self.n = max(self._horizon(float(stop.stop_time)), k)
+                    end, watch, resume = min(end, n), False, True
+                    continue
+                if code == native_loop.FAILED:
+                    fmu, calls = (self.planner, self._calls[0]) if stop.fmu == 0 else (self.plant, self._calls[1])
+                    self._failed_call(fmu, calls.NAMES[native_loop.CALLS[stop.call]], stop.status)
+                return
+        finally:
+            self.k = k
+
+    def _points(self, last) -> None:
         planner, plant = self.planner, self.plant
         cp, ct = self._calls
         n = self.n
@@ -230,12 +285,6 @@ class MasterLoop:
                 k += 1
         finally:
             self.k = k
-        if self.n is not None:
-            self._reserve(self.n)                          # the horizon may lie beyond the first buffers
-        elif k >= len(self.rows):                          # no horizon yet: twice the room
-            if k > MAX_STEPS:
-                raise CosimError(f"the planner published no stop_time within {MAX_STEPS} steps (no horizon)")
-            self._reserve(min(2 * len(self.rows) - 1, MAX_STEPS))
 
     def _read_command(self, row: int, braking_at: int) -> None:
         """a_cmd -> the row's first column, braking -> its buffer entry (Jacobi: before the inputs are set)."""
