@@ -277,6 +277,9 @@ class CosimSession:
     def _begin(self, scenario, parameters, estop, horizon=None, **options) -> _Run:
         if self._active is not None and not self._active.finished:
             self._active.abort()
+        # the earlier runs' messages are in their results (CosimResult.log): a long-lived session (a sweep's
+        # worker) keeps only the current run's, so its memory stays flat
+        del self.messages[:]
         claim_logger()
         run = _Run(self, scenario, parameters, estop, horizon, **options)
         self._active = run

@@ -3,9 +3,13 @@
 Execution: a Dask ``LocalCluster(n_workers=N, threads_per_worker=1, processes=True)`` or an existing
 scheduler (its workers need this package installed and the FMUs at the same absolute path); ``workers=0``
 runs in this process. Every worker process keeps one `CosimSession` per build directory in a module global
-(`_SESSIONS`), so the FMUs are loaded once per worker and reused for every scenario it runs. Scenarios are
-submitted in a bounded window (a few per worker) and collected as they complete, with a tqdm bar on
-stderr. Ctrl-C cancels what is still queued and keeps the rows that finished. A script that calls
+(`_SESSIONS`), so the FMUs are extracted and loaded once per worker and reused for every scenario it runs
+(each scenario: fmi2Reset and every parameter again). Scenarios go to the workers in tasks of up to
+`MAX_CHUNK` consecutive ones (`chunk_size`: 1 for small sweeps, so that every worker still gets at least 8
+tasks), submitted in a bounded window (two tasks per worker) and collected as they complete; a task
+returns its rows (a dict each, no time series), so memory stays flat however long the sweep. A tqdm bar
+on stderr. The local cluster's workers run without Dask's statistical profiler (`WORKER_CONFIG`).
+Ctrl-C cancels what is still queued and keeps the rows that finished. A script that calls
 `run_sweep` needs the ``if __name__ == "__main__":`` guard (the workers are spawned processes).
 
 A scenario that fails when it runs (a failed co-simulation, a default horizon of too many steps, a worker
@@ -152,27 +156,43 @@ def _progress(total: int, enabled: bool):
                 bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}, {rate_noinv_fmt}]")
 
 
+def run_chunk(chunk: list, build_dir: str = DEFAULT_BUILD_DIR, library_only: bool = False,
+              engine: str = "fmpy") -> list:
+    """The rows of consecutive scenarios, one Dask task (fewer tasks: less scheduling per scenario)."""
+    return [run_scenario(values, build_dir, library_only, engine) for values in chunk]
+
+
+def chunk_size(total: int, workers: int) -> int:
+    """Scenarios per task: 1 for small sweeps, up to MAX_CHUNK for large ones, so that every worker still
+    gets at least 8 tasks (the progress bar moves at least 8 times per worker, Ctrl-C loses at most a
+    chunk in flight per worker)."""
+    return max(1, min(MAX_CHUNK, total // (8 * max(1, workers))))
+
+
+MAX_CHUNK = 8
+
+
 def _serial(scenarios, build_dir, library_only, engine, bar, rows):
     for i, values in enumerate(scenarios):
         rows[i] = run_scenario(values, build_dir, library_only, engine)
         bar.update()
 
 
-def _distributed(client, scenarios, build_dir, library_only, engine, bar, rows, window):
-    """Keep at most `window` scenarios in flight; collect them as they complete."""
+def _distributed(client, scenarios, build_dir, library_only, engine, bar, rows, window, size=1):
+    """Keep at most `window` tasks of `size` consecutive scenarios in flight; collect them as they complete."""
     from distributed import as_completed
 
-    pending = iter(enumerate(scenarios))
-    inflight = {}  # future key -> (scenario index, future)
+    pending = iter(range(0, len(scenarios), size))
+    inflight = {}  # future key -> (first scenario index, future)
     tag = f"{os.getpid()}-{time.monotonic_ns()}"
 
     def submit_next():
         try:
-            i, values = next(pending)
+            i = next(pending)
         except StopIteration:
             return None
-        fut = client.submit(run_scenario, values, build_dir, library_only, engine, pure=False,
-                            key=f"cranebrake-scenario-{i}-{tag}")
+        fut = client.submit(run_chunk, scenarios[i:i + size], build_dir, library_only, engine, pure=False,
+                            key=f"cranebrake-scenarios-{i}-{tag}")
         inflight[fut.key] = (i, fut)
         return fut
 
@@ -180,12 +200,13 @@ def _distributed(client, scenarios, build_dir, library_only, engine, bar, rows, 
     try:
         for fut in ac:
             i, _ = inflight.pop(fut.key)
+            chunk = scenarios[i:i + size]
             try:
-                rows[i] = fut.result()
-            except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: the scenario crashed its worker
-                rows[i] = row(scenarios[i], None, float("nan"), ERROR, _message(exc))
+                rows[i:i + len(chunk)] = fut.result()
+            except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: a scenario crashed its worker
+                rows[i:i + len(chunk)] = [row(values, None, float("nan"), ERROR, _message(exc)) for values in chunk]
             fut.release()
-            bar.update()
+            bar.update(len(chunk))
             nxt = submit_next()
             if nxt is not None:
                 ac.add(nxt)
@@ -230,8 +251,9 @@ def run_sweep(scenarios: list[dict], *, workers: int | None = None, scheduler: s
             n_workers = max(1, sum(client.nthreads().values()))
             if not library_only:  # load the FMUs on every worker before the first scenario
                 client.run(_warm, build_dir, engine)
+            size = chunk_size(len(scenarios), n_workers)
             _distributed(client, scenarios, build_dir, library_only, engine, bar, rows,
-                         window or max(2, 2 * n_workers))
+                         window or max(2, 2 * n_workers), size)
     except KeyboardInterrupt:
         interrupted = True
         if own:   # only the cluster the sweep shuts down; a caller's client and logging stay as they are
@@ -244,10 +266,16 @@ def run_sweep(scenarios: list[dict], *, workers: int | None = None, scheduler: s
     return SweepResult(done, len(scenarios), interrupted, time.perf_counter() - t0, n_workers)
 
 
+#: The local cluster's workers (the nanny hands its config to them): no statistical profiler, which
+#: samples every thread's stack every 10 ms, for the dashboard nobody looks at during a sweep.
+WORKER_CONFIG = {"distributed.worker.profile.enabled": False}
+
+
 def _connect(workers, scheduler):
     import logging
     import warnings
 
+    import dask
     from distributed import Client, LocalCluster
 
     if scheduler:
@@ -257,7 +285,7 @@ def _connect(workers, scheduler):
         # with the dashboard off the scheduler still serves /health on 8787, or a free port when that
         # one is taken (another cluster), saying so in a UserWarning: not the sweep's business
         warnings.filterwarnings("ignore", message="Port .* is already in use", category=UserWarning)
-        with _sigint_ignored():  # the worker processes inherit it: Ctrl-C reaches only this process
+        with _sigint_ignored(), dask.config.set(WORKER_CONFIG):  # Ctrl-C reaches only this process
             # CRITICAL: a scenario's failure is its row's status and error; what the workers would log
             # besides is their heartbeat failing while a Ctrl-C shuts the scheduler down before them
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,

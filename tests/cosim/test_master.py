@@ -1,6 +1,7 @@
 """Our master's failure path: a per-step call that returns worse than Warning stops the run with a
 CosimError naming the FMU, the function, the status and the communication point, and the session stays
-usable. The failing status is injected into the loop's call adapter (the FMUs do not fail on demand)."""
+usable. The failing status is injected into the Python loop's call adapter (the FMUs do not fail on
+demand; the C loop's failures: tests/cosim/test_native_loop.py)."""
 from __future__ import annotations
 
 import pytest
@@ -9,6 +10,7 @@ pytest.importorskip("fmpy")
 
 from cranebrake_fmi.cosim import CosimError, CosimSession, Scenario  # noqa: E402
 from cranebrake_fmi.hosting import HostedFmu  # noqa: E402
+from cranebrake_fmi.native_loop import ENVIRONMENT  # noqa: E402
 
 ERROR = 3   # fmi2Error
 
@@ -38,6 +40,7 @@ def failing_calls(fail_at: int):
 def test_a_failed_step_raises_cosim_error_and_the_session_recovers(session, monkeypatch):
     reference = session.run(Scenario(step=0.01)).metrics()
     with monkeypatch.context() as patch:
+        patch.setenv(ENVIRONMENT, "python")   # the Python loop, whose call adapter fails here
         patch.setattr(HostedFmu, "calls", failing_calls(50))
         with pytest.raises(CosimError, match=r"^planner: fmi2DoStep returned fmi2Error during the communication "
                                              r"point t = 0\.5 s"):
