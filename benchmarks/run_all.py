@@ -5,6 +5,9 @@ Runs, each in its own process, writing its own JSON under benchmarks/results/:
   plan_latency     benchmarks/plan_latency.py      -> plan_latency.json     (p99 per family)
   cosim_throughput benchmarks/cosim_throughput.py  -> cosim_throughput.json (ratio target ≥ 0.7)
   sweep_scaling    benchmarks/sweep_scaling.py     -> sweep_scaling.json    (speed-up target ≥ 1.8)
+  sweep_throughput benchmarks/sweep_throughput.py  -> sweep_throughput.json (10^3 co-simulated e-stops on
+                                                      2 workers: scenarios/s, worker RSS, ratio to the bare
+                                                      trivial-FMU loop, target ≥ 1.0; sweep_profile.json)
   estop_latency    benchmarks/estop_latency.py     -> estop_latency.json    (the FMU's e-stop point, and
                                                       the worst point during the stop)
   realtime_loop    benchmarks/realtime_loop.py     -> realtime_loop.json    (1 ms loop paced to wall-clock
@@ -12,7 +15,7 @@ Runs, each in its own process, writing its own JSON under benchmarks/results/:
   chost_latency    benchmarks/chost_latency.py     -> chost_latency.json    (the same in the plain-C host
                                                       tests/chost, timed from C)
 then collects the headline numbers into summary.json:
-  cosim_throughput_ratio, sweep_speedup_2_workers, plan_latency_p99_s ({family: p99 s}),
+  cosim_throughput_ratio, sweep_speedup_2_workers, sweep_throughput, plan_latency_p99_s ({family: p99 s}),
   estop_latency_s ({family: {p50_s, p99_s, worst_point_p99_s, worst_point_max_s}}: the planner FMU's
   e-stop point and its slowest point during the stop), realtime_loop ({missed_deadlines, overruns,
   points, per family: missed, overruns, point p99/max; baseline_no_estop}), chost_latency ({family:
@@ -37,8 +40,8 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
-BENCHMARKS = ("plan_latency", "cosim_throughput", "sweep_scaling", "estop_latency", "realtime_loop",
-              "chost_latency")
+BENCHMARKS = ("plan_latency", "cosim_throughput", "sweep_scaling", "sweep_throughput", "estop_latency",
+              "realtime_loop", "chost_latency")
 TARGETS = {"cosim_throughput_ratio": 0.7, "sweep_speedup_2_workers": 1.8}
 
 
@@ -70,6 +73,7 @@ def summarize(runs: dict) -> dict:
     latency, latency_src = _load("plan_latency")
     throughput, throughput_src = _load("cosim_throughput")
     scaling, scaling_src = _load("sweep_scaling")
+    sweep_tp, sweep_tp_src = _load("sweep_throughput")
     estop, estop_src = _load("estop_latency")
     realtime, realtime_src = _load("realtime_loop")
     chost, chost_src = _load("chost_latency")
@@ -79,6 +83,10 @@ def summarize(runs: dict) -> dict:
     summary = {
         "cosim_throughput_ratio": throughput.get("cosim_throughput_ratio") if throughput else None,
         "sweep_speedup_2_workers": scaling.get("sweep_speedup_2_workers") if scaling else None,
+        "sweep_throughput": {k: sweep_tp.get(k) for k in ("scenarios_per_s", "wall_time_s", "peak_worker_rss_mb",
+                                                          "cosim_vs_bare_ratio", "meets_ratio_target",
+                                                          "meets_1000_target", "load_average_before")}
+        if sweep_tp else None,
         "plan_latency_p99_s": p99,
         "estop_latency_s": {name: {k: fam.get(k) for k in ("p50_s", "p99_s", "worst_point_p99_s",
                                                             "worst_point_max_s")}
@@ -112,7 +120,7 @@ def summarize(runs: dict) -> dict:
         "targets": TARGETS,
         "meets_targets": {},
         "sources": {"plan_latency": latency_src, "cosim_throughput": throughput_src,
-                    "sweep_scaling": scaling_src, "estop_latency": estop_src, "realtime_loop": realtime_src,
+                    "sweep_scaling": scaling_src, "sweep_throughput": sweep_tp_src, "estop_latency": estop_src, "realtime_loop": realtime_src,
                     "chost_latency": chost_src},
         "runs": runs,
         "logical_cpus": os.cpu_count(),

@@ -17,7 +17,8 @@ One run measures, on the same machine in the same minutes:
              100 % of the rows: flat memory), every row checked (status ok, excursion within X).
 
 cosim_vs_bare_ratio = (communication steps the sweep co-simulated per second per worker) / (steps per
-second of the bare trivial loop); target ≥ 1.0. Scenarios: a grid of cable length x speed x a_max x
+second of the bare trivial loop, the mean of its runs right before and right after the sweep); target
+≥ 1.0. On a loaded machine compare `scenarios_per_worker_cpu_s` too (the workers' CPU seconds). Scenarios: a grid of cable length x speed x a_max x
 family (steps-4, poly-4), e-stop at 0.5 s, 1 ms steps, the default horizon (e-stop + the planner's
 stop_time + 1 s, as `cranebrake cosim`): about 2000-4500 steps each. Other load on the 2-core machine
 matters: the load average is recorded before and after.
@@ -122,8 +123,10 @@ def profile(build_dir: str, scenarios: list[dict], replicas: int = 4) -> dict:
 def _python_loop_stepping(session, scenarios) -> dict:
     """µs per communication step of the same runs with the C loop and with the Python loop
     (CRANEBRAKE_MASTER_LOOP=python), alternating, the best of each; wall and CPU time of this process."""
-    from cranebrake_fmi import native_loop
-
+    try:
+        from cranebrake_fmi import native_loop
+    except ImportError:                    # a revision before the C loop (the --baseline comparison)
+        return {"c_loop_available": False}
     out = {}
     for loop in ("c", "python"):
         for key in (f"{loop}_wall", f"{loop}_cpu"):
@@ -236,6 +239,7 @@ class RssSampler:
     def __init__(self, period: float = 0.5):
         import psutil
         self._me, self.period, self.samples = psutil.Process(), period, []   # (t, {pid: rss, ...})
+        self.cpu = {}                                                          # pid: CPU s at the last sample
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, daemon=True)
 
@@ -248,6 +252,8 @@ class RssSampler:
                 try:
                     if "spawn_main" in " ".join(p.cmdline()):      # the workers (the nannies live here)
                         rss[p.pid] = p.memory_info().rss
+                        cpu = p.cpu_times()
+                        self.cpu[p.pid] = cpu.user + cpu.system
                 except psutil.Error:
                     pass
             self.samples.append((time.perf_counter() - t0, rss, self._me.memory_info().rss))
@@ -288,6 +294,9 @@ def sweep(build_dir: str, scenarios: list[dict], workers: int) -> dict:
             # what the workers spent on anything but their scenarios: cluster start, FMU loading, Dask
             "non_scenario_share": 1 - busy / (workers * wall),
             "communication_steps": steps, "steps_per_s_per_worker": steps / (workers * wall),
+            # CPU seconds the workers got (their whole life, at the last sample): on a loaded machine the
+            # wall time says how much of the cores the sweep got, this what its work costs
+            "worker_cpu_s": sum(rss.cpu.values()), "scenarios_per_worker_cpu_s": len(rows) / max(1e-9, sum(rss.cpu.values())),
             "peak_worker_rss_mb": max(worker_samples) * mb if worker_samples else None,
             "worker_rss_mb_at_10_50_100_percent": [at(0.1), at(0.5), at(1.0)],
             "client_rss_mb_peak": max(s[2] for s in rss.samples) * mb if rss.samples else None,
@@ -299,7 +308,7 @@ def main(argv=None) -> int:
     ap.add_argument("--scenarios", type=int, default=1000)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--large", action="store_true", help="also 10^4 scenarios")
-    ap.add_argument("--profile-scenarios", type=int, default=40)
+    ap.add_argument("--profile-scenarios", type=int, default=40, help="0: no profile")
     ap.add_argument("--build-dir", type=Path, default=None, help="FMUs to use (default: built fresh)")
     ap.add_argument("--out", type=Path, default=HERE / "results" / "sweep_throughput.json")
     ap.add_argument("--profile-out", type=Path, default=HERE / "results" / "sweep_profile.json")
@@ -312,13 +321,15 @@ def main(argv=None) -> int:
         build_dir = args.build_dir or tmp / "real"
         if args.build_dir is None:
             build_fmus(build_dir)
-        prof = profile(str(build_dir), grid(1000)[:: 1000 // args.profile_scenarios][:args.profile_scenarios])
+        prof = profile(str(build_dir), grid(1000)[:: 1000 // args.profile_scenarios][:args.profile_scenarios]) \
+            if args.profile_scenarios else {}
         print(f"profile: {json.dumps(prof)}", file=sys.stderr)
-        bare = bare_trivial(tmp, args.workers)
-        print(f"bare trivial loop: {bare:.0f} steps/s", file=sys.stderr)
-        runs = {}
+        runs, bares = {}, [bare_trivial(tmp, args.workers)]
         for n in ([args.scenarios] + ([10000] if args.large and args.scenarios != 10000 else [])):
             r = sweep(str(build_dir), grid(n), args.workers)
+            bares.append(bare_trivial(tmp, args.workers))     # the bare loop right before and after each sweep
+            bare = r["bare_trivial_steps_per_s"] = (bares[-2] + bares[-1]) / 2
+            r["bare_trivial_steps_per_s_before_after"] = bares[-2:]
             r["cosim_vs_bare_ratio"] = r["steps_per_s_per_worker"] / bare
             runs[str(n)] = r
             print(f"{n} scenarios on {args.workers} workers: {r['wall_time_s']:.1f} s, "
@@ -334,7 +345,7 @@ def main(argv=None) -> int:
     doc = {"scenarios_per_s": {n: r["scenarios_per_s"] for n, r in runs.items()},
            "wall_time_s": {n: r["wall_time_s"] for n, r in runs.items()},
            "peak_worker_rss_mb": {n: r["peak_worker_rss_mb"] for n, r in runs.items()},
-           "bare_trivial_steps_per_s": bare,
+           "bare_trivial_steps_per_s": first["bare_trivial_steps_per_s"],
            "cosim_vs_bare_ratio": first["cosim_vs_bare_ratio"], "target_ratio": TARGET_RATIO,
            "meets_ratio_target": first["cosim_vs_bare_ratio"] >= TARGET_RATIO,
            "target_1000_scenarios_s": TARGET_1000_S,

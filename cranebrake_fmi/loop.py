@@ -24,6 +24,11 @@ into the result rows, the planner's measurements and the plant's input are set f
 status worse than Warning raises FMPy's FMICallException (:attr:`MasterLoop.failed` names the FMU).
 ``pace`` starts every point at its wall-clock tick (a real-time host); ``step_times`` gets, per point,
 (wall time of its FMI calls, their end minus the point's tick) in s.
+
+A plant-first, untimed run (no ``pace``, ``step_times`` or ``until_rest``) of two FMI 2.0 instances does its
+points in C (:mod:`~cranebrake_fmi.native_loop`): the same calls in the same order on the same buffers, so
+the same results bit for bit, without the interpreter's work per call; ``CRANEBRAKE_MASTER_LOOP=python``
+keeps this module's loop (:meth:`MasterLoop._points`).
 """
 from __future__ import annotations
 

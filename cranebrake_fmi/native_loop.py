@@ -63,7 +63,8 @@ def _address(slave, name: str) -> int:
 
 
 def pair(planner, plant, plant_outputs, measurements) -> Pair:
-    """The C loop's view of two initialised FMI 2.0 instances (HostedFmu) as they are now."""
+    """The C loop's view of two initialised FMI 2.0 instances (HostedFmu) as they are now (a planner without
+    ``stop_time``, e.g. a benchmark's trivial controller, runs only with a given end: its reference is 0)."""
     p = Pair(planner=planner.slave.component, plant=plant.slave.component)
     for call, function in zip(CALLS, _FUNCTIONS):
         setattr(p, f"planner_{call}", _address(planner.slave, function))
@@ -71,8 +72,9 @@ def pair(planner, plant, plant_outputs, measurements) -> Pair:
         setattr(p, f"plant_{call}", _address(plant.slave, _FUNCTIONS[CALLS.index(call)]))
     p.plant_outputs[:] = [plant.vr(v) for v in plant_outputs]
     p.measurements[:] = [planner.vr(v) for v in measurements]
-    for name in ("e_stop", "a_cmd", "braking", "stop_time"):
+    for name in ("e_stop", "a_cmd", "braking"):
         setattr(p, name, planner.vr(name))
+    p.stop_time = planner.vr("stop_time") if "stop_time" in planner.vars else 0
     p.a_trolley = plant.vr("a_trolley")
     return p
 

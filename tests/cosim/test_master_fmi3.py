@@ -60,3 +60,15 @@ def test_the_loop_gives_the_same_rows_through_fmi2_and_fmi3(pairs):
     assert np.all(rows3[:k_e, 0] == 0.0)
     assert np.array_equal(rows3[k_e:, 0], -2.0 * rows3[k_e:, 2])
     assert rows3[-1, 2] == pytest.approx(0.3 * (1 - 2 * H) ** (N - k_e), rel=1e-12)   # explicit Euler decay
+
+
+def test_the_c_loop_gives_the_python_loops_rows(pairs, monkeypatch):
+    """The FMI 2.0 pair runs in the C loop (cranebrake_fmi/native_loop.py), the FMI 3.0 pair in the Python
+    loop: their rows are equal above; here the FMI 2.0 pair once more in the Python loop."""
+    from cranebrake_fmi import native_loop
+    if not native_loop.available():
+        pytest.skip("the C loop is not built")
+    rows_c, braking_c, *_ = run(*pairs["2.0"])
+    monkeypatch.setenv(native_loop.ENVIRONMENT, "python")
+    rows_py, braking_py, *_ = run(*pairs["2.0"])
+    assert np.array_equal(rows_c, rows_py) and np.array_equal(braking_c, braking_py)
