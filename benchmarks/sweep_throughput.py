@@ -5,9 +5,10 @@ One run measures, on the same machine in the same minutes:
 
   profile    one scenario's cost split, in this process on one CosimSession (what a worker does):
              FMU extraction + load + instantiation (once per worker), initialisation (reset, every
-             parameter), the stepping (the master loop; on a few scenarios an instrumented replica of
-             its calls splits it into planner FMU calls, plant FMU calls and the master's own share),
-             result + metrics, the row; and the Dask share (workers x wall - the scenarios' own time);
+             parameter), the stepping (the master loop, C and Python loops compared; on a few scenarios a
+             replay of its calls splits a step's CPU into the planner FMU's calls and the plant FMU's),
+             result + metrics, the row; the Dask share is the sweep's non_scenario_share (workers x wall -
+             the scenarios' own time: cluster start, FMU loading, scheduling);
   bare       the bare trivial-FMU loop of benchmarks/cosim_throughput.py (FMPy's FMU2Slave over two
              trivial pythonfmu FMUs, the same FMI calls per communication point), in --workers processes
              at once (the sweep's share of the cores), steps/s per process;
@@ -24,7 +25,8 @@ stop_time + 1 s, as `cranebrake cosim`): about 2000-4500 steps each. Other load 
 matters: the load average is recorded before and after.
 
   .venv/bin/python benchmarks/sweep_throughput.py [--scenarios 1000] [--workers 2] [--build-dir build]
-      [--large]   # also 10^4 scenarios (about 10 minutes on 2 workers)
+      [--large]   # also 10^4 scenarios (ten times the 10^3 run)
+      [--profile-only]
       [--out benchmarks/results/sweep_throughput.json] [--profile-out benchmarks/results/sweep_profile.json]
 """
 from __future__ import annotations
@@ -153,62 +155,62 @@ def _python_loop_stepping(session, scenarios) -> dict:
 
 
 def _replica_split(session, scenarios) -> dict:
-    """The master loop's calls (plant-first) replayed from Python with a clock around each: µs per
-    communication step in the planner FMU's calls and in the plant FMU's calls, each with its ctypes
-    dispatch (`ctypes_dispatch_us_per_call`: a call that returns at once, n = 0), and the rest of the real
-    loop's time (the master: `total` - both; negative when the real loop is the C one, which has no
-    dispatch per call)."""
-    pc = time.perf_counter
-    acc = {"planner_fmu_calls": 0.0, "plant_fmu_calls": 0.0}
-    total = steps = 0.0
-    clock_cost = []
-    for _ in range(1000):
-        a = pc()
-        clock_cost.append(pc() - a)
-    tick = float(np.median(clock_cost))
-    for scenario in scenarios:
-        ref = session.run(scenario)            # the real loop's time of the same scenario
-        total += ref.wall_time
-        n = len(ref.t) - 1
-        run = session.start(scenario, steps=[scenario.step] * n)   # the same points, the end given
-        lp = run.loop
-        cp, ct = lp._calls
-        rows, braking = lp.rows, lp.braking
-        on, off = lp._on.ctypes.data, lp._off.ctypes.data
-        r0, rs, b0, bs = rows.ctypes.data, rows.strides[0], braking.ctypes.data, braking.strides[0]
-        times, hs = lp.clock.times, lp.clock.steps
-        pl = pt = 0.0
-        for k in range(n + 1):
-            row = r0 + k * rs
-            a = pc(); ct.get_real(lp._y, 6, row + 8); b = pc()
-            cp.set_boolean(lp._e, 1, on if k >= lp.k_e else off)
-            cp.set_real(lp._u, 3, row + 16)
-            cp.get_real(lp._a, 1, row)
-            cp.get_boolean(lp._b, 1, b0 + k * bs)
-            c = pc()
-            pt += b - a - tick
-            pl += c - b - tick
-            if k < n:
-                a = pc(); ct.set_real(lp._at, 1, row); b = pc(); cp.do_step(times[k], hs[k]); c = pc()
-                ct.do_step(times[k], hs[k]); d = pc()
-                pt += (b - a) + (d - c) - 2 * tick
-                pl += c - b - tick
-        run.abort()
-        acc["planner_fmu_calls"] += pl
-        acc["plant_fmu_calls"] += pt
-        steps += n
-    out = {k: 1e6 * v / steps for k, v in acc.items()}
+    """Where a communication step's CPU goes, by subtraction (CPU time of this process, so other load on
+    the machine does not count): the master loop's calls (plant-first) replayed from Python three times
+    over the points of each scenario: every call (A), only the plant's calls (B), none (C, the replay's
+    own loop). planner = (A - B) / steps, plant = (B - C) / steps, each with the Python ctypes dispatch of
+    its calls (5 planner, 3 plant calls per step; `ctypes_dispatch_us_per_call`: a call returning at once),
+    which the C loop does not have; `c_loop` is the real loop's CPU per step (the C loop where built)."""
     from cranebrake_fmi.hosting import refs
+
+    cpu = time.process_time
+    totals = {"A": 0.0, "B": 0.0, "C": 0.0, "real": 0.0}
+    steps = 0
+    for scenario in scenarios:
+        c0 = cpu()
+        ref = session.run(scenario)
+        totals["real"] += cpu() - c0
+        n = len(ref.t) - 1
+        for mode in ("A", "B", "C"):
+            run = session.start(scenario, steps=[scenario.step] * n)   # the same points, the end given
+            lp = run.loop
+            cp, ct = lp._calls
+            rows, braking = lp.rows, lp.braking
+            r0, rs, b0, bs = rows.ctypes.data, rows.strides[0], braking.ctypes.data, braking.strides[0]
+            on, off, times, hs = lp._on.ctypes.data, lp._off.ctypes.data, lp.clock.times, lp.clock.steps
+            planner, plant = mode == "A", mode != "C"
+            c0 = cpu()
+            for k in range(n + 1):
+                row = r0 + k * rs
+                if plant:
+                    ct.get_real(lp._y, 6, row + 8)
+                if planner:
+                    cp.set_boolean(lp._e, 1, on if k >= lp.k_e else off)
+                    cp.set_real(lp._u, 3, row + 16)
+                    cp.get_real(lp._a, 1, row)
+                    cp.get_boolean(lp._b, 1, b0 + k * bs)
+                if k < n:
+                    if plant:
+                        ct.set_real(lp._at, 1, row)
+                    if planner:
+                        cp.do_step(times[k], hs[k])
+                    if plant:
+                        ct.do_step(times[k], hs[k])
+            totals[mode] += cpu() - c0
+            run.abort()
+        steps += n
     plant = session.plant
     calls, vr, buf = plant.calls(), refs([plant.vr("x_trolley")]), np.zeros(1)
     get, address = calls.get_real, buf.ctypes.data
-    a = pc()
+    c0 = cpu()
     for _ in range(20000):
         get(vr, 0, address)
-    out["ctypes_dispatch_us_per_call"] = 1e6 * (pc() - a) / 20000
-    out["master_and_rest"] = 1e6 * total / steps - out["planner_fmu_calls"] - out["plant_fmu_calls"]
-    out["total"] = 1e6 * total / steps
-    return out
+    dispatch = 1e6 * (cpu() - c0) / 20000
+    us = {k: 1e6 * v / steps for k, v in totals.items()}
+    return {"planner_fmu_calls_cpu": us["A"] - us["B"], "plant_fmu_calls_cpu": us["B"] - us["C"],
+            "replay_loop_cpu": us["C"], "ctypes_dispatch_us_per_call": dispatch,
+            "planner_fmu_inside_cpu": us["A"] - us["B"] - 5 * dispatch,
+            "plant_fmu_inside_cpu": us["B"] - us["C"] - 3 * dispatch, "c_loop": us["real"]}
 
 
 # -------------------------------------------------------------------------------------------- bare
@@ -303,12 +305,20 @@ def sweep(build_dir: str, scenarios: list[dict], workers: int) -> dict:
             "load_average_1min_before": load0, "load_average_1min_after": os.getloadavg()[0]}
 
 
+def _meta(load_before) -> dict:
+    return {"commit": git_head(), "machine": {"platform": platform.platform(), "logical_cpus": os.cpu_count(),
+                                              "python": sys.version.split()[0]},
+            "load_average_before": list(load_before), "load_average_after": list(os.getloadavg()),
+            "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenarios", type=int, default=1000)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--large", action="store_true", help="also 10^4 scenarios")
     ap.add_argument("--profile-scenarios", type=int, default=40, help="0: no profile")
+    ap.add_argument("--profile-only", action="store_true", help="only the profile (to --profile-out)")
     ap.add_argument("--build-dir", type=Path, default=None, help="FMUs to use (default: built fresh)")
     ap.add_argument("--out", type=Path, default=HERE / "results" / "sweep_throughput.json")
     ap.add_argument("--profile-out", type=Path, default=HERE / "results" / "sweep_profile.json")
@@ -324,6 +334,11 @@ def main(argv=None) -> int:
         prof = profile(str(build_dir), grid(1000)[:: 1000 // args.profile_scenarios][:args.profile_scenarios]) \
             if args.profile_scenarios else {}
         print(f"profile: {json.dumps(prof)}", file=sys.stderr)
+        if args.profile_only:
+            args.profile_out.write_text(json.dumps({"profile_scenarios": args.profile_scenarios, **prof,
+                                                    **_meta(load_before)}, indent=2) + "\n")
+            print(f"wrote {args.profile_out}")
+            return 0
         runs, bares = {}, [bare_trivial(tmp, args.workers)]
         for n in ([args.scenarios] + ([10000] if args.large and args.scenarios != 10000 else [])):
             r = sweep(str(build_dir), grid(n), args.workers)
@@ -337,10 +352,7 @@ def main(argv=None) -> int:
                   f"ratio to the bare loop {r['cosim_vs_bare_ratio']:.2f}, not ok {r['rows_not_ok']}, "
                   f"above X {r['rows_above_limit']}", file=sys.stderr)
     disk = {"profile_scenarios": args.profile_scenarios, **prof}
-    meta = {"commit": git_head(), "machine": {"platform": platform.platform(), "logical_cpus": os.cpu_count(),
-                                              "python": sys.version.split()[0]},
-            "load_average_before": list(load_before), "load_average_after": list(os.getloadavg()),
-            "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}
+    meta = _meta(load_before)
     first = runs[str(args.scenarios)]
     doc = {"scenarios_per_s": {n: r["scenarios_per_s"] for n, r in runs.items()},
            "wall_time_s": {n: r["wall_time_s"] for n, r in runs.items()},
