@@ -289,7 +289,8 @@ def sweep(build_dir: str, scenarios: list[dict], workers: int) -> dict:
         if not worker_samples:
             return None
         return worker_samples[min(len(worker_samples) - 1, int(frac * (len(worker_samples) - 1)))] * mb
-    return {"scenarios": len(scenarios), "workers": workers, "wall_time_s": wall,
+    return {"scenarios": len(scenarios), "finished": len(rows), "interrupted": result.interrupted,
+            "workers": workers, "wall_time_s": wall,
             "sweep_wall_time_s": result.wall_time_s, "scenarios_per_s": len(rows) / wall,
             "rows_not_ok": len(bad), "rows_above_limit": len(above), "first_bad_row": bad[0] if bad else None,
             "scenario_time_sum_s": busy, "scenario_time_mean_s": busy / max(1, len(rows)),
