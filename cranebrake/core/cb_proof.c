@@ -1,6 +1,6 @@
 /* The impossible-stop proof (docs/limits.md; method.md §3 and §5): see cb_proof.h. The operations are
-   impossible_stop.py's in its order (numpy's pairwise sum for the bound's total); the LP is the core's dense
-   dual simplex with the bounds as rows, its multipliers from the optimal basis (the KKT system solved by LU). */
+   impossible_stop.py's in its order (numpy's pairwise sum for the bound's total); the LP is the core's bounded
+   dense dual simplex (cb_lp_bounded.c: the bounds |q| <= a, sigma >= 0 native, its multipliers directly). */
 #include "cb_proof.h"
 
 #include <math.h>
@@ -8,8 +8,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "cb_linalg.h"
-#include "cb_lp.h"
+#include "cb_lp_bounded.h"
 
 #define PI 3.14159265358979323846
 #define MAX_CELLS (1 << 20)
@@ -35,44 +34,44 @@ int cb_proof_rows_count(const cb_rig *rig, int cells)
     return (2 + 2 * has_rear(rig) + 2 * has_v_max(rig)) * cells;
 }
 
-/* the workspace's parts (cb_proof_work_size): doubles, then the LP's workspace, then the basis' ints */
+/* the workspace's parts (cb_proof_work_size): doubles, then the bounded LP's workspace */
 typedef struct {
-    double *edges, *s, *G, *h, *kinds, *cost, *A, *b, *x, *mat, *z, *lam, *bound_work;
+    double *edges, *s, *G, *h, *kinds, *cost, *A, *b, *x, *lower, *upper, *lam, *nu, *bound_work;
     void *lp_work;
-    int *basis;
     size_t lp_size, bound_size;
 } layout;
 
 static size_t plan_layout(const cb_rig *rig, int cells, char *base, layout *l)
 {
-    size_t n = (size_t)cells, rows = (size_t)cb_proof_rows_count(rig, cells), M = rows + 2 * n + 1, at = 0;
-    size_t sizes[13];
-    double **parts[13];
+    size_t n = (size_t)cells, rows = (size_t)cb_proof_rows_count(rig, cells), at = 0;
+    size_t sizes[14];
+    double **parts[14];
     sizes[0] = n + 1, parts[0] = &l->edges;
     sizes[1] = n, parts[1] = &l->s;
-    sizes[2] = M * (n + 1), parts[2] = &l->G;
-    sizes[3] = M, parts[3] = &l->h;
+    sizes[2] = rows * (n + 1), parts[2] = &l->G;
+    sizes[3] = rows, parts[3] = &l->h;
     sizes[4] = 3 * rows, parts[4] = &l->kinds;
     sizes[5] = n + 1, parts[5] = &l->cost;
     sizes[6] = 3 * (n + 1), parts[6] = &l->A;
     sizes[7] = 3, parts[7] = &l->b;
     sizes[8] = n + 1, parts[8] = &l->x;
-    sizes[9] = (n + 1) * (n + 1), parts[9] = &l->mat;
-    sizes[10] = n + 1, parts[10] = &l->z;
+    sizes[9] = n + 1, parts[9] = &l->lower;
+    sizes[10] = n + 1, parts[10] = &l->upper;
     sizes[11] = rows, parts[11] = &l->lam;
-    sizes[12] = (5 + CB_PROOF_SUBCELLS) * n, parts[12] = &l->bound_work;
-    l->bound_size = sizes[12];
-    for (int i = 0; i < 13; ++i) {
+    sizes[12] = 3, parts[12] = &l->nu;
+    sizes[13] = (5 + CB_PROOF_SUBCELLS) * n, parts[13] = &l->bound_work;
+    l->bound_size = sizes[13];
+    for (int i = 0; i < 14; ++i) {
         *parts[i] = base ? (double *)(base + at) : NULL;
         at += sizes[i] * sizeof(double);
     }
-    l->lp_size = cb_lp_workspace_size((int)M, cells + 1, 3);
-    if (l->lp_size == 0 || M > (size_t)1 << 30)
+    if (rows > (size_t)1 << 22)
+        return 0;
+    l->lp_size = cb_lpb_workspace_size((int)rows, cells + 1, 3);
+    if (l->lp_size == 0)
         return 0;
     l->lp_work = base ? base + at : NULL;
-    at += (l->lp_size + 7) / 8 * 8;
-    l->basis = base ? (int *)(base + at) : NULL;
-    return at + (n + 1) * sizeof(int);
+    return at + (l->lp_size + 7) / 8 * 8;
 }
 
 size_t cb_proof_work_size(const cb_rig *rig, double horizon)
@@ -226,16 +225,19 @@ cb_status cb_proof_abs_integral_bound(int rows, const double *lam, const double 
     return CB_OK;
 }
 
+/* The certificate of cb_proof.h (docs/limits.md "no shaped stop"): the phase-1 LP min sigma s.t. G q - sigma <= c,
+   E q = e, |q| <= a, sigma >= 0 solved by the bounded dual simplex (cb_lp_bounded.c), lambda = max(its
+   multipliers, 0), nu its equality multipliers, and -lambda.c - nu.e - a int|F| less the margin. */
 cb_status cb_proof_certificate(const cb_rig *rig, const cb_state *start, double limit, double horizon, void *work,
                                size_t work_size, double out[2], char *reason, size_t reason_size)
 {
     cb_status status = check_problem(rig, start, limit, reason, reason_size);
-    int cells = cb_proof_cells(rig, horizon), rows, n1, d;
-    size_t need, M;
+    int cells = cb_proof_cells(rig, horizon), rows, n1;
+    size_t need;
     double w, L, a, step, bound, value, scale, lc = 0.0, alc = 0.0;
     layout l;
-    cb_lp_problem lp;
-    cb_lp_result result;
+    cb_lpb_problem lp;
+    cb_lpb_result result;
     if (status != CB_OK)
         return status;
     if (cells == 0 || out == NULL) {
@@ -249,27 +251,21 @@ cb_status cb_proof_certificate(const cb_rig *rig, const cb_state *start, double 
     }
     plan_layout(rig, cells, (char *)work, &l);
     w = sqrt(rig->gravity / rig->length), L = rig->length, a = rig->a_max;
-    rows = cb_proof_rows_count(rig, cells), n1 = cells + 1, M = (size_t)rows + 2 * (size_t)cells + 1;
+    rows = cb_proof_rows_count(rig, cells), n1 = cells + 1;
     step = horizon / cells; /* numpy's linspace(0, horizon, cells + 1) */
     for (int i = 0; i < cells; ++i)
         l.edges[i] = i * step + 0.0;
     l.edges[cells] = horizon;
     for (int i = 0; i < cells; ++i)
         l.s[i] = l.edges[i + 1];
-    memset(l.G, 0, M * n1 * sizeof(double));
     rows_into(rig, start, limit, cells, l.edges, l.s, l.G, (size_t)n1, l.h, l.kinds);
     for (int r = 0; r < rows; ++r) /* [G, -1] [q, sigma] <= c */
         l.G[(size_t)r * n1 + cells] = -1.0;
-    for (int j = 0; j < cells; ++j) { /* the bounds |q_j| <= a as rows, then -sigma <= 0 */
-        l.G[((size_t)rows + 2 * j) * n1 + j] = 1.0;
-        l.h[rows + 2 * j] = a;
-        l.G[((size_t)rows + 2 * j + 1) * n1 + j] = -1.0;
-        l.h[rows + 2 * j + 1] = a;
-    }
-    l.G[(M - 1) * n1 + cells] = -1.0;
-    l.h[M - 1] = 0.0;
-    for (int j = 0; j < n1; ++j)
+    for (int j = 0; j < n1; ++j) {
         l.cost[j] = j == cells ? 1.0 : 0.0;
+        l.lower[j] = j == cells ? 0.0 : -a;
+        l.upper[j] = j == cells ? HUGE_VAL : a;
+    }
     for (int j = 0; j < cells; ++j) {
         double lo = l.edges[j], hi = l.edges[j + 1];
         l.A[j] = hi - lo;
@@ -278,40 +274,20 @@ cb_status cb_proof_certificate(const cb_rig *rig, const cb_state *start, double 
     }
     l.A[cells] = l.A[n1 + cells] = l.A[2 * n1 + cells] = 0.0;
     l.b[0] = -start->v, l.b[1] = -L * start->z[0], l.b[2] = -L * start->z[1];
-    lp.m = (int)M, lp.n = n1, lp.k = 3, lp.c = l.cost, lp.G = l.G, lp.h = l.h, lp.A = l.A, lp.b = l.b;
-    result.x = l.x, result.basis = l.basis;
-    status = cb_lp_solve(&lp, NULL, -1, l.lp_work, l.lp_size, &result, reason, reason_size);
+    lp.m = rows, lp.n = n1, lp.k = 3, lp.c = l.cost, lp.G = l.G, lp.h = l.h, lp.A = l.A, lp.b = l.b;
+    lp.lower = l.lower, lp.upper = l.upper;
+    result.x = l.x, result.lam = l.lam, result.nu = l.nu, result.reduced = NULL;
+    status = cb_lpb_solve(&lp, -1, l.lp_work, l.lp_size, &result, reason, reason_size);
     if (status != CB_OK)
         return status;
-    d = n1 - 3;
-    if (result.status != CB_LP_OPTIMAL || result.basis_size != d) {
-        out[0] = -HUGE_VAL, out[1] = NAN;
-        cb_set_reason(reason, reason_size, "");
-        return CB_OK;
-    }
-    /* the multipliers: cost + G_B^T lambda_B + A^T nu = 0, as [G_B; A]^T [lambda_B; nu] = -cost */
-    for (int i = 0; i < n1; ++i) {
-        const double *row = i < d ? l.G + (size_t)result.basis[i] * n1 : l.A + (size_t)(i - d) * n1;
-        if (i < d && result.basis[i] < 0) {
-            out[0] = -HUGE_VAL, out[1] = NAN;
-            cb_set_reason(reason, reason_size, "");
-            return CB_OK;
-        }
-        for (int j = 0; j < n1; ++j)
-            l.mat[(size_t)j * n1 + i] = row[j];
-        l.z[i] = -l.cost[i];
-    }
-    if (!cb_lu_solve(l.mat, n1, l.z, 1)) {
+    if (result.status != CB_LPB_OPTIMAL) { /* no proof (infeasible end conditions, or the solver's failure) */
         out[0] = -HUGE_VAL, out[1] = NAN;
         cb_set_reason(reason, reason_size, "");
         return CB_OK;
     }
     for (int r = 0; r < rows; ++r)
-        l.lam[r] = 0.0;
-    for (int i = 0; i < d; ++i)
-        if (result.basis[i] < rows)
-            l.lam[result.basis[i]] = fmax(l.z[i], 0.0);
-    status = cb_proof_abs_integral_bound(rows, l.lam, l.z + d, l.kinds, cells, l.s, l.edges, w, l.bound_work,
+        l.lam[r] = fmax(l.lam[r], 0.0);
+    status = cb_proof_abs_integral_bound(rows, l.lam, l.nu, l.kinds, cells, l.s, l.edges, w, l.bound_work,
                                          l.bound_size, &bound, reason, reason_size);
     if (status != CB_OK)
         return status;
@@ -319,11 +295,11 @@ cb_status cb_proof_certificate(const cb_rig *rig, const cb_state *start, double 
         lc += -l.lam[r] * l.h[r];
         alc += fabs(l.lam[r]) * fabs(l.h[r]);
     }
-    value = lc - (l.z[d] * l.b[0] + l.z[d + 1] * l.b[1] + l.z[d + 2] * l.b[2]) - a * bound;
-    scale = alc + (fabs(l.z[d]) * fabs(l.b[0]) + fabs(l.z[d + 1]) * fabs(l.b[1]) + fabs(l.z[d + 2]) * fabs(l.b[2])) +
+    value = lc - (l.nu[0] * l.b[0] + l.nu[1] * l.b[1] + l.nu[2] * l.b[2]) - a * bound;
+    scale = alc + (fabs(l.nu[0]) * fabs(l.b[0]) + fabs(l.nu[1]) * fabs(l.b[1]) + fabs(l.nu[2]) * fabs(l.b[2])) +
             a * bound;
     out[0] = value - CB_PROOF_MARGIN * scale;
-    out[1] = l.x[cells];
+    out[1] = result.objective;
     cb_set_reason(reason, reason_size, "");
     return CB_OK;
 }
