@@ -68,11 +68,8 @@ def main(argv=None):
     stage = apply_braking(rig, state.in_travel_frame(state.travel_direction(rig.length)), None)
     for periods, repeats in ((4, 10), (20, 2)):
         a = (rig, stage.end, stage.safety_limit, periods * rig.period)
-        compare(f"certificate, {periods} periods (library: C rows and bound, HiGHS)",
+        compare(f"certificate, {periods} periods (library: all in C, the bounded dual simplex)",
                 lambda: impossible_stop.certificate(*a), lambda: oracle_proof.certificate(*a), repeats, items)
-    a = (rig, stage.end, stage.safety_limit, 4 * rig.period)
-    compare("certificate, 4 periods (all in C: dense LP)", lambda: impossible_stop.core_certificate(*a),
-            lambda: oracle_proof.certificate(*a), 5, items)
     result["load_after"] = os.getloadavg()
     args.out.write_text(json.dumps(result, indent=1) + "\n")
 

@@ -6,7 +6,8 @@ test_search_budget.py and test_limits.py create), three ways in one run:
   core    the whole certificate in C (cb_proof_certificate: the bounded dual simplex, cb_lp_bounded.c)
   highs   the LP alone with scipy's linprog (HiGHS), as the oracle (tests/oracle/impossible_stop.py) calls it
   old     the LP alone with the core's dense solver, the bounds as rows (cb_lp.c, the former C path),
-          only on the planner's horizons (>= 4 periods) unless --old-all, or not at all with --no-old
+          only on the first --old-count (3) LPs at the planner's horizons (>= 4 periods: 18-40 s each, some
+          minutes), on all with --old-all, on none with --no-old
 
 Wall time per LP (perf_counter, one solve each, the machine shared); p50 and max per horizon class; the
 verdicts (value > 0) and reason texts of the core against the oracle's stored ones.
@@ -66,18 +67,20 @@ def main(argv=None):
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--no-old", action="store_true")
     group.add_argument("--old-all", action="store_true")
+    parser.add_argument("--old-count", type=int, default=3)
     args = parser.parse_args(argv)
     cases = json.loads(CORPUS.read_text())["cases"]
     rows, mismatches = [], []
     for i, case in enumerate(cases):
         rig, start, limit, horizon = case_args(case)
         c, G, h, E, e, bounds = lp_of(rig, start, limit, horizon)
-        (value, sigma), t_core = timed(lambda: impossible_stop.core_certificate(rig, start, limit, horizon))
+        (value, sigma), t_core = timed(lambda: impossible_stop.certificate(rig, start, limit, horizon))
         res, t_highs = timed(lambda: linprog(c, A_ub=G, b_ub=h, A_eq=E, b_eq=e, bounds=bounds, method="highs"))
         row = dict(index=i, periods=case["periods"], cells=len(c) - 1, rows=len(h), core_s=t_core, highs_s=t_highs,
                    core_value=value, core_sigma=sigma, oracle_value=case["oracle_value"],
                    oracle_sigma=case["oracle_sigma"], highs_sigma=float(res.fun) if res.status == 0 else None)
-        if not args.no_old and (args.old_all or case["periods"] >= 4 - 1e-9):
+        old_done = sum("old_s" in r for r in rows)
+        if not args.no_old and (args.old_all or (case["periods"] >= 4 - 1e-9 and old_done < args.old_count)):
             n = len(c) - 1
             box = np.vstack([np.hstack([np.eye(n), np.zeros((n, 1))]), np.hstack([-np.eye(n), np.zeros((n, 1))]),
                              -np.eye(1, n + 1, n)])

@@ -18,19 +18,19 @@ up to T (a stop that ends sooner stays at rest, which meets the same rows and en
 the proof holds for every continuous input, not just the LP's. Used by the controller's fallback chain
 (controller.py) to skip the families' shortest-T searches when no shaped stop exists, and by plan_stop's
 searches under a rear limit (search_budget.py) to end a search for a stop that does not exist.
-The rows, the bound on ∫|F| and the reason's text are the C core's (cranebrake/core/cb_proof.c, through
-ctypes); the LP goes to HiGHS (lp.solve with bounds): the core's whole certificate (cb_proof_certificate, the
-dense LP with the bounds as rows) gives the same verdicts but takes 15-40 s at 20 periods where HiGHS takes 1-2 s.
+The whole certificate is the C core's (cranebrake/core/cb_proof.c, through ctypes): the LP solved by the core's
+bounded dual simplex (cb_lp_bounded.c), 0.1-1.5 s at 20 periods where HiGHS takes 1.3-2.7 s
+(benchmarks/results/proof_lp.json), with the oracle's verdicts and texts on the recorded proofs; the LP is
+degenerate, so its multipliers, and the proven value, may differ from HiGHS's (both valid bounds).
 """
 from __future__ import annotations
 
 import ctypes
-import math
 from functools import lru_cache
 
 import numpy as np
 
-from . import _core, lp
+from . import _core
 from ._core import lib
 from .braking import c_rig, c_state
 from .response import PlantState
@@ -44,33 +44,8 @@ MARGIN = 1e-9          # relative: the certificate must hold by this much of its
 def certificate(rig: Rig, start: PlantState, limit: float, horizon: float) -> tuple[float, float]:
     """(proven value, phase-1 violation σ*): value > 0 proves that no |u''| ≤ a_max on [0, horizon] from
     `start` reaches rest (end conditions at `horizon`) with -R ≤ u, x_p ≤ X at the row times and
-    |u'| ≤ v_max (when set). Without a rear limit the rows are u, x_p ≤ X only."""
-    a, w, L = rig.a_max, rig.omega, rig.length
-    cells = lib.cb_proof_cells(ctypes.byref(c_rig(rig)), float(horizon))
-    if cells == 0:
-        raise ValueError(f"impossible_stop: horizon {horizon!r} not positive and finite, or too long")
-    edges = np.linspace(0.0, horizon, cells + 1)
-    s = edges[1:]                                               # row times
-    G, c, kinds = _rows(rig, start, limit, edges, s)
-    lo, hi = edges[:-1], edges[1:]
-    E = np.vstack((hi - lo, (np.sin(w * hi) - np.sin(w * lo)) / w, (np.cos(w * hi) - np.cos(w * lo)) / w))
-    e = np.array([-start.v, -L * start.z.real, -L * start.z.imag])
-    n = cells
-    res = lp.solve(np.eye(1, n + 1, n)[0], np.hstack((G, -np.ones((len(c), 1)))), c,
-                   np.hstack((E, np.zeros((3, 1)))), e, bounds=[(-a, a)] * n + [(0.0, None)])
-    if res.status != lp.OPTIMAL:
-        return -math.inf, math.nan
-    lam = np.maximum(-res.ineq_duals, 0.0)
-    nu = -res.eq_duals
-    bound = _abs_integral_bound(lam, nu, kinds, s, edges, w)
-    value = -lam @ c - nu @ e - a * bound
-    scale = abs(lam) @ abs(c) + abs(nu) @ abs(e) + a * bound
-    return float(value - MARGIN * scale), res.value
-
-
-def core_certificate(rig: Rig, start: PlantState, limit: float, horizon: float) -> tuple[float, float]:
-    """`certificate` entirely in the C core (cb_proof_certificate: the dense LP with the bounds as rows, the
-    multipliers from its optimal basis); (-inf, nan) when that LP is not solved to optimality."""
+    |u'| ≤ v_max (when set). Without a rear limit the rows are u, x_p ≤ X only. (-inf, nan) when the LP is
+    not solved to optimality. Entirely in the C core (cb_proof_certificate)."""
     r, s = c_rig(rig), c_state(start)
     size = lib.cb_proof_work_size(ctypes.byref(r), float(horizon))
     if size == 0:

@@ -8,11 +8,12 @@
    so -lambda.c - nu.e - a int|F| > 0 proves that no such u'' exists. lambda, nu are the multipliers of the
    phase-1 LP over piecewise-constant u'' (min the largest violation sigma); int|F| is bounded from above
    exactly. A port of impossible_stop.py; nothing allocated, nothing global: the caller passes the workspace.
-   cb_proof_certificate solves the LP with the core's dense LP (cb_lp.c, the bounds |q| <= a, sigma >= 0 as
-   rows, the multipliers from its optimal basis): at the planner's horizon of 20 periods (480 cells, ~3800 rows)
-   that takes 15-40 s where HiGHS takes 1-2 s, so the library (impossible_stop.py) solves the LP with HiGHS
-   and uses the rows, the bound on int|F| and the text from here; the whole certificate in C awaits a bounded
-   dual simplex. */
+   cb_proof_certificate solves the LP with the core's bounded dual simplex (cb_lp_bounded.c: |q| <= a and
+   sigma >= 0 as bounds, the multipliers of the rows and of the end conditions directly): at the planner's
+   horizon of 20 periods (480 cells, 1920-2880 rows) 0.1-1.5 s, where the dense LP with the bounds as rows
+   (cb_lp.c) took 18-41 s and HiGHS takes 1.3-2.7 s (benchmarks/results/proof_lp.json). The LP is degenerate:
+   its multipliers are not unique, so the value may differ from HiGHS's (both are valid bounds); the verdicts
+   and texts are the oracle's on the recorded proofs (tests/data/proof_lp_corpus.json). */
 #ifndef CB_PROOF_H
 #define CB_PROOF_H
 
@@ -55,7 +56,7 @@ cb_status cb_proof_abs_integral_bound(int rows, const double *lam, const double 
 /* (proven value, phase-1 violation sigma*) into out[0], out[1]: value > 0 proves that no |u''| <= a_max on
    [0, horizon] from `start` reaches rest at `horizon` with -R <= u, x_p <= X at the row times and |u'| <= v_max
    (when set); without a rear limit the rows are u, x_p <= X only. When the LP is not solved to optimality
-   (infeasible end conditions, or the dense solver's FAILED) out = (-inf, NaN): no proof. work:
+   (infeasible end conditions, or the bounded solver's failure) out = (-inf, NaN): no proof. work:
    cb_proof_work_size bytes, 8-byte aligned. */
 cb_status cb_proof_certificate(const cb_rig *rig, const cb_state *start, double limit, double horizon, void *work,
                                size_t work_size, double out[2], char *reason, size_t reason_size);

@@ -1,14 +1,14 @@
-"""The C core's impossible-stop proof (cranebrake/core/cb_proof.c: the rows, the bound on ∫|F|, the reason's text
-behind cranebrake.impossible_stop; and the whole certificate in C, cb_proof_certificate, with the dense LP and the
-bounds as rows) against the frozen original (tests/oracle/impossible_stop.py, HiGHS), on random rigs, states,
-limits and horizons (hypothesis) and on the planner's proofs; the %g-compatible formatting against Python's
-format; the C unit test program (strict flags, and under valgrind).
+"""The C core's impossible-stop proof (cranebrake/core/cb_proof.c: the rows, the bound on ∫|F|, the reason's text and
+the whole certificate, cb_proof_certificate, its LP solved by the bounded dual simplex of cb_lp_bounded.c) behind
+cranebrake.impossible_stop, against the frozen original (tests/oracle/impossible_stop.py, HiGHS), on random rigs,
+states, limits and horizons (hypothesis) and on the planner's proofs; the %g-compatible formatting against
+Python's format; the C unit test program (strict flags, and under valgrind).
 
-Tolerances: the library's certificate (C rows and bound, HiGHS's multipliers) within 1e-12 of the oracle's scale
-and its text equal; the core's whole certificate (another LP solver: other multipliers of a degenerate LP, a
-violation to the dense solver's 1e-10) the same violation within 1e-8 and the same verdict where the oracle's value
-is clear of 0 by CLEAR of the scale; its value (a valid bound from other multipliers of the degenerate LP) differs
-up to a few 1e-3 of the scale: reported, not bounded."""
+Tolerances: rows bit for bit, the bound on ∫|F| within 1e-13; the certificate (another LP solver: other multipliers
+of a degenerate LP, HiGHS's violation to its 1e-7 tolerances, the core's after its cost perturbation) the same
+violation within 1e-6, the same verdict where the oracle's value is clear of 0 by CLEAR of the scale and the same
+text; its value (a valid bound from other multipliers of the degenerate LP) differs up to a few 1e-3 of the scale:
+reported, not bounded."""
 import re
 import shutil
 import subprocess
@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[2]
 CORE = ROOT / "cranebrake" / "core"
 FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
 CLEAR = 1e-2
-WORST = {"library": 0.0, "core": 0.0, "core_violation": 0.0}
+WORST = {"core": 0.0, "core_violation": 0.0}
 
 
 @st.composite
@@ -49,21 +49,19 @@ def scale_of(case) -> float:
 @settings(max_examples=60, deadline=None)
 @given(proof_cases())
 def test_random_proofs_give_the_oracles(case):
+    """The library's certificate (all in C: the bounded dual simplex) against the oracle's (HiGHS): the same
+    violation within 1e-6, the same verdict where the oracle's value is clear of 0 by CLEAR of the scale, the
+    same text; the value (other multipliers of the degenerate LP) reported, not bounded."""
     expected = oracle_proof.certificate(*case)
     found = impossible_stop.certificate(*case)
-    core = impossible_stop.core_certificate(*case)
     scale = scale_of(case)
     if np.isfinite(expected[0]):
-        err = abs(found[0] - expected[0]) / scale
-        WORST["library"] = max(WORST["library"], err)
-        assert err <= 1e-12 and abs(found[1] - expected[1]) <= 1e-12
-        if np.isfinite(core[0]):
-            err = abs(core[0] - expected[0]) / scale
-            WORST["core_violation"] = max(WORST["core_violation"], abs(core[1] - expected[1]))
-            assert abs(core[1] - expected[1]) <= 1e-8
-            WORST["core"] = max(WORST["core"], err)  # (other multipliers of a degenerate LP: reported, not bounded)
-            if abs(expected[0]) > CLEAR * scale:
-                assert (core[0] > 0) == (expected[0] > 0)
+        assert np.isfinite(found[0])
+        WORST["core_violation"] = max(WORST["core_violation"], abs(found[1] - expected[1]))
+        assert abs(found[1] - expected[1]) <= 1e-6
+        WORST["core"] = max(WORST["core"], abs(found[0] - expected[0]) / scale)
+        if abs(expected[0]) > CLEAR * scale:
+            assert (found[0] > 0) == (expected[0] > 0)
     else:
         assert found == (-np.inf, found[1]) and np.isnan(found[1])
     assert impossible_stop.no_shaped_stop.__wrapped__(*case) == oracle_proof.no_shaped_stop.__wrapped__(*case)
@@ -107,12 +105,13 @@ PROOFS = [  # (rig, speed): the planner's proofs (tests/unit/test_search_budget.
 
 @pytest.mark.parametrize("rig, speed", PROOFS)
 def test_the_planners_proofs_are_the_oracles(rig, speed):
-    """The proof at the planner's horizon (20 periods): the library's value and text the oracle's; the plan's reason."""
+    """The proof at the planner's horizon (20 periods): the library's verdict, violation (to HiGHS's 1e-7
+    tolerances) and text the oracle's; the plan's reason."""
     rig, state = Rig(**rig), EStopState(speed)
     stage = apply_braking(rig, state.in_travel_frame(state.travel_direction(rig.length)), None)
     args = (rig, stage.end, stage.safety_limit, 20 * rig.period)
     found, expected = impossible_stop.certificate(*args), oracle_proof.certificate(*args)
-    assert abs(found[0] - expected[0]) <= 1e-12 and abs(found[1] - expected[1]) <= 1e-12
+    assert (found[0] > 0) == (expected[0] > 0) and abs(found[1] - expected[1]) <= 1e-6
     text = impossible_stop.no_shaped_stop(*args)
     assert text == oracle_proof.no_shaped_stop(*args)
     plan = plan_stop(rig, state, "time-optimal")
@@ -134,7 +133,7 @@ def test_bad_arguments_raise_value_errors():
     with pytest.raises(ValueError, match="horizon"):
         impossible_stop.certificate(Rig(1.0, 0.9), PlantState(), 0.5, float("nan"))
     with pytest.raises(ValueError, match="cb_proof_certificate: .*X or the state not finite"):
-        impossible_stop.core_certificate(Rig(1.0, 0.9), PlantState(), float("nan"), 3.0)
+        impossible_stop.certificate(Rig(1.0, 0.9), PlantState(), float("nan"), 3.0)
 
 
 def build_c_test(tmp_path) -> Path:
@@ -165,5 +164,5 @@ def test_c_unit_tests_under_valgrind(tmp_path):
 
 
 def test_zz_report_worst():
-    print(f"\nworst: library value {WORST['library']:.3g}, core value {WORST['core']:.3g} (of the scale), "
+    print(f"\nworst: core value {WORST['core']:.3g} (of the scale), "
           f"core violation {WORST['core_violation']:.3g}")
