@@ -27,7 +27,7 @@ class LpBases(ctypes.Structure):
 
 class LpResult(ctypes.Structure):
     _fields_ = [("status", ctypes.c_int), ("pivots", ctypes.c_int), ("basis_size", ctypes.c_int), ("x", _p),
-                ("basis", _p)]
+                ("basis", _p), ("preconditioned", ctypes.c_int)]
 
 
 class Response(ctypes.Structure):

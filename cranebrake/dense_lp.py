@@ -48,12 +48,14 @@ REFACTOR = 32            # pivots between fresh inversions of the basis
 
 @dataclass(frozen=True)
 class Solution:
-    """status; x (None unless OPTIMAL); the final basis as row indices of G (−1 − k: box row k)."""
+    """status; x (None unless OPTIMAL); the final basis as row indices of G (−1 − k: box row k); whether the
+    core's rescue (orthonormalised variables, after the path above failed) gave the verdict."""
 
     status: int
     x: np.ndarray | None
     basis: tuple[int, ...]
     pivots: int
+    preconditioned: bool = False
 
 
 def solve(c, G, h, A=None, b=None, bases=(), max_pivots: int | None = None) -> Solution:
@@ -102,4 +104,4 @@ def solve(c, G, h, A=None, b=None, bases=(), max_pivots: int | None = None) -> S
         raise (ValueError if status == EINVAL else RuntimeError)(f"cb_lp_solve: {reason.value.decode()}")
     x = doubles[at[5]:at[6]].copy() if result.status == OPTIMAL else None
     basis = ints[len(starts) + len(rows):][:result.basis_size]
-    return Solution(result.status, x, tuple(basis.tolist()), result.pivots)
+    return Solution(result.status, x, tuple(basis.tolist()), result.pivots, bool(result.preconditioned))

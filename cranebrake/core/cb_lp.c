@@ -26,7 +26,7 @@
 /* the workspace, carved from the caller's block (sizes for d <= n) */
 typedef struct {
     double *qa, *tau, *q, *z, *x0, *cy, *Gs, *hs, *box_sign, *GB, *hB, *inv, *y, *lam, *alpha, *column, *w,
-        *cost, *lu, *row_m, *slack, *room, *rate;
+        *cost, *lu, *row_m, *slack, *room, *rate, *qr, *rtau;
     int *flat, *in_basis, *mark, *B, *cand, *perm;
 } workspace;
 
@@ -64,6 +64,8 @@ static size_t layout(int m, int n, int k, workspace *w, char *base)
     TAKE(slack, double, m);
     TAKE(room, double, mn);
     TAKE(rate, double, mn);
+    TAKE(qr, double, (size_t)m * (size_t)n);
+    TAKE(rtau, double, n);
     TAKE(flat, int, m);
     TAKE(in_basis, int, m);
     TAKE(mark, int, m);
@@ -445,6 +447,117 @@ static int warm_basis(const int *rows, int count, int m, int d, const int *flat,
     return ok;
 }
 
+/* The rescue's change of variables (docs/method.md §5, "dense simplex": an ill-conditioned LP): the scaled
+   rows Gs (m x d, flat rows zero) = W R by Householder QR, W with orthonormal columns, and the LP solved in
+   w = R y: rows W w <= hs (each W_r w - hs_r = Gs_r y - hs_r, so the tolerances keep their meaning in the
+   original rows), cost R^-T c_y. A basis' matrix W_B = Gs_B R^-1 is as well conditioned as the sampled
+   rows' geometry allows (for the poly-N bases the monomial coefficients' scale, where Gs_B's inverse exceeds
+   MAX_INVERSE, is gone from it). W into w->Gs, R^-T c_y into w->cy (R and the reflectors stay in w->qr);
+   0 when R is singular. */
+static int precondition(workspace *w, int m, int d)
+{
+    for (int r = 0; r < m; ++r)
+        for (int j = 0; j < d; ++j)
+            w->qr[(size_t)r * d + j] = w->flat[r] ? 0.0 : w->Gs[(size_t)r * d + j];
+    if (m < d)
+        return 0;
+    cb_householder_qr(w->qr, m, d, w->rtau);
+    double top = 0.0, low = INFINITY;
+    for (int j = 0; j < d; ++j) {
+        double r = fabs(w->qr[(size_t)j * d + j]);
+        top = r > top ? r : top;
+        low = r < low ? r : low;
+    }
+    if (!(low > 1e-300 && low > 1e-15 * top))
+        return 0;
+    /* W = H_0 ... H_{d-1} [I_d; 0], column by column */
+    for (int c = 0; c < d; ++c) {
+        for (int r = 0; r < m; ++r)
+            w->Gs[(size_t)r * d + c] = r == c ? 1.0 : 0.0;
+        for (int j = c; j >= 0; --j) { /* (H_j leaves column c alone for j > c: its rows j.. are zero there) */
+            if (w->rtau[j] == 0.0)
+                continue;
+            double t = w->Gs[(size_t)j * d + c];
+            for (int r = j + 1; r < m; ++r)
+                t += w->qr[(size_t)r * d + j] * w->Gs[(size_t)r * d + c];
+            t *= w->rtau[j];
+            w->Gs[(size_t)j * d + c] -= t;
+            for (int r = j + 1; r < m; ++r)
+                w->Gs[(size_t)r * d + c] -= t * w->qr[(size_t)r * d + j];
+        }
+    }
+    for (int i = 0; i < d; ++i) { /* R^T c_w = c_y (forward substitution) */
+        double t = w->cy[i];
+        for (int j = 0; j < i; ++j)
+            t -= w->qr[(size_t)j * d + i] * w->cy[j];
+        w->cy[i] = t / w->qr[(size_t)i * d + i];
+    }
+    return 1;
+}
+
+/* y = R^-1 w in place (back substitution on the rescue's R, in w->qr). */
+static void unprecondition(workspace *w, int d)
+{
+    for (int i = d - 1; i >= 0; --i) {
+        double t = w->y[i];
+        for (int j = i + 1; j < d; ++j)
+            t -= w->qr[(size_t)i * d + j] * w->y[j];
+        w->y[i] = t / w->qr[(size_t)i * d + i];
+    }
+}
+
+/* The starts of dense_lp.py's solve on the scaled LP in v: the warm start from the first nonsingular candidate
+   (else, or when it stalls, the cold start), the shifted cost's dual simplex, the primal simplex back to the
+   true cost and the confirming dual simplex; a box row in the final basis makes it FAILED. *spent: the
+   pivots of abandoned starts. */
+static int simplex(vertex *v, workspace *w, const cb_lp_bases *bases, int limit, int *spent)
+{
+    int m = v->m, d = v->d, warm = 0, status = CB_LP_FAILED;
+    for (int j = 0; j < d; ++j)
+        w->box_sign[j] = w->cy[j] > 0.0 ? -1.0 : 1.0; /* the row box_sign_j e_j: multiplier |c_j| >= 0 */
+    memset(w->mark, 0, sizeof(int) * (size_t)m);
+    for (int i = 0; bases != NULL && i < bases->count && !warm; ++i) {
+        const int *rows = bases->rows + bases->start[i];
+        int count = bases->start[i + 1] - bases->start[i];
+        if (count < 0 || !warm_basis(rows, count, m, d, w->flat, w->mark))
+            continue;
+        vertex_init(v, rows);
+        warm = refresh(v, w->cy);
+    }
+    *spent = 0;
+    for (int start = warm ? 0 : 1; start < 2; ++start) {
+        int budget = limit;
+        if (start == 1) { /* the cold start: box rows +-y_j <= big, their signs making lambda >= 0 */
+            for (int j = 0; j < d; ++j)
+                w->B[j] = -1 - j;
+            vertex_init(v, w->B);
+            if (!refresh(v, w->cy))
+                return CB_LP_FAILED;
+        } else if (SHIFTED_PIVOTS + 4 * d < limit) {
+            budget = SHIFTED_PIVOTS + 4 * d; /* then a cold start is cheaper */
+        }
+        int shifted = shifted_cost(v, w->cost);
+        status = dual_simplex(v, shifted ? w->cost : w->cy, budget);
+        if (status == CB_LP_OPTIMAL && shifted) { /* back to the true cost from the shifted one's optimum */
+            status = primal_simplex(v, w->cy, budget);
+            if (status == CB_LP_OPTIMAL) /* (confirms primal feasibility with a fresh inverse) */
+                status = dual_simplex(v, w->cy, budget);
+        }
+        if (status != CB_LP_FAILED)
+            break;
+        *spent += v->pivots;
+        v->pivots = 0;
+    }
+    int boxed = 0;
+    for (int j = 0; j < d; ++j)
+        boxed |= w->B[j] < 0;
+    if (status == CB_LP_OPTIMAL && boxed) {
+        v->why = "a box row binds at the optimum (unbounded, or an unpinned face)";
+        return CB_LP_FAILED;
+    }
+    return status;
+}
+
 static cb_status invalid(char *reason, size_t reason_size, const char *text)
 {
     cb_set_reason(reason, reason_size, text);
@@ -460,7 +573,8 @@ static void decide(cb_lp_result *result, int status, int pivots, char *reason, s
 }
 
 /* dense_lp.py's solve: eliminate, scale, the warm start (else, or when it stalls, the cold start), the
-   shifted cost's dual simplex, the primal simplex back to the true cost and the confirming dual simplex. */
+   shifted cost's dual simplex, the primal simplex back to the true cost and the confirming dual simplex; when
+   that fails, the same again in orthonormalised variables (precondition: docs/method.md §5, "dense simplex"). */
 cb_status cb_lp_solve(const cb_lp_problem *lp, const cb_lp_bases *bases, int max_pivots, void *workspace_block,
                       size_t workspace_size, cb_lp_result *result, char *reason, size_t reason_size)
 {
@@ -481,6 +595,7 @@ cb_status cb_lp_solve(const cb_lp_problem *lp, const cb_lp_bases *bases, int max
     layout(lp->m, lp->n, lp->k, &w, (char *)workspace_block);
     int m = lp->m, n = lp->n, d = n - lp->k;
     result->basis_size = 0;
+    result->preconditioned = 0;
     if (!eliminate(lp, &w)) {
         decide(result, CB_LP_FAILED, 0, reason, reason_size, "the equality rows are rank deficient");
         return CB_OK;
@@ -515,55 +630,23 @@ cb_status cb_lp_solve(const cb_lp_problem *lp, const cb_lp_bases *bases, int max
         decide(result, CB_LP_OPTIMAL, 0, reason, reason_size, "");
         return CB_OK;
     }
-    for (int j = 0; j < d; ++j)
-        w.box_sign[j] = w.cy[j] > 0.0 ? -1.0 : 1.0; /* the row box_sign_j e_j: multiplier |c_j| >= 0 */
-    int limit = max_pivots >= 0 ? max_pivots : 50 + 10 * (m + d);
+    int limit = max_pivots >= 0 ? max_pivots : 50 + 10 * (m + d), spent = 0;
     vertex v = {m, d, w.Gs, w.hs, w.box_sign, BOX * (1.0 + hmax), &w, 0, 0, 0, ""};
-    memset(w.mark, 0, sizeof(int) * (size_t)m);
-
-    int warm = 0;
-    for (int i = 0; bases != NULL && i < bases->count && !warm; ++i) {
-        const int *rows = bases->rows + bases->start[i];
-        int count = bases->start[i + 1] - bases->start[i];
-        if (count < 0 || !warm_basis(rows, count, m, d, w.flat, w.mark))
-            continue;
-        vertex_init(&v, rows);
-        warm = refresh(&v, w.cy);
-    }
-    int status = CB_LP_FAILED, spent = 0;
-    for (int start = warm ? 0 : 1; start < 2; ++start) {
-        int budget = limit;
-        if (start == 1) { /* the cold start: box rows +-y_j <= big, their signs making lambda >= 0 */
-            for (int j = 0; j < d; ++j)
-                w.B[j] = -1 - j;
-            vertex_init(&v, w.B);
-            if (!refresh(&v, w.cy)) {
-                result->basis_size = d;
-                memcpy(result->basis, w.B, sizeof(int) * (size_t)d);
-                decide(result, CB_LP_FAILED, spent, reason, reason_size, v.why);
-                return CB_OK;
-            }
-        } else if (SHIFTED_PIVOTS + 4 * d < limit) {
-            budget = SHIFTED_PIVOTS + 4 * d; /* then a cold start is cheaper */
-        }
-        int shifted = shifted_cost(&v, w.cost);
-        status = dual_simplex(&v, shifted ? w.cost : w.cy, budget);
-        if (status == CB_LP_OPTIMAL && shifted) { /* back to the true cost from the shifted one's optimum */
-            status = primal_simplex(&v, w.cy, budget);
-            if (status == CB_LP_OPTIMAL) /* (confirms primal feasibility with a fresh inverse) */
-                status = dual_simplex(&v, w.cy, budget);
-        }
-        if (status != CB_LP_FAILED)
-            break;
+    int status = simplex(&v, &w, bases, limit, &spent);
+    if (status == CB_LP_FAILED) { /* the rescue: the same starts in orthonormalised variables (precondition) */
+        const char *why = v.why;
         spent += v.pivots;
         v.pivots = 0;
-    }
-    int boxed = 0;
-    for (int j = 0; j < d; ++j)
-        boxed |= w.B[j] < 0;
-    if (status == CB_LP_OPTIMAL && boxed) {
-        status = CB_LP_FAILED;
-        v.why = "a box row binds at the optimum (unbounded, or an unpinned face)";
+        if (precondition(&w, m, d)) {
+            int more = 0;
+            result->preconditioned = 1;
+            status = simplex(&v, &w, bases, limit, &more);
+            spent += more;
+            if (status == CB_LP_OPTIMAL)
+                unprecondition(&w, d);
+        } else {
+            v.why = why;
+        }
     }
     if (status == CB_LP_OPTIMAL) {
         for (int i = 0; i < n; ++i) {

@@ -34,6 +34,7 @@ typedef struct {
     int basis_size; /* entries of basis: d = n - k, or 0 when the LP was decided before any basis */
     double *x;      /* caller's n doubles: the optimum when OPTIMAL */
     int *basis;     /* caller's n ints: the final basis as rows of G (-1 - j: box row j) */
+    int preconditioned; /* 1 when dense_lp.py's path failed and the rescue (orthonormalised variables) ran */
 } cb_lp_result;
 
 /* Bytes of workspace cb_lp_solve needs for an m x n problem with k equalities (0 when the sizes are
@@ -42,7 +43,10 @@ size_t cb_lp_workspace_size(int m, int n, int k);
 
 /* Solves the LP (dense_lp.py's solve: equality elimination, unit row scaling, the warm start from the
    first nonsingular candidate basis or the cold start with box rows, the shifted cost, the dual simplex,
-   the primal simplex back to the true cost). max_pivots < 0: the default 50 + 10 (m + d). The workspace
+   the primal simplex back to the true cost). Where that fails (FAILED: e.g. a basis whose inverse exceeds
+   1e10, as the poly-8/12 LPs' in monomial coefficients), the rescue runs the same starts once more on the
+   LP in orthonormalised variables w = R y (Gs = W R, W with orthonormal columns), whose bases are far
+   better conditioned; its verdict is the result. max_pivots < 0: the default 50 + 10 (m + d). The workspace
    must be 8-byte aligned. Returns CB_OK with the verdict in result->status, or CB_EINVAL / CB_ENOSPACE
    with a reason. */
 cb_status cb_lp_solve(const cb_lp_problem *lp, const cb_lp_bases *bases, int max_pivots, void *workspace,
