@@ -30,6 +30,16 @@ class LpResult(ctypes.Structure):
                 ("basis", _p), ("preconditioned", ctypes.c_int)]
 
 
+class LpbProblem(ctypes.Structure):  # cb_lp_bounded.h: cb_lpb_problem
+    _fields_ = [("m", ctypes.c_int), ("n", ctypes.c_int), ("k", ctypes.c_int)] + \
+               [(name, _p) for name in ("c", "G", "h", "A", "b", "lower", "upper")]
+
+
+class LpbResult(ctypes.Structure):  # cb_lp_bounded.h: cb_lpb_result
+    _fields_ = [("status", ctypes.c_int), ("iterations", ctypes.c_int), ("flips", ctypes.c_int),
+                ("objective", ctypes.c_double)] + [(name, _p) for name in ("x", "lam", "nu", "reduced")]
+
+
 class Response(ctypes.Structure):
     _fields_ = [("segments", ctypes.c_int), ("order", ctypes.c_int), ("omega", ctypes.c_double),
                 ("length", ctypes.c_double), ("breaks", _p), ("coefficients", _p), ("u", _p), ("v", _p), ("z", _p)]
@@ -196,6 +206,8 @@ def _load() -> ctypes.CDLL:
         "cb_robust_terms": [band, bp, i, _p, _p, _p, _p, sz],
         "cb_robust_rows": [band, bp, d, _p, sz, _p, _p, _p, sz],
         "cb_robust_worst_ratio": [band, bp, _p, _p, sz, _p, _p, sz],
+        "cb_lpb_workspace_size": [i, i, i],
+        "cb_lpb_solve": [ctypes.POINTER(LpbProblem), i, _p, sz, ctypes.POINTER(LpbResult), _p, sz],
         "cb_problem_capacity": [params, d, d, capacity, _p, sz],
         "cb_problem_workspace_size": [capacity],
         "cb_problem_init": [_p, params, capacity, _p, sz, _p, sz],
@@ -211,7 +223,7 @@ def _load() -> ctypes.CDLL:
     returns = {"cb_snap_to_grid": d, "cb_limit_rows_layout": i, "cb_alpha_minus_sin": d, "cb_velocity_profile": i,
                "cb_braking_work_size": sz, "cb_robust_work_size": sz,
                "cb_proof_cells": i, "cb_proof_rows_count": i, "cb_proof_work_size": sz,
-               "cb_problem_workspace_size": sz}
+               "cb_problem_workspace_size": sz, "cb_lpb_workspace_size": sz}
     for name, argtypes in declare.items():
         function = getattr(lib, name)
         function.argtypes = argtypes

@@ -1,7 +1,8 @@
 /* The C core's LP (cranebrake/core/cb_lp.c) on its own: the captured LPs of tests/data/lp_corpus.txt
    (written by tests/make_lp_corpus.py with the pure-Python oracle's answers) must give the oracle's status
    and basis, x within 1e-9 (relative to max(1, |x|)); plus the API's failure statuses and its workspace
-   bounds. Usage: test_lp CORPUS.txt; prints one summary line, exit status 0 when every check holds. */
+   bounds; and the rescue on the LPs of FAILED_CORPUS.txt (see rescued). Usage: test_lp CORPUS.txt
+   [FAILED_CORPUS.txt]; prints one summary line, exit status 0 when every check holds. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -84,7 +85,7 @@ static void corpus(const char *path, int *cases, int *same_pivots)
         int *got_basis = malloc(sizeof(int) * (size_t)n);
         cb_lp_problem lp = {m, n, k, c, G, h, A, b};
         cb_lp_bases bases = {count, start, rows};
-        cb_lp_result result = {-1, -1, -1, got_x, got_basis};
+        cb_lp_result result = {-1, -1, -1, got_x, got_basis, -1};
         char reason[CB_REASON_SIZE];
         check(solve_guarded(&lp, &bases, max_pivots, &result, reason, t) == CB_OK, "cb_lp_solve's status", t);
         check(result.status == status, "the oracle's verdict", t);
@@ -106,13 +107,61 @@ static void corpus(const char *path, int *cases, int *same_pivots)
     fclose(in);
 }
 
+/* The LPs dense_lp.py's path fails on (tests/data/failed_lp_corpus.txt, by tests/make_failed_lp_corpus.py: the
+   poly-8/12 shaping LPs of the recorded requests, with the exact optimum of a certified optimal basis): the
+   rescue must run and reach OPTIMAL with the objective within 1e-9 (relative) of the exact one. */
+static int rescued(const char *path)
+{
+    FILE *in = fopen(path, "r");
+    if (in == NULL) {
+        fprintf(stderr, "cannot open %s\n", path);
+        exit(2);
+    }
+    int cases = read_int(in);
+    for (int t = 0; t < cases; ++t) {
+        int m = read_int(in), n = read_int(in), k = read_int(in), count = read_int(in), max_pivots = read_int(in);
+        double *c = read_doubles(in, (size_t)n), *G = read_doubles(in, (size_t)m * n), *h = read_doubles(in, (size_t)m);
+        double *A = read_doubles(in, (size_t)k * n), *b = read_doubles(in, (size_t)k);
+        int *start = malloc(sizeof(int) * (size_t)(count + 1)), *rows = malloc(sizeof(int) * (size_t)(count * n + 1));
+        start[0] = 0;
+        for (int i = 0; i < count; ++i) {
+            int len = read_int(in);
+            for (int j = 0; j < len; ++j)
+                rows[start[i] + j] = read_int(in);
+            start[i + 1] = start[i] + len;
+        }
+        int status = read_int(in);
+        (void)read_int(in), (void)read_int(in); /* pivots, basis size (none stored) */
+        double *exact = read_doubles(in, (size_t)n), *got_x = malloc(sizeof(double) * (size_t)n);
+        int *got_basis = malloc(sizeof(int) * (size_t)n);
+        cb_lp_problem lp = {m, n, k, c, G, h, A, b};
+        cb_lp_bases bases = {count, start, rows};
+        cb_lp_result result = {-1, -1, -1, got_x, got_basis, -1};
+        char reason[CB_REASON_SIZE];
+        check(solve_guarded(&lp, &bases, max_pivots, &result, reason, 1000 + t) == CB_OK, "cb_lp_solve's status",
+              1000 + t);
+        check(status == CB_LP_OPTIMAL && result.status == CB_LP_OPTIMAL, "the rescue reaches the optimum", 1000 + t);
+        check(result.preconditioned == 1, "the rescue ran", 1000 + t);
+        if (result.status == CB_LP_OPTIMAL) {
+            double value = 0.0;
+            for (int i = 0; i < n; ++i)
+                value += c[i] * got_x[i];
+            check(fabs(value - exact[0]) <= 1e-9 * fabs(exact[0]), "the objective within 1e-9 of the exact optimum",
+                  1000 + t);
+        }
+        free(c), free(G), free(h), free(A), free(b), free(start), free(rows), free(exact), free(got_x), free(got_basis);
+    }
+    fclose(in);
+    return cases;
+}
+
 /* The API: tiny LPs with known answers, and every failure status with its reason. */
 static void api(void)
 {
     double c_down[1] = {-1.0}, c_up[1] = {1.0}, G[1] = {1.0}, h[1] = {1.0}, x[2];
     int basis[2];
     char reason[CB_REASON_SIZE];
-    cb_lp_result result = {-1, -1, -1, x, basis};
+    cb_lp_result result = {-1, -1, -1, x, basis, -1};
     cb_lp_problem down = {1, 1, 0, c_down, G, h, NULL, NULL}, up = {1, 1, 0, c_up, G, h, NULL, NULL};
     check(solve_guarded(&down, NULL, -1, &result, reason, -1) == CB_OK && result.status == CB_LP_OPTIMAL
               && fabs(x[0] - 1.0) < 1e-15 && result.basis_size == 1 && basis[0] == 0 && reason[0] == '\0',
@@ -150,13 +199,16 @@ static void api(void)
 
 int main(int argc, char **argv)
 {
-    int cases = 0, same_pivots = 0;
-    if (argc != 2) {
-        fprintf(stderr, "usage: %s CORPUS.txt\n", argv[0]);
+    int cases = 0, same_pivots = 0, rescues = 0;
+    if (argc != 2 && argc != 3) {
+        fprintf(stderr, "usage: %s CORPUS.txt [FAILED_CORPUS.txt]\n", argv[0]);
         return 2;
     }
     api();
     corpus(argv[1], &cases, &same_pivots);
-    printf("%d corpus LPs, %d with the oracle's pivot count; %d failures\n", cases, same_pivots, failures);
+    if (argc == 3)
+        rescues = rescued(argv[2]);
+    printf("%d corpus LPs, %d with the oracle's pivot count, %d rescued; %d failures\n", cases, same_pivots, rescues,
+           failures);
     return failures != 0;
 }

@@ -134,16 +134,19 @@ def build_c_test(tmp_path) -> Path:
 
 def test_c_unit_tests(tmp_path):
     """tests/core/test_lp.c, compiled with the core's strict flags, on the corpus's text subset."""
-    proc = subprocess.run([str(build_c_test(tmp_path)), str(DATA / "lp_corpus.txt")], capture_output=True, text=True)
+    proc = subprocess.run([str(build_c_test(tmp_path)), str(DATA / "lp_corpus.txt"), str(DATA / "failed_lp_corpus.txt")],
+                          capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert re.fullmatch(r"(\d+) corpus LPs, \1 with the oracle's pivot count; 0 failures\n", proc.stdout), proc.stdout
+    assert re.fullmatch(r"(\d+) corpus LPs, \1 with the oracle's pivot count, [1-9]\d* rescued; 0 failures\n",
+                        proc.stdout), proc.stdout
 
 
 def test_c_unit_tests_under_valgrind(tmp_path):
     if shutil.which("valgrind") is None:
         pytest.skip("no valgrind")
     proc = subprocess.run(["valgrind", "-q", "--error-exitcode=1", "--leak-check=full",
-                           str(build_c_test(tmp_path)), str(DATA / "lp_corpus.txt")], capture_output=True, text=True)
+                           str(build_c_test(tmp_path)), str(DATA / "lp_corpus.txt"), str(DATA / "failed_lp_corpus.txt")],
+                          capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert proc.stderr == "", proc.stderr
 
