@@ -10,7 +10,7 @@ The JSON holds the counts and, per failed LP, its request, size, HiGHS's status 
 objective and the exact optimum of the core's final basis (rational arithmetic: the vertex [G_B; A] x = [h_B; b],
 its multipliers, the largest row violation) -- HiGHS's own optima of these LPs violate rows by up to 7e-4, so the
 reference is the certificate. The text file (tests/core/test_lp.c's corpus format, with the exact optimum in
-place of x) holds the smallest failed LP of every request and those HiGHS reports numerical trouble on.
+place of x) holds the smallest rescued LP of every request and those HiGHS reports numerical trouble on.
 
 Every LP the library's lp.solve receives is solved by the oracle as well; those it fails on are stored with the
 warm-start candidates they came with. The counts: LPs seen, the oracle's failures, the core's failures (status
@@ -169,8 +169,8 @@ def main(argv=None):
     args.out.write_text(json.dumps({"counts": counts, "lps": summary}, indent=0) + "\n")
     chosen = {}
     for entry in failed:
-        if entry["core_status"] != dense_lp.OPTIMAL:
-            continue
+        if entry["core_status"] != dense_lp.OPTIMAL or not entry["preconditioned"]:
+            continue  # (the oracle's path failed, the core's did not: rounding)
         key = ("highs", len(chosen)) if entry["highs_status"] != 0 else entry["case"]
         if key not in chosen or len(entry["h"]) < len(chosen[key]["h"]):
             chosen[key] = entry

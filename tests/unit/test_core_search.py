@@ -12,8 +12,9 @@ in numpy (and N = 3's 3 x 3 solve and |det|: cb_lu_solve there, LAPACK in numpy)
 and N = 3's solve replaced by the core's arithmetic (`core_polish`) every trial and every
 recorded request's plan is equal bit for bit; with numpy's, the verdicts and reasons are equal and the stop times
 within POLISH_TOL (measured: 2.05e-9 s, poly-8 at L = 2.5 m and 12 m, where the basis (s/T)^j is ill-conditioned;
-88 of 120 bit-equal). Where the core's dense simplex fails (poly-8/12: 29 of 2211 LPs of the corpus) the problem
-is solved by the Python originals, with HiGHS (feasibility.py's fallback): those requests are equal too."""
+88 of 120 bit-equal). Where dense_lp.py's path fails (poly-8/12: 52 of 2231 LPs of the corpus) the core's rescue
+(cb_lp.c, orthonormalised variables) solves the LP, for the core and the originals alike (both call cb_lp); no
+problem hands off to the Python exchange."""
 import json
 import math
 import re
