@@ -125,6 +125,21 @@ def remove_temporary_records() -> None:
 
 
 
+POLISH_TOL = 5e-9  # s: continuous stop times with numpy's polish of A p = b against the core's (measured <= 2.05e-9 s)
+RESCUED_TOL = 2e-5  # s: poly-12 against tests/data/shaping_stop_times.json: there the recording's LPs went to HiGHS,
+# whose optima miss the exact ones (rational arithmetic on the final bases) by up to 8.3e-5 relative; cb_lp's
+# rescue is exact to 3.4e-10, so those stops come 5.8e-6 to 1.4e-5 s earlier (CHANGELOG 0.2.0)
+
+
+def recorded_stop_time_ok(case: dict, stop_time: float) -> bool:
+    """`stop_time` agrees with the one tests/data/shaping_stop_times.json records for `case`: within POLISH_TOL
+    (equal on a grid), or for poly-12 no later and at most RESCUED_TOL earlier."""
+    error = stop_time - case["stop_time"]
+    if case["family"] == "poly" and case["inputs"] == 12:
+        return -RESCUED_TOL <= error <= POLISH_TOL
+    return error == 0.0 if case["cycle_time"] else abs(error) <= POLISH_TOL
+
+
 def first_shard() -> bool:
     """This process runs the first shard of the long run (or the run is not sharded)."""
     return os.environ.get("CRANEBRAKE_PROPERTY_SHARD", "0/1").split("/")[0] == "0"

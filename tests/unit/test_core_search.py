@@ -12,7 +12,7 @@ in numpy (and N = 3's 3 x 3 solve and |det|: cb_lu_solve there, LAPACK in numpy)
 and N = 3's solve replaced by the core's arithmetic (`core_polish`) every trial and every
 recorded request's plan is equal bit for bit; with numpy's, the verdicts and reasons are equal and the stop times
 within POLISH_TOL (measured: 2.05e-9 s, poly-8 at L = 2.5 m and 12 m, where the basis (s/T)^j is ill-conditioned;
-88 of 120 bit-equal). Where dense_lp.py's path fails (poly-8/12: 52 of 2231 LPs of the corpus) the core's rescue
+78 of 120 bit-equal). Where dense_lp.py's path fails (poly-8/12: 52 of 2231 LPs of the corpus) the core's rescue
 (cb_lp.c, orthonormalised variables) solves the LP, for the core and the originals alike (both call cb_lp); no
 problem hands off to the Python exchange."""
 import json
@@ -33,7 +33,7 @@ from cranebrake.braking import apply_braking
 from cranebrake.families import get_family
 from cranebrake.search_budget import SearchEnded
 
-from helpers import check_plan_by_ode
+from helpers import POLISH_TOL, check_plan_by_ode, recorded_stop_time_ok
 from make_shaping_stop_times import OUT as STOP_TIMES
 from oracle import exchange as oracle_exchange
 from oracle import feasibility as oracle_feasibility
@@ -41,7 +41,6 @@ from oracle import feasibility as oracle_feasibility
 ROOT = Path(__file__).resolve().parents[2]
 CORE = ROOT / "cranebrake" / "core"
 FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
-POLISH_TOL = 5e-9  # s: stop times with numpy's polish in the originals (measured <= 2.05e-9 s)
 CASES = json.loads(STOP_TIMES.read_text())["cases"]
 
 
@@ -178,14 +177,14 @@ def test_recorded_requests_give_the_originals_verdicts_and_stop_times():
         assert mine.feasible == case["feasible"] and (mine.feasible or mine.reason == case["reason"]), case
         if mine.feasible:
             assert abs(mine.stop_time - theirs.stop_time) <= POLISH_TOL, case
-            assert abs(mine.stop_time - case["stop_time"]) <= POLISH_TOL, case
+            assert recorded_stop_time_ok(case, mine.stop_time), (case, mine.stop_time)
             if case["cycle_time"]:
                 assert mine.stop_time == theirs.stop_time, case
             equal += mine.stop_time == theirs.stop_time
             check_plan_by_ode(mine)
         else:
             equal += 1
-    assert equal >= 85, equal  # measured 88 of 120
+    assert equal >= 75, equal  # measured 78 of 120 (88 before the rescue of cb_lp: the poly-8/12 LPs HiGHS answered)
 
 
 def problem_pair(length, a_max, speed, family, n, cycle, v_max=None, rear=None):

@@ -21,7 +21,7 @@ every row without the free swing; row_keys and match_rows. Two exceptions:
 The planner: the same verdict on every case; the stop time within SHAPING_TIME_TOL (1e-10 s, the search's
 own tolerance: measured <= 5.1e-11 s, steps-8 and -12 at L = 0.3 m) when continuous, equal on a grid; since the
 exchange and the search moved to the core (cb_exchange.c, whose polish of A p = b rounds its own way), within
-POLISH_TOL (5e-9 s, measured 2.05e-9 s: poly-8; tests/unit/test_core_search.py)."""
+POLISH_TOL (5e-9 s, measured 2.05e-9 s: poly-8; tests/helpers.py), poly-12 within RESCUED_TOL earlier (cb_lp's rescue)."""
 import copy
 import json
 import pickle
@@ -40,9 +40,8 @@ from hypothesis import strategies as st
 from cranebrake import Rig, bases, conditions, limit_rows, response
 from cranebrake.response import PlantState
 
-POLISH_TOL = 5e-9  # s: tests/unit/test_core_search.py
 
-from helpers import check_plan_by_ode
+from helpers import check_plan_by_ode, recorded_stop_time_ok
 from make_shaping_stop_times import OUT as STOP_TIMES
 from make_shaping_stop_times import plan
 from oracle import bases as oracle_bases
@@ -201,11 +200,8 @@ def test_the_planner_gives_the_stop_times_of_the_python_parts():
         got = plan(case["rig"], case["speed"], case["family"], case["inputs"], case["cycle_time"])
         what = (case["family"], case["inputs"], case["limit"], case["rig"])
         assert got.feasible == case["feasible"], what
-        if case["cycle_time"] is None:  # (the exchange's polish, in the core since cb_exchange.c, rounds its own
-            # way: test_core_search.py's POLISH_TOL)
-            assert abs(got.stop_time - case["stop_time"]) <= POLISH_TOL, what
-        else:
-            assert got.stop_time == case["stop_time"], what
+        # (the exchange's polish, in the core since cb_exchange.c, rounds its own way; poly-12's LPs are exact)
+        assert recorded_stop_time_ok(case, got.stop_time), (what, got.stop_time)
         if got.feasible:
             check_plan_by_ode(got)
             verified += 1
