@@ -125,12 +125,16 @@ def test_ctrl_c_in_a_sweep_prints_one_line(tmp_path, fmu_build):
 
     reader = threading.Thread(target=read, daemon=True)
     reader.start()
+    t0 = time.monotonic()
     assert started.wait(300), "".join(err)
+    t_started = time.monotonic() - t0
     os.killpg(proc.pid, signal.SIGINT)      # a terminal's Ctrl-C: the whole foreground process group
     proc.wait(timeout=120)
+    t_ended = time.monotonic() - t0
     reader.join(timeout=30)
-    proc.stdout.read()
-    lines = [line for line in "".join(err).replace("\r", "\n").splitlines()
-             if line.strip() and not line.startswith("sweep")]          # tqdm's bar lines start with "sweep"
-    assert proc.returncode == 130, lines
+    out = proc.stdout.read()
+    bar = "".join(err).replace("\r", "\n").splitlines()
+    lines = [line for line in bar if line.strip() and not line.startswith("sweep")]  # tqdm's bar lines: "sweep"
+    assert proc.returncode == 130, (lines, bar[-3:], out[-400:], f"interrupt at {t_started:.1f} s, end at "
+                                    f"{t_ended:.1f} s")
     assert len(lines) == 1 and lines[0].startswith("cranebrake sweep: interrupted:"), lines
