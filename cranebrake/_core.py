@@ -83,6 +83,17 @@ class Check(ctypes.Structure):  # cb_shaping.h: cb_check
                [(name, ctypes.c_int) for name in ("extrema", "peaks", "payload_peaks", "beyond")]
 
 
+class BangBangProblem(ctypes.Structure):  # cb_bang_bang.h: cb_bang_bang_problem
+    _fields_ = [(name, ctypes.c_double) for name in ("omega", "period", "length", "a_max", "v")] + \
+               [("z", ctypes.c_double * 2)]
+
+
+class BangBangResult(ctypes.Structure):  # cb_bang_bang.h: cb_bang_bang_result
+    _fields_ = [(name, ctypes.c_int) for name in ("found", "arcs", "sigma", "switches", "iterations")] + \
+               [(name, ctypes.c_double) for name in ("T", "residual")] + \
+               [("x", ctypes.c_double * 3), ("why", ctypes.c_char * REASON_SIZE)]
+
+
 def library_path(here: Path | None = None) -> Path:
     """The built core in `here` (default: this package's folder, as package data); RuntimeError when the
     package was installed without it."""
@@ -106,6 +117,7 @@ def _load() -> ctypes.CDLL:
     plant = ctypes.POINTER(Plant)
     bp, lp, band = ctypes.POINTER(Basis), ctypes.POINTER(LimitProblem), ctypes.POINTER(RobustBand)
     rig, state, stage = ctypes.POINTER(Rig), ctypes.POINTER(State), ctypes.POINTER(Stage)
+    bb, bbr = ctypes.POINTER(BangBangProblem), ctypes.POINTER(BangBangResult)
     declare = {  # name: argument types (every one returns a cb_status unless listed in `void` or `returns`)
         "cb_response_propagate": [r, _p, sz],
         "cb_response_at_one": [r, d, _p],
@@ -163,10 +175,17 @@ def _load() -> ctypes.CDLL:
         "cb_robust_terms": [band, bp, i, _p, _p, _p, _p, sz],
         "cb_robust_rows": [band, bp, d, _p, sz, _p, _p, _p, sz],
         "cb_robust_worst_ratio": [band, bp, _p, _p, sz, _p, _p, sz],
+        "cb_bang_bang_work_size": [i],
+        "cb_switch_times": [d, d, i, d, _p],
+        "cb_bang_bang_arcs": [i, i, _p, d, d, _p, _p, _p, sz],
+        "cb_bang_bang_residual": [bb, i, i, _p, _p, _p, _p, _p, _p, sz],
+        "cb_bang_bang_from_guess": [bb, i, _p, d, _p, sz, _p, _p, bbr, _p, sz],
+        "cb_hold_arcs_residual": [bb, i, _p, _p, _p, _p, _p, sz, _p, _p, _p, sz],
+        "cb_hold_arcs_from_guess": [bb, d, i, _p, d, _p, sz, _p, _p, bbr, _p, sz],
     }
-    void = {"cb_response_at_one", "cb_evolve", "cb_plant_outputs", "cb_condition_rhs", "cb_decelerated"}
+    void = {"cb_switch_times", "cb_response_at_one", "cb_evolve", "cb_plant_outputs", "cb_condition_rhs", "cb_decelerated"}
     returns = {"cb_snap_to_grid": d, "cb_limit_rows_layout": i, "cb_alpha_minus_sin": d, "cb_velocity_profile": i,
-               "cb_braking_work_size": sz, "cb_robust_work_size": sz,
+               "cb_braking_work_size": sz, "cb_robust_work_size": sz, "cb_bang_bang_work_size": sz,
                "cb_proof_cells": i, "cb_proof_rows_count": i, "cb_proof_work_size": sz}
     for name, argtypes in declare.items():
         function = getattr(lib, name)

@@ -8,7 +8,8 @@ period). For a first-arc sign σ and k switches the unknowns (s1, g, T) — for 
 fine-step LP (steps family, many inputs), so the root found is the optimum's, not a far one.
 Where the speed limit binds the fine-step LP optimum holds u' = ±v_max (u'' = 0) on some arcs: its
 sequence of ±a and hold arcs is kept and the arc durations solve the end conditions and u' = ±v_max at
-the start of every hold (Newton). If neither is found (e.g. the bang-bang optimum would pass X: the
+the start of every hold (Newton). Both solves are in the C core (cranebrake/core/cb_bang_bang.c: the
+residual, its Jacobian, a damped Newton method); the exact check of their result is the problem's. If neither is found (e.g. the bang-bang optimum would pass X: the
 state constraint binds, boundary arcs) the fine-step LP plan is returned and the plan says it is within
 one fine step of, not exactly, the optimum.
 
@@ -21,13 +22,14 @@ crane stays stopped).
 """
 from __future__ import annotations
 
+import ctypes
 import math
 from dataclasses import replace
 
 import numpy as np
-from scipy.optimize import root
 
-from . import extrema, lp
+from . import _core, extrema, lp
+from ._core import lib
 from .bases import STEPS, Basis
 from .conditions import condition_matrix, condition_rhs
 from .feasibility import ACCEL_MARGIN, POSITION_TOL, ShapingProblem, Shaping, rear_overshoot
@@ -42,26 +44,30 @@ MAX_EXTRA_CYCLES = 64  # sampled: cycles tried beyond the first count (floor of 
 FIXED_FIRST_ROUNDS = 8  # sampled: LP rounds of the free cycles (round 0 without the limit rows)
 
 
+def _core_problem(problem: ShapingProblem) -> _core.BangBangProblem:
+    rig, start = problem.rig, problem.start
+    return _core.BangBangProblem(rig.omega, rig.period, rig.length, rig.a_max, start.v,
+                                 (ctypes.c_double * 2)(start.z.real, start.z.imag))
+
+
 def switch_times(s1: float, gap: float, k: int, period: float) -> np.ndarray:
-    """k switching times from s1 with alternating gaps `gap` and `period - gap`."""
-    gaps = np.tile([gap, period - gap], k)[: max(k - 1, 0)]
-    return s1 + np.concatenate(([0.0], np.cumsum(gaps)))[:k]
+    """k switching times from s1 with alternating gaps `gap` and `period - gap` (in the C core)."""
+    out = np.zeros(max(k, 0))
+    lib.cb_switch_times(s1, gap, k, period, out.ctypes.data)
+    return out
 
 
-def _arcs(sigma: int, x, k: int, problem: ShapingProblem):
-    T = x[-1]
-    sw = np.sort(x[:2]) if k == 2 else switch_times(x[0], x[1], k, problem.rig.period)
-    breaks = np.concatenate(([0.0], sw, [T]))
-    return breaks, sigma * problem.rig.a_max * (-1.0) ** np.arange(k + 1)
-
-
-def _residual(sigma, k, x, problem: ShapingProblem) -> np.ndarray:
-    """End conditions (m/s) of the bang-bang command: ∫u'' e^{-iws} + L z_d and ∫u'' + v_d."""
-    breaks, levels = _arcs(sigma, x, k, problem)
-    w = problem.rig.omega
-    e = np.exp(-1j * w * breaks)
-    miss = np.sum(levels * (e[:-1] - e[1:])) / (1j * w) + problem.rig.length * problem.start.z
-    return np.array([miss.real, miss.imag, np.sum(levels * np.diff(breaks)) + problem.start.v])
+def bang_bang_residual(sigma: int, k: int, x, problem: ShapingProblem) -> tuple[np.ndarray, np.ndarray]:
+    """End conditions (m/s) of the bang-bang command with first-arc sign sigma and k switches at the unknowns
+    x = (s1, s2, T) (k = 2) or (s1, g, T): ∫u'' e^{-iws} + L z_d and ∫u'' + v_d, and their 3×3 Jacobian
+    (method.md §3 and §7, in the C core: cb_bang_bang_residual)."""
+    x = np.ascontiguousarray(x, dtype=float)
+    breaks, levels, r, J = np.zeros(k + 2), np.zeros(k + 1), np.zeros(3), np.zeros((3, 3))
+    args = (ctypes.byref(_core_problem(problem)), sigma, k, x.ctypes.data, breaks.ctypes.data, levels.ctypes.data,
+            r.ctypes.data, J.ctypes.data)
+    _core.check(lib.cb_bang_bang_residual(*args, None, 0), "cb_bang_bang_residual",
+                lambda buf, size: lib.cb_bang_bang_residual(*args, buf, size))
+    return r, J
 
 
 def _bang_bang_basis(breaks, levels) -> Basis:
@@ -70,30 +76,27 @@ def _bang_bang_basis(breaks, levels) -> Basis:
     return Basis(b, levels[keep][None, :, None])
 
 
+def _from_guess(name: str, problem: ShapingProblem, levels: np.ndarray, T: float, *head):
+    """The core's solve `name` (cb_bang_bang_from_guess or cb_hold_arcs_from_guess) from the guess' step
+    levels: (breaks, levels) of the command found, or None (the result's `why` says which test failed)."""
+    n = len(levels)
+    levels = np.ascontiguousarray(levels, dtype=float)
+    work = np.zeros(lib.cb_bang_bang_work_size(n))
+    breaks, lv, result = np.zeros(2 * n + 2), np.zeros(2 * n + 1), _core.BangBangResult()
+    args = (ctypes.byref(_core_problem(problem)), *head, n, levels.ctypes.data, T, work.ctypes.data, len(work),
+            breaks.ctypes.data, lv.ctypes.data, ctypes.byref(result))
+    function = getattr(lib, name)
+    _core.check(function(*args, None, 0), name, lambda buf, size: function(*args, buf, size))
+    if not result.found:
+        return None
+    return breaks[:result.arcs + 1].copy(), lv[:result.arcs].copy(), result.T
+
+
 def _exact_from_guess(problem: ShapingProblem, guess: Shaping) -> Shaping | None:
-    """Newton on the bang-bang end conditions from the switches of the fine-step LP solution."""
-    levels = guess.p / np.abs(guess.p).max()  # (±1 on its bang-bang steps: the peak is a_max only at the boundary)
-    dt = guess.T / len(levels)
-    signs = np.sign(levels)
-    sw = []
-    for j in np.nonzero(signs[1:] != signs[:-1])[0]:
-        sw.append((j + 1) * dt)
-    for j in np.nonzero(np.abs(levels) < 1 - 1e-6)[0]:  # an intermediate step hides a switch inside it
-        if 0 < j < len(levels) - 1 and signs[j - 1] != signs[j + 1]:
-            sw = [s for s in sw if abs(s - j * dt) > 1e-12 and abs(s - (j + 1) * dt) > 1e-12]
-            sw.append(j * dt + dt * (1 + signs[j - 1] * levels[j]) / 2)
-    sw = sorted(sw)
-    k, sigma = len(sw), int(signs[0]) or 1
-    if k < 2:
-        return None
-    x0 = [sw[0], sw[1], guess.T] if k == 2 else [sw[0], sw[1] - sw[0], guess.T]
-    sol = root(lambda x: _residual(sigma, k, x, problem), x0, method="hybr", options={"xtol": 1e-15})
-    if np.max(np.abs(_residual(sigma, k, sol.x, problem))) > 1e-12:  # (hybr may flag xtol, not the root)
-        return None
-    breaks, lv = _arcs(sigma, sol.x, k, problem)
-    if np.any(np.diff(breaks) < -1e-12) or abs(sol.x[-1] - guess.T) > 2 * dt:
-        return None
-    return _verified(problem, breaks, lv, float(sol.x[-1]))
+    """Newton on the bang-bang end conditions from the switches of the fine-step LP solution (in the C core:
+    cb_bang_bang_from_guess, a damped Newton method where this was scipy's root 'hybr'), then the exact check."""
+    found = _from_guess("cb_bang_bang_from_guess", problem, guess.p, guess.T)
+    return None if found is None else _verified(problem, *found)
 
 
 def _verified(problem: ShapingProblem, breaks, levels, T: float, note: str = "") -> Shaping | None:
@@ -109,55 +112,20 @@ def _verified(problem: ShapingProblem, breaks, levels, T: float, note: str = "")
     return Shaping(T, basis, np.array([1.0]), problem.rig.a_max, True, note=note)
 
 
-def _arc_sequence(guess: Shaping):
-    """The fine-step LP optimum as arcs: (sign of u'' per arc, -1, 0 or +1; its duration), each step taken
-    to the nearest of -peak, 0, +peak (a step between two levels holds the switch between them)."""
-    levels = guess.basis.command(guess.p)[:, 0]
-    dt = guess.T / len(levels)
-    signs = np.clip(np.round(levels / np.abs(levels).max()), -1, 1).astype(int)
-    starts = np.concatenate(([0], np.nonzero(np.diff(signs))[0] + 1))
-    return signs[starts], np.diff(np.append(starts, len(levels))) * dt
-
-
 def _exact_with_holds(problem: ShapingProblem, guess: Shaping) -> Shaping | None:
     """Where the speed limit binds (docs/limits.md): the fine-step LP optimum's arcs, ±a_max and holds
     u'' = 0 at u' = ±v_max, with exact durations: Newton on the end conditions (method.md §3) and on
-    u' = ±v_max at the start of every hold. None unless each 0-arc of the LP optimum holds ±v_max, the
-    equations determine the durations, and the result is shorter than the LP's and meets every limit."""
-    rig, v_max = problem.rig, problem.rig.v_max
+    u' = ±v_max at the start of every hold (in the C core: cb_hold_arcs_from_guess). None unless each 0-arc of
+    the LP optimum holds ±v_max, the equations determine the durations, and the result is shorter than the LP's
+    and meets every limit."""
+    v_max = problem.rig.v_max
     if v_max is None:
         return None
-    signs, durations = _arc_sequence(guess)
-    holds = np.nonzero(signs == 0)[0]
-    if not len(holds) or holds[0] == 0 or len(holds) + 3 != len(signs):
+    found = _from_guess("cb_hold_arcs_from_guess", problem, guess.basis.command(guess.p)[:, 0], guess.T, v_max)
+    if found is None:
         return None
-    levels = guess.basis.command(guess.p)[:, 0]
-    dt = guess.T / len(levels)
-    speed_at = problem.start.v + np.concatenate(([0.0], np.cumsum(levels * dt)))
-    ends = np.rint(np.concatenate(([0.0], np.cumsum(durations))) / dt).astype(int)
-    held = []
-    for j in holds:
-        on_arc = speed_at[ends[j]: ends[j + 1] + 1]
-        k = int(np.argmax(np.abs(on_arc)))
-        if abs(on_arc[k]) < v_max * (1 - 1e-6):
-            return None  # a 0-arc off the speed limit: not a hold at v_max
-        held.append(math.copysign(v_max, on_arc[k]))
-    u_dd = rig.a_max * signs.astype(float)
-
-    def residual(d):
-        breaks = np.concatenate(([0.0], np.cumsum(d)))
-        e = np.exp(-1j * rig.omega * breaks)
-        miss = np.sum(u_dd * (e[:-1] - e[1:])) / (1j * rig.omega) + rig.length * problem.start.z
-        speed = problem.start.v + np.concatenate(([0.0], np.cumsum(u_dd * d)))
-        return np.concatenate(([miss.real, miss.imag, speed[-1]], speed[holds] - held))
-
-    sol = root(residual, durations, method="hybr", options={"xtol": 1e-15})
-    if np.max(np.abs(residual(sol.x))) > 1e-12 or np.any(sol.x < -1e-12) or sol.x.sum() >= guess.T:
-        return None
-    d = np.maximum(sol.x, 0.0)
-    return _verified(problem, np.concatenate(([0.0], np.cumsum(d))), u_dd, float(d.sum()),
-                     note="the speed limit binds: bang-bang arcs and holds at v_max, the fine-step LP optimum's "
-                     "sequence with exact switches")
+    return _verified(problem, *found, note="the speed limit binds: bang-bang arcs and holds at v_max, the "
+                     "fine-step LP optimum's sequence with exact switches")
 
 
 def shortest_time_optimal(problem: ShapingProblem, t_max: float, progress=None) -> Shaping:
