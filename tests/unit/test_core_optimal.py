@@ -2,9 +2,9 @@
 bang_bang_residual, _exact_from_guess and _exact_with_holds) against the frozen pure-Python oracle
 (tests/oracle/optimal.py, scipy's root 'hybr' where the core runs a damped Newton method): the residual bit for
 bit on random unknowns, its Jacobian against differences; the time-optimal plans of random rigs (hypothesis,
-derandomized: L 0.1-20 m, v 0.05-2 m/s, a_max 0.1-3 m/s^2, some with v_max in [1.02, 2] v, some with a rear
-limit (L <= 5 m there: REAR_MAX_LENGTH), some swinging at the e-stop) and of recorded cases (holds at v_max,
-long cables with a rear limit, cycle grids) with the library and with the oracle's stage: the same verdict,
+derandomized: L 0.1-20 m, v 0.05-2 m/s, a_max 0.1-3 m/s^2, some with v_max in [1.02, 2] v, some swinging
+at the e-stop; the rear limit only in the recorded cases: REAR_NOTE) and of recorded cases (holds at v_max, rear
+limits on short and long cables, cycle grids) with the library and with the oracle's stage: the same verdict,
 reason and note, the stop time within TIME_TOL, every feasible plan ODE-verified; each solve the planner makes,
 core and oracle on the same fine-step guess and on perturbed ones: the same acceptance and T within TIME_TOL;
 the C unit test program (strict flags, and under valgrind); the argument errors.
@@ -32,10 +32,10 @@ ROOT = Path(__file__).resolve().parents[2]
 CORE = ROOT / "cranebrake" / "core"
 FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
 TIME_TOL = 1e-9  # s
-REAR_MAX_LENGTH = 5.0  # m, REAR_NOTE: on long cables with a rear limit the 40-step LP search that seeds the stage
-# (ShapingProblem.shortest, another layer, the same in the library and the oracle) can take minutes of CPU
-# (L 11.4 m, v 0.44 m/s, a 1.56 m/s^2, rear 0.71 m; L 18.3 m, v 0.40 m/s, a 1.1 m/s^2, rear 0.79 m): the random
-# rear-limit rigs have L <= 5 m, the recorded cases include long cables whose search is quick
+# REAR_NOTE: with a rear limit the 40-step LP search that seeds the stage (ShapingProblem.shortest, another layer,
+# the same in the library and the oracle) can take minutes of CPU (L 11.4 m, v 0.44 m/s, a 1.56 m/s^2, rear
+# 0.71 m; L 18.3 m, v 0.40, a 1.1, rear 0.79; L 1.71 m, v 1.71, a 2.84, rear 0.354): the random rigs have no
+# rear limit, the recorded cases have rear limits whose search is quick (short and long cables, a swinging start)
 STATS = {"plans": 0, "bit_equal": 0, "worst": 0.0, "solves": 0, "solves_equal": 0, "solve_worst": 0.0,
          "found": 0}
 
@@ -95,13 +95,9 @@ def compare(monkeypatch, rig, state, **kwargs):
 @st.composite
 def rigs(draw):
     L, v, a = draw(st.floats(0.1, 20.0)), draw(st.floats(0.05, 2.0)), draw(st.floats(0.1, 3.0))
-    kind = draw(st.sampled_from(["plain", "plain", "v_max", "v_max", "rear"]))
     extra = {}
-    if kind == "v_max":
+    if draw(st.booleans()):  # (no rear limit: REAR_NOTE)
         extra["v_max"] = v * draw(st.floats(1.02, 2.0))
-    elif kind == "rear":  # (short cables: see REAR_NOTE)
-        L = min(L, REAR_MAX_LENGTH)
-        extra["rear_limit"] = draw(st.floats(0.0, 2.0))
     if draw(st.booleans()):
         state = EStopState(v, draw(st.floats(-0.1, 0.1)), draw(st.floats(-0.2, 0.2)))
     else:
@@ -124,6 +120,8 @@ RECORDED = [  # (rig, state, cycle)
     (dict(length=12.5, a_max=2.16, v_max=2.3102164340849427), (1.6104045384870729,), None),
     (dict(length=2.5, a_max=0.8, v_max=1.2), (1.1, 0.05, -0.1), None),
     (dict(length=3.23, a_max=2.11, rear_limit=0.0863), (0.408,), None),
+    (dict(length=2.35, a_max=0.189, rear_limit=1.5319398731761562), (0.7075668577334583,), None),
+    (dict(length=0.413, a_max=1.29, rear_limit=0.41649378671559534), (0.9302757454438656,), None),
     (dict(length=18.7, a_max=0.774, rear_limit=0.5015615236823143), (1.9893242048560311,), None),
     (dict(length=16.2, a_max=1.73, rear_limit=0.11224659504148082), (1.061422652869854,), None),
     (dict(length=10.3, a_max=0.249, rear_limit=1.0501290646395236), (1.183098796778311, -0.0812, 0.121), None),
