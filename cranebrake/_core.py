@@ -122,6 +122,15 @@ class ProblemStats(ctypes.Structure):  # cb_problem.h: cb_problem_counters
 
 
 PROGRESS = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double)  # cb_search.h: cb_progress
+class BangBangProblem(ctypes.Structure):  # cb_bang_bang.h: cb_bang_bang_problem
+    _fields_ = [(name, ctypes.c_double) for name in ("omega", "period", "length", "a_max", "v")] + \
+               [("z", ctypes.c_double * 2)]
+
+
+class BangBangResult(ctypes.Structure):  # cb_bang_bang.h: cb_bang_bang_result
+    _fields_ = [(name, ctypes.c_int) for name in ("found", "arcs", "sigma", "switches", "iterations")] + \
+               [(name, ctypes.c_double) for name in ("T", "residual")] + \
+               [("x", ctypes.c_double * 3), ("why", ctypes.c_char * REASON_SIZE)]
 
 
 def library_path(here: Path | None = None) -> Path:
@@ -149,6 +158,7 @@ def _load() -> ctypes.CDLL:
     rig, state, stage = ctypes.POINTER(Rig), ctypes.POINTER(State), ctypes.POINTER(Stage)
     params, capacity = ctypes.POINTER(ProblemParams), ctypes.POINTER(ProblemCapacity)
     trial = ctypes.POINTER(Trial)
+    bb, bbr = ctypes.POINTER(BangBangProblem), ctypes.POINTER(BangBangResult)
     declare = {  # name: argument types (every one returns a cb_status unless listed in `void` or `returns`)
         "cb_response_propagate": [r, _p, sz],
         "cb_response_at_one": [r, d, _p],
@@ -217,13 +227,21 @@ def _load() -> ctypes.CDLL:
         "cb_problem_stats": [_p, ctypes.POINTER(ProblemStats)],
         "cb_problem_solve": [_p, d, i, i, i, trial, _p, sz],
         "cb_search_shortest": [_p, d, PROGRESS, _p, trial, _p, _p, sz],
+        "cb_bang_bang_work_size": [i],
+        "cb_switch_times": [d, d, i, d, _p],
+        "cb_bang_bang_arcs": [i, i, _p, d, d, _p, _p, _p, sz],
+        "cb_bang_bang_residual": [bb, i, i, _p, _p, _p, _p, _p, _p, sz],
+        "cb_bang_bang_from_guess": [bb, i, _p, d, _p, sz, _p, _p, bbr, _p, sz],
+        "cb_hold_arcs_residual": [bb, i, _p, _p, _p, _p, _p, sz, _p, _p, _p, sz],
+        "cb_hold_arcs_from_guess": [bb, d, i, _p, d, _p, sz, _p, _p, bbr, _p, sz],
     }
-    void = {"cb_response_at_one", "cb_evolve", "cb_plant_outputs", "cb_condition_rhs", "cb_decelerated",
+    void = {"cb_switch_times", "cb_response_at_one", "cb_evolve", "cb_plant_outputs", "cb_condition_rhs", "cb_decelerated",
             "cb_problem_clear_warm", "cb_problem_stats", "cb_problem_warm_export"}
     returns = {"cb_snap_to_grid": d, "cb_limit_rows_layout": i, "cb_alpha_minus_sin": d, "cb_velocity_profile": i,
                "cb_braking_work_size": sz, "cb_robust_work_size": sz,
                "cb_proof_cells": i, "cb_proof_rows_count": i, "cb_proof_work_size": sz,
-               "cb_problem_workspace_size": sz, "cb_lpb_workspace_size": sz}
+               "cb_problem_workspace_size": sz, "cb_lpb_workspace_size": sz,
+               "cb_bang_bang_work_size": sz}
     for name, argtypes in declare.items():
         function = getattr(lib, name)
         function.argtypes = argtypes
