@@ -23,10 +23,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cranebrake import EStopState, Rig, bases, extrema, feasibility, plan_stop, response, shaping
+from cranebrake import EStopState, Rig, bases, extrema, optimal, plan as plan_module, plan_stop, response, shaping
 from cranebrake.response import PiecewiseInput, PlantState
 
 from helpers import check_plan_by_ode, serial_oracle
+from oracle import feasibility as oracle_feasibility
 from oracle import shaping as oracle_shaping
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -142,9 +143,13 @@ PLANS = [  # (rig, speed, family, N, cycle, robust)
 
 @pytest.mark.parametrize("rig, speed, family, n, cycle, robust", PLANS)
 def test_the_planners_checks_give_the_oracles(monkeypatch, rig, speed, family, n, cycle, robust):
-    """Every exact check of a plan's search equal to the oracle's bit for bit; the plan ODE-verified."""
+    """Every exact check of a plan's search equal to the oracle's bit for bit; the plan ODE-verified. The
+    search runs on the frozen originals (tests/oracle/feasibility.py), which call shaping.check from Python:
+    the core's own search makes its checks inside C (tests/unit/test_core_search.py compares whole plans)."""
     recorder = Recorder()
-    monkeypatch.setattr(feasibility, "exact_check", recorder)
+    monkeypatch.setattr(oracle_feasibility, "exact_check", recorder)
+    monkeypatch.setattr(plan_module, "ShapingProblem", oracle_feasibility.ShapingProblem)
+    monkeypatch.setattr(optimal, "ShapingProblem", oracle_feasibility.ShapingProblem)
     plan = plan_stop(Rig(**rig), EStopState(speed), family, n, cycle_time=cycle, robust=robust)
     assert recorder.count > 0
     if robust:

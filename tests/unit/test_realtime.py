@@ -292,18 +292,44 @@ def _count_after_cancel(job_box, counted, function):
     return wrapped
 
 
+@pytest.mark.parametrize("family, n, cycle", [("poly", 5, None), ("steps", 4, 0.01)],
+                         ids=["brent", "cycle-bisection"])
+def test_a_plan_cancelled_inside_the_cores_search_stops_at_that_checkpoint(family, n, cycle):
+    """The core's search (cb_search.c: the scan, then Brent's method or integer bisection on the cycle grid)
+    reports every shaping time it tries through progress; a cancel that arrives during the bisection (at the
+    last-but-one trial of the whole search) takes effect at that checkpoint: no further trial is reported and
+    the plan is cancelled, not made (counted in trials, not wall time)."""
+    rig = Rig(1.0, 0.9)
+    whole = []
+    plan_stop(rig, EStopState(0.27), family, n, cycle_time=cycle, progress=whole.append)
+    assert len(whole) >= 4
+    cancel_at, seen = len(whole) - 1, []
+
+    def progress(job):
+        def check(T):
+            seen.append(T)
+            if len(seen) == cancel_at:
+                job.cancel()
+            job.check(T)
+        return check
+
+    job = background.PlanJob(lambda job: plan_stop(rig, EStopState(0.27), family, n, cycle_time=cycle,
+                                                   progress=progress(job)))
+    job._run()
+    with pytest.raises(background.Cancelled):
+        job.result()
+    assert seen == whole[:cancel_at]
+
+
 @pytest.mark.parametrize("rig, family, n, cycle, robust, entered, trial", [
-    (Rig(1.0, 0.9), "poly", 5, None, 0.0, (shortest_search, "bisect"), (ShapingProblem, "solve")),   # Brent
-    (Rig(1.0, 0.9), "steps", 4, 0.01, 0.0, (shortest_search, "bisect"), (ShapingProblem, "solve")),  # cycle grid
     (Rig(1.0, 0.9), "time-optimal", 3, 0.01, 0.0, (optimal, "_sampled_near"), (optimal, "_fixed_first")),
     (Rig(1.0, 0.9), "time-optimal", 3, 0.01, 0.1, (optimal, "_sampled"), (ShapingProblem, "solve"))],
-    ids=["brent", "cycle-bisection", "sampled-optimum", "robust-sampled-optimum"])
+    ids=["sampled-optimum", "robust-sampled-optimum"])
 def test_a_plan_cancelled_inside_the_search_stops_at_the_next_trial(monkeypatch, rig, family, n, cycle, robust,
                                                                     entered, trial):
-    """A cancel that arrives as the bisection (Brent's method, or integer bisection on the cycle grid) or the
-    time-optimal refinement starts takes effect at the next checkpoint: after exactly one more trial, not at
-    the end of the search (counted in trials, not wall time; before the checkpoints the search ran on and
-    the plan was made)."""
+    """A cancel that arrives as the time-optimal refinement on a cycle grid starts (optimal.py, in Python) takes
+    effect at the next checkpoint: after exactly one more trial, not at the end of the search (counted in
+    trials, not wall time; before the checkpoints the search ran on and the plan was made)."""
     job_box, counted = [None], []
     monkeypatch.setattr(*entered, _cancel_on_entry(job_box, getattr(*entered)))
     monkeypatch.setattr(*trial, _count_after_cancel(job_box, counted, getattr(*trial)))
