@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from cranebrake import background
-from cranebrake import optimal, shortest_search
+from cranebrake import optimal
 from cranebrake.controller import EStopController, Measurement
 from cranebrake.feasibility import ShapingProblem
 from cranebrake.plan import Planner, plan_stop
