@@ -86,14 +86,16 @@ class Check(ctypes.Structure):  # cb_shaping.h: cb_check
 class ProblemParams(ctypes.Structure):  # cb_problem.h: cb_problem_params
     _fields_ = [("limits", LimitProblem), ("a_max", ctypes.c_double), ("period", ctypes.c_double),
                 ("family", ctypes.c_int), ("n", ctypes.c_int), ("cycle", ctypes.c_double),
-                ("time_tol", ctypes.c_double), ("monotone", ctypes.c_int)]
+                ("time_tol", ctypes.c_double), ("monotone", ctypes.c_int), ("has_band", ctypes.c_int),
+                ("band", RobustBand)]
 
 
 class ProblemCapacity(ctypes.Structure):  # cb_problem.h: cb_problem_capacity_t
     _fields_ = [("t_cap", ctypes.c_double)] + [(name, ctypes.c_int) for name in ("n", "segments", "order")] + \
                [("growth", ctypes.c_double)] + \
                [(name, ctypes.c_int) for name in ("peaks", "extrema", "beyond", "hint_pos", "hint_acc", "pos", "acc",
-                                                  "rows")] + [("lp_bytes", ctypes.c_size_t)]
+                                                  "rows")] + [("lp_bytes", ctypes.c_size_t)] + \
+               [(name, ctypes.c_int) for name in ("band_rows", "band_pieces")]
 
 
 SHAPING_REASON_SIZE = 384  # cb_problem.h: CB_SHAPING_REASON_SIZE

@@ -5,10 +5,11 @@ For a fixed shaping time T every limit is linear in the family's inputs p:
 N = 3 is solved directly from the 3×3 conditions (eqs. 16, 24); N > 3 is a linear program (the rows:
 limit_rows.py; solved by exchange against the exact extrema) that minimises the peak |u''|
 (the free inputs of eqs. 14-15, 23). `ShapingProblem` holds one e-stop's limits, solves one shaping time
-and checks inputs exactly, and finds the shortest feasible T. Without a robust band all of it runs in the C
-core (cranebrake/core/cb_problem.c: one shaping time, cb_exchange.c: the exchange, cb_search.c: the search,
-through ctypes), the warm start held by the core's problem; with a band (robust.py, still Python) the
-exchange is exchange.py's and the search shortest_search.py's.
+and checks inputs exactly, and finds the shortest feasible T. All of it runs in the C core
+(cranebrake/core/cb_problem.c: one shaping time, with the robust band of method.md §7 (cb_robust.c) when there
+is one, cb_exchange.c: the exchange, cb_search.c: the search, through ctypes), the warm start held by the
+core's problem. Only where the core's dense simplex fails on an LP (CB_EFAIL) does the problem go on in Python,
+with exchange.py (HiGHS) and shortest_search.py.
 """
 from __future__ import annotations
 
@@ -49,15 +50,13 @@ class ShapingProblem:
         self.robust = robust  # a robust.RobustBand, or None
         self.margin_scale = 1.0 / rig.omega ** 2  # s²: metres of position limit per m/s² of margin (margin LP)
         self.a_eff = rig.a_max * (1.0 - ACCEL_MARGIN)  # m/s²: the peak |u''| feasibility allows
-        self._core = None  # the core's problem (_CoreProblem), made at the first solve without a band
-        self._python = robust is not None  # exchange.py and shortest_search.py: with a band, or after the core's
-        # dense simplex failed on one of this problem's LPs (exchange.py's HiGHS fallback then answers)
+        self._core = None  # the core's problem (_CoreProblem), made at the first solve
+        self._python = False  # exchange.py and shortest_search.py: after the core's dense simplex failed on one
+        # of this problem's LPs (exchange.py's HiGHS fallback then answers)
         self._reported = []  # shaping times the core's search reported before it failed (not reported again)
-        # the warm start, from the planner: with a band exchange.py's (the planner's object), else the core's
-        # (its clear() clears the core's; the planner's object, fresh, is not read)
-        self.warm = WarmStart() if warm is None else warm
-        if robust is None:
-            self.warm = _CoreWarmStart(self)
+        # the warm start: the core's (its clear() clears the core's; `warm`, the planner's fresh object, is not
+        # read: the signature stays)
+        self.warm = _CoreWarmStart(self)
         self._exchange = Exchange(self)
 
     # -- one shaping time ---------------------------------------------------------------------------
@@ -271,7 +270,7 @@ class _DenseFailed(Exception):
 
 
 class _CoreWarmStart(WarmStart):
-    """The warm start of a problem without a band: the core's problem holds it; clear() clears it there."""
+    """The warm start of a problem in the core: the core's problem holds it; clear() clears it there."""
 
     def __init__(self, problem: ShapingProblem):
         super().__init__()
@@ -284,7 +283,7 @@ class _CoreWarmStart(WarmStart):
 
 
 class _CoreProblem:
-    """cb_problem.h's problem of one ShapingProblem (no band) for shaping times up to t_cap, with allowances
+    """cb_problem.h's problem of one ShapingProblem (with its band) for shaping times up to t_cap, with allowances
     scaled by `growth`: its struct and workspace (numpy arrays owned here), the trial the core writes; made
     from `previous` (its warm start copied) when the capacity grows."""
 
@@ -295,7 +294,10 @@ class _CoreProblem:
                                     0.0 if rig.v_max is None else rig.v_max,
                                     0.0 if rig.rear_limit is None else rig.rear_limit)
         self.params = _core.ProblemParams(limits, rig.a_max, rig.period, problem.family.code, problem.n,
-                                          problem.cycle or 0.0, problem.time_tol, int(problem.monotone))
+                                          problem.cycle or 0.0, problem.time_tol, int(problem.monotone),
+                                          problem.robust is not None,
+                                          problem.robust._c[1] if problem.robust is not None else _core.RobustBand())
+        self.band = problem.robust  # (its braking arrays, read by cb_problem_capacity, kept alive)
         cap = self.capacity = _core.ProblemCapacity()
         args = (ctypes.byref(self.params), float(t_cap), float(growth), ctypes.byref(cap))
         _core.check(lib.cb_problem_capacity(*args, None, 0), "cb_problem_capacity",

@@ -129,11 +129,11 @@ static cb_status solve_lp(cb_problem *problem, const cb_basis *b, int n_pos, int
     char lp_reason[CB_REASON_SIZE];
     *p_out = 0;
     problem->state.active_count = 0;
-    count = cb_limit_rows_layout(&problem->params.limits, n_pos, n_acc, -1, kinds, starts);
+    count = cb_limit_rows_layout(&problem->params.limits, n_pos, n_acc, problem->cap.band_rows, kinds, starts);
     rows = starts[count];
-    status = cb_limit_rows(&problem->params.limits, b, n_pos, problem->pos_t, n_acc, problem->acc_t, -1, NULL, NULL,
-                           shift, problem->rows_work, cb_limit_rows_workspace(b), problem->G, problem->h,
-                           problem->keys, reason, reason_size);
+    status = cb_limit_rows(&problem->params.limits, b, n_pos, problem->pos_t, n_acc, problem->acc_t,
+                           problem->cap.band_rows, problem->band_G, problem->band_h, shift, problem->rows_work,
+                           cb_limit_rows_workspace(b), problem->G, problem->h, problem->keys, reason, reason_size);
     if (status != CB_OK)
         return status;
     /* the saved bases by (other kind of LP?, |T' - T|), ties in their order (Python's stable sort) */
@@ -189,7 +189,8 @@ static cb_status solve_lp(cb_problem *problem, const cb_basis *b, int n_pos, int
     if (result.pivots > problem->max_pivots)
         problem->max_pivots = result.pivots;
     if (result.status == CB_LP_INFEASIBLE) {
-        snprintf(out->reason, sizeof out->reason, "no inputs keep the trolley and payload within the safety limit");
+        snprintf(out->reason, sizeof out->reason, "no inputs keep the trolley and payload within the safety limit%s",
+                 problem->params.has_band ? " and the residual swing within the length band" : "");
         return CB_OK;
     }
     if (result.status != CB_LP_OPTIMAL) { /* (exchange.py asks HiGHS here; the core has none) */
@@ -249,7 +250,8 @@ static cb_status solve_lp(cb_problem *problem, const cb_basis *b, int n_pos, int
     return CB_OK;
 }
 
-/* feasibility.ShapingProblem.check of problem->p (the C core's cb_shaping_check, band ratio 0) */
+/* feasibility.ShapingProblem.check of problem->p (the C core's cb_shaping_check; the band's ratio is the
+   verdict's, cb_problem_judge) */
 static cb_status check_p(cb_problem *problem, const cb_basis *b, double lift, cb_check *check, char *reason,
                          size_t reason_size)
 {
@@ -259,18 +261,26 @@ static cb_status check_p(cb_problem *problem, const cb_basis *b, double lift, cb
 }
 
 /* exchange.py's _decided (method.md §5): feasibility at T certain and the LP's value known to 10 % of its
-   distance from a_eff */
-static int decided(const cb_problem *problem, double T, const cb_check *check, double lp_peak, double shift)
+   distance from a_eff (into *yes) */
+static cb_status decided(cb_problem *problem, double T, const cb_basis *b, const cb_check *check, double lp_peak,
+                         double shift, int *yes, char *reason, size_t reason_size)
 {
     double a_eff = problem->params.a_max * (1.0 - CB_ACCEL_MARGIN);
     double exact = cb_problem_margin(problem, check, problem->peaks, shift, T), gap = exact - lp_peak;
     cb_trial judged;
-    if (lp_peak > a_eff)
-        return gap <= 0.1 * (lp_peak - a_eff);
-    if (shift != 0.0 && exact - lp_peak <= 2 * CB_EXCHANGE_TOL * a_eff && exact - a_eff <= CB_EXCHANGE_TOL * a_eff)
-        return 1;
-    cb_problem_judge(problem, T, check, &judged);
-    return judged.feasible && gap <= 0.1 * (a_eff - exact);
+    cb_status status;
+    if (lp_peak > a_eff) {
+        *yes = gap <= 0.1 * (lp_peak - a_eff);
+        return CB_OK;
+    }
+    if (shift != 0.0 && exact - lp_peak <= 2 * CB_EXCHANGE_TOL * a_eff && exact - a_eff <= CB_EXCHANGE_TOL * a_eff) {
+        *yes = 1;
+        return CB_OK;
+    }
+    if ((status = cb_problem_judge(problem, T, b, problem->p, check, &judged, reason, reason_size)) != CB_OK)
+        return status;
+    *yes = judged.feasible && gap <= 0.1 * (a_eff - exact);
+    return CB_OK;
 }
 
 cb_status cb_exchange_solve(cb_problem *problem, double T, const cb_basis *b, int rounds, int decide, int margin,
@@ -309,6 +319,12 @@ cb_status cb_exchange_solve(cb_problem *problem, double T, const cb_basis *b, in
         n_acc = cb_union(problem->merge, n_grid_acc, problem->h, problem->state.hint_acc_count, problem->acc_t);
     }
     problem->state.relaxed_valid = 0;
+    if (problem->params.has_band) { /* method.md §7: the band's octagon rows at this T (robust.py's rows) */
+        size_t work = cb_robust_work_size(CB_ROBUST_SAMPLES, n);
+        if ((status = cb_robust_rows(&problem->params.band, b, CB_ROBUST_LP_MARGIN, problem->band_work, work,
+                                     problem->band_G, problem->band_h, reason, reason_size)) != CB_OK)
+            return status;
+    }
     for (int i = 0; i < 3; ++i)
         for (int j = 0; j <= n; ++j)
             problem->A_eq[i * (n + 1) + j] = j < n ? problem->A[i * n + j] : 0.0;
@@ -347,8 +363,13 @@ cb_status cb_exchange_solve(cb_problem *problem, double T, const cb_basis *b, in
         lift = shift * (lp_peak - a_eff);
         if ((status = check_p(problem, b, lift / pow(T, 2.0), &check, reason, reason_size)) != CB_OK)
             return status;
-        if (decide && decided(problem, T, &check, lp_peak, shift))
-            break;
+        if (decide) {
+            int yes = 0;
+            if ((status = decided(problem, T, b, &check, lp_peak, shift, &yes, reason, reason_size)) != CB_OK)
+                return status;
+            if (yes)
+                break;
+        }
         accel_ok = exact || check.peak <= lp_peak * (1 + CB_EXCHANGE_TOL) + 1e-13;
         if (!margin) {
             over = check.overshoot;
@@ -430,7 +451,8 @@ cb_status cb_exchange_solve(cb_problem *problem, double T, const cb_basis *b, in
             accel[accels + i] /= T;
         problem->state.hint_acc_count = cb_union(accel, accels + cluster, NULL, 0, problem->state.hint_acc);
     }
-    cb_problem_judge(problem, T, &check, out);
+    if ((status = cb_problem_judge(problem, T, b, problem->p, &check, out, reason, reason_size)) != CB_OK)
+        return status;
     out->has_p = 1;
     if (margin)
         out->margin = cb_problem_margin(problem, &check, problem->peaks, shift, T);

@@ -1,7 +1,8 @@
 /* The shaping LP at one shaping time, solved by exchange (docs/method.md §5): the limits imposed on a grid
    (cb_limit_rows), the LP solved by the dense simplex (cb_lp) warm-started from the problem's saved bases,
    its inputs checked against the exact extrema (cb_shaping_check), the violating points added until none
-   does; what one solve converged to (row times, bases) starts the next. A port of exchange.py's Exchange;
+   does; what one solve converged to (row times, bases) starts the next. With the problem's robust band
+   (method.md §7) its octagon rows (cb_robust_rows) join every LP. A port of exchange.py's Exchange;
    nothing allocated (the problem's workspace), nothing global. */
 #ifndef CB_EXCHANGE_H
 #define CB_EXCHANGE_H

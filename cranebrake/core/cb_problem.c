@@ -1,5 +1,5 @@
-/* The shaping problem of one e-stop (docs/method.md §5; a port of feasibility.py's ShapingProblem without the
-   robust band: the same operations in the same order; see cb_problem.h). */
+/* The shaping problem of one e-stop (docs/method.md §5, with §7's robust band; a port of feasibility.py's
+   ShapingProblem: the same operations in the same order; see cb_problem.h). */
 #include "cb_problem.h"
 
 #include <math.h>
@@ -18,13 +18,19 @@
 cb_status cb_problem_capacity(const cb_problem_params *params, double t_cap, double growth, cb_problem_capacity_t *cap,
                               char *reason, size_t reason_size)
 {
-    int M = 0, K = 0, n;
+    int M = 0, K = 0, n, band_rows, lp;
     double per, peaks, pos, acc, rows;
     cb_status status;
     if (params == NULL || cap == NULL || !(params->period > 0.0 && params->period < HUGE_VAL) || params->n < 3 ||
         !(params->a_max > 0.0 && params->a_max < HUGE_VAL) || !(growth >= 1.0 && growth < 1e6)) {
         cb_set_reason(reason, reason_size, "cb_problem_capacity: a NULL argument, N < 3, the period or a_max not "
                                            "positive and finite, or growth not in [1, 1e6)");
+        return CB_EINVAL;
+    }
+    if (params->has_band && (params->band.pieces < 0 || params->band.pieces > MAX_CAPACITY ||
+                             (params->band.pieces > 0 && (params->band.breaks == NULL || params->band.levels == NULL)))) {
+        cb_set_reason(reason, reason_size, "cb_problem_capacity: the band's braking pieces are negative, too many, or "
+                                           "their breaks or levels are NULL");
         return CB_EINVAL;
     }
     if ((status = cb_basis_shape(params->family, t_cap, params->n, params->cycle, &M, &K, reason, reason_size)) !=
@@ -40,7 +46,9 @@ cb_status cb_problem_capacity(const cb_problem_params *params, double t_cap, dou
     acc = (M > CB_ACC_INTERVALS + 1 ? M : CB_ACC_INTERVALS + 1) + (n + 1) +
           (1 + 4 * CB_HINT_LEVELS) * ((double)M * (K > 2 ? K - 2 : 0) + 1) +
           CB_EXCHANGE_ROUNDS * 5.0 * ((double)M * (K > 2 ? K - 2 : 0) + 1);
-    rows = 2.0 * acc + 6.0 * pos + 1;
+    band_rows = params->has_band ? CB_ROBUST_DIRECTIONS * CB_ROBUST_SAMPLES : -1;
+    rows = 2.0 * acc + 6.0 * pos + 1 + (band_rows > 0 ? band_rows : 0);
+    lp = n > 3 || params->has_band; /* (N = 3 without a band is solved directly: no LP) */
     if (!(rows < MAX_CAPACITY) || rows * (n + 1) > 1e9) {
         cb_set_reason(reason, reason_size, "cb_problem_capacity: the LP would be too large for the core");
         return CB_EINVAL;
@@ -58,7 +66,9 @@ cb_status cb_problem_capacity(const cb_problem_params *params, double t_cap, dou
     cap->pos = (int)pos;
     cap->acc = (int)acc;
     cap->rows = (int)rows;
-    cap->lp_bytes = n == 3 ? 8 : cb_lp_workspace_size(cap->rows, n + 1, 3);
+    cap->band_rows = band_rows;
+    cap->band_pieces = params->has_band ? params->band.pieces : 0;
+    cap->lp_bytes = lp ? cb_lp_workspace_size(cap->rows, n + 1, 3) : 8;
     if (cap->lp_bytes == 0) {
         cb_set_reason(reason, reason_size, "cb_problem_capacity: the LP's sizes are out of the core's range");
         return CB_EINVAL;
@@ -96,7 +106,8 @@ static size_t layout(const cb_problem_capacity_t *cap, cb_problem *p, char *base
 {
     size_t at = 0, n = (size_t)cap->n, M = (size_t)cap->segments, K = (size_t)cap->order;
     size_t merge = (size_t)cap->pos + (size_t)cap->acc + (1 + 4 * CB_HINT_LEVELS) * (size_t)cap->extrema + n + 8;
-    int lp = cap->n > 3; /* (N = 3 is solved directly: no LP) */
+    size_t band = cap->band_rows > 0 ? (size_t)cap->band_rows : 0, pieces = (size_t)cap->band_pieces;
+    int lp = cap->n > 3 || cap->band_rows > 0; /* (N = 3 without a band is solved directly: no LP) */
     at = layout_state(cap, &p->state, base, at);
     at = layout_state(cap, &p->backup, base, at);
     TAKE(p->breaks, double, M + 1);
@@ -119,6 +130,11 @@ static size_t layout(const cb_problem_capacity_t *cap, cb_problem *p, char *base
     TAKE(p->x, double, n + 1);
     TAKE(p->p, double, n);
     TAKE(p->row_keys_found, double, n + 1);
+    TAKE(p->band_G, double, band * n);
+    TAKE(p->band_h, double, band);
+    TAKE(p->band_work, double, band ? cb_robust_work_size(CB_ROBUST_CHECK_SAMPLES, (int)n) : 0);
+    TAKE(p->band_breaks, double, band && pieces ? pieces + 1 : 0);
+    TAKE(p->band_levels, double, band && pieces ? pieces : 0);
     TAKE(p->lp_basis, int, n + 1);
     TAKE(p->cand_rows, int, CB_WARM_BASES * (n + 1));
     TAKE(p->row_kinds, int, n + 1);
@@ -133,7 +149,8 @@ static size_t layout(const cb_problem_capacity_t *cap, cb_problem *p, char *base
 size_t cb_problem_workspace_size(const cb_problem_capacity_t *cap)
 {
     cb_problem scratch;
-    if (cap == NULL || cap->n < 3 || cap->segments < 1 || cap->order < 1 || cap->rows < 1 || cap->lp_bytes == 0)
+    if (cap == NULL || cap->n < 3 || cap->segments < 1 || cap->order < 1 || cap->rows < 1 || cap->lp_bytes == 0 ||
+        cap->band_pieces < 0 || cap->band_pieces > MAX_CAPACITY)
         return 0;
     return layout(cap, &scratch, NULL);
 }
@@ -207,7 +224,8 @@ cb_status cb_problem_init(cb_problem *problem, const cb_problem_params *params, 
                           void *workspace, size_t workspace_size, char *reason, size_t reason_size)
 {
     size_t need = cb_problem_workspace_size(cap);
-    if (problem == NULL || params == NULL || cap == NULL || need == 0 || params->n != cap->n) {
+    if (problem == NULL || params == NULL || cap == NULL || need == 0 || params->n != cap->n ||
+        (params->has_band != 0) != (cap->band_rows > 0) || (params->has_band && params->band.pieces != cap->band_pieces)) {
         cb_set_reason(reason, reason_size, "cb_problem_init: a NULL argument, or capacities not of this problem");
         return CB_EINVAL;
     }
@@ -224,11 +242,23 @@ cb_status cb_problem_init(cb_problem *problem, const cb_problem_params *params, 
         cb_set_reason(reason, reason_size, text);
         return CB_ENOSPACE;
     }
+    if (params->has_band && (!(params->band.length > 0.0) || !(params->band.gravity > 0.0) ||
+                             (params->band.pieces > 0 && (params->band.breaks == NULL || params->band.levels == NULL)))) {
+        cb_set_reason(reason, reason_size, "cb_problem_init: the band's L or g not > 0, or its braking pieces missing");
+        return CB_EINVAL;
+    }
     memset(problem, 0, sizeof *problem);
     problem->params = *params;
     problem->cap = *cap;
     problem->margin_scale = 1.0 / pow(params->limits.omega, 2.0);
     layout(cap, problem, (char *)workspace);
+    problem->params.band.breaks = problem->params.band.levels = NULL;
+    if (params->has_band && params->band.pieces > 0) { /* the band's own copy of its braking */
+        memcpy(problem->band_breaks, params->band.breaks, sizeof(double) * (size_t)(params->band.pieces + 1));
+        memcpy(problem->band_levels, params->band.levels, sizeof(double) * (size_t)params->band.pieces);
+        problem->params.band.breaks = problem->band_breaks;
+        problem->params.band.levels = problem->band_levels;
+    }
     cb_problem_clear_warm(problem);
     cb_set_reason(reason, reason_size, "");
     return CB_OK;
@@ -262,12 +292,22 @@ double cb_problem_lower_bound(const cb_problem *problem)
     return best;
 }
 
-void cb_problem_judge(const cb_problem *problem, double T, const cb_check *check, cb_trial *out)
+cb_status cb_problem_judge(cb_problem *problem, double T, const cb_basis *b, const double *p, const cb_check *check,
+                           cb_trial *out, char *reason, size_t reason_size)
 {
-    double a = problem->params.a_max;
+    double a = problem->params.a_max, ratio = 0.0;
     const cb_limit_problem *lim = &problem->params.limits;
     char *why = out->reason;
     size_t size = sizeof out->reason;
+    int earlier = check->overshoot > CB_POSITION_TOL || check->rear_over > CB_POSITION_TOL ||
+                  check->speed_over > 1e-12;
+    if (problem->params.has_band && !earlier) { /* method.md §7: the band checked at CB_ROBUST_CHECK_SAMPLES lengths */
+        size_t work = cb_robust_work_size(CB_ROBUST_CHECK_SAMPLES, b->size);
+        cb_status status = cb_robust_worst_ratio(&problem->params.band, b, p, problem->band_work, work, &ratio,
+                                                 reason, reason_size);
+        if (status != CB_OK)
+            return status;
+    }
     if (check->overshoot > CB_POSITION_TOL)
         snprintf(why, size, "the payload or trolley passes the safety limit by %.3g m", check->overshoot);
     else if (check->rear_over > CB_POSITION_TOL)
@@ -275,6 +315,8 @@ void cb_problem_judge(const cb_problem *problem, double T, const cb_check *check
                  check->rear_over);
     else if (check->speed_over > 1e-12)
         snprintf(why, size, "the trolley speed exceeds v_max = %g m/s by %.3g m/s", lim->v_max, check->speed_over);
+    else if (ratio > 1.0)
+        snprintf(why, size, "the residual swing over the length band is %.3g \xc3\x97 the allowed one", ratio);
     else if (check->peak > a * (1.0 - CB_ACCEL_MARGIN))
         snprintf(why, size, "peak acceleration %.4g m/s\xc2\xb2 exceeds a_max = %g m/s\xc2\xb2", check->peak, a);
     else
@@ -283,6 +325,7 @@ void cb_problem_judge(const cb_problem *problem, double T, const cb_check *check
     out->peak = check->peak;
     out->feasible = why[0] == '\0';
     out->margin = HUGE_VAL;
+    return CB_OK;
 }
 
 double cb_problem_margin(const cb_problem *problem, const cb_check *check, const double *peaks, double shift,
@@ -368,7 +411,8 @@ static cb_status direct(cb_problem *problem, double T, const cb_basis *b, int ma
                               problem->t_beyond, problem->t_extrema, &check, reason, reason_size);
     if (status != CB_OK)
         return status;
-    cb_problem_judge(problem, T, &check, out);
+    if ((status = cb_problem_judge(problem, T, b, problem->p, &check, out, reason, reason_size)) != CB_OK)
+        return status;
     out->has_p = 1;
     if (margin)
         out->margin = cb_problem_margin(problem, &check, problem->peaks, problem->margin_scale, T);
@@ -391,7 +435,7 @@ cb_status cb_problem_solve_one(cb_problem *problem, double T, int relaxed, int d
         return status;
     cb_condition_rhs(problem->params.limits.length, problem->params.limits.v, problem->params.limits.z, problem->b);
     out->p = problem->p;
-    if (problem->params.n == 3)
+    if (problem->params.n == 3 && !problem->params.has_band)
         status = direct(problem, T, &basis, margin, out, reason, reason_size);
     else
         status = cb_exchange_solve(problem, T, &basis, relaxed ? 1 : CB_EXCHANGE_ROUNDS, decide, margin, out, reason,

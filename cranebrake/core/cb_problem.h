@@ -3,13 +3,15 @@
    shaping time's LPs leave for the next (feasibility.py's ShapingProblem with exchange.py's WarmStart). A
    cb_problem is laid out once per e-stop in a caller's workspace (cb_problem_workspace_size) sized for the
    longest shaping time it will solve; nothing is allocated after cb_problem_init, nothing is global.
-   The robust band (robust.py) is not here: problems with a band stay on the Python side. */
+   An optional robust band (method.md §7, cb_robust.h) adds its octagon rows to every LP and its worst ratio over
+   the band to the verdict (feasibility.py with robust = a RobustBand). */
 #ifndef CB_PROBLEM_H
 #define CB_PROBLEM_H
 
 #include <stddef.h>
 
 #include "cb_limit_rows.h"
+#include "cb_robust.h"
 #include "cb_shaping.h"
 #include "cb_status.h"
 
@@ -22,9 +24,10 @@
 #define CB_DENSE_MAX_INPUTS 64  /* above, the exchange adds no local grid around the worst point (exchange.py) */
 #define CB_EXCHANGE_ROUNDS 12   /* exchange rounds of a full solve (a relaxed one: 1) */
 #define CB_POSITION_PER_PERIOD 48 /* the initial position grid's points per swing period */
+#define CB_ROBUST_LP_MARGIN 0.98 /* the band's LP rows bound |R| by this x the allowed one (robust.py's rows) */
 #define CB_SHAPING_REASON_SIZE 384 /* bytes of a trial's reason (the search's reasons are longer than a status's) */
 
-/* One e-stop's data (feasibility.ShapingProblem's constructor arguments, robust = None). */
+/* One e-stop's data (feasibility.ShapingProblem's constructor arguments). */
 typedef struct {
     cb_limit_problem limits;  /* omega, L, start state, X, a_eff = a_max (1 - CB_ACCEL_MARGIN), v_max, R */
     double a_max;             /* m/s^2 */
@@ -33,6 +36,8 @@ typedef struct {
     double cycle;             /* s; 0: continuous */
     double time_tol;          /* s: the shortest-T search's tolerance */
     int monotone;             /* feasible at T => feasible beyond (the scan may skip far points) */
+    int has_band;             /* 1: the robust band below (method.md §7) is imposed */
+    cb_robust_band band;      /* when has_band: its braking's breaks and levels are copied at cb_problem_init */
 } cb_problem_params;
 
 /* The capacities of a problem's workspace, computed by cb_problem_capacity for a longest shaping time. */
@@ -45,6 +50,8 @@ typedef struct {
     int hint_pos, hint_acc;   /* warm-start hints */
     int pos, acc, rows;       /* LP times and rows */
     size_t lp_bytes;          /* cb_lp_workspace_size(rows, N + 1, 3) */
+    int band_rows;            /* the band's LP rows (8 CB_ROBUST_SAMPLES), -1 without a band */
+    int band_pieces;          /* the band's braking pieces (0: -a over [0, t_b], or no band) */
 } cb_problem_capacity_t;
 
 /* One trial (shaping.py's Shaping without the basis, which is the family's at T): the inputs p (N doubles in
@@ -96,6 +103,8 @@ typedef struct {
     double *pos_t, *acc_t, *merge, *extra;
     double *G, *h, *keys, *rows_work, *check_work, *t_extrema, *peaks, *t_beyond, *x, *p;
     double *row_keys_found;
+    double *band_G, *band_h, *band_work; /* the band's rows at the current T, the workspace of cb_robust.h */
+    double *band_breaks, *band_levels;   /* the band's braking (params.band points here) */
     int *lp_basis, *cand_rows, *row_kinds, *saved_kinds;
     void *lp_work;
     /* trials of the search (cb_search.c) */
@@ -105,8 +114,8 @@ typedef struct {
 /* Copies the warm state src into dst (both of a problem of N inputs; dst's hint room at least src's counts). */
 void cb_warm_copy(cb_warm_state *dst, const cb_warm_state *src, int n);
 
-/* The capacities (method.md §5's LPs and checks) for shaping times up to t_cap: M, K of the family's basis
-   there, the extrema of u'' (exact), and allowances scaled by growth >= 1 for the candidate maxima (32 + 64
+/* The capacities (method.md §5's LPs and checks, §7's band rows) for shaping times up to t_cap: M, K of the
+   family's basis there, the extrema of u'' (exact), and allowances scaled by growth >= 1 for the candidate maxima (32 + 64
    per swing period) and the points one exchange round adds beyond X (16): a call that needs more returns
    CB_ENOSPACE with the warm state as it found it, to be repeated with a larger growth. */
 cb_status cb_problem_capacity(const cb_problem_params *params, double t_cap, double growth, cb_problem_capacity_t *cap,
@@ -116,7 +125,7 @@ cb_status cb_problem_capacity(const cb_problem_params *params, double t_cap, dou
 size_t cb_problem_workspace_size(const cb_problem_capacity_t *cap);
 
 /* Lays the problem out in the workspace (8-byte aligned, cb_problem_workspace_size bytes) with an empty warm
-   start (method.md §5). */
+   start (method.md §5); a band's braking breaks and levels are copied there (the caller's arrays are not kept). */
 cb_status cb_problem_init(cb_problem *problem, const cb_problem_params *params, const cb_problem_capacity_t *cap,
                           void *workspace, size_t workspace_size, char *reason, size_t reason_size);
 
@@ -149,7 +158,7 @@ void cb_problem_clear_warm(cb_problem *problem);
 double cb_problem_lower_bound(const cb_problem *problem);
 
 /* feasibility.ShapingProblem.solve (method.md §5): the inputs with the smallest peak |u''| that meet the end
-   conditions and the limits at T: N = 3 directly (the 3x3 conditions, checked), N > 3 by the exchange
+   conditions and the limits at T: N = 3 without a band directly (the 3x3 conditions, checked), else by the exchange
    (cb_exchange.h; `relaxed`: one LP on the initial grid, `decide`: stop once the verdict is certain, `margin`:
    the margin LP). The trial's p lives in the problem's scratch (copy it before the next solve).
    CB_ENOSPACE, the warm state as it was, when T exceeds the capacity's t_cap or the allowances run out;
@@ -161,9 +170,12 @@ cb_status cb_problem_solve(cb_problem *problem, double T, int relaxed, int decid
 cb_status cb_problem_solve_one(cb_problem *problem, double T, int relaxed, int decide, int margin, cb_trial *out,
                                char *reason, size_t reason_size);
 
-/* feasibility.ShapingProblem.judge (method.md §5's verdict): feasible, or the first limit broken (the reason's
-   text that of feasibility.py, with Python's :.3g, :.4g, :g formats, which are C's %.3g, %.4g, %g). */
-void cb_problem_judge(const cb_problem *problem, double T, const cb_check *check, cb_trial *out);
+/* feasibility.ShapingProblem.judge (method.md §5's verdict, §7's band): feasible, or the first limit broken (the
+   reason's text that of feasibility.py, with Python's :.3g, :.4g, :g formats, which are C's %.3g, %.4g, %g). With
+   a band its worst ratio over CB_ROBUST_CHECK_SAMPLES lengths (cb_robust_worst_ratio) of the inputs p of basis b
+   is computed when the earlier limits hold (feasibility.py computes it in every check; only the verdict reads it). */
+cb_status cb_problem_judge(cb_problem *problem, double T, const cb_basis *b, const double *p, const cb_check *check,
+                           cb_trial *out, char *reason, size_t reason_size);
 
 /* feasibility.ShapingProblem.margin: the margin LP's objective at checked inputs (shift > 0), the peak when
    shift = 0; peaks: check->peaks (value, time) pairs. */
