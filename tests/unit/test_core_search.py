@@ -1,5 +1,5 @@
 """The C core's shaping problem, exchange and shortest-T search (cranebrake/core/cb_problem.c, cb_exchange.c,
-cb_search.c, behind feasibility.ShapingProblem.solve and .shortest when there is no robust band) against the
+cb_search.c, behind feasibility.ShapingProblem.solve and .shortest, with and without a robust band) against the
 frozen Python originals (tests/oracle/feasibility.py, exchange.py, shortest_search.py, on the library's
 building blocks, each checked against its own oracle by tests/unit/test_core_*.py): every recorded request of
 tests/data/shaping_stop_times.json, random single shaping times (hypothesis), the reasons' text, the progress
@@ -30,9 +30,11 @@ from hypothesis import strategies as st
 from cranebrake import EStopState, Rig, exchange, feasibility, plan as plan_module, plan_stop
 from cranebrake.braking import apply_braking
 from cranebrake.families import get_family
+from cranebrake.robust import robust_band
 from cranebrake.search_budget import SearchEnded
 
 from helpers import check_plan_by_ode
+from make_robust_stop_times import MAX_PERIODS as ROBUST_PERIODS, OUT as ROBUST_STOP_TIMES
 from make_shaping_stop_times import OUT as STOP_TIMES
 from oracle import exchange as oracle_exchange
 from oracle import feasibility as oracle_feasibility
@@ -42,6 +44,14 @@ CORE = ROOT / "cranebrake" / "core"
 FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
 POLISH_TOL = 5e-9  # s: stop times with numpy's polish in the originals (measured <= 2.05e-9 s)
 CASES = json.loads(STOP_TIMES.read_text())["cases"]
+ROBUST_TOL = 1e-7  # s: robust stop times against the recorded Python path (measured <= 1.3e-10 s)
+ROBUST_CASES = json.loads(ROBUST_STOP_TIMES.read_text())["cases"]
+
+
+def slow_robust(case) -> bool:
+    """A poly search on the 5 ms grid at L = 2.5 m that finds nothing: ~190 shaping times of up to 3800 cycles,
+    each with the band's 41 + 201 lengths (5-15 s in the core; make test-long)."""
+    return case["family"] == "poly" and case["cycle_time"] and not case["feasible"] and case["rig"]["length"] > 1
 
 
 def sequential_polish(A, b, p):
@@ -187,10 +197,13 @@ def test_recorded_requests_give_the_originals_verdicts_and_stop_times():
     assert equal >= 85, equal  # measured 88 of 120
 
 
-def problem_pair(length, a_max, speed, family, n, cycle, v_max=None, rear=None):
+def problem_pair(length, a_max, speed, family, n, cycle, v_max=None, rear=None, robust=0.0):
     rig = Rig(length, a_max, v_max=v_max, rear_limit=rear)
-    stage = apply_braking(rig, EStopState(speed), cycle)
-    args = (rig, stage.end, stage.safety_limit, get_family(family), n, cycle)
+    state = EStopState(speed)
+    travel = state.in_travel_frame(state.travel_direction(rig.length))
+    stage = apply_braking(rig, travel, cycle)
+    band = robust_band(rig, travel, stage.duration_applied, stage.end, robust, stage.breaks, stage.levels)
+    args = (rig, stage.end, stage.safety_limit, get_family(family), n, cycle, band)
     return feasibility.ShapingProblem(*args), oracle_feasibility.ShapingProblem(*args)
 
 
@@ -234,6 +247,81 @@ def test_infeasible_searches_give_the_originals_reasons(family, n, length, a_max
     with oracle_planner():
         theirs = plan_stop(rig, EStopState(speed), family, n, **kwargs)
     assert (mine.feasible, mine.reason) == (theirs.feasible, theirs.reason)
+
+
+def robust_plan(case):
+    rig = Rig(**case["rig"])
+    return plan_stop(rig, EStopState(case["speed"]), case["family"], case["inputs"], cycle_time=case["cycle_time"],
+                     robust=case["robust"], max_shaping_time=ROBUST_PERIODS * rig.period)
+
+
+def check_robust_cases(cases) -> int:
+    """The core's robust plans against the recorded Python path's: the same verdicts and reasons, the stop times
+    within ROBUST_TOL, on a grid the same cycle count; every feasible plan ODE-verified. Returns how many are
+    equal bit for bit (an infeasible one counts when its reason is)."""
+    equal = 0
+    for case in cases:
+        mine = robust_plan(case)
+        assert (mine.feasible, mine.reason) == (case["feasible"], case["reason"]), case
+        if mine.feasible:
+            assert abs(mine.stop_time - case["stop_time"]) <= ROBUST_TOL, case
+            if case["cycle_time"]:
+                h = case["cycle_time"]
+                assert round(mine.shaping_time / h) == round(case["shaping_time"] / h), case
+            equal += mine.stop_time == case["stop_time"]
+            check_plan_by_ode(mine)
+        else:
+            equal += 1
+    return equal
+
+
+def test_recorded_robust_requests_give_the_python_paths_verdicts_and_stop_times():
+    """tests/data/robust_stop_times.json (the band in the Python exchange and search, numpy's polish): measured
+    on the 128 of these (19 feasible) the same verdicts and reasons, 124 bit-equal, the other stop times within
+    1.3e-10 s."""
+    cases = [case for case in ROBUST_CASES if not slow_robust(case)]
+    assert check_robust_cases(cases) >= 120
+
+
+@pytest.mark.long
+def test_recorded_slow_robust_requests_give_the_python_paths_verdicts():
+    assert check_robust_cases([case for case in ROBUST_CASES if slow_robust(case)]) >= 0
+
+
+def test_robust_requests_equal_the_originals_bit_for_bit_with_the_cores_polish():
+    """The continuous and steps-on-a-grid robust requests against the frozen originals (the band's rows and ratio
+    from cranebrake.robust, the core's own), both with the core's polish: equal bit for bit."""
+    for case in ROBUST_CASES:
+        if case["cycle_time"] and case["family"] == "poly":
+            continue
+        with core_polish():
+            mine = robust_plan(case)
+            with oracle_planner():
+                theirs = robust_plan(case)
+        assert (mine.feasible, mine.reason) == (theirs.feasible, theirs.reason), case
+        if mine.feasible:
+            assert mine.stop_time == theirs.stop_time and mine.inputs == theirs.inputs, case
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.sampled_from(["steps", "poly"]), st.integers(3, 8), st.sampled_from([None, 0.005]),
+       st.sampled_from([0.05, 0.1, 0.2]), st.floats(0.3, 4.0), st.floats(0.3, 1.5), st.floats(0.1, 1.4),
+       st.sampled_from([None, 1.05]), st.sampled_from([None, 0.05]),
+       st.lists(st.tuples(st.floats(0.8, 5.0), st.integers(0, 3)), min_size=1, max_size=3))
+def test_robust_solves_at_fixed_shaping_times_equal_the_originals(family, n, cycle, E, length, a_max, speed, v_max,
+                                                                  rear, trials):
+    """With a band (the core's cb_problem band against exchange.py's): a sequence of solves, the warm start
+    carried alike, equal bit for bit under the core's polish (also where the core's dense simplex fails and
+    the problem goes on in exchange.py, as found at speed 0.4375 m/s, rear limit 0.05 m, T = 1.5 periods)."""
+    core, oracle = problem_pair(length, a_max, speed, family, n, cycle, v_max and v_max * speed, rear, E)
+    with core_polish():
+        for periods, mode in trials:
+            T = periods * core.rig.period
+            if cycle:
+                unit = get_family(family).time_unit(n, cycle)
+                T = unit * max(1, round(T / unit))
+            kwargs = [dict(relaxed=True), dict(decide=True), dict(decide=True, margin=True), {}][mode]
+            same_trial(core.solve(T, **kwargs), oracle.solve(T, **kwargs))
 
 
 def test_progress_sees_the_originals_shaping_times_and_cancels():
