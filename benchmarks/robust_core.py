@@ -4,15 +4,17 @@
 before, and what the core hands over to when its dense simplex fails), in the same run, on the same rigs.
 
 Families: steps-4 and poly-5, E = 0.1, continuous and on the 5 ms grid. Rigs (seeded numpy RNG, as
-plan_latency.py): L ~ U[0.2, 5] m, v ~ U[0.05, 1.5] m/s, a ~ U[0.2, 2] m/s², cruise state, the default maximum
-shaping time (20 swing periods). Each call is timed with time.perf_counter around plan_stop; the two paths
+plan_latency.py): L ~ U[0.2, 5] m, v ~ U[0.05, 1.5] m/s, a ~ U[0.2, 2] m/s², cruise state, searched up to
+--max-periods swing periods (default 6, as tests/data/robust_stop_times.json: most robust steps-4/poly-5 searches
+find nothing and scan the whole range, and a poly-5 scan of 20 periods on the 5 ms grid takes 2-3 min in either
+path, its time in cb_limit_rows' rows over thousands of cycles). Each call is timed with time.perf_counter around plan_stop; the two paths
 alternate per rig (which one first alternating too). The JSON holds per family p50, p99 and max of both, the
 ratios (core / Python), the count of equal verdicts and the largest stop-time difference; and, with
 --time-optimal, one time-optimal robust plan on the 5 ms grid (optimal.py's `_sampled`: one steps-M problem per
 cycle count M) timed once per path.
 
-  .venv/bin/python benchmarks/robust_core.py [--rigs 15] [--out benchmarks/results/robust_core.json]
-                                             [--time-optimal]
+  .venv/bin/python benchmarks/robust_core.py [--rigs 15] [--max-periods 6] [--time-optimal]
+                                             [--out benchmarks/results/robust_core.json]
 """
 from __future__ import annotations
 
@@ -73,11 +75,13 @@ def stats(times):
             "count": len(t)}
 
 
-def run_family(family, n, cycle, rigs):
+def run_family(family, n, cycle, rigs, periods):
     core_t, python_t, same, worst = [], [], 0, 0.0
     for k, (length, speed, a_max) in enumerate(rigs):
         def call():
-            return plan_stop(Rig(length, a_max), EStopState(speed), family, n, cycle_time=cycle, robust=TOLERANCE)
+            rig = Rig(length, a_max)
+            return plan_stop(rig, EStopState(speed), family, n, cycle_time=cycle, robust=TOLERANCE,
+                             max_shaping_time=periods * rig.period)
         order = ("core", "python") if k % 2 == 0 else ("python", "core")
         out = {}
         for which in order:
@@ -118,6 +122,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rigs", type=int, default=15)
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "robust_core.json")
+    parser.add_argument("--max-periods", type=float, default=6.0)
     parser.add_argument("--time-optimal", action="store_true")
     args = parser.parse_args()
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
@@ -129,14 +134,16 @@ def main() -> None:
     results = {}
     for name, (family, n) in FAMILIES.items():
         for grid, cycle in CYCLES.items():
-            results[f"{name}:{grid}"] = run_family(family, n, cycle, rigs)
+            results[f"{name}:{grid}"] = run_family(family, n, cycle, rigs, args.max_periods)
     summary = {"date": _dt.datetime.now().isoformat(timespec="seconds"), "commit": commit,
                "uncommitted": [line[3:] for line in dirty if line], "robust": TOLERANCE, "seed": SEED,
+               "max_periods": args.max_periods,
                "rigs": rigs, "load_before": load_before, "families": results}
-    if args.time_optimal:
-        summary["time_optimal_5ms"] = time_optimal_case()
     summary["load_after"] = os.getloadavg()
     args.out.write_text(json.dumps(summary, indent=1) + "\n")
+    if args.time_optimal:  # (minutes: written again when done)
+        summary["time_optimal_5ms"] = time_optimal_case()
+        args.out.write_text(json.dumps(summary, indent=1) + "\n")
     for name, r in results.items():
         print(f"{name}: core p50 {r['core']['p50_s'] * 1e3:.2f} ms p99 {r['core']['p99_s'] * 1e3:.2f} ms; python p50 "
               f"{r['python']['p50_s'] * 1e3:.2f} ms p99 {r['python']['p99_s'] * 1e3:.2f} ms; ratios {r['ratios']}")

@@ -8,8 +8,9 @@ limit_rows.py; solved by exchange against the exact extrema) that minimises the 
 and checks inputs exactly, and finds the shortest feasible T. All of it runs in the C core
 (cranebrake/core/cb_problem.c: one shaping time, with the robust band of method.md §7 (cb_robust.c) when there
 is one, cb_exchange.c: the exchange, cb_search.c: the search, through ctypes), the warm start held by the
-core's problem. Only where the core's dense simplex fails on an LP (CB_EFAIL) does the problem go on in Python,
-with exchange.py (HiGHS) and shortest_search.py.
+core's problem. Only problems of more than DENSE_MAX_INPUTS inputs (optimal.py's robust steps-M on a grid) and
+those where the core's dense simplex fails on an LP (CB_EFAIL) run in Python, with exchange.py (HiGHS) and
+shortest_search.py.
 """
 from __future__ import annotations
 
@@ -23,7 +24,7 @@ from . import _core, shortest_search
 from ._core import EFAIL, ENOSPACE, lib
 from .bases import Basis, Family
 from .conditions import condition_matrix, condition_rhs
-from .exchange import WARM_BASES, Exchange, WarmStart
+from .exchange import DENSE_MAX_INPUTS, WARM_BASES, Exchange, WarmStart
 from .limit_rows import NAMES, LimitRows, limit_rows
 from .reachable import shortest_time_bound
 from .response import PlantState
@@ -51,8 +52,10 @@ class ShapingProblem:
         self.margin_scale = 1.0 / rig.omega ** 2  # s²: metres of position limit per m/s² of margin (margin LP)
         self.a_eff = rig.a_max * (1.0 - ACCEL_MARGIN)  # m/s²: the peak |u''| feasibility allows
         self._core = None  # the core's problem (_CoreProblem), made at the first solve
-        self._python = False  # exchange.py and shortest_search.py: after the core's dense simplex failed on one
-        # of this problem's LPs (exchange.py's HiGHS fallback then answers)
+        # exchange.py and shortest_search.py: for more than DENSE_MAX_INPUTS inputs (exchange.py gives those LPs to
+        # HiGHS; the core's dense simplex takes seconds to minutes on optimal.py's robust steps-M problems of
+        # hundreds of cycles), and after the core's dense simplex failed on one of this problem's LPs
+        self._python = n > DENSE_MAX_INPUTS
         self._reported = []  # shaping times the core's search reported before it failed (not reported again)
         # the warm start: the core's (its clear() clears the core's; `warm`, the planner's fresh object, is not
         # read: the signature stays)
