@@ -28,6 +28,7 @@ from .exchange import DENSE_MAX_INPUTS, WARM_BASES, Exchange, WarmStart
 from .limit_rows import NAMES, LimitRows, limit_rows
 from .reachable import shortest_time_bound
 from .response import PlantState
+from .robust import RobustBand
 from .rig import Rig
 from .shaping import ACCEL_MARGIN, POSITION_TOL, Check, Shaping, rear_overshoot
 from .shaping import check as exact_check
@@ -54,8 +55,9 @@ class ShapingProblem:
         self._core = None  # the core's problem (_CoreProblem), made at the first solve
         # exchange.py and shortest_search.py: for more than DENSE_MAX_INPUTS inputs (exchange.py gives those LPs to
         # HiGHS; the core's dense simplex takes seconds to minutes on optimal.py's robust steps-M problems of
-        # hundreds of cycles), and after the core's dense simplex failed on one of this problem's LPs
-        self._python = n > DENSE_MAX_INPUTS
+        # hundreds of cycles), for a band other than robust.RobustBand (the tests' pure-Python oracle band), and
+        # after the core's dense simplex failed on one of this problem's LPs
+        self._python = n > DENSE_MAX_INPUTS or (robust is not None and not isinstance(robust, RobustBand))
         self._reported = []  # shaping times the core's search reported before it failed (not reported again)
         # the warm start: the core's (its clear() clears the core's; `warm`, the planner's fresh object, is not
         # read: the signature stays)
