@@ -30,7 +30,7 @@ from oracle import robust as oracle_robust
 ROOT = Path(__file__).resolve().parents[2]
 CORE = ROOT / "cranebrake" / "core"
 FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
-REL_TOL = 1e-14
+REL_TOL = 2e-13  # relative to the largest entry: numpy's complex products use FMA, the core does not (worst seen 2.3e-14 over random draws; 1e-14 failed once)
 PLAN_TOL = 1e-7  # s
 WORST = {"rows": 0.0, "ratio": 0.0}   # the largest relative differences seen (printed by -s)
 
