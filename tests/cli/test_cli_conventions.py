@@ -125,6 +125,15 @@ def test_ctrl_c_in_a_sweep_prints_one_line(tmp_path, fmu_build):
 
     reader = threading.Thread(target=read, daemon=True)
     reader.start()
+    try:
+        _interrupt_and_check(proc, err, started, reader)
+    finally:   # a sweep that did not end (a failed run once left one behind, hung after its Ctrl-C)
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=30)
+
+
+def _interrupt_and_check(proc, err, started, reader):
     t0 = time.monotonic()
     assert started.wait(300), "".join(err)
     t_started = time.monotonic() - t0
