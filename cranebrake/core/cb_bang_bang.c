@@ -26,34 +26,6 @@ size_t cb_bang_bang_work_size(int n)
     return m * m + 16 * m + 16;
 }
 
-/* numpy's pairwise sum of n doubles (np.sum of a contiguous array: 8 accumulators per block of 128) */
-static double pairwise(const double *a, int n)
-{
-    if (n < 8) {
-        double res = -0.0;
-        for (int i = 0; i < n; ++i)
-            res += a[i];
-        return res;
-    }
-    if (n <= 128) {
-        double r[8], res;
-        int i;
-        for (int q = 0; q < 8; ++q)
-            r[q] = a[q];
-        for (i = 8; i < n - n % 8; i += 8)
-            for (int q = 0; q < 8; ++q)
-                r[q] += a[i + q];
-        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
-        for (; i < n; ++i)
-            res += a[i];
-        return res;
-    } else {
-        int half = n / 2;
-        half -= half % 8;
-        return pairwise(a, half) + pairwise(a + half, n - half);
-    }
-}
-
 /* the term l_j (e_j - e_{j+1}) of the swing row, as numpy's product of a real and a complex number */
 static void swing_term(const double *e, const double *levels, int j, double out[2])
 {
@@ -181,7 +153,7 @@ static void bang_bang_eval(const cb_bang_bang_problem *p, int sigma, int k, cons
     residual[1] = miss[1];
     for (int j = 0; j < arcs; ++j)
         speed[j] = levels[j] * (breaks[j + 1] - breaks[j]);
-    residual[2] = pairwise(speed, arcs) + p->v;
+    residual[2] = cb_pairwise_sum(speed, arcs) + p->v;
     if (jacobian == NULL)
         return;
     memset(jacobian, 0, 9 * sizeof *jacobian);
@@ -653,9 +625,9 @@ cb_status cb_hold_arcs_from_guess(const cb_bang_bang_problem *p, double v_max, i
             snprintf(result->why, sizeof result->why, "arc %d has the duration %.3g s", j, x[j]);
             return CB_OK;
         }
-    if (!(pairwise(x, arcs) < T_guess)) {
+    if (!(cb_pairwise_sum(x, arcs) < T_guess)) {
         snprintf(result->why, sizeof result->why, "the arcs last %.9g s, no less than the guess' %.9g s",
-                 pairwise(x, arcs), T_guess);
+                 cb_pairwise_sum(x, arcs), T_guess);
         return CB_OK;
     }
     for (int j = 0; j < arcs; ++j)
@@ -667,7 +639,7 @@ cb_status cb_hold_arcs_from_guess(const cb_bang_bang_problem *p, double v_max, i
         breaks[j + 1] = cum;
         levels[j] = u[j];
     }
-    result->T = pairwise(x, arcs);
+    result->T = cb_pairwise_sum(x, arcs);
     result->found = 1;
     return CB_OK;
 }

@@ -341,3 +341,30 @@ cb_status cb_expm(const double *a, int n, double *work, size_t work_size, double
     cb_set_reason(reason, reason_size, "");
     return CB_OK;
 }
+
+double cb_pairwise_sum(const double *a, size_t n)
+{
+    if (n < 8) {
+        double res = -0.0;
+        for (size_t i = 0; i < n; ++i)
+            res += a[i];
+        return res;
+    }
+    if (n <= 128) {
+        double r[8], res;
+        size_t i;
+        for (int q = 0; q < 8; ++q)
+            r[q] = a[q];
+        for (i = 8; i < n - n % 8; i += 8)
+            for (int q = 0; q < 8; ++q)
+                r[q] += a[i + q];
+        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+        for (; i < n; ++i)
+            res += a[i];
+        return res;
+    } else {
+        size_t half = n / 2;
+        half -= half % 8;
+        return cb_pairwise_sum(a, half) + cb_pairwise_sum(a + half, n - half);
+    }
+}

@@ -22,6 +22,10 @@ int cb_inverse(const double *g, int d, double max_entry, double *lu, int *perm, 
 /* Solves a x = b for the n x n matrix a and the n x m right-hand side b (row-major) by LU with partial
    pivoting (first largest |pivot|, rows swapped in a and b as it goes): a is overwritten with its factors,
    b with x. Returns 0 when a pivot is an exact zero or NaN (singular), else 1. */
+/* numpy's pairwise sum of n doubles (np.sum of a contiguous array: 8 accumulators per block of 128, halves
+   above), so that a sum the Python original makes with np.sum is the same bit for bit */
+double cb_pairwise_sum(const double *a, size_t n);
+
 int cb_lu_solve(double *a, int n, double *b, int m);
 
 /* Doubles of workspace cb_expm needs for an n x n matrix. */

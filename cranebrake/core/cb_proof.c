@@ -8,6 +8,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "cb_linalg.h"
 #include "cb_lp_bounded.h"
 
 #define PI 3.14159265358979323846
@@ -146,34 +147,6 @@ cb_status cb_proof_rows(const cb_rig *rig, const cb_state *start, double limit, 
     return CB_OK;
 }
 
-/* numpy's pairwise sum of n doubles (np.sum of a contiguous array) */
-static double pairwise(const double *a, size_t n)
-{
-    if (n < 8) {
-        double res = -0.0;
-        for (size_t i = 0; i < n; ++i)
-            res += a[i];
-        return res;
-    }
-    if (n <= 128) {
-        double r[8], res;
-        size_t i;
-        for (int q = 0; q < 8; ++q)
-            r[q] = a[q];
-        for (i = 8; i < n - n % 8; i += 8)
-            for (int q = 0; q < 8; ++q)
-                r[q] += a[i + q];
-        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
-        for (; i < n; ++i)
-            res += a[i];
-        return res;
-    } else {
-        size_t half = n / 2;
-        half -= half % 8;
-        return pairwise(a, half) + pairwise(a + half, n - half);
-    }
-}
-
 cb_status cb_proof_abs_integral_bound(int rows, const double *lam, const double *nu, const double *kinds, int cells,
                                       const double *s, const double *edges, double omega, double *work,
                                       size_t work_size, double *bound, char *reason, size_t reason_size)
@@ -220,7 +193,7 @@ cb_status cb_proof_abs_integral_bound(int rows, const double *lam, const double 
         for (int k = 0; k < CB_PROOF_SUBCELLS; ++k)
             terms[(size_t)j * CB_PROOF_SUBCELLS + k] = d * (fmax(fabs(F[k]), fabs(F[k + 1])) + lipschitz * d / 2);
     }
-    *bound = pairwise(terms, (size_t)cells * CB_PROOF_SUBCELLS);
+    *bound = cb_pairwise_sum(terms, (size_t)cells * CB_PROOF_SUBCELLS);
     cb_set_reason(reason, reason_size, "");
     return CB_OK;
 }
