@@ -4,6 +4,7 @@ sys.path: `from helpers import ...`)."""
 import json
 import os
 import shutil
+import subprocess
 import tempfile
 import time
 from contextlib import contextmanager
@@ -16,6 +17,34 @@ from cranebrake import verify
 FIELDS = ("acceleration", "velocity", "position", "theta", "dtheta", "payload_position", "payload_velocity")
 LIMIT_TOL = 1e-9  # m, m/s²: rounding allowed on the 0.1 ms grid
 ROOT = Path(__file__).resolve().parents[1]
+CORE = ROOT / "cranebrake" / "core"
+CORE_FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]  # setup.py's, for a program
+
+
+def build_core_test(tmp_path: Path, name: str, sources=None, include: Path = CORE) -> Path:
+    """tests/core/<name>.c compiled with the core's strict flags against `sources` (every file of the C core by
+    default), into tmp_path; skips without gcc."""
+    import pytest
+    if shutil.which("gcc") is None:
+        pytest.skip("no gcc")
+    exe = tmp_path / name
+    sources = sorted(CORE.glob("*.c")) if sources is None else sources
+    proc = subprocess.run(["gcc", *CORE_FLAGS, f"-I{include}", "-o", str(exe), str(ROOT / "tests" / "core" / f"{name}.c"),
+                           *map(str, sources), "-lm"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    return exe
+
+
+def run_under_valgrind(command) -> None:
+    """`command` (a C test and its arguments) under valgrind: exit 0, no error and no leak reported; skips
+    without valgrind."""
+    import pytest
+    if shutil.which("valgrind") is None:
+        pytest.skip("no valgrind")
+    proc = subprocess.run(["valgrind", "-q", "--error-exitcode=1", "--leak-check=full", *map(str, command)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert proc.stderr == "", proc.stderr
 
 
 def check_plan_by_ode(plan, residual_tol=1e-9, speed_tol=1e-9, dt=1e-4, with_final=False):

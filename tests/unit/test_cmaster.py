@@ -5,25 +5,17 @@ FMUs: tests/cosim/test_native_loop.py."""
 from __future__ import annotations
 
 import re
-import shutil
 import subprocess
 from pathlib import Path
 
-import pytest
+from helpers import build_core_test, run_under_valgrind
 
 ROOT = Path(__file__).resolve().parents[2]
 MASTER = ROOT / "cranebrake_fmi" / "cmaster"
-FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
 
 
 def build_c_test(tmp_path) -> Path:
-    if shutil.which("gcc") is None:
-        pytest.skip("no gcc")
-    exe = tmp_path / "test_master"
-    proc = subprocess.run(["gcc", *FLAGS, f"-I{MASTER}", "-o", str(exe), str(ROOT / "tests" / "core" / "test_master.c"),
-                           str(MASTER / "cb_master.c")], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    return exe
+    return build_core_test(tmp_path, "test_master", [str(MASTER / "cb_master.c")], include=MASTER)
 
 
 def test_c_unit_tests(tmp_path):
@@ -34,9 +26,4 @@ def test_c_unit_tests(tmp_path):
 
 
 def test_c_unit_tests_under_valgrind(tmp_path):
-    if shutil.which("valgrind") is None:
-        pytest.skip("no valgrind")
-    proc = subprocess.run(["valgrind", "-q", "--error-exitcode=1", "--leak-check=full", str(build_c_test(tmp_path))],
-                          capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert proc.stderr == "", proc.stderr
+    run_under_valgrind([str(build_c_test(tmp_path))])

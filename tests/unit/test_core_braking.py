@@ -19,7 +19,6 @@ whole cycles), the lowest position. Three exceptions:
   DEFAULT_TOL = 1e-11 of 1 + |x| (measured: 5.5e-13 on the end state of a 1 ms sampled braking)."""
 import math
 import re
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -31,7 +30,7 @@ from hypothesis import strategies as st
 from cranebrake import EStopState, Rig, braking, limited_braking, plan_stop, reachable, verify
 from cranebrake.response import PiecewiseInput, PlantState
 
-from helpers import check_plan_by_ode, serial_oracle
+from helpers import build_core_test, check_plan_by_ode, run_under_valgrind, serial_oracle
 from oracle import braking as oracle_braking
 from oracle import limited_braking as oracle_limited
 from oracle import reachable as oracle_reachable
@@ -39,7 +38,6 @@ from oracle import response as oracle_response
 
 ROOT = Path(__file__).resolve().parents[2]
 CORE = ROOT / "cranebrake" / "core"
-FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
 ROOT_TOL = 1e-13
 BOUND_TOL = 1e-14
 DEFAULT_TOL = 1e-11
@@ -283,13 +281,7 @@ def test_bad_arguments_raise_value_errors():
 
 
 def build_c_test(tmp_path) -> Path:
-    if shutil.which("gcc") is None:
-        pytest.skip("no gcc")
-    exe = tmp_path / "test_braking"
-    proc = subprocess.run(["gcc", *FLAGS, f"-I{CORE}", "-o", str(exe), str(ROOT / "tests" / "core" / "test_braking.c"),
-                           *sorted(map(str, CORE.glob("*.c"))), "-lm"], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    return exe
+    return build_core_test(tmp_path, "test_braking")
 
 
 def test_c_unit_tests(tmp_path):
@@ -301,9 +293,4 @@ def test_c_unit_tests(tmp_path):
 
 
 def test_c_unit_tests_under_valgrind(tmp_path):
-    if shutil.which("valgrind") is None:
-        pytest.skip("no valgrind")
-    proc = subprocess.run(["valgrind", "-q", "--error-exitcode=1", "--leak-check=full", str(build_c_test(tmp_path))],
-                          capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert proc.stderr == "", proc.stderr
+    run_under_valgrind([str(build_c_test(tmp_path))])

@@ -3,7 +3,6 @@ oracle (tests/oracle/dense_lp.py): the LPs captured from shortest-T searches (te
 by tests/make_lp_corpus.py with the oracle's answers), random LPs, the C unit test program (strict flags, and
 under valgrind), the planner's shortest shaping times, and the loader and argument errors."""
 import re
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -13,7 +12,7 @@ import pytest
 from cranebrake import EStopState, Rig, _core, dense_lp, plan_stop
 from cranebrake.feasibility import SHAPING_TIME_TOL
 
-from helpers import check_plan_by_ode
+from helpers import build_core_test, check_plan_by_ode, run_under_valgrind
 from make_lp_corpus import FAMILIES
 from oracle import dense_lp as oracle
 from test_dense_lp import peak_lp
@@ -21,7 +20,6 @@ from test_dense_lp import peak_lp
 ROOT = Path(__file__).resolve().parents[2]
 CORE = ROOT / "cranebrake" / "core"
 DATA = ROOT / "tests" / "data"
-FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
 EPS = np.finfo(float).eps
 
 
@@ -123,13 +121,7 @@ def test_random_lps_give_the_oracles_answers():
 
 
 def build_c_test(tmp_path) -> Path:
-    if shutil.which("gcc") is None:
-        pytest.skip("no gcc")
-    exe = tmp_path / "test_lp"
-    proc = subprocess.run(["gcc", *FLAGS, f"-I{CORE}", "-o", str(exe), str(ROOT / "tests" / "core" / "test_lp.c"),
-                           *sorted(map(str, CORE.glob("*.c"))), "-lm"], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    return exe
+    return build_core_test(tmp_path, "test_lp")
 
 
 def test_c_unit_tests(tmp_path):
@@ -142,13 +134,7 @@ def test_c_unit_tests(tmp_path):
 
 
 def test_c_unit_tests_under_valgrind(tmp_path):
-    if shutil.which("valgrind") is None:
-        pytest.skip("no valgrind")
-    proc = subprocess.run(["valgrind", "-q", "--error-exitcode=1", "--leak-check=full",
-                           str(build_c_test(tmp_path)), str(DATA / "lp_corpus.txt"), str(DATA / "failed_lp_corpus.txt")],
-                          capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert proc.stderr == "", proc.stderr
+    run_under_valgrind([str(build_c_test(tmp_path)), str(DATA / "lp_corpus.txt"), str(DATA / "failed_lp_corpus.txt")])
 
 
 def shortest_times(rigs):

@@ -4,7 +4,6 @@ rows, free, one-sided and boxed columns): the same verdict, the objective within
 1e-9 and the multipliers satisfying KKT to 1e-8; the proofs' LPs of tests/data/proof_lp_corpus.json; the C unit
 test program (strict flags, under valgrind)."""
 import re
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -15,11 +14,11 @@ from hypothesis import strategies as st
 from scipy.optimize import linprog
 
 from cranebrake import lp
+from helpers import build_core_test, run_under_valgrind
 
 ROOT = Path(__file__).resolve().parents[2]
 CORE = ROOT / "cranebrake" / "core"
 DATA = ROOT / "tests" / "data"
-FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
 
 
 def random_lp(seed: int, m: int, n: int, k: int, feasible: bool, kinds):
@@ -84,13 +83,7 @@ def test_solve_with_bounds_runs_the_core():
 
 
 def build_c_test(tmp_path) -> Path:
-    if shutil.which("gcc") is None:
-        pytest.skip("no gcc")
-    exe = tmp_path / "test_lp_bounded"
-    proc = subprocess.run(["gcc", *FLAGS, f"-I{CORE}", "-o", str(exe), str(ROOT / "tests" / "core" / "test_lp_bounded.c"),
-                           *sorted(map(str, CORE.glob("*.c"))), "-lm"], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    return exe
+    return build_core_test(tmp_path, "test_lp_bounded")
 
 
 def test_c_unit_tests(tmp_path):
@@ -102,9 +95,4 @@ def test_c_unit_tests(tmp_path):
 
 
 def test_c_unit_tests_under_valgrind(tmp_path):
-    if shutil.which("valgrind") is None:
-        pytest.skip("no valgrind")
-    proc = subprocess.run(["valgrind", "-q", "--error-exitcode=1", "--leak-check=full", str(build_c_test(tmp_path)),
-                           str(DATA / "bounded_lp_corpus.txt")], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert proc.stderr == "", proc.stderr
+    run_under_valgrind([str(build_c_test(tmp_path)), str(DATA / "bounded_lp_corpus.txt")])

@@ -14,7 +14,6 @@ m/s, for both), so the stop times are equal or differ by a few ulps: the worst d
 bit-equal ones are printed by test_zz_report (pytest -s)."""
 import dataclasses
 import re
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -25,12 +24,11 @@ from hypothesis import strategies as st
 
 from cranebrake import EStopState, Rig, families, optimal, plan_stop
 
-from helpers import check_plan_by_ode
+from helpers import build_core_test, check_plan_by_ode, run_under_valgrind
 from oracle import optimal as oracle_optimal
 
 ROOT = Path(__file__).resolve().parents[2]
 CORE = ROOT / "cranebrake" / "core"
-FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
 TIME_TOL = 1e-9  # s
 # REAR_NOTE: with a rear limit the 40-step LP search that seeds the stage (ShapingProblem.shortest, another layer,
 # the same in the library and the oracle) can take minutes of CPU (L 11.4 m, v 0.44 m/s, a 1.56 m/s^2, rear
@@ -200,13 +198,7 @@ def test_bad_arguments_raise_value_errors():
 
 
 def build_c_test(tmp_path) -> Path:
-    if shutil.which("gcc") is None:
-        pytest.skip("no gcc")
-    exe = tmp_path / "test_bang_bang"
-    proc = subprocess.run(["gcc", *FLAGS, f"-I{CORE}", "-o", str(exe), str(ROOT / "tests" / "core" / "test_bang_bang.c"),
-                           *sorted(map(str, CORE.glob("*.c"))), "-lm"], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    return exe
+    return build_core_test(tmp_path, "test_bang_bang")
 
 
 def test_c_unit_tests(tmp_path):
@@ -218,12 +210,7 @@ def test_c_unit_tests(tmp_path):
 
 
 def test_c_unit_tests_under_valgrind(tmp_path):
-    if shutil.which("valgrind") is None:
-        pytest.skip("no valgrind")
-    proc = subprocess.run(["valgrind", "-q", "--error-exitcode=1", "--leak-check=full", str(build_c_test(tmp_path))],
-                          capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert proc.stderr == "", proc.stderr
+    run_under_valgrind([str(build_c_test(tmp_path))])
 
 
 def test_zz_report():

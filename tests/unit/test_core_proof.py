@@ -10,7 +10,6 @@ violation within 1e-6, the same verdict where the oracle's value is clear of 0 b
 text; its value (a valid bound from other multipliers of the degenerate LP) differs up to a few 1e-3 of the scale:
 reported, not bounded."""
 import re
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -24,10 +23,10 @@ from cranebrake.braking import apply_braking
 from cranebrake.response import PlantState
 
 from oracle import impossible_stop as oracle_proof
+from helpers import build_core_test, run_under_valgrind
 
 ROOT = Path(__file__).resolve().parents[2]
 CORE = ROOT / "cranebrake" / "core"
-FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
 CLEAR = 1e-2
 WORST = {"core": 0.0, "core_violation": 0.0}
 
@@ -137,13 +136,7 @@ def test_bad_arguments_raise_value_errors():
 
 
 def build_c_test(tmp_path) -> Path:
-    if shutil.which("gcc") is None:
-        pytest.skip("no gcc")
-    exe = tmp_path / "test_proof"
-    proc = subprocess.run(["gcc", *FLAGS, f"-I{CORE}", "-o", str(exe), str(ROOT / "tests" / "core" / "test_proof.c"),
-                           *sorted(map(str, CORE.glob("*.c"))), "-lm"], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    return exe
+    return build_core_test(tmp_path, "test_proof")
 
 
 def test_c_unit_tests(tmp_path):
@@ -155,12 +148,7 @@ def test_c_unit_tests(tmp_path):
 
 
 def test_c_unit_tests_under_valgrind(tmp_path):
-    if shutil.which("valgrind") is None:
-        pytest.skip("no valgrind")
-    proc = subprocess.run(["valgrind", "-q", "--error-exitcode=1", "--leak-check=full", str(build_c_test(tmp_path))],
-                          capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert proc.stderr == "", proc.stderr
+    run_under_valgrind([str(build_c_test(tmp_path))])
 
 
 def test_zz_report_worst():

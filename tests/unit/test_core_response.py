@@ -18,7 +18,6 @@ within EXTREMUM_TOL (1e-13 of max(1, |x|)) plus 4x the oracle's own disagreement
 payload grid (poly-12's terms cancel: up to ~1e-11 there); their times are ill-conditioned at a flat maximum
 (δt ~ √(δx/|x''|)), so each is checked through the value the oracle's response takes there."""
 import re
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -30,13 +29,12 @@ from hypothesis import strategies as st
 from cranebrake import EStopState, Rig, _core, extrema, plan_stop, response
 from cranebrake.response import PiecewiseInput, PlantState
 
-from helpers import FIELDS, check_plan_by_ode, serial_oracle
+from helpers import build_core_test, check_plan_by_ode, FIELDS, run_under_valgrind, serial_oracle
 from oracle import extrema as oracle_extrema
 from oracle import response as oracle_response
 
 ROOT = Path(__file__).resolve().parents[2]
 CORE = ROOT / "cranebrake" / "core"
-FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
 POW_TOL = 1e-14
 EXTREMUM_TOL = 1e-13
 
@@ -219,13 +217,7 @@ def test_long_inputs_need_a_second_call_for_the_candidates():
 
 
 def build_c_test(tmp_path) -> Path:
-    if shutil.which("gcc") is None:
-        pytest.skip("no gcc")
-    exe = tmp_path / "test_response"
-    proc = subprocess.run(["gcc", *FLAGS, f"-I{CORE}", "-o", str(exe), str(ROOT / "tests" / "core" / "test_response.c"),
-                           *sorted(map(str, CORE.glob("*.c"))), "-lm"], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    return exe
+    return build_core_test(tmp_path, "test_response")
 
 
 def test_c_unit_tests(tmp_path):
@@ -237,9 +229,4 @@ def test_c_unit_tests(tmp_path):
 
 
 def test_c_unit_tests_under_valgrind(tmp_path):
-    if shutil.which("valgrind") is None:
-        pytest.skip("no valgrind")
-    proc = subprocess.run(["valgrind", "-q", "--error-exitcode=1", "--leak-check=full", str(build_c_test(tmp_path))],
-                          capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert proc.stderr == "", proc.stderr
+    run_under_valgrind([str(build_c_test(tmp_path))])

@@ -12,7 +12,6 @@ and rows may differ in the last bit: rows within REL_TOL of their scale, the wor
 shortest robust shaping time moves by up to ~5e-8 s when the band's rows change by one ulp (the same happens with
 the core's rows scaled by 1 - 1e-16), so the plans' times agree within PLAN_TOL."""
 import re
-import shutil
 import subprocess
 from contextlib import contextmanager
 from pathlib import Path
@@ -24,12 +23,11 @@ from hypothesis import strategies as st
 
 from cranebrake import EStopState, Rig, bases, conditions, plan, plan_stop, robust
 
-from helpers import check_plan_by_ode
+from helpers import build_core_test, check_plan_by_ode, run_under_valgrind
 from oracle import robust as oracle_robust
 
 ROOT = Path(__file__).resolve().parents[2]
 CORE = ROOT / "cranebrake" / "core"
-FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
 REL_TOL = 2e-13  # relative to the largest entry: numpy's complex products use FMA, the core does not (worst seen 2.3e-14 over random draws; 1e-14 failed once)
 PLAN_TOL = 1e-7  # s
 WORST = {"rows": 0.0, "ratio": 0.0}   # the largest relative differences seen (printed by -s)
@@ -156,13 +154,7 @@ def test_bad_arguments_raise_value_errors():
 
 
 def build_c_test(tmp_path) -> Path:
-    if shutil.which("gcc") is None:
-        pytest.skip("no gcc")
-    exe = tmp_path / "test_robust"
-    proc = subprocess.run(["gcc", *FLAGS, f"-I{CORE}", "-o", str(exe), str(ROOT / "tests" / "core" / "test_robust.c"),
-                           *sorted(map(str, CORE.glob("*.c"))), "-lm"], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    return exe
+    return build_core_test(tmp_path, "test_robust")
 
 
 def test_c_unit_tests(tmp_path):
@@ -174,12 +166,7 @@ def test_c_unit_tests(tmp_path):
 
 
 def test_c_unit_tests_under_valgrind(tmp_path):
-    if shutil.which("valgrind") is None:
-        pytest.skip("no valgrind")
-    proc = subprocess.run(["valgrind", "-q", "--error-exitcode=1", "--leak-check=full", str(build_c_test(tmp_path))],
-                          capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert proc.stderr == "", proc.stderr
+    run_under_valgrind([str(build_c_test(tmp_path))])
 
 
 def test_zz_report_worst():

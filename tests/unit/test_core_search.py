@@ -18,7 +18,6 @@ problem hands off to the Python exchange."""
 import json
 import math
 import re
-import shutil
 import subprocess
 from contextlib import contextmanager
 from pathlib import Path
@@ -34,7 +33,7 @@ from cranebrake.families import get_family
 from cranebrake.robust import robust_band
 from cranebrake.search_budget import SearchEnded
 
-from helpers import POLISH_TOL, check_plan_by_ode, recorded_stop_time_ok
+from helpers import build_core_test, check_plan_by_ode, POLISH_TOL, recorded_stop_time_ok, run_under_valgrind
 from make_robust_stop_times import MAX_PERIODS as ROBUST_PERIODS, OUT as ROBUST_STOP_TIMES
 from make_shaping_stop_times import OUT as STOP_TIMES
 from oracle import exchange as oracle_exchange
@@ -42,7 +41,6 @@ from oracle import feasibility as oracle_feasibility
 
 ROOT = Path(__file__).resolve().parents[2]
 CORE = ROOT / "cranebrake" / "core"
-FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
 CASES = json.loads(STOP_TIMES.read_text())["cases"]
 ROBUST_TOL = 1e-7  # s: robust stop times against the recorded Python path (measured <= 1.3e-10 s)
 ROBUST_CASES = json.loads(ROBUST_STOP_TIMES.read_text())["cases"]
@@ -395,13 +393,7 @@ def test_a_long_maximum_shaping_time_grows_the_cores_room():
 
 
 def build_c_test(tmp_path) -> Path:
-    if shutil.which("gcc") is None:
-        pytest.skip("no gcc")
-    exe = tmp_path / "test_search"
-    proc = subprocess.run(["gcc", *FLAGS, f"-I{CORE}", "-o", str(exe), str(ROOT / "tests" / "core" / "test_search.c"),
-                           *sorted(map(str, CORE.glob("*.c"))), "-lm"], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    return exe
+    return build_core_test(tmp_path, "test_search")
 
 
 def test_c_unit_tests(tmp_path):
@@ -412,9 +404,4 @@ def test_c_unit_tests(tmp_path):
 
 
 def test_c_unit_tests_under_valgrind(tmp_path):
-    if shutil.which("valgrind") is None:
-        pytest.skip("no valgrind")
-    proc = subprocess.run(["valgrind", "-q", "--error-exitcode=1", "--leak-check=full", str(build_c_test(tmp_path))],
-                          capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert proc.stderr == "", proc.stderr
+    run_under_valgrind([str(build_c_test(tmp_path))])

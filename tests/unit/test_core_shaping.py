@@ -12,7 +12,6 @@ min of (value, time) pairs), on the extrema of cb_extrema.c, so every field of t
 to the oracle's on the library's response and extrema, and to the pure oracle's on its plain-float paths
 (`serial_oracle`: tests/unit/test_core_response.py shows the extrema equal there bit for bit)."""
 import re
-import shutil
 import subprocess
 from contextlib import contextmanager
 from pathlib import Path
@@ -26,13 +25,12 @@ from hypothesis import strategies as st
 from cranebrake import EStopState, Rig, bases, extrema, optimal, plan as plan_module, plan_stop, response, shaping
 from cranebrake.response import PiecewiseInput, PlantState
 
-from helpers import check_plan_by_ode, serial_oracle
+from helpers import build_core_test, check_plan_by_ode, run_under_valgrind, serial_oracle
 from oracle import feasibility as oracle_feasibility
 from oracle import shaping as oracle_shaping
 
 ROOT = Path(__file__).resolve().parents[2]
 CORE = ROOT / "cranebrake" / "core"
-FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
 FIELDS = ("peak", "t_peak", "overshoot", "t_overshoot", "speed_over", "t_speed", "band_ratio", "rear_over", "t_rear",
           "peaks")
 
@@ -173,13 +171,7 @@ def test_bad_arguments_raise_value_errors():
 
 
 def build_c_test(tmp_path) -> Path:
-    if shutil.which("gcc") is None:
-        pytest.skip("no gcc")
-    exe = tmp_path / "test_shaping"
-    proc = subprocess.run(["gcc", *FLAGS, f"-I{CORE}", "-o", str(exe), str(ROOT / "tests" / "core" / "test_shaping.c"),
-                           *sorted(map(str, CORE.glob("*.c"))), "-lm"], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    return exe
+    return build_core_test(tmp_path, "test_shaping")
 
 
 def test_c_unit_tests(tmp_path):
@@ -191,9 +183,4 @@ def test_c_unit_tests(tmp_path):
 
 
 def test_c_unit_tests_under_valgrind(tmp_path):
-    if shutil.which("valgrind") is None:
-        pytest.skip("no valgrind")
-    proc = subprocess.run(["valgrind", "-q", "--error-exitcode=1", "--leak-check=full", str(build_c_test(tmp_path))],
-                          capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert proc.stderr == "", proc.stderr
+    run_under_valgrind([str(build_c_test(tmp_path))])

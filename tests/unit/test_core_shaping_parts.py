@@ -26,7 +26,6 @@ import copy
 import json
 import pickle
 import re
-import shutil
 import subprocess
 from contextlib import contextmanager
 from pathlib import Path
@@ -41,7 +40,7 @@ from cranebrake import Rig, bases, conditions, limit_rows, response
 from cranebrake.response import PlantState
 
 
-from helpers import check_plan_by_ode, recorded_stop_time_ok
+from helpers import build_core_test, check_plan_by_ode, recorded_stop_time_ok, run_under_valgrind
 from make_shaping_stop_times import OUT as STOP_TIMES
 from make_shaping_stop_times import plan
 from oracle import bases as oracle_bases
@@ -50,7 +49,6 @@ from oracle import limit_rows as oracle_limit_rows
 
 ROOT = Path(__file__).resolve().parents[2]
 CORE = ROOT / "cranebrake" / "core"
-FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off"]
 SUM_TOL = 1e-14
 FUSED_TOL = 2e-15
 FREE_SWING_ROWS = ("payload", "rear payload")  # their h holds the free swing e^{iws} z_d
@@ -262,13 +260,7 @@ def test_the_core_has_the_constants_of_the_python_side():
 
 
 def build_c_test(tmp_path) -> Path:
-    if shutil.which("gcc") is None:
-        pytest.skip("no gcc")
-    exe = tmp_path / "test_shaping_parts"
-    proc = subprocess.run(["gcc", *FLAGS, f"-I{CORE}", "-o", str(exe), str(ROOT / "tests" / "core" / "test_shaping_parts.c"),
-                           *sorted(map(str, CORE.glob("*.c"))), "-lm"], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    return exe
+    return build_core_test(tmp_path, "test_shaping_parts")
 
 
 def test_c_unit_tests(tmp_path):
@@ -280,9 +272,4 @@ def test_c_unit_tests(tmp_path):
 
 
 def test_c_unit_tests_under_valgrind(tmp_path):
-    if shutil.which("valgrind") is None:
-        pytest.skip("no valgrind")
-    proc = subprocess.run(["valgrind", "-q", "--error-exitcode=1", "--leak-check=full", str(build_c_test(tmp_path))],
-                          capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert proc.stderr == "", proc.stderr
+    run_under_valgrind([str(build_c_test(tmp_path))])
