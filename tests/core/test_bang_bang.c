@@ -13,16 +13,7 @@
 #define PI 3.14159265358979323846
 #define STEPS 40
 
-static int failures = 0, checks = 0;
-
-static void check(int ok, const char *what)
-{
-    ++checks;
-    if (!ok) {
-        ++failures;
-        fprintf(stderr, "FAIL: %s\n", what);
-    }
-}
+#include "check.h"
 
 static cb_bang_bang_problem problem_of(double L, double a, double v, double zr, double zi)
 {

@@ -14,16 +14,7 @@
 #define PI 3.14159265358979323846
 #define EPS 2.220446049250313e-16
 
-static int failures = 0, checks = 0;
-
-static void check(int ok, const char *what)
-{
-    ++checks;
-    if (!ok) {
-        ++failures;
-        fprintf(stderr, "FAIL: %s\n", what);
-    }
-}
+#include "check.h"
 
 /* eq. 11 in long double: alpha - sin alpha = ratio by bisection (the left side increases), with the series
    alpha^3/6 - alpha^5/120 + ... for small alpha so that the reference has no cancellation */

@@ -14,16 +14,7 @@
 
 #define PI 3.14159265358979323846
 
-static int failures = 0, checks = 0;
-
-static void check(int ok, const char *what)
-{
-    ++checks;
-    if (!ok) {
-        ++failures;
-        fprintf(stderr, "FAIL: %s\n", what);
-    }
-}
+#include "check.h"
 
 static int close_to(double a, double b, double tol)
 {

@@ -11,16 +11,7 @@
 
 #include "cb_proof.h"
 
-static int failures = 0, checks = 0;
-
-static void check(int ok, const char *what)
-{
-    ++checks;
-    if (!ok) {
-        ++failures;
-        fprintf(stderr, "FAIL: %s\n", what);
-    }
-}
+#include "check.h"
 
 static const struct { double x; int p; const char *s; } FORMATS[] = {
     {0.0, 1, "0"},

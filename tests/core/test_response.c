@@ -11,16 +11,7 @@
 #include "cb_extrema.h"
 #include "cb_response.h"
 
-static int failures = 0, checks = 0;
-
-static void check(int ok, const char *what)
-{
-    ++checks;
-    if (!ok) {
-        ++failures;
-        fprintf(stderr, "FAIL: %s\n", what);
-    }
-}
+#include "check.h"
 
 static int close_to(double a, double b, double tol)
 {

@@ -13,16 +13,7 @@
 #define N 41
 #define NC 201
 
-static int failures = 0, checks = 0;
-
-static void check(int ok, const char *what)
-{
-    ++checks;
-    if (!ok) {
-        ++failures;
-        fprintf(stderr, "FAIL: %s\n", what);
-    }
-}
+#include "check.h"
 
 static cb_robust_band band_of(double L, double a, double E, double angle, double rate, double tb, int pieces,
                               const double *breaks, const double *levels)

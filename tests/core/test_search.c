@@ -18,16 +18,7 @@
 #include "cb_problem.h"
 #include "cb_search.h"
 
-static int failures = 0, checks = 0;
-
-static void check(int ok, const char *what)
-{
-    ++checks;
-    if (!ok) {
-        ++failures;
-        fprintf(stderr, "FAIL: %s\n", what);
-    }
-}
+#include "check.h"
 
 typedef struct {
     double omega, length, u, v, zr, zi, limit, a_max, period;

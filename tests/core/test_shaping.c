@@ -18,16 +18,7 @@
 #define CAP 64
 #define SAMPLES 40000
 
-static int failures = 0, checks = 0;
-
-static void check(int ok, const char *what)
-{
-    ++checks;
-    if (!ok) {
-        ++failures;
-        fprintf(stderr, "FAIL: %s\n", what);
-    }
-}
+#include "check.h"
 
 /* a problem: rig (L, g = 9.81), start state, X, v_max and R (has_* when given) */
 static cb_limit_problem problem_of(double L, double u, double v, double zr, double zi, double X, int has_v_max,
