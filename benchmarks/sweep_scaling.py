@@ -4,7 +4,7 @@
 For each worker count a LocalCluster(n_workers=n, threads_per_worker=1, processes=True) is started,
 every worker loads the FMUs and runs one warm-up scenario (`client.run`), then the same scenario list
 is timed through `cranebrake_fmi.sweep.run_sweep` (the code path of the CLI: bounded submission
-window, as_completed). Cluster start-up and FMU loading are not timed; the sweep's own scheduling,
+window, collected as they complete). Cluster start-up and FMU loading are not timed; the sweep's own scheduling,
 serialisation and result collection are. Speed-up = wall(1 worker) / wall(2 workers); target ≥ 1.8.
 
 Scenarios: cable length × speed, steps-4, 1 ms steps; each co-simulates the full stop (the planner

@@ -179,8 +179,9 @@ def _serial(scenarios, build_dir, library_only, engine, bar, rows):
 
 
 def _distributed(client, scenarios, build_dir, library_only, engine, bar, rows, window, size=1):
-    """Keep at most `window` tasks of `size` consecutive scenarios in flight; collect them as they complete."""
-    from distributed import as_completed
+    """Keep at most `window` tasks of `size` consecutive scenarios in flight; collect them as they complete.
+    A Ctrl-C is taken only between waits (`_interrupt_requested`), never inside Dask's own calls."""
+    from distributed import wait
 
     pending = iter(range(0, len(scenarios), size))
     inflight = {}  # future key -> (first scenario index, future)
@@ -190,32 +191,67 @@ def _distributed(client, scenarios, build_dir, library_only, engine, bar, rows, 
         try:
             i = next(pending)
         except StopIteration:
-            return None
+            return
         fut = client.submit(run_chunk, scenarios[i:i + size], build_dir, library_only, engine, pure=False,
                             key=f"cranebrake-scenarios-{i}-{tag}")
         inflight[fut.key] = (i, fut)
-        return fut
 
-    ac = as_completed([f for f in (submit_next() for _ in range(window)) if f is not None])
+    for _ in range(window):
+        submit_next()
+    with _interrupt_requested() as interrupted:
+        try:
+            while inflight:
+                if interrupted.is_set():
+                    raise KeyboardInterrupt
+                try:
+                    done, _ = wait([f for _, f in inflight.values()], timeout=POLL_INTERVAL,
+                                   return_when="FIRST_COMPLETED")
+                except TimeoutError:
+                    continue
+                for fut in done:
+                    i, _ = inflight.pop(fut.key)
+                    chunk = scenarios[i:i + size]
+                    try:
+                        rows[i:i + len(chunk)] = fut.result()
+                    except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: a scenario crashed its worker
+                        rows[i:i + len(chunk)] = [row(values, None, float("nan"), ERROR, _message(exc))
+                                                  for values in chunk]
+                    fut.release()
+                    bar.update(len(chunk))
+                    submit_next()
+        finally:
+            if inflight:  # interrupted: drop what is still queued or running
+                try:
+                    client.cancel([f for _, f in inflight.values()])
+                except BaseException:  # noqa: BLE001
+                    pass
+
+
+POLL_INTERVAL = 0.2   # s: the longest a Ctrl-C waits to be taken while no task completes
+
+
+@contextlib.contextmanager
+def _interrupt_requested():
+    """An event set by the first SIGINT (the main thread's handler only sets it; a second SIGINT raises
+    KeyboardInterrupt at once). A KeyboardInterrupt raised wherever the main thread happens to be can land
+    inside Dask's client, a lock or a finalizer, where it was once swallowed (the sweep ran on to the end)
+    or left the client waiting forever; the sweep loop raises it itself, between waits. Outside the main
+    thread nothing changes (the event is never set)."""
+    event = threading.Event()
+    if threading.current_thread() is not threading.main_thread():
+        yield event
+        return
+
+    def handler(signum, frame):
+        if event.is_set():
+            raise KeyboardInterrupt
+        event.set()
+
+    previous = signal.signal(signal.SIGINT, handler)
     try:
-        for fut in ac:
-            i, _ = inflight.pop(fut.key)
-            chunk = scenarios[i:i + size]
-            try:
-                rows[i:i + len(chunk)] = fut.result()
-            except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: a scenario crashed its worker
-                rows[i:i + len(chunk)] = [row(values, None, float("nan"), ERROR, _message(exc)) for values in chunk]
-            fut.release()
-            bar.update(len(chunk))
-            nxt = submit_next()
-            if nxt is not None:
-                ac.add(nxt)
+        yield event
     finally:
-        if inflight:  # interrupted: drop what is still queued or running
-            try:
-                client.cancel([f for _, f in inflight.values()])
-            except BaseException:  # noqa: BLE001
-                pass
+        signal.signal(signal.SIGINT, previous)
 
 
 def run_sweep(scenarios: list[dict], *, workers: int | None = None, scheduler: str | None = None,
@@ -320,11 +356,14 @@ def _quiet_shutdown_logs():
         logging.getLogger(name).setLevel(logging.CRITICAL + 1)
 
 
+SHUTDOWN_TIMEOUT = 30.0   # s: the longest the client and the local cluster may take to close
+
+
 def _shutdown(client, cluster):
     for thing in (client, cluster):
         if thing is None:
             continue
         try:
-            thing.close()
+            thing.close(timeout=SHUTDOWN_TIMEOUT)
         except BaseException:  # noqa: BLE001 - shutting down after Ctrl-C must not raise again
             pass
