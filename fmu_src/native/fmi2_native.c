@@ -91,6 +91,7 @@ void fmi2FreeInstance(fmi2Component component)
 {
     Instance *c = component;
     if (!c) return;
+    free_instance(&c->core);
     free(c->core.model);
     free(c);
 }

@@ -140,6 +140,7 @@ void fmi3FreeInstance(fmi3Instance instance)
 {
     Instance *c = instance;
     if (!c) return;
+    free_instance(&c->core);
     free(c->core.model);
     free(c);
 }

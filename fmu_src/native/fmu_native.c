@@ -200,6 +200,11 @@ int get_values(Core *c, const char *function, int kind, const unsigned vr[], siz
     if (no_call(c, function, READABLE, vr, n, value, &status)) return status;
     for (size_t i = 0; i < n; i++)
         if (wrong_reference(c, function, kind, vr[i])) return STATUS_ERROR;
+    char why[400] = "";
+    if (c->state == STEP_MODE && model_read(c->model, &c->values, c->time, vr, n, c, why, sizeof why)) {
+        log_format(c, STATUS_ERROR, "%s: outputs not available: %s", function, why);
+        return STATUS_ERROR;
+    }
     for (size_t i = 0; i < n; i++) {
         unsigned r = vr[i];
         if (kind == KIND_FLOAT64) ((double *)value)[i] = is_time(c, r) ? c->time : c->values.real[r];
@@ -315,7 +320,7 @@ int exit_initialization(Core *c, const char *function)
     for (int vr = 0; vr < N_VARIABLES && !bad; vr++)
         if (VARIABLES[vr].causality == CAUSALITY_PARAMETER)
             bad = value_problem(&VARIABLES[vr], parameter_value(c, vr), why, sizeof why);
-    if (!bad) bad = model_start(c->model, &c->values, c->start_time, why, sizeof why) != 0;
+    if (!bad) bad = model_start(c->model, &c->values, c->start_time, c, why, sizeof why) != 0;
     if (bad) {
         log_format(c, STATUS_ERROR, "%s: invalid parameter: %s", function, why);
         c->state = ERROR;
@@ -341,7 +346,7 @@ int do_step(Core *c, const char *function, double t, double h)
                    "step %s s): step not taken", function, hs, ts, hs);
         return STATUS_ERROR;
     }
-    if (model_step(c->model, &c->values, t, h, why, sizeof why)) {
+    if (model_step(c->model, &c->values, t, h, c, why, sizeof why)) {
         format_real(ts, sizeof ts, t);
         format_real(hs, sizeof hs, h);
         log_format(c, STATUS_ERROR, "%s: step failed: %s (t = %s s, step %s s): step not taken", function, why, ts,
@@ -365,6 +370,7 @@ int reset_instance(Core *c, const char *function)
 {
     int status;
     if (refused(c, function, ANY_BUT_FATAL, &status)) return status;
+    model_release(c->model);
     memset(c->model, 0, model_data_size());
     start_values(&c->values);
     c->state = INSTANTIATED;
@@ -372,6 +378,8 @@ int reset_instance(Core *c, const char *function)
     c->reason[0] = '\0';
     return STATUS_OK;
 }
+
+void free_instance(Core *c) { model_release(c->model); }
 
 int unsupported(Core *c, const char *function, const char *why)
 {

@@ -104,5 +104,7 @@ int do_step(Core *c, const char *function, double t, double h);
 int terminate_instance(Core *c, const char *function);
 int reset_instance(Core *c, const char *function);
 int unsupported(Core *c, const char *function, const char *why);
+/* What the model holds beyond its data (model_release); the adapter then frees the data and the instance. */
+void free_instance(Core *c);
 
 #endif

@@ -29,9 +29,9 @@ static void publish(const cb_plant *p, Values *v)
 }
 
 /* The plant of the parameters (cb_plant_init checks them again: the schema's ranges, method.md §1). */
-int model_start(void *data, Values *v, double start_time, char *reason, size_t reason_size)
+int model_start(void *data, Values *v, double start_time, const Core *log, char *reason, size_t reason_size)
 {
-    (void)start_time;
+    (void)start_time; (void)log;
     Data *d = data;
     cb_status s = cb_plant_init(&d->plant, v->real[VR_L], v->real[VR_g], v->real[VR_damping], v->boolean[VR_nonlinear],
                                 v->real[VR_x0], v->real[VR_v0], v->real[VR_theta0], v->real[VR_dtheta0], reason,
@@ -42,11 +42,21 @@ int model_start(void *data, Values *v, double start_time, char *reason, size_t r
 }
 
 /* One step of h s with a_trolley held (method.md §1); a failed step leaves the plant and the outputs as they were. */
-int model_step(void *data, Values *v, double t, double h, char *reason, size_t reason_size)
+int model_step(void *data, Values *v, double t, double h, const Core *log, char *reason, size_t reason_size)
 {
-    (void)t;
+    (void)t; (void)log;
     Data *d = data;
     if (cb_plant_advance(&d->plant, v->real[VR_a_trolley], h, reason, reason_size) != CB_OK) return -1;
     publish(&d->plant, v);
     return 0;
 }
+
+/* No output depends on the input directly: each is the state after the last step. */
+int model_read(void *data, Values *v, double t, const unsigned vr[], size_t n, const Core *log, char *reason,
+               size_t reason_size)
+{
+    (void)data; (void)v; (void)t; (void)vr; (void)n; (void)log; (void)reason; (void)reason_size;
+    return 0;
+}
+
+void model_release(void *data) { (void)data; }

@@ -8,16 +8,26 @@
 
 size_t model_data_size(void) { return 0; }
 
-int model_start(void *data, Values *v, double start_time, char *reason, size_t reason_size)
+int model_start(void *data, Values *v, double start_time, const Core *log, char *reason, size_t reason_size)
 {
-    (void)data; (void)reason; (void)reason_size;
+    (void)data; (void)log; (void)reason; (void)reason_size;
     v->boolean[VR_e_stop] = start_time >= v->real[VR_e_stop_time];
     return 0;
 }
 
-int model_step(void *data, Values *v, double t, double h, char *reason, size_t reason_size)
+int model_step(void *data, Values *v, double t, double h, const Core *log, char *reason, size_t reason_size)
 {
-    (void)data; (void)reason; (void)reason_size;
+    (void)data; (void)log; (void)reason; (void)reason_size;
     v->boolean[VR_e_stop] = t + h >= v->real[VR_e_stop_time];
     return 0;
 }
+
+/* e_stop has no input: nothing to do when it is read. */
+int model_read(void *data, Values *v, double t, const unsigned vr[], size_t n, const Core *log, char *reason,
+               size_t reason_size)
+{
+    (void)data; (void)v; (void)t; (void)vr; (void)n; (void)log; (void)reason; (void)reason_size;
+    return 0;
+}
+
+void model_release(void *data) { (void)data; }
