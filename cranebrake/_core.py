@@ -135,6 +135,65 @@ class BangBangResult(ctypes.Structure):  # cb_bang_bang.h: cb_bang_bang_result
                [("x", ctypes.c_double * 3), ("why", ctypes.c_char * REASON_SIZE)]
 
 
+PLAN_TEXT_SIZE = 512  # cb_plan.h: CB_PLAN_TEXT_SIZE
+MAX_INPUTS = 64  # cb_plan.h: CB_MAX_INPUTS
+FULL_DECELERATION = 0  # cb_plan.h: CB_FULL_DECELERATION
+DRIVE, BRAKING, REST = 0, 1, 2  # cb_controller.h: CB_DRIVE, CB_BRAKING, CB_REST
+
+
+class PlanC(ctypes.Structure):  # cb_plan.h: cb_plan
+    _fields_ = [(name, ctypes.c_int) for name in ("feasible", "direction", "family", "inputs", "has_stage")] + \
+               [(name, ctypes.c_double) for name in ("alpha", "braking_time", "safety_limit", "shaping_time",
+                                                      "cycle_time", "robust")] + \
+               [("segments", ctypes.c_int), ("order", ctypes.c_int), ("breaks", _p), ("coefficients", _p),
+                ("capacity_segments", ctypes.c_int), ("capacity_order", ctypes.c_int), ("n_inputs", ctypes.c_int),
+                ("inputs_values", ctypes.c_double * MAX_INPUTS)] + \
+               [(name, ctypes.c_char * PLAN_TEXT_SIZE) for name in ("name", "reason", "note")]
+
+
+class Measurement(ctypes.Structure):  # cb_controller.h: cb_measurement
+    _fields_ = [("e_stop", ctypes.c_int)] + [(name, ctypes.c_double) for name in ("a_ref", "v_trolley", "theta",
+                                                                                   "dtheta")]
+
+
+class PlanJob(ctypes.Structure):  # cb_controller.h: cb_plan_job
+    _fields_ = [(name, ctypes.c_double) for name in ("speed", "angle", "rate", "cycle")] + \
+               [("direction", ctypes.c_int), ("stage", Stage), ("seen", ctypes.c_double),
+                ("origin", ctypes.c_double), ("submitted", ctypes.c_int)]
+
+
+PLAN_PROVIDER = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.POINTER(PlanJob), ctypes.POINTER(PlanC),
+                                 ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_int),
+                                 ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_double), ctypes.c_void_p,
+                                 ctypes.c_size_t)  # cb_controller.h: cb_plan_provider
+LOG = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_char_p, ctypes.c_char_p)  # cb_controller.h: cb_log_fn
+
+
+class ControllerConfig(ctypes.Structure):  # cb_controller.h: cb_controller_config
+    _fields_ = [("rig", Rig), ("family", ctypes.c_int), ("inputs", ctypes.c_int),
+                ("family_name", ctypes.c_char * 32), ("cycle_time", ctypes.c_double), ("lazy", ctypes.c_int),
+                ("provider", PLAN_PROVIDER), ("provider_ctx", _p), ("log", LOG), ("log_ctx", _p)]
+
+
+class ControllerCapacity(ctypes.Structure):  # cb_controller.h: cb_controller_capacity
+    _fields_ = [("max_segments", ctypes.c_int), ("max_order", ctypes.c_int), ("max_coefficients", ctypes.c_long),
+                ("braking_work", ctypes.c_size_t)]
+
+
+class Window(ctypes.Structure):  # cb_controller.h: cb_window
+    _fields_ = [("valid", ctypes.c_int), ("direction", ctypes.c_int), ("stage", Stage)] + \
+               [(name, ctypes.c_double) for name in ("length", "eps", "command", "safety_limit")]
+
+
+class ControllerOutputs(ctypes.Structure):  # cb_controller.h: cb_controller_outputs
+    _fields_ = [("command", ctypes.c_double)] + [(name, ctypes.c_int) for name in ("mode", "braking", "planning")] + \
+               [(name, ctypes.c_double) for name in ("stop_time", "safety_limit")] + \
+               [(name, ctypes.c_int) for name in ("feasible", "fallback", "running_family", "running_inputs")] + \
+               [(name, ctypes.c_double) for name in ("residual_swing", "origin", "seen", "pending")] + \
+               [("has_state", ctypes.c_int)] + [(name, ctypes.c_double) for name in ("speed", "angle", "rate")] + \
+               [(name, ctypes.c_int) for name in ("plan_slot", "request", "job")]
+
+
 def library_path(here: Path | None = None) -> Path:
     """The built core in `here` (default: this package's folder, as package data); RuntimeError when the
     package was installed without it."""
@@ -236,14 +295,28 @@ def _load() -> ctypes.CDLL:
         "cb_bang_bang_from_guess": [bb, i, _p, d, _p, sz, _p, _p, bbr, _p, sz],
         "cb_hold_arcs_residual": [bb, i, _p, _p, _p, _p, _p, sz, _p, _p, _p, sz],
         "cb_hold_arcs_from_guess": [bb, d, i, _p, d, _p, sz, _p, _p, bbr, _p, sz],
+        "cb_controller_size": [ctypes.POINTER(ControllerCapacity)],
+        "cb_controller_init": [_p, sz, ctypes.POINTER(ControllerConfig), ctypes.POINTER(ControllerCapacity), _p, _p,
+                               sz],
+        "cb_controller_command": [_p, d, ctypes.POINTER(Measurement), _p, _p, sz],
+        "cb_controller_step": [_p, d, d, ctypes.POINTER(Measurement), _p, sz],
+        "cb_controller_take_job": [_p],
+        "cb_controller_close": [_p],
+        "cb_controller_outputs_of": [_p, ctypes.POINTER(ControllerOutputs)],
+        "cb_controller_window": [_p],
+        "cb_controller_last_job": [_p],
+        "cb_format_repr": [d, _p, sz],
     }
     void = {"cb_switch_times", "cb_response_at_one", "cb_evolve", "cb_plant_outputs", "cb_condition_rhs", "cb_decelerated",
-            "cb_problem_clear_warm", "cb_problem_stats", "cb_problem_warm_export"}
+            "cb_problem_clear_warm", "cb_problem_stats", "cb_problem_warm_export", "cb_controller_close",
+            "cb_controller_outputs_of", "cb_format_repr"}
     returns = {"cb_snap_to_grid": d, "cb_limit_rows_layout": i, "cb_alpha_minus_sin": d, "cb_velocity_profile": i,
                "cb_braking_work_size": sz, "cb_robust_work_size": sz,
                "cb_proof_cells": i, "cb_proof_rows_count": i, "cb_proof_work_size": sz,
                "cb_problem_workspace_size": sz, "cb_lpb_workspace_size": sz,
-               "cb_bang_bang_work_size": sz}
+               "cb_bang_bang_work_size": sz, "cb_controller_size": sz,
+               "cb_controller_take_job": ctypes.POINTER(PlanJob), "cb_controller_window": ctypes.POINTER(Window),
+               "cb_controller_last_job": ctypes.POINTER(PlanJob)}
     for name, argtypes in declare.items():
         function = getattr(lib, name)
         function.argtypes = argtypes

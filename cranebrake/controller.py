@@ -33,32 +33,41 @@ A sampled controller between the operator's command and the trolley drive (metho
   and after the plan ends the speed is brought to zero the same way (at most SETTLE_LIMIT s);
   steps on the grid replay the plan exactly.
 Units SI; commands and measurements in the plant's x axis (the plan's travel frame is mapped back).
+
+The state machine runs in the C core (core/cb_controller.c); this class is its thin wrapper: the core asks
+for plans through a provider, here a ctypes callback that runs `_plan_with_fallback` (or, in the background
+mode, waits for the worker's job) and copies the BrakingPlan into the core's storage; the BrakingPlan stays
+`plan`. An exception inside the provider (SearchEnded, Cancelled, errors) comes out of command/step.
 """
 from __future__ import annotations
 
+import ctypes
 import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
+import numpy as np
+
+from . import _core
 from . import background as _background
+from ._core import lib
 from .baselines import torb
-from .braking import REAR_TOL
-from .controller_state import BrakingWindow, Latch, StepTracking
+from .braking import REAR_TOL, c_rig, stage_of
+from .controller_state import BrakingWindow, Latch
 from .fallback import variants
+from .families import FAMILY_CODES
 from .plan import DEFAULT_MAX_PERIODS, BrakingPlan, Planner, plan_name, shaped_stop_impossible
 from .request import StopRequest
-from .response import PiecewiseInput, PlantState
 from .rig import EStopState, Rig
 
 DRIVE, BRAKING, REST = "drive", "braking", "rest"
-AT_REST_SPEED = 1e-6   # m/s: below this, and ...
+_MODES = {_core.DRIVE: DRIVE, _core.BRAKING: BRAKING, _core.REST: REST}
+AT_REST_SPEED = 1e-6   # m/s: below this, and ...   (cb_controller.h: CB_AT_REST_SPEED)
 AT_REST_SWING = 1e-6   # rad: ... with less swing than this, an e-stop has nothing to stop
 SETTLE_LIMIT = 1.0     # s: the longest the speed is tracked to zero after the plan ends (variable steps)
-
-
-def _clip(value: float, limit: float) -> float:
-    return float(min(max(value, -limit), limit))
-
+# the core's room for a plan (a plan sampled on a 1 ms cycle over 131 s; a continuous poly of order 66) and for a
+# limited braking stage on the cycle grid (cb_braking_work_size: 6 doubles per cycle)
+MAX_SEGMENTS, MAX_ORDER, MAX_COEFFICIENTS, BRAKING_WORK = 1 << 17, _core.MAX_INPUTS + 2, 1 << 17, 6 << 17
 
 _HALF_PI = math.pi / 2
 _isfinite = math.isfinite
@@ -77,7 +86,7 @@ class Measurement(NamedTuple):
     dtheta: float
 
     def bad_value(self) -> tuple[str, float, str] | None:
-        """(name, value, why) of the first input the controller cannot use, else None."""
+        """(name, value, why) of the first input the controller cannot use, else None (= cb_measurement_bad)."""
         _, a_ref, v, theta, dtheta = self
         if _isfinite(a_ref) and _isfinite(v) and _isfinite(dtheta) and -_HALF_PI < theta < _HALF_PI:
             return None   # the common case (θ in (-π/2, π/2) is finite)
@@ -88,6 +97,14 @@ class Measurement(NamedTuple):
         if abs(self.theta) >= math.pi / 2:
             return "theta", self.theta, "outside ±π/2 rad"
         return None
+
+
+def _text(value: str) -> bytes:
+    """A cb_plan text field's bytes (UTF-8, cut to CB_PLAN_TEXT_SIZE - 1 on a character boundary)."""
+    data = value.encode()
+    if len(data) < _core.PLAN_TEXT_SIZE:
+        return data
+    return data[:_core.PLAN_TEXT_SIZE - 1].decode(errors="ignore").encode()
 
 
 @dataclass
@@ -102,108 +119,154 @@ class EStopController:
     robust: float = 0.0
     background: bool = False
     planner: Planner = field(default_factory=Planner, repr=False)
-    mode: str = DRIVE
-    plan: BrakingPlan | None = None
-    origin: float = 0.0
-    feasible: bool = True
-    fallback: bool = False
-    running: tuple[str, int] | None = None
-    residual_swing: float = 0.0
-    _delivered: tuple[float, float] | None = field(default=None, repr=False)
-    _last_step: float | None = field(default=None, repr=False)
-    _latched: Latch = field(default_factory=Latch, repr=False)
-    _measure_residual: bool = field(default=False, repr=False)
-    _guess: float | None = field(default=None, repr=False)
-    _limit_plan: BrakingPlan | None = field(default=None, repr=False)   # X when only the fallback is left
-    # a plan in the making (background): the request (state, cycle, braking stage) until submitted, then
-    # the job; meanwhile the window's -a_max is commanded
-    _request: tuple | None = field(default=None, repr=False)
-    _job: _background.PlanJob | None = field(default=None, repr=False)
-    _window: BrakingWindow = field(default_factory=BrakingWindow, repr=False)
-    _steps: StepTracking = field(default_factory=StepTracking, repr=False)   # variable steps
-    _holds_worker: bool = field(default=False, repr=False)
 
     def __post_init__(self):
-        self.running = (self.family, self.inputs)
+        self._limit_plan = None   # X when only the fallback is left (set by _plan_with_fallback)
+        self._job = None          # the worker's job (background): the core's job handed over
+        self._plans = [None, None]  # the BrakingPlan in each of the core's two plan slots
+        self._raised = None       # an exception of the provider or the log, re-raised after the core returns
+        self._holds_worker = False
+        self._names = {code: name for name, code in FAMILY_CODES.items()}
+        code = FAMILY_CODES.get(self.family, -1)
+        self._names[code] = self.family
+        capacity = _core.ControllerCapacity(MAX_SEGMENTS, MAX_ORDER, MAX_COEFFICIENTS,
+                                            0 if self.rig.v_max is None and self.rig.rear_limit is None
+                                            else BRAKING_WORK)
+        size = lib.cb_controller_size(ctypes.byref(capacity))
+        self._block = np.empty(size // 8 + 1)     # doubles (aligned), never touched here but by the core
+        self._work = self._block                   # the limited braking's command lives in the block
+        self._provider = _core.PLAN_PROVIDER(self._provide)
+        self._logger = _core.LOG(self._log)
+        config = _core.ControllerConfig(c_rig(self.rig), code, int(self.inputs), _text(str(self.family))[:31],
+                                        float(self.cycle_time or 0.0), int(bool(self.background)), self._provider,
+                                        None, self._logger, None)
+        out, reason = ctypes.c_void_p(), ctypes.create_string_buffer(_core.REASON_SIZE)
+        status = lib.cb_controller_init(self._block.ctypes.data, self._block.nbytes, ctypes.byref(config),
+                                        ctypes.byref(capacity), ctypes.byref(out), reason, _core.REASON_SIZE)
+        if status != _core.OK:
+            raise (ValueError if status == _core.EINVAL else RuntimeError)(reason.value.decode())
+        self._c = out.value
+        self._slot0 = None        # the address of slot 0's cb_plan (learnt at the first provider call)
+        self._m = _core.Measurement()
+        self._m_ref = ctypes.byref(self._m)
+        self._out = _core.ControllerOutputs()
+        self._out_ref = ctypes.byref(self._out)
+        self._value = ctypes.c_double()
+        self._value_ref = ctypes.byref(self._value)
+        self._reason = ctypes.create_string_buffer(2 * _core.REASON_SIZE)
+        lib.cb_controller_outputs_of(self._c, self._out_ref)
         if self.background:
             _background.WORKER.hold()
             self._holds_worker = True
 
     # -- outputs -----------------------------------------------------------------------------------
     @property
+    def mode(self) -> str:
+        return _MODES[self._out.mode]
+
+    @property
+    def plan(self) -> BrakingPlan | None:
+        slot = self._out.plan_slot
+        return None if slot < 0 else self._plans[slot]
+
+    @property
+    def origin(self) -> float:
+        return self._out.origin
+
+    @property
+    def feasible(self) -> bool:
+        return bool(self._out.feasible)
+
+    @property
+    def fallback(self) -> bool:
+        return bool(self._out.fallback)
+
+    @property
+    def running(self) -> tuple[str, int] | None:
+        o = self._out
+        if o.running_family == _core.FULL_DECELERATION:
+            return None
+        return self._names[o.running_family], o.running_inputs
+
+    @property
+    def residual_swing(self) -> float:
+        return self._out.residual_swing
+
+    @property
     def braking(self) -> bool:
-        return self.mode == BRAKING
+        return self._out.mode == _core.BRAKING
 
     @property
     def planning(self) -> bool:
         """True while the shaping plan is being made in the background (the braking stage runs). The plan
         is taken over only at the step that needs it, however early it is ready, so every output is the
         same whatever the worker's timing (determinism across hosts and runs)."""
-        return self._request is not None or self._job is not None
+        return bool(self._out.planning)
 
     @property
     def stop_time(self) -> float:
         """Predicted time from the e-stop to rest (s); 0 before an e-stop and while the plan is made."""
-        if self.planning or self.plan is None:
-            return 0.0
-        return self.origin - self._latched.seen + self.plan.duration
+        return self._out.stop_time
 
     @property
     def safety_limit(self) -> float:
         """X (m) relative to the trolley at the start of the plan, in the plant's x axis (while the plan
         is made: the braking stage's X; with only the fallback left: the braking stage's X, still known)."""
-        if self.planning:
-            return self._window.safety_limit
-        plan = self.plan if self.plan is None or self.plan.safety_limit is not None else self._limit_plan
-        if plan is None or plan.safety_limit is None:
-            return 0.0
-        return plan.direction * plan.safety_limit   # the fallback's: X of the braking stage, still known
+        return self._out.safety_limit
+
+    # the core's state, as the former attributes (tests and diagnostics)
+    @property
+    def _latched(self) -> Latch:
+        o = self._out
+        return Latch(o.seen, o.pending, EStopState(o.speed, o.angle, o.rate) if o.has_state else None)
+
+    @property
+    def _window(self) -> BrakingWindow:
+        w = lib.cb_controller_window(self._c).contents
+        if not w.valid:
+            return BrakingWindow()
+        return BrakingWindow(stage_of(w.stage, self._work), w.length, w.eps, w.command, w.safety_limit)
+
+    @property
+    def _request(self) -> tuple | None:
+        """(state, cycle, braking stage) of a plan recorded at the latch and not handed to the worker yet."""
+        if not self._out.request:
+            return None
+        job = lib.cb_controller_last_job(self._c).contents
+        return EStopState(job.speed, job.angle, job.rate), job.cycle, stage_of(job.stage, self._work)
 
     # -- the two calls -----------------------------------------------------------------------------
     def command(self, t: float, m: Measurement) -> float:
         """The acceleration command (m/s²) to hold from time t until the next communication point."""
-        cycle = self.cycle_time or self._last_step  # unknown before the first step: latch in step()
-        if self.mode == DRIVE and m.e_stop and cycle and m.bad_value() is None:
-            self._latch(t, t, m, None, cycle)
-            self._guess = None if self.cycle_time else cycle  # the previous step: step() checks it
-        value = self._value(t, m)
-        self._delivered = (t, value)
-        return value
+        c = self._m
+        c.e_stop, c.a_ref, c.v_trolley, c.theta, c.dtheta = m
+        status = lib.cb_controller_command(self._c, t, self._m_ref, self._value_ref, self._reason,
+                                           len(self._reason))
+        lib.cb_controller_outputs_of(self._c, self._out_ref)
+        if status or self._raised is not None:
+            self._fail(status)
+        return self._value.value
 
     def step(self, t: float, h: float, m: Measurement) -> None:
         """Advance over [t, t + h) with the inputs measured at t."""
-        self._observe(m)
-        if self.mode == BRAKING and not self._known_until(t + h, h):
-            self._resolve()
-        if self.mode == BRAKING and self.plan is not None and h > self.plan.duration:
-            raise ValueError(f"communication step size {h!r} s is longer than the whole stop "
-                             f"({self.plan.duration:.6g} s): the braking command cannot be held that long")
-        guess, self._guess = self._guess, None
-        if guess is not None and self.mode == BRAKING and t == self.origin and h != guess:
-            self._replan(t, h, guess)
-        if self.mode == DRIVE and m.e_stop:
-            delivered = self._delivered if self._delivered and self._delivered[0] == t else None
-            # nothing read for [t, t + h) yet (a master that steps the planner before reading a_cmd, at
-            # its first step): the command for this step is the one read after it, so plan from t + h
-            # as if the unlatched e-stop's 0 had been held over it
-            self._latch(t, t + h, m, delivered[1] if delivered else 0.0, h)
-        elif self.mode == REST and not m.e_stop:
-            self.mode, self.plan = DRIVE, None
-        if self.mode == BRAKING:
-            self._steps.follow(t, h, self.origin, self.cycle_time is not None)
-            if self._done_after(t, h, m):
-                self.mode, self._measure_residual = REST, True
-                self.log("info", f"plan complete at t = {t + h:.6g} s (e-stop to rest {self.stop_time:.6g} s)")
-        self._last_step = h
-        if self._request is not None:
-            self._submit()
+        c = self._m
+        c.e_stop, c.a_ref, c.v_trolley, c.theta, c.dtheta = m
+        status = lib.cb_controller_step(self._c, t, h, self._m_ref, self._reason, len(self._reason))
+        lib.cb_controller_outputs_of(self._c, self._out_ref)
+        if status or self._raised is not None:
+            self._fail(status)
+        if self._out.request:   # a plan recorded at the latch goes to the worker at the end of the step
+            self._submit(lib.cb_controller_take_job(self._c).contents)
+            lib.cb_controller_outputs_of(self._c, self._out_ref)
 
     def close(self) -> None:
         """The instance is going away (terminate, free): cancel a plan still in the making and wait until
         the worker has let go of it (at most background.STOP_TIMEOUT s; the plan stops at its next check),
         then release the worker (the last controller to do so stops the thread). Nothing of this
         controller runs on the worker afterwards, so the host may exit at once. Idempotent."""
-        job, self._job, self._request = self._job, None, None
+        job, self._job = self._job, None
+        lib.cb_controller_close(self._c)
+        lib.cb_controller_outputs_of(self._c, self._out_ref)
         if job is not None:
             job.cancel()
             if not job.wait(_background.STOP_TIMEOUT):
@@ -212,165 +275,89 @@ class EStopController:
             self._holds_worker = False
             _background.WORKER.release()
 
-    # -- internals ---------------------------------------------------------------------------------
-    def _observe(self, m: Measurement) -> None:
-        """The first step's measurement after the plan ended gives the residual swing."""
-        if self._measure_residual and m.bad_value() is None:
-            self.residual_swing = math.hypot(m.theta, m.dtheta / self.rig.omega)
-            self._measure_residual = False
+    # -- the core's callbacks ----------------------------------------------------------------------
+    def _fail(self, status: int):
+        raised, self._raised = self._raised, None
+        if raised is not None:
+            raise raised
+        reason = self._reason.value.decode()
+        raise (ValueError if status == _core.EINVAL else RuntimeError)(reason)
 
-    def _value(self, t: float, m: Measurement) -> float:
-        if self.mode == DRIVE:
-            if m.e_stop:
-                return 0.0
-            return _clip(m.a_ref, self.rig.a_max) if math.isfinite(m.a_ref) else 0.0
-        if self.mode == REST:
-            return 0.0
-        tau = t - self.origin
-        if tau < 0.0:
-            return self._latched.pending
-        # every plan it can be starts with full deceleration for the window: with tracking, as long as the
-        # next step (estimated as the last) ends inside it (the speed then follows the plan's exactly)
-        tracking, window = self._steps.tracking, self._window
-        ahead = self._last_step if tracking else 0.0
-        if tau + ahead + window.eps < window.length and (self.plan is None or tracking):
-            return window.command
-        if self.plan is None:
-            self._resolve()
-            if self.plan is None:   # closed (terminated) while the plan was in the making: nothing to command
-                return 0.0
-        if tracking and m is not None:
-            return self._tracked(tau, m)
-        eps = 1e-9 * (self.plan.cycle_time or 1e-3)
-        return _clip(self.plan.direction * self.plan.command_at(tau + eps), self.rig.a_max)
+    def _log(self, _ctx, level: bytes, message: bytes) -> None:
+        try:
+            self.log(level.decode(), message.decode())
+        except BaseException as exc:  # re-raised when the core returns
+            if self._raised is None:
+                self._raised = exc
 
-    def _latch(self, seen: float, origin: float, m: Measurement, pending: float | None, h: float):
-        """Plan from the state at `origin` (measured at `seen`, advanced under `pending` if origin > seen)."""
-        state = EStopState(m.v_trolley, m.theta, m.dtheta)
-        if origin > seen:
-            w, L = self.rig.omega, self.rig.length
-            ahead = PiecewiseInput([seen, origin], [[pending]], w, L, PlantState.at_estop(state, w)).end
-            state = EStopState(ahead.v, ahead.z.imag / w, ahead.z.real)
-        cycle = self.cycle_time or h
-        self.origin, self._steps = origin, StepTracking(cycle)
-        if abs(state.speed) < AT_REST_SPEED and math.hypot(state.angle, state.rate / self.rig.omega) < AT_REST_SWING:
-            state = EStopState(0.0)
-        self._latched = Latch(seen, pending or 0.0, state)
-        if self._open_window(state, cycle) and self.background:
-            self.plan, self.mode = None, BRAKING
-            self.feasible, self.fallback, self.running = True, False, self._requested()
-            self._request = (state, cycle, self._window.stage)
-            self.log("info", f"e-stop latched at t = {seen:.6g} s: full deceleration now (braking stage "
-                     f"{self._window.length:.6g} s, safety limit {self._window.safety_limit:.6g} m); planning the "
-                     f"{self.family} shaping stage in the background")
-            return
-        self._install(self._plan_with_fallback(state, cycle, self._window.stage, self.log))
-        self.log("info", f"e-stop latched at t = {seen:.6g} s: {self.plan.name}, stop in {self.stop_time:.6g} s, "
-                 f"safety limit {self.safety_limit:.6g} m")
-
-    def _open_window(self, state: EStopState, cycle: float) -> bool:
-        """The braking window of `state` on `cycle` (controller_state.BrakingWindow: its braking stage is
-        the one the plans get); True if it covers the first command."""
-        self._window = BrakingWindow.of(self.rig, state, cycle)
-        return self._window.open
-
-    def _known_until(self, end: float, h: float) -> bool:
-        """Whether the step ending at `end` needs nothing of a plan still in the making (it cannot be
-        the last step of the plan, nor longer than it)."""
-        if self.plan is not None:
-            return True
-        return end < self.origin + self._window.length - 1e-9 * max(h, 1e-9)
-
-    def _submit(self) -> None:
-        state, cycle, stage = self._request
-        self._request = None
-        self._job = _background.submit(lambda job: self._plan_in_background(state, cycle, stage, job))
+    def _submit(self, job) -> None:
+        """Hand the core's job to the worker (background mode: at the end of the step that recorded it)."""
+        state, cycle, stage = EStopState(job.speed, job.angle, job.rate), job.cycle, stage_of(job.stage, self._work)
+        self._job = _background.submit(lambda worker_job: self._plan_in_background(state, cycle, stage, worker_job))
 
     def _plan_in_background(self, state, cycle, stage, job):
         messages = []
         result = self._plan_with_fallback(state, cycle, stage, lambda level, msg: messages.append((level, msg)),
                                           job.check)
-        return result, messages
+        return result, messages, self._limit_plan
 
-    def _resolve(self) -> None:
-        """Install the plan now: make it here if it was not handed to the worker yet, else wait for it."""
-        if self._request is not None:
-            state, cycle, stage = self._request
-            self._request = None
-            self._install(self._plan_with_fallback(state, cycle, stage, self.log))
-        elif self._job is not None:
-            job, self._job = self._job, None
-            result, messages = job.result()
-            for level, msg in messages:
-                self.log(level, msg)
-            self._install(result)
-        else:
-            return
-        self.log("info", f"plan ready: {self.plan.name}, stop in {self.stop_time:.6g} s, "
-                 f"safety limit {self.safety_limit:.6g} m")
+    def _provide(self, _ctx, job_p, out_p, feasible_p, family_p, inputs_p, limit_p, reason, size):
+        """cb_plan_provider: the plan of the core's job, made here (or the worker's), copied into `out`."""
+        try:
+            job = job_p.contents
+            if job.submitted:
+                worker_job, self._job = self._job, None
+                result, messages, limit_plan = worker_job.result()
+                for level, msg in messages:
+                    self.log(level, msg)
+            else:
+                state = EStopState(job.speed, job.angle, job.rate)
+                result = self._plan_with_fallback(state, job.cycle, stage_of(job.stage, self._work), self.log)
+                limit_plan = self._limit_plan
+            plan, feasible, running = result
+            self._fill(out_p, plan, running)
+            if self._slot0 is None:
+                self._slot0 = ctypes.addressof(out_p.contents)  # slot 0 is the first one the core fills
+            self._plans[0 if ctypes.addressof(out_p.contents) == self._slot0 else 1] = plan
+            feasible_p[0] = int(bool(feasible))
+            family_p[0], inputs_p[0] = ((_core.FULL_DECELERATION, 0) if running is None
+                                        else (FAMILY_CODES.get(running[0], -1), int(running[1])))
+            limit_p[0] = (math.nan if limit_plan is None or limit_plan.safety_limit is None
+                          else limit_plan.direction * limit_plan.safety_limit)
+            return _core.OK
+        except BaseException as exc:  # SearchEnded, Cancelled, errors: re-raised when the core returns
+            self._raised = exc
+            return _core.EFAIL
 
-    def _install(self, result) -> None:
-        self.plan, self.feasible, self.running = result
-        self.fallback = not self.feasible
-        if self.mode != BRAKING:
-            self.mode = BRAKING if self.plan.duration > 0 else REST
+    @staticmethod
+    def _fill(out_p, plan: BrakingPlan, running) -> None:
+        """The BrakingPlan as a cb_plan, its segment table copied into the core's storage."""
+        out = out_p.contents
+        breaks, coefficients = plan.response.breaks, plan.response.coefficients
+        segments, order = coefficients.shape
+        if segments > out.capacity_segments or order > out.capacity_order or segments * order > MAX_COEFFICIENTS:
+            raise RuntimeError(f"the plan {plan.name} has {segments} segments of order {order}: more than the "
+                               f"controller's storage ({out.capacity_segments} segments, order {out.capacity_order}, "
+                               f"{MAX_COEFFICIENTS} coefficients)")
+        stage = plan.stage
+        out.feasible, out.direction = int(bool(plan.feasible)), int(plan.direction)
+        out.family, out.inputs = ((_core.FULL_DECELERATION, 0) if running is None
+                                  else (FAMILY_CODES.get(running[0], -1), int(running[1])))
+        out.has_stage = int(stage is not None)
+        if stage is not None:
+            out.alpha, out.braking_time, out.safety_limit = stage.alpha, stage.duration_applied, stage.safety_limit
+        out.shaping_time = math.nan if plan.shaping_time is None else plan.shaping_time
+        out.cycle_time = plan.cycle_time or 0.0
+        out.robust = plan.robust
+        out.segments, out.order = segments, order
+        ctypes.memmove(out.breaks, breaks.ctypes.data, breaks.nbytes)
+        ctypes.memmove(out.coefficients, np.ascontiguousarray(coefficients).ctypes.data, coefficients.nbytes)
+        values = [float(v) for v in plan.inputs][:_core.MAX_INPUTS]
+        out.n_inputs = len(values)
+        out.inputs_values[:len(values)] = values
+        out.name, out.reason, out.note = _text(plan.name), _text(plan.reason or ""), _text(plan.note or "")
 
-    def _requested(self) -> tuple[str, int]:
-        return self.family, self.inputs
-
-    def _replan(self, t: float, h: float, guess: float) -> None:
-        """Latched by a command on a guessed cycle (the previous step), but the step at the e-stop is h:
-        plan again on h, kept if it starts with the command already delivered at t."""
-        if self._request is not None:
-            state = self._request[0]
-            if self._open_window(state, h):   # both start with full deceleration: take the plan on h
-                self._request, self._steps.cycle = (state, h, self._window.stage), h
-                self.log("info", f"e-stop re-planned on the {h:.6g} s step at the e-stop (not the previous "
-                         f"{guess:.6g} s)")
-                return
-            self._open_window(state, guess)
-            self._resolve()
-        old, state = (self.plan, self.feasible, self.running), self._latched.state
-        self._open_window(state, h)
-        self._install(self._plan_with_fallback(state, h, self._window.stage, self.log))
-        if self._delivered is None or self._delivered[0] != t or self._value(t, None) != self._delivered[1]:
-            self._install(old)
-            self._open_window(state, guess)
-            self.log("warning", f"e-stop planned on a {guess:.6g} s cycle, but the step at the e-stop is {h:.6g} s")
-            return
-        self.log("info", f"e-stop re-planned on the {h:.6g} s step at the e-stop (not the previous {guess:.6g} s): "
-                 f"{self.plan.name}, stop in {self.stop_time:.6g} s")
-        self._steps.cycle = h
-
-    # -- variable steps: track the plan's speed ------------------------------------------------------
-    def _tracked(self, tau: float, m: Measurement) -> float:
-        """The plan's mean acceleration over the next step (estimated as the last one), plus the
-        measured speed error taken off over the largest step seen (stable for any step up to twice it)."""
-        d = self.plan.direction
-        h_next = self._last_step or self.plan.cycle_time or 1e-3
-        v_now, v_next = self._plan_speed(tau), self._plan_speed(tau + h_next)
-        error = d * m.v_trolley - v_now
-        relax = max(self._steps.largest_step, h_next)
-        return _clip(d * ((v_next - v_now) / h_next - error / relax), self.rig.a_max)
-
-    def _plan_speed(self, tau: float) -> float:
-        """The plan's trolley speed (travel frame) tau after its start; 0 after its end."""
-        if tau >= self.plan.duration:
-            return 0.0
-        return self.plan.response.at(max(tau, 0.0)).velocity
-
-    def _done_after(self, t: float, h: float, m: Measurement) -> bool:
-        """Whether the step [t, t + h) ends the stop: the end of the plan on the grid; with tracking,
-        once the plan has ended and the speed predicted at t + h is at rest (or SETTLE_LIMIT passed)."""
-        end = self.origin + self.plan.duration if self.plan is not None else math.inf
-        if not t + h >= end - 1e-9 * max(h, 1e-9):
-            return False
-        if not self._steps.tracking:
-            return True
-        delivered = self._delivered[1] if self._delivered and self._delivered[0] == t else 0.0
-        speed = m.v_trolley + delivered * h
-        return abs(speed) < AT_REST_SPEED or t + h >= end + SETTLE_LIMIT
-
+    # -- planning (the provider's work) -------------------------------------------------------------
     def stop_request(self, state: EStopState, cycle: float | None) -> StopRequest:
         """The request this controller plans for the e-stop `state` on `cycle` (its rig, family, N, robustness)."""
         return StopRequest.of(self.rig, state, family=self.family, inputs=self.inputs, cycle_time=cycle,

@@ -1,5 +1,7 @@
-"""The e-stop controller's state between calls, in small objects (controller.py): the latch, the braking
-window at the start of every plan, and the tracking of variable steps."""
+"""The e-stop controller's state between calls, in small objects: the latch and the braking window at the start
+of every plan. The state itself lives in the C core (core/cb_controller.c: cb_window, the latch, the tracking
+of variable steps); controller.py shows it through these (EStopController._latched, ._window), and
+BrakingWindow.of is the Python statement of cb_controller.c's open_window."""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -43,24 +45,3 @@ class BrakingWindow:
     def open(self) -> bool:
         """Whether the window covers the first command."""
         return self.eps < self.length
-
-
-@dataclass
-class StepTracking:
-    """Variable steps: the plan's cycle, the step size the stop began with, whether commands track the
-    plan's speed (the grid is lost) and the largest step seen (s)."""
-
-    cycle: float = 0.0
-    braking_step: float | None = None
-    tracking: bool = False
-    largest_step: float = 0.0
-
-    def follow(self, t: float, h: float, origin: float, fixed_cycle: bool) -> None:
-        """From the first step of another size on (than the plan's cycle, or with a fixed cycle time, than
-        the first step of the stop), commands track the plan's speed."""
-        self.largest_step = max(self.largest_step, h)
-        if self.tracking or t + h <= origin:
-            return
-        if self.braking_step is None:
-            self.braking_step = self.cycle if not fixed_cycle else h
-        self.tracking = abs(h - self.braking_step) > 1e-9 * self.braking_step

@@ -85,8 +85,10 @@ def test_reengages_only_after_estop_released():
     (Rig(0.5, 0.9, 9.81, None, 0.06), "steps", 4, 0.27)],  # a rear limit: the impossible-stop check first
     ids=["fallback", "rear-limit"])
 def test_the_braking_stage_is_computed_once_per_estop(monkeypatch, rig, family, n, speed):
-    """The controller's braking window and every plan of the fallback chain share one apply_braking call;
-    the plan that runs starts with that braking, and the stop ends at rest (ODE)."""
+    """The controller's braking window and every plan of the fallback chain share one braking stage: the core
+    computes it once per e-stop (cb_apply_braking in cb_controller.c) and hands it to the plans with the job, so
+    no Python apply_braking runs at all; the plan that runs starts with that braking, and the stop ends at
+    rest (ODE)."""
     from cranebrake import controller_state, plan as plan_module
 
     calls = []
@@ -108,7 +110,7 @@ def test_the_braking_stage_is_computed_once_per_estop(monkeypatch, rig, family, 
         plant.step(a, h)
         commands.append({"start": k * h, "end": (k + 1) * h, "coefficients": [a]})
     assert ctl.mode == "rest" and ctl.plan.stage is not None
-    assert len(calls) == 1, calls
-    assert ctl.plan.stage == controller_state.BrakingWindow.of(rig, ctl._latched.state, h).stage
+    assert len(calls) == 0, calls
+    assert ctl.plan.stage == ctl._window.stage == controller_state.BrakingWindow.of(rig, ctl._latched.state, h).stage
     y = verify.final_state(commands, rig.length, speed=speed)
     assert math.hypot(y[2], y[3] / rig.omega) < 1e-9 and abs(y[1]) < 1e-9
