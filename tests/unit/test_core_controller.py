@@ -10,7 +10,10 @@ re-plan on a guessed cycle (kept and refused), bad inputs, rest then drive again
 stop, the speed limit's and the rear limit's full deceleration, synchronous and background planning. The
 ODE check of the stops themselves is tests/unit/test_controller.py's (the commands here are the same).
 """
+import ctypes
 import math
+import re
+import subprocess
 
 import numpy as np
 import pytest
@@ -19,6 +22,7 @@ from cranebrake import _core
 from cranebrake import controller as wrapper
 from cranebrake.plant import CranePlantModel
 from cranebrake.rig import Rig
+from helpers import build_core_test, run_under_valgrind
 from oracle import controller as oracle
 
 
@@ -253,12 +257,25 @@ def test_provider_exceptions_come_out_of_the_call(monkeypatch):
 
 
 def test_format_repr_is_pythons():
-    buf = ctypes_buffer = __import__("ctypes").create_string_buffer(64)
+    """cb_format_repr (the refusal's step size, `{h!r}` in controller.py) prints what Python's repr does."""
+    buf = ctypes.create_string_buffer(64)
     for x in (0.5, 12.5, 1e-05, 1.5e-05, 0.0001, 1e16, 1234567890123456.0, 0.1 + 0.2, -2.0, 0.0, -0.0, 1e-300,
               5e-324, 1.7976931348623157e308, math.inf, -math.inf, 123.0, 0.001 + 1e-12):
         _core.lib.cb_format_repr(x, buf, 64)
-        assert ctypes_buffer.value.decode() == repr(x)
+        assert buf.value.decode() == repr(x)
     rng = np.random.default_rng(7)
     for x in rng.uniform(-10, 10, 300) * 10.0 ** rng.integers(-8, 8, 300):
         _core.lib.cb_format_repr(float(x), buf, 64)
         assert buf.value.decode() == repr(float(x))
+
+
+def test_c_unit_tests(tmp_path):
+    """tests/core/test_controller.c (a fixed plan from a trivial provider), with the core's strict flags."""
+    proc = subprocess.run([str(build_core_test(tmp_path, "test_controller"))], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert re.fullmatch(r"(\d+) checks; 0 failures\n", proc.stdout), proc.stdout
+    assert int(proc.stdout.split()[0]) >= 700
+
+
+def test_c_unit_tests_under_valgrind(tmp_path):
+    run_under_valgrind([str(build_core_test(tmp_path, "test_controller"))])
