@@ -304,6 +304,7 @@ def _load() -> ctypes.CDLL:
         "cb_controller_close": [_p],
         "cb_controller_outputs_of": [_p, ctypes.POINTER(ControllerOutputs)],
         "cb_controller_window": [_p],
+        "cb_controller_outputs_view": [_p],
         "cb_controller_last_job": [_p],
         "cb_format_repr": [d, _p, sz],
     }
@@ -316,7 +317,7 @@ def _load() -> ctypes.CDLL:
                "cb_problem_workspace_size": sz, "cb_lpb_workspace_size": sz,
                "cb_bang_bang_work_size": sz, "cb_controller_size": sz,
                "cb_controller_take_job": ctypes.POINTER(PlanJob), "cb_controller_window": ctypes.POINTER(Window),
-               "cb_controller_last_job": ctypes.POINTER(PlanJob)}
+               "cb_controller_last_job": ctypes.POINTER(PlanJob), "cb_controller_outputs_view": _p}
     for name, argtypes in declare.items():
         function = getattr(lib, name)
         function.argtypes = argtypes

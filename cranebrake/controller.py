@@ -69,6 +69,9 @@ SETTLE_LIMIT = 1.0     # s: the longest the speed is tracked to zero after the p
 # limited braking stage on the cycle grid (cb_braking_work_size: 6 doubles per cycle)
 MAX_SEGMENTS, MAX_ORDER, MAX_COEFFICIENTS, BRAKING_WORK = 1 << 17, _core.MAX_INPUTS + 2, 1 << 17, 6 << 17
 
+_command, _step = lib.cb_controller_command, lib.cb_controller_step
+_REASON = 2 * _core.REASON_SIZE
+
 _HALF_PI = math.pi / 2
 _isfinite = math.isfinite
 
@@ -149,12 +152,11 @@ class EStopController:
         self._slot0 = None        # the address of slot 0's cb_plan (learnt at the first provider call)
         self._m = _core.Measurement()
         self._m_ref = ctypes.byref(self._m)
-        self._out = _core.ControllerOutputs()
-        self._out_ref = ctypes.byref(self._out)
+        self._out = _core.ControllerOutputs.from_address(lib.cb_controller_outputs_view(self._c))  # (in the block)
+        self._last_m = None       # the measurement in self._m (a Measurement is immutable)
         self._value = ctypes.c_double()
         self._value_ref = ctypes.byref(self._value)
-        self._reason = ctypes.create_string_buffer(2 * _core.REASON_SIZE)
-        lib.cb_controller_outputs_of(self._c, self._out_ref)
+        self._reason = ctypes.create_string_buffer(_REASON)
         if self.background:
             _background.WORKER.hold()
             self._holds_worker = True
@@ -238,26 +240,24 @@ class EStopController:
     # -- the two calls -----------------------------------------------------------------------------
     def command(self, t: float, m: Measurement) -> float:
         """The acceleration command (m/s²) to hold from time t until the next communication point."""
-        c = self._m
-        c.e_stop, c.a_ref, c.v_trolley, c.theta, c.dtheta = m
-        status = lib.cb_controller_command(self._c, t, self._m_ref, self._value_ref, self._reason,
-                                           len(self._reason))
-        lib.cb_controller_outputs_of(self._c, self._out_ref)
+        if m is not self._last_m:
+            c, self._last_m = self._m, m
+            c.e_stop, c.a_ref, c.v_trolley, c.theta, c.dtheta = m
+        status = _command(self._c, t, self._m_ref, self._value_ref, self._reason, _REASON)
         if status or self._raised is not None:
             self._fail(status)
         return self._value.value
 
     def step(self, t: float, h: float, m: Measurement) -> None:
         """Advance over [t, t + h) with the inputs measured at t."""
-        c = self._m
-        c.e_stop, c.a_ref, c.v_trolley, c.theta, c.dtheta = m
-        status = lib.cb_controller_step(self._c, t, h, self._m_ref, self._reason, len(self._reason))
-        lib.cb_controller_outputs_of(self._c, self._out_ref)
+        if m is not self._last_m:
+            c, self._last_m = self._m, m
+            c.e_stop, c.a_ref, c.v_trolley, c.theta, c.dtheta = m
+        status = _step(self._c, t, h, self._m_ref, self._reason, _REASON)
         if status or self._raised is not None:
             self._fail(status)
         if self._out.request:   # a plan recorded at the latch goes to the worker at the end of the step
             self._submit(lib.cb_controller_take_job(self._c).contents)
-            lib.cb_controller_outputs_of(self._c, self._out_ref)
 
     def close(self) -> None:
         """The instance is going away (terminate, free): cancel a plan still in the making and wait until
@@ -266,7 +266,6 @@ class EStopController:
         controller runs on the worker afterwards, so the host may exit at once. Idempotent."""
         job, self._job = self._job, None
         lib.cb_controller_close(self._c)
-        lib.cb_controller_outputs_of(self._c, self._out_ref)
         if job is not None:
             job.cancel()
             if not job.wait(_background.STOP_TIMEOUT):

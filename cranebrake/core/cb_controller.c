@@ -19,6 +19,8 @@ static double py_min(double a, double b) { return b < a ? b : a; }
 /* controller.py _clip: min(max(value, -limit), limit). */
 static double clip(double value, double limit) { return py_min(py_max(value, -limit), limit); }
 
+static cb_status publish(cb_controller *c, cb_status status);
+
 static cb_status fail(char *reason, size_t reason_size, cb_status status, const char *text)
 {
     cb_set_reason(reason, reason_size, text);
@@ -165,6 +167,7 @@ cb_status cb_controller_init(void *block, size_t size, const cb_controller_confi
     }
     c->braking_work = capacity->braking_work > 0 ? at : NULL;
     c->plan = NULL;
+    publish(c, CB_OK);
     cb_set_reason(reason, reason_size, "");
     *out = c;
     return CB_OK;
@@ -240,6 +243,15 @@ void cb_controller_outputs_of(const cb_controller *c, cb_controller_outputs *out
     out->speed = c->state_speed, out->angle = c->state_angle, out->rate = c->state_rate;
     out->plan_slot = c->plan == NULL ? -1 : (int)(c->plan - c->slots);
     out->request = c->request, out->job = c->job;
+}
+
+const cb_controller_outputs *cb_controller_outputs_view(const cb_controller *c) { return &c->outputs; }
+
+/* The outputs after a call (every public call ends here, also on failure). */
+static cb_status publish(cb_controller *c, cb_status status)
+{
+    cb_controller_outputs_of(c, &c->outputs);
+    return status;
 }
 
 const cb_window *cb_controller_window(const cb_controller *c) { return &c->window; }
@@ -574,8 +586,8 @@ static cb_status value_at(cb_controller *c, double t, const cb_measurement *m, d
 
 /* EStopController.command (method.md §6): latch on the previous step's size (or the cycle time) when an e-stop
    is requested with usable inputs, then the value; remembered as delivered for [t, next step). */
-cb_status cb_controller_command(cb_controller *c, double t, const cb_measurement *m, double *command,
-                                char *reason, size_t reason_size)
+static cb_status command_call(cb_controller *c, double t, const cb_measurement *m, double *command,
+                               char *reason, size_t reason_size)
 {
     double cycle, value = 0.0;
     cb_status status;
@@ -698,8 +710,8 @@ static int done_after(const cb_controller *c, double t, double h, const cb_measu
    this step needs it, the refusal of a step longer than the whole stop, the re-plan on the step's own size,
    the latch (planned from t + h when nothing was read for this step), rest -> drive on release, the end of
    the stop. */
-cb_status cb_controller_step(cb_controller *c, double t, double h, const cb_measurement *m, char *reason,
-                             size_t reason_size)
+static cb_status step_call(cb_controller *c, double t, double h, const cb_measurement *m, char *reason,
+                           size_t reason_size)
 {
     cb_status status;
     int had_guess;
@@ -754,17 +766,34 @@ cb_status cb_controller_step(cb_controller *c, double t, double h, const cb_meas
     return CB_OK;
 }
 
+cb_status cb_controller_command(cb_controller *c, double t, const cb_measurement *m, double *command,
+                                char *reason, size_t reason_size)
+{
+    cb_status status = command_call(c, t, m, command, reason, reason_size);
+    return c == NULL ? status : publish(c, status);
+}
+
+cb_status cb_controller_step(cb_controller *c, double t, double h, const cb_measurement *m, char *reason,
+                             size_t reason_size)
+{
+    cb_status status = step_call(c, t, h, m, reason, reason_size);
+    return c == NULL ? status : publish(c, status);
+}
+
 const cb_plan_job *cb_controller_take_job(cb_controller *c)
 {
     if (c == NULL || !c->request)
         return NULL;
     c->request = 0, c->job = 1;
     c->pending_job.submitted = 1;
+    publish(c, CB_OK);
     return &c->pending_job;
 }
 
 void cb_controller_close(cb_controller *c)
 {
-    if (c != NULL)
+    if (c != NULL) {
         c->request = c->job = 0;
+        publish(c, CB_OK);
+    }
 }

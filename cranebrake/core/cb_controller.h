@@ -93,6 +93,20 @@ typedef struct {
     double length, eps, command, safety_limit;
 } cb_window;
 
+typedef struct {
+    double command;                /* the last delivered command */
+    int mode, braking, planning;
+    double stop_time, safety_limit;
+    int feasible, fallback;
+    int running_family, running_inputs;
+    double residual_swing;
+    double origin, seen, pending;  /* the latch: when the plan starts, when the e-stop was seen, the command held */
+    int has_state;                 /* 0 before the first latch */
+    double speed, angle, rate;     /* the latched state (plant frame) */
+    int plan_slot;                 /* which of the two plan slots runs (-1: none) */
+    int request, job;              /* a plan in the making: recorded / handed to a worker */
+} cb_controller_outputs;
+
 typedef struct {                   /* a plan in the controller's storage and its exact response */
     cb_plan plan;
     cb_response response;
@@ -124,6 +138,7 @@ typedef struct {
     int has_braking_step; double braking_step;
     int tracking; double largest_step;
     double *braking_work;
+    cb_controller_outputs outputs;  /* published at the end of every call (cb_controller_outputs_view) */
 } cb_controller;
 
 /* Bytes of the caller's block for a controller of this capacity (aligned to double); 0 when out of range. */
@@ -156,23 +171,14 @@ const cb_plan_job *cb_controller_take_job(cb_controller *c);
 /* EStopController.close: a plan in the making is dropped (the commands then are 0 where it was needed). */
 void cb_controller_close(cb_controller *c);
 
-typedef struct {
-    double command;                /* the last delivered command */
-    int mode, braking, planning;
-    double stop_time, safety_limit;
-    int feasible, fallback;
-    int running_family, running_inputs;
-    double residual_swing;
-    double origin, seen, pending;  /* the latch: when the plan starts, when the e-stop was seen, the command held */
-    int has_state;                 /* 0 before the first latch */
-    double speed, angle, rate;     /* the latched state (plant frame) */
-    int plan_slot;                 /* which of the two plan slots runs (-1: none) */
-    int request, job;              /* a plan in the making: recorded / handed to a worker */
-} cb_controller_outputs;
 
 /* The outputs (method.md §6; EStopController's properties): stop_time from the e-stop to rest (0 while
    planning), safety_limit (plant axis; the window's while planning; the limit plan's with only the fallback). */
 void cb_controller_outputs_of(const cb_controller *c, cb_controller_outputs *out);
+
+/* The controller's outputs as of its last call (command, step, take_job, close): a view into the controller
+   that a caller may keep (cheaper than cb_controller_outputs_of per query). */
+const cb_controller_outputs *cb_controller_outputs_view(const cb_controller *c);
 
 /* The braking window of the last latch or re-plan (controller.py's _window). */
 const cb_window *cb_controller_window(const cb_controller *c);
