@@ -159,7 +159,7 @@ class Measurement(ctypes.Structure):  # cb_controller.h: cb_measurement
 class PlanJob(ctypes.Structure):  # cb_controller.h: cb_plan_job
     _fields_ = [(name, ctypes.c_double) for name in ("speed", "angle", "rate", "cycle")] + \
                [("direction", ctypes.c_int), ("stage", Stage), ("seen", ctypes.c_double),
-                ("origin", ctypes.c_double), ("submitted", ctypes.c_int)]
+                ("origin", ctypes.c_double), ("submitted", ctypes.c_int), ("slot", ctypes.c_int)]
 
 
 PLAN_PROVIDER = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.POINTER(PlanJob), ctypes.POINTER(PlanC),
@@ -191,7 +191,7 @@ class ControllerOutputs(ctypes.Structure):  # cb_controller.h: cb_controller_out
                [(name, ctypes.c_int) for name in ("feasible", "fallback", "running_family", "running_inputs")] + \
                [(name, ctypes.c_double) for name in ("residual_swing", "origin", "seen", "pending")] + \
                [("has_state", ctypes.c_int)] + [(name, ctypes.c_double) for name in ("speed", "angle", "rate")] + \
-               [(name, ctypes.c_int) for name in ("plan_slot", "request", "job")]
+               [(name, ctypes.c_int) for name in ("plan_slot", "request", "job")] + [("braking_work_needed", ctypes.c_size_t)]
 
 
 def library_path(here: Path | None = None) -> Path:
@@ -301,6 +301,7 @@ def _load() -> ctypes.CDLL:
         "cb_controller_command": [_p, d, ctypes.POINTER(Measurement), _p, _p, sz],
         "cb_controller_step": [_p, d, d, ctypes.POINTER(Measurement), _p, sz],
         "cb_controller_take_job": [_p],
+        "cb_controller_move": [_p, _p, sz, ctypes.POINTER(ControllerCapacity), _p, _p, sz],
         "cb_controller_close": [_p],
         "cb_controller_outputs_of": [_p, ctypes.POINTER(ControllerOutputs)],
         "cb_controller_window": [_p],

@@ -65,9 +65,10 @@ _MODES = {_core.DRIVE: DRIVE, _core.BRAKING: BRAKING, _core.REST: REST}
 AT_REST_SPEED = 1e-6   # m/s: below this, and ...   (cb_controller.h: CB_AT_REST_SPEED)
 AT_REST_SWING = 1e-6   # rad: ... with less swing than this, an e-stop has nothing to stop
 SETTLE_LIMIT = 1.0     # s: the longest the speed is tracked to zero after the plan ends (variable steps)
-# the core's room for a plan (a plan sampled on a 1 ms cycle over 131 s; a continuous poly of order 66) and for a
-# limited braking stage on the cycle grid (cb_braking_work_size: 6 doubles per cycle)
-MAX_SEGMENTS, MAX_ORDER, MAX_COEFFICIENTS, BRAKING_WORK = 1 << 17, _core.MAX_INPUTS + 2, 1 << 17, 6 << 17
+# the core's first room for a plan (segments, order, coefficients) and for a limited braking stage on the cycle grid
+# (cb_braking_work_size: 6 doubles per cycle); a plan or a stage that needs more moves the core into a larger
+# block (cb_controller_move) and the call is repeated
+SEGMENTS, ORDER, COEFFICIENTS, BRAKING_WORK = 2048, _core.MAX_INPUTS + 2, 4096, 6 * 1024
 
 _command, _step = lib.cb_controller_command, lib.cb_controller_step
 _REASON = 2 * _core.REASON_SIZE
@@ -132,12 +133,12 @@ class EStopController:
         self._names = {code: name for name, code in FAMILY_CODES.items()}
         code = FAMILY_CODES.get(self.family, -1)
         self._names[code] = self.family
-        capacity = _core.ControllerCapacity(MAX_SEGMENTS, MAX_ORDER, MAX_COEFFICIENTS,
-                                            0 if self.rig.v_max is None and self.rig.rear_limit is None
-                                            else BRAKING_WORK)
-        size = lib.cb_controller_size(ctypes.byref(capacity))
-        self._block = np.empty(size // 8 + 1)     # doubles (aligned), never touched here but by the core
-        self._work = self._block                   # the limited braking's command lives in the block
+        self._held = None         # a plan too large for the core's storage, for the repeated call
+        self._need = None         # (segments, order) it needs
+        self._capacity = _core.ControllerCapacity(SEGMENTS, ORDER, COEFFICIENTS,
+                                                  0 if self.rig.v_max is None and self.rig.rear_limit is None
+                                                  else BRAKING_WORK)
+        self._block = self._work = self._allocate(self._capacity)   # the limited braking's command is in it
         self._provider = _core.PLAN_PROVIDER(self._provide)
         self._logger = _core.LOG(self._log)
         config = _core.ControllerConfig(c_rig(self.rig), code, int(self.inputs), _text(str(self.family))[:31],
@@ -145,11 +146,10 @@ class EStopController:
                                         None, self._logger, None)
         out, reason = ctypes.c_void_p(), ctypes.create_string_buffer(_core.REASON_SIZE)
         status = lib.cb_controller_init(self._block.ctypes.data, self._block.nbytes, ctypes.byref(config),
-                                        ctypes.byref(capacity), ctypes.byref(out), reason, _core.REASON_SIZE)
+                                        ctypes.byref(self._capacity), ctypes.byref(out), reason, _core.REASON_SIZE)
         if status != _core.OK:
             raise (ValueError if status == _core.EINVAL else RuntimeError)(reason.value.decode())
         self._c = out.value
-        self._slot0 = None        # the address of slot 0's cb_plan (learnt at the first provider call)
         self._m = _core.Measurement()
         self._m_ref = ctypes.byref(self._m)
         self._out = _core.ControllerOutputs.from_address(lib.cb_controller_outputs_view(self._c))  # (in the block)
@@ -244,6 +244,8 @@ class EStopController:
             c, self._last_m = self._m, m
             c.e_stop, c.a_ref, c.v_trolley, c.theta, c.dtheta = m
         status = _command(self._c, t, self._m_ref, self._value_ref, self._reason, _REASON)
+        while status == _core.ENOSPACE and self._grow():
+            status = _command(self._c, t, self._m_ref, self._value_ref, self._reason, _REASON)
         if status or self._raised is not None:
             self._fail(status)
         return self._value.value
@@ -254,6 +256,8 @@ class EStopController:
             c, self._last_m = self._m, m
             c.e_stop, c.a_ref, c.v_trolley, c.theta, c.dtheta = m
         status = _step(self._c, t, h, self._m_ref, self._reason, _REASON)
+        while status == _core.ENOSPACE and self._grow():
+            status = _step(self._c, t, h, self._m_ref, self._reason, _REASON)
         if status or self._raised is not None:
             self._fail(status)
         if self._out.request:   # a plan recorded at the latch goes to the worker at the end of the step
@@ -274,8 +278,40 @@ class EStopController:
             self._holds_worker = False
             _background.WORKER.release()
 
+    # -- the core's storage ------------------------------------------------------------------------
+    @staticmethod
+    def _allocate(capacity) -> np.ndarray:
+        """A block for a core controller of `capacity` (doubles: aligned; touched only by the core)."""
+        return np.empty(lib.cb_controller_size(ctypes.byref(capacity)) // 8 + 1)
+
+    def _grow(self) -> bool:
+        """After a CB_ENOSPACE: move the core into a block with room for the held plan or the braking stage
+        (doubling), True; False when nothing asked for room (the status is then an error)."""
+        old, braking = self._capacity, self._out.braking_work_needed
+        if self._need is None and not braking:
+            return False
+        segments, order = self._need or (0, 0)
+        capacity = _core.ControllerCapacity(max(old.max_segments, segments, 2 * old.max_segments if segments else 0),
+                                            max(old.max_order, order),
+                                            max(old.max_coefficients, segments * order,
+                                                2 * old.max_coefficients if segments else 0),
+                                            max(old.braking_work, braking, 2 * old.braking_work if braking else 0))
+        self._need = None
+        block = self._allocate(capacity)
+        out = ctypes.c_void_p()
+        status = lib.cb_controller_move(self._c, block.ctypes.data, block.nbytes, ctypes.byref(capacity),
+                                        ctypes.byref(out), self._reason, _REASON)
+        if status != _core.OK:
+            return False
+        self._block = self._work = block
+        self._capacity, self._c = capacity, out.value
+        self._out = _core.ControllerOutputs.from_address(lib.cb_controller_outputs_view(self._c))
+        self._last_m = None   # the measurement struct is the wrapper's: refilled anyway
+        return True
+
     # -- the core's callbacks ----------------------------------------------------------------------
     def _fail(self, status: int):
+        self._held = self._need = None
         raised, self._raised = self._raised, None
         if raised is not None:
             raise raised
@@ -304,20 +340,25 @@ class EStopController:
         """cb_plan_provider: the plan of the core's job, made here (or the worker's), copied into `out`."""
         try:
             job = job_p.contents
-            if job.submitted:
+            if self._held is not None:   # the repeated call after the core moved into a larger block
+                (result, messages, limit_plan), self._held = self._held, None
+            elif job.submitted:
                 worker_job, self._job = self._job, None
                 result, messages, limit_plan = worker_job.result()
-                for level, msg in messages:
-                    self.log(level, msg)
             else:
                 state = EStopState(job.speed, job.angle, job.rate)
                 result = self._plan_with_fallback(state, job.cycle, stage_of(job.stage, self._work), self.log)
-                limit_plan = self._limit_plan
+                limit_plan, messages = self._limit_plan, []
             plan, feasible, running = result
+            segments, order = plan.response.coefficients.shape
+            room = self._capacity
+            if segments > room.max_segments or order > room.max_order or segments * order > room.max_coefficients:
+                self._held, self._need = (result, messages, limit_plan), (segments, order)
+                return _core.ENOSPACE
+            for level, msg in messages:
+                self.log(level, msg)
             self._fill(out_p, plan, running)
-            if self._slot0 is None:
-                self._slot0 = ctypes.addressof(out_p.contents)  # slot 0 is the first one the core fills
-            self._plans[0 if ctypes.addressof(out_p.contents) == self._slot0 else 1] = plan
+            self._plans[job.slot] = plan
             feasible_p[0] = int(bool(feasible))
             family_p[0], inputs_p[0] = ((_core.FULL_DECELERATION, 0) if running is None
                                         else (FAMILY_CODES.get(running[0], -1), int(running[1])))
@@ -334,10 +375,6 @@ class EStopController:
         out = out_p.contents
         breaks, coefficients = plan.response.breaks, plan.response.coefficients
         segments, order = coefficients.shape
-        if segments > out.capacity_segments or order > out.capacity_order or segments * order > MAX_COEFFICIENTS:
-            raise RuntimeError(f"the plan {plan.name} has {segments} segments of order {order}: more than the "
-                               f"controller's storage ({out.capacity_segments} segments, order {out.capacity_order}, "
-                               f"{MAX_COEFFICIENTS} coefficients)")
         stage = plan.stage
         out.feasible, out.direction = int(bool(plan.feasible)), int(plan.direction)
         out.family, out.inputs = ((_core.FULL_DECELERATION, 0) if running is None

@@ -173,6 +173,67 @@ cb_status cb_controller_init(void *block, size_t size, const cb_controller_confi
     return CB_OK;
 }
 
+/* A pointer into the old block's braking work, rebased into the new one (NULL and outside pointers kept). */
+static const double *rebase(const double *p, const double *from, size_t n, double *to)
+{
+    return p != NULL && from != NULL && p >= from && p < from + n ? to + (p - from) : p;
+}
+
+/* cb_controller_move: the state copied, the slots and the braking work re-pointed into the new block. */
+cb_status cb_controller_move(const cb_controller *from, void *block, size_t size,
+                             const cb_controller_capacity *capacity, cb_controller **out, char *reason,
+                             size_t reason_size)
+{
+    cb_controller *c;
+    cb_status status;
+    const cb_controller_capacity *old;
+    if (from == NULL || capacity == NULL || out == NULL)
+        return fail(reason, reason_size, CB_EINVAL, "cb_controller_move: a NULL argument");
+    old = &from->capacity;
+    if (capacity->max_segments < old->max_segments || capacity->max_order < old->max_order ||
+        capacity->max_coefficients < old->max_coefficients || capacity->braking_work < old->braking_work)
+        return fail(reason, reason_size, CB_EINVAL, "cb_controller_move: the new capacity is smaller");
+    status = cb_controller_init(block, size, &from->config, capacity, &c, reason, reason_size);
+    if (status != CB_OK)
+        return status;
+    {
+        cb_plan_slot slots[2];
+        double *work = c->braking_work;
+        size_t n_old = (size_t)old->max_segments + 1;
+        for (int k = 0; k < 2; ++k)
+            slots[k] = c->slots[k];
+        *c = *from;
+        c->capacity = *capacity;
+        c->braking_work = work;
+        for (int k = 0; k < 2; ++k) {
+            cb_plan_slot *s = &c->slots[k];
+            const cb_plan_slot *f = &from->slots[k];
+            s->plan.breaks = slots[k].plan.breaks, s->plan.coefficients = slots[k].plan.coefficients;
+            s->u = slots[k].u, s->v = slots[k].v, s->z = slots[k].z;
+            memcpy(s->plan.breaks, f->plan.breaks, sizeof(double) * n_old);
+            memcpy(s->plan.coefficients, f->plan.coefficients, sizeof(double) * (size_t)old->max_coefficients);
+            memcpy(s->u, f->u, sizeof(double) * n_old);
+            memcpy(s->v, f->v, sizeof(double) * n_old);
+            memcpy(s->z, f->z, sizeof(double) * 2 * n_old);
+            s->plan.capacity_segments = capacity->max_segments, s->plan.capacity_order = capacity->max_order;
+            s->response.breaks = s->plan.breaks, s->response.coefficients = s->plan.coefficients;
+            s->response.u = s->u, s->response.v = s->v, s->response.z = s->z;
+        }
+        c->plan = from->plan == NULL ? NULL : &c->slots[from->plan - from->slots];
+        if (old->braking_work > 0)
+            memcpy(work, from->braking_work, sizeof(double) * old->braking_work);
+        c->window.stage.breaks = rebase(from->window.stage.breaks, from->braking_work, old->braking_work, work);
+        c->window.stage.levels = rebase(from->window.stage.levels, from->braking_work, old->braking_work, work);
+        c->pending_job.stage.breaks = rebase(from->pending_job.stage.breaks, from->braking_work, old->braking_work,
+                                             work);
+        c->pending_job.stage.levels = rebase(from->pending_job.stage.levels, from->braking_work, old->braking_work,
+                                             work);
+    }
+    publish(c, CB_OK);
+    *out = c;
+    return CB_OK;
+}
+
 /* controller.py Measurement.bad_value. */
 int cb_measurement_bad(const cb_measurement *m, const char **name, double *value, const char **why)
 {
@@ -243,6 +304,7 @@ void cb_controller_outputs_of(const cb_controller *c, cb_controller_outputs *out
     out->speed = c->state_speed, out->angle = c->state_angle, out->rate = c->state_rate;
     out->plan_slot = c->plan == NULL ? -1 : (int)(c->plan - c->slots);
     out->request = c->request, out->job = c->job;
+    out->braking_work_needed = c->braking_work_needed;
 }
 
 const cb_controller_outputs *cb_controller_outputs_view(const cb_controller *c) { return &c->outputs; }
@@ -292,6 +354,7 @@ static cb_status open_window(cb_controller *c, double speed, double angle, doubl
         start.u = 0.0, start.v = w.direction * speed;
         start.z[0] = w.direction * rate, start.z[1] = c->omega * (w.direction * angle);
         need = cb_braking_work_size(rig, &start, h);
+        c->braking_work_needed = need;
         snprintf(text, sizeof text, "cb_apply_braking: the limited braking needs %lu doubles of workspace, the "
                  "controller holds %lu (capacity.braking_work)", (unsigned long)need,
                  (unsigned long)c->capacity.braking_work);
@@ -376,6 +439,7 @@ static cb_status provide(cb_controller *c, char *reason, size_t reason_size)
     p->breaks = breaks, p->coefficients = coefficients;
     p->capacity_segments = c->capacity.max_segments;
     p->capacity_order = c->capacity.max_order;
+    c->pending_job.slot = (int)(slot - c->slots);
     text[0] = '\0';
     status = c->config.provider(c->config.provider_ctx, job, p, &feasible, &family, &inputs, &limit, text,
                                 sizeof text);
@@ -424,11 +488,14 @@ static cb_status resolve(cb_controller *c, char *reason, size_t reason_size)
 {
     char message[CB_CONTROLLER_MESSAGE_SIZE], a[48], b[48];
     cb_status status;
+    int request = c->request, job = c->job;
     if (!c->request && !c->job)
         return CB_OK;
     c->pending_job.submitted = c->job;
     c->request = c->job = 0;
     status = provide(c, reason, reason_size);
+    if (status == CB_ENOSPACE) /* the call may be repeated in a larger block */
+        c->request = request, c->job = job;
     if (status != CB_OK)
         return status;
     g6(stop_time(c), a), g6(safety_limit(c), b);
@@ -710,7 +777,23 @@ static int done_after(const cb_controller *c, double t, double h, const cb_measu
    this step needs it, the refusal of a step longer than the whole stop, the re-plan on the step's own size,
    the latch (planned from t + h when nothing was read for this step), rest -> drive on release, the end of
    the stop. */
+static cb_status step_body(cb_controller *c, double t, double h, const cb_measurement *m, char *reason,
+                           size_t reason_size);
+
+/* The step; CB_ENOSPACE leaves the guessed cycle for the repeated call (every other change before a provider's
+   or the braking stage's CB_ENOSPACE is made again the same way by the repeated call). */
 static cb_status step_call(cb_controller *c, double t, double h, const cb_measurement *m, char *reason,
+                           size_t reason_size)
+{
+    int had_guess = c->has_guess;
+    double guess = c->guess;
+    cb_status status = step_body(c, t, h, m, reason, reason_size);
+    if (status == CB_ENOSPACE)
+        c->has_guess = had_guess, c->guess = guess;
+    return status;
+}
+
+static cb_status step_body(cb_controller *c, double t, double h, const cb_measurement *m, char *reason,
                            size_t reason_size)
 {
     cb_status status;
@@ -769,14 +852,20 @@ static cb_status step_call(cb_controller *c, double t, double h, const cb_measur
 cb_status cb_controller_command(cb_controller *c, double t, const cb_measurement *m, double *command,
                                 char *reason, size_t reason_size)
 {
-    cb_status status = command_call(c, t, m, command, reason, reason_size);
+    cb_status status;
+    if (c != NULL)
+        c->braking_work_needed = 0;
+    status = command_call(c, t, m, command, reason, reason_size);
     return c == NULL ? status : publish(c, status);
 }
 
 cb_status cb_controller_step(cb_controller *c, double t, double h, const cb_measurement *m, char *reason,
                              size_t reason_size)
 {
-    cb_status status = step_call(c, t, h, m, reason, reason_size);
+    cb_status status;
+    if (c != NULL)
+        c->braking_work_needed = 0;
+    status = step_call(c, t, h, m, reason, reason_size);
     return c == NULL ? status : publish(c, status);
 }
 

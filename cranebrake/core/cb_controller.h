@@ -49,6 +49,7 @@ typedef struct {
     cb_stage stage;
     double seen, origin;           /* when the e-stop was seen and when the plan starts (s) */
     int submitted;                 /* 1: taken by cb_controller_take_job (a worker makes it); 0: plan in place */
+    int slot;                      /* the controller's plan slot (0, 1) the provider's `out` is */
 } cb_plan_job;
 
 /* The plan of `job` (controller.py's _plan_with_fallback): writes the plan into `out` (breaks, coefficients
@@ -58,7 +59,9 @@ typedef struct {
    *running_family, *running_inputs: the plan running (CB_FULL_DECELERATION, 0 for full deceleration),
    *limit_safety_limit: the plant-axis X (direction * X) of the last plan of the chain that had a braking stage
    (NAN when none; the safety_limit output with only the fallback left).
-   Any other status than CB_OK is returned by the controller's call that needed the plan, with `reason`. */
+   Any other status than CB_OK is returned by the controller's call that needed the plan, with `reason`.
+   CB_ENOSPACE (the plan does not fit) leaves the controller as before the call: the caller may move it into a
+   larger block (cb_controller_move) and repeat the call, whose provider then sees the same job again. */
 typedef cb_status (*cb_plan_provider)(void *ctx, const cb_plan_job *job, cb_plan *out, int *feasible,
                                       int *running_family, int *running_inputs, double *limit_safety_limit,
                                       char *reason, size_t reason_size);
@@ -105,6 +108,7 @@ typedef struct {
     double speed, angle, rate;     /* the latched state (plant frame) */
     int plan_slot;                 /* which of the two plan slots runs (-1: none) */
     int request, job;              /* a plan in the making: recorded / handed to a worker */
+    size_t braking_work_needed;    /* after a CB_ENOSPACE of the braking stage: the doubles it needs (else 0) */
 } cb_controller_outputs;
 
 typedef struct {                   /* a plan in the controller's storage and its exact response */
@@ -138,11 +142,19 @@ typedef struct {
     int has_braking_step; double braking_step;
     int tracking; double largest_step;
     double *braking_work;
+    size_t braking_work_needed;
     cb_controller_outputs outputs;  /* published at the end of every call (cb_controller_outputs_view) */
 } cb_controller;
 
 /* Bytes of the caller's block for a controller of this capacity (aligned to double); 0 when out of range. */
 size_t cb_controller_size(const cb_controller_capacity *capacity);
+
+/* The controller `from` moved into a new block of a capacity at least as large in every field (its state, plans
+   and braking stage copied, pointers rebased); `from`'s block may be freed afterwards. For a caller that grows
+   the storage after a CB_ENOSPACE (then repeats the call). CB_EINVAL for a smaller capacity. */
+cb_status cb_controller_move(const cb_controller *from, void *block, size_t size,
+                             const cb_controller_capacity *capacity, cb_controller **out, char *reason,
+                             size_t reason_size);
 
 /* method.md §6: a controller in DRIVE mode in the caller's block (cb_controller_size bytes, double-aligned);
    *out points into it. CB_EINVAL for a bad rig, family, provider or capacity; CB_ENOSPACE for a small block. */

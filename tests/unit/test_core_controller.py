@@ -129,6 +129,9 @@ CASES = [  # id, rig, family, N, kw, speed, theta0, dtheta0, steps, read_first
     ("rear-limit", Rig(0.5, 0.9, 9.81, None, 0.06), "steps", 4, {}, 0.27, 0.0, 0.0, fixed(1e-2, 4.0), True),
     ("rear-limit-full-deceleration", Rig(0.5, 0.9, 9.81, None, 0.0), "steps", 4, {}, -0.05, 0.2, 0.0,
      fixed(1e-2, 4.0), True),
+    ("limited-braking-rear", Rig(0.5, 0.9, 9.81, None, 0.0), "steps", 4, {}, 0.27, 0.1, 0.0, fixed(1e-2, 4.0), True),
+    ("limited-braking-rear-1ms", Rig(0.5, 0.9, 9.81, None, 0.0), "steps", 4, {}, 0.05, 0.0, 0.3, fixed(1e-3, 3.0),
+     True),
     ("robust", Rig(0.5, 0.9), "steps", 6, {"robust": 0.1}, 0.27, 0.0, 0.0, fixed(1e-2, 6.0), True),
     ("nothing-to-brake", Rig(0.5, 0.9), "steps", 4, {}, 0.05, -0.1, 0.3, fixed(1e-3, 3.0), True),
     ("at-rest", Rig(0.5, 0.9), "steps", 4, {}, 0.0, 0.0, 0.0, fixed(1e-2, 1.0), True),
@@ -279,3 +282,26 @@ def test_c_unit_tests(tmp_path):
 
 def test_c_unit_tests_under_valgrind(tmp_path):
     run_under_valgrind([str(build_core_test(tmp_path, "test_controller"))])
+
+
+@pytest.mark.parametrize("background", [False, True], ids=["sync", "background"])
+@pytest.mark.parametrize("case", [c for c in CASES if c[0] in ("steps4-1ms", "poly4-swinging",
+                                                               "rear-limit", "random-steps", "limited-braking-rear",
+                                                               "limited-braking-rear-1ms")], ids=lambda c: c[0])
+def test_the_core_moves_into_a_larger_block_when_a_plan_does_not_fit(monkeypatch, case, background):
+    """Room for 2 segments and 6 doubles of braking work at first: every plan and limited braking stage makes
+    the wrapper move the core into a larger block (cb_controller_move) and repeat the call; the run is still
+    the oracle's, call by call, and each plan is made once."""
+    monkeypatch.setattr(wrapper, "SEGMENTS", 2)
+    monkeypatch.setattr(wrapper, "COEFFICIENTS", 2)
+    monkeypatch.setattr(wrapper, "BRAKING_WORK", 6)
+    moves = []
+    real_move = _core.lib.cb_controller_move
+    monkeypatch.setattr(_core.lib, "cb_controller_move", lambda *a: moves.append(1) or real_move(*a))
+    _, rig, family, n, kw, speed, th, dth, steps, read_first = case
+    twins = Twins(rig, family, n, background=background, **kw)
+    try:
+        loop(twins, rig, steps, speed=speed, theta0=th, dtheta0=dth, read_first=read_first)
+    finally:
+        twins.close()
+    assert moves and twins.ctl[1]._capacity.max_segments >= len(twins.ctl[1].plan.response.coefficients)
