@@ -232,6 +232,73 @@ static void test_provider_failure_and_full_deceleration(void)
     free(f.block);
 }
 
+/* A provider that answers CB_ENOSPACE while the plan does not fit: the call leaves the controller as it was;
+   moved into a larger block (cb_controller_move) the same call succeeds, with the same job; then the moved
+   controller runs the stop (lazy: the job recorded at the latch survives the move). */
+static cb_status picky(void *ctx, const cb_plan_job *job, cb_plan *out, int *feasible, int *running_family,
+                       int *running_inputs, double *limit, char *reason, size_t reason_size)
+{
+    provider_state *p = (provider_state *)ctx;
+    if (out->capacity_segments < p->segments) {
+        ++p->calls;
+        cb_set_reason(reason, reason_size, "no room");
+        return CB_ENOSPACE;
+    }
+    return provider(ctx, job, out, feasible, running_family, running_inputs, limit, reason, reason_size);
+}
+
+static void test_move(void)
+{
+    provider_state p;
+    cb_controller_config config;
+    cb_controller_capacity small = {2, 1, 2, 0}, large = {8, 1, 8, 0}, tiny = {1, 1, 1, 0};
+    cb_controller *c, *moved;
+    cb_controller_outputs before, after;
+    cb_measurement m = meas(0, 0.0, 0.27, 0.0, 0.0);
+    void *block = malloc(cb_controller_size(&small)), *bigger = malloc(cb_controller_size(&large));
+    double a = 0.0, h = 0.01;
+    int k, status = CB_OK;
+    memset(&p, 0, sizeof p);
+    memset(&config, 0, sizeof config);
+    p.segments = 5, p.level = 0.3;
+    config.rig.length = 0.5, config.rig.a_max = 0.9, config.rig.gravity = 9.81;
+    config.rig.v_max = config.rig.rear_limit = HUGE_VAL;
+    config.family = CB_STEPS, config.inputs = 4, config.lazy = 1;
+    config.provider = picky, config.provider_ctx = &p;
+    check(cb_controller_init(block, cb_controller_size(&small), &config, &small, &c, NULL, 0) == CB_OK, "init small");
+    check(cb_controller_step(c, 0.0, h, &m, NULL, 0) == CB_OK, "drive step");
+    m.e_stop = 1;
+    check(cb_controller_step(c, h, h, &m, NULL, 0) == CB_OK && cb_controller_take_job(c) != NULL, "lazy latch");
+    for (k = 2; k < 200 && status == CB_OK; ++k) {
+        cb_controller_outputs_of(c, &before);
+        status = cb_controller_command(c, k * h, &m, &a, NULL, 0);
+        if (status == CB_OK)
+            status = cb_controller_step(c, k * h, h, &m, NULL, 0);
+    }
+    --k;
+    cb_controller_outputs_of(c, &after);
+    check(status == CB_ENOSPACE && p.calls == 1 && after.job == 1 && after.plan_slot == -1,
+          "CB_ENOSPACE: the job still handed over, no plan");
+    check(cb_controller_move(c, bigger, cb_controller_size(&small), &large, &moved, NULL, 0) == CB_ENOSPACE,
+          "move into a small block");
+    check(cb_controller_move(c, bigger, cb_controller_size(&large), &tiny, &moved, NULL, 0) == CB_EINVAL,
+          "move into a smaller capacity");
+    check(cb_controller_move(c, bigger, cb_controller_size(&large), &large, &moved, NULL, 0) == CB_OK, "move");
+    free(block);
+    status = cb_controller_step(moved, k * h, h, &m, NULL, 0);
+    check(status == CB_OK && p.calls == 2 && p.submitted == 1, "the repeated step plans the same job");
+    for (++k; k < 400; ++k) {
+        cb_controller_outputs_of(moved, &after);
+        if (after.mode == CB_REST)
+            break;
+        check(cb_controller_command(moved, k * h, &m, &a, NULL, 0) == CB_OK &&
+              cb_controller_step(moved, k * h, h, &m, NULL, 0) == CB_OK, "the moved controller runs");
+    }
+    check(after.mode == CB_REST && after.origin == 2 * h, "the moved controller ends the stop");
+    (void)before;
+    free(bigger);
+}
+
 static void test_arguments(void)
 {
     cb_controller_capacity capacity = {8, 1, 8, 0}, bad = {0, 1, 8, 0};
@@ -268,6 +335,7 @@ int main(void)
     test_fixed_grid(1, -0.4);
     test_command_latch_and_refusal();
     test_provider_failure_and_full_deceleration();
+    test_move();
     test_arguments();
     printf("%d checks; %d failures\n", checks, failures);
     return failures != 0;
