@@ -329,6 +329,20 @@ def _load() -> ctypes.CDLL:
 lib = _load()
 
 
+def _load_holding_gil() -> ctypes.PyDLL:
+    """The e-stop controller's per-step calls through a PyDLL handle of the same library: the GIL stays held
+    during the call (as it did while the Python controller ran), so a plan on the background worker cannot take
+    the GIL at every command and step; the provider's callback waits for the worker's job with the GIL released."""
+    held = ctypes.PyDLL(str(library_path()))
+    for name in ("cb_controller_command", "cb_controller_step"):
+        function = getattr(held, name)
+        function.argtypes, function.restype = getattr(lib, name).argtypes, ctypes.c_int
+    return held
+
+
+held = _load_holding_gil()
+
+
 def check(status: int, name: str, retry) -> None:
     """Raises for a failed core call: ValueError (EINVAL) or RuntimeError, with the core's reason, which
     `retry(reason_buffer, REASON_SIZE)` gets by calling it again with a buffer (the hot path passes none)."""

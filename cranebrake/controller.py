@@ -70,7 +70,7 @@ SETTLE_LIMIT = 1.0     # s: the longest the speed is tracked to zero after the p
 # block (cb_controller_move) and the call is repeated
 SEGMENTS, ORDER, COEFFICIENTS, BRAKING_WORK = 2048, _core.MAX_INPUTS + 2, 4096, 6 * 1024
 
-_command, _step = lib.cb_controller_command, lib.cb_controller_step
+_command, _step = _core.held.cb_controller_command, _core.held.cb_controller_step  # (the GIL held)
 _REASON = 2 * _core.REASON_SIZE
 
 _HALF_PI = math.pi / 2
