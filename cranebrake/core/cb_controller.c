@@ -21,24 +21,29 @@ static double clip(double value, double limit) { return py_min(py_max(value, -li
 
 static cb_status publish(cb_controller *c, cb_status status);
 
+/* cb_status.h's convention: the reason written, the status returned. */
 static cb_status fail(char *reason, size_t reason_size, cb_status status, const char *text)
 {
     cb_set_reason(reason, reason_size, text);
     return status;
 }
 
+/* Python's format(x, ".6g") (cb_format_g), as the messages print numbers. */
 static void g6(double x, char out[48])
 {
     if (cb_format_g(x, 6, out, 48) != CB_OK)
         snprintf(out, 48, "?");
 }
 
+/* One log message through the caller's callback (none without one). */
 static void say(const cb_controller *c, const char *level, const char *message)
 {
     if (c->config.log != NULL)
         c->config.log(c->config.log_ctx, level, message);
 }
 
+/* Python's repr(float) ("short" float_repr_style): the fewest digits that read back as x, fixed notation for
+   exponents -4..15, else d.ddde+XX (the refusal message of method.md §6 prints the step size so). */
 void cb_format_repr(double x, char *out, size_t size)
 {
     char text[64], digits[40], *e;
@@ -93,6 +98,8 @@ void cb_format_repr(double x, char *out, size_t size)
 
 /* -- the block ---------------------------------------------------------------------------------------- */
 
+/* The block: the controller, then two plan slots (breaks, coefficients, u, v, z at the breaks), then the braking
+   work. */
 static size_t head_bytes(void)
 {
     return (sizeof(cb_controller) + 15) / 16 * 16;
@@ -110,6 +117,7 @@ static size_t slot_doubles(const cb_controller_capacity *k)
     return s + (size_t)k->max_coefficients + 4 * s; /* breaks, coefficients, u, v, z */
 }
 
+/* cb_controller_size: the block's bytes (cb_status.h's workspace convention). */
 size_t cb_controller_size(const cb_controller_capacity *capacity)
 {
     if (!capacity_ok(capacity))
@@ -261,8 +269,10 @@ int cb_measurement_bad(const cb_measurement *m, const char **name, double *value
 
 /* -- outputs -------------------------------------------------------------------------------------------- */
 
+/* EStopController.planning: a plan in the making (recorded or handed to a worker). */
 static int planning(const cb_controller *c) { return c->request || c->job; }
 
+/* BrakingPlan.duration: the last break. */
 static double plan_duration(const cb_plan_slot *s) { return s->plan.breaks[s->plan.segments]; }
 
 /* EStopController.stop_time: e-stop to rest (s); 0 before an e-stop and while the plan is made. */
@@ -286,6 +296,7 @@ static double safety_limit(const cb_controller *c)
     return c->has_limit ? c->limit_safety_limit : 0.0;
 }
 
+/* cb_controller_outputs_of: EStopController's properties (method.md §6's outputs) and the latch. */
 void cb_controller_outputs_of(const cb_controller *c, cb_controller_outputs *out)
 {
     out->command = c->has_delivered ? c->delivered_value : 0.0;
@@ -307,6 +318,7 @@ void cb_controller_outputs_of(const cb_controller *c, cb_controller_outputs *out
     out->braking_work_needed = c->braking_work_needed;
 }
 
+/* cb_controller_outputs_view, cb_controller_window, cb_controller_last_job: read-only views (see the header). */
 const cb_controller_outputs *cb_controller_outputs_view(const cb_controller *c) { return &c->outputs; }
 
 /* The outputs after a call (every public call ends here, also on failure). */
@@ -471,6 +483,8 @@ static cb_status provide(cb_controller *c, char *reason, size_t reason_size)
     return CB_OK;
 }
 
+/* The job of the latched state on `cycle` with the window's braking stage (method.md §6: what every plan of the
+   fallback chain gets). */
 static void record_job(cb_controller *c, double cycle)
 {
     cb_plan_job *j = &c->pending_job;
