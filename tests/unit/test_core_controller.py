@@ -28,11 +28,19 @@ from oracle import controller as oracle
 
 def outputs(ctl):
     return (ctl.mode, ctl.braking, ctl.planning, ctl.stop_time, ctl.safety_limit, ctl.feasible, ctl.fallback,
-            ctl.running, ctl.residual_swing, ctl.origin, None if ctl.plan is None else ctl.plan.name)
+            ctl.running, Ulp(ctl.residual_swing), ctl.origin, None if ctl.plan is None else ctl.plan.name)
+
+
+class Ulp(float):
+    """The residual swing, hypot(theta, theta' / w): the core's is the C library's hypot, the oracle's
+    math.hypot (CPython's own compensated sum); the two differ by one ulp in about 0.1 % of random arguments, so
+    this output is compared within one ulp (every command, and the at-rest clamp's hypot, bit for bit here)."""
 
 
 def same(a, b):
-    """Equal, bit for bit for floats (NaN equal to NaN)."""
+    """Equal, bit for bit for floats (NaN equal to NaN; Ulp within one ulp)."""
+    if isinstance(a, Ulp) and isinstance(b, Ulp):
+        return abs(a - b) <= math.ulp(max(abs(a), abs(b)))
     if isinstance(a, float) and isinstance(b, float):
         return a == b and math.copysign(1.0, a) == math.copysign(1.0, b) or (math.isnan(a) and math.isnan(b))
     if isinstance(a, tuple) and isinstance(b, tuple):
