@@ -313,3 +313,42 @@ def test_the_core_moves_into_a_larger_block_when_a_plan_does_not_fit(monkeypatch
     finally:
         twins.close()
     assert moves and twins.ctl[1]._capacity.max_segments >= len(twins.ctl[1].plan.response.coefficients)
+
+
+@pytest.mark.parametrize("seed", range(16))
+def test_random_streams(seed):
+    """Random rigs, e-stop states, families, step patterns (fixed, variable, a guessed cycle at the e-stop), call
+    orders, e-stop chatter and releases, synchronous or background: the core is the oracle's, call by call."""
+    rng = np.random.default_rng(1000 + seed)
+    v_max = float(rng.uniform(0.3, 1.0)) if rng.random() < 0.2 else None
+    rear = float(rng.uniform(0.0, 0.3)) if rng.random() < 0.2 else None
+    rig = Rig(float(rng.uniform(0.3, 2.0)), float(rng.uniform(0.4, 1.5)), 9.81, v_max, rear)
+    family = str(rng.choice(["steps", "poly", "time-optimal"]))
+    n = int(rng.integers(3, 7))
+    speed = float(rng.choice([-1, 1]) * rng.uniform(0.0, 0.6))
+    theta0, dtheta0 = float(rng.uniform(-0.05, 0.05)), float(rng.uniform(-0.2, 0.2))
+    h = float(rng.choice([1e-3, 2e-3, 5e-3, 1e-2]))
+    kind = rng.integers(3)
+    t_end = 2.0 * rig.period + 1.0
+    if kind == 0:
+        steps = fixed(h, t_end)
+    elif kind == 1:
+        steps = random_steps(t_end, seed, h / 2, 2 * h)
+    else:   # a guessed cycle: another step size at the e-stop (k = 30), the grid after it
+        steps = [h] * 30 + [float(rng.choice([h / 2, 2 * h, 3 * h]))] + fixed(h, t_end)
+    chatter, release = rng.random() < 0.3, rng.random() < 0.3
+    release_at = float(rng.uniform(1.0, t_end))
+
+    def estop(k, t):
+        on = k >= 30 and (not chatter or k % 3 != 1)
+        return on and not (release and release_at <= t < release_at + 0.2)
+
+    background = bool(rng.random() < 0.5)
+    twins = Twins(rig, family, n, background=background, **({"cycle_time": h} if rng.random() < 0.2 else {}))
+    try:
+        loop(twins, rig, steps, speed=speed, theta0=theta0, dtheta0=dtheta0, estop=estop,
+             read_first=bool(rng.random() < 0.7), a_ref=lambda k, t: 0.2 * math.sin(t))
+    except RuntimeError as exc:   # an exception both raised alike (e.g. a step longer than the stop)
+        assert "ValueError" in str(exc), exc
+    finally:
+        twins.close()
