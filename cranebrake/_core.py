@@ -308,6 +308,8 @@ def _load() -> ctypes.CDLL:
         "cb_controller_outputs_view": [_p],
         "cb_controller_last_job": [_p],
         "cb_format_repr": [d, _p, sz],
+        "cb_measurement_bad": [ctypes.POINTER(Measurement), ctypes.POINTER(ctypes.c_char_p), ctypes.POINTER(d),
+                               ctypes.POINTER(ctypes.c_char_p)],
     }
     void = {"cb_switch_times", "cb_response_at_one", "cb_evolve", "cb_plant_outputs", "cb_condition_rhs", "cb_decelerated",
             "cb_problem_clear_warm", "cb_problem_stats", "cb_problem_warm_export", "cb_controller_close",
@@ -318,7 +320,8 @@ def _load() -> ctypes.CDLL:
                "cb_problem_workspace_size": sz, "cb_lpb_workspace_size": sz,
                "cb_bang_bang_work_size": sz, "cb_controller_size": sz,
                "cb_controller_take_job": ctypes.POINTER(PlanJob), "cb_controller_window": ctypes.POINTER(Window),
-               "cb_controller_last_job": ctypes.POINTER(PlanJob), "cb_controller_outputs_view": _p}
+               "cb_controller_last_job": ctypes.POINTER(PlanJob), "cb_controller_outputs_view": _p,
+               "cb_measurement_bad": i}
     for name, argtypes in declare.items():
         function = getattr(lib, name)
         function.argtypes = argtypes

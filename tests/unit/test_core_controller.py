@@ -267,6 +267,23 @@ def test_provider_exceptions_come_out_of_the_call(monkeypatch):
         ctl.close()
 
 
+def test_measurement_bad_is_bad_value():
+    """cb_measurement_bad (what a native FMU refuses inputs by) names what Measurement.bad_value names."""
+    bad = _core.lib.cb_measurement_bad
+    nan, inf, half = math.nan, math.inf, math.pi / 2
+    values = [0.0, 1.0, -3.0, nan, inf, -inf, half, -half, np.nextafter(half, 0), 1.6, -1.6]
+    rng = np.random.default_rng(5)
+    for _ in range(400):
+        m = oracle.Measurement(bool(rng.integers(2)), *(float(v) for v in rng.choice(values, 4)))
+        name, value, why = ctypes.c_char_p(), ctypes.c_double(), ctypes.c_char_p()
+        found = bad(ctypes.byref(_core.Measurement(*m)), ctypes.byref(name), ctypes.byref(value), ctypes.byref(why))
+        expected = m.bad_value()
+        assert bool(found) == (expected is not None), m
+        if found:
+            assert (name.value.decode(), why.value.decode()) == (expected[0], expected[2])
+            assert same(value.value, float(expected[1])), m
+
+
 def test_format_repr_is_pythons():
     """cb_format_repr (the refusal's step size, `{h!r}` in controller.py) prints what Python's repr does."""
     buf = ctypes.create_string_buffer(64)
