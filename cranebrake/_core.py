@@ -124,6 +124,38 @@ class ProblemStats(ctypes.Structure):  # cb_problem.h: cb_problem_counters
 
 
 PROGRESS = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double)  # cb_search.h: cb_progress
+LOG = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_int, ctypes.c_char_p)  # cb_planner.h: cb_log_fn
+PLAN_TEXT_SIZE = 512  # cb_plan.h: CB_PLAN_TEXT_SIZE
+MAX_INPUTS = 64  # cb_plan.h: CB_MAX_INPUTS
+
+
+class Request(ctypes.Structure):  # cb_plan.h: cb_request (NaN: no shaping time, the default max shaping time)
+    _fields_ = [("rig", Rig), ("speed", ctypes.c_double), ("angle", ctypes.c_double), ("rate", ctypes.c_double),
+                ("family", ctypes.c_int), ("inputs", ctypes.c_int)] + \
+               [(name, ctypes.c_double) for name in ("shaping_time", "max_shaping_time", "cycle_time", "robust")]
+
+
+class Plan(ctypes.Structure):  # cb_plan.h: cb_plan
+    _fields_ = [(name, ctypes.c_int) for name in ("feasible", "direction", "family", "inputs", "has_stage")] + \
+               [(name, ctypes.c_double) for name in ("alpha", "braking_time", "safety_limit", "shaping_time",
+                                                      "cycle_time", "robust")] + \
+               [("segments", ctypes.c_int), ("order", ctypes.c_int), ("breaks", ctypes.POINTER(ctypes.c_double)),
+                ("coefficients", ctypes.POINTER(ctypes.c_double)), ("capacity_segments", ctypes.c_int),
+                ("capacity_order", ctypes.c_int), ("n_inputs", ctypes.c_int),
+                ("inputs_values", ctypes.c_double * MAX_INPUTS)] + \
+               [(name, ctypes.c_char * PLAN_TEXT_SIZE) for name in ("name", "reason", "note")]
+
+
+class PlannerLimits(ctypes.Structure):  # cb_planner.h: cb_planner_limits
+    _fields_ = [("rig", Rig), ("max_inputs", ctypes.c_int)] + \
+               [(name, ctypes.c_double) for name in ("max_shaping_time", "max_speed", "min_cycle")] + \
+               [(name, ctypes.c_int) for name in ("robust", "budget_set", "proof_after", "search_trials",
+                                                  "fallback_trials")]
+
+
+class FallbackResult(ctypes.Structure):  # cb_planner.h: cb_fallback_result
+    _fields_ = [(name, ctypes.c_int) for name in ("requested_feasible", "family", "inputs", "has_limit_plan")] + \
+               [("limit_plan", Plan)]
 class BangBangProblem(ctypes.Structure):  # cb_bang_bang.h: cb_bang_bang_problem
     _fields_ = [(name, ctypes.c_double) for name in ("omega", "period", "length", "a_max", "v")] + \
                [("z", ctypes.c_double * 2)]
@@ -230,6 +262,13 @@ def _load() -> ctypes.CDLL:
         "cb_problem_solve": [_p, d, i, i, i, trial, _p, sz],
         "cb_search_shortest": [_p, d, PROGRESS, _p, trial, _p, _p, sz],
         "cb_bang_bang_work_size": [i],
+        "cb_planner_size": [ctypes.POINTER(PlannerLimits)],
+        "cb_planner_init": [ctypes.POINTER(PlannerLimits), _p, sz, ctypes.POINTER(_p), _p, sz],
+        "cb_planner_has_time_optimal": [],
+        "cb_planner_stage": [_p, stage, _p, sz],
+        "cb_plan_calculate": [_p, ctypes.POINTER(Request), PROGRESS, _p, ctypes.POINTER(Plan), _p, _p, sz],
+        "cb_plan_with_fallback": [_p, ctypes.POINTER(Request), PROGRESS, _p, LOG, _p, ctypes.POINTER(Plan),
+                                  ctypes.POINTER(FallbackResult), _p, _p, sz],
         "cb_switch_times": [d, d, i, d, _p],
         "cb_bang_bang_arcs": [i, i, _p, d, d, _p, _p, _p, sz],
         "cb_bang_bang_residual": [bb, i, i, _p, _p, _p, _p, _p, _p, sz],
@@ -243,7 +282,7 @@ def _load() -> ctypes.CDLL:
                "cb_braking_work_size": sz, "cb_robust_work_size": sz,
                "cb_proof_cells": i, "cb_proof_rows_count": i, "cb_proof_work_size": sz,
                "cb_problem_workspace_size": sz, "cb_lpb_workspace_size": sz,
-               "cb_bang_bang_work_size": sz}
+               "cb_bang_bang_work_size": sz, "cb_planner_size": sz, "cb_planner_has_time_optimal": i}
     for name, argtypes in declare.items():
         function = getattr(lib, name)
         function.argtypes = argtypes

@@ -9,13 +9,17 @@ them back to the caller's x axis.
 """
 from __future__ import annotations
 
+import ctypes
+import math
+import threading
 from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 
-from . import extrema
-from .braking import AppliedStage, BrakingStage, apply_braking, broken_limit
+from . import _core, extrema, search_budget
+from ._core import EFAIL, ENOSPACE, lib
+from .braking import AppliedStage, BrakingStage, apply_braking, broken_limit, c_rig, stage_of
 from .families import get_family, snap_to_grid
 from .feasibility import ShapingProblem, WarmStart
 from .impossible_stop import no_shaped_stop
@@ -211,8 +215,16 @@ class BrakingPlan:
 
 class Planner:
     """Plans emergency stops: `calculate(request)` → `BrakingPlan` (Ruckig's InputParameter → calculate →
-    Trajectory). Each calculation gets fresh warm-start caches (feasibility.WarmStart): carried from one
-    request to the next they would change plans in their last bits, so a plan depends on its request alone."""
+    Trajectory). The plan is assembled by the C core (cranebrake/core/cb_plan.c: cb_plan_calculate) in a
+    planner laid out once for the requests' limits and reused while they fit; every calculation starts from a
+    fresh shaping problem (no warm start carried from one request to the next: they would change plans in their
+    last bits, so a plan depends on its request alone). The time-optimal family (until cb_time_optimal_stage is
+    in the core) and what the core hands back (a dense LP failure, room run out) are planned in Python
+    (`_calculate_in_python`, the same method), as feasibility.py does."""
+
+    def __init__(self):
+        self._core: _CorePlanner | None = None
+        self._lock = threading.Lock()
 
     def calculate(self, request: StopRequest, progress=None, stage: AppliedStage | None = None) -> BrakingPlan:
         """Plan the stop of `request` (paper §2; method.md §2-6): the braking stage (eq. 11), then the shaping
@@ -220,58 +232,208 @@ class Planner:
         it has one. `robust` = E > 0 also bounds the residual swing over cable lengths L(1 ± E) (robust.py).
         Under a speed or rear limit the search has a budget of shaping times and, with a rear limit, ends
         with the impossible-stop proof as reason when that holds (search_budget.py). `progress` is called
-        with every shaping time tried (cancellation, a progress display). `stage`: the request's braking stage
-        as applied (`apply_braking` of its state in the travel frame on its cycle), when the caller has it."""
-        rig, state, fam = request.rig, request.state, get_family(request.family)
-        n = request.inputs if fam.uses_inputs else 0
-        E, h, T_given = request.robust, request.cycle_time, request.shaping_time
-        t_max = rig.period * DEFAULT_MAX_PERIODS if request.max_shaping_time is None else request.max_shaping_time
-        direction = state.travel_direction(rig.length)
-        name = plan_name(fam.name, n, E)
-        if state.is_at_rest():
-            return BrakingPlan(name, rig, state, direction, [0.0], np.zeros((0, 1)), shaping_time=0.0,
-                               stage=AppliedStage(0.0, 0.0, 0.0, PlantState(), PlantState(), 0.0), cycle_time=h)
-        travel = state.in_travel_frame(direction)
-        stage = apply_braking(rig, travel, h) if stage is None else stage
-        speeding = broken_limit(rig, travel, stage)
-        if speeding:  # no shaping can repair a limit the e-stop state or the forced braking already breaks
-            braking = stage.command(rig.a_max)
-            return BrakingPlan(name, rig, state, direction, *braking, stage=stage, feasible=False, reason=speeding,
-                               cycle_time=h, shaping_time=None)
-        band = robust_band(rig, travel, stage.duration_applied, stage.end, E, stage.breaks, stage.levels)
-        problem = ShapingProblem(rig, stage.end, stage.safety_limit, fam, n, h, band, warm=WarmStart())
-        limited = rig.rear_limit is not None or rig.v_max is not None
-        search = SearchBudget(rig, stage.end, stage.safety_limit, t_max, progress) if limited else progress
-        braking = stage.command(rig.a_max)
+        with every shaping time tried (cancellation, a progress display; what it raises is raised here).
+        `stage`: the request's braking stage as applied (`apply_braking` of its state in the travel frame on
+        its cycle), when the caller has it (the core computes the same)."""
+        fam = get_family(request.family)
+        if fam.solver is not None and request.shaping_time is not None:
+            raise ValueError(f"the {fam.name} family chooses its own shaping time; got shaping time "
+                             f"{request.shaping_time!r}")
+        if fam.solver is not None and not lib.cb_planner_has_time_optimal():
+            return _calculate_in_python(request, progress, stage)
+        limits = _limits_of(request)
+        if not self._lock.acquire(blocking=False):  # (another thread plans with this planner: one of its own)
+            return _CorePlanner(limits).calculate(request, progress, stage)
         try:
-            if fam.solver is not None:
-                if T_given is not None:
-                    raise ValueError(f"the {fam.name} family chooses its own shaping time; got shaping time "
-                                     f"{T_given!r}")
-                shaping = fam.solver(problem, t_max, search)
-            elif T_given is not None:
-                T = snap_to_grid(T_given, fam.time_unit(n, h)) if h else T_given
-                shaping = problem.solve(T)
-            else:
-                shaping = problem.shortest(t_max, search)
-        except SearchEnded as ended:
-            return BrakingPlan(name, rig, state, direction, *braking, stage=stage, feasible=False,
-                               reason=ended.reason, cycle_time=h, shaping_time=None)
-        if not shaping.feasible:
-            proof = search.impossible() if limited and T_given is None else ""
-            return BrakingPlan(name, rig, state, direction, *braking, stage=stage, feasible=False,
-                               reason=proof or shaping.reason + _limits_note(rig), cycle_time=h, shaping_time=None)
-        basis = shaping.basis
-        C = basis.command(shaping.p)
-        order = max(1, C.shape[1])
-        head = np.zeros((len(braking[1]), order))
-        if len(braking[1]):
-            head[:, 0] = np.asarray(braking[1])[:, 0]
-        breaks = np.concatenate((braking[0], stage.duration_applied + basis.breaks[1:]))
-        inputs = fam.inputs_from(shaping.p, shaping.T) if fam.uses_inputs else [float(c) for c in C[:, 0]]
-        return BrakingPlan(name, rig, state, direction, breaks, np.vstack((head, C)), stage=stage,
-                           shaping_time=float(shaping.T), inputs=inputs, cycle_time=h, note=shaping.note,
-                           robust=E)
+            if self._core is None or not self._core.covers(limits):
+                self._core = _CorePlanner(limits if self._core is None else self._core.merged(limits))
+            return self._core.calculate(request, progress, stage)
+        finally:
+            self._lock.release()
+
+
+def _calculate_in_python(request: StopRequest, progress=None, stage: AppliedStage | None = None) -> BrakingPlan:
+    """Planner.calculate in Python (plan.py before cb_plan.c; the same method and texts): the time-optimal
+    family until its stage is in the core, and the requests the core hands back (CB_EFAIL, CB_ENOSPACE)."""
+    rig, state, fam = request.rig, request.state, get_family(request.family)
+    n = request.inputs if fam.uses_inputs else 0
+    E, h, T_given = request.robust, request.cycle_time, request.shaping_time
+    t_max = rig.period * DEFAULT_MAX_PERIODS if request.max_shaping_time is None else request.max_shaping_time
+    direction = state.travel_direction(rig.length)
+    name = plan_name(fam.name, n, E)
+    if state.is_at_rest():
+        return BrakingPlan(name, rig, state, direction, [0.0], np.zeros((0, 1)), shaping_time=0.0,
+                           stage=_AT_REST, cycle_time=h)
+    travel = state.in_travel_frame(direction)
+    stage = apply_braking(rig, travel, h) if stage is None else stage
+    speeding = broken_limit(rig, travel, stage)
+    if speeding:  # no shaping can repair a limit the e-stop state or the forced braking already breaks
+        braking = stage.command(rig.a_max)
+        return BrakingPlan(name, rig, state, direction, *braking, stage=stage, feasible=False, reason=speeding,
+                           cycle_time=h, shaping_time=None)
+    band = robust_band(rig, travel, stage.duration_applied, stage.end, E, stage.breaks, stage.levels)
+    problem = ShapingProblem(rig, stage.end, stage.safety_limit, fam, n, h, band, warm=WarmStart())
+    limited = rig.rear_limit is not None or rig.v_max is not None
+    search = SearchBudget(rig, stage.end, stage.safety_limit, t_max, progress) if limited else progress
+    braking = stage.command(rig.a_max)
+    try:
+        if fam.solver is not None:
+            if T_given is not None:
+                raise ValueError(f"the {fam.name} family chooses its own shaping time; got shaping time "
+                                 f"{T_given!r}")
+            shaping = fam.solver(problem, t_max, search)
+        elif T_given is not None:
+            T = snap_to_grid(T_given, fam.time_unit(n, h)) if h else T_given
+            shaping = problem.solve(T)
+        else:
+            shaping = problem.shortest(t_max, search)
+    except SearchEnded as ended:
+        return BrakingPlan(name, rig, state, direction, *braking, stage=stage, feasible=False,
+                           reason=ended.reason, cycle_time=h, shaping_time=None)
+    if not shaping.feasible:
+        proof = search.impossible() if limited and T_given is None else ""
+        return BrakingPlan(name, rig, state, direction, *braking, stage=stage, feasible=False,
+                           reason=proof or shaping.reason + _limits_note(rig), cycle_time=h, shaping_time=None)
+    basis = shaping.basis
+    C = basis.command(shaping.p)
+    order = max(1, C.shape[1])
+    head = np.zeros((len(braking[1]), order))
+    if len(braking[1]):
+        head[:, 0] = np.asarray(braking[1])[:, 0]
+    breaks = np.concatenate((braking[0], stage.duration_applied + basis.breaks[1:]))
+    inputs = fam.inputs_from(shaping.p, shaping.T) if fam.uses_inputs else [float(c) for c in C[:, 0]]
+    return BrakingPlan(name, rig, state, direction, breaks, np.vstack((head, C)), stage=stage,
+                       shaping_time=float(shaping.T), inputs=inputs, cycle_time=h, note=shaping.note,
+                       robust=E)
+
+
+_AT_REST = AppliedStage(0.0, 0.0, 0.0, PlantState(), PlantState(), 0.0)   # the stage of a plan at rest
+
+
+def _limits_of(request: StopRequest) -> tuple:
+    """The cb_planner_limits a request needs (exactly: its rig, N, longest shaping time, speed, cycle, band)
+    and the budgets of search_budget.py as they are now, as a tuple."""
+    rig, fam = request.rig, get_family(request.family)
+    n = request.inputs if fam.uses_inputs else 3
+    h = request.cycle_time or 0.0
+    t_max = rig.period * DEFAULT_MAX_PERIODS if request.max_shaping_time is None else request.max_shaping_time
+    if request.shaping_time is not None:
+        T = snap_to_grid(request.shaping_time, fam.time_unit(n, h)) if h else request.shaping_time
+        t_max = max(t_max, T)
+    return (rig, n, float(t_max), abs(request.state.speed), h, request.robust != 0.0,
+            search_budget.PROOF_AFTER, search_budget.SEARCH_TRIALS)
+
+
+class _HandOff(Exception):
+    """The core handed the request back (CB_EFAIL: a dense LP failed; CB_ENOSPACE: room ran out) after
+    reporting `reported` shaping times to the caller's progress."""
+
+    def __init__(self, reported):
+        super().__init__()
+        self.reported = reported
+
+    def replayed(self, progress):
+        """`progress`, silent for the shaping times reported already (in their order)."""
+        if not progress or not self.reported:
+            return progress
+        reported, at = self.reported, [0]
+
+        def replay(T: float) -> None:
+            if at[0] < len(reported) and reported[at[0]] == T:
+                at[0] += 1
+                return
+            at[0] = len(reported)
+            progress(T)
+        return replay
+
+
+class _CorePlanner:
+    """A cb_planner for `limits` (_limits_of's tuple) in a workspace owned here (numpy)."""
+
+    def __init__(self, limits: tuple):
+        self.limits = limits
+        rig, n, t_max, speed, h, robust, proof_after, trials = limits
+        c = _core.PlannerLimits(c_rig(rig), n, t_max, speed, h, int(robust), 1, proof_after, trials, 0)
+        self._c = c
+        size = lib.cb_planner_size(ctypes.byref(c))
+        if size == 0:
+            raise ValueError(f"cb_planner_size: the limits are out of range: {limits!r}")
+        self.work = np.empty(size // 8 + 1)
+        pointer = ctypes.c_void_p()
+        args = (ctypes.byref(c), self.work.ctypes.data, size, ctypes.byref(pointer))
+        _core.check(lib.cb_planner_init(*args, None, 0), "cb_planner_init",
+                    lambda reason, size: lib.cb_planner_init(*args, reason, size))
+        self.pointer = pointer.value
+
+    def covers(self, limits: tuple) -> bool:
+        mine = self.limits
+        return (mine[0] == limits[0] and mine[1] >= limits[1] and mine[2] >= limits[2] and mine[3] >= limits[3]
+                and (mine[4] == limits[4] or 0.0 < mine[4] <= limits[4]) and mine[5] >= limits[5]
+                and mine[6:] == limits[6:])
+
+    def merged(self, limits: tuple) -> tuple:
+        """Limits covering both this planner's and `limits` (the same rig and budgets), else `limits`."""
+        mine = self.limits
+        if mine[0] != limits[0] or mine[6:] != limits[6:]:
+            return limits
+        cycles = [h for h in (mine[4], limits[4]) if h > 0.0]
+        return (limits[0], max(mine[1], limits[1]), max(mine[2], limits[2]), max(mine[3], limits[3]),
+                min(cycles) if cycles else 0.0, mine[5] or limits[5], *limits[6:])
+
+    def calculate(self, request: StopRequest, progress, stage: AppliedStage | None) -> BrakingPlan:
+        raised, reported = [], []
+
+        def report(context, T: float) -> int:  # (cb_progress: nonzero ends the search)
+            reported.append(T)
+            try:
+                progress(T)
+            except BaseException as error:  # SearchEnded, a cancellation: raised again below
+                raised.append(error)
+                return 1
+            return 0
+
+        rig, state, fam = request.rig, request.state, get_family(request.family)
+        nan = math.nan
+        c = _core.Request(c_rig(rig), state.speed, state.angle, state.rate, fam.code, request.inputs,
+                          nan if request.shaping_time is None else request.shaping_time,
+                          nan if request.max_shaping_time is None else request.max_shaping_time,
+                          request.cycle_time or 0.0, request.robust)
+        callback = _core.PROGRESS(report) if progress else ctypes.cast(None, _core.PROGRESS)
+        out, cancelled = _core.Plan(), ctypes.c_int()
+        args = (self.pointer, ctypes.byref(c), callback, None, ctypes.byref(out), ctypes.byref(cancelled))
+        status = lib.cb_plan_calculate(*args, None, 0)
+        if cancelled.value:
+            raise raised[0]
+        if status in (EFAIL, ENOSPACE):
+            return _calculate_in_python(request, _HandOff(reported).replayed(progress), stage)
+        _core.check(status, "cb_plan_calculate", lambda reason, size: lib.cb_plan_calculate(*args, reason, size))
+        return self._plan(request, out, stage)
+
+    def _plan(self, request: StopRequest, out: _core.Plan, stage: AppliedStage | None) -> BrakingPlan:
+        """The BrakingPlan of the core's plan `out`."""
+        rig, state, h = request.rig, request.state, request.cycle_time
+        name, segments, order = out.name.decode(), out.segments, out.order
+        if not out.has_stage:  # at rest
+            return BrakingPlan(name, rig, state, out.direction, [0.0], np.zeros((0, 1)), shaping_time=0.0,
+                               stage=_AT_REST, cycle_time=h)
+        if stage is None:
+            c = _core.Stage()
+            _core.check(lib.cb_planner_stage(self.pointer, ctypes.byref(c), None, 0), "cb_planner_stage",
+                        lambda reason, size: lib.cb_planner_stage(self.pointer, ctypes.byref(c), reason, size))
+            stage = stage_of(c, self.work)
+        breaks = np.ctypeslib.as_array(out.breaks, (segments + 1,)).copy()
+        coefficients = np.ctypeslib.as_array(out.coefficients, (segments * order,)).copy() if segments else \
+            np.zeros(0)
+        coefficients = coefficients.reshape(segments, order)
+        if not out.feasible:
+            return BrakingPlan(name, rig, state, out.direction, breaks, coefficients, stage=stage, feasible=False,
+                               reason=out.reason.decode(), cycle_time=h, shaping_time=None)
+        fam = get_family(request.family)
+        inputs = list(out.inputs_values[:out.n_inputs]) if fam.uses_inputs else \
+            [float(x) for x in coefficients[len(stage.command(rig.a_max)[1]):, 0]]
+        return BrakingPlan(name, rig, state, out.direction, breaks, coefficients, stage=stage,
+                           shaping_time=float(out.shaping_time), inputs=inputs, cycle_time=h,
+                           note=out.note.decode(), robust=request.robust)
 
 
 def plan_stop(rig: Rig, state: EStopState, family: str = "steps", inputs: int = 4, *,
