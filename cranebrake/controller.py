@@ -43,6 +43,7 @@ from typing import NamedTuple
 from . import background as _background
 from .baselines import torb
 from .braking import REAR_TOL
+from ._core import lib
 from .controller_state import BrakingWindow, Latch, StepTracking
 from .fallback import variants
 from .plan import DEFAULT_MAX_PERIODS, BrakingPlan, Planner, plan_name, shaped_stop_impossible
@@ -51,6 +52,7 @@ from .response import PiecewiseInput, PlantState
 from .rig import EStopState, Rig
 
 DRIVE, BRAKING, REST = "drive", "braking", "rest"
+_LIBRARY_CALCULATE = Planner.calculate   # (a test's stand-in planner keeps the chain in Python)
 AT_REST_SPEED = 1e-6   # m/s: below this, and ...
 AT_REST_SWING = 1e-6   # rad: ... with less swing than this, an e-stop has nothing to stop
 SETTLE_LIMIT = 1.0     # s: the longest the speed is tracked to zero after the plan ends (variable steps)
@@ -378,12 +380,18 @@ class EStopController:
 
     def _plan_with_fallback(self, state: EStopState, cycle: float | None, stage, log, check=None):
         """(plan, requested family feasible, running (family, N) or None): the first feasible plan of the
-        request and its fallback variants (fallback.py); else full deceleration.
+        request and its fallback variants (fallback.py); else full deceleration. In the C core
+        (cb_plan_with_fallback) once the time-optimal family is (cb_planner_has_time_optimal) and the planner
+        is the library's; else here, with the core's Planner.calculate (and so when the core hands it back).
 
         Bounded: with a rear limit an LP dual certificate (impossible_stop.py, one LP) first checks whether
         any shaped stop exists; when none does, no family is searched. The fallback families together try
         at most FALLBACK_TRIALS shaping times (counted through the planner's progress), then give up.
         `stage`: the braking stage as applied for `state` on `cycle` (the window's), which every plan gets."""
+        if lib.cb_planner_has_time_optimal() and type(self.planner).calculate is _LIBRARY_CALCULATE:
+            found = self._plan_with_fallback_in_core(state, cycle, stage, log, check)
+            if found is not None:
+                return found
         self._limit_plan = None
         impossible = None if self.rig.rear_limit is None else shaped_stop_impossible(
             self.rig, state, cycle, self.rig.period * DEFAULT_MAX_PERIODS,
@@ -413,6 +421,17 @@ class EStopController:
                 return plan, requested, (request.family, request.inputs)
             log("warning", f"{plan.name} infeasible: {plan.reason}")
         return self._full_deceleration(state, log, "no shaping family meets the limits")
+
+    def _plan_with_fallback_in_core(self, state: EStopState, cycle: float | None, stage, log, check=None):
+        """_plan_with_fallback in the core (cb_plan_with_fallback, `check` its cancellation), its log passed
+        on; None (nothing logged) when the core hands the chain back."""
+        found = self.planner._with_fallback_in_core(self.stop_request(state, cycle), check, stage, FALLBACK_TRIALS)
+        if found is None:
+            return None
+        plan, feasible, running, self._limit_plan, messages = found
+        for level, text in messages:
+            log(level, text)
+        return plan, feasible, running
 
     def _full_deceleration(self, state: EStopState, log, why: str):
         """The last resort, with what it does to the limits (it has no swing control)."""

@@ -12,7 +12,7 @@ from __future__ import annotations
 import ctypes
 import math
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
@@ -20,7 +20,7 @@ import numpy as np
 from . import _core, extrema, search_budget
 from ._core import EFAIL, ENOSPACE, lib
 from .braking import AppliedStage, BrakingStage, apply_braking, broken_limit, c_rig, stage_of
-from .families import get_family, snap_to_grid
+from .families import FULL_DECELERATION_CODE as CB_FULL_DECELERATION, family_of_code, get_family, snap_to_grid
 from .feasibility import ShapingProblem, WarmStart
 from .impossible_stop import no_shaped_stop
 from .request import StopRequest
@@ -251,6 +251,18 @@ class Planner:
         finally:
             self._lock.release()
 
+    def _with_fallback_in_core(self, request: StopRequest, progress, stage: AppliedStage | None,
+                               fallback_trials: int):
+        """The controller's fallback chain in the core (cb_plan_with_fallback): (plan, requested family feasible,
+        running (family, N) or None, the limit plan or None, the log as (level, text) pairs), or None when the
+        core hands the chain back (a variant of the time-optimal family without its stage in the core, CB_EFAIL,
+        CB_ENOSPACE). What `progress` raises is raised here."""
+        limits = _limits_of(request, fallback_trials, 8)
+        with self._lock:
+            if self._core is None or not self._core.covers(limits):
+                self._core = _CorePlanner(limits if self._core is None else self._core.merged(limits))
+            return self._core.with_fallback(request, progress, stage)
+
 
 def _calculate_in_python(request: StopRequest, progress=None, stage: AppliedStage | None = None) -> BrakingPlan:
     """Planner.calculate in Python (plan.py before cb_plan.c; the same method and texts): the time-optimal
@@ -310,18 +322,18 @@ def _calculate_in_python(request: StopRequest, progress=None, stage: AppliedStag
 _AT_REST = AppliedStage(0.0, 0.0, 0.0, PlantState(), PlantState(), 0.0)   # the stage of a plan at rest
 
 
-def _limits_of(request: StopRequest) -> tuple:
-    """The cb_planner_limits a request needs (exactly: its rig, N, longest shaping time, speed, cycle, band)
-    and the budgets of search_budget.py as they are now, as a tuple."""
+def _limits_of(request: StopRequest, fallback_trials: int = 0, n: int = 3) -> tuple:
+    """The cb_planner_limits a request needs (exactly: its rig, N (at least n), longest shaping time, speed,
+    cycle, band), the budgets of search_budget.py as they are now and the fallback chain's, as a tuple."""
     rig, fam = request.rig, get_family(request.family)
-    n = request.inputs if fam.uses_inputs else 3
+    n = max(n, request.inputs if fam.uses_inputs else 3)
     h = request.cycle_time or 0.0
     t_max = rig.period * DEFAULT_MAX_PERIODS if request.max_shaping_time is None else request.max_shaping_time
     if request.shaping_time is not None:
         T = snap_to_grid(request.shaping_time, fam.time_unit(n, h)) if h else request.shaping_time
         t_max = max(t_max, T)
     return (rig, n, float(t_max), abs(request.state.speed), h, request.robust != 0.0,
-            search_budget.PROOF_AFTER, search_budget.SEARCH_TRIALS)
+            search_budget.PROOF_AFTER, search_budget.SEARCH_TRIALS, fallback_trials)
 
 
 class _HandOff(Exception):
@@ -352,8 +364,8 @@ class _CorePlanner:
 
     def __init__(self, limits: tuple):
         self.limits = limits
-        rig, n, t_max, speed, h, robust, proof_after, trials = limits
-        c = _core.PlannerLimits(c_rig(rig), n, t_max, speed, h, int(robust), 1, proof_after, trials, 0)
+        rig, n, t_max, speed, h, robust, proof_after, trials, fallback_trials = limits
+        c = _core.PlannerLimits(c_rig(rig), n, t_max, speed, h, int(robust), 1, proof_after, trials, fallback_trials)
         self._c = c
         size = lib.cb_planner_size(ctypes.byref(c))
         if size == 0:
@@ -392,12 +404,7 @@ class _CorePlanner:
                 return 1
             return 0
 
-        rig, state, fam = request.rig, request.state, get_family(request.family)
-        nan = math.nan
-        c = _core.Request(c_rig(rig), state.speed, state.angle, state.rate, fam.code, request.inputs,
-                          nan if request.shaping_time is None else request.shaping_time,
-                          nan if request.max_shaping_time is None else request.max_shaping_time,
-                          request.cycle_time or 0.0, request.robust)
+        c = self._request(request)
         callback = _core.PROGRESS(report) if progress else ctypes.cast(None, _core.PROGRESS)
         out, cancelled = _core.Plan(), ctypes.c_int()
         args = (self.pointer, ctypes.byref(c), callback, None, ctypes.byref(out), ctypes.byref(cancelled))
@@ -409,10 +416,70 @@ class _CorePlanner:
         _core.check(status, "cb_plan_calculate", lambda reason, size: lib.cb_plan_calculate(*args, reason, size))
         return self._plan(request, out, stage)
 
+    def with_fallback(self, request: StopRequest, progress, stage: AppliedStage | None):
+        """Planner._with_fallback_in_core in this planner."""
+        raised, messages = [], []
+
+        def report(context, T: float) -> int:
+            try:
+                progress(T)
+            except BaseException as error:
+                raised.append(error)
+                return 1
+            return 0
+
+        def log(context, level: int, text: bytes) -> None:
+            messages.append((("info", "warning", "error")[level], text.decode()))
+
+        rig, state = request.rig, request.state
+        c = self._request(request)
+        callback = _core.PROGRESS(report) if progress else ctypes.cast(None, _core.PROGRESS)
+        out, result, cancelled = _core.Plan(), _core.FallbackResult(), ctypes.c_int()
+        args = (self.pointer, ctypes.byref(c), callback, None, _core.LOG(log), None, ctypes.byref(out),
+                ctypes.byref(result), ctypes.byref(cancelled))
+        status = lib.cb_plan_with_fallback(*args, None, 0)
+        if cancelled.value:
+            raise raised[0]
+        if status != _core.OK:
+            return None
+        if result.family == CB_FULL_DECELERATION:  # the limit plan: an infeasible one's braking and X, or none
+            kept, limit = result.limit_plan, None
+            if result.has_limit_plan:
+                if stage is None:
+                    stage = apply_braking(rig, state.in_travel_frame(kept.direction), request.cycle_time)
+                limit = BrakingPlan(kept.name.decode(), rig, state, kept.direction, *stage.command(rig.a_max),
+                                    stage=stage, feasible=False, reason=kept.reason.decode(),
+                                    cycle_time=request.cycle_time, shaping_time=None)
+            torb = BrakingPlan(out.name.decode(), rig, state, out.direction, *self._command(out))  # (baselines.torb)
+            return torb, False, None, limit, messages
+        family = family_of_code(result.family).name
+        running = replace(request, family=family, inputs=result.inputs,
+                          robust=request.robust if result.requested_feasible else 0.0,
+                          shaping_time=None if get_family(family).solver is not None else request.shaping_time)
+        plan = self._plan(running, out, stage)
+        return plan, bool(result.requested_feasible), (family, result.inputs), plan, messages
+
+    def _request(self, request: StopRequest) -> _core.Request:
+        rig, state, fam = request.rig, request.state, get_family(request.family)
+        nan = math.nan
+        return _core.Request(c_rig(rig), state.speed, state.angle, state.rate, fam.code, request.inputs,
+                             nan if request.shaping_time is None else request.shaping_time,
+                             nan if request.max_shaping_time is None else request.max_shaping_time,
+                             request.cycle_time or 0.0, request.robust)
+
+    @staticmethod
+    def _command(out: _core.Plan):
+        """(breaks, coefficients: segments x order) of the core's plan, copied."""
+        segments, order = out.segments, out.order
+        breaks = np.ctypeslib.as_array(out.breaks, (segments + 1,)).copy()
+        coefficients = np.ctypeslib.as_array(out.coefficients, (segments * order,)).copy() if segments else \
+            np.zeros(0)
+        return breaks, coefficients.reshape(segments, order)
+
     def _plan(self, request: StopRequest, out: _core.Plan, stage: AppliedStage | None) -> BrakingPlan:
         """The BrakingPlan of the core's plan `out`."""
         rig, state, h = request.rig, request.state, request.cycle_time
-        name, segments, order = out.name.decode(), out.segments, out.order
+        name = out.name.decode()
         if not out.has_stage:  # at rest
             return BrakingPlan(name, rig, state, out.direction, [0.0], np.zeros((0, 1)), shaping_time=0.0,
                                stage=_AT_REST, cycle_time=h)
@@ -421,10 +488,7 @@ class _CorePlanner:
             _core.check(lib.cb_planner_stage(self.pointer, ctypes.byref(c), None, 0), "cb_planner_stage",
                         lambda reason, size: lib.cb_planner_stage(self.pointer, ctypes.byref(c), reason, size))
             stage = stage_of(c, self.work)
-        breaks = np.ctypeslib.as_array(out.breaks, (segments + 1,)).copy()
-        coefficients = np.ctypeslib.as_array(out.coefficients, (segments * order,)).copy() if segments else \
-            np.zeros(0)
-        coefficients = coefficients.reshape(segments, order)
+        breaks, coefficients = self._command(out)
         if not out.feasible:
             return BrakingPlan(name, rig, state, out.direction, breaks, coefficients, stage=stage, feasible=False,
                                reason=out.reason.decode(), cycle_time=h, shaping_time=None)

@@ -79,7 +79,7 @@ cb_status cb_basis_fill(int family, double T, int n, double cycle, double *break
         for (int j = 0; j < n; ++j)
             for (int m = 0; m < n; ++m)
                 columns[(size_t)j * n + m] = j == m ? 1.0 : 0.0;
-    } else if (segments == 1) { /* eq. 18, continuous: b_j = T^-j s^j */
+    } else if (cycle == 0.0) { /* eq. 18, continuous: b_j = T^-j s^j (a grid's one cycle is held, below) */
         breaks[0] = 0.0;
         breaks[1] = T;
         for (int j = 0; j < n; ++j)
