@@ -202,3 +202,12 @@ for r in range(rounds):
         out.append(dict(round=r, model=model, equal=bool(equal), samples=len(res)))
 print(json.dumps(out))
 '''
+
+
+def plan_in_python(monkeypatch) -> None:
+    """Planner.calculate on its Python path (plan._calculate_in_python, plan.py's assembly before cb_plan.c) for
+    the rest of the test: for tests that swap a Python building block (the shaping problem, the band) under the
+    planner, which the core's plan assembly (cb_plan_calculate) would not see."""
+    from cranebrake import plan
+    monkeypatch.setattr(plan.Planner, "calculate", lambda self, request, progress=None, stage=None:
+                        plan._calculate_in_python(request, progress, stage))

@@ -219,3 +219,25 @@ def test_a_poly_basis_of_one_cycle_is_held(n):
     from oracle import bases as oracle_bases
     core, oracle = polynomial(0.005, n, 0.005), oracle_bases.polynomial(0.005, n, 0.005)
     assert core.breaks.tolist() == oracle.breaks.tolist() and core.columns.tolist() == oracle.columns.tolist()
+
+
+@pytest.mark.parametrize("status", [_core.EFAIL, _core.ENOSPACE])
+def test_a_request_the_core_hands_back_is_planned_in_python(monkeypatch, status):
+    """CB_EFAIL / CB_ENOSPACE from cb_plan_calculate (after its search reported its shaping times): the Python
+    path plans it (the oracle's plan), and the caller's progress sees each shaping time once, in order."""
+    from cranebrake import plan as plan_module
+
+    class HandingBack:
+        def __getattr__(self, name):
+            return getattr(_core.lib, name)
+
+        def cb_plan_calculate(self, *args):
+            _core.lib.cb_plan_calculate(*args)
+            return status
+
+    rig, state = Rig(2.0, 0.9, rear_limit=0.5), EStopState(0.27)
+    seen, expected = [], []
+    oracle = oracle_plan.plan_stop(rig, state, "steps", 4, progress=expected.append)
+    monkeypatch.setattr(plan_module, "lib", HandingBack())
+    core = plan_stop(rig, state, "steps", 4, progress=seen.append)
+    assert core.summary() == oracle.summary() and seen == expected and len(seen) > 3

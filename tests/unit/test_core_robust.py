@@ -23,7 +23,7 @@ from hypothesis import strategies as st
 
 from cranebrake import EStopState, Rig, bases, conditions, plan, plan_stop, robust
 
-from helpers import build_core_test, check_plan_by_ode, run_under_valgrind
+from helpers import build_core_test, check_plan_by_ode, plan_in_python, run_under_valgrind
 from oracle import robust as oracle_robust
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -127,6 +127,7 @@ def test_robust_plans_are_the_oracles(monkeypatch, rig, state, family, n, cycle,
     """The planner with the core's band and with the oracle's: the same verdict and shaping time; ODE-verified."""
     found = plan_stop(Rig(**rig), EStopState(*state), family, n, cycle_time=cycle, robust=E)
     monkeypatch.setattr(plan, "robust_band", oracle_robust.robust_band)
+    plan_in_python(monkeypatch)  # (the core's plan assembly makes its band in C)
     expected = plan_stop(Rig(**rig), EStopState(*state), family, n, cycle_time=cycle, robust=E)
     assert found.feasible == expected.feasible, (found.reason, expected.reason)
     if found.feasible:

@@ -25,7 +25,7 @@ from hypothesis import strategies as st
 from cranebrake import EStopState, Rig, bases, extrema, optimal, plan as plan_module, plan_stop, response, shaping
 from cranebrake.response import PiecewiseInput, PlantState
 
-from helpers import build_core_test, check_plan_by_ode, run_under_valgrind, serial_oracle
+from helpers import build_core_test, check_plan_by_ode, plan_in_python, run_under_valgrind, serial_oracle
 from oracle import feasibility as oracle_feasibility
 from oracle import shaping as oracle_shaping
 
@@ -148,6 +148,7 @@ def test_the_planners_checks_give_the_oracles(monkeypatch, rig, speed, family, n
     monkeypatch.setattr(oracle_feasibility, "exact_check", recorder)
     monkeypatch.setattr(plan_module, "ShapingProblem", oracle_feasibility.ShapingProblem)
     monkeypatch.setattr(optimal, "ShapingProblem", oracle_feasibility.ShapingProblem)
+    plan_in_python(monkeypatch)  # (the core's plan assembly makes its problem in C)
     plan = plan_stop(Rig(**rig), EStopState(speed), family, n, cycle_time=cycle, robust=robust)
     assert recorder.count > 0
     if robust:

@@ -14,7 +14,7 @@ from cranebrake.reachable import shortest_time_bound
 from cranebrake.response import PiecewiseInput, unit_responses
 from cranebrake.rig import EStopState, Rig
 
-from helpers import check_plan_by_ode
+from helpers import check_plan_by_ode, plan_in_python
 
 
 def peak_lp(rng, n, m_acc, m_pos):
@@ -118,6 +118,7 @@ def test_shortest_searches_stay_in_the_dense_solver(monkeypatch, family, n, leng
         made.append(self)
 
     monkeypatch.setattr(feasibility.ShapingProblem, "__init__", recorded)
+    plan_in_python(monkeypatch)  # (the core's plan assembly makes its problem in C: counted through Python's)
     plan = plan_stop(Rig(length, a_max), EStopState(speed), family, n)
     assert plan.feasible
     stats = [problem.core_stats() for problem in made if problem._core is not None]
