@@ -2,6 +2,7 @@
 
 `FALLBACK` is data: each `Variant` changes the requested stop (family, N, robustness); `variants(request)`
 is the request followed by its variants, each once. After the last, the controller decelerates fully.
+The core's chain (cb_plan.c's cb_plan_with_fallback) holds the same table.
 """
 from __future__ import annotations
 

@@ -5,7 +5,8 @@ stage (eq. 11), then the shaping stage of the chosen family with the shortest fe
 given one), optionally on a controller's cycle grid (method.md §6). The resulting `BrakingPlan` holds the command as segments covering [0, duration) and
 answers `at_time(t)`, its extrema and its residual swing from the exact closed-form response.
 All positions are in the travel frame, relative to the trolley at the e-stop; `direction` (±1) maps
-them back to the caller's x axis.
+them back to the caller's x axis. The plan is assembled by the C core (cranebrake/core/cb_plan.c, through
+ctypes); the time-optimal family's stage and what the core hands back are planned in Python here.
 """
 from __future__ import annotations
 

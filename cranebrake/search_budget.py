@@ -5,7 +5,9 @@ time it tries. Under a speed or rear limit a search for a stop that does not exi
 `SearchBudget` wraps that `progress`: after PROOF_AFTER shaping times without an answer it runs the
 impossible-stop proof (impossible_stop.py, with a rear limit) once and ends the search when it proves
 that no shaped stop exists; beyond SEARCH_TRIALS shaping times it ends the search, saying that the budget
-ran out and that nothing was proven. Counts, not seconds: the answer does not depend on the load.
+ran out and that nothing was proven. Counts, not seconds: the answer does not depend on the load. The core's plan assembly (cb_plan.c) counts the
+same way, with PROOF_AFTER and SEARCH_TRIALS read from here at every call; `SearchBudget` serves the Python path
+(plan._calculate_in_python).
 """
 from __future__ import annotations
 

@@ -151,8 +151,9 @@ static int plan_layout(const cb_planner_limits *l, layout *out)
     }
     out->segments = braking_pieces + 1 + shaping_segments;
     out->order = l->max_inputs;
-    out->scratch_doubles = (size_t)shaping_segments + (size_t)l->max_inputs * l->max_inputs + 5 * (size_t)braking_pieces +
-                           16;
+    /* (a basis command; the lowest point's work; the time-optimal stage's breaks and levels: half each) */
+    out->scratch_doubles = 2 * ((size_t)shaping_segments + 2) + (size_t)l->max_inputs * l->max_inputs +
+                           5 * (size_t)braking_pieces + 16;
     return 1;
 }
 
