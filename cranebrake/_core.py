@@ -124,7 +124,7 @@ class ProblemStats(ctypes.Structure):  # cb_problem.h: cb_problem_counters
 
 
 PROGRESS = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_double)  # cb_search.h: cb_progress
-LOG = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_int, ctypes.c_char_p)  # cb_planner.h: cb_log_fn
+PLAN_LOG = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_int, ctypes.c_char_p)  # cb_planner.h: cb_plan_log_fn
 PLAN_TEXT_SIZE = 512  # cb_plan.h: CB_PLAN_TEXT_SIZE
 MAX_INPUTS = 64  # cb_plan.h: CB_MAX_INPUTS
 
@@ -156,6 +156,8 @@ class PlannerLimits(ctypes.Structure):  # cb_planner.h: cb_planner_limits
 class FallbackResult(ctypes.Structure):  # cb_planner.h: cb_fallback_result
     _fields_ = [(name, ctypes.c_int) for name in ("requested_feasible", "family", "inputs", "has_limit_plan")] + \
                [("limit_plan", Plan)]
+
+
 class BangBangProblem(ctypes.Structure):  # cb_bang_bang.h: cb_bang_bang_problem
     _fields_ = [(name, ctypes.c_double) for name in ("omega", "period", "length", "a_max", "v")] + \
                [("z", ctypes.c_double * 2)]
@@ -167,20 +169,8 @@ class BangBangResult(ctypes.Structure):  # cb_bang_bang.h: cb_bang_bang_result
                [("x", ctypes.c_double * 3), ("why", ctypes.c_char * REASON_SIZE)]
 
 
-PLAN_TEXT_SIZE = 512  # cb_plan.h: CB_PLAN_TEXT_SIZE
-MAX_INPUTS = 64  # cb_plan.h: CB_MAX_INPUTS
 FULL_DECELERATION = 0  # cb_plan.h: CB_FULL_DECELERATION
 DRIVE, BRAKING, REST = 0, 1, 2  # cb_controller.h: CB_DRIVE, CB_BRAKING, CB_REST
-
-
-class PlanC(ctypes.Structure):  # cb_plan.h: cb_plan
-    _fields_ = [(name, ctypes.c_int) for name in ("feasible", "direction", "family", "inputs", "has_stage")] + \
-               [(name, ctypes.c_double) for name in ("alpha", "braking_time", "safety_limit", "shaping_time",
-                                                      "cycle_time", "robust")] + \
-               [("segments", ctypes.c_int), ("order", ctypes.c_int), ("breaks", _p), ("coefficients", _p),
-                ("capacity_segments", ctypes.c_int), ("capacity_order", ctypes.c_int), ("n_inputs", ctypes.c_int),
-                ("inputs_values", ctypes.c_double * MAX_INPUTS)] + \
-               [(name, ctypes.c_char * PLAN_TEXT_SIZE) for name in ("name", "reason", "note")]
 
 
 class Measurement(ctypes.Structure):  # cb_controller.h: cb_measurement
@@ -194,7 +184,7 @@ class PlanJob(ctypes.Structure):  # cb_controller.h: cb_plan_job
                 ("origin", ctypes.c_double), ("submitted", ctypes.c_int), ("slot", ctypes.c_int)]
 
 
-PLAN_PROVIDER = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.POINTER(PlanJob), ctypes.POINTER(PlanC),
+PLAN_PROVIDER = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.POINTER(PlanJob), ctypes.POINTER(Plan),
                                  ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_int),
                                  ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_double), ctypes.c_void_p,
                                  ctypes.c_size_t)  # cb_controller.h: cb_plan_provider
@@ -326,7 +316,7 @@ def _load() -> ctypes.CDLL:
         "cb_planner_has_time_optimal": [],
         "cb_planner_stage": [_p, stage, _p, sz],
         "cb_plan_calculate": [_p, ctypes.POINTER(Request), PROGRESS, _p, ctypes.POINTER(Plan), _p, _p, sz],
-        "cb_plan_with_fallback": [_p, ctypes.POINTER(Request), PROGRESS, _p, LOG, _p, ctypes.POINTER(Plan),
+        "cb_plan_with_fallback": [_p, ctypes.POINTER(Request), PROGRESS, _p, PLAN_LOG, _p, ctypes.POINTER(Plan),
                                   ctypes.POINTER(FallbackResult), _p, _p, sz],
         "cb_switch_times": [d, d, i, d, _p],
         "cb_bang_bang_arcs": [i, i, _p, d, d, _p, _p, _p, sz],

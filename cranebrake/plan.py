@@ -436,7 +436,7 @@ class _CorePlanner:
         c = self._request(request)
         callback = _core.PROGRESS(report) if progress else ctypes.cast(None, _core.PROGRESS)
         out, result, cancelled = _core.Plan(), _core.FallbackResult(), ctypes.c_int()
-        args = (self.pointer, ctypes.byref(c), callback, None, _core.LOG(log), None, ctypes.byref(out),
+        args = (self.pointer, ctypes.byref(c), callback, None, _core.PLAN_LOG(log), None, ctypes.byref(out),
                 ctypes.byref(result), ctypes.byref(cancelled))
         status = lib.cb_plan_with_fallback(*args, None, 0)
         if cancelled.value:
