@@ -135,6 +135,17 @@ class BangBangResult(ctypes.Structure):  # cb_bang_bang.h: cb_bang_bang_result
                [("x", ctypes.c_double * 3), ("why", ctypes.c_char * REASON_SIZE)]
 
 
+PLAN_TEXT_SIZE = 512  # cb_plan.h: CB_PLAN_TEXT_SIZE
+
+
+class OptimalResult(ctypes.Structure):  # cb_optimal.h: cb_optimal_result
+    _fields_ = [(name, ctypes.c_int) for name in ("feasible", "pending", "exact")] + \
+               [(name, ctypes.c_double) for name in ("T", "peak")] + [("pieces", ctypes.c_int)] + \
+               [(name, ctypes.POINTER(ctypes.c_double)) for name in ("breaks", "levels")] + \
+               [("t_guess", ctypes.c_double)] + [(name, ctypes.c_int) for name in ("first", "last", "solves")] + \
+               [(name, ctypes.c_char * PLAN_TEXT_SIZE) for name in ("reason", "note")]
+
+
 def library_path(here: Path | None = None) -> Path:
     """The built core in `here` (default: this package's folder, as package data); RuntimeError when the
     package was installed without it."""
@@ -236,6 +247,8 @@ def _load() -> ctypes.CDLL:
         "cb_bang_bang_from_guess": [bb, i, _p, d, _p, sz, _p, _p, bbr, _p, sz],
         "cb_hold_arcs_residual": [bb, i, _p, _p, _p, _p, _p, sz, _p, _p, _p, sz],
         "cb_hold_arcs_from_guess": [bb, d, i, _p, d, _p, sz, _p, _p, bbr, _p, sz],
+        "cb_time_optimal_workspace_size": [params, d, d],
+        "cb_time_optimal_stage": [params, d, d, _p, sz, PROGRESS, _p, ctypes.POINTER(OptimalResult), _p, _p, sz],
     }
     void = {"cb_switch_times", "cb_response_at_one", "cb_evolve", "cb_plant_outputs", "cb_condition_rhs", "cb_decelerated",
             "cb_problem_clear_warm", "cb_problem_stats", "cb_problem_warm_export"}
@@ -243,7 +256,7 @@ def _load() -> ctypes.CDLL:
                "cb_braking_work_size": sz, "cb_robust_work_size": sz,
                "cb_proof_cells": i, "cb_proof_rows_count": i, "cb_proof_work_size": sz,
                "cb_problem_workspace_size": sz, "cb_lpb_workspace_size": sz,
-               "cb_bang_bang_work_size": sz}
+               "cb_bang_bang_work_size": sz, "cb_time_optimal_workspace_size": sz}
     for name, argtypes in declare.items():
         function = getattr(lib, name)
         function.argtypes = argtypes

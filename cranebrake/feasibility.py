@@ -270,6 +270,18 @@ class ShapingProblem:
 
 
 
+def core_params(problem: ShapingProblem) -> _core.ProblemParams:
+    """cb_problem.h's cb_problem_params of `problem` (its band's braking arrays stay with problem.robust)."""
+    rig, start, z = problem.rig, problem.start, complex(problem.start.z)
+    limits = _core.LimitProblem(rig.omega, rig.length, start.u, start.v, (ctypes.c_double * 2)(z.real, z.imag),
+                                problem.limit, problem.a_eff, rig.v_max is not None, rig.rear_limit is not None,
+                                0.0 if rig.v_max is None else rig.v_max,
+                                0.0 if rig.rear_limit is None else rig.rear_limit)
+    return _core.ProblemParams(limits, rig.a_max, rig.period, problem.family.code, problem.n, problem.cycle or 0.0,
+                               problem.time_tol, int(problem.monotone), problem.robust is not None,
+                               problem.robust._c[1] if problem.robust is not None else _core.RobustBand())
+
+
 class _DenseFailed(Exception):
     """The core's dense simplex failed on an LP of the problem (CB_EFAIL): it is solved in Python instead."""
 
@@ -293,15 +305,7 @@ class _CoreProblem:
     from `previous` (its warm start copied) when the capacity grows."""
 
     def __init__(self, problem: ShapingProblem, t_cap: float, growth: float, previous: "_CoreProblem | None" = None):
-        rig, start, z = problem.rig, problem.start, complex(problem.start.z)
-        limits = _core.LimitProblem(rig.omega, rig.length, start.u, start.v, (ctypes.c_double * 2)(z.real, z.imag),
-                                    problem.limit, problem.a_eff, rig.v_max is not None, rig.rear_limit is not None,
-                                    0.0 if rig.v_max is None else rig.v_max,
-                                    0.0 if rig.rear_limit is None else rig.rear_limit)
-        self.params = _core.ProblemParams(limits, rig.a_max, rig.period, problem.family.code, problem.n,
-                                          problem.cycle or 0.0, problem.time_tol, int(problem.monotone),
-                                          problem.robust is not None,
-                                          problem.robust._c[1] if problem.robust is not None else _core.RobustBand())
+        self.params = core_params(problem)
         self.band = problem.robust  # (its braking arrays, read by cb_problem_capacity, kept alive)
         cap = self.capacity = _core.ProblemCapacity()
         args = (ctypes.byref(self.params), float(t_cap), float(growth), ctypes.byref(cap))

@@ -29,11 +29,12 @@ from dataclasses import replace
 import numpy as np
 
 from . import _core, extrema, lp
-from ._core import lib
+from ._core import EFAIL, ENOSPACE, lib
 from .bases import STEPS, Basis
 from .conditions import condition_matrix, condition_rhs
-from .feasibility import ACCEL_MARGIN, POSITION_TOL, ShapingProblem, Shaping, rear_overshoot
+from .feasibility import ACCEL_MARGIN, POSITION_TOL, ShapingProblem, Shaping, core_params, rear_overshoot
 from .response import PiecewiseInput
+from .robust import RobustBand
 
 GUESS_STEPS = 40      # inputs of the fine-step LP that seeds the bang-bang solve
 GUESS_TIME_TOL = 1e-6  # s: the fine-step search's tolerance; Newton then finds the exact switches, and where
@@ -42,6 +43,7 @@ GUESS_TIME_TOL = 1e-6  # s: the fine-step search's tolerance; Newton then finds 
                        # stage's feasible shaping times are [T*, ∞), a stop extended by rest being a stop)
 MAX_EXTRA_CYCLES = 64  # sampled: cycles tried beyond the first count (floor of the reference's T / h)
 FIXED_FIRST_ROUNDS = 8  # sampled: LP rounds of the free cycles (round 0 without the limit rows)
+PENDING_NEAR, PENDING_WIDE = 1, 2  # cb_optimal.h: what the core's stage leaves to this module
 
 
 def _core_problem(problem: ShapingProblem) -> _core.BangBangProblem:
@@ -131,7 +133,76 @@ def _exact_with_holds(problem: ShapingProblem, guess: Shaping) -> Shaping | None
 def shortest_time_optimal(problem: ShapingProblem, t_max: float, progress=None) -> Shaping:
     """The time-optimal shaping stage of `problem` (continuous, or sampled when problem.cycle is set).
     `progress` (plan_stop's, the cancellation checkpoint) is called with every shaping time tried: the
-    fine-step search's and each whole-cycle count's."""
+    fine-step search's and each whole-cycle count's. In the C core (cb_optimal.c: cb_time_optimal_stage) up to
+    what it leaves pending (the whole-cycle stage without a band, _sampled_near; robust grids beyond the dense
+    core's inputs, _sampled); in Python where the core's dense simplex fails on an LP (CB_EFAIL)."""
+    if problem.robust is not None and not isinstance(problem.robust, RobustBand):
+        return _python_stage(problem, t_max, progress)
+    params, raised, reported = core_params(problem), [], []
+
+    def report(context, T: float) -> int:  # (cb_progress: nonzero ends the stage)
+        reported.append(T)
+        try:
+            progress(T)
+        except BaseException as error:  # SearchEnded, a cancellation: raised again below
+            raised.append(error)
+            return 1
+        return 0
+
+    callback = _core.PROGRESS(report) if progress else ctypes.cast(None, _core.PROGRESS)
+    out, cancelled, growth = _core.OptimalResult(), ctypes.c_int(), 1.0
+    while True:
+        size = lib.cb_time_optimal_workspace_size(ctypes.byref(params), float(t_max), growth)
+        if not size:
+            raise ValueError(f"cb_time_optimal_workspace_size: no workspace for t_max = {t_max!r} s")
+        work = np.empty(size // 8 + 1)
+        args = (ctypes.byref(params), float(t_max), growth, work.ctypes.data, size, callback, None,
+                ctypes.byref(out), ctypes.byref(cancelled))
+        status = lib.cb_time_optimal_stage(*args, None, 0)
+        if status != ENOSPACE or growth >= 4.0 ** 8:
+            break
+        growth *= 4.0
+    if cancelled.value:
+        raise raised[0]
+    if status == EFAIL:
+        return _python_stage(problem, t_max, _silent_for(progress, reported))
+    _core.check(status, "cb_time_optimal_stage", lambda reason, size: lib.cb_time_optimal_stage(*args, reason, size))
+    if out.pending == PENDING_WIDE:
+        return _sampled(problem, out.t_guess, t_max, progress, first=out.first)
+    if not out.feasible:
+        return Shaping(math.nan, None, None, math.inf, False, out.reason.decode())
+    m = out.pieces
+    breaks = np.ctypeslib.as_array(out.breaks, (m + 1,)).copy()
+    levels = np.ctypeslib.as_array(out.levels, (m,)).copy()
+    found = Shaping(out.T, Basis(breaks, levels[None, :, None]), np.array([1.0]), out.peak, True, "",
+                    note=out.note.decode())
+    if out.pending != PENDING_NEAR:
+        return found
+    if out.exact:
+        return _sampled_near(problem, found, t_max, progress=progress)
+    sampled = _sampled_near(problem, found, t_max, progress=progress)
+    return replace(sampled, note="a limit binds: whole cycles following the fine-step LP optimum "
+                   "(not proven the fewest)") if sampled.feasible else sampled
+
+
+def _silent_for(progress, reported):
+    """`progress`, silent for the shaping times the core reported already (in their order)."""
+    if not progress or not reported:
+        return progress
+    at = [0]
+
+    def replay(T: float) -> None:
+        if at[0] < len(reported) and reported[at[0]] == T:
+            at[0] += 1
+            return
+        at[0] = len(reported)
+        progress(T)
+    return replay
+
+
+def _python_stage(problem: ShapingProblem, t_max: float, progress=None) -> Shaping:
+    """shortest_time_optimal in Python over the library's layers (exchange.py / HiGHS where the core's dense
+    simplex failed on an LP, or for a band the core does not take)."""
     fine = ShapingProblem(problem.rig, problem.start, problem.limit, STEPS, GUESS_STEPS, None,
                           problem.robust, time_tol=GUESS_TIME_TOL, monotone=True)
     guess = fine.shortest(t_max, progress)
@@ -238,20 +309,54 @@ def _fixed_first(problem: ShapingProblem, basis: Basis, T: float) -> Shaping:
     return trial
 
 
-def _sampled(problem: ShapingProblem, t_guess: float, t_max: float, progress=None) -> Shaping:
-    """Fewest whole cycles M such that M one-cycle steps meet every limit."""
+def _sampled(problem: ShapingProblem, t_guess: float, t_max: float, progress=None,
+             first: int | None = None) -> Shaping:
+    """Fewest whole cycles M such that M one-cycle steps meet every limit. Feasibility is monotone in M (a
+    stopped crane stays stopped: M feasible cycles and one at rest are M + 1), so the count is found by galloping
+    from the first (first, first + 1, first + 3, first + 7, ...) to the first feasible one, then bisecting the
+    last bracket: about 2 log2 of the linear scan's solves, the same M wherever feasibility is monotone.
+    `first`: where to start when the core's stage found none feasible below it (the range's end is the same)."""
     h = problem.cycle
-    first = max(1, math.floor(t_guess / h - 1e-9))
-    last = min(first + MAX_EXTRA_CYCLES, int(t_max / h))
-    trial = None
-    for M in range(first, last + 1):
-        cycles = ShapingProblem(problem.rig, problem.start, problem.limit, STEPS, M, None,
-                                problem.robust)
+    start = max(1, math.floor(t_guess / h - 1e-9))
+    last = min(start + MAX_EXTRA_CYCLES, int(t_max / h))
+    first = start if first is None else first
+
+    def trial_at(M: int) -> Shaping:
+        cycles = ShapingProblem(problem.rig, problem.start, problem.limit, STEPS, M, None, problem.robust)
         trial = cycles.solve(M * h)
         if progress:
             progress(M * h)
-        if trial.feasible:
-            return trial
+        return trial
+
+    found, trial = fewest_feasible(first, last, trial_at)
+    if found is not None:
+        return found
     return Shaping(math.nan, None, None, math.inf, False,
                    f"no whole number of {h:g} s cycles up to {last * h:.4g} s meets every limit"
                    + (f" ({trial.reason})" if trial is not None else ""))
+
+
+def fewest_feasible(first: int, last: int, trial_at):
+    """The trial of the fewest M in first..last where trial_at(M).feasible, for a feasibility monotone in M:
+    gallop (first, first + 1, first + 3, ... clamped at last) to a feasible M, then bisect between it and the
+    last infeasible one. Returns (that trial, None), or (None, the trial at last) when last is infeasible too
+    (None, None when first > last)."""
+    if first > last:
+        return None, None
+    infeasible, M, step = first - 1, first, 1
+    while True:
+        trial = trial_at(M)
+        if trial.feasible:
+            feasible, best = M, trial
+            break
+        if M == last:
+            return None, trial
+        infeasible, M, step = M, min(last, M + step), 2 * step
+    while feasible - infeasible > 1:
+        mid = (infeasible + feasible) // 2
+        trial = trial_at(mid)
+        if trial.feasible:
+            feasible, best = mid, trial
+        else:
+            infeasible = mid
+    return best, None

@@ -47,8 +47,12 @@ def oracle_plan(monkeypatch, *args, **kwargs):
 
 
 def recorded_solves(monkeypatch, *args, **kwargs):
-    """plan_stop with the library, and the (problem, guess) of every solve of the exact stage it made."""
+    """plan_stop with the library's Python stage over the core's solves (optimal._python_stage: the stage itself
+    runs in the core, cb_optimal.c, which calls the solves directly), and the (problem, guess) of every solve of
+    the exact stage it made."""
     seen = []
+    monkeypatch.setitem(families.FAMILIES, "time-optimal", dataclasses.replace(
+        families.FAMILIES["time-optimal"], solver=optimal._python_stage))
     for name in ("_exact_from_guess", "_exact_with_holds"):
         original = getattr(optimal, name)
 
@@ -64,8 +68,11 @@ def recorded_solves(monkeypatch, *args, **kwargs):
 
 
 def compare(monkeypatch, rig, state, **kwargs):
-    found, solves = recorded_solves(monkeypatch, rig, state, "time-optimal", **kwargs)
+    found = plan_stop(rig, state, "time-optimal", **kwargs)
+    staged, solves = recorded_solves(monkeypatch, rig, state, "time-optimal", **kwargs)
     expected = oracle_plan(monkeypatch, rig, state, "time-optimal", **kwargs)
+    assert (staged.feasible, staged.note, staged.reason) == (found.feasible, found.note, found.reason)
+    assert staged.feasible is False or staged.duration == found.duration
     assert found.feasible == expected.feasible, (found.reason, expected.reason)
     assert found.note == expected.note and found.reason == expected.reason
     if found.feasible:
