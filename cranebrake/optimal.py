@@ -18,7 +18,13 @@ continuous optimum's levels (the exact bang-bang or bang-bang with holds at v_ma
 LP optimum), stretched to M h, with the cycles near each change of level free for a small LP under every
 limit; the fewest such M is returned (within a few cycles of the continuous stop, tests/unit/test_limits.py).
 Robust: the fewest cycles M for which the LP over M one-cycle steps is feasible (monotone in M: a stopped
-crane stays stopped).
+crane stays stopped), found by galloping and bisection.
+
+The stage runs in the C core (cranebrake/core/cb_optimal.c: cb_time_optimal_stage): the fine-step search, the
+exact solves and their check, the continuous result, and the robust grid's counts up to the dense core's 64
+inputs. What it leaves pending runs here on its result: the whole cycles without a band (_sampled_near,
+_fixed_first) and robust counts beyond 64 cycles (_sampled, on exchange.py / HiGHS); _python_stage is the whole
+stage in Python, for a dense-LP failure in the core.
 """
 from __future__ import annotations
 
@@ -28,7 +34,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from . import _core, extrema, lp
+from . import _core, extrema, feasibility, lp
 from ._core import EFAIL, ENOSPACE, lib
 from .bases import STEPS, Basis
 from .conditions import condition_matrix, condition_rhs
@@ -136,8 +142,9 @@ def shortest_time_optimal(problem: ShapingProblem, t_max: float, progress=None) 
     fine-step search's and each whole-cycle count's. In the C core (cb_optimal.c: cb_time_optimal_stage) up to
     what it leaves pending (the whole-cycle stage without a band, _sampled_near; robust grids beyond the dense
     core's inputs, _sampled); in Python where the core's dense simplex fails on an LP (CB_EFAIL)."""
-    if problem.robust is not None and not isinstance(problem.robust, RobustBand):
-        return _python_stage(problem, t_max, progress)
+    if not isinstance(problem, feasibility.ShapingProblem) or (problem.robust is not None and
+                                                              not isinstance(problem.robust, RobustBand)):
+        return _python_stage(problem, t_max, progress)  # (another problem class or band: the tests' oracles)
     params, raised, reported = core_params(problem), [], []
 
     def report(context, T: float) -> int:  # (cb_progress: nonzero ends the stage)

@@ -28,12 +28,40 @@ cb_status cb_complex_times_real(int rows, int inner, int cols, const double *a, 
     return CB_OK;
 }
 
-/* int_0^T b_j e^{-i w s} ds for one w into re[j * stride], im[j * stride] (cb_swing_moments_of) */
-static cb_status moments_row(const cb_basis *b, double omega, double *re, double *im, int stride, char *reason,
-                             size_t reason_size)
+/* 1 when basis function j is nonzero on segment j alone, order 1 (the steps of eq. 3, e.g. optimal.py's M
+   one-cycle steps): one pass over the columns in memory order. The moments of such a basis need segment j's
+   term for function j only: the general sums add exact zeros (c = 0 times a finite term) around that one term,
+   which leave it unchanged bit for bit, so the short path gives the same numbers in O(M) instead of O(N M). */
+static int one_hot_steps(const cb_basis *b)
+{
+    if (b->order != 1 || b->size != b->segments)
+        return 0;
+    for (int j = 0; j < b->size; ++j)
+        for (int m = 0; m < b->segments; ++m)
+            if (m != j && b->columns[(size_t)j * b->segments + m] != 0.0)
+                return 0;
+    return 1;
+}
+
+/* int_0^T b_j e^{-i w s} ds for one w into re[j * stride], im[j * stride] (cb_swing_moments_of); one_hot:
+   one_hot_steps(b) */
+static cb_status moments_row(const cb_basis *b, double omega, double *re, double *im, int stride, int one_hot,
+                             char *reason, size_t reason_size)
 {
     for (int j = 0; j < b->size; ++j)
         re[(size_t)j * stride] = im[(size_t)j * stride] = 0.0;
+    if (one_hot) {
+        for (int m = 0; m < b->segments; ++m) {
+            double moments[2], start = b->breaks[m], dur = b->breaks[m + 1] - start;
+            double x = omega * start, er = cos(x), ei = -sin(x), c = b->columns[(size_t)m * b->segments + m];
+            cb_status status = cb_swing_moments(1, 1, &omega, &dur, moments, reason, reason_size);
+            if (status != CB_OK)
+                return status;
+            re[(size_t)m * stride] += (moments[0] * er - moments[1] * ei) * c;
+            im[(size_t)m * stride] += (moments[0] * ei + moments[1] * er) * c;
+        }
+        return CB_OK;
+    }
     for (int m = 0; m < b->segments; ++m) {
         double moments[2 * CB_BASIS_MAX_ORDER], start = b->breaks[m], dur = b->breaks[m + 1] - start;
         double x = omega * start, er = cos(x), ei = -sin(x); /* e^{-i w s_m} */
@@ -56,6 +84,7 @@ static cb_status moments_row(const cb_basis *b, double omega, double *re, double
 cb_status cb_swing_moments_of(const cb_basis *b, int n, const double *omega, double *out, char *reason,
                               size_t reason_size)
 {
+    int one_hot;
     cb_status status = cb_basis_check(b, reason, reason_size);
     if (status != CB_OK)
         return status;
@@ -63,9 +92,10 @@ cb_status cb_swing_moments_of(const cb_basis *b, int n, const double *omega, dou
         cb_set_reason(reason, reason_size, "n < 0 or a NULL array");
         return CB_EINVAL;
     }
+    one_hot = n > 0 ? one_hot_steps(b) : 0;
     for (int i = 0; i < n && status == CB_OK; ++i) {
         double *row = out + 2 * (size_t)i * b->size;
-        status = moments_row(b, omega[i], row, row + 1, 2, reason, reason_size);
+        status = moments_row(b, omega[i], row, row + 1, 2, one_hot, reason, reason_size);
     }
     return status;
 }
@@ -81,6 +111,11 @@ cb_status cb_velocity_moments_of(const cb_basis *b, double *out, char *reason, s
     }
     for (int j = 0; j < b->size; ++j)
         out[j] = 0.0;
+    if (one_hot_steps(b)) { /* (the same numbers: see one_hot_steps) */
+        for (int m = 0; m < b->segments; ++m)
+            out[m] += b->columns[(size_t)m * b->segments + m] * pow(b->breaks[m + 1] - b->breaks[m], 1.0);
+        return CB_OK;
+    }
     for (int m = 0; m < b->segments; ++m) {
         double dur = b->breaks[m + 1] - b->breaks[m];
         for (int k = 0; k < b->order; ++k) {
@@ -101,7 +136,7 @@ cb_status cb_condition_matrix(const cb_basis *b, double omega, double *out, char
         cb_set_reason(reason, reason_size, "a NULL array");
         return CB_EINVAL;
     }
-    status = moments_row(b, omega, out, out + b->size, 1, reason, reason_size);
+    status = moments_row(b, omega, out, out + b->size, 1, one_hot_steps(b), reason, reason_size);
     if (status != CB_OK)
         return status;
     return cb_velocity_moments_of(b, out + 2 * (size_t)b->size, reason, reason_size);

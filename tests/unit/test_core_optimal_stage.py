@@ -143,6 +143,32 @@ def test_progress_ends_the_stage(kwargs):
     assert not problem_plan.feasible and problem_plan.reason == "budget spent" and len(calls) == 4
 
 
+@pytest.mark.parametrize("M", [3, 40, 700])
+def test_one_hot_steps_moments_are_the_general_sums_bit_for_bit(M):
+    """The moments of a basis of one-cycle steps (cb_conditions.c's short path, O(M)) are those of the general sums
+    (the same basis with a zero second coefficient per segment, O(N M)) bit for bit: swing moments, the condition
+    matrix, the velocity moments."""
+    import ctypes
+    import numpy as np
+    from cranebrake._core import Basis, lib
+    rng = np.random.default_rng(M)
+    breaks = np.cumsum(np.concatenate(([0.0], rng.uniform(0.001, 0.02, M))))
+    steps = np.zeros((M, M, 1))
+    steps[np.arange(M), np.arange(M), 0] = rng.normal(size=M)
+    general = np.zeros((M, M, 2))
+    general[:, :, 0] = steps[:, :, 0]
+    w = np.array([0.7, 3.1, 5.5])
+    found = []
+    for columns in (steps, general):
+        basis = Basis(M, M, columns.shape[2], breaks.ctypes.data, columns.ctypes.data)
+        moments, A, v = np.zeros(6 * M), np.zeros(3 * M), np.zeros(M)
+        assert lib.cb_swing_moments_of(ctypes.byref(basis), 3, w.ctypes.data, moments.ctypes.data, None, 0) == 0
+        assert lib.cb_condition_matrix(ctypes.byref(basis), 2.3, A.ctypes.data, None, 0) == 0
+        assert lib.cb_velocity_moments_of(ctypes.byref(basis), v.ctypes.data, None, 0) == 0
+        found.append((moments, A, v))
+    assert all(np.array_equal(x, y) for x, y in zip(*found))
+
+
 def build_c_test(tmp_path):
     return build_core_test(tmp_path, "test_optimal_stage")
 

@@ -8,13 +8,14 @@
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from cranebrake import EStopState, Rig, extrema, optimal, plan_stop
+from cranebrake import EStopState, Rig, extrema, families, optimal, plan_stop
 from cranebrake.cli import main
 from cranebrake.braking import lowest_position
 from cranebrake.response import PiecewiseInput, PlantState
@@ -170,6 +171,10 @@ def test_time_optimal_holds_v_max_with_exact_switches(length, speed, monkeypatch
     assert plan.feasible and "holds at v_max" in plan.note
     check_plan_by_ode(plan)
     assert plan.peak_speed == pytest.approx(speed, abs=1e-12)
+    # the Python stage (optimal._python_stage, over the same core solves) without the holds: the core's stage
+    # (cb_optimal.c) calls its solves directly
+    monkeypatch.setitem(families.FAMILIES, "time-optimal", dataclasses.replace(
+        families.FAMILIES["time-optimal"], solver=optimal._python_stage))
     monkeypatch.setattr(optimal, "_exact_with_holds", lambda problem, guess: None)
     fine = plan_stop(rig, EStopState(speed), "time-optimal")
     assert "fine-step LP optimum" in fine.note and plan.duration < fine.duration - 1e-3
