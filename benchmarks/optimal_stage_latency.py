@@ -11,6 +11,7 @@ Per call: wall (time.perf_counter) and process CPU (time.process_time); per sett
 ratios core / oracle; verdicts and cycle counts compared.
 
   .venv/bin/python benchmarks/optimal_stage_latency.py [--rigs 40] [--robust-grid-rigs 4]
+                                                       [--settings continuous,1 ms,...]
                                                        [--out benchmarks/results/optimal_stage_latency.json]
 """
 from __future__ import annotations
@@ -59,6 +60,7 @@ def main(argv=None):
     p.add_argument("--rigs", type=int, default=40)
     p.add_argument("--robust-grid-rigs", type=int, default=4)
     p.add_argument("--seed", type=int, default=20250101)
+    p.add_argument("--settings", default=",".join(SETTINGS), help="comma list of " + ", ".join(SETTINGS))
     p.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "optimal_stage_latency.json")
     args = p.parse_args(argv)
     library = families.FAMILIES["time-optimal"].solver
@@ -70,7 +72,8 @@ def main(argv=None):
            "dirty": subprocess.run(["git", "status", "--porcelain", "cranebrake"], cwd=ROOT, capture_output=True,
                                    text=True).stdout.split("\n")[:-1],
            "load_before": os.getloadavg(), "seed": args.seed, "settings": {}}
-    for name, kwargs in SETTINGS.items():
+    for name in args.settings.split(","):
+        kwargs = SETTINGS[name]
         chosen = rigs[:args.robust_grid_rigs] if name == "robust 0.1, 1 ms" else rigs
         rows = {"core": {"wall": [], "cpu": []}, "oracle": {"wall": [], "cpu": []}}
         same, diff, slowest = 0, [], []

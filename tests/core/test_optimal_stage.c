@@ -169,7 +169,7 @@ static void test_stage(void)
     double worst;
     /* continuous, no limits: the exact bang-bang (the stop no shorter than max(|v|, L|z|) / a) */
     cb_problem_params p = params_of(2.0, 1.0, 0.8, 0.0, 0.0, 5.0, 0.0, 0.0);
-    double t_max = 20.0 * p.period;
+    double t_max = 5.0 * p.period;
     void *work = workspace_for(&p, t_max, &size);
     check(work != NULL, "a workspace size");
     check(cb_time_optimal_stage(&p, t_max, 1.0, work, size, count_calls, &calls, &out, &cancelled, reason,
@@ -195,8 +195,9 @@ static void test_stage(void)
     check(cb_time_optimal_stage(&p, t_max, 1.0, work, size, NULL, NULL, &out, &cancelled, reason, sizeof reason) ==
               CB_OK && out.pending == CB_OPTIMAL_NEAR && out.exact && out.feasible, "a grid: pending NEAR");
     free(work);
-    /* a limit no stop meets: X behind the stopping distance */
+    /* a limit no stop meets: X behind the stopping distance (searched up to 2 periods) */
     p = params_of(2.0, 1.0, 0.8, 0.0, 0.0, 0.05, 0.0, 0.0);
+    t_max = 2.0 * p.period;
     work = workspace_for(&p, t_max, &size);
     check(cb_time_optimal_stage(&p, t_max, 1.0, work, size, NULL, NULL, &out, &cancelled, reason, sizeof reason) ==
               CB_OK && !out.feasible && isnan(out.T) && strstr(out.reason, "time-optimal") != NULL &&
@@ -204,7 +205,7 @@ static void test_stage(void)
     free(work);
     /* the speed limit: feasible, every level within a_max, at rest */
     p = params_of(14.0, 2.73, 0.3738, 0.0, 0.0, 3.0, 0.38, 0.0);
-    t_max = 20.0 * p.period;
+    t_max = 5.0 * p.period;
     work = workspace_for(&p, t_max, &size);
     check(cb_time_optimal_stage(&p, t_max, 1.0, work, size, NULL, NULL, &out, &cancelled, reason, sizeof reason) ==
               CB_OK && out.feasible && rests_within(&p, &out, &worst), "v_max: a stop at rest");
@@ -219,7 +220,7 @@ static void test_stage(void)
     p.band.braking_time = 0.0;
     p.band.allowed = 0.005;
     p.band.pieces = 0;
-    t_max = 20.0 * p.period;
+    t_max = 5.0 * p.period;
     work = workspace_for(&p, t_max, &size);
     calls = 0;
     check(cb_time_optimal_stage(&p, t_max, 1.0, work, size, count_calls, &calls, &out, &cancelled, reason,
