@@ -216,6 +216,14 @@ class ControllerOutputs(ctypes.Structure):  # cb_controller.h: cb_controller_out
                [(name, ctypes.c_int) for name in ("plan_slot", "request", "job")] + [("braking_work_needed", ctypes.c_size_t)]
 
 
+class OptimalResult(ctypes.Structure):  # cb_optimal.h: cb_optimal_result
+    _fields_ = [(name, ctypes.c_int) for name in ("feasible", "pending", "exact")] + \
+               [(name, ctypes.c_double) for name in ("T", "peak")] + [("pieces", ctypes.c_int)] + \
+               [(name, ctypes.POINTER(ctypes.c_double)) for name in ("breaks", "levels")] + \
+               [("t_guess", ctypes.c_double)] + [(name, ctypes.c_int) for name in ("first", "last", "solves")] + \
+               [(name, ctypes.c_char * PLAN_TEXT_SIZE) for name in ("reason", "note")]
+
+
 def library_path(here: Path | None = None) -> Path:
     """The built core in `here` (default: this package's folder, as package data); RuntimeError when the
     package was installed without it."""
@@ -339,6 +347,8 @@ def _load() -> ctypes.CDLL:
         "cb_format_repr": [d, _p, sz],
         "cb_measurement_bad": [ctypes.POINTER(Measurement), ctypes.POINTER(ctypes.c_char_p), ctypes.POINTER(d),
                                ctypes.POINTER(ctypes.c_char_p)],
+        "cb_time_optimal_workspace_size": [params, d, d],
+        "cb_time_optimal_stage": [params, d, d, _p, sz, PROGRESS, _p, ctypes.POINTER(OptimalResult), _p, _p, sz],
     }
     void = {"cb_switch_times", "cb_response_at_one", "cb_evolve", "cb_plant_outputs", "cb_condition_rhs", "cb_decelerated",
             "cb_problem_clear_warm", "cb_problem_stats", "cb_problem_warm_export", "cb_controller_close",
@@ -347,10 +357,11 @@ def _load() -> ctypes.CDLL:
                "cb_braking_work_size": sz, "cb_robust_work_size": sz,
                "cb_proof_cells": i, "cb_proof_rows_count": i, "cb_proof_work_size": sz,
                "cb_problem_workspace_size": sz, "cb_lpb_workspace_size": sz,
-                "cb_bang_bang_work_size": sz, "cb_controller_size": sz,
-                "cb_controller_take_job": ctypes.POINTER(PlanJob), "cb_controller_window": ctypes.POINTER(Window),
-                "cb_controller_last_job": ctypes.POINTER(PlanJob), "cb_controller_outputs_view": _p,
-                "cb_measurement_bad": i, "cb_planner_size": sz, "cb_planner_has_time_optimal": i}
+               "cb_bang_bang_work_size": sz, "cb_controller_size": sz,
+               "cb_controller_take_job": ctypes.POINTER(PlanJob), "cb_controller_window": ctypes.POINTER(Window),
+               "cb_controller_last_job": ctypes.POINTER(PlanJob), "cb_controller_outputs_view": _p,
+               "cb_measurement_bad": i, "cb_planner_size": sz, "cb_planner_has_time_optimal": i,
+               "cb_time_optimal_workspace_size": sz}
     for name, argtypes in declare.items():
         function = getattr(lib, name)
         function.argtypes = argtypes
