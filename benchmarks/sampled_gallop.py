@@ -23,6 +23,12 @@ from cranebrake import EStopState, Rig, families, optimal, plan_stop  # noqa: E4
 from oracle import optimal as oracle_optimal  # noqa: E402
 
 SLOWEST = [dict(length=0.60, speed=1.93, a_max=0.42, cycle_time=0.001, robust=0.1)]
+MODERATE = [  # robust grids whose linear scan ends within minutes
+    dict(length=0.1, speed=0.05, a_max=1.0, cycle_time=0.005, robust=0.1),
+    dict(length=0.3, speed=0.3, a_max=2.0, cycle_time=0.01, robust=0.1),
+    dict(length=0.1, speed=0.1, a_max=2.0, cycle_time=0.001, robust=0.1),
+    dict(length=0.15, speed=0.1, a_max=3.0, cycle_time=0.001, robust=0.1),
+]
 
 
 def corpus_cases(limit: int):
@@ -61,11 +67,12 @@ def run(case, solver):
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--cases", default="slowest", help="slowest (the 208 s case) or corpus:K (the first K robust "
+    p.add_argument("--cases", default="slowest", help="slowest (the 208 s case), moderate (MODERATE) or corpus:K (the first K robust "
                                                        "time-optimal grid cases of tests/data/core_corpus.json)")
     p.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "sampled_gallop.json")
     args = p.parse_args(argv)
-    cases = SLOWEST if args.cases == "slowest" else corpus_cases(int(args.cases.split(":")[1]))
+    cases = SLOWEST if args.cases == "slowest" else MODERATE if args.cases == "moderate" else \
+        corpus_cases(int(args.cases.split(":")[1]))
     library = families.FAMILIES["time-optimal"].solver
     rows = []
     for case in cases:
