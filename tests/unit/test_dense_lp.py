@@ -1,12 +1,13 @@
 """The dense dual simplex (cranebrake.dense_lp) against scipy's HiGHS, the LP rows' superposition against the
 exact response, and the reachable-set bound of the shortest-T scan against the plans it bounds."""
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from cranebrake import dense_lp, feasibility, lp
+from cranebrake import dense_lp, feasibility, lp, optimal
 from cranebrake.families import FAMILIES, equal_steps, polynomial
 from cranebrake.braking import apply_braking
 from cranebrake.plan import plan_stop
@@ -119,6 +120,9 @@ def test_shortest_searches_stay_in_the_dense_solver(monkeypatch, family, n, leng
 
     monkeypatch.setattr(feasibility.ShapingProblem, "__init__", recorded)
     plan_in_python(monkeypatch)  # (the core's plan assembly makes its problem in C: counted through Python's)
+    if family == "time-optimal":  # (so does the core's time-optimal stage, cb_optimal.c: its Python twin here)
+        monkeypatch.setitem(FAMILIES, "time-optimal", dataclasses.replace(FAMILIES["time-optimal"],
+                                                                          solver=optimal._python_stage))
     plan = plan_stop(Rig(length, a_max), EStopState(speed), family, n)
     assert plan.feasible
     stats = [problem.core_stats() for problem in made if problem._core is not None]
