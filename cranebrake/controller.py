@@ -56,7 +56,8 @@ from .braking import REAR_TOL, c_rig, stage_of
 from .controller_state import BrakingWindow, Latch
 from .fallback import variants
 from .families import FAMILY_CODES
-from .plan import DEFAULT_MAX_PERIODS, BrakingPlan, Planner, plan_name, shaped_stop_impossible
+from .plan import (DEFAULT_MAX_PERIODS, BrakingPlan, Planner, handed_back, plan_name, shaped_stop_impossible,
+                   time_optimal_in_core)
 from .request import StopRequest
 from .rig import EStopState, Rig
 
@@ -403,14 +404,17 @@ class EStopController:
     def _plan_with_fallback(self, state: EStopState, cycle: float | None, stage, log, check=None):
         """(plan, requested family feasible, running (family, N) or None): the first feasible plan of the
         request and its fallback variants (fallback.py); else full deceleration. In the C core
-        (cb_plan_with_fallback) once the time-optimal family is (cb_planner_has_time_optimal) and the planner
-        is the library's; else here, with the core's Planner.calculate (and so when the core hands it back).
+        (cb_plan_with_fallback) when the time-optimal family is (plan.time_optimal_in_core) and the planner
+        is the library's; else here, with the core's Planner.calculate, and so from the start when the core
+        hands the chain back (a time-optimal variant on a grid without a band, CB_EFAIL, CB_ENOSPACE) or would
+        at once (plan.handed_back: the requested family time-optimal on such a grid).
 
         Bounded: with a rear limit an LP dual certificate (impossible_stop.py, one LP) first checks whether
         any shaped stop exists; when none does, no family is searched. The fallback families together try
         at most FALLBACK_TRIALS shaping times (counted through the planner's progress), then give up.
         `stage`: the braking stage as applied for `state` on `cycle` (the window's), which every plan gets."""
-        if lib.cb_planner_has_time_optimal() and type(self.planner).calculate is _LIBRARY_CALCULATE:
+        if time_optimal_in_core() and type(self.planner).calculate is _LIBRARY_CALCULATE and \
+                not handed_back(self.stop_request(state, cycle)):
             found = self._plan_with_fallback_in_core(state, cycle, stage, log, check)
             if found is not None:
                 return found

@@ -6,7 +6,8 @@ given one), optionally on a controller's cycle grid (method.md §6). The resulti
 answers `at_time(t)`, its extrema and its residual swing from the exact closed-form response.
 All positions are in the travel frame, relative to the trolley at the e-stop; `direction` (±1) maps
 them back to the caller's x axis. The plan is assembled by the C core (cranebrake/core/cb_plan.c, through
-ctypes); the time-optimal family's stage and what the core hands back are planned in Python here.
+ctypes, the time-optimal stage too); what the core hands back (the time-optimal stage on a grid without a
+band, a dense LP failure, room run out) is planned in Python here.
 """
 from __future__ import annotations
 
@@ -24,6 +25,7 @@ from .braking import AppliedStage, BrakingStage, apply_braking, broken_limit, c_
 from .families import FULL_DECELERATION_CODE as CB_FULL_DECELERATION, family_of_code, get_family, snap_to_grid
 from .feasibility import ShapingProblem, WarmStart
 from .impossible_stop import no_shaped_stop
+from .optimal import shortest_time_optimal
 from .request import StopRequest
 from .robust import robust_band
 from .search_budget import SearchBudget, SearchEnded
@@ -219,9 +221,9 @@ class Planner:
     Trajectory). The plan is assembled by the C core (cranebrake/core/cb_plan.c: cb_plan_calculate) in a
     planner laid out once for the requests' limits and reused while they fit; every calculation starts from a
     fresh shaping problem (no warm start carried from one request to the next: they would change plans in their
-    last bits, so a plan depends on its request alone). The time-optimal family (until cb_time_optimal_stage is
-    in the core) and what the core hands back (a dense LP failure, room run out) are planned in Python
-    (`_calculate_in_python`, the same method), as feasibility.py does."""
+    last bits, so a plan depends on its request alone). What the core hands back (the time-optimal stage on a
+    cycle grid without a band, optimal.py's _sampled_near, or a robust grid beyond 64 cycles; a dense LP failure;
+    room run out) is planned in Python (`_calculate_in_python`, the same method), as feasibility.py does."""
 
     def __init__(self):
         self._core: _CorePlanner | None = None
@@ -240,7 +242,7 @@ class Planner:
         if fam.solver is not None and request.shaping_time is not None:
             raise ValueError(f"the {fam.name} family chooses its own shaping time; got shaping time "
                              f"{request.shaping_time!r}")
-        if fam.solver is not None and not lib.cb_planner_has_time_optimal():
+        if fam.solver is not None and (not time_optimal_in_core() or handed_back(request)):
             return _calculate_in_python(request, progress, stage)
         limits = _limits_of(request)
         if not self._lock.acquire(blocking=False):  # (another thread plans with this planner: one of its own)
@@ -256,8 +258,8 @@ class Planner:
                                fallback_trials: int):
         """The controller's fallback chain in the core (cb_plan_with_fallback): (plan, requested family feasible,
         running (family, N) or None, the limit plan or None, the log as (level, text) pairs), or None when the
-        core hands the chain back (a variant of the time-optimal family without its stage in the core, CB_EFAIL,
-        CB_ENOSPACE). What `progress` raises is raised here."""
+        core hands the chain back (CB_EFAIL: a time-optimal variant on a grid without a band or a dense LP
+        failure; CB_ENOSPACE). What `progress` raises is raised here."""
         limits = _limits_of(request, fallback_trials, 8)
         with self._lock:
             if self._core is None or not self._core.covers(limits):
@@ -265,9 +267,25 @@ class Planner:
             return self._core.with_fallback(request, progress, stage)
 
 
+def time_optimal_in_core() -> bool:
+    """The time-optimal family's stage runs in the core's plan assembly (cb_planner_has_time_optimal) as the
+    family table's solver (optimal.shortest_time_optimal); another solver there (the tests' oracles, the Python
+    stage) runs in Python (`_calculate_in_python`), and so does the controller's fallback chain, which ends
+    with that family."""
+    return bool(lib.cb_planner_has_time_optimal()) and get_family("time-optimal").solver is shortest_time_optimal
+
+
+def handed_back(request: StopRequest) -> bool:
+    """The core would hand `request` back after its time-optimal stage's fine-step search (a time-optimal
+    request on a cycle grid without a band: optimal.py's _sampled_near is not in the core): planned in Python
+    from the start, the search not run twice."""
+    return get_family(request.family).solver is not None and bool(request.cycle_time) and not request.robust
+
+
 def _calculate_in_python(request: StopRequest, progress=None, stage: AppliedStage | None = None) -> BrakingPlan:
-    """Planner.calculate in Python (plan.py before cb_plan.c; the same method and texts): the time-optimal
-    family until its stage is in the core, and the requests the core hands back (CB_EFAIL, CB_ENOSPACE)."""
+    """Planner.calculate in Python (plan.py before cb_plan.c; the same method and texts): the requests the core
+    hands back (CB_EFAIL: the time-optimal stage on a grid without a band or a robust grid beyond 64 cycles, a
+    dense LP failure; CB_ENOSPACE)."""
     rig, state, fam = request.rig, request.state, get_family(request.family)
     n = request.inputs if fam.uses_inputs else 0
     E, h, T_given = request.robust, request.cycle_time, request.shaping_time
@@ -338,7 +356,8 @@ def _limits_of(request: StopRequest, fallback_trials: int = 0, n: int = 3) -> tu
 
 
 class _HandOff(Exception):
-    """The core handed the request back (CB_EFAIL: a dense LP failed; CB_ENOSPACE: room ran out) after
+    """The core handed the request back (CB_EFAIL: a dense LP failed or the time-optimal stage left its grid to
+    Python; CB_ENOSPACE: room ran out) after
     reporting `reported` shaping times to the caller's progress."""
 
     def __init__(self, reported):

@@ -11,6 +11,7 @@
 #include "cb_bases.h"
 #include "cb_braking.h"
 #include "cb_extrema.h"
+#include "cb_optimal.h"
 #include "cb_proof.h"
 #include "cb_response.h"
 #include "cb_shaping.h"
@@ -18,9 +19,12 @@
 #define PI 3.14159265358979323846
 #define NUMBER 40 /* bytes of one number formatted by cb_format_g */
 
-/* The time-optimal family's stage: NULL until cb_optimal.c provides it. Wiring it is this one line:
-   static const cb_time_optimal_fn time_optimal_stage = cb_time_optimal_stage; (with #include "cb_optimal.h"). */
-static const cb_time_optimal_fn time_optimal_stage = NULL;
+static cb_status time_optimal_adapter(const cb_problem_params *params, double t_max, cb_progress progress,
+                                      void *context, void *work, size_t work_size, cb_shaping_stage *out,
+                                      int *cancelled, char *reason, size_t reason_size);
+
+/* The time-optimal family's stage (cb_optimal.c through time_optimal_adapter below). */
+static const cb_time_optimal_fn time_optimal_stage = time_optimal_adapter;
 
 struct cb_planner {
     cb_planner_limits limits;
@@ -137,11 +141,42 @@ static int plan_layout(const cb_planner_limits *l, layout *out)
         if (size > out->problem_bytes)
             out->problem_bytes = size;
     }
+    /* the time-optimal stage's workspace (cb_time_optimal_workspace_size, growth 1) in the same room, for the
+       planner's cycle or none, with the band or without (the fallback variants drop it) */
+    for (c = 0; c < 2; ++c) {
+        int banded;
+        for (banded = 0; banded <= l->robust; ++banded) {
+            cb_problem_params params;
+            size_t size;
+            memset(&params, 0, sizeof params);
+            params.limits.omega = out->omega;
+            params.limits.length = l->rig.length;
+            params.limits.has_v_max = l->rig.v_max < HUGE_VAL;
+            params.limits.has_rear = l->rig.rear_limit < HUGE_VAL;
+            params.a_max = l->rig.a_max;
+            params.period = out->period;
+            params.family = CB_STEPS;
+            params.n = 3;
+            params.cycle = cycles[c];
+            params.has_band = banded;
+            params.band.pieces = banded ? braking_pieces : 0;
+            params.band.breaks = params.band.levels = &out->t_cap; /* (not read by the capacity) */
+            size = cb_time_optimal_workspace_size(&params, t_max, 1.0);
+            if (size == 0)
+                return 0;
+            if (size > out->problem_bytes)
+                out->problem_bytes = size;
+        }
+    }
     out->proof_bytes = l->rig.rear_limit < HUGE_VAL ? cb_proof_work_size(&l->rig, t_max) : 0;
     if (l->rig.rear_limit < HUGE_VAL && out->proof_bytes == 0)
         return 0;
     /* the command: the braking's pieces, then the shaping stage's (steps N, poly 1 or round(T / h) cycles) */
     shaping_segments = l->max_inputs;
+    if (shaping_segments < CB_OPTIMAL_PIECES) /* (the time-optimal stage's: bang-bang arcs, the fine steps) */
+        shaping_segments = CB_OPTIMAL_PIECES;
+    if (l->robust && l->min_cycle > 0.0 && shaping_segments < CB_DENSE_MAX_INPUTS) /* (its grid's cycles) */
+        shaping_segments = CB_DENSE_MAX_INPUTS;
     if (l->min_cycle > 0.0) {
         double cells = ceil(out->t_cap / l->min_cycle) + 1.0;
         if (!(cells < 1e8))
@@ -222,6 +257,45 @@ cb_status cb_planner_stage(const cb_planner *planner, cb_stage *stage, char *rea
     if (planner == NULL || stage == NULL || !planner->has_stage)
         return fail(reason, reason_size, CB_EINVAL, "cb_planner_stage: a NULL argument, or no braking stage");
     *stage = planner->stage;
+    return CB_OK;
+}
+
+/* cb_time_optimal_fn by cb_time_optimal_stage (method.md §7, "Time-optimal shaping stage"; optimal.py's
+   shortest_time_optimal), growth 1 in the planner's problem workspace (plan_layout reserves it): a final result
+   (CB_OPTIMAL_DONE) becomes the shaping stage's command (u'' levels, order 1); what the stage leaves to its
+   caller (CB_OPTIMAL_NEAR: optimal.py's _sampled_near; CB_OPTIMAL_WIDE: its _sampled on HiGHS) is handed back
+   as CB_EFAIL with that reason, the stage's CB_ENOSPACE (room or allowances run out) as CB_ENOSPACE: plan.py's
+   Python path plans those requests. */
+static cb_status time_optimal_adapter(const cb_problem_params *params, double t_max, cb_progress progress,
+                                      void *context, void *work, size_t work_size, cb_shaping_stage *out,
+                                      int *cancelled, char *reason, size_t reason_size)
+{
+    cb_optimal_result result;
+    cb_status status;
+    int m;
+    status = cb_time_optimal_stage(params, t_max, 1.0, work, work_size, progress, context, &result, cancelled,
+                                   reason, reason_size);
+    if (status != CB_OK || *cancelled)
+        return status;
+    if (result.pending == CB_OPTIMAL_NEAR)
+        return fail(reason, reason_size, CB_EFAIL, "cb_plan_calculate: the time-optimal stage hands the cycle grid "
+                                                   "back (optimal.py's _sampled_near, not in the core)");
+    if (result.pending != CB_OPTIMAL_DONE)
+        return fail(reason, reason_size, CB_EFAIL, "cb_plan_calculate: the time-optimal stage hands the robust grid "
+                                                   "beyond the dense core back (optimal.py's _sampled)");
+    out->feasible = result.feasible;
+    out->T = result.T;
+    out->order = 1;
+    out->segments = result.feasible ? result.pieces : 0;
+    if (out->segments > out->capacity_segments || out->capacity_order < 1)
+        return fail(reason, reason_size, CB_ENOSPACE, "cb_plan_calculate: the time-optimal command exceeds the "
+                                                      "planner's room");
+    for (m = 0; m <= out->segments; ++m)
+        out->breaks[m] = result.breaks[m];
+    for (m = 0; m < out->segments; ++m)
+        out->coefficients[m] = result.levels[m];
+    snprintf(out->reason, sizeof out->reason, "%s", result.reason);
+    snprintf(out->note, sizeof out->note, "%s", result.note);
     return CB_OK;
 }
 

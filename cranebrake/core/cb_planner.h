@@ -71,9 +71,9 @@ int cb_planner_has_time_optimal(void);
    first with every shaping time tried (nonzero: *cancelled = 1, out meaningless). An infeasible plan's reason
    is the proof's, or the shaping reason with the limits held (plan.py's texts). out's breaks and
    coefficients point into the planner. CB_EINVAL: a request out of range or beyond the limits (the reason
-   says which), or the time-optimal family without cb_time_optimal_stage; CB_ENOSPACE: the planner's room or
-   the problem's allowances ran out; CB_EFAIL: a dense LP failed (cb_exchange.h) - the caller's Python path
-   (feasibility.py) takes those. */
+   says which); CB_ENOSPACE: the planner's room or the problem's allowances ran out; CB_EFAIL: a dense LP
+   failed (cb_exchange.h), or the time-optimal stage left its cycle grid to the caller (cb_optimal.h's
+   CB_OPTIMAL_NEAR, CB_OPTIMAL_WIDE) - the caller's Python path (plan.py) takes those. */
 cb_status cb_plan_calculate(cb_planner *planner, const cb_request *request, cb_progress progress, void *context,
                             cb_plan *out, int *cancelled, char *reason, size_t reason_size);
 

@@ -124,10 +124,19 @@ static void test_plans(void)
     count = 0;
     check(cb_plan_calculate(p, &r, stop_at_third, &count, &out, &cancelled, NULL, 0) == CB_OK && cancelled &&
           count == 3, "progress ends the search");
-    /* time-optimal without its stage; out-of-range requests */
+    /* time-optimal: the stage in the core; on a grid without a band handed back (CB_EFAIL); out-of-range requests */
+    check(cb_planner_has_time_optimal(), "the time-optimal stage is in the core");
     r.family = CB_TIME_OPTIMAL;
-    check(cb_plan_calculate(p, &r, NULL, NULL, &out, &cancelled, NULL, 0) ==
-          (cb_planner_has_time_optimal() ? CB_OK : CB_EINVAL), "time-optimal: CB_EINVAL until its stage is in");
+    check(cb_plan_calculate(p, &r, NULL, NULL, &out, &cancelled, reason, sizeof reason) == CB_OK, reason);
+    check(out.feasible && strcmp(out.name, "time-optimal") == 0 && out.order == 1 && out.n_inputs == 0 &&
+          out.shaping_time > 0.0 && out.breaks[1] == out.braking_time, "time-optimal: a plan after the braking");
+    for (sum = 0.0, m = 0; m < out.segments; ++m)
+        sum += out.coefficients[m] * (out.breaks[m + 1] - out.breaks[m]);
+    check(fabs(sum + 0.8) <= 1e-9, "time-optimal: the command takes the speed off");
+    r.cycle_time = 0.01;
+    check(cb_plan_calculate(p, &r, NULL, NULL, &out, &cancelled, reason, sizeof reason) == CB_EFAIL &&
+          strstr(reason, "_sampled_near") != NULL, "time-optimal on a grid: handed back");
+    r.cycle_time = 0.0;
     r.family = CB_STEPS;
     r.inputs = 9;
     check(cb_plan_calculate(p, &r, NULL, NULL, &out, &cancelled, NULL, 0) == CB_EINVAL, "N beyond the limits");

@@ -3,7 +3,8 @@ frozen Python originals (tests/oracle/plan.py, search_budget.py, fallback.py): P
 feasibility, reason, note, stop time, segments, inputs: the summary JSON) on random rigs, families, N, limits,
 cycles and robust tolerances and on recorded requests, every feasible plan ODE-verified (cranebrake/verify.py
 through helpers.check_plan_by_ode); the search budget's texts; the controller's fallback chain in the core
-(cb_plan_with_fallback) against the oracle's where it ends before the time-optimal family (not yet in the core);
+(cb_plan_with_fallback) against the oracle's, and where the core hands the chain back (the time-optimal stage on
+a cycle grid without a band: optimal.py's _sampled_near, not in the core) the Python chain's rerun against it;
 the C unit test tests/core/test_plan.c, also under valgrind."""
 from __future__ import annotations
 
@@ -140,7 +141,7 @@ def test_progress_ends_the_search_with_its_exception():
         plan_stop(Rig(2.0, 0.9, rear_limit=0.5), EStopState(0.27), "steps", 4, progress=stop)
 
 
-FALLBACKS = [  # (rig, state, family, N, robust, cycle): chains that end before the time-optimal variant
+FALLBACKS = [  # (rig, state, family, N, robust, cycle)
     (Rig(2.0, 0.9), EStopState(0.5), "steps", 4, 0.0, None),
     (Rig(2.0, 0.9), EStopState(0.5), "poly", 4, 0.05, None),
     (Rig(2.0, 0.9, rear_limit=0.1), EStopState(0.27), "steps", 4, 0.0, None),      # the proof first
@@ -149,14 +150,20 @@ FALLBACKS = [  # (rig, state, family, N, robust, cycle): chains that end before 
     (Rig(2.0, 0.9, v_max=0.2), EStopState(0.27), "steps", 4, 0.0, None),           # every variant: speeding
     (Rig(2.0, 0.9, rear_limit=0.01), EStopState(0.05, -0.2, 0.4), "steps", 4, 0.0, None),
     (Rig(2.0, 0.9), EStopState(0.0), "steps", 4, 0.0, None),
+    (Rig(2.0, 0.9), EStopState(0.5), "time-optimal", 3, 0.0, None),             # the stage in the core
+    (Rig(2.0, 0.9, v_max=0.3), EStopState(0.27), "time-optimal", 3, 0.0, None),
+    (Rig(2.0, 0.9), EStopState(0.5), "time-optimal", 3, 0.05, 0.1),             # the robust grid in the core
+    (Rig(2.0, 0.9), EStopState(0.5), "time-optimal", 3, 0.0, 0.01),             # handed back: _sampled_near
+    (Rig(2.0, 0.9, rear_limit=0.5), EStopState(0.27), "time-optimal", 3, 0.0, 0.005),
 ]
 
 
 @pytest.mark.parametrize("rig, state, family, n, robust, cycle", FALLBACKS)
 def test_the_fallback_chain_in_the_core_is_the_oracles(rig, state, family, n, robust, cycle):
     """cb_plan_with_fallback (through the controller's _plan_with_fallback_in_core) against the frozen chain:
-    the same plan, verdict, running family, log and limit plan's X; skipped where the core hands the chain
-    back (it reaches the time-optimal variant)."""
+    the same plan, verdict, running family, log and limit plan's X; where the core hands the chain back (the
+    time-optimal stage on a grid without a band) nothing is logged and the controller's chain, rerun in Python
+    from the start, is the oracle's."""
     controller = EStopController(rig, family, n, robust=robust)
     core_log, oracle_log = [], []
     stage = None
@@ -164,8 +171,8 @@ def test_the_fallback_chain_in_the_core_is_the_oracles(rig, state, family, n, ro
     expected = oracle_fallback.plan_with_fallback(rig, family, n, robust, state, cycle, stage,
                                                   lambda *m: oracle_log.append(m), planner=oracle_plan.Planner())
     if found is None:
-        assert core_log == []
-        pytest.skip("the chain reaches the time-optimal family (not in the core yet)")
+        assert core_log == [] and cycle is not None
+        found = controller._plan_with_fallback(state, cycle, stage, lambda *m: core_log.append(m))
     plan, feasible, running = found
     assert (plan.summary(), feasible, running) == (expected[0].summary(), expected[1], expected[2])
     assert core_log == oracle_log

@@ -259,12 +259,16 @@ def test_impossible_rear_limit_ends_the_fallback_chain_at_once(monkeypatch):
                                          cycle_time=0.01, max_shaping_time=0.5).safety_limit
 
 
-def test_the_fallback_families_share_a_budget_of_shaping_times(monkeypatch):
+@pytest.mark.parametrize("in_core", [True, False])
+def test_the_fallback_families_share_a_budget_of_shaping_times(monkeypatch, in_core):
     """Without a proof, the fallback families together try at most FALLBACK_TRIALS shaping times, then the
     chain stops with that reason (here the budget is cut to 0: steps-5, which would succeed, runs out at its
-    first shaping time)."""
+    first shaping time); in the core's chain (cb_plan_with_fallback, its budget the controller's) and in the
+    Python chain (where the core hands a chain back), whose budget counts here."""
     from cranebrake import controller
     monkeypatch.setattr(controller, "FALLBACK_TRIALS", 0)
+    if not in_core:
+        monkeypatch.setattr(controller, "time_optimal_in_core", lambda: False)
     tried = []
     count = controller._TrialBudget.__call__
     monkeypatch.setattr(controller._TrialBudget, "__call__", lambda self, *a: tried.append(1) or count(self, *a))
@@ -273,7 +277,7 @@ def test_the_fallback_families_share_a_budget_of_shaping_times(monkeypatch):
                                      log=lambda level, msg: messages.append((level, msg)))
     ctl.command(0.0, controller.Measurement(True, 0.0, 0.5, 0.0, 0.0))
     assert (ctl.plan.name, ctl.feasible, ctl.running) == ("torb", False, None)
-    assert len(tried) == 1   # the first shaping time past the budget ends the chain
+    assert len(tried) == (0 if in_core else 1)   # the first shaping time past the budget ends the chain
     assert any("the fallback families tried 0 shaping times without meeting the limits; stopped at proposed-steps-5" in msg for _, msg in messages)
 
 
