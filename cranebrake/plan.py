@@ -341,6 +341,17 @@ def _calculate_in_python(request: StopRequest, progress=None, stage: AppliedStag
 _AT_REST = AppliedStage(0.0, 0.0, 0.0, PlantState(), PlantState(), 0.0)   # the stage of a plan at rest
 
 
+def _ended(request: StopRequest, reason: str, stage: AppliedStage | None) -> BrakingPlan:
+    """The infeasible plan (its braking command) of a search `progress` ended with SearchEnded, as
+    _calculate_in_python returns it."""
+    rig, state, fam, h = request.rig, request.state, get_family(request.family), request.cycle_time
+    direction = state.travel_direction(rig.length)
+    stage = apply_braking(rig, state.in_travel_frame(direction), h) if stage is None else stage
+    return BrakingPlan(plan_name(fam.name, request.inputs if fam.uses_inputs else 0, request.robust), rig, state,
+                       direction, *stage.command(rig.a_max), stage=stage, feasible=False, reason=reason,
+                       cycle_time=h, shaping_time=None)
+
+
 def _limits_of(request: StopRequest, fallback_trials: int = 0, n: int = 3) -> tuple:
     """The cb_planner_limits a request needs (exactly: its rig, N (at least n), longest shaping time, speed,
     cycle, band), the budgets of search_budget.py as they are now and the fallback chain's, as a tuple."""
@@ -429,6 +440,8 @@ class _CorePlanner:
         out, cancelled = _core.Plan(), ctypes.c_int()
         args = (self.pointer, ctypes.byref(c), callback, None, ctypes.byref(out), ctypes.byref(cancelled))
         status = lib.cb_plan_calculate(*args, None, 0)
+        if cancelled.value and isinstance(raised[0], SearchEnded):  # (the Python path's verdict: infeasible)
+            return _ended(request, raised[0].reason, stage)
         if cancelled.value:
             raise raised[0]
         if status in (EFAIL, ENOSPACE):

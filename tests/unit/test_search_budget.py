@@ -87,9 +87,14 @@ def test_cli_compare_answers_under_the_impossible_limit(capsys):
     assert rows["torb"]["feasible"]
 
 
-def test_a_feasible_plan_is_the_same_when_the_proof_runs_in_its_search(monkeypatch):
+@pytest.mark.parametrize("in_core", [True, False])
+def test_a_feasible_plan_is_the_same_when_the_proof_runs_in_its_search(monkeypatch, in_core):
     """The proof, run at the first shaping time (PROOF_AFTER = 1) of a feasible search, claims nothing and
-    changes nothing: the plan's JSON is the one of a search that never runs it."""
+    changes nothing: the plan's JSON is the one of a search that never runs it; in the core's plan assembly
+    (its proof in C: the Python one not called) and in the Python path."""
+    from cranebrake import plan as plan_module
+    if not in_core:
+        monkeypatch.setattr(plan_module, "time_optimal_in_core", lambda: False)
     rig, state = Rig(2.0, 0.9, rear_limit=0.5), EStopState(0.27)
     proofs = []
     original = search_budget.no_shaped_stop
@@ -98,7 +103,7 @@ def test_a_feasible_plan_is_the_same_when_the_proof_runs_in_its_search(monkeypat
     plain = plan_stop(rig, state, "time-optimal").summary()
     monkeypatch.setattr(search_budget, "PROOF_AFTER", 1)
     checked = plan_stop(rig, state, "time-optimal")
-    assert proofs == [1] and checked.feasible
+    assert proofs == ([] if in_core else [1]) and checked.feasible
     assert checked.summary() == plain
 
 
