@@ -30,6 +30,7 @@ from .reachable import shortest_time_bound
 from .response import PlantState
 from .robust import RobustBand
 from .rig import Rig
+from .search_budget import silent_for
 from .shaping import ACCEL_MARGIN, POSITION_TOL, Check, Shaping, rear_overshoot
 from .shaping import check as exact_check
 from .shortest_search import SHAPING_TIME_TOL
@@ -151,7 +152,7 @@ class ShapingProblem:
                 return self._core_shortest(t_max, progress)
             except _DenseFailed:
                 self._fall_back()
-        return shortest_search.shortest(self, t_max, self._replayed(progress))
+        return shortest_search.shortest(self, t_max, silent_for(progress, self._reported))
 
     def _fall_back(self) -> None:
         """From now on exchange.py and shortest_search.py (the core's dense simplex failed on an LP, where
@@ -179,20 +180,6 @@ class ShapingProblem:
             self._exchange.relaxed = (float(relaxed[0]), relaxed[2:2 + n].copy(), float(relaxed[1]), "")
         if active:
             self._exchange.active = ([NAMES[k] for k in active_kinds[:active].tolist()], active_keys[:active].copy())
-
-    def _replayed(self, progress):
-        """`progress`, silent for the shaping times the core's search reported already (in their order)."""
-        if not progress or not self._reported:
-            return progress
-        reported, at = self._reported, [0]
-
-        def replay(T: float) -> None:
-            if at[0] < len(reported) and reported[at[0]] == T:
-                at[0] += 1
-                return
-            at[0] = len(reported)
-            progress(T)
-        return replay
 
     def _core_shortest(self, t_max: float, progress) -> Shaping:
         """shortest() in the core (cb_search.c): `progress` through a C callback, its exception raised again."""

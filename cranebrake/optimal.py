@@ -41,6 +41,7 @@ from .conditions import condition_matrix, condition_rhs
 from .feasibility import ACCEL_MARGIN, POSITION_TOL, ShapingProblem, Shaping, core_params, rear_overshoot
 from .response import PiecewiseInput
 from .robust import RobustBand
+from .search_budget import silent_for
 
 GUESS_STEPS = 40      # inputs of the fine-step LP that seeds the bang-bang solve
 GUESS_TIME_TOL = 1e-6  # s: the fine-step search's tolerance; Newton then finds the exact switches, and where
@@ -172,7 +173,7 @@ def shortest_time_optimal(problem: ShapingProblem, t_max: float, progress=None) 
     if cancelled.value:
         raise raised[0]
     if status == EFAIL:
-        return _python_stage(problem, t_max, _silent_for(progress, reported))
+        return _python_stage(problem, t_max, silent_for(progress, reported))
     _core.check(status, "cb_time_optimal_stage", lambda reason, size: lib.cb_time_optimal_stage(*args, reason, size))
     if out.pending == PENDING_WIDE:
         return _sampled(problem, out.t_guess, t_max, progress, first=out.first)
@@ -190,21 +191,6 @@ def shortest_time_optimal(problem: ShapingProblem, t_max: float, progress=None) 
     sampled = _sampled_near(problem, found, t_max, progress=progress)
     return replace(sampled, note="a limit binds: whole cycles following the fine-step LP optimum "
                    "(not proven the fewest)") if sampled.feasible else sampled
-
-
-def _silent_for(progress, reported):
-    """`progress`, silent for the shaping times the core reported already (in their order)."""
-    if not progress or not reported:
-        return progress
-    at = [0]
-
-    def replay(T: float) -> None:
-        if at[0] < len(reported) and reported[at[0]] == T:
-            at[0] += 1
-            return
-        at[0] = len(reported)
-        progress(T)
-    return replay
 
 
 def _python_stage(problem: ShapingProblem, t_max: float, progress=None) -> Shaping:

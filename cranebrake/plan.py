@@ -366,30 +366,6 @@ def _limits_of(request: StopRequest, fallback_trials: int = 0, n: int = 3) -> tu
             search_budget.PROOF_AFTER, search_budget.SEARCH_TRIALS, fallback_trials)
 
 
-class _HandOff(Exception):
-    """The core handed the request back (CB_EFAIL: a dense LP failed or the time-optimal stage left its grid to
-    Python; CB_ENOSPACE: room ran out) after
-    reporting `reported` shaping times to the caller's progress."""
-
-    def __init__(self, reported):
-        super().__init__()
-        self.reported = reported
-
-    def replayed(self, progress):
-        """`progress`, silent for the shaping times reported already (in their order)."""
-        if not progress or not self.reported:
-            return progress
-        reported, at = self.reported, [0]
-
-        def replay(T: float) -> None:
-            if at[0] < len(reported) and reported[at[0]] == T:
-                at[0] += 1
-                return
-            at[0] = len(reported)
-            progress(T)
-        return replay
-
-
 class _CorePlanner:
     """A cb_planner for `limits` (_limits_of's tuple) in a workspace owned here (numpy)."""
 
@@ -445,7 +421,7 @@ class _CorePlanner:
         if cancelled.value:
             raise raised[0]
         if status in (EFAIL, ENOSPACE):
-            return _calculate_in_python(request, _HandOff(reported).replayed(progress), stage)
+            return _calculate_in_python(request, search_budget.silent_for(progress, reported), stage)
         _core.check(status, "cb_plan_calculate", lambda reason, size: lib.cb_plan_calculate(*args, reason, size))
         return self._plan(request, out, stage)
 

@@ -57,3 +57,19 @@ class SearchBudget:
             self._proof = "" if self.rig.rear_limit is None else \
                 no_shaped_stop(self.rig, self.start, self.limit, self.horizon)
         return self._proof
+
+
+def silent_for(progress, reported):
+    """`progress`, silent for the shaping times `reported` already (in their order): the Python path that takes
+    over a search the core handed back reports only what the caller has not seen."""
+    if not progress or not reported:
+        return progress
+    at = [0]
+
+    def replay(T: float) -> None:
+        if at[0] < len(reported) and reported[at[0]] == T:
+            at[0] += 1
+            return
+        at[0] = len(reported)
+        progress(T)
+    return replay
